@@ -1,0 +1,1 @@
+"""The science of graspcycle as pure functions (numpy, scipy, scikit-learn): no I/O."""
