@@ -128,11 +128,13 @@ def reference_stiffness(type_id: str) -> np.ndarray:
 # --------------------------------------------------------------------------- reference geometry
 
 #: Reference timeline paired with the Table 8.2 constants (s); preshape ends at 2/3 of it.
-REFERENCE_T_END = 3.0
-REFERENCE_T_PRE = 2.0
+REFERENCE_T_END = 8.0
+REFERENCE_T_PRE = 16.0 / 3.0
+#: Stiffness ramp rate alpha of Eq 4.13 on that timeline (1/s).
+REFERENCE_RAMP_RATE = 6.0
 
 #: Half the largest thumb-to-finger aperture of the reference hand (r_max of §4.3.5), m.
-REFERENCE_R_MAX = 0.075
+REFERENCE_R_MAX = 0.080
 
 #: Reachable fingertip distance from the palm centre of the reference hand (Eq 4.21 limits), m.
 REFERENCE_STABILISATION_MIN = np.array([0.030, 0.035, 0.035, 0.035, 0.035])
@@ -236,8 +238,10 @@ def reference_parameters(type_id: str) -> VSGParameters:
         stabilisation_min=REFERENCE_STABILISATION_MIN,
         stabilisation_max=REFERENCE_STABILISATION_MAX,
         preshape_lengths=preshape,
+        object_centre=ref.object_centre,
         t_pre=REFERENCE_T_PRE,
         t_end=REFERENCE_T_END,
+        ramp_rate=REFERENCE_RAMP_RATE,
         volar=g.volar,
         grasp_type=type_id,
     )

@@ -6,13 +6,20 @@ Three spring groups act on them:
 
 * contact springs (§4.3.1, Eq 4.12-4.15, two-phase form Eq 4.25) pull fingertip i towards its
   contact point x_vc_i with the time-varying stiffness kc_i(t), critically damped (Eq 4.14);
+  in preshape the equilibrium lies l = r_max - r outside the contact (§4.3.5);
 * finger springs (§4.3.2, Eq 4.6, 4.16-4.19) link fingertip pairs with the connectivity of
   Eq 4.16 and equilibrium lengths from the final configuration (Eq 4.18);
 * stabilisation springs (§4.3.3, Eq 4.20-4.22) anchor each fingertip to the palm, with limit
   springs that keep |x_i| inside [l_min_i, l_max_i] (Eq 4.21).
 
 The total motion is Eq 4.26: x''_i = x''_f_i + x''_c_i + x''_s_i + f_e_i (unit masses, so
-accelerations equal forces).  Every spring is critically damped, zeta = 2 sqrt(k) (Eq 4.5, r = 1).
+accelerations equal forces).  Every spring is critically damped, zeta = 2 sqrt(k) (Eq 4.5, r = 1),
+with its damper acting along the spring, as in a physical spring-damper element: finger
+springs damp the relative velocity along the pair axis, stabilisation springs the radial
+velocity; the zero-length contact springs are isotropic and damp the full velocity (Eq 4.14).
+Eq 4.6/4.20 print the dampers on the full velocity; that adds damping without stiffness
+across every pre-tensioned spring, and the overdamped system then needs about three times as
+long to settle (slowest mode 0.6/s instead of 2.2/s for the Table 8.2 sets).
 
 The force functions below are pure and broadcast over leading dimensions: positions and
 velocities of shape (..., 5, 3) (e.g. (T, 5, 3) for all frames of a demonstration) give forces
@@ -25,6 +32,12 @@ Readings of the thesis text that the equations leave open (documented once, here
 * Eq 4.12 and Eq 4.22 print the spring direction without normalisation and with a sign that
   would push a fingertip away from its contact; we use the restoring form of Eq 4.4/4.6,
   f = k (d - l) u with u the unit vector from the fingertip towards the anchor.
+* The preshape contact spring (§4.3.5, l_vc = r_max - r) is realised as a zero-length spring to
+  the preshape point x_vc_i + l_i n_i, n_i the unit vector from the object centre through the
+  contact: this is the text's "repelling forces emanating from the object" (the fingertip
+  waits l outside its contact).  A spring of rest length l around the contact point would have
+  a whole sphere of equilibria, including points inside the object, which a fingertip coming
+  from a closed hand reaches first.
 * Eq 4.13/4.25 print the ramp argument as (T - t), which would make the stiffness *fall* to 0
   at the stage end; the text says it rises monotonically and saturates at kc_i, which holds
   for the time elapsed in the stage.  We use the elapsed time: t - T0 in preshape,
@@ -140,21 +153,16 @@ def stage_ramp(t: float, t_pre: float, ramp_rate: float) -> tuple[float, bool]:
 
 
 def contact_spring_terms(
-    x: np.ndarray, v: np.ndarray, contacts: np.ndarray, lengths: np.ndarray | float
+    x: np.ndarray, v: np.ndarray, anchors: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Parts of the contact-spring force (Eq 4.12) per fingertip.
+    """Parts of the zero-length contact-spring force (Eq 4.12, 4.15) per fingertip.
 
     Returns (elastic, damping) of shape (..., 5, 3) with
-    f_c_i = kc_i(t) * elastic_i - 2 sqrt(kc_i(t)) * damping_i, where
-    elastic_i = (d_i - l_i) (x_vc_i - x_i) / d_i, d_i = ||x_vc_i - x_i||, and damping_i = v_i.
-    For l = 0 the elastic part is exactly x_vc_i - x_i (Eq 4.15).
+    f_c_i = kc_i(t) * elastic_i - 2 sqrt(kc_i(t)) * damping_i, elastic_i = a_i - x_i and
+    damping_i = v_i; the anchor a_i is the contact point in enclose and the preshape point in
+    preshape (``VSGParameters.contact_anchors``).
     """
-    x = np.asarray(x, dtype=float)
-    diff = np.asarray(contacts, dtype=float) - x
-    lengths = np.asarray(lengths, dtype=float)
-    d = np.linalg.norm(diff, axis=-1)
-    scale = 1.0 - lengths / np.maximum(d, _EPS)
-    return scale[..., None] * diff, np.asarray(v, dtype=float)
+    return np.asarray(anchors, dtype=float) - np.asarray(x, dtype=float), np.asarray(v, dtype=float)
 
 
 def finger_spring_terms(
@@ -163,50 +171,50 @@ def finger_spring_terms(
     """Parts of the finger-spring forces (Eq 4.6, 4.17) per spring and fingertip.
 
     Returns (elastic, damping) of shape (..., 7, 5, 3): the force of spring m on fingertip i is
-    k_m * elastic[m, i] - 2 sqrt(k_m) * damping[m, i].  For the pair (i, j) of spring m,
-    elastic[m, i] = -(d_ij - l_ij) (x_i - x_j) / d_ij and damping[m, i] = v_i - v_j; the entries
-    for j are the negatives (Eq 4.7), all other fingertips are zero.
+    k_m * elastic[m, i] - 2 sqrt(k_m) * damping[m, i].  For the pair (i, j) of spring m with
+    unit axis u = (x_i - x_j) / d_ij: elastic[m, i] = -(d_ij - l_ij) u and
+    damping[m, i] = ((v_i - v_j) . u) u; the entries for j are the negatives (Eq 4.7), all
+    other fingertips are zero.
     """
     x = np.asarray(x, dtype=float)
     v = np.asarray(v, dtype=float)
     diff = x[..., _PAIR_I, :] - x[..., _PAIR_J, :]
     d = np.linalg.norm(diff, axis=-1)
-    pull = -(1.0 - np.asarray(lengths, dtype=float) / np.maximum(d, _EPS))[..., None] * diff
-    rel_v = v[..., _PAIR_I, :] - v[..., _PAIR_J, :]
+    unit = diff / np.maximum(d, _EPS)[..., None]
+    pull = -(d - np.asarray(lengths, dtype=float))[..., None] * unit
+    axial = np.sum(unit * (v[..., _PAIR_I, :] - v[..., _PAIR_J, :]), axis=-1)[..., None] * unit
     incidence = FINGER_SPRING_INCIDENCE[..., None]  # (7, 5, 1)
-    return pull[..., :, None, :] * incidence, rel_v[..., :, None, :] * incidence
+    return pull[..., :, None, :] * incidence, axial[..., :, None, :] * incidence
 
 
 def stabilisation_spring_terms(
     x: np.ndarray, v: np.ndarray, lengths: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Parts of the stabilisation-spring force (Eq 4.20) per fingertip.
+    """Parts of the stabilisation-spring force (Eq 4.20, without the limits of Eq 4.21).
 
-    Returns (elastic, damping) of shape (..., 5, 3) with f_s_i = ks_i * elastic_i - 2 sqrt(ks_i) * v_i,
-    elastic_i = -(d_i - l_s_i) x_i / d_i and d_i = ||x_i||.
+    Returns (elastic, damping) of shape (..., 5, 3) with
+    f_s_i = ks_i * elastic_i - 2 sqrt(ks_i) * damping_i, elastic_i = -(d_i - l_s_i) u_i,
+    damping_i = (v_i . u_i) u_i, u_i = x_i / d_i, d_i = ||x_i||.
     """
     x = np.asarray(x, dtype=float)
     d = np.linalg.norm(x, axis=-1)
-    scale = -(1.0 - np.asarray(lengths, dtype=float) / np.maximum(d, _EPS))
-    return scale[..., None] * x, np.asarray(v, dtype=float)
+    unit = x / np.maximum(d, _EPS)[..., None]
+    radial = np.sum(unit * np.asarray(v, dtype=float), axis=-1)[..., None] * unit
+    return -(d - np.asarray(lengths, dtype=float))[..., None] * unit, radial
 
 
 # --------------------------------------------------------------------------- spring forces
 
 
 def contact_spring_forces(
-    x: np.ndarray,
-    v: np.ndarray,
-    contacts: np.ndarray,
-    stiffness: np.ndarray,
-    lengths: np.ndarray | float = 0.0,
+    x: np.ndarray, v: np.ndarray, anchors: np.ndarray, stiffness: np.ndarray
 ) -> np.ndarray:
     """Contact-spring forces (Eq 4.12, 4.14, 4.15), critically damped; shape (..., 5, 3).
 
-    ``stiffness`` is the current kc_i(t) per finger (0 for uninvolved fingers), ``lengths`` the
-    current contact-spring length l_vc_i (r_max - r in preshape, 0 in enclose, Eq 4.25).
+    ``stiffness`` is the current kc_i(t) per finger (0 for uninvolved fingers), ``anchors`` the
+    current anchor points (contacts in enclose, preshape points in preshape).
     """
-    elastic, damping = contact_spring_terms(x, v, contacts, lengths)
+    elastic, damping = contact_spring_terms(x, v, anchors)
     k = np.asarray(stiffness, dtype=float)[..., None]
     return k * elastic - 2.0 * np.sqrt(k) * damping
 
@@ -223,10 +231,12 @@ def finger_spring_forces(
     k = np.asarray(stiffness, dtype=float)
     diff = x[..., _PAIR_I, :] - x[..., _PAIR_J, :]
     d = np.linalg.norm(diff, axis=-1)
-    magnitude = k * (1.0 - np.asarray(lengths, dtype=float) / np.maximum(d, _EPS))
-    pair_force = -magnitude[..., None] * diff - (2.0 * np.sqrt(k))[..., None] * (
-        v[..., _PAIR_I, :] - v[..., _PAIR_J, :]
-    )
+    unit = diff / np.maximum(d, _EPS)[..., None]
+    rel_v = v[..., _PAIR_I, :] - v[..., _PAIR_J, :]
+    axial_v = np.sum(unit * rel_v, axis=-1)
+    pair_force = -(
+        k * (d - np.asarray(lengths, dtype=float)) + 2.0 * np.sqrt(k) * axial_v
+    )[..., None] * unit
     return np.einsum("mi,...mc->...ic", FINGER_SPRING_INCIDENCE, pair_force)
 
 
@@ -243,19 +253,43 @@ def stabilisation_spring_forces(
 
     The limit term f_es_i of Eq 4.21 acts only while ||x_i|| is outside [l_min_i, l_max_i]: a
     spring of constant stiffness ``limit_stiffness`` towards the violated limit, plus the
-    stabilisation damping 2 sqrt(ks_i) v_i.
+    stabilisation damping 2 sqrt(ks_i) once more.  All terms act radially (see module doc).
     """
     x = np.asarray(x, dtype=float)
     v = np.asarray(v, dtype=float)
     ks = np.asarray(stiffness, dtype=float)
     d = np.linalg.norm(x, axis=-1)
     clipped = np.clip(d, length_min, length_max)
-    outside = (d != clipped)[..., None]
+    outside = d != clipped
     unit = x / np.maximum(d, _EPS)[..., None]
-    zeta = (2.0 * np.sqrt(ks))[..., None]
-    base = -(ks * (d - np.asarray(lengths, dtype=float)))[..., None] * unit - zeta * v
-    limit = -(limit_stiffness * (d - clipped))[..., None] * unit - outside * zeta * v
-    return base + limit
+    radial_v = np.sum(unit * v, axis=-1)
+    zeta = 2.0 * np.sqrt(ks) * (1.0 + outside)
+    return -(ks * (d - np.asarray(lengths, dtype=float)) + limit_stiffness * (d - clipped) + zeta * radial_v)[..., None] * unit
+
+
+# --------------------------------------------------------------------------- grip geometry
+
+
+def virtual_finger(fingertips: np.ndarray, fingers_involved: np.ndarray) -> np.ndarray:
+    """Position of the virtual finger: mean of the involved non-thumb fingertips, (..., 3)."""
+    f = np.asarray(fingertips, dtype=float)
+    mask = np.asarray(fingers_involved, dtype=bool).copy()
+    mask[THUMB] = False
+    if not mask.any():
+        raise ValueError("the grasp involves no finger besides the thumb")
+    return f[..., mask, :].mean(axis=-2)
+
+
+def grip_aperture(fingertips: np.ndarray, fingers_involved: np.ndarray) -> np.ndarray:
+    """Grip aperture: distance from the thumb to the virtual finger (m), shape (...)."""
+    f = np.asarray(fingertips, dtype=float)
+    return np.linalg.norm(f[..., THUMB, :] - virtual_finger(f, fingers_involved), axis=-1)
+
+
+def grip_centre(fingertips: np.ndarray, fingers_involved: np.ndarray) -> np.ndarray:
+    """Midpoint between the thumb and the virtual finger, (..., 3)."""
+    f = np.asarray(fingertips, dtype=float)
+    return 0.5 * (f[..., THUMB, :] + virtual_finger(f, fingers_involved))
 
 
 # --------------------------------------------------------------------------- parameter object
@@ -298,6 +332,7 @@ class VSGParameters:
     stabilisation_lengths  (5,) stabilisation lengths l_s_i (||x_i(T)||)
     stabilisation_min/max  (5,) limit lengths l_min_s_i < l_max_s_i of Eq 4.21 (embodiment)
     preshape_lengths       (5,) contact-spring length r_max - r during preshape (Eq 4.25)
+    object_centre          (3,) object centre v_m in the hand frame (preshape direction, Eq 7.9)
     t_pre, t_end           end of preshape and of enclose (s), 0 < t_pre < t_end
     ramp_rate              alpha of the stiffness ramp Eq 4.13 (1/s)
     limit_stiffness        ks of the limit springs, Eq 4.21
@@ -314,6 +349,7 @@ class VSGParameters:
     stabilisation_min: np.ndarray
     stabilisation_max: np.ndarray
     preshape_lengths: np.ndarray
+    object_centre: np.ndarray
     t_pre: float
     t_end: float
     ramp_rate: float = 12.0
@@ -322,6 +358,7 @@ class VSGParameters:
     volar: bool = False
     grasp_type: str | None = None
     _kc: np.ndarray = field(init=False, repr=False)
+    _preshape_anchors: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         set_ = lambda name, value: object.__setattr__(self, name, value)  # noqa: E731
@@ -340,6 +377,7 @@ class VSGParameters:
         if np.any(self.stabilisation_min >= self.stabilisation_max):
             raise ValueError("stabilisation_min must be smaller than stabilisation_max for every finger")
         set_("preshape_lengths", _array(self.preshape_lengths, (N_FINGERS,), "preshape_lengths", nonnegative=True))
+        set_("object_centre", _array(self.object_centre, (3,), "object_centre"))
         set_("t_pre", _positive(self.t_pre, "t_pre"))
         set_("t_end", _positive(self.t_end, "t_end"))
         if not self.t_pre < self.t_end:
@@ -357,6 +395,12 @@ class VSGParameters:
         kc = self.contact_scale * contact_spring_constants(self.stiffness, self.fingers_involved)
         kc.setflags(write=False)
         set_("_kc", kc)
+        outward = self.contacts - self.object_centre
+        norm = np.linalg.norm(outward, axis=1, keepdims=True)
+        outward = np.where(norm > _EPS, outward / np.maximum(norm, _EPS), 0.0)
+        anchors = self.contacts + self.preshape_lengths[:, None] * outward
+        anchors.setflags(write=False)
+        set_("_preshape_anchors", anchors)
 
     # ---- derived quantities
     @property
@@ -379,9 +423,15 @@ class VSGParameters:
         ramp, _ = stage_ramp(float(t), self.t_pre, self.ramp_rate)
         return self._kc * ramp
 
-    def contact_lengths(self, t: float) -> np.ndarray:
-        """Contact-spring lengths at VSG time t: r_max - r in preshape, 0 in enclose (§4.3.5)."""
-        return self.preshape_lengths if t < self.t_pre else np.zeros(N_FINGERS)
+    @property
+    def preshape_anchors(self) -> np.ndarray:
+        """Preshape points x_vc_i + l_i n_i, l_i outside each contact, away from the object centre."""
+        return self._preshape_anchors
+
+    def contact_anchors(self, t: float) -> np.ndarray:
+        """Anchor of each contact spring at VSG time t: preshape points before t_pre, the
+        contact points after (§4.3.5, Eq 4.25)."""
+        return self._preshape_anchors if t < self.t_pre else self.contacts
 
     def replace(self, **changes: Any) -> "VSGParameters":
         """A copy with some fields changed (validated again)."""
@@ -403,15 +453,20 @@ class VSGParameters:
         t_pre: float,
         t_end: float,
         contacts: np.ndarray | None = None,
+        object_centre: np.ndarray | None = None,
         **options: Any,
     ) -> "VSGParameters":
         """Build a VSG whose spring lengths come from the final fingertip configuration x(T).
 
         Finger-spring lengths follow Eq 4.18, stabilisation lengths are ||x_i(T)||; the contact
         points default to x(T) (contacts and final fingertips coincide at the grasp, §4.3.1).
+        The object centre defaults to the midpoint between the thumb and the virtual finger
+        (mean of the other involved fingertips) at the grasp, the diameter axis of §8.1.2.
         """
         final = _array(final_configuration, (N_FINGERS, 3), "final_configuration")
         pre = np.broadcast_to(np.asarray(preshape_lengths, dtype=float), (N_FINGERS,))
+        if object_centre is None:
+            object_centre = grip_centre(final if contacts is None else contacts, fingers_involved)
         return cls(
             stiffness=stiffness,
             fingers_involved=fingers_involved,
@@ -421,6 +476,7 @@ class VSGParameters:
             stabilisation_min=stabilisation_min,
             stabilisation_max=stabilisation_max,
             preshape_lengths=pre,
+            object_centre=object_centre,
             t_pre=t_pre,
             t_end=t_end,
             **options,
@@ -469,7 +525,7 @@ class VSGParameters:
 
 _FIELDS = (
     "stiffness", "fingers_involved", "contacts", "finger_lengths", "stabilisation_lengths",
-    "stabilisation_min", "stabilisation_max", "preshape_lengths", "t_pre", "t_end", "ramp_rate",
+    "stabilisation_min", "stabilisation_max", "preshape_lengths", "object_centre", "t_pre", "t_end", "ramp_rate",
     "limit_stiffness", "contact_scale", "volar", "grasp_type",
 )
 
@@ -492,9 +548,7 @@ def vsg_acceleration(
     with the Virtual Contact Strip force of Eq 4.24 for volar grasps.
     """
     if contact is None:
-        contact = contact_spring_forces(
-            x, v, params.contacts, params.contact_stiffness(t), params.contact_lengths(t)
-        )
+        contact = contact_spring_forces(x, v, params.contact_anchors(t), params.contact_stiffness(t))
     acc = (
         finger_spring_forces(x, v, params.finger_constants, params.finger_lengths)
         + contact

@@ -78,10 +78,16 @@ def test_spring_terms_reassemble_the_forces():
     rebuilt = np.einsum("m,tmic->tic", kf, el) - np.einsum("m,tmic->tic", 2 * np.sqrt(kf), dp)
     assert np.allclose(direct, rebuilt)
     kc = p.contact_constants
-    el, dp = vsg.contact_spring_terms(x, v, p.contacts, 0.01)
+    el, dp = vsg.contact_spring_terms(x, v, p.preshape_anchors)
     assert np.allclose(
-        vsg.contact_spring_forces(x, v, p.contacts, kc, 0.01),
+        vsg.contact_spring_forces(x, v, p.preshape_anchors, kc),
         kc[:, None] * el - 2 * np.sqrt(kc)[:, None] * dp,
+    )
+    ks = p.stabilisation_constants
+    el, dp = vsg.stabilisation_spring_terms(x, v, p.stabilisation_lengths)
+    assert np.allclose(
+        vsg.stabilisation_spring_forces(x, v, ks, p.stabilisation_lengths, np.zeros(5), np.full(5, 9.0), 0.0),
+        ks[:, None] * el - 2 * np.sqrt(ks)[:, None] * dp,
     )
     # finger springs are internal forces: they sum to zero over the fingertips
     assert np.allclose(direct.sum(axis=-2), 0.0)
@@ -91,14 +97,16 @@ def test_stabilisation_limits_push_back_inside():
     p = _params()
     x = np.zeros((5, 3))
     x[:, 2] = p.stabilisation_max + 0.01  # every fingertip beyond its maximum reach
+    v = np.zeros((5, 3))
+    v[:, 2] = 0.1  # moving outwards: the limit adds a second radial damper
     f = vsg.stabilisation_spring_forces(
-        x, np.zeros((5, 3)), np.zeros(5), p.stabilisation_lengths, p.stabilisation_min,
-        p.stabilisation_max, p.limit_stiffness,
+        x, v, np.ones(5), x[:, 2], p.stabilisation_min, p.stabilisation_max, p.limit_stiffness,
     )
-    assert np.allclose(f[:, 2], -p.limit_stiffness * 0.01)
+    assert np.allclose(f[:, 2], -p.limit_stiffness * 0.01 - 2 * 2.0 * 0.1)
+    assert np.allclose(f[:, :2], 0.0)
     x[:, 2] = (p.stabilisation_min + p.stabilisation_max) / 2
     f = vsg.stabilisation_spring_forces(
-        x, np.zeros((5, 3)), np.zeros(5), p.stabilisation_lengths, p.stabilisation_min,
+        x, np.zeros((5, 3)), np.zeros(5), x[:, 2], p.stabilisation_min,
         p.stabilisation_max, p.limit_stiffness,
     )
     assert np.allclose(f, 0.0)
@@ -112,8 +120,17 @@ def test_two_stage_stiffness_rises_in_each_stage_and_saturates():
     assert k[0] == 0 and np.all(np.diff(k[pre]) >= 0) and np.all(np.diff(k[enc]) >= 0)
     assert k[pre][-1] == pytest.approx(p.contact_constants[0], rel=1e-3)
     assert k[-1] == pytest.approx(p.contact_constants[0], rel=1e-3)
-    assert np.allclose(p.contact_lengths(0.0), p.preshape_lengths)
-    assert np.allclose(p.contact_lengths(p.t_pre), 0.0)
+    assert np.allclose(p.contact_anchors(0.0), p.preshape_anchors)
+    assert np.allclose(p.contact_anchors(p.t_pre), p.contacts)
+
+
+def test_preshape_anchors_lie_outside_the_contacts_away_from_the_object():
+    p = tx.reference_parameters("tripod")
+    inv = p.fingers_involved
+    out = np.linalg.norm(p.preshape_anchors - p.object_centre, axis=1)
+    inside = np.linalg.norm(p.contacts - p.object_centre, axis=1)
+    assert np.allclose(out[inv] - inside[inv], p.preshape_lengths[inv])
+    assert np.allclose(np.linalg.norm(p.preshape_anchors - p.contacts, axis=1), p.preshape_lengths)
 
 
 def test_uninvolved_fingers_have_zero_contact_stiffness():
@@ -139,7 +156,7 @@ def test_serialisation_round_trip_through_plain_json():
         ({"stiffness": np.ones(10)}, "shape"),
         ({"contacts": np.zeros((4, 3))}, "shape"),
         ({"fingers_involved": [1, 1, 0]}, "fingers_involved"),
-        ({"t_pre": 5.0}, "t_pre"),
+        ({"t_pre": 99.0}, "t_pre"),
         ({"t_end": float("nan")}, "t_end"),
         ({"stabilisation_min": np.full(5, 0.5)}, "stabilisation_min"),
         ({"grasp_type": "power_claw"}, "unknown grasp type"),
