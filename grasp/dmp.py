@@ -55,14 +55,16 @@ class CanonicalSystem:
 
 
 def default_basis(n_basis: int, alpha: float = DEFAULT_ALPHA) -> tuple[np.ndarray, np.ndarray]:
-    """Centres evenly spaced in time (c_i = exp(-alpha i / (n-1))) and widths h_i from the
-    spacing to the neighbour, so that neighbouring Gaussians cross near half height."""
+    """Centres evenly spaced in time (c_i = exp(-alpha i / (n-1))) and widths h_i = 8 / gap_i^2
+    from the spacing to the next centre, so neighbouring Gaussians cross at exp(-2) of their
+    peak: LWR fits each local model on its own, and it fits better with this moderate
+    overlap than with the wide overlap that a global regression prefers."""
     if not isinstance(n_basis, (int, np.integer)) or n_basis < 2:
         raise ValueError(f"n_basis must be an integer >= 2, got {n_basis!r}")
     centres = np.exp(-alpha * np.linspace(0.0, 1.0, n_basis))
     gaps = np.abs(np.diff(centres))
     gaps = np.append(gaps, gaps[-1])
-    widths = 1.0 / gaps**2
+    widths = 8.0 / gaps**2
     return centres, widths
 
 

@@ -30,7 +30,8 @@ import numpy as np
 
 from grasp.coupling import vsg_time_from_phase
 from grasp.dmp import DEFAULT_ALPHA, DMP, QuaternionDMP
-from grasp.vsg import FINGER_SPRING_PAIRS, N_FINGERS, VSGParameters
+from grasp.vcs import VirtualContactStrip
+from grasp.vsg import FINGER_SPRING_PAIRS, N_FINGERS, VSGParameters, stage_ramp
 
 
 def rk4_step(f: Callable[[float, np.ndarray], np.ndarray], t: float, y: np.ndarray, dt: float) -> np.ndarray:
@@ -79,14 +80,14 @@ def _derivative(y, dy, fv, arrays, inputs, ext, buf3, acc):
     """Time derivative of the grasp state.
 
     fv: scalars (tau, alpha, kappa, t_end, t_pre, ramp, limit_k, Kp, Dp, Kq, Dq, has_hand,
-        has_orient, coupling_gain)
+        has_orient, coupling_gain, point_contacts)
     arrays: (contacts, kc, pre_anchor, kf, lf, ks, ls, lmin, lmax, pairs,
              wp, cp, hp, wq, cq, hq)
     inputs: (goal_pos(3), goal_quat(4), coupling_target(3), distance_override(1))
     """
     tau, alpha, kappa, t_end, t_pre, ramp = fv[0], fv[1], fv[2], fv[3], fv[4], fv[5]
     limit_k, Kp, Dp, Kq, Dq = fv[6], fv[7], fv[8], fv[9], fv[10]
-    has_hand, has_orient, cgain = fv[11], fv[12], fv[13]
+    has_hand, has_orient, cgain, point_contacts = fv[11], fv[12], fv[13], fv[14]
     (contacts, kc, pre_anchor, kf, lf, ks, ls, lmin, lmax, pairs, wp, cp, hp, wq, cq, hq) = arrays
     s = y[S]
     dy[S] = -alpha * s / tau
@@ -147,7 +148,7 @@ def _derivative(y, dy, fv, arrays, inputs, ext, buf3, acc):
         vi = y[VF + 3 * i: VF + 3 * i + 3]
         # zero-length contact spring to its anchor (Eq 4.12-4.15, 4.25), isotropic damping
         kct = kc[i] * ramp_value
-        if kct > 0.0:
+        if kct > 0.0 and point_contacts > 0.5:
             anchor = pre_anchor if preshape else contacts
             sc = kct * k2
             zc = 2.0 * math.sqrt(kct) * k1
@@ -256,7 +257,7 @@ class GraspTrajectory:
     fingertip_velocities: np.ndarray
 
     @classmethod
-    def from_states(cls, times: np.ndarray, states: np.ndarray, kappa: float) -> "GraspTrajectory":
+    def from_states(cls, times: np.ndarray, states: np.ndarray) -> "GraspTrajectory":
         return cls(
             times=times,
             phase=states[:, S].copy(),
@@ -287,6 +288,9 @@ class GraspIntegrator:
                    stability of the stiffest spring at this tick)
     coupling_gain  gain of the distance coupling of Eq 7.10 (1/s^2 on the VSG timeline);
                    None switches it off, "default" uses kc_1 (``grasp.coupling``)
+    strip          a Virtual Contact Strip (volar grasps, §4.3.4) that replaces the point
+                   contact springs; its force is evaluated once per control tick from the
+                   state at the tick's start and held during the tick (operator splitting)
     """
 
     def __init__(
@@ -300,6 +304,7 @@ class GraspIntegrator:
         dt: float = 0.01,
         substeps: int | None = None,
         coupling_gain: float | str | None = None,
+        strip: VirtualContactStrip | None = None,
     ) -> None:
         if not isinstance(vsg, VSGParameters):
             raise ValueError("vsg must be a VSGParameters instance")
@@ -314,6 +319,9 @@ class GraspIntegrator:
         self.kappa = self.duration / vsg.t_end
         self.hand = hand
         self.orientation = orientation
+        if strip is not None and not isinstance(strip, VirtualContactStrip):
+            raise ValueError("strip must be a VirtualContactStrip")
+        self.strip = strip
         alphas = {d.alpha for d in (hand, orientation) if d is not None}
         if len(alphas) > 1:
             raise ValueError("hand and orientation DMPs must share one canonical alpha")
@@ -390,6 +398,7 @@ class GraspIntegrator:
             h.stiffness if h else 0.0, h.damping if h else 0.0,
             o.stiffness if o else 0.0, o.damping if o else 0.0,
             1.0 if h else 0.0, 1.0 if o else 0.0, self.coupling_gain,
+            0.0 if self.strip is not None else 1.0,
         ])
 
     def reset(self, fingertips: np.ndarray) -> None:
@@ -463,13 +472,30 @@ class GraspIntegrator:
         return float(vsg_time_from_phase(self.phase, self.vsg.t_end, self.alpha))
 
     # ---- integration
+    def strip_force(self) -> np.ndarray:
+        """Virtual Contact Strip force (5, 3) in m/s^2 at the current state (zero without strip)."""
+        if self.strip is None:
+            return np.zeros((N_FINGERS, 3))
+        ramp, _ = stage_ramp(self.vsg_time, self.vsg.t_pre, self.vsg.ramp_rate)
+        stiffness = self.vsg.contact_constants * ramp / self.kappa**2
+        return self.strip.forces(self.fingertips, self.fingertip_velocities, stiffness)
+
+    def _advance(self, n_ticks: int, ext: np.ndarray, out: np.ndarray) -> None:
+        if self.strip is None:
+            _rk4_ticks(self._state, n_ticks, self.dt, self.substeps, self._fv, self._arrays,
+                       self._inputs, ext, out)
+        else:
+            for k in range(n_ticks):
+                tick_ext = (ext[k] + self.strip_force())[None]
+                _rk4_ticks(self._state, 1, self.dt, self.substeps, self._fv, self._arrays,
+                           self._inputs, tick_ext, out[k:k + 1])
+        self.tick += n_ticks
+
     def step(self, external: np.ndarray | None = None) -> np.ndarray:
         """Advance one control tick; ``external`` (5, 3) m/s^2 acts during this tick.
         Returns the fingertip positions (5, 3) after the tick."""
         ext = np.zeros((1, N_FINGERS, 3)) if external is None else _finite(external, (N_FINGERS, 3), "external")[None]
-        out = np.empty((1, STATE_SIZE))
-        _rk4_ticks(self._state, 1, self.dt, self.substeps, self._fv, self._arrays, self._inputs, ext, out)
-        self.tick += 1
+        self._advance(1, ext, np.empty((1, STATE_SIZE)))
         return self.fingertips
 
     def run(self, n_ticks: int | None = None, external: np.ndarray | None = None) -> GraspTrajectory:
@@ -487,11 +513,9 @@ class GraspIntegrator:
         )
         states = np.empty((n_ticks + 1, STATE_SIZE))
         states[0] = self._state
-        _rk4_ticks(self._state, int(n_ticks), self.dt, self.substeps, self._fv, self._arrays,
-                   self._inputs, np.ascontiguousarray(ext), states[1:])
         times = self.dt * (self.tick + np.arange(n_ticks + 1))
-        self.tick += int(n_ticks)
-        return GraspTrajectory.from_states(times, states, self.kappa)
+        self._advance(int(n_ticks), np.ascontiguousarray(ext), states[1:])
+        return GraspTrajectory.from_states(times, states)
 
 
 def integrate_grasp(
@@ -504,8 +528,9 @@ def integrate_grasp(
     orientation: QuaternionDMP | None = None,
     external: np.ndarray | None = None,
     coupling_gain: float | str | None = None,
+    strip: VirtualContactStrip | None = None,
 ) -> GraspTrajectory:
     """Convenience: a whole grasp from rest at ``fingertips`` over ``duration`` seconds."""
     integrator = GraspIntegrator(vsg, fingertips, duration=duration, dt=dt, hand=hand,
-                                 orientation=orientation, coupling_gain=coupling_gain)
+                                 orientation=orientation, coupling_gain=coupling_gain, strip=strip)
     return integrator.run(external=external)

@@ -21,9 +21,10 @@ timeline (``REFERENCE_T_END``, preshape ending at two thirds, the hand's maximum
 of §8.4.2); execution at another duration is a temporal scaling (``grasp.integrate``).
 
 ``reference_parameters`` builds a full VSG instance for a type from a canonical contact layout on
-its reference object in a reference human hand (hand frame: origin at the palm centre, x the
-palm normal towards the object, y across the hand from the index to the pinkie side, z along
-the middle finger; metres).  It is a deterministic, documented geometry for tests, defaults
+its reference object in a reference human hand (hand frame: origin at the centre of the
+knuckle line, the middle finger's MCP joint, which is the palm body b_s of §4.3.3; x the palm
+normal towards the object, y across the hand from the index to the pinkie side, z along the
+middle finger; metres).  It is a deterministic, documented geometry for tests, defaults
 and benchmarks, not a model of any particular demonstration.
 """
 
@@ -136,27 +137,29 @@ REFERENCE_RAMP_RATE = 6.0
 #: Half the largest thumb-to-finger aperture of the reference hand (r_max of §4.3.5), m.
 REFERENCE_R_MAX = 0.080
 
-#: Reachable fingertip distance from the palm centre of the reference hand (Eq 4.21 limits), m.
-REFERENCE_STABILISATION_MIN = np.array([0.030, 0.035, 0.035, 0.035, 0.035])
-REFERENCE_STABILISATION_MAX = np.array([0.140, 0.175, 0.180, 0.175, 0.170])
+#: Fingertip distance range from the hand-frame origin allowed by the limit springs of Eq 4.21
+#: (m).  Wider than a human hand's reach, so that every reference grasp adapted to the
+#: benchmark's scales (s = 0.5 .. 1.5, objects up to 171 mm) stays inside the limits.
+REFERENCE_STABILISATION_MIN = np.array([0.010, 0.040, 0.040, 0.040, 0.040])
+REFERENCE_STABILISATION_MAX = np.array([0.100, 0.145, 0.145, 0.145, 0.145])
 
 #: Relaxed start posture of the reference hand: fingers lightly flexed, thumb tip near the index
 #: tip (the usual start posture of reach-to-grasp studies), m, hand frame.
 REFERENCE_START = np.array([
-    [0.055, -0.030, 0.070],
-    [0.050, -0.025, 0.095],
-    [0.045, -0.002, 0.100],
-    [0.042, 0.020, 0.095],
-    [0.040, 0.040, 0.085],
+    [0.055, -0.030, 0.025],
+    [0.050, -0.025, 0.050],
+    [0.045, -0.002, 0.055],
+    [0.042, 0.020, 0.050],
+    [0.040, 0.040, 0.040],
 ])
 
 #: Final position of a finger not involved in the grasp: curled towards the palm, m.
 _CURLED = np.array([
-    [0.045, -0.035, 0.040],
-    [0.045, -0.025, 0.060],
-    [0.045, -0.002, 0.062],
-    [0.045, 0.020, 0.058],
-    [0.042, 0.040, 0.052],
+    [0.045, -0.035, -0.005],
+    [0.045, -0.025, 0.015],
+    [0.045, -0.002, 0.017],
+    [0.045, 0.020, 0.013],
+    [0.042, 0.040, 0.007],
 ])
 
 # Per layout: object shape, diameter (m), object centre (hand frame, m), and per finger the
@@ -164,30 +167,30 @@ _CURLED = np.array([
 # y offset as a fraction of the radius).  Sphere contacts are projected onto the surface.
 _LAYOUTS: dict[str, tuple[str, float, tuple[float, float, float], tuple[tuple[float, float], ...]]] = {
     # volar wraps: object against the palm, cylinder axis along y, thumb wraps from -z
-    "heavy_power_wrap": ("cylinder", 0.090, (0.050, 0.010, 0.060),
+    "heavy_power_wrap": ("cylinder", 0.090, (0.050, 0.010, 0.015),
                          ((-2.0, -0.40), (0.75, -0.28), (0.65, 0.0), (0.55, 0.26), (0.45, 0.50))),
-    "medium_precision_wrap": ("cylinder", 0.060, (0.040, 0.010, 0.065),
+    "medium_precision_wrap": ("cylinder", 0.060, (0.040, 0.010, 0.020),
                               ((-2.0, -0.50), (0.95, -0.42), (0.85, 0.0), (0.75, 0.40), (0.65, 0.75))),
-    "adducted_wrap": ("cylinder", 0.050, (0.035, 0.010, 0.070),
+    "adducted_wrap": ("cylinder", 0.050, (0.035, 0.010, 0.025),
                       ((-1.6, -0.90), (1.0, -0.50), (0.9, 0.0), (0.8, 0.48), (0.7, 0.90))),
-    "prismatic_wrap": ("cylinder", 0.114, (0.060, 0.010, 0.050),
+    "prismatic_wrap": ("cylinder", 0.114, (0.060, 0.010, 0.005),
                        ((-1.9, -0.30), (0.75, -0.22), (0.65, 0.0), (0.55, 0.21), (0.45, 0.40))),
-    "circular_power": ("disc", 0.100, (0.055, 0.005, 0.055),
+    "circular_power": ("disc", 0.100, (0.055, 0.005, 0.010),
                        ((-2.0, -0.30), (0.6, -0.35), (0.4, 0.0), (0.2, 0.35), (0.0, 0.60))),
-    "spherical_power": ("sphere", 0.090, (0.050, 0.005, 0.060),
+    "spherical_power": ("sphere", 0.090, (0.050, 0.005, 0.015),
                         ((-2.0, -0.35), (0.7, -0.40), (0.6, 0.0), (0.5, 0.40), (0.35, 0.70))),
     # non-volar precision grasps: object held off the palm by the fingertips
-    "spherical_precision": ("sphere", 0.060, (0.070, 0.000, 0.085),
+    "spherical_precision": ("sphere", 0.060, (0.070, 0.000, 0.000),
                             ((-2.6, -0.30), (0.3, -0.55), (0.2, 0.0), (0.05, 0.50), (-0.2, 0.80))),
-    "circular_disk": ("disc", 0.070, (0.070, 0.000, 0.080),
+    "circular_disk": ("disc", 0.070, (0.070, 0.000, 0.000),
                       ((-2.6, -0.30), (0.3, -0.55), (0.2, 0.0), (0.05, 0.50), (-0.2, 0.80))),
-    "thumb_4_finger": ("box", 0.060, (0.070, 0.005, 0.085),
+    "thumb_4_finger": ("box", 0.060, (0.070, 0.005, 0.005),
                        ((-2.7, -0.20), (0.3, -0.75), (0.3, -0.25), (0.3, 0.25), (0.3, 0.75))),
-    "thumb_3_finger": ("box", 0.055, (0.070, 0.000, 0.088),
+    "thumb_3_finger": ("box", 0.055, (0.070, 0.000, 0.005),
                        ((-2.7, -0.20), (0.3, -0.60), (0.3, 0.0), (0.3, 0.60), (0.0, 0.0))),
-    "tripod": ("sphere", 0.045, (0.070, -0.010, 0.095),
+    "tripod": ("sphere", 0.045, (0.070, -0.010, 0.010),
                ((-2.7, -0.20), (0.35, -0.45), (0.25, 0.45), (0.0, 0.0), (0.0, 0.0))),
-    "pinch": ("box", 0.025, (0.070, -0.020, 0.100),
+    "pinch": ("box", 0.025, (0.070, -0.020, 0.015),
               ((-2.8, -0.10), (0.3, -0.10), (0.0, 0.0), (0.0, 0.0), (0.0, 0.0))),
 }
 
