@@ -1,0 +1,117 @@
+"""Position and quaternion DMPs (thesis §4.4.1): fitting, goal/start/duration changes, quaternions."""
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from grasp.dmp import DMP, QuaternionDMP, basis_features, default_basis, quat_error, quat_log, quat_exp
+
+
+def _demo(duration=1.5, n=151):
+    t = np.linspace(0.0, duration, n)
+    p = t / duration
+    mj = 10 * p**3 - 15 * p**4 + 6 * p**5
+    start, goal = np.array([0.3, -0.2, 0.9]), np.array([0.55, 0.1, 1.05])
+    y = start + (goal - start) * mj[:, None]
+    y[:, 2] += 0.08 * np.sin(np.pi * mj)
+    return t, y
+
+
+def test_lwr_fit_reproduces_the_demonstration():
+    t, y = _demo()
+    dmp = DMP(3, 20).fit(t, y)
+    _, out = dmp.rollout(t[1] - t[0])
+    rmse = np.sqrt(np.mean(np.sum((out - y) ** 2, axis=1)))
+    assert rmse < 0.002
+    assert np.allclose(dmp.start, y[0]) and np.allclose(dmp.goal, y[-1])
+    assert dmp.duration == pytest.approx(1.5)
+
+
+def test_forcing_term_is_eq_4_29_and_weights_can_be_set_from_outside():
+    dmp = DMP(2, 6)
+    assert np.allclose(dmp.forcing(0.5), 0.0)
+    w = np.arange(12, dtype=float).reshape(2, 6)
+    dmp.weights = w
+    s = 0.37
+    psi = np.exp(-dmp.widths * (s - dmp.centres) ** 2)
+    assert np.allclose(dmp.forcing(s), w @ psi * s / psi.sum())
+    assert np.allclose(basis_features(s, dmp.centres, dmp.widths) @ w.T, dmp.forcing(s))
+    other = DMP(2, 6, weights=w, centres=dmp.centres, widths=dmp.widths)
+    assert np.allclose(other.forcing(s), dmp.forcing(s))
+
+
+def test_new_goal_and_start_are_reached():
+    t, y = _demo()
+    dmp = DMP(3, 10).fit(t, y)
+    dmp.set_goal([0.4, 0.3, 1.2])
+    dmp.set_start([0.2, 0.0, 0.8])
+    _, out = dmp.rollout(0.01, duration=3.0)
+    assert np.allclose(out[0], [0.2, 0.0, 0.8])
+    assert np.linalg.norm(out[-1] - [0.4, 0.3, 1.2]) < 1e-3
+
+
+def test_temporal_scaling_traces_the_same_path_slower():
+    t, y = _demo()
+    dmp = DMP(3, 10).fit(t, y)
+    _, fast = dmp.rollout(0.005)
+    dmp.duration = 3.0
+    _, slow = dmp.rollout(0.01)
+    assert np.allclose(fast, slow, atol=1e-6)
+
+
+def test_dmp_rejects_bad_input():
+    with pytest.raises(ValueError):
+        DMP(0)
+    with pytest.raises(ValueError):
+        DMP(3, 1)
+    with pytest.raises(ValueError, match="goal"):
+        DMP(3).set_goal([np.nan, 0, 0])
+    with pytest.raises(ValueError, match="shape"):
+        DMP(3, 5, weights=np.zeros((3, 4)))
+    with pytest.raises(ValueError, match="increase"):
+        DMP(1).fit([0.0, 1.0, 0.5], np.zeros((3, 1)))
+    with pytest.raises(ValueError, match="duration"):
+        DMP(1).duration = -1.0
+    with pytest.raises(ValueError):
+        default_basis(1)
+
+
+def _quat(rotvec):
+    x, y, z, w = Rotation.from_rotvec(rotvec).as_quat()
+    return np.array([w, x, y, z])
+
+
+def test_quaternion_log_exp_round_trip_and_error_is_the_shortest_rotation():
+    for v in ([0.1, -0.2, 0.3], [0.0, 0.0, 3.0], [1e-9, 0.0, 0.0]):
+        q = _quat(np.array(v))
+        assert np.allclose(quat_exp(quat_log(q)), q * np.sign(q[0]))
+    a, b = _quat([0, 0, np.radians(170)]), _quat([0, 0, np.radians(-170)])
+    assert np.allclose(quat_error(b, a), [0, 0, np.radians(20)], atol=1e-9)
+
+
+@pytest.mark.parametrize("yaw_start, yaw_goal", [(170, -170), (-179, 179), (10, 160)])
+def test_quaternion_dmp_keeps_unit_norm_and_reaches_goals_across_180_degrees(yaw_start, yaw_goal):
+    t = np.linspace(0.0, 1.0, 101)
+    yaw = np.radians(yaw_start) + np.radians(20.0) * (10 * t**3 - 15 * t**4 + 6 * t**5)
+    demo = np.array([_quat([0.1 * np.sin(3 * ti), 0.0, a]) for ti, a in zip(t, yaw)])
+    dmp = QuaternionDMP(10).fit(t, demo)
+    goal = _quat([0.0, 0.0, np.radians(yaw_goal)])
+    dmp.set_goal(goal)
+    dmp.set_start(_quat([0.0, 0.0, np.radians(yaw_start)]))
+    _, q = dmp.rollout(0.01, duration=2.5)
+    assert np.allclose(np.linalg.norm(q, axis=1), 1.0, atol=1e-12)
+    assert np.linalg.norm(quat_error(goal, q[-1])) < np.radians(0.5)
+    # no unwinding the long way round: the angle to the goal never exceeds the start's by much
+    angles = np.linalg.norm(quat_error(goal, q), axis=1)
+    assert angles.max() < angles[0] + np.radians(25)
+
+
+def test_quaternion_dmp_reproduces_its_demonstration():
+    t = np.linspace(0.0, 1.0, 101)
+    mj = 10 * t**3 - 15 * t**4 + 6 * t**5  # at rest at both ends, as the fit assumes
+    rv = np.stack([0.5 * np.sin(np.pi * mj), 0.8 * mj, -0.3 * mj], axis=1)
+    demo = np.array([_quat(v) for v in rv])
+    dmp = QuaternionDMP(20).fit(t, demo)
+    _, q = dmp.rollout(0.01)
+    err = np.linalg.norm(quat_error(demo, q), axis=1)
+    assert err.max() < np.radians(2.0)
