@@ -31,7 +31,7 @@ import numpy as np
 from grasp.coupling import vsg_time_from_phase
 from grasp.dmp import DEFAULT_ALPHA, DMP, QuaternionDMP
 from grasp.vcs import VirtualContactStrip
-from grasp.vsg import FINGER_SPRING_PAIRS, N_FINGERS, VSGParameters, stage_ramp
+from grasp.vsg import FINGER_SPRING_PAIRS, N_FINGERS, VSGParameters
 
 
 def rk4_step(f: Callable[[float, np.ndarray], np.ndarray], t: float, y: np.ndarray, dt: float) -> np.ndarray:
@@ -80,7 +80,7 @@ def _derivative(y, dy, fv, arrays, inputs, ext, buf3, acc):
     """Time derivative of the grasp state.
 
     fv: scalars (tau, alpha, kappa, t_end, t_pre, ramp, limit_k, Kp, Dp, Kq, Dq, has_hand,
-        has_orient, coupling_gain, point_contacts)
+        has_orient, coupling_gain, point_contacts, preshape_ramp)
     arrays: (contacts, kc, pre_anchor, kf, lf, ks, ls, lmin, lmax, pairs,
              wp, cp, hp, wq, cq, hq)
     inputs: (goal_pos(3), goal_quat(4), coupling_target(3), distance_override(1))
@@ -88,6 +88,7 @@ def _derivative(y, dy, fv, arrays, inputs, ext, buf3, acc):
     tau, alpha, kappa, t_end, t_pre, ramp = fv[0], fv[1], fv[2], fv[3], fv[4], fv[5]
     limit_k, Kp, Dp, Kq, Dq = fv[6], fv[7], fv[8], fv[9], fv[10]
     has_hand, has_orient, cgain, point_contacts = fv[11], fv[12], fv[13], fv[14]
+    preshape_ramp = fv[15]
     (contacts, kc, pre_anchor, kf, lf, ks, ls, lmin, lmax, pairs, wp, cp, hp, wq, cq, hq) = arrays
     s = y[S]
     dy[S] = -alpha * s / tau
@@ -127,7 +128,7 @@ def _derivative(y, dy, fv, arrays, inputs, ext, buf3, acc):
     u = -t_end * math.log(max(s, 1e-300)) / alpha  # VSG reference time from the phase (Eq 4.31)
     preshape = u < t_pre
     e = u if preshape else u - t_pre
-    ae = ramp * max(e, 0.0)
+    ae = (preshape_ramp if preshape else ramp) * max(e, 0.0)
     ramp_value = 1.0 - (1.0 + ae + 0.5 * ae * ae) * math.exp(-ae)
     k2 = 1.0 / (kappa * kappa)
     k1 = 1.0 / kappa
@@ -398,7 +399,7 @@ class GraspIntegrator:
             h.stiffness if h else 0.0, h.damping if h else 0.0,
             o.stiffness if o else 0.0, o.damping if o else 0.0,
             1.0 if h else 0.0, 1.0 if o else 0.0, self.coupling_gain,
-            0.0 if self.strip is not None else 1.0,
+            0.0 if self.strip is not None else 1.0, p.preshape_ramp_rate,
         ])
 
     def reset(self, fingertips: np.ndarray) -> None:
@@ -476,8 +477,7 @@ class GraspIntegrator:
         """Virtual Contact Strip force (5, 3) in m/s^2 at the current state (zero without strip)."""
         if self.strip is None:
             return np.zeros((N_FINGERS, 3))
-        ramp, _ = stage_ramp(self.vsg_time, self.vsg.t_pre, self.vsg.ramp_rate)
-        stiffness = self.vsg.contact_constants * ramp / self.kappa**2
+        stiffness = self.vsg.contact_stiffness(self.vsg_time) / self.kappa**2
         return self.strip.forces(self.fingertips, self.fingertip_velocities, stiffness)
 
     def _advance(self, n_ticks: int, ext: np.ndarray, out: np.ndarray) -> None:

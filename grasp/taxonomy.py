@@ -17,8 +17,16 @@ thumb constants exceed the virtual finger's in 20 of 24 comparisons, as the text
 generally do.  "1,00" in the circular-disk row is read as 1.00.
 
 Time unit.  Table 8.2 gives no time unit.  The constants are paired here with a reference
-timeline (``REFERENCE_T_END``, preshape ending at two thirds, the hand's maximum aperture point
-of §8.4.2); execution at another duration is a temporal scaling (``grasp.integrate``).
+timeline of 8 time units (``REFERENCE_T_END``, preshape ending at two thirds, where §8.4.2 puts
+the maximum aperture): the slowest mode of the Table 8.2 systems decays at about 2/s, and 8 s
+is the shortest round timeline on which every set settles onto its contacts (< 1 mm) by T_end.
+Executing over another duration is a temporal scaling (``grasp.integrate``): a 2 s grasp runs
+the same motion four times faster.  The stiffness ramp (Eq 4.13) converges to 99 % at the end
+of preshape and within the first third of enclose (§4.3.5: "the end of each grasp stage is
+reached once kvc(t) converged to the saturated value").
+
+Preshape length.  l = r_max - r (§4.3.5) with r the reference object's radius and r_max = 80 mm,
+half the largest thumb-to-finger aperture of an adult hand (about 160 mm).
 
 ``reference_parameters`` builds a full VSG instance for a type from a canonical contact layout on
 its reference object in a reference human hand (hand frame: origin at the centre of the
@@ -131,8 +139,10 @@ def reference_stiffness(type_id: str) -> np.ndarray:
 #: Reference timeline paired with the Table 8.2 constants (s); preshape ends at 2/3 of it.
 REFERENCE_T_END = 8.0
 REFERENCE_T_PRE = 16.0 / 3.0
-#: Stiffness ramp rate alpha of Eq 4.13 on that timeline (1/s).
+#: Stiffness ramp rate alpha of Eq 4.13 on that timeline (1/s): in enclose, and in preshape
+#: the rate at which the ramp reaches 99 % (1 - 43.3 exp(-8.4)) exactly at T_pre.
 REFERENCE_RAMP_RATE = 6.0
+REFERENCE_PRESHAPE_RAMP_RATE = 8.4 / REFERENCE_T_PRE
 
 #: Half the largest thumb-to-finger aperture of the reference hand (r_max of §4.3.5), m.
 REFERENCE_R_MAX = 0.080
@@ -245,6 +255,7 @@ def reference_parameters(type_id: str) -> VSGParameters:
         t_pre=REFERENCE_T_PRE,
         t_end=REFERENCE_T_END,
         ramp_rate=REFERENCE_RAMP_RATE,
+        preshape_ramp_rate=REFERENCE_PRESHAPE_RAMP_RATE,
         volar=g.volar,
         grasp_type=type_id,
     )

@@ -137,18 +137,6 @@ def stiffness_ramp(elapsed: np.ndarray | float, ramp_rate: float) -> np.ndarray:
     return 1.0 - (1.0 + ae + 0.5 * ae * ae) * np.exp(-ae)
 
 
-def stage_ramp(t: float, t_pre: float, ramp_rate: float) -> tuple[float, bool]:
-    """Ramp value of the two-stage stiffness of Eq 4.25 at time t and whether t is in preshape.
-
-    Preshape is 0 <= t < t_pre (ramp over t), enclose is t >= t_pre (ramp over t - t_pre).
-    Scalar fast path (math, not numpy) for the integrator.
-    """
-    preshape = t < t_pre
-    e = t if preshape else t - t_pre
-    ae = ramp_rate * max(e, 0.0)
-    return 1.0 - (1.0 + ae + 0.5 * ae * ae) * math.exp(-ae), preshape
-
-
 # --------------------------------------------------------------------------- spring terms
 
 
@@ -334,7 +322,10 @@ class VSGParameters:
     preshape_lengths       (5,) contact-spring length r_max - r during preshape (Eq 4.25)
     object_centre          (3,) object centre v_m in the hand frame (preshape direction, Eq 7.9)
     t_pre, t_end           end of preshape and of enclose (s), 0 < t_pre < t_end
-    ramp_rate              alpha of the stiffness ramp Eq 4.13 (1/s)
+    ramp_rate              alpha of the stiffness ramp Eq 4.13 in enclose (1/s)
+    preshape_ramp_rate     alpha in preshape (1/s); None: the same as ``ramp_rate``.  §4.3.5:
+                           "the end of each grasp stage is reached once kvc(t) converged", so
+                           a longer stage may ramp more slowly
     limit_stiffness        ks of the limit springs, Eq 4.21
     contact_scale          factor on the contact stiffness (sc = u s after §8.4.2; 1 = as learned)
     volar                  the grasp uses palm contact (Virtual Contact Strip, §4.3.4)
@@ -353,6 +344,7 @@ class VSGParameters:
     t_pre: float
     t_end: float
     ramp_rate: float = 12.0
+    preshape_ramp_rate: float | None = None
     limit_stiffness: float = 200.0
     contact_scale: float = 1.0
     volar: bool = False
@@ -383,6 +375,8 @@ class VSGParameters:
         if not self.t_pre < self.t_end:
             raise ValueError(f"t_pre ({self.t_pre}) must be smaller than t_end ({self.t_end})")
         set_("ramp_rate", _positive(self.ramp_rate, "ramp_rate"))
+        set_("preshape_ramp_rate", self.ramp_rate if self.preshape_ramp_rate is None
+             else _positive(self.preshape_ramp_rate, "preshape_ramp_rate"))
         set_("limit_stiffness", _positive(self.limit_stiffness, "limit_stiffness", allow_zero=True))
         set_("contact_scale", _positive(self.contact_scale, "contact_scale"))
         if not isinstance(self.volar, (bool, np.bool_)):
@@ -418,20 +412,26 @@ class VSGParameters:
         """The 7 finger-spring constants k12 .. k45."""
         return finger_spring_stiffness(self.stiffness)
 
-    def contact_stiffness(self, t: float) -> np.ndarray:
-        """kc_i(t) of Eq 4.25 (per finger) at VSG time t (s)."""
-        ramp, _ = stage_ramp(float(t), self.t_pre, self.ramp_rate)
-        return self._kc * ramp
+    def contact_stiffness(self, t: np.ndarray | float) -> np.ndarray:
+        """kc_i(t) of Eq 4.25 per finger at VSG time(s) t (s); shape t.shape + (5,)."""
+        t = np.asarray(t, dtype=float)
+        ramp = np.where(
+            t < self.t_pre,
+            stiffness_ramp(t, self.preshape_ramp_rate),
+            stiffness_ramp(t - self.t_pre, self.ramp_rate),
+        )
+        return ramp[..., None] * self._kc
 
     @property
     def preshape_anchors(self) -> np.ndarray:
         """Preshape points x_vc_i + l_i n_i, l_i outside each contact, away from the object centre."""
         return self._preshape_anchors
 
-    def contact_anchors(self, t: float) -> np.ndarray:
-        """Anchor of each contact spring at VSG time t: preshape points before t_pre, the
-        contact points after (§4.3.5, Eq 4.25)."""
-        return self._preshape_anchors if t < self.t_pre else self.contacts
+    def contact_anchors(self, t: np.ndarray | float) -> np.ndarray:
+        """Anchor of each contact spring at VSG time(s) t: preshape points before t_pre, the
+        contact points after (§4.3.5, Eq 4.25); shape t.shape + (5, 3)."""
+        pre = (np.asarray(t, dtype=float) < self.t_pre)[..., None, None]
+        return np.where(pre, self._preshape_anchors, self.contacts)
 
     def replace(self, **changes: Any) -> "VSGParameters":
         """A copy with some fields changed (validated again)."""
@@ -525,7 +525,7 @@ class VSGParameters:
 
 _FIELDS = (
     "stiffness", "fingers_involved", "contacts", "finger_lengths", "stabilisation_lengths",
-    "stabilisation_min", "stabilisation_max", "preshape_lengths", "object_centre", "t_pre", "t_end", "ramp_rate",
+    "stabilisation_min", "stabilisation_max", "preshape_lengths", "object_centre", "t_pre", "t_end", "ramp_rate", "preshape_ramp_rate",
     "limit_stiffness", "contact_scale", "volar", "grasp_type",
 )
 

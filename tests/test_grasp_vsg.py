@@ -118,8 +118,11 @@ def test_two_stage_stiffness_rises_in_each_stage_and_saturates():
     k = np.array([p.contact_stiffness(t)[0] for t in ts])
     pre, enc = ts < p.t_pre, ts >= p.t_pre
     assert k[0] == 0 and np.all(np.diff(k[pre]) >= 0) and np.all(np.diff(k[enc]) >= 0)
-    assert k[pre][-1] == pytest.approx(p.contact_constants[0], rel=1e-3)
+    # the reference preshape ramp reaches 99 % at T_pre, the enclose ramp saturates
+    assert k[pre][-1] == pytest.approx(p.contact_constants[0], rel=0.011)
     assert k[-1] == pytest.approx(p.contact_constants[0], rel=1e-3)
+    assert np.allclose(p.contact_stiffness(ts), k[:, None] * p.contact_constants / p.contact_constants[0])
+    assert p.contact_anchors(ts).shape == (301, 5, 3)
     assert np.allclose(p.contact_anchors(0.0), p.preshape_anchors)
     assert np.allclose(p.contact_anchors(p.t_pre), p.contacts)
 
@@ -131,6 +134,15 @@ def test_preshape_anchors_lie_outside_the_contacts_away_from_the_object():
     inside = np.linalg.norm(p.contacts - p.object_centre, axis=1)
     assert np.allclose(out[inv] - inside[inv], p.preshape_lengths[inv])
     assert np.allclose(np.linalg.norm(p.preshape_anchors - p.contacts, axis=1), p.preshape_lengths)
+
+
+def test_preshape_ramp_rate_defaults_to_the_enclose_rate():
+    p = _params(preshape_ramp_rate=None, ramp_rate=3.0)
+    assert p.preshape_ramp_rate == 3.0
+    q = _params(preshape_ramp_rate=1.0, ramp_rate=3.0)
+    kc = q.contact_constants
+    assert np.allclose(q.contact_stiffness(q.t_pre / 2), kc * vsg.stiffness_ramp(q.t_pre / 2, 1.0))
+    assert np.allclose(q.contact_stiffness(q.t_pre + 0.5), kc * vsg.stiffness_ramp(0.5, 3.0))
 
 
 def test_uninvolved_fingers_have_zero_contact_stiffness():
