@@ -170,6 +170,26 @@ class _ForcingTerm:
         """f(s) of Eq 4.29, shape (..., D)."""
         return basis_features(s, self.centres, self.widths) @ self.weights.T
 
+    def to_dict(self) -> dict:
+        """Plain-JSON representation; ``from_dict`` of the same class rebuilds it."""
+        return {
+            "kind": self.KIND, "weights": self.weights.tolist(), "centres": self.centres.tolist(),
+            "widths": self.widths.tolist(), "alpha": self.alpha, "stiffness": self.stiffness,
+            "damping": self.damping, "start": self.start.tolist(), "goal": self.goal.tolist(),
+            "duration": self.duration,
+        }
+
+    @classmethod
+    def from_dict(cls, data: dict):
+        if not isinstance(data, dict) or data.get("kind") != cls.KIND:
+            raise ValueError(f"not a {cls.KIND} DMP: {str(data)[:80]}")
+        try:
+            weights = np.array(data["weights"], dtype=float)
+            return cls._build(weights, {k: data[k] for k in (
+                "centres", "widths", "alpha", "stiffness", "damping", "start", "goal", "duration")})
+        except (KeyError, TypeError, IndexError) as exc:
+            raise ValueError(f"{cls.KIND} DMP: missing or malformed field ({exc})") from None
+
 
 class DMP(_ForcingTerm):
     """Discrete position DMP (Eq 4.27-4.30) for ``n_dims`` coordinates.
@@ -177,6 +197,14 @@ class DMP(_ForcingTerm):
     ``start`` and ``goal`` (D,) and ``duration`` (tau, s) can be changed at any time; ``weights``
     (D, n_basis) is the forcing term, set by ``fit`` (LWR) or from outside.
     """
+
+    KIND = "position"
+
+    @classmethod
+    def _build(cls, weights: np.ndarray, fields: dict) -> "DMP":
+        if weights.ndim != 2:
+            raise ValueError("weights must be a (D, n_basis) array")
+        return cls(weights.shape[0], weights.shape[1], weights=weights, **fields)
 
     def __init__(
         self,
@@ -320,6 +348,13 @@ class QuaternionDMP(_ForcingTerm):
     """
 
     n_dims = 3
+    KIND = "quaternion"
+
+    @classmethod
+    def _build(cls, weights: np.ndarray, fields: dict) -> "QuaternionDMP":
+        if weights.ndim != 2:
+            raise ValueError("weights must be a (3, n_basis) array")
+        return cls(weights.shape[1], weights=weights, **fields)
 
     def __init__(
         self,

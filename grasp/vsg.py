@@ -41,9 +41,11 @@ Readings of the thesis text that the equations leave open (documented once, here
 * Eq 4.13/4.25 print the ramp argument as (T - t), which would make the stiffness *fall* to 0
   at the stage end; the text says it rises monotonically and saturates at kc_i, which holds
   for the time elapsed in the stage.  We use the elapsed time: t - T0 in preshape,
-  t - T_pre in enclose (the ramp restarts at T_pre together with the length switch to 0).
-* Table 8.2's four scalar columns are read in the order of the parameter vector k of §4.3.5:
-  (kc1, kcvf, ks1, ksvf); see ``grasp.taxonomy``.
+  t - T_pre in enclose (the ramp restarts at T_pre, when the anchor moves to the contact).
+  Each stage may have its own ramp rate (``preshape_ramp_rate``), since §4.3.5 ends a stage
+  when its ramp has converged.
+* Table 8.2's four scalar columns are read in the printed header order (kc1, ks1, kcvf, ksvf);
+  the reasoning is in ``grasp.taxonomy``.
 """
 
 from __future__ import annotations
@@ -315,7 +317,8 @@ class VSGParameters:
     stiffness              k = (k12, k13, k14, k15, k23, k34, k45, kc1, kcvf, ks1, ksvf), §4.3.5
     fingers_involved       (5,) bool; uninvolved fingers get contact stiffness 0 (§4.3.1)
     contacts               (5, 3) contact points x_vc (final grasp configuration); for an
-                           uninvolved finger its final fingertip position (unused: kc = 0)
+                           uninvolved finger its final fingertip position (no contact spring,
+                           kc = 0, but its spring lengths follow it in ``grasp.adapt``)
     finger_lengths         (7,) finger-spring lengths l_ij (Eq 4.18)
     stabilisation_lengths  (5,) stabilisation lengths l_s_i (||x_i(T)||)
     stabilisation_min/max  (5,) limit lengths l_min_s_i < l_max_s_i of Eq 4.21 (embodiment)

@@ -115,3 +115,22 @@ def test_quaternion_dmp_reproduces_its_demonstration():
     _, q = dmp.rollout(0.01)
     err = np.linalg.norm(quat_error(demo, q), axis=1)
     assert err.max() < np.radians(2.0)
+
+
+def test_dmps_round_trip_through_plain_json():
+    import json
+
+    t, y = _demo()
+    dmp = DMP(3, 10).fit(t, y)
+    back = DMP.from_dict(json.loads(json.dumps(dmp.to_dict())))
+    assert np.allclose(back.rollout(0.01)[1], dmp.rollout(0.01)[1])
+    q = QuaternionDMP(8, goal=[0.0, 0.0, 1.0, 0.0])
+    q.weights[:] = 0.3
+    q2 = QuaternionDMP.from_dict(json.loads(json.dumps(q.to_dict())))
+    assert np.allclose(q2.weights, q.weights) and np.allclose(q2.goal, q.goal)
+    with pytest.raises(ValueError, match="not a quaternion"):
+        QuaternionDMP.from_dict(dmp.to_dict())
+    bad = dmp.to_dict()
+    del bad["goal"]
+    with pytest.raises(ValueError, match="missing"):
+        DMP.from_dict(bad)
