@@ -544,7 +544,8 @@ def vsg_acceleration(
     external: np.ndarray | None = None,
     contact: np.ndarray | None = None,
 ) -> np.ndarray:
-    """Total fingertip acceleration of Eq 4.26 at VSG time t (s); x, v of shape (5, 3).
+    """Total fingertip acceleration of Eq 4.26 at VSG time t (s); x, v of shape (5, 3), or
+    (T, 5, 3) with t of shape (T,) for all frames of a trajectory at once.
 
     x''_i = x''_f_i (finger springs) + x''_c_i (contact springs) + x''_s_i (stabilisation)
     + f_e_i (``external``, (5, 3) or None).  ``contact`` replaces the contact-spring term, e.g.

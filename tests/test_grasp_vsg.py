@@ -187,3 +187,14 @@ def test_from_dict_rejects_unknown_keys_and_bad_json():
         vsg.VSGParameters.from_dict(d)
     with pytest.raises(ValueError, match="JSON"):
         vsg.VSGParameters.from_json("{not json")
+
+
+def test_vsg_acceleration_evaluates_all_frames_of_a_demonstration_at_once():
+    p = tx.reference_parameters("spherical_precision")
+    rng = np.random.default_rng(3)
+    x = p.contacts + rng.normal(0, 0.01, (40, 5, 3))
+    v = rng.normal(0, 0.05, (40, 5, 3))
+    t = np.linspace(0.0, p.t_end, 40)
+    batch = vsg.vsg_acceleration(x, v, t, p)
+    single = np.array([vsg.vsg_acceleration(x[k], v[k], t[k], p) for k in range(40)])
+    assert batch.shape == (40, 5, 3) and np.allclose(batch, single)
