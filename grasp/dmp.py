@@ -431,3 +431,127 @@ class QuaternionDMP(_ForcingTerm):
             state[1:5] /= np.linalg.norm(state[1:5])
             out[k + 1] = state[1:5]
         return dt * np.arange(n + 1), out
+
+
+# --------------------------------------------------------------------------- rhythmic DMP
+
+
+class RhythmicDMP:
+    """Periodic DMP with a transient (thesis Appendix B, Eq B.4-B.11; Ernesti et al. 2012).
+
+    Canonical system (Eq B.4) on the phase plane, tau_p = T_p / (2 pi):
+        tau_p phi' = 1,   tau_p r' = eta (a - r)          (alpha = 1, beta = 0 in Eq B.4)
+    so r rises from ``r0`` to the limit-cycle radius a (with the default eta = 0.5 it reaches
+    95 % of a after about one period, the length of a typical transient).  Transformation
+    system (Eq B.5, B.6):
+        tau_p v' = K (g - x) - D v + f(phi, r),   tau_p x' = v
+    around the anchor g.  The forcing term (Eq B.7) mixes M transient basis functions of r,
+    faded out on the limit cycle by 1 - b(r), and N periodic basis functions of phi, faded in
+    by b(r) = exp(-upsilon (r - a)^2) (Eq B.10/B.11 as the text describes them: the transient
+    part vanishes close to the limit cycle, the periodic part away from it):
+        f = (sum_j (1 - b) psi_j(r) w_t,j + sum_i b phi_i(phi) w_p,i) / (sum_j (1 - b) psi_j + sum_i b phi_i)
+    The periodic basis is the von Mises form exp(h (cos(phi - c_i) - 1)), smooth across 2 pi
+    (Eq B.3's Gaussian of mod(phi, 2 pi) has a seam there).  Weights are fitted by linear
+    least squares on one demonstration.
+    """
+
+    def __init__(
+        self,
+        n_dims: int,
+        period: float,
+        n_periodic: int = 20,
+        n_transient: int = 10,
+        *,
+        stiffness: float = DEFAULT_STIFFNESS,
+        damping: float | None = None,
+        eta: float = 0.5,
+        radius: float = 1.0,
+        r0: float = 0.0,
+        fade: float = 10.0,
+        anchor: np.ndarray | None = None,
+    ) -> None:
+        if not isinstance(n_dims, (int, np.integer)) or n_dims < 1:
+            raise ValueError(f"n_dims must be a positive integer, got {n_dims!r}")
+        for name, value in (("period", period), ("eta", eta), ("radius", radius), ("fade", fade),
+                            ("stiffness", stiffness)):
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be a positive finite number, got {value!r}")
+        if not (0 <= r0 < radius):
+            raise ValueError("r0 must lie in [0, radius)")
+        if n_periodic < 2 or n_transient < 2:
+            raise ValueError("need at least two periodic and two transient basis functions")
+        self.n_dims = int(n_dims)
+        self.period = float(period)
+        self.stiffness = float(stiffness)
+        self.damping = 2.0 * math.sqrt(self.stiffness) if damping is None else float(damping)
+        self.eta, self.radius, self.r0, self.fade = float(eta), float(radius), float(r0), float(fade)
+        self.periodic_centres = np.linspace(0.0, 2 * np.pi, n_periodic, endpoint=False)
+        self.periodic_width = 2.5 * n_periodic / (2 * np.pi)  # von Mises concentration
+        self.transient_centres = np.linspace(r0, radius, n_transient)
+        gap = (radius - r0) / (n_transient - 1)
+        self.transient_width = 1.0 / gap**2
+        self.weights = np.zeros((self.n_dims, n_transient + n_periodic))
+        self.anchor = np.zeros(self.n_dims) if anchor is None else _check_array(anchor, (self.n_dims,), "anchor")
+
+    @property
+    def tau(self) -> float:
+        """tau_p = T_p / (2 pi)."""
+        return self.period / (2 * np.pi)
+
+    def canonical(self, t: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
+        """(phi(t), r(t)) of Eq B.4 from phi(0) = 0, r(0) = r0."""
+        t = np.asarray(t, dtype=float)
+        r = self.radius - (self.radius - self.r0) * np.exp(-self.eta * t / self.tau)
+        return t / self.tau, r
+
+    def features(self, phi: np.ndarray | float, r: np.ndarray | float) -> np.ndarray:
+        """Normalised faded basis of Eq B.7, shape (..., n_transient + n_periodic)."""
+        phi = np.asarray(phi, dtype=float)[..., None]
+        r = np.asarray(r, dtype=float)[..., None]
+        b = np.exp(-self.fade * (r - self.radius) ** 2)
+        transient = (1.0 - b) * np.exp(-self.transient_width * (r - self.transient_centres) ** 2)
+        periodic = b * np.exp(self.periodic_width * (np.cos(phi - self.periodic_centres) - 1.0))
+        basis = np.concatenate([transient, periodic], axis=-1)
+        return basis / np.maximum(basis.sum(axis=-1, keepdims=True), 1e-300)
+
+    def forcing(self, phi: np.ndarray | float, r: np.ndarray | float) -> np.ndarray:
+        return self.features(phi, r) @ self.weights.T
+
+    def fit(self, times: np.ndarray, positions: np.ndarray, anchor: np.ndarray | None = None) -> "RhythmicDMP":
+        """Fit the weights to a demonstration that starts at rest, blends into the periodic
+        pattern and ends on it; the anchor defaults to the mean over the last period."""
+        t, y = _check_trajectory(times, positions, self.n_dims, "demonstration")
+        if t[-1] < self.period:
+            raise ValueError("the demonstration must cover at least one period")
+        last = t >= t[-1] - self.period
+        self.anchor = y[last].mean(axis=0) if anchor is None else _check_array(anchor, (self.n_dims,), "anchor")
+        xd = np.gradient(y, t, axis=0)
+        xdd = np.gradient(xd, t, axis=0)
+        tau = self.tau
+        targets = tau * tau * xdd - self.stiffness * (self.anchor - y) + self.damping * tau * xd
+        phi, r = self.canonical(t)
+        features = self.features(phi, r)
+        ridge = 1e-8 * np.eye(features.shape[1])
+        self.weights = np.linalg.solve(features.T @ features + ridge, features.T @ targets).T
+        return self
+
+    def rollout(self, start: np.ndarray, dt: float, duration: float) -> tuple[np.ndarray, np.ndarray]:
+        """Integrate from ``start`` at rest with fixed-step RK4; returns (times, positions)."""
+        from grasp.integrate import rk4_step
+
+        x0 = _check_array(start, (self.n_dims,), "start")
+        n = int(round(duration / dt))
+        d, tau = self.n_dims, self.tau
+        state = np.concatenate([[0.0, self.r0], x0, np.zeros(d)])
+        out = np.empty((n + 1, d))
+        out[0] = x0
+
+        def derivative(_t: float, z: np.ndarray) -> np.ndarray:
+            phi, r, x, v = z[0], z[1], z[2:2 + d], z[2 + d:]
+            acc = (self.stiffness * (self.anchor - x) - self.damping * v + self.forcing(phi, r)) / tau
+            return np.concatenate([[1.0 / tau, self.eta * (self.radius - r) / tau], v / tau, acc])
+
+        for k in range(n):
+            state = rk4_step(derivative, k * dt, state, dt)
+            out[k + 1] = state[2:2 + d]
+        return dt * np.arange(n + 1), out

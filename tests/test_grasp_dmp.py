@@ -134,3 +134,44 @@ def test_dmps_round_trip_through_plain_json():
     del bad["goal"]
     with pytest.raises(ValueError, match="missing"):
         DMP.from_dict(bad)
+
+
+def _wiping(duration=4.0, period=1.0, dt=0.01):
+    """A reach from rest into a circular wiping pattern around (0.5, 0.2)."""
+    t = np.arange(0.0, duration + 1e-9, dt)
+    blend = np.clip(t / period, 0.0, 1.0)
+    blend = 10 * blend**3 - 15 * blend**4 + 6 * blend**5
+    centre = np.array([0.5, 0.2])
+    circle = 0.05 * np.stack([np.cos(2 * np.pi * t / period) - 1.0, np.sin(2 * np.pi * t / period)], axis=1)
+    start = np.array([0.3, 0.0])
+    return t, start + (centre - start) * blend[:, None] + blend[:, None] * circle
+
+
+def test_rhythmic_dmp_learns_the_transient_and_the_limit_cycle():
+    from grasp.dmp import RhythmicDMP
+
+    t, y = _wiping()
+    dmp = RhythmicDMP(2, period=1.0).fit(t, y)
+    _, out = dmp.rollout(y[0], 0.01, duration=8.0)
+    n = len(t)
+    assert np.sqrt(np.mean(np.sum((out[:n] - y) ** 2, axis=1))) < 0.002
+    # after the demonstration it keeps repeating the cycle
+    late = out[-201:]
+    assert np.allclose(late[:101], late[100:], atol=0.002)
+    assert np.ptp(late[:, 0]) > 0.08  # still oscillating with the 100 mm wide circle
+    # a new anchor moves the pattern
+    dmp.anchor = dmp.anchor + [0.1, 0.0]
+    _, moved = dmp.rollout(y[0], 0.01, duration=8.0)
+    assert np.allclose(moved[-101:].mean(axis=0), late[-101:].mean(axis=0) + [0.1, 0.0], atol=0.003)
+
+
+def test_rhythmic_dmp_rejects_bad_input():
+    from grasp.dmp import RhythmicDMP
+
+    with pytest.raises(ValueError):
+        RhythmicDMP(2, period=0.0)
+    with pytest.raises(ValueError):
+        RhythmicDMP(2, period=1.0, r0=2.0)
+    t, y = _wiping(duration=0.5)
+    with pytest.raises(ValueError, match="period"):
+        RhythmicDMP(2, period=1.0).fit(t, y)
