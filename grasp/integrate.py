@@ -292,6 +292,10 @@ class GraspIntegrator:
     strip          a Virtual Contact Strip (volar grasps, §4.3.4) that replaces the point
                    contact springs; its force is evaluated once per control tick from the
                    state at the tick's start and held during the tick (operator splitting)
+
+    The VSG parameters and the DMP weights are read once, here; goals change through
+    ``set_hand_goal`` and the measured hand-object distance through
+    ``set_hand_object_distance``, between any two ticks.
     """
 
     def __init__(

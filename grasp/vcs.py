@@ -67,10 +67,6 @@ class FingerKinematics:
         object.__setattr__(self, "_bends", bends)
         object.__setattr__(self, "_chords", chord)
 
-    @property
-    def length(self) -> float:
-        return float(self.segment_lengths.sum())
-
     def _chain(self, bend: np.ndarray) -> np.ndarray:
         """Joint positions of the chain bent equally by ``bend`` at every joint, as complex
         numbers in the finger plane with the first segment along +1; shape (..., B+1)."""

@@ -5,7 +5,7 @@ import pytest
 
 from grasp import taxonomy as tx
 from grasp.adapt import adapt_to_scale
-from grasp.coupling import distance_coupling_force, vsg_time_from_phase
+from grasp.coupling import distance_coupling_force, hand_object_distance, vsg_time_from_phase
 from grasp.dmp import DMP, QuaternionDMP
 from grasp.integrate import GraspIntegrator, integrate_grasp, rk4_step
 from grasp.vsg import vsg_acceleration
@@ -94,6 +94,7 @@ def test_distance_coupling_force_keeps_the_thumb_ratio_and_vanishes_at_the_goal(
     assert np.allclose(norms[3:], 0.0)  # uninvolved fingers
     assert np.all(np.sum(f * (x - p.contacts), axis=1)[:3] > 0)  # away from the contacts
     assert np.allclose(distance_coupling_force(x, p.contacts, kc, 0.0), 0.0)
+    assert hand_object_distance([0.1, 0.2, 0.3], [0.1, 0.2, 0.0]) == pytest.approx(0.3)
 
 
 def test_coupling_keeps_fingers_open_while_the_hand_is_far_and_vanishes_at_the_goal():
