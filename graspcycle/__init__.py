@@ -1,1 +1,1 @@
-
+"""The ``graspcycle`` command: launcher, benchmarks and the user-facing CLI."""
