@@ -36,6 +36,7 @@ def up(
     router: Annotated[
         str | None, typer.Option(help="use the zenoh router at this endpoint instead of starting one")
     ] = None,
+    listen: Annotated[str, typer.Option(help="endpoint of the router that up starts")] = "tcp/127.0.0.1:7447",
     viewer: Annotated[str, typer.Option(help="Rerun viewer: spawn, web, save or none")] = "none",
     save: Annotated[Path | None, typer.Option(help="the .rrd file for --viewer save")] = None,
 ) -> None:
@@ -48,7 +49,9 @@ def up(
         raise typer.BadParameter("--viewer save needs --save FILE.rrd", param_hint="--save")
     names = [s.strip() for s in services.split(",") if s.strip()]
     try:
-        stack = Stack(names, robot=robot, data_dir=data_dir, router=router, viewer=viewer, save_path=save)
+        stack = Stack(
+            names, robot=robot, data_dir=data_dir, router=router, listen=listen, viewer=viewer, save_path=save
+        )
     except ValueError as exc:
         raise typer.BadParameter(str(exc)) from exc
     raise typer.Exit(run_stack(stack))

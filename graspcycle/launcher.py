@@ -89,6 +89,7 @@ class Stack:
         robot: str = keys.DEFAULT_ROBOT,
         data_dir: Path = Path("data"),
         router: str | None = None,
+        listen: str = bus.DEFAULT_ENDPOINT,
         viewer: str = "none",
         save_path: Path | None = None,
         env: dict[str, str] | None = None,
@@ -99,7 +100,7 @@ class Stack:
         self.robot = robot
         self.data_dir = data_dir
         self.external_router = router
-        self.endpoint = router or bus.DEFAULT_ENDPOINT
+        self.endpoint = router or listen
         self.viewer = viewer
         self.save_path = save_path
         self.recording_id = str(uuid.uuid4())

@@ -1,0 +1,52 @@
+"""The shared service runner: configuration from flags and GC_* variables, status counters."""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+
+from proto import ServiceStatus, bus, keys
+from services.base import Service, parse_config
+from tests.support.net import free_endpoint
+
+
+def test_config_from_environment_and_flags(monkeypatch, tmp_path):
+    monkeypatch.setenv("GC_ROBOT", "armar3a")
+    monkeypatch.setenv("GC_ROUTER", "tcp/10.0.0.1:7447, tcp/10.0.0.2:7447")
+    monkeypatch.setenv("GC_DATA_DIR", str(tmp_path))
+    config = parse_config("learner", [])
+    assert config.robot == "armar3a"
+    assert config.router == ["tcp/10.0.0.1:7447", "tcp/10.0.0.2:7447"]
+    assert config.data_dir == tmp_path
+    config = parse_config("learner", ["--robot", "armar3b", "--router", "tcp/127.0.0.1:1"])
+    assert config.robot == "armar3b" and config.router == ["tcp/127.0.0.1:1"]
+
+
+def test_service_specific_flags_land_in_extra():
+    config = parse_config("x", ["--rate", "5"], add_arguments=lambda p: p.add_argument("--rate", type=float))
+    assert config.extra.rate == 5.0
+
+
+def test_bad_robot_name_is_refused():
+    with pytest.raises(ValueError, match="robot name"):
+        parse_config("x", ["--robot", "Not Valid"])
+
+
+def test_service_publishes_liveliness_and_health_counters():
+    endpoint = free_endpoint()
+    with bus.Router([endpoint]):
+        service = Service(parse_config("probe", ["--router", endpoint]))
+        observer = bus.open_session([endpoint])
+        try:
+            statuses = []
+            bus.subscribe(observer, keys.status("probe"), ServiceStatus, lambda m, k: statuses.append(m))
+            assert "probe" in bus.wait_alive(observer, keys.alive_all(), ["probe"], timeout_s=10)
+            service.counters.add("messages_in", 3)
+            deadline = time.monotonic() + 5
+            while time.monotonic() < deadline and not any(s.messages_in == 3 for s in statuses):
+                time.sleep(0.05)
+            assert any(s.service == "probe" and s.messages_in == 3 for s in statuses)
+        finally:
+            service.close()
+            observer.close()
