@@ -1,6 +1,5 @@
 # The whole graspcycle stack, one service per container (DESIGN §2).
 # `docker compose up` then: library on http://localhost:8000, Rerun web viewer on http://localhost:9090.
-name: graspcycle
 
 x-service: &service
   image: graspcycle:latest

@@ -39,6 +39,15 @@ def up(
     listen: Annotated[str, typer.Option(help="endpoint of the router that up starts")] = "tcp/127.0.0.1:7447",
     viewer: Annotated[str, typer.Option(help="Rerun viewer: spawn, web, save or none")] = "none",
     save: Annotated[Path | None, typer.Option(help="the .rrd file for --viewer save")] = None,
+    restart: Annotated[bool, typer.Option(help="restart a service that dies, with backoff")] = True,
+    zenoh_credentials: Annotated[
+        Path | None,
+        typer.Option(
+            help="user:password file: the router admits only these users, the services use the first",
+            exists=True,
+            dir_okay=False,
+        ),
+    ] = None,
 ) -> None:
     """Start the stack locally: a zenoh router and every service as a child process. Ctrl-C stops it."""
     from graspcycle.launcher import VIEWER_MODES, Stack, run_stack
@@ -50,7 +59,9 @@ def up(
     names = [s.strip() for s in services.split(",") if s.strip()]
     try:
         stack = Stack(
-            names, robot=robot, data_dir=data_dir, router=router, listen=listen, viewer=viewer, save_path=save
+            names, robot=robot, data_dir=data_dir, router=router, listen=listen, viewer=viewer, save_path=save,
+            restart=restart,
+            zenoh_credentials=zenoh_credentials,
         )
     except ValueError as exc:
         raise typer.BadParameter(str(exc)) from exc

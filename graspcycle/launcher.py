@@ -3,7 +3,8 @@
 Each service runs as ``python -m services.<name>`` (or any dotted module given in
 ``--services``), its output streamed with a ``[name]`` prefix. Ctrl-C (SIGINT) or
 SIGTERM stops every child (SIGINT, then SIGKILL after a grace period) and the router.
-A child that dies is reported with its exit status and the last lines it logged.
+A child that dies is reported with its exit status and the last lines it logged, and
+restarted with exponential backoff unless restarts are off.
 """
 
 from __future__ import annotations
@@ -29,6 +30,9 @@ LOG_TAIL_LINES = 20
 VIEWER_MODES = ("spawn", "web", "save", "none")
 RERUN_GRPC_PORT = 9876
 RERUN_WEB_PORT = 9090
+RESTART_BACKOFF_S = 1.0
+RESTART_BACKOFF_MAX_S = 30.0
+RESTART_RESET_S = 60.0
 
 
 def service_module(name: str) -> str:
@@ -55,12 +59,25 @@ def service_command(name: str) -> list[str]:
     return ["python", "-m", service_module(name)]
 
 
+def read_credentials(path: Path) -> bus.Credentials:
+    """The stack's own zenoh user: the first ``user:password`` line of the router's credentials file."""
+    for line in path.read_text().splitlines():
+        if line.strip() and not line.startswith("#"):
+            user, sep, password = line.strip().partition(":")
+            if sep and user and password:
+                return bus.Credentials(user, password)
+    raise ValueError(f"{path}: no 'user:password' line")
+
+
 @dataclass
 class Child:
     name: str
     process: subprocess.Popen
+    started_at: float = 0.0
     tail: deque = field(default_factory=lambda: deque(maxlen=LOG_TAIL_LINES))
     reported: bool = False
+    restarts: int = 0
+    restart_at: float | None = None
 
 
 def rerun_viewer_command(mode: str, save_path: Path | None) -> list[str] | None:
@@ -92,6 +109,8 @@ class Stack:
         listen: str = bus.DEFAULT_ENDPOINT,
         viewer: str = "none",
         save_path: Path | None = None,
+        restart: bool = True,
+        zenoh_credentials: Path | None = None,
         env: dict[str, str] | None = None,
         echo: Callable[[str], None] = print,
     ):
@@ -103,6 +122,9 @@ class Stack:
         self.endpoint = router or listen
         self.viewer = viewer
         self.save_path = save_path
+        self.restart = restart
+        self.zenoh_credentials = zenoh_credentials
+        self.credentials = read_credentials(zenoh_credentials) if zenoh_credentials else None
         self.recording_id = str(uuid.uuid4())
         self.extra_env = env or {}
         self.echo = echo
@@ -122,6 +144,8 @@ class Stack:
             PYTHONUNBUFFERED="1",
         )
         env.setdefault("MUJOCO_GL", "egl")
+        if self.credentials is not None:
+            env.update(GC_ZENOH_USER=self.credentials.user, GC_ZENOH_PASSWORD=self.credentials.password)
         env.update(self.extra_env)
         return env
 
@@ -133,7 +157,8 @@ class Stack:
         """Start router, viewer and the services that exist; return the names started."""
         self.data_dir.mkdir(parents=True, exist_ok=True)
         if self.external_router is None:
-            self.router = bus.Router([self.endpoint]).start()
+            credentials_file = str(self.zenoh_credentials) if self.zenoh_credentials else None
+            self.router = bus.Router([self.endpoint], credentials_file=credentials_file).start()
             self._say(f"[graspcycle] zenoh router listening on {self.endpoint}")
         else:
             self._say(f"[graspcycle] using the zenoh router at {self.endpoint}")
@@ -147,27 +172,28 @@ class Stack:
             }[self.viewer]
             self._say(f"[graspcycle] Rerun viewer ({self.viewer}): {where}")
         started = []
-        env = self.child_env()
         for name in self.services:
             if not service_exists(name):
                 self._say(f"[graspcycle] service {name!r} does not exist yet ({service_module(name)}): skipped")
                 continue
-            command = [sys.executable, *service_command(name)[1:]]
-            process = subprocess.Popen(
-                command,
-                env=env,
-                stdout=subprocess.PIPE,
-                stderr=subprocess.STDOUT,
-                stdin=subprocess.DEVNULL,
-                text=True,
-                bufsize=1,
-            )
-            child = Child(name, process)
-            self.children[name] = child
-            threading.Thread(target=self._stream, args=(child,), daemon=True).start()
+            self.children[name] = self._spawn(name)
             started.append(name)
-            self._say(f"[graspcycle] started {name} (pid {process.pid})")
         return started
+
+    def _spawn(self, name: str) -> Child:
+        process = subprocess.Popen(
+            [sys.executable, *service_command(name)[1:]],
+            env=self.child_env(),
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            stdin=subprocess.DEVNULL,
+            text=True,
+            bufsize=1,
+        )
+        child = Child(name, process, started_at=time.monotonic())
+        threading.Thread(target=self._stream, args=(child,), daemon=True).start()
+        self._say(f"[graspcycle] started {name} (pid {process.pid})")
+        return child
 
     def _stream(self, child: Child) -> None:
         assert child.process.stdout is not None
@@ -176,14 +202,34 @@ class Stack:
             child.tail.append(line)
             self._say(f"[{child.name}] {line}")
 
-    def dead(self) -> list[Child]:
-        """Children that exited and have not been reported yet (marks them reported)."""
-        found = []
-        for child in self.children.values():
-            if not child.reported and child.process.poll() is not None:
+    def supervise(self) -> bool:
+        """Report children that died and restart them with exponential backoff.
+
+        A child is restarted after ``RESTART_BACKOFF_S * 2**n`` seconds (at most
+        ``RESTART_BACKOFF_MAX_S``), n counting its restarts since it last stayed up for
+        ``RESTART_RESET_S``. Returns True if any child died since the last call.
+        """
+        died = False
+        now = time.monotonic()
+        for name, child in list(self.children.items()):
+            if child.process.poll() is None:
+                continue
+            if not child.reported:
                 child.reported = True
-                found.append(child)
-        return found
+                died = True
+                self.report_dead(child)
+                if not self.restart:
+                    continue
+                if now - child.started_at > RESTART_RESET_S:
+                    child.restarts = 0
+                delay = min(RESTART_BACKOFF_S * 2**child.restarts, RESTART_BACKOFF_MAX_S)
+                child.restart_at = now + delay
+                self._say(f"[graspcycle] restarting {name} in {delay:.1f} s (restart {child.restarts + 1})")
+            elif child.restart_at is not None and now >= child.restart_at:
+                replacement = self._spawn(name)
+                replacement.restarts = child.restarts + 1
+                self.children[name] = replacement
+        return died
 
     def report_dead(self, child: Child) -> None:
         code = child.process.returncode
@@ -217,7 +263,7 @@ class Stack:
 
 
 def run_stack(stack: Stack) -> int:
-    """Run until SIGINT/SIGTERM; return 0 on a clean stop, 1 if a service died."""
+    """Supervise until SIGINT/SIGTERM; return 0 on a clean stop, 1 if a service ever died."""
     stop = threading.Event()
     previous = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
     died = False
@@ -226,9 +272,7 @@ def run_stack(stack: Stack) -> int:
         if not stack.children:
             stack._say("[graspcycle] no services running; the router stays up until Ctrl-C")
         while not stop.wait(0.2):
-            for child in stack.dead():
-                stack.report_dead(child)
-                died = True
+            died = stack.supervise() or died
     finally:
         stack.stop()
         for s, handler in previous.items():

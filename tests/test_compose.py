@@ -61,3 +61,20 @@ def test_dockerfile_installs_every_package_the_launcher_runs():
     for package in ("proto", "grasp", "services", "graspcycle", "bench"):
         assert f"COPY {package} ./{package}" in dockerfile
     assert "MUJOCO_GL=egl" in dockerfile
+
+
+def test_docker_compose_parses_the_file():
+    """Debian's docker-compose validates the file without a Docker engine."""
+    import os
+    import shutil
+    import subprocess
+
+    import pytest
+
+    binary = shutil.which("docker-compose")
+    if binary is None:
+        if os.environ.get("CI"):
+            pytest.fail("docker-compose is not installed (.ci/run installs Debian's docker-compose)")
+        pytest.skip("docker-compose not installed (apt-get install docker-compose)")
+    result = subprocess.run([binary, "-f", str(ROOT / "docker-compose.yml"), "config", "-q"], capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
