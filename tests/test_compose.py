@@ -6,8 +6,12 @@ Docker cannot run here, so this test is what keeps the compose file correct.
 from __future__ import annotations
 
 import json
+import os
+import shutil
+import subprocess
 from pathlib import Path
 
+import pytest
 import yaml
 
 from graspcycle.launcher import RERUN_GRPC_PORT, RERUN_WEB_PORT, service_command
@@ -65,12 +69,6 @@ def test_dockerfile_installs_every_package_the_launcher_runs():
 
 def test_docker_compose_parses_the_file():
     """Debian's docker-compose validates the file without a Docker engine."""
-    import os
-    import shutil
-    import subprocess
-
-    import pytest
-
     binary = shutil.which("docker-compose")
     if binary is None:
         if os.environ.get("CI"):
