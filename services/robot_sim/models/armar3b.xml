@@ -121,75 +121,75 @@
                                 <geom name="ft_sensor_R_shell" material="armar_dark" type="cylinder" fromto="0 0.004 0 0 0.038 0" size="0.032" contype="2" conaffinity="1" />
                                 <body name="hand_R" pos="0 0.04 0">
                                   <inertial pos="-0.0216094963 0.036 -0.00164914236" quat="0.560985527 -0.560985527 0.430459335 0.430459335" mass="0.3" diaginertia="0.00028728125 0.00011183125 0.0002250625" />
-                                  <geom name="palm_1_R" material="armar_mid" type="box" pos="-0.0198141714 0.0345 -0.00815620073" quat="0.560985527 -0.560985527 0.430459335 0.430459335" size="0.01575 0.04475 0.0295" contype="2" conaffinity="1" />
-                                  <geom name="thumb_mount_R" material="armar_dark" type="box" pos="-0.0068587047 0.0655 0.0255970344" quat="0.560985527 -0.560985527 0.430459335 0.430459335" size="0.0135 0.011 0.0105" contype="2" conaffinity="1" />
+                                  <geom name="palm_1_R" material="armar_mid" type="box" pos="-0.0200729905 0.0345 -0.0071902749" quat="0.560985527 -0.560985527 0.430459335 0.430459335" size="0.01675 0.04475 0.0295" contype="2" conaffinity="1" />
+                                  <geom name="thumb_mount_R" material="armar_dark" type="box" pos="-0.00711752374 0.0655 0.0265629602" quat="0.560985527 -0.560985527 0.430459335 0.430459335" size="0.0125 0.011 0.0105" contype="2" conaffinity="1" />
                                   <site name="right_hand_frame" pos="0 0 0" quat="0.560985527 -0.560985527 0.430459335 0.430459335" size="0.008" group="4" />
                                   <site name="right_tcp" pos="0 0.13 0" quat="0.560985527 -0.560985527 0.430459335 0.430459335" size="0.006" group="4" />
                                   <geom name="right_marker_ball" material="armar_marker" type="sphere" pos="0.0392376247 0.065 0.0467483562" size="0.025" contype="0" conaffinity="0" group="1" mass="0" />
                                   <site name="right_marker" pos="0.0392376247 0.065 0.0467483562" size="0.004" group="4" />
                                   <body name="thumb_0_R" pos="-0.0126562513 0.06525 0.0472337729">
                                     <joint name="Thumb_R_J0" type="hinge" axis="-0.965925826 0 -0.258819045" range="0 1.57079633" armature="0.0005" damping="0.02" />
-                                    <inertial pos="-0.00520226281 0 0.0194151091" quat="0 -0.130526192 0 0.991444861" mass="0.008" diaginertia="1.17536e-06 1.17536e-06 1.96e-07" />
-                                    <geom name="thumb_0_R" material="armar_dark" type="capsule" fromto="-0.00103527618 0 0.00386370331 -0.00931748562 0 0.0347733297" size="0.007" contype="2" conaffinity="1" />
+                                    <inertial pos="-0.00520226281 0 0.0194151091" quat="0 -0.130526192 0 0.991444861" mass="0.008" diaginertia="1.12736e-06 1.12736e-06 1e-07" />
+                                    <geom name="thumb_0_R" material="armar_dark" type="capsule" fromto="-0.00103527618 0 0.00386370331 -0.00931748562 0 0.0347733297" size="0.005" contype="2" conaffinity="1" />
                                     <body name="thumb_1_R" pos="-0.0104045256 0 0.0388302182">
                                       <joint name="Thumb_R_J1" type="hinge" axis="-0.965925826 0 -0.258819045" range="0 1.57079633" armature="0.0005" damping="0.02" />
                                       <inertial pos="-0.00760927993 -0.004 0.0283982193" quat="0 -0.130526192 0 0.991444861" mass="0.035" diaginertia="1.07163875e-05 1.07163875e-05 1.264375e-06" />
                                       <geom name="thumb_1_R" material="armar_light" type="capsule" fromto="-0.00155291427 -0.004 0.00579555496 -0.013018598 -0.004 0.0485860691" size="0.0085" contype="2" conaffinity="1" />
                                       <site name="right_thumb_tip" pos="-0.013018598 0.0045 0.0485860691" size="0.003" group="4" />
-                                      <site name="right_thumb_pad" type="box" pos="-0.0109118109 -0.004 0.0407234328" quat="0.560985527 -0.560985527 0.430459335 0.430459335" size="0.01964 0.012 0.012" group="4" rgba="0 0.6 0.9 0.25" />
+                                      <site name="right_thumb_pad" type="box" pos="-0.00825632754 -0.004 0.0308130339" quat="0.560985527 -0.560985527 0.430459335 0.430459335" size="0.0289 0.012 0.012" group="4" rgba="0 0.6 0.9 0.25" />
                                     </body>
                                   </body>
                                   <body name="palm_2_R" pos="0.010788273 0.06525 0.0118976118">
                                     <joint name="Hand_Palm_2_R" type="hinge" axis="0.965925826 0 0.258819045" range="-1.57079633 1.57079633" armature="0.002" damping="0.08" />
-                                    <inertial pos="-0.0335141587 0.01825 -0.00918714698" quat="0.560985527 -0.560985527 0.430459335 0.430459335" mass="0.2" diaginertia="0.000161520833 2.93666667e-05 0.000134854167" />
-                                    <geom name="palm_2_R" material="armar_mid" type="box" pos="-0.0335141587 0.01825 -0.00918714698" quat="0.560985527 -0.560985527 0.430459335 0.430459335" size="0.0045 0.04475 0.0205" contype="2" conaffinity="1" />
-                                    <site name="right_palm_pad" type="box" pos="-0.0349376634 0.01875 -0.00387455494" quat="0.560985527 -0.560985527 0.430459335 0.430459335" size="0.006 0.04475 0.02" group="4" rgba="0 0.6 0.9 0.25" />
+                                    <inertial pos="-0.0337729777 0.01825 -0.00822122116" quat="0.560985527 -0.560985527 0.430459335 0.430459335" mass="0.2" diaginertia="0.000161520833 3.00333333e-05 0.000135520833" />
+                                    <geom name="palm_2_R" material="armar_mid" type="box" pos="-0.0337729777 0.01825 -0.00822122116" quat="0.560985527 -0.560985527 0.430459335 0.430459335" size="0.0055 0.04475 0.0205" contype="2" conaffinity="1" />
+                                    <site name="right_palm_pad" type="box" pos="-0.0354553015 0.01875 -0.00194270329" quat="0.560985527 -0.560985527 0.430459335 0.430459335" size="0.006 0.04475 0.02" group="4" rgba="0 0.6 0.9 0.25" />
                                     <body name="index_0_R" pos="0 0.0402 0">
                                       <joint name="Index_R_J0" type="hinge" axis="0.965925826 0 0.258819045" range="0 1.57079633" armature="0.0005" damping="0.02" />
-                                      <inertial pos="0 0.0201 0" quat="0.0922959556 -0.0922959556 0.701057385 0.701057385" mass="0.008" diaginertia="1.17536e-06 1.17536e-06 1.96e-07" />
-                                      <geom name="index_0_R" material="armar_dark" type="capsule" fromto="0 0.004 0 0 0.036 0" size="0.007" contype="2" conaffinity="1" />
+                                      <inertial pos="0 0.0201 0" quat="0.0922959556 -0.0922959556 0.701057385 0.701057385" mass="0.008" diaginertia="1.12736e-06 1.12736e-06 1e-07" />
+                                      <geom name="index_0_R" material="armar_dark" type="capsule" fromto="0 0.004 0 0 0.036 0" size="0.005" contype="2" conaffinity="1" />
                                       <body name="index_1_R" pos="0 0.0402 0">
                                         <joint name="Index_R_J1" type="hinge" axis="0.965925826 0 0.258819045" range="0 1.57079633" armature="0.0005" damping="0.02" />
                                         <inertial pos="0.00103527618 0.0294 -0.00386370331" quat="0.0922959556 -0.0922959556 0.701057385 0.701057385" mass="0.035" diaginertia="1.07163875e-05 1.07163875e-05 1.264375e-06" />
                                         <geom name="index_1_R" material="armar_light" type="capsule" fromto="0.00103527618 0.006 -0.00386370331 0.00103527618 0.0503 -0.00386370331" size="0.0085" contype="2" conaffinity="1" />
                                         <site name="right_index_tip" pos="-0.0011646857 0.0503 0.00434666622" size="0.003" group="4" />
-                                        <site name="right_index_pad" type="box" pos="0.00103527618 0.04216 -0.00386370331" quat="0.560985527 -0.560985527 0.430459335 0.430459335" size="0.012 0.012 0.01964" group="4" rgba="0 0.6 0.9 0.25" />
+                                        <site name="right_index_pad" type="box" pos="0.00103527618 0.0319 -0.00386370331" quat="0.560985527 -0.560985527 0.430459335 0.430459335" size="0.012 0.012 0.0289" group="4" rgba="0 0.6 0.9 0.25" />
                                       </body>
                                     </body>
                                     <body name="middle_0_R" pos="-0.0260799973 0.0404 -0.00698811422">
                                       <joint name="Middle_R_J0" type="hinge" axis="0.965925826 0 0.258819045" range="0 1.57079633" armature="0.0005" damping="0.02" />
-                                      <inertial pos="0 0.0201 0" quat="0.0922959556 -0.0922959556 0.701057385 0.701057385" mass="0.008" diaginertia="1.17536e-06 1.17536e-06 1.96e-07" />
-                                      <geom name="middle_0_R" material="armar_dark" type="capsule" fromto="0 0.004 0 0 0.036 0" size="0.007" contype="2" conaffinity="1" />
+                                      <inertial pos="0 0.0201 0" quat="0.0922959556 -0.0922959556 0.701057385 0.701057385" mass="0.008" diaginertia="1.12736e-06 1.12736e-06 1e-07" />
+                                      <geom name="middle_0_R" material="armar_dark" type="capsule" fromto="0 0.004 0 0 0.036 0" size="0.005" contype="2" conaffinity="1" />
                                       <body name="middle_1_R" pos="0 0.0402 0">
                                         <joint name="Middle_R_J1" type="hinge" axis="0.965925826 0 0.258819045" range="0 1.57079633" armature="0.0005" damping="0.02" />
                                         <inertial pos="0.00103527618 0.0294 -0.00386370331" quat="0.0922959556 -0.0922959556 0.701057385 0.701057385" mass="0.035" diaginertia="1.07163875e-05 1.07163875e-05 1.264375e-06" />
                                         <geom name="middle_1_R" material="armar_light" type="capsule" fromto="0.00103527618 0.006 -0.00386370331 0.00103527618 0.0503 -0.00386370331" size="0.0085" contype="2" conaffinity="1" />
                                         <site name="right_middle_tip" pos="-0.0011646857 0.0503 0.00434666622" size="0.003" group="4" />
-                                        <site name="right_middle_pad" type="box" pos="0.00103527618 0.04216 -0.00386370331" quat="0.560985527 -0.560985527 0.430459335 0.430459335" size="0.012 0.012 0.01964" group="4" rgba="0 0.6 0.9 0.25" />
+                                        <site name="right_middle_pad" type="box" pos="0.00103527618 0.0319 -0.00386370331" quat="0.560985527 -0.560985527 0.430459335 0.430459335" size="0.012 0.012 0.0289" group="4" rgba="0 0.6 0.9 0.25" />
                                       </body>
                                     </body>
                                     <body name="ring_0_R" pos="-0.0492622171 0.0404 -0.0131997713">
                                       <joint name="Ring_R_J0" type="hinge" axis="0.965925826 0 0.258819045" range="0 1.57079633" armature="0.0005" damping="0.02" />
-                                      <inertial pos="0 0.0201 0" quat="0.0922959556 -0.0922959556 0.701057385 0.701057385" mass="0.008" diaginertia="1.17536e-06 1.17536e-06 1.96e-07" />
-                                      <geom name="ring_0_R" material="armar_dark" type="capsule" fromto="0 0.004 0 0 0.036 0" size="0.007" contype="2" conaffinity="1" />
+                                      <inertial pos="0 0.0201 0" quat="0.0922959556 -0.0922959556 0.701057385 0.701057385" mass="0.008" diaginertia="1.12736e-06 1.12736e-06 1e-07" />
+                                      <geom name="ring_0_R" material="armar_dark" type="capsule" fromto="0 0.004 0 0 0.036 0" size="0.005" contype="2" conaffinity="1" />
                                       <body name="ring_1_R" pos="0 0.0402 0">
                                         <joint name="Ring_R_J1" type="hinge" axis="0.965925826 0 0.258819045" range="0 1.57079633" armature="0.0005" damping="0.02" />
                                         <inertial pos="0.00103527618 0.02565 -0.00386370331" quat="0.0922959556 -0.0922959556 0.701057385 0.701057385" mass="0.031" diaginertia="7.35847e-06 7.35847e-06 1.119875e-06" />
                                         <geom name="ring_1_R" material="armar_light" type="capsule" fromto="0.00103527618 0.006 -0.00386370331 0.00103527618 0.0428 -0.00386370331" size="0.0085" contype="2" conaffinity="1" />
                                         <site name="right_ring_tip" pos="-0.0011646857 0.0428 0.00434666622" size="0.003" group="4" />
-                                        <site name="right_ring_pad" type="box" pos="0.00103527618 0.03691 -0.00386370331" quat="0.560985527 -0.560985527 0.430459335 0.430459335" size="0.012 0.012 0.01739" group="4" rgba="0 0.6 0.9 0.25" />
+                                        <site name="right_ring_pad" type="box" pos="0.00103527618 0.02815 -0.00386370331" quat="0.560985527 -0.560985527 0.430459335 0.430459335" size="0.012 0.012 0.02515" group="4" rgba="0 0.6 0.9 0.25" />
                                       </body>
                                     </body>
                                     <body name="pinkie_0_R" pos="-0.0705125853 0.0404 -0.0188937903">
                                       <joint name="Pinkie_R_J0" type="hinge" axis="0.965925826 0 0.258819045" range="0 1.57079633" armature="0.0005" damping="0.02" />
-                                      <inertial pos="0 0.0201 0" quat="0.0922959556 -0.0922959556 0.701057385 0.701057385" mass="0.008" diaginertia="1.17536e-06 1.17536e-06 1.96e-07" />
-                                      <geom name="pinkie_0_R" material="armar_dark" type="capsule" fromto="0 0.004 0 0 0.036 0" size="0.007" contype="2" conaffinity="1" />
+                                      <inertial pos="0 0.0201 0" quat="0.0922959556 -0.0922959556 0.701057385 0.701057385" mass="0.008" diaginertia="1.12736e-06 1.12736e-06 1e-07" />
+                                      <geom name="pinkie_0_R" material="armar_dark" type="capsule" fromto="0 0.004 0 0 0.036 0" size="0.005" contype="2" conaffinity="1" />
                                       <body name="pinkie_1_R" pos="0 0.0402 0">
                                         <joint name="Pinkie_R_J1" type="hinge" axis="0.965925826 0 0.258819045" range="0 1.57079633" armature="0.0005" damping="0.02" />
                                         <inertial pos="0.00103527618 0.0219 -0.00386370331" quat="0.0922959556 -0.0922959556 0.701057385 0.701057385" mass="0.026" diaginertia="4.626245e-06 4.626245e-06 9.3925e-07" />
                                         <geom name="pinkie_1_R" material="armar_light" type="capsule" fromto="0.00103527618 0.006 -0.00386370331 0.00103527618 0.0353 -0.00386370331" size="0.0085" contype="2" conaffinity="1" />
                                         <site name="right_pinkie_tip" pos="-0.0011646857 0.0353 0.00434666622" size="0.003" group="4" />
-                                        <site name="right_pinkie_pad" type="box" pos="0.00103527618 0.03166 -0.00386370331" quat="0.560985527 -0.560985527 0.430459335 0.430459335" size="0.012 0.012 0.01514" group="4" rgba="0 0.6 0.9 0.25" />
+                                        <site name="right_pinkie_pad" type="box" pos="0.00103527618 0.0244 -0.00386370331" quat="0.560985527 -0.560985527 0.430459335 0.430459335" size="0.012 0.012 0.0214" group="4" rgba="0 0.6 0.9 0.25" />
                                       </body>
                                     </body>
                                   </body>
@@ -235,75 +235,75 @@
                                 <geom name="ft_sensor_L_shell" material="armar_dark" type="cylinder" fromto="0 0.004 0 0 0.038 0" size="0.032" contype="2" conaffinity="1" />
                                 <body name="hand_L" pos="0 0.04 0">
                                   <inertial pos="0.0216094963 0.036 -0.00164914236" quat="0.430459335 -0.430459335 0.560985527 0.560985527" mass="0.3" diaginertia="0.00028728125 0.00011183125 0.0002250625" />
-                                  <geom name="palm_1_L" material="armar_mid" type="box" pos="0.0198141714 0.0345 -0.00815620073" quat="0.430459335 -0.430459335 0.560985527 0.560985527" size="0.01575 0.04475 0.0295" contype="2" conaffinity="1" />
-                                  <geom name="thumb_mount_L" material="armar_dark" type="box" pos="0.0068587047 0.0655 0.0255970344" quat="0.430459335 -0.430459335 0.560985527 0.560985527" size="0.0135 0.011 0.0105" contype="2" conaffinity="1" />
+                                  <geom name="palm_1_L" material="armar_mid" type="box" pos="0.0200729905 0.0345 -0.0071902749" quat="0.430459335 -0.430459335 0.560985527 0.560985527" size="0.01675 0.04475 0.0295" contype="2" conaffinity="1" />
+                                  <geom name="thumb_mount_L" material="armar_dark" type="box" pos="0.00711752374 0.0655 0.0265629602" quat="0.430459335 -0.430459335 0.560985527 0.560985527" size="0.0125 0.011 0.0105" contype="2" conaffinity="1" />
                                   <site name="left_hand_frame" pos="0 0 0" quat="0.430459335 -0.430459335 0.560985527 0.560985527" size="0.008" group="4" />
                                   <site name="left_tcp" pos="0 0.13 0" quat="0.430459335 -0.430459335 0.560985527 0.560985527" size="0.006" group="4" />
                                   <geom name="left_marker_ball" material="armar_marker" type="sphere" pos="-0.0392376247 0.065 0.0467483562" size="0.025" contype="0" conaffinity="0" group="1" mass="0" />
                                   <site name="left_marker" pos="-0.0392376247 0.065 0.0467483562" size="0.004" group="4" />
                                   <body name="thumb_0_L" pos="0.0126562513 0.06525 0.0472337729">
                                     <joint name="Thumb_L_J0" type="hinge" axis="-0.965925826 0 0.258819045" range="0 1.57079633" armature="0.0005" damping="0.02" />
-                                    <inertial pos="0.00520226281 0 0.0194151091" quat="0.991444861 0 0.130526192 0" mass="0.008" diaginertia="1.17536e-06 1.17536e-06 1.96e-07" />
-                                    <geom name="thumb_0_L" material="armar_dark" type="capsule" fromto="0.00103527618 0 0.00386370331 0.00931748562 0 0.0347733297" size="0.007" contype="2" conaffinity="1" />
+                                    <inertial pos="0.00520226281 0 0.0194151091" quat="0.991444861 0 0.130526192 0" mass="0.008" diaginertia="1.12736e-06 1.12736e-06 1e-07" />
+                                    <geom name="thumb_0_L" material="armar_dark" type="capsule" fromto="0.00103527618 0 0.00386370331 0.00931748562 0 0.0347733297" size="0.005" contype="2" conaffinity="1" />
                                     <body name="thumb_1_L" pos="0.0104045256 0 0.0388302182">
                                       <joint name="Thumb_L_J1" type="hinge" axis="-0.965925826 0 0.258819045" range="0 1.57079633" armature="0.0005" damping="0.02" />
                                       <inertial pos="0.00760927993 -0.004 0.0283982193" quat="0.991444861 0 0.130526192 0" mass="0.035" diaginertia="1.07163875e-05 1.07163875e-05 1.264375e-06" />
                                       <geom name="thumb_1_L" material="armar_light" type="capsule" fromto="0.00155291427 -0.004 0.00579555496 0.013018598 -0.004 0.0485860691" size="0.0085" contype="2" conaffinity="1" />
                                       <site name="left_thumb_tip" pos="0.013018598 0.0045 0.0485860691" size="0.003" group="4" />
-                                      <site name="left_thumb_pad" type="box" pos="0.0109118109 -0.004 0.0407234328" quat="0.430459335 -0.430459335 0.560985527 0.560985527" size="0.01964 0.012 0.012" group="4" rgba="0 0.6 0.9 0.25" />
+                                      <site name="left_thumb_pad" type="box" pos="0.00825632754 -0.004 0.0308130339" quat="0.430459335 -0.430459335 0.560985527 0.560985527" size="0.0289 0.012 0.012" group="4" rgba="0 0.6 0.9 0.25" />
                                     </body>
                                   </body>
                                   <body name="palm_2_L" pos="-0.010788273 0.06525 0.0118976118">
                                     <joint name="Hand_Palm_2_L" type="hinge" axis="0.965925826 0 -0.258819045" range="-1.57079633 1.57079633" armature="0.002" damping="0.08" />
-                                    <inertial pos="0.0335141587 0.01825 -0.00918714698" quat="0.430459335 -0.430459335 0.560985527 0.560985527" mass="0.2" diaginertia="0.000161520833 2.93666667e-05 0.000134854167" />
-                                    <geom name="palm_2_L" material="armar_mid" type="box" pos="0.0335141587 0.01825 -0.00918714698" quat="0.430459335 -0.430459335 0.560985527 0.560985527" size="0.0045 0.04475 0.0205" contype="2" conaffinity="1" />
-                                    <site name="left_palm_pad" type="box" pos="0.0349376634 0.01875 -0.00387455494" quat="0.430459335 -0.430459335 0.560985527 0.560985527" size="0.006 0.04475 0.02" group="4" rgba="0 0.6 0.9 0.25" />
+                                    <inertial pos="0.0337729777 0.01825 -0.00822122116" quat="0.430459335 -0.430459335 0.560985527 0.560985527" mass="0.2" diaginertia="0.000161520833 3.00333333e-05 0.000135520833" />
+                                    <geom name="palm_2_L" material="armar_mid" type="box" pos="0.0337729777 0.01825 -0.00822122116" quat="0.430459335 -0.430459335 0.560985527 0.560985527" size="0.0055 0.04475 0.0205" contype="2" conaffinity="1" />
+                                    <site name="left_palm_pad" type="box" pos="0.0354553015 0.01875 -0.00194270329" quat="0.430459335 -0.430459335 0.560985527 0.560985527" size="0.006 0.04475 0.02" group="4" rgba="0 0.6 0.9 0.25" />
                                     <body name="index_0_L" pos="0 0.0402 0">
                                       <joint name="Index_L_J0" type="hinge" axis="0.965925826 0 -0.258819045" range="0 1.57079633" armature="0.0005" damping="0.02" />
-                                      <inertial pos="0 0.0201 0" quat="0.701057385 -0.701057385 0.0922959556 0.0922959556" mass="0.008" diaginertia="1.17536e-06 1.17536e-06 1.96e-07" />
-                                      <geom name="index_0_L" material="armar_dark" type="capsule" fromto="0 0.004 0 0 0.036 0" size="0.007" contype="2" conaffinity="1" />
+                                      <inertial pos="0 0.0201 0" quat="0.701057385 -0.701057385 0.0922959556 0.0922959556" mass="0.008" diaginertia="1.12736e-06 1.12736e-06 1e-07" />
+                                      <geom name="index_0_L" material="armar_dark" type="capsule" fromto="0 0.004 0 0 0.036 0" size="0.005" contype="2" conaffinity="1" />
                                       <body name="index_1_L" pos="0 0.0402 0">
                                         <joint name="Index_L_J1" type="hinge" axis="0.965925826 0 -0.258819045" range="0 1.57079633" armature="0.0005" damping="0.02" />
                                         <inertial pos="-0.00103527618 0.0294 -0.00386370331" quat="0.701057385 -0.701057385 0.0922959556 0.0922959556" mass="0.035" diaginertia="1.07163875e-05 1.07163875e-05 1.264375e-06" />
                                         <geom name="index_1_L" material="armar_light" type="capsule" fromto="-0.00103527618 0.006 -0.00386370331 -0.00103527618 0.0503 -0.00386370331" size="0.0085" contype="2" conaffinity="1" />
                                         <site name="left_index_tip" pos="0.0011646857 0.0503 0.00434666622" size="0.003" group="4" />
-                                        <site name="left_index_pad" type="box" pos="-0.00103527618 0.04216 -0.00386370331" quat="0.430459335 -0.430459335 0.560985527 0.560985527" size="0.012 0.012 0.01964" group="4" rgba="0 0.6 0.9 0.25" />
+                                        <site name="left_index_pad" type="box" pos="-0.00103527618 0.0319 -0.00386370331" quat="0.430459335 -0.430459335 0.560985527 0.560985527" size="0.012 0.012 0.0289" group="4" rgba="0 0.6 0.9 0.25" />
                                       </body>
                                     </body>
                                     <body name="middle_0_L" pos="0.0260799973 0.0404 -0.00698811422">
                                       <joint name="Middle_L_J0" type="hinge" axis="0.965925826 0 -0.258819045" range="0 1.57079633" armature="0.0005" damping="0.02" />
-                                      <inertial pos="0 0.0201 0" quat="0.701057385 -0.701057385 0.0922959556 0.0922959556" mass="0.008" diaginertia="1.17536e-06 1.17536e-06 1.96e-07" />
-                                      <geom name="middle_0_L" material="armar_dark" type="capsule" fromto="0 0.004 0 0 0.036 0" size="0.007" contype="2" conaffinity="1" />
+                                      <inertial pos="0 0.0201 0" quat="0.701057385 -0.701057385 0.0922959556 0.0922959556" mass="0.008" diaginertia="1.12736e-06 1.12736e-06 1e-07" />
+                                      <geom name="middle_0_L" material="armar_dark" type="capsule" fromto="0 0.004 0 0 0.036 0" size="0.005" contype="2" conaffinity="1" />
                                       <body name="middle_1_L" pos="0 0.0402 0">
                                         <joint name="Middle_L_J1" type="hinge" axis="0.965925826 0 -0.258819045" range="0 1.57079633" armature="0.0005" damping="0.02" />
                                         <inertial pos="-0.00103527618 0.0294 -0.00386370331" quat="0.701057385 -0.701057385 0.0922959556 0.0922959556" mass="0.035" diaginertia="1.07163875e-05 1.07163875e-05 1.264375e-06" />
                                         <geom name="middle_1_L" material="armar_light" type="capsule" fromto="-0.00103527618 0.006 -0.00386370331 -0.00103527618 0.0503 -0.00386370331" size="0.0085" contype="2" conaffinity="1" />
                                         <site name="left_middle_tip" pos="0.0011646857 0.0503 0.00434666622" size="0.003" group="4" />
-                                        <site name="left_middle_pad" type="box" pos="-0.00103527618 0.04216 -0.00386370331" quat="0.430459335 -0.430459335 0.560985527 0.560985527" size="0.012 0.012 0.01964" group="4" rgba="0 0.6 0.9 0.25" />
+                                        <site name="left_middle_pad" type="box" pos="-0.00103527618 0.0319 -0.00386370331" quat="0.430459335 -0.430459335 0.560985527 0.560985527" size="0.012 0.012 0.0289" group="4" rgba="0 0.6 0.9 0.25" />
                                       </body>
                                     </body>
                                     <body name="ring_0_L" pos="0.0492622171 0.0404 -0.0131997713">
                                       <joint name="Ring_L_J0" type="hinge" axis="0.965925826 0 -0.258819045" range="0 1.57079633" armature="0.0005" damping="0.02" />
-                                      <inertial pos="0 0.0201 0" quat="0.701057385 -0.701057385 0.0922959556 0.0922959556" mass="0.008" diaginertia="1.17536e-06 1.17536e-06 1.96e-07" />
-                                      <geom name="ring_0_L" material="armar_dark" type="capsule" fromto="0 0.004 0 0 0.036 0" size="0.007" contype="2" conaffinity="1" />
+                                      <inertial pos="0 0.0201 0" quat="0.701057385 -0.701057385 0.0922959556 0.0922959556" mass="0.008" diaginertia="1.12736e-06 1.12736e-06 1e-07" />
+                                      <geom name="ring_0_L" material="armar_dark" type="capsule" fromto="0 0.004 0 0 0.036 0" size="0.005" contype="2" conaffinity="1" />
                                       <body name="ring_1_L" pos="0 0.0402 0">
                                         <joint name="Ring_L_J1" type="hinge" axis="0.965925826 0 -0.258819045" range="0 1.57079633" armature="0.0005" damping="0.02" />
                                         <inertial pos="-0.00103527618 0.02565 -0.00386370331" quat="0.701057385 -0.701057385 0.0922959556 0.0922959556" mass="0.031" diaginertia="7.35847e-06 7.35847e-06 1.119875e-06" />
                                         <geom name="ring_1_L" material="armar_light" type="capsule" fromto="-0.00103527618 0.006 -0.00386370331 -0.00103527618 0.0428 -0.00386370331" size="0.0085" contype="2" conaffinity="1" />
                                         <site name="left_ring_tip" pos="0.0011646857 0.0428 0.00434666622" size="0.003" group="4" />
-                                        <site name="left_ring_pad" type="box" pos="-0.00103527618 0.03691 -0.00386370331" quat="0.430459335 -0.430459335 0.560985527 0.560985527" size="0.012 0.012 0.01739" group="4" rgba="0 0.6 0.9 0.25" />
+                                        <site name="left_ring_pad" type="box" pos="-0.00103527618 0.02815 -0.00386370331" quat="0.430459335 -0.430459335 0.560985527 0.560985527" size="0.012 0.012 0.02515" group="4" rgba="0 0.6 0.9 0.25" />
                                       </body>
                                     </body>
                                     <body name="pinkie_0_L" pos="0.0705125853 0.0404 -0.0188937903">
                                       <joint name="Pinkie_L_J0" type="hinge" axis="0.965925826 0 -0.258819045" range="0 1.57079633" armature="0.0005" damping="0.02" />
-                                      <inertial pos="0 0.0201 0" quat="0.701057385 -0.701057385 0.0922959556 0.0922959556" mass="0.008" diaginertia="1.17536e-06 1.17536e-06 1.96e-07" />
-                                      <geom name="pinkie_0_L" material="armar_dark" type="capsule" fromto="0 0.004 0 0 0.036 0" size="0.007" contype="2" conaffinity="1" />
+                                      <inertial pos="0 0.0201 0" quat="0.701057385 -0.701057385 0.0922959556 0.0922959556" mass="0.008" diaginertia="1.12736e-06 1.12736e-06 1e-07" />
+                                      <geom name="pinkie_0_L" material="armar_dark" type="capsule" fromto="0 0.004 0 0 0.036 0" size="0.005" contype="2" conaffinity="1" />
                                       <body name="pinkie_1_L" pos="0 0.0402 0">
                                         <joint name="Pinkie_L_J1" type="hinge" axis="0.965925826 0 -0.258819045" range="0 1.57079633" armature="0.0005" damping="0.02" />
                                         <inertial pos="-0.00103527618 0.0219 -0.00386370331" quat="0.701057385 -0.701057385 0.0922959556 0.0922959556" mass="0.026" diaginertia="4.626245e-06 4.626245e-06 9.3925e-07" />
                                         <geom name="pinkie_1_L" material="armar_light" type="capsule" fromto="-0.00103527618 0.006 -0.00386370331 -0.00103527618 0.0353 -0.00386370331" size="0.0085" contype="2" conaffinity="1" />
                                         <site name="left_pinkie_tip" pos="0.0011646857 0.0353 0.00434666622" size="0.003" group="4" />
-                                        <site name="left_pinkie_pad" type="box" pos="-0.00103527618 0.03166 -0.00386370331" quat="0.430459335 -0.430459335 0.560985527 0.560985527" size="0.012 0.012 0.01514" group="4" rgba="0 0.6 0.9 0.25" />
+                                        <site name="left_pinkie_pad" type="box" pos="-0.00103527618 0.0244 -0.00386370331" quat="0.430459335 -0.430459335 0.560985527 0.560985527" size="0.012 0.012 0.0214" group="4" rgba="0 0.6 0.9 0.25" />
                                       </body>
                                     </body>
                                   </body>
@@ -366,7 +366,7 @@
     <general name="Middle_R_J0" joint="Middle_R_J0" dyntype="filterexact" dynprm="0.08" gaintype="fixed" gainprm="1" biastype="affine" biasprm="0 -1 -0.04" ctrlrange="0 1.57079633" forcerange="-0.6 0.6" actlimited="false" />
     <general name="Middle_R_J1" joint="Middle_R_J1" dyntype="filterexact" dynprm="0.08" gaintype="fixed" gainprm="1" biastype="affine" biasprm="0 -1 -0.04" ctrlrange="0 1.57079633" forcerange="-0.6 0.6" actlimited="false" />
     <general name="Ring_Pinkie_R" joint="Ring_R_J0" dyntype="filterexact" dynprm="0.08" gaintype="fixed" gainprm="2" biastype="affine" biasprm="0 -2 -0.08" ctrlrange="0 1.57079633" forcerange="-1.2 1.2" actlimited="false" />
-    <general name="Hand_Palm_2_R" joint="Hand_Palm_2_R" dyntype="filterexact" dynprm="0.08" gaintype="fixed" gainprm="4" biastype="affine" biasprm="0 -4 -0.15" ctrlrange="-1.57079633 1.57079633" forcerange="-2 2" actlimited="false" />
+    <general name="Hand_Palm_2_R" joint="Hand_Palm_2_R" dyntype="filterexact" dynprm="0.08" gaintype="fixed" gainprm="10" biastype="affine" biasprm="0 -10 -0.3" ctrlrange="-1.57079633 1.57079633" forcerange="-3 3" actlimited="false" />
     <general name="Thumb_L_J0" joint="Thumb_L_J0" dyntype="filterexact" dynprm="0.08" gaintype="fixed" gainprm="1" biastype="affine" biasprm="0 -1 -0.04" ctrlrange="0 1.57079633" forcerange="-0.6 0.6" actlimited="false" />
     <general name="Thumb_L_J1" joint="Thumb_L_J1" dyntype="filterexact" dynprm="0.08" gaintype="fixed" gainprm="1" biastype="affine" biasprm="0 -1 -0.04" ctrlrange="0 1.57079633" forcerange="-0.6 0.6" actlimited="false" />
     <general name="Index_L_J0" joint="Index_L_J0" dyntype="filterexact" dynprm="0.08" gaintype="fixed" gainprm="1" biastype="affine" biasprm="0 -1 -0.04" ctrlrange="0 1.57079633" forcerange="-0.6 0.6" actlimited="false" />
@@ -374,7 +374,7 @@
     <general name="Middle_L_J0" joint="Middle_L_J0" dyntype="filterexact" dynprm="0.08" gaintype="fixed" gainprm="1" biastype="affine" biasprm="0 -1 -0.04" ctrlrange="0 1.57079633" forcerange="-0.6 0.6" actlimited="false" />
     <general name="Middle_L_J1" joint="Middle_L_J1" dyntype="filterexact" dynprm="0.08" gaintype="fixed" gainprm="1" biastype="affine" biasprm="0 -1 -0.04" ctrlrange="0 1.57079633" forcerange="-0.6 0.6" actlimited="false" />
     <general name="Ring_Pinkie_L" joint="Ring_L_J0" dyntype="filterexact" dynprm="0.08" gaintype="fixed" gainprm="2" biastype="affine" biasprm="0 -2 -0.08" ctrlrange="0 1.57079633" forcerange="-1.2 1.2" actlimited="false" />
-    <general name="Hand_Palm_2_L" joint="Hand_Palm_2_L" dyntype="filterexact" dynprm="0.08" gaintype="fixed" gainprm="4" biastype="affine" biasprm="0 -4 -0.15" ctrlrange="-1.57079633 1.57079633" forcerange="-2 2" actlimited="false" />
+    <general name="Hand_Palm_2_L" joint="Hand_Palm_2_L" dyntype="filterexact" dynprm="0.08" gaintype="fixed" gainprm="10" biastype="affine" biasprm="0 -10 -0.3" ctrlrange="-1.57079633 1.57079633" forcerange="-3 3" actlimited="false" />
   </actuator>
   <sensor>
     <force name="right_ft_force" site="right_ft" />

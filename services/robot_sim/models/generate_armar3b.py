@@ -50,7 +50,7 @@ FINGER_J0_Z_FROM_PALM_2 = {"index": 0.0402, "middle": 0.0404, "ring": 0.0404, "p
 PALM_2_ANCHOR = np.array([-0.0087, -0.0135, 0.06525])
 THUMB_J0_ANCHOR = np.array([-0.0489, 0.0, 0.06525])
 SEGMENT_J0 = 0.0402
-RADIUS_J0 = 0.007
+RADIUS_J0 = 0.005
 RADIUS_J1 = 0.0085
 DISTAL_BACK_OFFSET = 0.004  # the distal part's centre line lies 4 mm behind the joint axes
 MARKER_IN_HAND = np.array([-0.035, -0.050, 0.065])  # [S3U] "Marker R", 5 mm further out
@@ -103,7 +103,7 @@ HAND_PRESSURE_TAU = 0.08
 HAND_SERVO = {
     "finger": (1.0, 0.04, 0.6),
     "ring_pinkie": (2.0, 0.08, 1.2),
-    "palm": (4.0, 0.15, 2.0),
+    "palm": (10.0, 0.3, 3.0),
 }
 HAND_JOINT_ARMATURE = 0.0005
 HAND_JOINT_DAMPING = 0.02
@@ -368,8 +368,8 @@ def build_hand(ft: ET.Element, side: Side) -> None:
     inertial(hand, MASS_PALM_1, side.hand_vec((-0.004, 0.0213, 0.036)), box_inertia(MASS_PALM_1, palm_1_size),
              quat=hand_quat)
     origin = np.zeros(3)
-    hand_box(hand, side, f"palm_1_{c}", (-0.013, -0.0235, 0.005), (0.0185, 0.066, 0.064), origin, "armar_mid")
-    hand_box(hand, side, f"thumb_mount_{c}", (-0.040, -0.011, 0.055), (-0.013, 0.011, 0.076), origin, "armar_dark")
+    hand_box(hand, side, f"palm_1_{c}", (-0.015, -0.0235, 0.005), (0.0185, 0.066, 0.064), origin, "armar_mid")
+    hand_box(hand, side, f"thumb_mount_{c}", (-0.040, -0.011, 0.055), (-0.015, 0.011, 0.076), origin, "armar_dark")
     sub(hand, "site", name=f"{w}_hand_frame", pos="0 0 0", quat=hand_quat, size="0.008", group="4")
     sub(hand, "site", name=f"{w}_tcp", pos=fmt(side.hand_vec(TCP_IN_HAND)), quat=hand_quat, size="0.006",
         group="4")
@@ -385,11 +385,11 @@ def build_hand(ft: ET.Element, side: Side) -> None:
     palm_2 = sub(hand, "body", name=f"palm_2_{c}", pos=fmt(side.hand_vec(PALM_2_ANCHOR)))
     hinge(palm_2, f"Hand_Palm_2_{c}", side.hand_axis((0, -1, 0)), (-HALF_PI, HALF_PI), HAND_JOINT_ARMATURE * 4,
           HAND_JOINT_DAMPING * 4)
-    palm_2_lo, palm_2_hi = np.array([-0.013, -0.0235, 0.063]), np.array([-0.004, 0.066, 0.104])
+    palm_2_lo, palm_2_hi = np.array([-0.015, -0.0235, 0.063]), np.array([-0.004, 0.066, 0.104])
     inertial(palm_2, MASS_PALM_2, side.hand_vec((palm_2_lo + palm_2_hi) / 2 - PALM_2_ANCHOR),
              box_inertia(MASS_PALM_2, palm_2_hi - palm_2_lo), quat=hand_quat)
     hand_box(palm_2, side, f"palm_2_{c}", palm_2_lo, palm_2_hi, PALM_2_ANCHOR, "armar_mid")
-    hand_box(palm_2, side, f"{w}_palm_pad", (-0.020, -0.0235, 0.064), (-0.008, 0.066, 0.104), PALM_2_ANCHOR, "",
+    hand_box(palm_2, side, f"{w}_palm_pad", (-0.022, -0.0235, 0.064), (-0.010, 0.066, 0.104), PALM_2_ANCHOR, "",
              kind="site")
     for digit in DIGITS[1:]:
         anchor = np.array([PALM_2_ANCHOR[0], FINGER_J0_Y[digit], PALM_2_ANCHOR[2] + FINGER_J0_Z_FROM_PALM_2[digit]])
@@ -428,9 +428,10 @@ def build_digit(parent: ET.Element, side: Side, digit: str, anchor, parent_ancho
          size=fmt(RADIUS_J1))
     sub(link_1, "site", name=f"{w}_{digit}_tip", pos=fmt(side.hand_vec(cap_centre + pad * RADIUS_J1)),
         size="0.003", group="4")
-    # Touch zone: the distal 60 % of the segment, whole cross-section.
-    centre = back + along * 0.7 * length + along * 0.001
-    half_along = 0.3 * length + 0.002
+    # Touch zone: the whole distal segment (the digit's fingertip link), whole cross-section.
+    start, end = 0.003, length + 0.002
+    centre = back + along * (start + end) / 2
+    half_along = (end - start) / 2
     half = np.abs(along) * half_along + (1 - np.abs(along)) * 0.012
     sub(link_1, "site", name=f"{w}_{digit}_pad", type="box", pos=fmt(side.hand_vec(centre)), quat=hand_quat,
         size=fmt(half), group="4", rgba="0 0.6 0.9 0.25")
