@@ -16,6 +16,8 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 from scipy.spatial.transform import Rotation  # noqa: E402
 
+import pinocchio  # noqa: E402
+
 from services.robot_sim import kinematics, model as robot  # noqa: E402
 
 # Joint anchors (mm) and axes at zero pose, reference §1.2, §1.3, §1.4 and §2.2.
@@ -252,6 +254,34 @@ def test_pinocchio_jacobian_matches_mujoco(mj_model):
     np.testing.assert_allclose(jac[3:], jacr[:, order.qpos_of_q], atol=1e-9)
     with pytest.raises(KeyError):
         kinematics.frame_pose(pin_model, pin_data, order.to_pinocchio(d.qpos), "no_such_frame")
+
+
+def test_pinocchio_mass_matrix_matches_mujoco(mj_model):
+    """Pinocchio reads the same inertias and armatures: joint-space inertia agrees."""
+    pin_model, pin_data = kinematics.load_pinocchio_model(mj_model)
+    order = kinematics.JointOrder.between(mj_model, pin_model)
+    d = mujoco.MjData(mj_model)
+    d.qpos[:] = np.random.default_rng(3).uniform(-0.4, 0.4, mj_model.nq)
+    mujoco.mj_forward(mj_model, d)
+    expected = np.zeros((mj_model.nv, mj_model.nv))
+    mujoco.mj_fullM(mj_model, d, expected)
+    inertia = pinocchio.crba(pin_model, pin_data, order.to_pinocchio(d.qpos))
+    inertia = np.triu(inertia) + np.triu(inertia, 1).T
+    np.testing.assert_allclose(inertia, expected[np.ix_(order.qpos_of_q, order.qpos_of_q)], atol=1e-9)
+
+
+def test_base_frame_follows_the_platform(mj_model):
+    d = mujoco.MjData(mj_model)
+    mujoco.mj_forward(mj_model, d)
+    cam_in_base = np.linalg.inv(robot.base_pose(d)) @ robot.camera_pose_opencv(d, "left_foveal")
+    np.testing.assert_allclose(robot.base_pose(d), np.eye(4), atol=1e-12)
+    _set_joints(mj_model, d, {"X_Platform": 0.4, "Y_Platform": -0.2, "Yaw_Platform": 0.7})
+    mujoco.mj_forward(mj_model, d)
+    base = robot.base_pose(d)
+    np.testing.assert_allclose(base[:3, 3], [0.4, -0.2, 0.0], atol=1e-12)
+    np.testing.assert_allclose(base[:3, :3], Rotation.from_euler("z", 0.7).as_matrix(), atol=1e-12)
+    np.testing.assert_allclose(np.linalg.inv(base) @ robot.camera_pose_opencv(d, "left_foveal"), cam_in_base,
+                               atol=1e-12)
 
 
 def test_arm_head_and_platform_servos_track_targets(mj_model):

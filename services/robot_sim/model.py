@@ -13,8 +13,11 @@ compiler settings (radians) and options apply::
     model = spec.compile()
 
 Other specs (objects, the demonstrator) can be attached to the robot spec with
-``spec.attach(child, frame=..., prefix="demo_")``; every robot name is unique and the robot
-file has no default classes, so nothing clashes. Collision bits: robot geoms have
+``spec.attach(child, frame=spec.worldbody.add_frame(pos=...), prefix="demo_")``; every robot
+name is unique and the robot file has no default classes, so nothing clashes. Attaching the
+robot into another root spec also works (MuJoCo 4 keeps its radians), but then the parent's
+``<option>`` wins (MuJoCo warns): use timestep 0.002, ``implicitfast``, elliptic cones and
+impratio 10 there as the robot file does. Collision bits: robot geoms have
 ``contype=2, conaffinity=1``; they collide with ordinary geoms (default ``contype=1``) and
 never with each other. A scene geom that must not touch the robot needs bit 0 of its
 ``contype`` and bit 1 of its ``conaffinity`` clear, e.g. ``contype=4, conaffinity=4``.
@@ -123,6 +126,10 @@ MARKER_GEOMS = MappingProxyType({side: f"{side}_marker_ball" for side in SIDES})
 MARKER_RADIUS = 0.025
 """Radius (m) of the red wrist marker balls (rgba 1 0 0 1)."""
 
+BASE_BODY = "platform"
+"""The robot base frame of the reference: on the floor under the platform centre, moved by the
+platform's X/Y slides and yaw; it equals the world frame when those three joints are zero."""
+
 IMU_SITE = "head_imu"
 IMU_SENSORS = ("head_imu_quat", "head_imu_gyro", "head_imu_accel")
 
@@ -153,6 +160,18 @@ def camera_intrinsics(model: mujoco.MjModel, name: str, width: int | None = None
 
 
 _MJ_TO_CV = np.diag([1.0, -1.0, -1.0])
+
+
+def base_pose(data: mujoco.MjData) -> np.ndarray:
+    """T_world_base (4×4) of the robot base frame (:data:`BASE_BODY`).
+
+    ``np.linalg.inv(base_pose(d)) @ camera_pose_opencv(d, name)`` is T_base_cam.
+    """
+    body = data.body(BASE_BODY)
+    pose = np.eye(4)
+    pose[:3, :3] = body.xmat.reshape(3, 3)
+    pose[:3, 3] = body.xpos
+    return pose
 
 
 def camera_pose_opencv(data: mujoco.MjData, name: str) -> np.ndarray:
