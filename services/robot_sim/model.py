@@ -4,6 +4,11 @@ The model (``models/armar3b.xml``) follows ``shared/reference/armar3b.md``. Base
 the reference: x = robot's right, y = forward, z = up, origin on the floor under the
 platform centre. Every body has identity orientation at the zero pose.
 
+Dynamics: position servos (``kp``, damping ratio 1, force limits) on the platform, hip, head,
+eye and arm joints, with gravity compensation of the robot's own links (bodies have
+``gravcomp=1``); pneumatic hand actuators are compliant position servos behind a first-order
+pressure lag (``dyntype=filterexact``, 80 ms) with torque limits, see :data:`HAND_COUPLING`.
+
 Composing a scene: load the robot as the root spec and add the scene to it, so the robot's
 compiler settings (radians) and options apply::
 

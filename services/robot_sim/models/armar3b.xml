@@ -115,11 +115,11 @@
                             <body name="wrist_2_R_link" pos="0 0 0" gravcomp="1">
                               <joint name="Wrist_2_R" type="hinge" axis="-0.965925826 0 -0.258819045" range="-0.5411 0.6458" armature="0.05" actuatorgravcomp="true" />
                               <inertial pos="0 0 0" mass="0.02" diaginertia="1e-05 1e-05 1e-05" />
-                              <body name="ft_sensor_R" pos="0 0 0">
+                              <body name="ft_sensor_R" pos="0 0 0" gravcomp="1">
                                 <site name="right_ft" pos="0 0 0" quat="0.560985527 -0.560985527 0.430459335 0.430459335" size="0.01" group="4" />
                                 <inertial pos="0 0.02 0" mass="0.1" diaginertia="3.58083333e-05 5.12e-05 3.58083333e-05" />
                                 <geom name="ft_sensor_R_shell" material="armar_dark" type="cylinder" fromto="0 0.004 0 0 0.038 0" size="0.032" contype="2" conaffinity="1" />
-                                <body name="hand_R" pos="0 0.04 0">
+                                <body name="hand_R" pos="0 0.04 0" gravcomp="1">
                                   <inertial pos="-0.0216094963 0.036 -0.00164914236" quat="0.560985527 -0.560985527 0.430459335 0.430459335" mass="0.3" diaginertia="0.00028728125 0.00011183125 0.0002250625" />
                                   <geom name="palm_1_R" material="armar_mid" type="box" pos="-0.0200729905 0.0345 -0.0071902749" quat="0.560985527 -0.560985527 0.430459335 0.430459335" size="0.01675 0.04475 0.0295" contype="2" conaffinity="1" />
                                   <geom name="thumb_mount_R" material="armar_dark" type="box" pos="-0.00711752374 0.0655 0.0265629602" quat="0.560985527 -0.560985527 0.430459335 0.430459335" size="0.0125 0.011 0.0105" contype="2" conaffinity="1" />
@@ -127,11 +127,11 @@
                                   <site name="right_tcp" pos="0 0.13 0" quat="0.560985527 -0.560985527 0.430459335 0.430459335" size="0.006" group="4" />
                                   <geom name="right_marker_ball" material="armar_marker" type="sphere" pos="0.0392376247 0.065 0.0467483562" size="0.025" contype="0" conaffinity="0" group="1" mass="0" />
                                   <site name="right_marker" pos="0.0392376247 0.065 0.0467483562" size="0.004" group="4" />
-                                  <body name="thumb_0_R" pos="-0.0126562513 0.06525 0.0472337729">
+                                  <body name="thumb_0_R" pos="-0.0126562513 0.06525 0.0472337729" gravcomp="1">
                                     <joint name="Thumb_R_J0" type="hinge" axis="-0.965925826 0 -0.258819045" range="0 1.57079633" armature="0.0005" damping="0.02" />
                                     <inertial pos="-0.00520226281 0 0.0194151091" quat="0 -0.130526192 0 0.991444861" mass="0.008" diaginertia="1.12736e-06 1.12736e-06 1e-07" />
                                     <geom name="thumb_0_R" material="armar_dark" type="capsule" fromto="-0.00103527618 0 0.00386370331 -0.00931748562 0 0.0347733297" size="0.005" contype="2" conaffinity="1" />
-                                    <body name="thumb_1_R" pos="-0.0104045256 0 0.0388302182">
+                                    <body name="thumb_1_R" pos="-0.0104045256 0 0.0388302182" gravcomp="1">
                                       <joint name="Thumb_R_J1" type="hinge" axis="-0.965925826 0 -0.258819045" range="0 1.57079633" armature="0.0005" damping="0.02" />
                                       <inertial pos="-0.00760927993 -0.004 0.0283982193" quat="0 -0.130526192 0 0.991444861" mass="0.035" diaginertia="1.07163875e-05 1.07163875e-05 1.264375e-06" />
                                       <geom name="thumb_1_R" material="armar_light" type="capsule" fromto="-0.00155291427 -0.004 0.00579555496 -0.013018598 -0.004 0.0485860691" size="0.0085" contype="2" conaffinity="1" />
@@ -139,16 +139,16 @@
                                       <site name="right_thumb_pad" type="box" pos="-0.00825632754 -0.004 0.0308130339" quat="0.560985527 -0.560985527 0.430459335 0.430459335" size="0.0289 0.012 0.012" group="4" rgba="0 0.6 0.9 0.25" />
                                     </body>
                                   </body>
-                                  <body name="palm_2_R" pos="0.010788273 0.06525 0.0118976118">
+                                  <body name="palm_2_R" pos="0.010788273 0.06525 0.0118976118" gravcomp="1">
                                     <joint name="Hand_Palm_2_R" type="hinge" axis="0.965925826 0 0.258819045" range="-1.57079633 1.57079633" armature="0.002" damping="0.08" />
                                     <inertial pos="-0.0337729777 0.01825 -0.00822122116" quat="0.560985527 -0.560985527 0.430459335 0.430459335" mass="0.2" diaginertia="0.000161520833 3.00333333e-05 0.000135520833" />
                                     <geom name="palm_2_R" material="armar_mid" type="box" pos="-0.0337729777 0.01825 -0.00822122116" quat="0.560985527 -0.560985527 0.430459335 0.430459335" size="0.0055 0.04475 0.0205" contype="2" conaffinity="1" />
                                     <site name="right_palm_pad" type="box" pos="-0.0354553015 0.01875 -0.00194270329" quat="0.560985527 -0.560985527 0.430459335 0.430459335" size="0.006 0.04475 0.02" group="4" rgba="0 0.6 0.9 0.25" />
-                                    <body name="index_0_R" pos="0 0.0402 0">
+                                    <body name="index_0_R" pos="0 0.0402 0" gravcomp="1">
                                       <joint name="Index_R_J0" type="hinge" axis="0.965925826 0 0.258819045" range="0 1.57079633" armature="0.0005" damping="0.02" />
                                       <inertial pos="0 0.0201 0" quat="0.0922959556 -0.0922959556 0.701057385 0.701057385" mass="0.008" diaginertia="1.12736e-06 1.12736e-06 1e-07" />
                                       <geom name="index_0_R" material="armar_dark" type="capsule" fromto="0 0.004 0 0 0.036 0" size="0.005" contype="2" conaffinity="1" />
-                                      <body name="index_1_R" pos="0 0.0402 0">
+                                      <body name="index_1_R" pos="0 0.0402 0" gravcomp="1">
                                         <joint name="Index_R_J1" type="hinge" axis="0.965925826 0 0.258819045" range="0 1.57079633" armature="0.0005" damping="0.02" />
                                         <inertial pos="0.00103527618 0.0294 -0.00386370331" quat="0.0922959556 -0.0922959556 0.701057385 0.701057385" mass="0.035" diaginertia="1.07163875e-05 1.07163875e-05 1.264375e-06" />
                                         <geom name="index_1_R" material="armar_light" type="capsule" fromto="0.00103527618 0.006 -0.00386370331 0.00103527618 0.0503 -0.00386370331" size="0.0085" contype="2" conaffinity="1" />
@@ -156,11 +156,11 @@
                                         <site name="right_index_pad" type="box" pos="0.00103527618 0.0319 -0.00386370331" quat="0.560985527 -0.560985527 0.430459335 0.430459335" size="0.012 0.012 0.0289" group="4" rgba="0 0.6 0.9 0.25" />
                                       </body>
                                     </body>
-                                    <body name="middle_0_R" pos="-0.0260799973 0.0404 -0.00698811422">
+                                    <body name="middle_0_R" pos="-0.0260799973 0.0404 -0.00698811422" gravcomp="1">
                                       <joint name="Middle_R_J0" type="hinge" axis="0.965925826 0 0.258819045" range="0 1.57079633" armature="0.0005" damping="0.02" />
                                       <inertial pos="0 0.0201 0" quat="0.0922959556 -0.0922959556 0.701057385 0.701057385" mass="0.008" diaginertia="1.12736e-06 1.12736e-06 1e-07" />
                                       <geom name="middle_0_R" material="armar_dark" type="capsule" fromto="0 0.004 0 0 0.036 0" size="0.005" contype="2" conaffinity="1" />
-                                      <body name="middle_1_R" pos="0 0.0402 0">
+                                      <body name="middle_1_R" pos="0 0.0402 0" gravcomp="1">
                                         <joint name="Middle_R_J1" type="hinge" axis="0.965925826 0 0.258819045" range="0 1.57079633" armature="0.0005" damping="0.02" />
                                         <inertial pos="0.00103527618 0.0294 -0.00386370331" quat="0.0922959556 -0.0922959556 0.701057385 0.701057385" mass="0.035" diaginertia="1.07163875e-05 1.07163875e-05 1.264375e-06" />
                                         <geom name="middle_1_R" material="armar_light" type="capsule" fromto="0.00103527618 0.006 -0.00386370331 0.00103527618 0.0503 -0.00386370331" size="0.0085" contype="2" conaffinity="1" />
@@ -168,11 +168,11 @@
                                         <site name="right_middle_pad" type="box" pos="0.00103527618 0.0319 -0.00386370331" quat="0.560985527 -0.560985527 0.430459335 0.430459335" size="0.012 0.012 0.0289" group="4" rgba="0 0.6 0.9 0.25" />
                                       </body>
                                     </body>
-                                    <body name="ring_0_R" pos="-0.0492622171 0.0404 -0.0131997713">
+                                    <body name="ring_0_R" pos="-0.0492622171 0.0404 -0.0131997713" gravcomp="1">
                                       <joint name="Ring_R_J0" type="hinge" axis="0.965925826 0 0.258819045" range="0 1.57079633" armature="0.0005" damping="0.02" />
                                       <inertial pos="0 0.0201 0" quat="0.0922959556 -0.0922959556 0.701057385 0.701057385" mass="0.008" diaginertia="1.12736e-06 1.12736e-06 1e-07" />
                                       <geom name="ring_0_R" material="armar_dark" type="capsule" fromto="0 0.004 0 0 0.036 0" size="0.005" contype="2" conaffinity="1" />
-                                      <body name="ring_1_R" pos="0 0.0402 0">
+                                      <body name="ring_1_R" pos="0 0.0402 0" gravcomp="1">
                                         <joint name="Ring_R_J1" type="hinge" axis="0.965925826 0 0.258819045" range="0 1.57079633" armature="0.0005" damping="0.02" />
                                         <inertial pos="0.00103527618 0.02565 -0.00386370331" quat="0.0922959556 -0.0922959556 0.701057385 0.701057385" mass="0.031" diaginertia="7.35847e-06 7.35847e-06 1.119875e-06" />
                                         <geom name="ring_1_R" material="armar_light" type="capsule" fromto="0.00103527618 0.006 -0.00386370331 0.00103527618 0.0428 -0.00386370331" size="0.0085" contype="2" conaffinity="1" />
@@ -180,11 +180,11 @@
                                         <site name="right_ring_pad" type="box" pos="0.00103527618 0.02815 -0.00386370331" quat="0.560985527 -0.560985527 0.430459335 0.430459335" size="0.012 0.012 0.02515" group="4" rgba="0 0.6 0.9 0.25" />
                                       </body>
                                     </body>
-                                    <body name="pinkie_0_R" pos="-0.0705125853 0.0404 -0.0188937903">
+                                    <body name="pinkie_0_R" pos="-0.0705125853 0.0404 -0.0188937903" gravcomp="1">
                                       <joint name="Pinkie_R_J0" type="hinge" axis="0.965925826 0 0.258819045" range="0 1.57079633" armature="0.0005" damping="0.02" />
                                       <inertial pos="0 0.0201 0" quat="0.0922959556 -0.0922959556 0.701057385 0.701057385" mass="0.008" diaginertia="1.12736e-06 1.12736e-06 1e-07" />
                                       <geom name="pinkie_0_R" material="armar_dark" type="capsule" fromto="0 0.004 0 0 0.036 0" size="0.005" contype="2" conaffinity="1" />
-                                      <body name="pinkie_1_R" pos="0 0.0402 0">
+                                      <body name="pinkie_1_R" pos="0 0.0402 0" gravcomp="1">
                                         <joint name="Pinkie_R_J1" type="hinge" axis="0.965925826 0 0.258819045" range="0 1.57079633" armature="0.0005" damping="0.02" />
                                         <inertial pos="0.00103527618 0.0219 -0.00386370331" quat="0.0922959556 -0.0922959556 0.701057385 0.701057385" mass="0.026" diaginertia="4.626245e-06 4.626245e-06 9.3925e-07" />
                                         <geom name="pinkie_1_R" material="armar_light" type="capsule" fromto="0.00103527618 0.006 -0.00386370331 0.00103527618 0.0353 -0.00386370331" size="0.0085" contype="2" conaffinity="1" />
@@ -229,11 +229,11 @@
                             <body name="wrist_2_L_link" pos="0 0 0" gravcomp="1">
                               <joint name="Wrist_2_L" type="hinge" axis="-0.965925826 0 0.258819045" range="-0.6632 0.7679" armature="0.05" actuatorgravcomp="true" />
                               <inertial pos="0 0 0" mass="0.02" diaginertia="1e-05 1e-05 1e-05" />
-                              <body name="ft_sensor_L" pos="0 0 0">
+                              <body name="ft_sensor_L" pos="0 0 0" gravcomp="1">
                                 <site name="left_ft" pos="0 0 0" quat="0.430459335 -0.430459335 0.560985527 0.560985527" size="0.01" group="4" />
                                 <inertial pos="0 0.02 0" mass="0.1" diaginertia="3.58083333e-05 5.12e-05 3.58083333e-05" />
                                 <geom name="ft_sensor_L_shell" material="armar_dark" type="cylinder" fromto="0 0.004 0 0 0.038 0" size="0.032" contype="2" conaffinity="1" />
-                                <body name="hand_L" pos="0 0.04 0">
+                                <body name="hand_L" pos="0 0.04 0" gravcomp="1">
                                   <inertial pos="0.0216094963 0.036 -0.00164914236" quat="0.430459335 -0.430459335 0.560985527 0.560985527" mass="0.3" diaginertia="0.00028728125 0.00011183125 0.0002250625" />
                                   <geom name="palm_1_L" material="armar_mid" type="box" pos="0.0200729905 0.0345 -0.0071902749" quat="0.430459335 -0.430459335 0.560985527 0.560985527" size="0.01675 0.04475 0.0295" contype="2" conaffinity="1" />
                                   <geom name="thumb_mount_L" material="armar_dark" type="box" pos="0.00711752374 0.0655 0.0265629602" quat="0.430459335 -0.430459335 0.560985527 0.560985527" size="0.0125 0.011 0.0105" contype="2" conaffinity="1" />
@@ -241,11 +241,11 @@
                                   <site name="left_tcp" pos="0 0.13 0" quat="0.430459335 -0.430459335 0.560985527 0.560985527" size="0.006" group="4" />
                                   <geom name="left_marker_ball" material="armar_marker" type="sphere" pos="-0.0392376247 0.065 0.0467483562" size="0.025" contype="0" conaffinity="0" group="1" mass="0" />
                                   <site name="left_marker" pos="-0.0392376247 0.065 0.0467483562" size="0.004" group="4" />
-                                  <body name="thumb_0_L" pos="0.0126562513 0.06525 0.0472337729">
+                                  <body name="thumb_0_L" pos="0.0126562513 0.06525 0.0472337729" gravcomp="1">
                                     <joint name="Thumb_L_J0" type="hinge" axis="-0.965925826 0 0.258819045" range="0 1.57079633" armature="0.0005" damping="0.02" />
                                     <inertial pos="0.00520226281 0 0.0194151091" quat="0.991444861 0 0.130526192 0" mass="0.008" diaginertia="1.12736e-06 1.12736e-06 1e-07" />
                                     <geom name="thumb_0_L" material="armar_dark" type="capsule" fromto="0.00103527618 0 0.00386370331 0.00931748562 0 0.0347733297" size="0.005" contype="2" conaffinity="1" />
-                                    <body name="thumb_1_L" pos="0.0104045256 0 0.0388302182">
+                                    <body name="thumb_1_L" pos="0.0104045256 0 0.0388302182" gravcomp="1">
                                       <joint name="Thumb_L_J1" type="hinge" axis="-0.965925826 0 0.258819045" range="0 1.57079633" armature="0.0005" damping="0.02" />
                                       <inertial pos="0.00760927993 -0.004 0.0283982193" quat="0.991444861 0 0.130526192 0" mass="0.035" diaginertia="1.07163875e-05 1.07163875e-05 1.264375e-06" />
                                       <geom name="thumb_1_L" material="armar_light" type="capsule" fromto="0.00155291427 -0.004 0.00579555496 0.013018598 -0.004 0.0485860691" size="0.0085" contype="2" conaffinity="1" />
@@ -253,16 +253,16 @@
                                       <site name="left_thumb_pad" type="box" pos="0.00825632754 -0.004 0.0308130339" quat="0.430459335 -0.430459335 0.560985527 0.560985527" size="0.0289 0.012 0.012" group="4" rgba="0 0.6 0.9 0.25" />
                                     </body>
                                   </body>
-                                  <body name="palm_2_L" pos="-0.010788273 0.06525 0.0118976118">
+                                  <body name="palm_2_L" pos="-0.010788273 0.06525 0.0118976118" gravcomp="1">
                                     <joint name="Hand_Palm_2_L" type="hinge" axis="0.965925826 0 -0.258819045" range="-1.57079633 1.57079633" armature="0.002" damping="0.08" />
                                     <inertial pos="0.0337729777 0.01825 -0.00822122116" quat="0.430459335 -0.430459335 0.560985527 0.560985527" mass="0.2" diaginertia="0.000161520833 3.00333333e-05 0.000135520833" />
                                     <geom name="palm_2_L" material="armar_mid" type="box" pos="0.0337729777 0.01825 -0.00822122116" quat="0.430459335 -0.430459335 0.560985527 0.560985527" size="0.0055 0.04475 0.0205" contype="2" conaffinity="1" />
                                     <site name="left_palm_pad" type="box" pos="0.0354553015 0.01875 -0.00194270329" quat="0.430459335 -0.430459335 0.560985527 0.560985527" size="0.006 0.04475 0.02" group="4" rgba="0 0.6 0.9 0.25" />
-                                    <body name="index_0_L" pos="0 0.0402 0">
+                                    <body name="index_0_L" pos="0 0.0402 0" gravcomp="1">
                                       <joint name="Index_L_J0" type="hinge" axis="0.965925826 0 -0.258819045" range="0 1.57079633" armature="0.0005" damping="0.02" />
                                       <inertial pos="0 0.0201 0" quat="0.701057385 -0.701057385 0.0922959556 0.0922959556" mass="0.008" diaginertia="1.12736e-06 1.12736e-06 1e-07" />
                                       <geom name="index_0_L" material="armar_dark" type="capsule" fromto="0 0.004 0 0 0.036 0" size="0.005" contype="2" conaffinity="1" />
-                                      <body name="index_1_L" pos="0 0.0402 0">
+                                      <body name="index_1_L" pos="0 0.0402 0" gravcomp="1">
                                         <joint name="Index_L_J1" type="hinge" axis="0.965925826 0 -0.258819045" range="0 1.57079633" armature="0.0005" damping="0.02" />
                                         <inertial pos="-0.00103527618 0.0294 -0.00386370331" quat="0.701057385 -0.701057385 0.0922959556 0.0922959556" mass="0.035" diaginertia="1.07163875e-05 1.07163875e-05 1.264375e-06" />
                                         <geom name="index_1_L" material="armar_light" type="capsule" fromto="-0.00103527618 0.006 -0.00386370331 -0.00103527618 0.0503 -0.00386370331" size="0.0085" contype="2" conaffinity="1" />
@@ -270,11 +270,11 @@
                                         <site name="left_index_pad" type="box" pos="-0.00103527618 0.0319 -0.00386370331" quat="0.430459335 -0.430459335 0.560985527 0.560985527" size="0.012 0.012 0.0289" group="4" rgba="0 0.6 0.9 0.25" />
                                       </body>
                                     </body>
-                                    <body name="middle_0_L" pos="0.0260799973 0.0404 -0.00698811422">
+                                    <body name="middle_0_L" pos="0.0260799973 0.0404 -0.00698811422" gravcomp="1">
                                       <joint name="Middle_L_J0" type="hinge" axis="0.965925826 0 -0.258819045" range="0 1.57079633" armature="0.0005" damping="0.02" />
                                       <inertial pos="0 0.0201 0" quat="0.701057385 -0.701057385 0.0922959556 0.0922959556" mass="0.008" diaginertia="1.12736e-06 1.12736e-06 1e-07" />
                                       <geom name="middle_0_L" material="armar_dark" type="capsule" fromto="0 0.004 0 0 0.036 0" size="0.005" contype="2" conaffinity="1" />
-                                      <body name="middle_1_L" pos="0 0.0402 0">
+                                      <body name="middle_1_L" pos="0 0.0402 0" gravcomp="1">
                                         <joint name="Middle_L_J1" type="hinge" axis="0.965925826 0 -0.258819045" range="0 1.57079633" armature="0.0005" damping="0.02" />
                                         <inertial pos="-0.00103527618 0.0294 -0.00386370331" quat="0.701057385 -0.701057385 0.0922959556 0.0922959556" mass="0.035" diaginertia="1.07163875e-05 1.07163875e-05 1.264375e-06" />
                                         <geom name="middle_1_L" material="armar_light" type="capsule" fromto="-0.00103527618 0.006 -0.00386370331 -0.00103527618 0.0503 -0.00386370331" size="0.0085" contype="2" conaffinity="1" />
@@ -282,11 +282,11 @@
                                         <site name="left_middle_pad" type="box" pos="-0.00103527618 0.0319 -0.00386370331" quat="0.430459335 -0.430459335 0.560985527 0.560985527" size="0.012 0.012 0.0289" group="4" rgba="0 0.6 0.9 0.25" />
                                       </body>
                                     </body>
-                                    <body name="ring_0_L" pos="0.0492622171 0.0404 -0.0131997713">
+                                    <body name="ring_0_L" pos="0.0492622171 0.0404 -0.0131997713" gravcomp="1">
                                       <joint name="Ring_L_J0" type="hinge" axis="0.965925826 0 -0.258819045" range="0 1.57079633" armature="0.0005" damping="0.02" />
                                       <inertial pos="0 0.0201 0" quat="0.701057385 -0.701057385 0.0922959556 0.0922959556" mass="0.008" diaginertia="1.12736e-06 1.12736e-06 1e-07" />
                                       <geom name="ring_0_L" material="armar_dark" type="capsule" fromto="0 0.004 0 0 0.036 0" size="0.005" contype="2" conaffinity="1" />
-                                      <body name="ring_1_L" pos="0 0.0402 0">
+                                      <body name="ring_1_L" pos="0 0.0402 0" gravcomp="1">
                                         <joint name="Ring_L_J1" type="hinge" axis="0.965925826 0 -0.258819045" range="0 1.57079633" armature="0.0005" damping="0.02" />
                                         <inertial pos="-0.00103527618 0.02565 -0.00386370331" quat="0.701057385 -0.701057385 0.0922959556 0.0922959556" mass="0.031" diaginertia="7.35847e-06 7.35847e-06 1.119875e-06" />
                                         <geom name="ring_1_L" material="armar_light" type="capsule" fromto="-0.00103527618 0.006 -0.00386370331 -0.00103527618 0.0428 -0.00386370331" size="0.0085" contype="2" conaffinity="1" />
@@ -294,11 +294,11 @@
                                         <site name="left_ring_pad" type="box" pos="-0.00103527618 0.02815 -0.00386370331" quat="0.430459335 -0.430459335 0.560985527 0.560985527" size="0.012 0.012 0.02515" group="4" rgba="0 0.6 0.9 0.25" />
                                       </body>
                                     </body>
-                                    <body name="pinkie_0_L" pos="0.0705125853 0.0404 -0.0188937903">
+                                    <body name="pinkie_0_L" pos="0.0705125853 0.0404 -0.0188937903" gravcomp="1">
                                       <joint name="Pinkie_L_J0" type="hinge" axis="0.965925826 0 -0.258819045" range="0 1.57079633" armature="0.0005" damping="0.02" />
                                       <inertial pos="0 0.0201 0" quat="0.701057385 -0.701057385 0.0922959556 0.0922959556" mass="0.008" diaginertia="1.12736e-06 1.12736e-06 1e-07" />
                                       <geom name="pinkie_0_L" material="armar_dark" type="capsule" fromto="0 0.004 0 0 0.036 0" size="0.005" contype="2" conaffinity="1" />
-                                      <body name="pinkie_1_L" pos="0 0.0402 0">
+                                      <body name="pinkie_1_L" pos="0 0.0402 0" gravcomp="1">
                                         <joint name="Pinkie_L_J1" type="hinge" axis="0.965925826 0 -0.258819045" range="0 1.57079633" armature="0.0005" damping="0.02" />
                                         <inertial pos="-0.00103527618 0.0219 -0.00386370331" quat="0.701057385 -0.701057385 0.0922959556 0.0922959556" mass="0.026" diaginertia="4.626245e-06 4.626245e-06 9.3925e-07" />
                                         <geom name="pinkie_1_L" material="armar_light" type="capsule" fromto="-0.00103527618 0.006 -0.00386370331 -0.00103527618 0.0353 -0.00386370331" size="0.0085" contype="2" conaffinity="1" />

@@ -8,6 +8,12 @@ The left side is generated from the right one by the mirror x -> -x: positions p
 rotation axes a -> -M a (axial vectors), frames R -> M R diag(1, -1, 1); only the joint
 limits are taken per side from the tables.
 
+Gravity: every moving robot body has ``gravcomp="1"`` and the arm, hip, head and eye joints
+``actuatorgravcomp``, i.e. the joint controllers hold the weight of the robot's own links (as
+the real position-controlled robot does) and this compensation counts as actuator force.
+Payloads and contacts are not compensated. It is joint-space, so the wrist F/T sensors still
+read the full weight of the hand beyond them.
+
 Run ``python -m services.robot_sim.models.generate_armar3b`` after editing this file; the
 generated XML is committed next to it and is what every service loads.
 """
@@ -330,7 +336,7 @@ def build_arm(torso: ET.Element, side: Side) -> None:
         inertial(body, mass, side.pos(com), diag)
         arm_geoms(body, side, stem)
         parent = body
-    ft = sub(parent, "body", name=f"ft_sensor_{side.code}", pos="0 0 0")
+    ft = sub(parent, "body", name=f"ft_sensor_{side.code}", pos="0 0 0", gravcomp="1")
     sub(ft, "site", name=f"{side.word}_ft", pos="0 0 0", quat=quat_of(side.hand_rotation), size="0.01",
         group="4")
     inertial(ft, MASS_FT_SENSOR, (0, 0.02, 0), rod_inertia(MASS_FT_SENSOR, 0.035, 0.032)[[0, 2, 1]])
@@ -363,7 +369,7 @@ def build_hand(ft: ET.Element, side: Side) -> None:
     w = side.word
     c = side.code
     hand_quat = quat_of(side.hand_rotation)
-    hand = sub(ft, "body", name=f"hand_{c}", pos=fmt(side.pos(HAND_FLANGE_OFFSET)))
+    hand = sub(ft, "body", name=f"hand_{c}", pos=fmt(side.pos(HAND_FLANGE_OFFSET)), gravcomp="1")
     palm_1_size = np.array([0.0315, 0.0895, 0.059])
     inertial(hand, MASS_PALM_1, side.hand_vec((-0.004, 0.0213, 0.036)), box_inertia(MASS_PALM_1, palm_1_size),
              quat=hand_quat)
@@ -382,7 +388,7 @@ def build_hand(ft: ET.Element, side: Side) -> None:
     build_digit(hand, side, "thumb", THUMB_J0_ANCHOR, origin, along=np.array([-1.0, 0, 0]),
                 pad=np.array([0, 0, 1.0]), axis=(0, 1, 0))
 
-    palm_2 = sub(hand, "body", name=f"palm_2_{c}", pos=fmt(side.hand_vec(PALM_2_ANCHOR)))
+    palm_2 = sub(hand, "body", name=f"palm_2_{c}", pos=fmt(side.hand_vec(PALM_2_ANCHOR)), gravcomp="1")
     hinge(palm_2, f"Hand_Palm_2_{c}", side.hand_axis((0, -1, 0)), (-HALF_PI, HALF_PI), HAND_JOINT_ARMATURE * 4,
           HAND_JOINT_DAMPING * 4)
     palm_2_lo, palm_2_hi = np.array([-0.015, -0.0235, 0.063]), np.array([-0.004, 0.066, 0.104])
@@ -408,7 +414,8 @@ def build_digit(parent: ET.Element, side: Side, digit: str, anchor, parent_ancho
     name = digit.capitalize()
     hand_quat = quat_of(side.hand_rotation)
     limits = (0.0, HALF_PI)
-    link_0 = sub(parent, "body", name=f"{digit}_0_{c}", pos=fmt(side.hand_vec(anchor - parent_anchor)))
+    link_0 = sub(parent, "body", name=f"{digit}_0_{c}", pos=fmt(side.hand_vec(anchor - parent_anchor)),
+                 gravcomp="1")
     hinge(link_0, f"{name}_{c}_J0", side.hand_axis(axis), limits, HAND_JOINT_ARMATURE, HAND_JOINT_DAMPING)
     inertial(link_0, MASS_FINGER_J0, side.hand_vec(along * SEGMENT_J0 / 2),
              rod_inertia(MASS_FINGER_J0, SEGMENT_J0, RADIUS_J0)[[0, 0, 2]], quat=quat_of(rod_frame(side, along)))
@@ -418,7 +425,7 @@ def build_digit(parent: ET.Element, side: Side, digit: str, anchor, parent_ancho
 
     length = FINGER_J1_LENGTH[digit]
     back = -pad * DISTAL_BACK_OFFSET
-    link_1 = sub(link_0, "body", name=f"{digit}_1_{c}", pos=fmt(side.hand_vec(along * SEGMENT_J0)))
+    link_1 = sub(link_0, "body", name=f"{digit}_1_{c}", pos=fmt(side.hand_vec(along * SEGMENT_J0)), gravcomp="1")
     hinge(link_1, f"{name}_{c}_J1", side.hand_axis(axis), limits, HAND_JOINT_ARMATURE, HAND_JOINT_DAMPING)
     inertial(link_1, MASS_FINGER_J1[digit], side.hand_vec(back + along * length / 2),
              rod_inertia(MASS_FINGER_J1[digit], length, RADIUS_J1), quat=quat_of(rod_frame(side, along)))
