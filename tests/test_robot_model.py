@@ -321,6 +321,31 @@ def test_ring_and_pinkie_move_together(mj_model):
     assert abs(d.joint("Middle_L_J0").qpos[0]) < 0.02
 
 
+def test_hand_coupling_maps_between_actuators_and_joints(mj_model):
+    targets = {"Ring_Pinkie_R": 0.7, "Index_R_J1": 0.3, "Hand_Palm_2_R": -0.2}
+    angles = robot.hand_joint_angles("right", targets)
+    assert angles == {"Ring_R_J0": 0.7, "Ring_R_J1": 0.7, "Pinkie_R_J0": 0.7, "Pinkie_R_J1": 0.7,
+                      "Index_R_J1": 0.3, "Hand_Palm_2_R": -0.2}
+    assert robot.hand_actuator_targets("right", angles) == pytest.approx(targets)
+    mean = robot.hand_actuator_targets("left", {"Ring_L_J0": 0.2, "Pinkie_L_J1": 0.6})
+    assert mean == pytest.approx({"Ring_Pinkie_L": 0.4})
+    with pytest.raises(KeyError):
+        robot.hand_joint_angles("right", {"Ring_Pinkie_L": 0.1})
+    with pytest.raises(KeyError):
+        robot.hand_actuator_targets("left", {"Elbow_L": 0.1})
+    # The table agrees with the compiled model: each actuator drives the first joint it lists.
+    for side in robot.SIDES:
+        for name, pairs in robot.HAND_COUPLING[side].items():
+            joint_id = mj_model.actuator_trnid[mj_model.actuator(name).id, 0]
+            assert mj_model.joint(joint_id).name == pairs[0][0]
+        hand = mj_model.body(robot.HAND_BODIES[side]).id
+        for site in robot.FINGERTIP_SITES[side]:
+            body = mj_model.site(site).bodyid[0]
+            while body not in (hand, 0):
+                body = mj_model.body_parentid[body]
+            assert body == hand, site
+
+
 def _robot_with_obstacle(geom_type: mujoco.mjtGeom, size, offset_in_hand) -> mujoco.MjModel:
     """The robot plus a static geom at a right-hand-frame offset (local z = the hand's y)."""
     zero = _zero_pose(robot.load_model())

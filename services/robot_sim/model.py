@@ -32,6 +32,7 @@ are in group 4 (hidden by default).
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
 from types import MappingProxyType
 
@@ -104,6 +105,9 @@ ACTUATOR_GROUPS = MappingProxyType({
 })
 """All 43 actuators by group: position servos named after their joint; pneumatic hand actuators."""
 
+HAND_BODIES = MappingProxyType({side: f"hand_{_CODE[side]}" for side in SIDES})
+"""Per side: the hand body (flange and palm 1); the fingers and palm 2 are its descendants."""
+
 CAMERAS = ("left_wide", "left_foveal", "right_wide", "right_foveal")
 CAMERA_RESOLUTION = (640, 480)
 """Image width, height in pixels of every eye camera."""
@@ -137,6 +141,34 @@ platform's X/Y slides and yaw; it equals the world frame when those three joints
 
 IMU_SITE = "head_imu"
 IMU_SENSORS = ("head_imu_quat", "head_imu_gyro", "head_imu_accel")
+
+
+def hand_joint_angles(side: str, actuator_targets: Mapping[str, float]) -> dict[str, float]:
+    """Joint angles (rad) the hand's coupling gives for actuator targets (rad), unloaded hand."""
+    coupling = HAND_COUPLING[side]
+    unknown = set(actuator_targets) - set(coupling)
+    if unknown:
+        raise KeyError(f"not {side} hand actuators: {sorted(unknown)}")
+    return {joint: ratio * float(target) for name, target in actuator_targets.items()
+            for joint, ratio in coupling[name]}
+
+
+def hand_actuator_targets(side: str, joint_angles: Mapping[str, float]) -> dict[str, float]:
+    """Actuator targets (rad) closest, in least squares, to the given hand joint angles (rad).
+
+    Joints not given leave their actuator out; a coupled actuator gets the least-squares value
+    over the coupled joints that are given (e.g. the mean of ring and pinkie angles).
+    """
+    known = {joint for pairs in HAND_COUPLING[side].values() for joint, _ in pairs}
+    unknown = set(joint_angles) - known
+    if unknown:
+        raise KeyError(f"not {side} hand joints: {sorted(unknown)}")
+    targets = {}
+    for name, pairs in HAND_COUPLING[side].items():
+        given = [(ratio, float(joint_angles[joint])) for joint, ratio in pairs if joint in joint_angles]
+        if given:
+            targets[name] = sum(r * a for r, a in given) / sum(r * r for r, _ in given)
+    return targets
 
 
 def load_model() -> mujoco.MjModel:
