@@ -380,6 +380,38 @@ def test_hand_closes_around_cylinder_and_touch_sensors_respond():
     assert all(d.sensor(s).data[0] == 0 for s in robot.TOUCH_SENSORS["left"])
 
 
+def test_hand_holds_a_free_cylinder_against_gravity():
+    """Palm turned sideways (forearm rolled 90°): a free 0.5 kg cylinder stays in the closed hand."""
+    roll = {"Underarm_R": np.pi / 2}
+    zero = mujoco.MjData(base := robot.load_model())
+    _set_joints(base, zero, roll)
+    mujoco.mj_forward(base, zero)
+    hand = zero.site("right_hand_frame")
+    rotation = hand.xmat.reshape(3, 3)
+    x, y, z, w = Rotation.from_matrix(np.column_stack([rotation[:, 0], -rotation[:, 2], rotation[:, 1]])).as_quat()
+    spec = robot.load_spec()
+    body = spec.worldbody.add_body(name="object_cylinder", pos=hand.xpos + rotation @ [-0.05, 0.02, 0.13],
+                                   quat=[w, x, y, z])
+    body.add_freejoint(name="object_cylinder")
+    body.add_geom(type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[0.03, 0.06, 0], mass=0.5)
+    m = spec.compile()
+    d = mujoco.MjData(m)
+    _set_joints(m, d, roll)
+    d.ctrl[m.actuator("Underarm_R").id] = roll["Underarm_R"]
+    gravity = m.opt.gravity.copy()
+    m.opt.gravity[:] = 0  # close the hand first, then let the object's weight act
+    for name in robot.HAND_ACTUATORS["right"][:7]:
+        d.ctrl[m.actuator(name).id] = np.pi / 2
+    _step(m, d, 1.0)
+    held_at = d.body("object_cylinder").xpos.copy()
+    m.opt.gravity[:] = gravity
+    _step(m, d, 1.0)
+    settled_at = d.body("object_cylinder").xpos.copy()
+    assert np.linalg.norm(settled_at - held_at) < 0.005
+    _step(m, d, 1.0)
+    assert np.linalg.norm(d.body("object_cylinder").xpos - settled_at) < 0.001  # no slipping
+
+
 def test_palm_touch_sensor_feels_the_cupping_palm():
     m = _robot_with_obstacle(mujoco.mjtGeom.mjGEOM_SPHERE, [0.015, 0, 0], (-0.031, 0.04, 0.085))
     d = mujoco.MjData(m)
@@ -414,6 +446,7 @@ def test_wrist_force_torque_reads_hand_weight(mj_model):
 def test_head_imu_at_rest(mj_model):
     d = mujoco.MjData(mj_model)
     _step(mj_model, d, 0.3)
+    assert d.ncon == 0  # the platform stands clear of the floor; no self-contacts
     np.testing.assert_allclose(d.sensor("head_imu_accel").data, [0, 0, 9.81], atol=0.05)
     np.testing.assert_allclose(d.sensor("head_imu_gyro").data, 0, atol=1e-3)
     # IMU axes: x forward (+y of the base), y left (-x), z up.
