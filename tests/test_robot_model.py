@@ -254,6 +254,11 @@ def test_pinocchio_jacobian_matches_mujoco(mj_model):
     np.testing.assert_allclose(jac[3:], jacr[:, order.qpos_of_q], atol=1e-9)
     with pytest.raises(KeyError):
         kinematics.frame_pose(pin_model, pin_data, order.to_pinocchio(d.qpos), "no_such_frame")
+    arm = kinematics.q_indices(pin_model, robot.ARM_JOINTS["right"])
+    arm_dofs = [mj_model.joint(n).dofadr[0] for n in robot.ARM_JOINTS["right"]]
+    np.testing.assert_allclose(jac[:3, arm], jacp[:, arm_dofs], atol=1e-9)
+    with pytest.raises(KeyError):
+        kinematics.q_indices(pin_model, ["Elbow_X"])
 
 
 def test_pinocchio_mass_matrix_matches_mujoco(mj_model):

@@ -78,6 +78,16 @@ class JointOrder:
         return out
 
 
+def q_indices(model: pin.Model, names) -> np.ndarray:
+    """Pinocchio q (= v) indices of the named joints, in the given order (e.g. an arm group)."""
+    indices = []
+    for name in names:
+        if not model.existJointName(name):
+            raise KeyError(f"no joint named {name!r}")
+        indices.append(model.joints[model.getJointId(name)].idx_q)
+    return np.array(indices, dtype=int)
+
+
 def frame_pose(model: pin.Model, data: pin.Data, q: np.ndarray, name: str) -> np.ndarray:
     """World pose T_world_frame (4×4) of a named frame (site, body or camera) at q."""
     frame_id = model.getFrameId(name)

@@ -115,7 +115,9 @@ CAMERA_RESOLUTION = (640, 480)
 FT_SITES = MappingProxyType({side: f"{side}_ft" for side in SIDES})
 FT_SENSORS = MappingProxyType({side: (f"{side}_ft_force", f"{side}_ft_torque") for side in SIDES})
 """Per side: (force, torque) sensor names; 3 values each, in the ``{side}_ft`` site frame
-(the hand frame orientation, at the wrist centre)."""
+(the hand frame orientation, at the wrist centre, 40 mm before the flange). They give the
+wrench the forearm exerts on everything beyond the sensor: at rest, the hand's weight
+pointing up (+m·g) and its moment about the sensor origin."""
 
 TOUCH_SENSORS = MappingProxyType(
     {side: tuple(f"{side}_{digit}_touch" for digit in DIGITS) + (f"{side}_palm_touch",) for side in SIDES})
