@@ -225,17 +225,24 @@ def rod_inertia(mass: float, length: float, radius: float) -> np.ndarray:
     return np.array([transverse, transverse, mass * radius**2 / 2.0])
 
 
-def hand_box(body: ET.Element, side: Side, name: str, lo, hi, origin, material: str, kind="geom") -> None:
-    """A hand-aligned box given by its min/max corners in right-hand coordinates (m)."""
+def _hand_box_placement(side: Side, lo, hi, origin) -> tuple[str, str, str]:
+    """pos, quat, half-size of a hand-aligned box given by min/max corners in right-hand
+    coordinates (m), relative to the body whose anchor is ``origin`` (hand coordinates)."""
     lo, hi = np.asarray(lo, float), np.asarray(hi, float)
     centre = side.hand_vec((lo + hi) / 2 - origin)
-    half = (hi - lo) / 2
-    quat = quat_of(side.hand_rotation)
-    if kind == "geom":
-        geom(body, name, material, type="box", pos=fmt(centre), quat=quat, size=fmt(half))
-    else:
-        sub(body, "site", name=name, type="box", pos=fmt(centre), quat=quat, size=fmt(half),
-            group="4", rgba="0 0.6 0.9 0.25")
+    return fmt(centre), quat_of(side.hand_rotation), fmt((hi - lo) / 2)
+
+
+def hand_box(body: ET.Element, side: Side, name: str, lo, hi, origin, material: str) -> None:
+    """A hand-aligned collision box."""
+    pos, quat, half = _hand_box_placement(side, lo, hi, origin)
+    geom(body, name, material, type="box", pos=pos, quat=quat, size=half)
+
+
+def touch_zone(body: ET.Element, side: Side, name: str, lo, hi, origin) -> None:
+    """A hand-aligned box site: the volume a ``touch`` sensor collects contacts from."""
+    pos, quat, half = _hand_box_placement(side, lo, hi, origin)
+    sub(body, "site", name=name, type="box", pos=pos, quat=quat, size=half, group="4", rgba="0 0.6 0.9 0.25")
 
 
 # ---------------------------------------------------------------------------------------
@@ -331,8 +338,7 @@ def build_arm(torso: ET.Element, side: Side) -> None:
     for stem, offset, axis, mass, com, diag in ARM_CHAIN:
         name = f"{stem}_{side.code}"
         body = sub(parent, "body", name=f"{stem.lower()}_{side.code}_link", pos=fmt(side.pos(offset)), gravcomp="1")
-        kp, _, armature = SERVO[stem]
-        hinge(body, name, side.axis(axis), ARM_LIMITS[side.code][stem], armature, gravcomp=True)
+        hinge(body, name, side.axis(axis), ARM_LIMITS[side.code][stem], SERVO[stem][2], gravcomp=True)
         inertial(body, mass, side.pos(com), diag)
         arm_geoms(body, side, stem)
         parent = body
@@ -395,8 +401,7 @@ def build_hand(ft: ET.Element, side: Side) -> None:
     inertial(palm_2, MASS_PALM_2, side.hand_vec((palm_2_lo + palm_2_hi) / 2 - PALM_2_ANCHOR),
              box_inertia(MASS_PALM_2, palm_2_hi - palm_2_lo), quat=hand_quat)
     hand_box(palm_2, side, f"palm_2_{c}", palm_2_lo, palm_2_hi, PALM_2_ANCHOR, "armar_mid")
-    hand_box(palm_2, side, f"{w}_palm_pad", (-0.022, -0.0235, 0.064), (-0.010, 0.066, 0.104), PALM_2_ANCHOR, "",
-             kind="site")
+    touch_zone(palm_2, side, f"{w}_palm_pad", (-0.022, -0.0235, 0.064), (-0.010, 0.066, 0.104), PALM_2_ANCHOR)
     for digit in DIGITS[1:]:
         anchor = np.array([PALM_2_ANCHOR[0], FINGER_J0_Y[digit], PALM_2_ANCHOR[2] + FINGER_J0_Z_FROM_PALM_2[digit]])
         build_digit(palm_2, side, digit, anchor, PALM_2_ANCHOR, along=np.array([0, 0, 1.0]),
@@ -412,7 +417,6 @@ def build_digit(parent: ET.Element, side: Side, digit: str, anchor, parent_ancho
     c = side.code
     w = side.word
     name = digit.capitalize()
-    hand_quat = quat_of(side.hand_rotation)
     limits = (0.0, HALF_PI)
     link_0 = sub(parent, "body", name=f"{digit}_0_{c}", pos=fmt(side.hand_vec(anchor - parent_anchor)),
                  gravcomp="1")
@@ -440,8 +444,7 @@ def build_digit(parent: ET.Element, side: Side, digit: str, anchor, parent_ancho
     centre = back + along * (start + end) / 2
     half_along = (end - start) / 2
     half = np.abs(along) * half_along + (1 - np.abs(along)) * 0.012
-    sub(link_1, "site", name=f"{w}_{digit}_pad", type="box", pos=fmt(side.hand_vec(centre)), quat=hand_quat,
-        size=fmt(half), group="4", rgba="0 0.6 0.9 0.25")
+    touch_zone(link_1, side, f"{w}_{digit}_pad", centre - half, centre + half, np.zeros(3))
 
 
 def rod_frame(side: Side, along) -> np.ndarray:
