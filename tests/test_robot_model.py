@@ -194,6 +194,40 @@ def test_reference_points_and_masses(mj_model):
         assert 0.2 <= mj_model.body(f"palm_2_{side}").mass[0] <= 0.4
 
 
+@pytest.mark.parametrize("pose, tcp_mm", [
+    ({"Elbow_R": -np.pi / 2}, (425.6, 143, 681.5)),  # arm straight down (§5)
+    ({"Shoulder_1_R": -np.pi / 2, "Elbow_R": -np.pi / 2}, (425.6, 816.5, 1395)),  # straight forward
+])
+def test_reference_arm_poses_put_the_tcp_where_the_reference_says(mj_model, pose, tcp_mm):
+    d = mujoco.MjData(mj_model)
+    _set_joints(mj_model, d, pose)
+    mujoco.mj_kinematics(mj_model, d)
+    np.testing.assert_allclose(d.site("right_tcp").xpos * 1000, tcp_mm, atol=1.5)
+
+
+@pytest.mark.parametrize("joint, value, direction, cameras", [
+    ("Eye_Left", 0.3, (1, 0, 0), ("left_wide", "left_foveal")),  # + = look right
+    ("Eye_Right", 0.3, (1, 0, 0), ("right_wide", "right_foveal")),
+    ("Cameras", 0.08, (0, 0, 1), robot.CAMERAS),  # + = look up
+    ("Neck_3_Yaw", 0.3, (1, 0, 0), robot.CAMERAS),  # + = turn head right
+    ("Neck_1_Pitch", 0.3, (0, 0, -1), robot.CAMERAS),  # + = nod forward
+    ("Hip_Yaw", 0.3, (-1, 0, 0), robot.CAMERAS),  # + = turn left
+])
+def test_gaze_follows_the_reference_sign_conventions(mj_model, joint, value, direction, cameras):
+    d = mujoco.MjData(mj_model)
+    mujoco.mj_forward(mj_model, d)
+    for camera in robot.CAMERAS:
+        np.testing.assert_allclose(robot.camera_pose_opencv(d, camera)[:3, 2], (0, 1, 0), atol=1e-12)
+    _set_joints(mj_model, d, {joint: value})
+    mujoco.mj_forward(mj_model, d)
+    for camera in robot.CAMERAS:
+        moved = robot.camera_pose_opencv(d, camera)[:3, 2] @ (0, 1, 0) < 1 - 1e-9
+        assert moved == (camera in cameras), camera
+    for camera in cameras:
+        view = robot.camera_pose_opencv(d, camera)[:3, 2]
+        assert view @ np.asarray(direction, float) > 0.05, camera
+
+
 def test_zero_pose_hand_frame_orientation(mj_model):
     """Right hand at zero pose: x = (0.259, 0, -0.966), y = (-0.966, 0, -0.259), z = (0, 1, 0) (§2.1)."""
     d = _zero_pose(mj_model)
