@@ -228,6 +228,26 @@ def test_gaze_follows_the_reference_sign_conventions(mj_model, joint, value, dir
         assert view @ np.asarray(direction, float) > 0.05, camera
 
 
+@pytest.mark.parametrize("side", robot.SIDES)
+@pytest.mark.parametrize("joint, tip, hand_axis, sign", [
+    ("Index_{c}_J0", "index", 0, -1),  # + = flex: fingers curl towards the palm side (-x)
+    ("Pinkie_{c}_J1", "pinkie", 0, -1),
+    ("Hand_Palm_2_{c}", "middle", 0, -1),  # + = cup the palm
+    ("Thumb_{c}_J0", "thumb", 2, 1),  # + = the thumb swings towards the fingertips (+z)
+])
+def test_hand_joints_flex_towards_the_palm(mj_model, side, joint, tip, hand_axis, sign):
+    c = "R" if side == "right" else "L"
+    d = mujoco.MjData(mj_model)
+    mujoco.mj_kinematics(mj_model, d)
+    frame = d.site(robot.HAND_FRAME_SITES[side])
+    rotation, origin = frame.xmat.reshape(3, 3).copy(), frame.xpos.copy()
+    before = rotation.T @ (d.site(f"{side}_{tip}_tip").xpos - origin)
+    _set_joints(mj_model, d, {joint.format(c=c): 0.4})
+    mujoco.mj_kinematics(mj_model, d)
+    after = rotation.T @ (d.site(f"{side}_{tip}_tip").xpos - origin)
+    assert sign * (after[hand_axis] - before[hand_axis]) > 0.01
+
+
 def test_zero_pose_hand_frame_orientation(mj_model):
     """Right hand at zero pose: x = (0.259, 0, -0.966), y = (-0.966, 0, -0.259), z = (0, 1, 0) (§2.1)."""
     d = _zero_pose(mj_model)
