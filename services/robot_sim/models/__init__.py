@@ -1,0 +1,1 @@
+"""The ARMAR-IIIb MJCF model file and its generator."""
