@@ -14,10 +14,10 @@
     <material name="armar_blue" rgba="0.30 0.36 0.46 1" specular="0.2" shininess="0.3" reflectance="0" />
     <material name="armar_eye" rgba="0.08 0.08 0.09 1" specular="0.2" shininess="0.3" reflectance="0" />
     <material name="armar_marker" rgba="1 0 0 1" specular="0.2" shininess="0.3" reflectance="0" />
-    <material name="floor" rgba="0.42 0.42 0.40 1" specular="0.2" shininess="0.3" reflectance="0" />
+    <material name="armar_floor" rgba="0.42 0.42 0.40 1" specular="0.2" shininess="0.3" reflectance="0" />
   </asset>
   <worldbody>
-    <geom name="floor" type="plane" size="5 5 0.05" material="floor" />
+    <geom name="floor" type="plane" size="5 5 0.05" material="armar_floor" />
     <body name="platform_x_carriage" pos="0 0 0">
       <joint name="X_Platform" type="slide" axis="1 0 0" armature="5" />
       <inertial pos="0 0 0" mass="0.1" diaginertia="0.001 0.001 0.001" />

@@ -122,7 +122,7 @@ MATERIALS = {
     "armar_blue": "0.30 0.36 0.46 1",
     "armar_eye": "0.08 0.08 0.09 1",
     "armar_marker": "1 0 0 1",
-    "floor": "0.42 0.42 0.40 1",
+    "armar_floor": "0.42 0.42 0.40 1",
 }
 
 # Collision bits: robot geoms collide with ordinary geoms (contype bit 0) but not with each other.
@@ -537,7 +537,7 @@ def build_model() -> ET.Element:
     for name, rgba in MATERIALS.items():
         sub(asset, "material", name=name, rgba=rgba, specular="0.2", shininess="0.3", reflectance="0")
     world = sub(root, "worldbody")
-    sub(world, "geom", name="floor", type="plane", size="5 5 0.05", material="floor")
+    sub(world, "geom", name="floor", type="plane", size="5 5 0.05", material="armar_floor")
     platform = build_platform(world)
     torso = build_hip(platform)
     build_head(torso)
