@@ -294,6 +294,24 @@ def test_pinocchio_and_mujoco_forward_kinematics_agree(mj_model):
             np.testing.assert_allclose(pose[:3, :3], expected[:3, :3], atol=1e-6, err_msg=name)
 
 
+def test_joint_order_works_on_a_composed_scene(mj_model):
+    """A scene with free objects (extra qpos entries) still maps robot joints by name."""
+    spec = robot.load_spec()
+    for name, pos in (("object_a", [0.2, 0.6, 1.0]), ("object_b", [0.0, 0.7, 1.0])):
+        body = spec.worldbody.add_body(name=name, pos=pos)
+        body.add_freejoint(name=name)
+        body.add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[0.03, 0, 0])
+    scene = spec.compile()
+    assert scene.nq == mj_model.nq + 14
+    pin_model, pin_data = kinematics.load_pinocchio_model(mj_model)
+    order = kinematics.JointOrder.between(scene, pin_model)
+    d = mujoco.MjData(scene)
+    d.qpos[:] = np.random.default_rng(11).uniform(-0.3, 0.3, scene.nq)
+    mujoco.mj_kinematics(scene, d)
+    pose = kinematics.frame_pose(pin_model, pin_data, order.to_pinocchio(d.qpos), "left_index_tip")
+    np.testing.assert_allclose(pose[:3, 3], d.site("left_index_tip").xpos, atol=1e-9)
+
+
 def test_pinocchio_jacobian_matches_mujoco(mj_model):
     pin_model, pin_data = kinematics.load_pinocchio_model(mj_model)
     order = kinematics.JointOrder.between(mj_model, pin_model)

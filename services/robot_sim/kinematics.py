@@ -9,7 +9,9 @@ equals :func:`services.robot_sim.model.camera_pose_opencv` of the simulator.
 
 Frames: every body (``pin.BODY``), every site (``pin.OP_FRAME``: hand frames, fingertips,
 TCP, markers, F/T, IMU) and the four cameras. Configurations: Pinocchio's ``q`` has one entry
-per joint like MuJoCo's ``qpos``; :class:`JointOrder` converts between the two by name.
+per joint like MuJoCo's ``qpos``; :class:`JointOrder` converts between the two by name, also
+for a composed scene model (objects with free joints, the demonstrator) as long as the robot's
+joint names are not prefixed.
 """
 
 from __future__ import annotations
