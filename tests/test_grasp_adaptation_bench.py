@@ -6,7 +6,7 @@ from bench import adaptation
 
 
 def test_quick_benchmark_writes_all_keys(tmp_path):
-    assert adaptation.main(["--seed", "0", "--quick", "--out", str(tmp_path)]) == 0
+    assert adaptation.main(["--seed", "0", "--quick", "--out", str(tmp_path / "adaptation.json")]) == 0
     data = json.loads((tmp_path / "adaptation.json").read_text())
     assert data["scales"] == [0.5, 0.75, 1.0, 1.25, 1.5]
     for kind in ("vsg", "dmp"):
