@@ -21,8 +21,9 @@ The computation is deterministic; --seed draws the DMP cross-check demonstration
    given too (``*_peak_drop``).
 3. ``contact_error_mm_max``: largest distance of an involved fingertip from its contact at
    T_end over the twelve Table 8.2 types and all scales.
-4. ``integrate_ms``: median wall time of one 2 s grasp at 100 Hz (hand position DMP,
-   orientation DMP and VSG, one core), repeated.
+4. ``integrate_ms``: median CPU time (this thread, so on one core and unaffected by other
+   processes on a shared machine) of one 2 s grasp at 100 Hz with hand position DMP,
+   orientation DMP, VSG and distance coupling; ``integrate_wall_ms`` is the median wall time.
 5. ``dmp_crosscheck``: our position DMP against ``movement_primitives`` on the same
    demonstration (minimum-jerk reach with a lift, drawn from --seed), 10 basis functions each,
    RMSE of the reproduction.
@@ -136,8 +137,18 @@ def contact_errors() -> dict:
     return {"contact_error_mm_max": max(per_type.values()), "contact_error_mm_by_type": per_type}
 
 
+def _median_cpu_time(fn, repeats: int) -> float:
+    """Median over ``repeats`` of the CPU time (s) this thread spends in ``fn()``."""
+    samples = []
+    for _ in range(repeats):
+        start = time.thread_time()
+        fn()
+        samples.append(time.thread_time() - start)
+    return float(np.median(samples))
+
+
 def integration_time(repeats: int) -> dict:
-    """Median wall time (ms) of one 2 s grasp at 100 Hz with hand and orientation DMPs."""
+    """Median CPU and wall time (ms) of one 2 s grasp at 100 Hz with hand and orientation DMPs."""
     ref = tx.reference_grasp("prismatic_wrap")
     params = adapt_to_scale(tx.reference_parameters("prismatic_wrap"), 1.0)
     hand = DMP(3, N_BASIS, start=[0.3, -0.3, 0.9], goal=[0.5, 0.0, 1.0])
@@ -149,15 +160,17 @@ def integration_time(repeats: int) -> dict:
         g.run()
 
     grasp(integrator, ref.start)  # compile / warm up
-    median = median_time(lambda: grasp(integrator, ref.start), repeats)
+    cpu = _median_cpu_time(lambda: grasp(integrator, ref.start), repeats)
+    wall = median_time(lambda: grasp(integrator, ref.start), repeats)
     per_type = []
     for type_id in tx.TABLE_8_2_TYPES:
         p = adapt_to_scale(tx.reference_parameters(type_id), max(SCALES))
         start = tx.reference_grasp(type_id).start
         g = GraspIntegrator(p, start, duration=DURATION, dt=DT)
-        per_type.append(median_time(lambda: grasp(g, start), max(3, repeats // 4)))
+        per_type.append(_median_cpu_time(lambda: grasp(g, start), max(3, repeats // 4)))
     return {
-        "integrate_ms": round(median * 1000.0, 4),
+        "integrate_ms": round(cpu * 1000.0, 4),
+        "integrate_wall_ms": round(wall * 1000.0, 4),
         "integrate_ms_repeats": repeats,
         "integrate_ms_worst_type_at_s_1.5": round(max(per_type) * 1000.0, 4),
     }
@@ -240,7 +253,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     perturbation, perturbation_curves = perturbation_study()
     results["perturbation"] = perturbation
     results.update(contact_errors())
-    results.update(integration_time(5 if args.quick else 50))
+    results.update(integration_time(5 if args.quick else 200))
     results.update(dmp_crosscheck(args.seed))
     if not args.quick:
         args.out.parent.mkdir(parents=True, exist_ok=True)
