@@ -18,8 +18,9 @@ with its damper acting along the spring, as in a physical spring-damper element:
 springs damp the relative velocity along the pair axis, stabilisation springs the radial
 velocity; the zero-length contact springs are isotropic and damp the full velocity (Eq 4.14).
 Eq 4.6/4.20 print the dampers on the full velocity; that adds damping without stiffness
-across every pre-tensioned spring, and the overdamped system then needs about three times as
-long to settle (slowest mode 0.6/s instead of 2.2/s for the Table 8.2 sets).
+across every pre-tensioned spring, and the overdamped system then needs two to four times as
+long to settle (slowest mode 0.5-1.7/s instead of 2.1-3.8/s for the five-finger Table 8.2 sets
+on their reference grasps).
 
 The force functions below are pure and broadcast over leading dimensions: positions and
 velocities of shape (..., 5, 3) (e.g. (T, 5, 3) for all frames of a demonstration) give forces
