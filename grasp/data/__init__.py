@@ -1,0 +1,1 @@
+"""Packaged data files of grasp (the object catalog, objects.json)."""

@@ -1,0 +1,477 @@
+"""Human grasp motion generator: synthetic demonstrations, independent of the VSG model.
+
+A demonstration is a right hand (``grasp.humanhand``) reaching from a start pose to an object of the
+catalog (``grasp.objects``), shaping and enclosing it with one of the twelve grasp types, then lifting
+it a few centimetres, putting it back, releasing it and returning to the start:
+
+* Transport: minimum-jerk (Flash & Hogan 1985) hand position and slerped orientation, so the hand
+  speed is bell-shaped and zero at both ends; the path bows upwards and sideways by a small random
+  amount (path curvature differs between demonstrations).
+* Digits: after Smeets & Brenner (1999) each digit moves independently to its own contact point
+  (the catalog's annotated contact, jittered by a fraction of a millimetre to a millimetre or two),
+  arriving perpendicular to the surface. In the hand frame each fingertip follows the quintic
+  minimum-jerk path from its rest position to the contact target plus an outward displacement along
+  the contact's surface normal, A·n·τ^p (1 − τ)² (the minimum-jerk solution with a non-zero end
+  acceleration along the normal for p = 3). It makes the hand open wider than the object before it
+  closes, so the maximum grip aperture exceeds the object size by an amount that does not depend on
+  it (aperture grows linearly with size) and occurs late in the reach; p is chosen per demonstration
+  so that it occurs at a sampled fraction (about two thirds) of the movement time.
+* The planned fingertip paths are turned into joint angles by the hand's inverse kinematics and the
+  fingertips recomputed by forward kinematics, so the articulated hand and the fingertips agree.
+
+Phase times follow the thesis's segmentation (§5.4.1): ``t_start`` (movement onset), ``t_pre`` (end
+of preshape = maximum grip aperture), ``t_end`` (end of enclose, the hand at rest on the object);
+then ``t_lift``, ``t_lifted``, ``t_place`` (object back on the table), ``t_release`` (fingers open)
+and ``t_return`` (hand back at the start pose, end of the data).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import least_squares
+from scipy.spatial.transform import Rotation, Slerp
+
+from grasp.humanhand import MARKER_NAMES, PALM_HALF_LENGTH, PALM_HALF_THICKNESS, PALM_HALF_WIDTH, HumanHand
+from grasp.objects import GraspAnnotation, ObjectModel
+
+LIFT_HEIGHT = 0.05
+"""How far the object is lifted after the grasp, metres."""
+HAND_SCALE_RANGE = (0.85, 1.15)
+SPEED_RANGE = (0.25, 4.0)
+APPROACH_AMPLITUDE = 0.022
+"""Peak outward displacement of a digit along its contact normal (reference hand, metres)."""
+
+
+@dataclass(frozen=True)
+class PhaseTimes:
+    """Time stamps (seconds from the first sample) of the phases of one demonstration."""
+
+    t_start: float
+    t_pre: float
+    t_end: float
+    t_lift: float
+    t_lifted: float
+    t_place: float
+    t_release: float
+    t_return: float
+
+    def as_dict(self) -> dict[str, float]:
+        return dict(self.__dict__)
+
+
+@dataclass(frozen=True)
+class HumanGraspMotion:
+    """One synthetic grasp demonstration, sampled at ``rate_hz`` (world frame unless named ``_hand``).
+
+    t (N,) s; hand_pose (N, 4, 4) pose of the hand frame; finger_joints (N, 20) rad in
+    ``humanhand.JOINT_NAMES`` order; fingertips_world / fingertips_hand (N, 5, 3) fingertip sphere
+    centres; markers (N, 8, 3) in ``marker_names`` order; object_pose (N, 4, 4) the object, which moves
+    with the hand between ``t_lift`` and ``t_place``; grasp_pose (4, 4) the hand pose at ``t_end``;
+    contacts_world (5, 3) the contact points used (rest fingertip positions for uninvolved digits);
+    involved (5,) and volar as in the catalog annotation.
+    """
+
+    t: np.ndarray
+    hand_pose: np.ndarray
+    finger_joints: np.ndarray
+    fingertips_world: np.ndarray
+    fingertips_hand: np.ndarray
+    markers: np.ndarray
+    object_pose: np.ndarray
+    grasp_pose: np.ndarray
+    contacts_world: np.ndarray
+    involved: np.ndarray
+    volar: bool
+    phases: PhaseTimes
+    grasp_type: str
+    object_id: str
+    object_scale: float
+    hand_scale: float
+    hand_length: float
+    speed: float
+    seed: int
+    rate_hz: float
+    marker_names: tuple[str, ...] = MARKER_NAMES
+
+    @property
+    def hand_position(self) -> np.ndarray:
+        return self.hand_pose[:, :3, 3]
+
+    def index_at(self, time_s: float) -> int:
+        """Index of the sample nearest to ``time_s``."""
+        return int(np.clip(np.rint(time_s * self.rate_hz), 0, len(self.t) - 1))
+
+
+@dataclass(frozen=True)
+class MocapSample:
+    """Marker trajectories as a motion-capture system would record them (gaps are NaN)."""
+
+    t: np.ndarray
+    markers: np.ndarray
+    marker_names: tuple[str, ...]
+    rate_hz: float
+
+
+@dataclass(frozen=True)
+class StereoSample:
+    """Hand (blob centre) and fingertip positions as the markerless stereo tracker would see them."""
+
+    t: np.ndarray
+    hand_position: np.ndarray
+    fingertips: np.ndarray
+    rate_hz: float
+
+
+# ---------------------------------------------------------------------------------- profiles
+def minimum_jerk(tau: np.ndarray) -> np.ndarray:
+    """Minimum-jerk position profile s(τ) = 10τ³ − 15τ⁴ + 6τ⁵ on τ ∈ [0, 1] (clipped outside)."""
+    tau = np.clip(tau, 0.0, 1.0)
+    return tau ** 3 * (10.0 - 15.0 * tau + 6.0 * tau ** 2)
+
+
+def _bump(tau: np.ndarray) -> np.ndarray:
+    """64 τ³ (1 − τ)³: peak 1 at τ = 1/2, zero with zero velocity and acceleration at both ends."""
+    tau = np.clip(tau, 0.0, 1.0)
+    return 64.0 * tau ** 3 * (1.0 - tau) ** 3
+
+
+def approach_profile(tau: np.ndarray, p: float) -> np.ndarray:
+    """τ^p (1 − τ)², normalised to peak 1 (at τ = p / (p + 2)); the digits' outward approach term."""
+    tau = np.clip(tau, 0.0, 1.0)
+    peak = p / (p + 2.0)
+    return tau ** p * (1.0 - tau) ** 2 / (peak ** p * (1.0 - peak) ** 2)
+
+
+def grip_aperture(fingertips: np.ndarray, involved: np.ndarray) -> np.ndarray:
+    """Distance (...,) from the thumb to the virtual finger (mean of the involved fingers), metres."""
+    fingers = np.asarray(involved, bool).copy()
+    fingers[0] = False
+    virtual_finger = fingertips[..., fingers, :].mean(axis=-2)
+    return np.linalg.norm(fingertips[..., 0, :] - virtual_finger, axis=-1)
+
+
+def palm_gap(hand: HumanHand, obj: ObjectModel, hand_in_object: np.ndarray) -> float:
+    """Smallest distance (metres, negative = penetrating) from the volar face of the palm (a
+    rectangle at x = palm half thickness) to the object; the hand pose is in the object frame."""
+    y, z = np.meshgrid(np.linspace(-1, 1, 9) * PALM_HALF_WIDTH, np.linspace(-1, 1, 9) * PALM_HALF_LENGTH)
+    face = np.stack([np.full(y.size, PALM_HALF_THICKNESS), y.ravel(), z.ravel()], axis=1) * hand.scale
+    points = face @ hand_in_object[:3, :3].T + hand_in_object[:3, 3]
+    return float(obj.signed_distance(points).min())
+
+
+# ---------------------------------------------------------------------------------- validation
+def _check_pose(pose: np.ndarray, name: str) -> np.ndarray:
+    pose = np.asarray(pose, float)
+    if pose.shape != (4, 4) or not np.all(np.isfinite(pose)):
+        raise ValueError(f"{name} must be a finite 4x4 matrix, got shape {pose.shape}")
+    rot = pose[:3, :3]
+    if not np.allclose(rot.T @ rot, np.eye(3), atol=1e-6) or np.linalg.det(rot) < 0.0 \
+            or not np.allclose(pose[3], [0, 0, 0, 1]):
+        raise ValueError(f"{name} must be a rigid transform (orthonormal rotation, last row 0 0 0 1)")
+    return pose
+
+
+def _rot_z(angle: float) -> np.ndarray:
+    t = np.eye(4)
+    t[:3, :3] = Rotation.from_rotvec([0.0, 0.0, angle]).as_matrix()
+    return t
+
+
+def _symmetric_yaw(obj: ObjectModel, annotation: GraspAnnotation, object_pose: np.ndarray,
+                   hand_start: np.ndarray) -> float:
+    """Rotation about the object's z axis (a symmetry of the object) that turns the annotated grasp
+    so the hand approaches from the side of its start position (fingers pointing away from it)."""
+    to_object = np.linalg.inv(object_pose)
+    start_in_object = to_object[:3, :3] @ hand_start[:3, 3] + to_object[:3, 3]
+    wanted = -start_in_object[:2]
+    fingers = annotation.hand_pose[:3, 2][:2]
+    if np.linalg.norm(wanted) < 1e-6 or np.linalg.norm(fingers) < 1e-6:
+        return 0.0
+    yaw = np.arctan2(wanted[1], wanted[0]) - np.arctan2(fingers[1], fingers[0])
+    if obj.shape == "box":
+        half = obj.dimensions["half_extents"]
+        step = np.pi / 2.0 if np.isclose(half[0], half[1]) else np.pi
+        yaw = step * np.round(yaw / step)
+    return float(yaw)
+
+
+def _rotate_annotation(a: GraspAnnotation, yaw: float) -> GraspAnnotation:
+    rz = _rot_z(yaw)
+    return GraspAnnotation(a.grasp_type, rz @ a.hand_pose, a.contacts @ rz[:3, :3].T, a.involved, a.volar)
+
+
+def _jitter_contacts(obj: ObjectModel, a: GraspAnnotation, rng: np.random.Generator,
+                     sigma_m: float) -> np.ndarray:
+    contacts = a.contacts.copy()
+    idx = np.flatnonzero(a.involved)
+    if sigma_m > 0.0:
+        normals = obj.surface_normal(contacts[idx])
+        offset = rng.normal(0.0, sigma_m, (len(idx), 3))
+        offset -= np.sum(offset * normals, axis=1, keepdims=True) * normals
+        contacts[idx] = obj.closest_surface_point(contacts[idx] + offset)
+    return contacts
+
+
+def _place_hand(hand: HumanHand, obj: ObjectModel, a: GraspAnnotation, tip_targets: np.ndarray) -> np.ndarray:
+    """Hand pose (object frame) for this hand size and these contacts: the annotated orientation, and
+    the position that lets every involved fingertip reach its target (Levenberg–Marquardt on the
+    inverse-kinematics error), starting from the position that matches the reference hand scaled by
+    the hand size and staying close to it; a volar grasp keeps its palm on the surface, a non-volar
+    one keeps it off."""
+    annotated = a.hand_pose[:3, :3]
+    idx = np.flatnonzero(a.involved)
+    reference = a.rest_positions_hand[idx] * hand.scale
+    start = np.mean(a.contacts[idx] - reference @ annotated.T, axis=0)
+
+    def pose_of(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return Rotation.from_rotvec(x[3:]).as_matrix() @ annotated, x[:3]
+
+    def residual(x: np.ndarray) -> np.ndarray:
+        rot, position = pose_of(x)
+        targets = (tip_targets - position) @ rot
+        q, _ = hand.inverse(targets)
+        reach_error = (hand.fingertips(q) - targets)[idx].ravel()
+        pose = np.eye(4)
+        pose[:3, :3], pose[:3, 3] = rot, position
+        gap = palm_gap(hand, obj, pose)
+        palm = gap if a.volar else min(gap - 0.004, 0.0)
+        return np.concatenate([reach_error, [3.0 * palm], 0.05 * (position - start), 0.01 * x[3:]])
+
+    solution = least_squares(residual, np.concatenate([start, np.zeros(3)]), method="trf", max_nfev=60,
+                             x_scale=np.array([0.01, 0.01, 0.01, 0.1, 0.1, 0.1]))
+    pose = np.eye(4)
+    pose[:3, :3], pose[:3, 3] = pose_of(solution.x)
+    return pose
+
+
+def _reachable_contacts(hand: HumanHand, obj: ObjectModel, hand_in_object: np.ndarray, involved: np.ndarray,
+                        contacts: np.ndarray, normals: np.ndarray, tip_targets: np.ndarray):
+    """Move a contact the placed hand cannot reach to the surface point nearest to where the digit
+    does get (a person puts the finger where it fits); returns contacts, normals and fingertip targets."""
+    contacts, normals, tip_targets = contacts.copy(), normals.copy(), tip_targets.copy()
+    to_hand = np.linalg.inv(hand_in_object)
+    for _ in range(3):
+        q, error = hand.inverse(tip_targets @ to_hand[:3, :3].T + to_hand[:3, 3])
+        off = involved & (error > 2e-4)
+        if not off.any():
+            break
+        reached = hand.fingertips(q)[off] @ hand_in_object[:3, :3].T + hand_in_object[:3, 3]
+        contacts[off] = obj.closest_surface_point(reached)
+        normals[off] = obj.surface_normal(contacts[off])
+        tip_targets[off] = contacts[off] + hand.tip_radii[off, None] * normals[off]
+    return contacts, normals, tip_targets
+
+
+def _slerp_poses(start: np.ndarray, end: np.ndarray, s: np.ndarray) -> np.ndarray:
+    rots = Rotation.from_matrix(np.stack([start[:3, :3], end[:3, :3]]))
+    out = np.zeros(s.shape + (4, 4))
+    out[..., :3, :3] = Slerp([0.0, 1.0], rots)(np.clip(s, 0.0, 1.0)).as_matrix()
+    out[..., :3, 3] = start[:3, 3] + s[..., None] * (end[:3, 3] - start[:3, 3])
+    out[..., 3, 3] = 1.0
+    return out
+
+
+def _transport(start: np.ndarray, end: np.ndarray, tau: np.ndarray, bow: np.ndarray) -> np.ndarray:
+    """Minimum-jerk pose interpolation with the path bowed by ``bow`` (3,) metres at mid-movement."""
+    poses = _slerp_poses(start, end, minimum_jerk(tau))
+    poses[..., :3, 3] += _bump(tau)[..., None] * bow
+    return poses
+
+
+def _bow_vector(start: np.ndarray, end: np.ndarray, rng: np.random.Generator, distance: float) -> np.ndarray:
+    """Upward arc over the table plus a random sideways bow, perpendicular to the path."""
+    direction = (end[:3, 3] - start[:3, 3]) / max(distance, 1e-9)
+    up = np.array([0.0, 0.0, 1.0]) - direction[2] * direction
+    side = np.cross(direction, up)
+    up /= max(np.linalg.norm(up), 1e-9)
+    side /= max(np.linalg.norm(side), 1e-9)
+    return distance * (rng.uniform(0.08, 0.18) * up + rng.normal(0.0, 0.06) * side)
+
+
+# ---------------------------------------------------------------------------------- generator
+def generate_demonstration(grasp_type: str, obj: ObjectModel, object_pose: np.ndarray,
+                           hand_start_pose: np.ndarray, hand_scale: float = 1.0, speed: float = 1.0,
+                           seed: int = 0, rate_hz: float = 100.0) -> HumanGraspMotion:
+    """Synthesise one demonstration of ``grasp_type`` on ``obj`` (see the module docstring).
+
+    ``object_pose`` and ``hand_start_pose`` are world poses (4×4) of the object and the hand frame;
+    ``hand_scale`` sizes the hand (0.85–1.15 of the 0.19 m reference hand); ``speed`` scales the pace
+    (1 = natural, about a second for a 40 cm reach); ``seed`` draws the demonstration's variability
+    (pace, path curvature, contact jitter, timing of the maximum aperture). The same arguments give
+    the same motion.
+    """
+    if grasp_type not in obj.grasps:
+        raise ValueError(f"grasp type {grasp_type!r} is not annotated for {obj.object_id}; "
+                         f"applicable: {obj.grasp_types}")
+    object_pose = _check_pose(object_pose, "object_pose")
+    hand_start_pose = _check_pose(hand_start_pose, "hand_start_pose")
+    if not HAND_SCALE_RANGE[0] - 1e-9 <= hand_scale <= HAND_SCALE_RANGE[1] + 1e-9:
+        raise ValueError(f"hand_scale must be in {HAND_SCALE_RANGE}, got {hand_scale!r}")
+    if not SPEED_RANGE[0] <= speed <= SPEED_RANGE[1]:
+        raise ValueError(f"speed must be in {SPEED_RANGE}, got {speed!r}")
+    if not 10.0 <= rate_hz <= 2000.0:
+        raise ValueError(f"rate_hz must be in [10, 2000], got {rate_hz!r}")
+    rng = np.random.default_rng(seed)
+    hand = HumanHand(hand_scale)
+
+    # -- where the hand and the digits go (object frame, then world)
+    base = obj.grasps[grasp_type]
+    annotation = _rotate_annotation(base, _symmetric_yaw(obj, base, object_pose, hand_start_pose))
+    contacts = _jitter_contacts(obj, annotation, rng, sigma_m=0.0015 * obj.scale)
+    involved = annotation.involved
+    normals = np.zeros((5, 3))
+    normals[involved] = obj.surface_normal(contacts[involved])
+    tip_targets = contacts + hand.tip_radii[:, None] * normals
+    grasp_in_object = _place_hand(hand, obj, annotation, tip_targets)
+    contacts, normals, tip_targets = _reachable_contacts(hand, obj, grasp_in_object, involved,
+                                                         contacts, normals, tip_targets)
+    grasp_pose = object_pose @ grasp_in_object
+    to_hand = np.linalg.inv(grasp_in_object)
+    targets_hand = tip_targets @ to_hand[:3, :3].T + to_hand[:3, 3]
+    normals_hand = normals @ to_hand[:3, :3].T
+
+    # -- timing
+    distance = float(np.linalg.norm(grasp_pose[:3, 3] - hand_start_pose[:3, 3]))
+    pace = speed * rng.uniform(0.85, 1.15)
+    reach_s = (0.75 + 1.0 * distance) / pace
+    t_start = 0.3 + rng.uniform(0.0, 0.1)
+    t_end = t_start + reach_s
+    t_lift = t_end + 0.3 / pace
+    t_lifted = t_lift + 0.7 / pace
+    t_place = t_lifted + 0.3 / pace + 0.7 / pace
+    t_release = t_place + 0.4 / pace
+    t_return = t_release + (0.6 + 1.0 * distance) / pace
+    n = int(np.floor((t_return + 0.2) * rate_hz)) + 1
+    t = np.arange(n) / rate_hz
+
+    # -- hand transport
+    bow = _bow_vector(hand_start_pose, grasp_pose, rng, distance)
+    hand_pose = np.repeat(hand_start_pose[None], n, axis=0)
+    reach = (t >= t_start) & (t <= t_end)
+    tau = (t[reach] - t_start) / reach_s
+    hand_pose[reach] = _transport(hand_start_pose, grasp_pose, tau, bow)
+    lifted_pose = grasp_pose.copy()
+    lifted_pose[2, 3] += LIFT_HEIGHT
+    hold = t > t_end
+    hand_pose[hold] = grasp_pose
+    lift = (t > t_lift) & (t <= t_lifted)
+    hand_pose[lift] = _transport(grasp_pose, lifted_pose, (t[lift] - t_lift) / (t_lifted - t_lift), np.zeros(3))
+    up = (t > t_lifted) & (t <= t_place)
+    put_back = (t - t_lifted - 0.3 / pace) / (0.7 / pace)
+    hand_pose[up] = _transport(lifted_pose, grasp_pose, put_back[up], np.zeros(3))
+    back = t > t_release
+    return_bow = _bow_vector(grasp_pose, hand_start_pose, rng, distance)
+    hand_pose[back] = _transport(grasp_pose, hand_start_pose, (t[back] - t_release) / (t_return - t_release),
+                                 return_bow)
+    object_poses = np.repeat(object_pose[None], n, axis=0)
+    carried = (t > t_lift) & (t <= t_place)
+    object_poses[carried] = hand_pose[carried] @ (np.linalg.inv(grasp_pose) @ object_pose)
+
+    # -- digits (hand frame): Smeets & Brenner paths for involved digits, joint blend for the others
+    rest = hand.rest_posture()
+    rest_tips = hand.fingertips(rest)
+    amplitude = APPROACH_AMPLITUDE * hand_scale * rng.uniform(0.85, 1.15)
+    mga_fraction = float(np.clip(rng.normal(0.67, 0.03), 0.58, 0.76))
+    amplitude, p = _approach_shape(rest_tips, targets_hand, normals_hand, involved, amplitude, mga_fraction)
+    tau_all = np.clip((t - t_start) / reach_s, 0.0, 1.0)
+    planned = (rest_tips + minimum_jerk(tau_all)[:, None, None] * (targets_hand - rest_tips)
+               + (amplitude * approach_profile(tau_all, p))[:, None, None] * normals_hand)
+    q, _ = hand.inverse(planned)
+    grasp_rest_q, _ = hand.inverse(annotation.rest_positions_hand * hand_scale)
+    blend = minimum_jerk(tau_all)[:, None]
+    for digit in np.flatnonzero(~involved):
+        cols = slice(4 * digit, 4 * digit + 4)
+        q[:, cols] = rest[cols] + blend * (grasp_rest_q[cols] - rest[cols])
+    grasp_q = q[np.searchsorted(t, t_end, side="right") - 1].copy()
+    q[t > t_end] = grasp_q
+    i_pre = int(np.argmax(grip_aperture(hand.fingertips(q[reach]), involved))) + int(np.argmax(reach))
+    open_q = q[i_pre].copy()
+    release = (t > t_place) & (t <= t_release)
+    s_rel = minimum_jerk((t[release] - t_place) / (t_release - t_place))[:, None]
+    q[release] = grasp_q + s_rel * (open_q - grasp_q)
+    s_ret = minimum_jerk((t[back] - t_release) / (t_return - t_release))[:, None]
+    q[back] = open_q + s_ret * (rest - open_q)
+    q = hand.clip(q)
+
+    tips_hand = hand.fingertips(q)
+    tips_world = np.einsum("nij,nkj->nki", hand_pose[:, :3, :3], tips_hand) + hand_pose[:, None, :3, 3]
+    markers_hand = hand.markers(q)
+    markers = np.einsum("nij,nkj->nki", hand_pose[:, :3, :3], markers_hand) + hand_pose[:, None, :3, 3]
+    contacts_world = contacts @ object_pose[:3, :3].T + object_pose[:3, 3]
+    contacts_world[~involved] = tips_world[np.searchsorted(t, t_end, side="right") - 1][~involved]
+    phases = PhaseTimes(t_start=t_start, t_pre=float(t[i_pre]), t_end=t_end, t_lift=t_lift,
+                        t_lifted=t_lifted, t_place=t_place, t_release=t_release, t_return=t_return)
+    return HumanGraspMotion(
+        t=t, hand_pose=hand_pose, finger_joints=q, fingertips_world=tips_world,
+        fingertips_hand=tips_hand, markers=markers, object_pose=object_poses, grasp_pose=grasp_pose,
+        contacts_world=contacts_world, involved=involved.copy(), volar=annotation.volar,
+        phases=phases, grasp_type=grasp_type, object_id=obj.object_id, object_scale=obj.scale,
+        hand_scale=hand.scale, hand_length=hand.length, speed=speed, seed=seed, rate_hz=rate_hz,
+    )
+
+
+def _approach_shape(rest_tips: np.ndarray, targets: np.ndarray, normals: np.ndarray,
+                    involved: np.ndarray, amplitude: float, fraction: float) -> tuple[float, float]:
+    """Amplitude A and exponent p of the digits' approach term for this grasp.
+
+    The planned grip aperture must peak at ``fraction`` of the reach and exceed both the start and
+    the final aperture by at least 1 cm (the hand opens wider than the object, Smeets & Brenner
+    1999); A is the smallest multiple of the nominal ``amplitude`` that achieves it.
+    """
+    tau = np.linspace(0.0, 1.0, 401)
+    straight = rest_tips + minimum_jerk(tau)[:, None, None] * (targets - rest_tips)
+    ends = grip_aperture(np.stack([rest_tips, targets]), involved)
+    best: tuple[float, float, float] | None = None
+    for factor in (1.0, 1.4, 2.0, 2.8):
+        for p in np.linspace(1.0, 10.0, 37):
+            bulge = (factor * amplitude * approach_profile(tau, p))[:, None, None] * normals
+            aperture = grip_aperture(straight + bulge, involved)
+            timing_error = abs(tau[np.argmax(aperture)] - fraction)
+            shortfall = max(0.0, ends.max() + 0.01 - aperture.max())
+            cost = timing_error + 10.0 * shortfall + 0.01 * factor
+            if best is None or cost < best[0]:
+                best = (cost, factor * amplitude, float(p))
+    return best[1], best[2]
+
+
+# ---------------------------------------------------------------------------------- sampling
+def _resample(motion: HumanGraspMotion, values: np.ndarray, rate_hz: float) -> tuple[np.ndarray, np.ndarray]:
+    if not 1.0 <= rate_hz <= 2000.0:
+        raise ValueError(f"rate_hz must be in [1, 2000], got {rate_hz!r}")
+    t = np.arange(0.0, motion.t[-1] + 1e-9, 1.0 / rate_hz)
+    flat = values.reshape(len(motion.t), -1)
+    out = np.stack([np.interp(t, motion.t, flat[:, k]) for k in range(flat.shape[1])], axis=1)
+    return t, out.reshape((len(t),) + values.shape[1:])
+
+
+def sample_mocap(motion: HumanGraspMotion, rate_hz: float = 100.0, noise_m: float = 0.0005,
+                 gap_prob: float = 0.002, gap_s: tuple[float, float] = (0.03, 0.25),
+                 seed: int = 0) -> MocapSample:
+    """Markers as a Vicon system records them: resampled, Gaussian noise (``noise_m`` per axis) and
+    occasional gaps (NaN): each marker starts a gap at a frame with probability ``gap_prob``,
+    lasting a uniform ``gap_s`` seconds."""
+    if noise_m < 0 or not 0.0 <= gap_prob <= 1.0:
+        raise ValueError("noise_m must be >= 0 and gap_prob in [0, 1]")
+    rng = np.random.default_rng(seed)
+    t, markers = _resample(motion, motion.markers, rate_hz)
+    markers = markers + rng.normal(0.0, noise_m, markers.shape)
+    starts = rng.random(markers.shape[:2]) < gap_prob
+    for frame, marker in zip(*np.nonzero(starts)):
+        length = int(np.ceil(rng.uniform(*gap_s) * rate_hz))
+        markers[frame: frame + length, marker] = np.nan
+    return MocapSample(t=t, markers=markers, marker_names=motion.marker_names, rate_hz=rate_hz)
+
+
+def sample_stereo(motion: HumanGraspMotion, rate_hz: float = 25.0, noise_m: float = 0.004,
+                  seed: int = 0) -> StereoSample:
+    """Hand position (palm centre) and fingertips as the stereo tracker delivers them: resampled to
+    the camera rate with Gaussian noise of ``noise_m`` per axis (several millimetres)."""
+    if noise_m < 0:
+        raise ValueError("noise_m must be >= 0")
+    rng = np.random.default_rng(seed)
+    t, hand = _resample(motion, motion.hand_position, rate_hz)
+    _, tips = _resample(motion, motion.fingertips_world, rate_hz)
+    return StereoSample(t=t, hand_position=hand + rng.normal(0.0, noise_m, hand.shape),
+                        fingertips=tips + rng.normal(0.0, noise_m, tips.shape), rate_hz=rate_hz)
