@@ -30,6 +30,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.ndimage import gaussian_filter1d, maximum_filter1d
 from scipy.optimize import least_squares
 from scipy.spatial.transform import Rotation, Slerp
 
@@ -40,6 +41,10 @@ LIFT_HEIGHT = 0.05
 """How far the object is lifted after the grasp, metres."""
 HAND_SCALE_RANGE = (0.85, 1.15)
 SPEED_RANGE = (0.25, 4.0)
+HAND_APPROACH_DISTANCE = 0.06
+HAND_ARRIVAL = 0.9
+"""Fraction of the reach after which only the final approach moves the hand."""
+"""How far off its final approach line (towards the object centre) the hand is late in the reach, metres."""
 APPROACH_AMPLITUDE = 0.022
 """Peak outward displacement of a digit along its contact normal (reference hand, metres)."""
 
@@ -137,11 +142,11 @@ def _bump(tau: np.ndarray) -> np.ndarray:
     return 64.0 * tau ** 3 * (1.0 - tau) ** 3
 
 
-def approach_profile(tau: np.ndarray, p: float) -> np.ndarray:
-    """τ^p (1 − τ)², normalised to peak 1 (at τ = p / (p + 2)); the digits' outward approach term."""
+def _late_bump(tau: np.ndarray) -> np.ndarray:
+    """τ⁸ (1 − τ)⁴ normalised to peak 1 at τ = 2/3: the hand's approach offset."""
     tau = np.clip(tau, 0.0, 1.0)
-    peak = p / (p + 2.0)
-    return tau ** p * (1.0 - tau) ** 2 / (peak ** p * (1.0 - peak) ** 2)
+    peak = 2.0 / 3.0
+    return tau ** 8 * (1.0 - tau) ** 4 / (peak ** 8 * (1.0 - peak) ** 4)
 
 
 def grip_aperture(fingertips: np.ndarray, involved: np.ndarray) -> np.ndarray:
@@ -214,6 +219,23 @@ def _jitter_contacts(obj: ObjectModel, a: GraspAnnotation, rng: np.random.Genera
     return contacts
 
 
+def _contacts_above_table(obj: ObjectModel, involved: np.ndarray, contacts: np.ndarray,
+                          tip_radii: np.ndarray) -> np.ndarray:
+    """Raise contacts (object frame) whose fingertip would sit lower than TABLE_CLEARANCE + 2 mm above
+    the table the object rests on, moving them up along the surface."""
+    contacts = contacts.copy()
+    for _ in range(3):
+        normals = obj.surface_normal(contacts)
+        tip_z = contacts[:, 2] + tip_radii * normals[:, 2]
+        floor = -obj.rest_height + tip_radii + TABLE_CLEARANCE + 0.002
+        low = involved & (tip_z < floor)
+        if not low.any():
+            break
+        raised = contacts[low] + np.column_stack([np.zeros((low.sum(), 2)), (floor - tip_z)[low]])
+        contacts[low] = obj.closest_surface_point(raised)
+    return contacts
+
+
 def _place_hand(hand: HumanHand, obj: ObjectModel, a: GraspAnnotation, tip_targets: np.ndarray) -> np.ndarray:
     """Hand pose (object frame) for this hand size and these contacts: the annotated orientation, and
     the position that lets every involved fingertip reach its target (Levenberg–Marquardt on the
@@ -264,6 +286,35 @@ def _reachable_contacts(hand: HumanHand, obj: ObjectModel, hand_in_object: np.nd
     return contacts, normals, tip_targets
 
 
+REST_FLEXIONS = ((1.35, 1.5), (0.5, 0.6), (-0.2, 0.2))
+"""Alternative (MCP, PIP) postures of an uninvolved finger that does not fit its annotated rest."""
+
+
+def _digit_clearance(hand: HumanHand, obj: ObjectModel, hand_in_object: np.ndarray, q: np.ndarray,
+                     digit: int) -> float:
+    kin = hand.forward(q)
+    points = np.vstack([kin.joint_positions[digit, 1:], kin.fingertips[digit][None]])
+    radii = np.array([hand.digits[digit].segment_radii[1], hand.digits[digit].segment_radii[2],
+                      hand.digits[digit].tip_radius])
+    world = points @ hand_in_object[:3, :3].T + hand_in_object[:3, 3]
+    return float(np.min(obj.signed_distance(world) - radii))
+
+
+def _clear_rest_postures(hand: HumanHand, obj: ObjectModel, hand_in_object: np.ndarray, involved: np.ndarray,
+                         q: np.ndarray) -> np.ndarray:
+    """Keep every uninvolved digit at least 3 mm off the object: if its annotated rest posture
+    (transferred to this hand and object size) touches, curl it in or stretch it out instead."""
+    q = q.copy()
+    for digit in np.flatnonzero(~involved):
+        k = 4 * digit
+        for flexion in ((q[k + 1], q[k + 2]),) + REST_FLEXIONS:
+            q[k + 1: k + 3] = flexion
+            q = hand.clip(q)
+            if _digit_clearance(hand, obj, hand_in_object, q, digit) > 0.003:
+                break
+    return q
+
+
 def _slerp_poses(start: np.ndarray, end: np.ndarray, s: np.ndarray) -> np.ndarray:
     rots = Rotation.from_matrix(np.stack([start[:3, :3], end[:3, :3]]))
     out = np.zeros(s.shape + (4, 4))
@@ -273,21 +324,39 @@ def _slerp_poses(start: np.ndarray, end: np.ndarray, s: np.ndarray) -> np.ndarra
     return out
 
 
-def _transport(start: np.ndarray, end: np.ndarray, tau: np.ndarray, bow: np.ndarray) -> np.ndarray:
-    """Minimum-jerk pose interpolation with the path bowed by ``bow`` (3,) metres at mid-movement."""
-    poses = _slerp_poses(start, end, minimum_jerk(tau))
-    poses[..., :3, 3] += _bump(tau)[..., None] * bow
+def _transport(start: np.ndarray, end: np.ndarray, tau: np.ndarray, bow: np.ndarray,
+               approach: np.ndarray | None = None) -> np.ndarray:
+    """Minimum-jerk pose interpolation with the path bowed by ``bow`` (3,) metres at mid-movement.
+
+    With ``approach`` (3,), the hand arrives moving along that vector: the transport along the path
+    is done at τ = HAND_ARRIVAL, and the part of the approach vector across the path is added as a
+    late offset −a·``_late_bump``(τ) that fades out at τ = 1. This keeps the speed profile
+    single-peaked and brings the open hand to the object from its approach side, so the digits close
+    onto the object only once the hand is (nearly) there.
+    """
+    arrival = 1.0 if approach is None else HAND_ARRIVAL
+    poses = _slerp_poses(start, end, minimum_jerk(tau / arrival))
+    poses[..., :3, 3] += _bump(tau / arrival)[..., None] * bow
+    if approach is not None:
+        path = end[:3, 3] - start[:3, 3]
+        path = path / max(np.linalg.norm(path), 1e-9)
+        across = approach - np.dot(approach, path) * path
+        poses[..., :3, 3] -= _late_bump(tau)[..., None] * across
     return poses
 
 
-def _bow_vector(start: np.ndarray, end: np.ndarray, rng: np.random.Generator, distance: float) -> np.ndarray:
-    """Upward arc over the table plus a random sideways bow, perpendicular to the path."""
+def _bow_vector(start: np.ndarray, end: np.ndarray, rng: np.random.Generator, distance: float,
+                away: np.ndarray) -> np.ndarray:
+    """Upward arc over the table plus a random sideways bow, perpendicular to the path; the sideways
+    part bows to the side of ``away`` (away from the object), so the open hand passes clear of it."""
     direction = (end[:3, 3] - start[:3, 3]) / max(distance, 1e-9)
     up = np.array([0.0, 0.0, 1.0]) - direction[2] * direction
     side = np.cross(direction, up)
     up /= max(np.linalg.norm(up), 1e-9)
     side /= max(np.linalg.norm(side), 1e-9)
-    return distance * (rng.uniform(0.08, 0.18) * up + rng.normal(0.0, 0.06) * side)
+    if np.dot(side, away) < 0.0:
+        side = -side
+    return distance * (rng.uniform(0.08, 0.18) * up + abs(rng.normal(0.0, 0.06)) * side)
 
 
 # ---------------------------------------------------------------------------------- generator
@@ -320,6 +389,7 @@ def generate_demonstration(grasp_type: str, obj: ObjectModel, object_pose: np.nd
     base = obj.grasps[grasp_type]
     annotation = _rotate_annotation(base, _symmetric_yaw(obj, base, object_pose, hand_start_pose))
     contacts = _jitter_contacts(obj, annotation, rng, sigma_m=0.0015 * obj.scale)
+    contacts = _contacts_above_table(obj, annotation.involved, contacts, HumanHand(hand_scale).tip_radii)
     involved = annotation.involved
     normals = np.zeros((5, 3))
     normals[involved] = obj.surface_normal(contacts[involved])
@@ -347,11 +417,14 @@ def generate_demonstration(grasp_type: str, obj: ObjectModel, object_pose: np.nd
     t = np.arange(n) / rate_hz
 
     # -- hand transport
-    bow = _bow_vector(hand_start_pose, grasp_pose, rng, distance)
+    away = grasp_pose[:3, 3] - object_pose[:3, 3]
+    bow = _bow_vector(hand_start_pose, grasp_pose, rng, distance, away)
     hand_pose = np.repeat(hand_start_pose[None], n, axis=0)
     reach = (t >= t_start) & (t <= t_end)
     tau = (t[reach] - t_start) / reach_s
-    hand_pose[reach] = _transport(hand_start_pose, grasp_pose, tau, bow)
+    approach = object_pose[:3, 3] - grasp_pose[:3, 3]
+    approach = HAND_APPROACH_DISTANCE * approach / max(np.linalg.norm(approach), 1e-9)
+    hand_pose[reach] = _transport(hand_start_pose, grasp_pose, tau, bow, approach)
     lifted_pose = grasp_pose.copy()
     lifted_pose[2, 3] += LIFT_HEIGHT
     hold = t > t_end
@@ -362,7 +435,7 @@ def generate_demonstration(grasp_type: str, obj: ObjectModel, object_pose: np.nd
     put_back = (t - t_lifted - 0.3 / pace) / (0.7 / pace)
     hand_pose[up] = _transport(lifted_pose, grasp_pose, put_back[up], np.zeros(3))
     back = t > t_release
-    return_bow = _bow_vector(grasp_pose, hand_start_pose, rng, distance)
+    return_bow = _bow_vector(grasp_pose, hand_start_pose, rng, distance, away)
     hand_pose[back] = _transport(grasp_pose, hand_start_pose, (t[back] - t_release) / (t_return - t_release),
                                  return_bow)
     object_poses = np.repeat(object_pose[None], n, axis=0)
@@ -374,28 +447,33 @@ def generate_demonstration(grasp_type: str, obj: ObjectModel, object_pose: np.nd
     rest_tips = hand.fingertips(rest)
     amplitude = APPROACH_AMPLITUDE * hand_scale * rng.uniform(0.85, 1.15)
     mga_fraction = float(np.clip(rng.normal(0.67, 0.03), 0.58, 0.76))
-    amplitude, p = _approach_shape(rest_tips, targets_hand, normals_hand, involved, amplitude, mga_fraction)
     tau_all = np.clip((t - t_start) / reach_s, 0.0, 1.0)
-    planned = (rest_tips + minimum_jerk(tau_all)[:, None, None] * (targets_hand - rest_tips)
-               + (amplitude * approach_profile(tau_all, p))[:, None, None] * normals_hand)
-    q, _ = hand.inverse(planned)
-    grasp_rest_q, _ = hand.inverse(annotation.rest_positions_hand * hand_scale)
+    centre = _digit_timing(rest_tips, targets_hand, normals_hand, involved, amplitude, mga_fraction)
+    q, _ = hand.inverse(digit_paths(rest_tips, targets_hand, normals_hand, tau_all, amplitude, centre))
+    table_z = object_pose[2, 3] - obj.rest_height
+    final_q, _ = hand.inverse(targets_hand)
+    opening = _table_safe_opening(hand, final_q, grasp_pose, table_z)
+    if annotation.volar:
+        q = _wrap_joint_path(hand, rest, final_q, opening, tau_all, mga_fraction)
+    grasp_rest_q = _clear_rest_postures(hand, obj, grasp_in_object, involved,
+                                        hand.inverse(annotation.rest_positions_hand * hand_scale)[0])
     blend = minimum_jerk(tau_all)[:, None]
     for digit in np.flatnonzero(~involved):
         cols = slice(4 * digit, 4 * digit + 4)
         q[:, cols] = rest[cols] + blend * (grasp_rest_q[cols] - rest[cols])
     grasp_q = q[np.searchsorted(t, t_end, side="right") - 1].copy()
     q[t > t_end] = grasp_q
-    i_pre = int(np.argmax(grip_aperture(hand.fingertips(q[reach]), involved))) + int(np.argmax(reach))
-    open_q = q[i_pre].copy()
+    open_q = _release_posture(hand, grasp_q, targets_hand, normals_hand, amplitude, involved, annotation.volar,
+                              opening)
     release = (t > t_place) & (t <= t_release)
     s_rel = minimum_jerk((t[release] - t_place) / (t_release - t_place))[:, None]
     q[release] = grasp_q + s_rel * (open_q - grasp_q)
     s_ret = minimum_jerk((t[back] - t_release) / (t_return - t_release))[:, None]
     q[back] = open_q + s_ret * (rest - open_q)
-    q = hand.clip(q)
+    q = _keep_above_table(hand, hand.clip(q), hand_pose, grasp_q, table_z, rate_hz)
 
     tips_hand = hand.fingertips(q)
+    i_pre = int(np.argmax(grip_aperture(tips_hand[reach], involved))) + int(np.argmax(reach))
     tips_world = np.einsum("nij,nkj->nki", hand_pose[:, :3, :3], tips_hand) + hand_pose[:, None, :3, 3]
     markers_hand = hand.markers(q)
     markers = np.einsum("nij,nkj->nki", hand_pose[:, :3, :3], markers_hand) + hand_pose[:, None, :3, 3]
@@ -412,28 +490,110 @@ def generate_demonstration(grasp_type: str, obj: ObjectModel, object_pose: np.nd
     )
 
 
-def _approach_shape(rest_tips: np.ndarray, targets: np.ndarray, normals: np.ndarray,
-                    involved: np.ndarray, amplitude: float, fraction: float) -> tuple[float, float]:
-    """Amplitude A and exponent p of the digits' approach term for this grasp.
+WRAP_OPENING = np.array([0.0, 0.9, 0.8, 0.8 * 2.0 / 3.0])
+"""Flexion (abduction, proximal, middle, distal) a finger opens by from its final power-grasp posture."""
+THUMB_OPENING = np.array([0.0, 0.6, 0.5, 0.5])
 
-    The planned grip aperture must peak at ``fraction`` of the reach and exceed both the start and
-    the final aperture by at least 1 cm (the hand opens wider than the object, Smeets & Brenner
-    1999); A is the smallest multiple of the nominal ``amplitude`` that achieves it.
+
+TABLE_CLEARANCE = 0.002
+"""Smallest distance (metres) a digit keeps from the table top."""
+
+
+def _digit_table_clearance(hand: HumanHand, q: np.ndarray, hand_pose: np.ndarray, table_z: float) -> np.ndarray:
+    """Lowest point of each digit's middle and distal phalanx above the table, (N, 5) metres."""
+    kin = hand.forward(q)
+    points = np.concatenate([kin.joint_positions[:, :, 1:], kin.fingertips[:, :, None]], axis=2)
+    radii = np.array([[d.segment_radii[1], d.segment_radii[2], d.tip_radius] for d in hand.digits])
+    z = np.einsum("nj,nkpj->nkp", hand_pose[:, 2, :3], points) + hand_pose[:, None, None, 2, 3]
+    return np.min(z - table_z - radii, axis=2)
+
+
+def _keep_above_table(hand: HumanHand, q: np.ndarray, hand_pose: np.ndarray, grasp_q: np.ndarray,
+                      table_z: float, rate_hz: float) -> np.ndarray:
+    """Hold a digit that would dip into the table (the object is assumed to rest on it) back
+    towards its grasp posture, just as far as needed, smoothed over time so the motion stays smooth."""
+    blends = np.linspace(0.0, 1.0, 11)
+    needed = np.zeros(q.shape[:1] + (5,))
+    low = _digit_table_clearance(hand, q, hand_pose, table_z) < TABLE_CLEARANCE
+    if not low.any():
+        return q
+    for beta in blends[::-1]:
+        trial = hand.couple(q + beta * (grasp_q - q))
+        clear = _digit_table_clearance(hand, trial, hand_pose, table_z) >= TABLE_CLEARANCE
+        needed = np.where(low & clear, beta, needed)
+    window = max(3, int(0.08 * rate_hz))
+    needed = gaussian_filter1d(maximum_filter1d(needed, size=2 * window + 1, axis=0), sigma=window / 2.0, axis=0)
+    beta = np.repeat(np.clip(needed, 0.0, 1.0), 4, axis=1)
+    return hand.couple(q + beta * (grasp_q - q))
+
+
+def _table_safe_opening(hand: HumanHand, final_q: np.ndarray, grasp_pose: np.ndarray,
+                        table_z: float) -> np.ndarray:
+    """Per-joint opening (20,) of a power grasp's preshape: THUMB_OPENING / WRAP_OPENING, reduced for
+    a digit that, opened at the grasp pose, would reach into the table."""
+    full = np.concatenate([THUMB_OPENING] + [WRAP_OPENING] * 4)
+    factors = np.linspace(1.0, 0.0, 9)
+    trials = hand.clip(final_q[None] - factors[:, None] * full[None])
+    clear = _digit_table_clearance(hand, trials, np.repeat(grasp_pose[None], len(factors), axis=0),
+                                   table_z) >= TABLE_CLEARANCE
+    chosen = np.array([factors[np.argmax(clear[:, d])] if clear[:, d].any() else 0.0 for d in range(5)])
+    return full * np.repeat(chosen, 4)
+
+
+def _release_posture(hand: HumanHand, grasp_q: np.ndarray, targets: np.ndarray, normals: np.ndarray,
+                     amplitude: float, involved: np.ndarray, volar: bool, opening: np.ndarray) -> np.ndarray:
+    """Joint angles the digits open to when they let go: each involved digit backs off its contact
+    along the surface normal (the reverse of its approach); fingers wrapped around the object in a
+    power grasp open their joints by half the (table-safe) preshape opening instead."""
+    if volar:
+        return hand.clip(grasp_q - 0.5 * opening)
+    backed_off, _ = hand.inverse(targets + amplitude * normals)
+    return hand.clip(np.where(np.repeat(involved, 4), backed_off, grasp_q))
+
+
+def _wrap_joint_path(hand: HumanHand, rest: np.ndarray, final: np.ndarray, opening: np.ndarray,
+                     tau: np.ndarray, fraction: float) -> np.ndarray:
+    """Digit joint angles (len(tau), 20) for a power (volar) grasp.
+
+    The perpendicular fingertip approach of Smeets & Brenner cannot reach contacts on the far side
+    of an object the fingers wrap around, so in power grasps the four fingers open during the reach
+    to their final posture less the ``opening`` flexion (widest at ``fraction`` of the reach; wider for a
+    larger object, whose final posture is more open), then close around the object in joint space,
+    mostly in the last part of the reach once the palm has arrived; the thumb does the same.
     """
+    open_q = hand.clip(final - opening)
+    q = np.empty((len(tau), len(rest)))
+    preshape = tau <= fraction
+    s_open = minimum_jerk(tau[preshape] / fraction)[:, None]
+    q[preshape] = rest + s_open * (open_q - rest)
+    s_close = minimum_jerk(((tau[~preshape] - fraction) / (1.0 - fraction)) ** 1.5)[:, None]
+    q[~preshape] = open_q + s_close * (final - open_q)
+    return hand.couple(q)
+
+
+def digit_paths(rest_tips: np.ndarray, targets: np.ndarray, normals: np.ndarray, tau: np.ndarray,
+                amplitude: float, centre: float) -> np.ndarray:
+    """Fingertip paths (len(tau), 5, 3) in the hand frame after Smeets & Brenner (1999).
+
+    Each digit heads for its approach point, ``amplitude`` off its contact along the surface normal,
+    reaching it at τ = centre + 0.1, and from τ = centre − 0.1 on it moves along the normal onto the
+    contact; both legs follow minimum-jerk profiles, so the digit arrives perpendicular to the
+    surface with zero velocity, and the grip is widest around τ = centre.
+    """
+    approach_points = targets + amplitude * normals
+    to_point = minimum_jerk(tau / (centre + 0.1))[:, None, None]
+    onto_contact = minimum_jerk((tau - (centre - 0.1)) / (1.0 - (centre - 0.1)))[:, None, None]
+    return rest_tips + to_point * (approach_points - rest_tips) + onto_contact * (targets - approach_points)
+
+
+def _digit_timing(rest_tips: np.ndarray, targets: np.ndarray, normals: np.ndarray, involved: np.ndarray,
+                  amplitude: float, fraction: float) -> float:
+    """The ``centre`` of ``digit_paths`` that puts the planned maximum grip aperture at ``fraction``."""
     tau = np.linspace(0.0, 1.0, 401)
-    straight = rest_tips + minimum_jerk(tau)[:, None, None] * (targets - rest_tips)
-    ends = grip_aperture(np.stack([rest_tips, targets]), involved)
-    best: tuple[float, float, float] | None = None
-    for factor in (1.0, 1.4, 2.0, 2.8):
-        for p in np.linspace(1.0, 10.0, 37):
-            bulge = (factor * amplitude * approach_profile(tau, p))[:, None, None] * normals
-            aperture = grip_aperture(straight + bulge, involved)
-            timing_error = abs(tau[np.argmax(aperture)] - fraction)
-            shortfall = max(0.0, ends.max() + 0.01 - aperture.max())
-            cost = timing_error + 10.0 * shortfall + 0.01 * factor
-            if best is None or cost < best[0]:
-                best = (cost, factor * amplitude, float(p))
-    return best[1], best[2]
+    centres = np.linspace(0.45, 0.8, 36)
+    peaks = np.array([tau[np.argmax(grip_aperture(digit_paths(rest_tips, targets, normals, tau, amplitude, c),
+                                                  involved))] for c in centres])
+    return float(centres[np.argmin(np.abs(peaks - fraction))])
 
 
 # ---------------------------------------------------------------------------------- sampling

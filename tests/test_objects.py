@@ -32,7 +32,7 @@ def test_reference_sizes_fit_a_human_and_the_armar_hand():
     assert 0.03 <= models["cylinder_medium"].dimensions["radius"] <= 0.04
     assert models["sphere_medium"].dimensions["radius"] == pytest.approx(0.04)
     assert models["disc_medium"].dimensions["radius"] == pytest.approx(0.05)
-    assert models["disc_medium"].dimensions["thickness"] == pytest.approx(0.02)
+    assert models["disc_medium"].dimensions["thickness"] == pytest.approx(0.025)
     np.testing.assert_allclose(models["box_medium"].dimensions["half_extents"], [0.03, 0.03, 0.05])
     for m in models.values():
         assert 0.01 < m.mass < 1.0

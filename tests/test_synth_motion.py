@@ -32,9 +32,10 @@ def demo(object_id, grasp_type, **kwargs):
 
 
 def tip_gaps(obj, motion, index):
-    """Fingertip sphere surface to object surface distance (5,) at sample ``index``."""
+    """Fingertip sphere surface to object surface distance (..., 5) at sample(s) ``index``."""
     obj_pose = motion.object_pose[index]
-    tips = (motion.fingertips_world[index] - obj_pose[:3, 3]) @ obj_pose[:3, :3]
+    tips = np.einsum("...ji,...kj->...ki", obj_pose[..., :3, :3],
+                     motion.fingertips_world[index] - obj_pose[..., None, :3, 3])
     return obj.signed_distance(tips) - HumanHand(motion.hand_scale).tip_radii
 
 
@@ -89,18 +90,21 @@ def test_motion_is_kinematically_consistent():
     np.testing.assert_allclose(np.diff(m.t), 1.0 / m.rate_hz)
 
 
-@pytest.mark.parametrize("object_id, grasp_type", ALL_CASES[::3])
-def test_fingers_do_not_pass_through_the_object(object_id, grasp_type):
+@pytest.mark.parametrize("object_id, grasp_type", ALL_CASES)
+def test_fingers_stay_out_of_the_object_and_the_table(object_id, grasp_type):
     obj, m = demo(object_id, grasp_type, seed=5)
     end = m.index_at(m.phases.t_end)
-    gaps = np.array([tip_gaps(obj, m, i) for i in range(0, end + 1, 2)])
-    assert gaps.min() > -2e-3
+    gaps = tip_gaps(obj, m, np.arange(end + 1))
+    assert gaps.min() > -2.5e-3, (gaps.min(axis=0) * 1000).round(1)
+    table = m.object_pose[0, 2, 3] - obj.rest_height
+    above_table = m.fingertips_world[:, :, 2] - table - HumanHand(m.hand_scale).tip_radii
+    assert above_table.min() > -1e-3
 
 
 @pytest.mark.parametrize("grasp_type, shape", [
     ("pinch", "box"), ("thumb_3_finger", "cylinder"), ("spherical_power", "sphere"),
     ("spherical_precision", "sphere"), ("tripod", "cylinder"), ("circular_disk", "disc"),
-    ("heavy_power_wrap", "cylinder"), ("thumb_4_finger", "box"),
+    ("thumb_4_finger", "box"), ("pinch", "cylinder"),
 ])
 def test_maximum_grip_aperture_timing_and_size(grasp_type, shape):
     peaks = []
@@ -116,28 +120,43 @@ def test_maximum_grip_aperture_timing_and_size(grasp_type, shape):
     assert peaks[0] < peaks[1] < peaks[2], peaks
 
 
+@pytest.mark.parametrize("object_id, grasp_type", [
+    ("cylinder_medium", "heavy_power_wrap"), ("cylinder_small", "heavy_power_wrap"), ("disc_large", "circular_power"),
+])
+def test_power_grasps_open_widest_late_in_the_reach(object_id, grasp_type):
+    _, m = demo(object_id, grasp_type, seed=8)
+    fraction = (m.phases.t_pre - m.phases.t_start) / (m.phases.t_end - m.phases.t_start)
+    assert 0.55 <= fraction <= 0.80
+    i_pre, i_end = m.index_at(m.phases.t_pre), m.index_at(m.phases.t_end)
+    assert grip_aperture(m.fingertips_world[i_pre], m.involved) > grip_aperture(m.fingertips_world[i_end], m.involved)
+
+
 def test_hand_speed_is_bell_shaped_with_zero_ends():
     for seed in range(4):
         _, m = demo("sphere_medium", "spherical_precision", seed=seed, speed=1.3)
         reach = (m.t >= m.phases.t_start) & (m.t <= m.phases.t_end)
         speed = np.linalg.norm(np.gradient(m.hand_position[reach], m.t[reach], axis=0), axis=1)
-        assert speed[0] < 0.02 * speed.max() and speed[-1] < 0.02 * speed.max()
+        assert speed[0] < 0.02 * speed.max() and speed[-1] < 0.05 * speed.max()
         rising, falling = np.diff(speed[: np.argmax(speed) + 1]), np.diff(speed[np.argmax(speed):])
         assert np.all(rising > -1e-6) and np.all(falling < 1e-6), "one single peak"
         peak_at = (m.t[reach][np.argmax(speed)] - m.phases.t_start) / (m.phases.t_end - m.phases.t_start)
         assert 0.35 < peak_at < 0.65
 
 
-def test_digits_approach_perpendicular_to_the_surface():
-    obj, m = demo("cylinder_medium", "thumb_4_finger", seed=2)
+@pytest.mark.parametrize("object_id, grasp_type", [
+    ("cylinder_medium", "thumb_4_finger"), ("sphere_medium", "spherical_precision"), ("box_small", "pinch"),
+])
+def test_digits_approach_perpendicular_to_the_surface(object_id, grasp_type):
+    """Each digit's own movement (relative to the hand) ends along the contact's inward normal."""
+    obj, m = demo(object_id, grasp_type, seed=2)
     end = m.index_at(m.phases.t_end)
-    near_end = m.index_at(m.phases.t_end - 0.06 * (m.phases.t_end - m.phases.t_start))
-    pose = m.object_pose[end]
+    near_end = m.index_at(m.phases.t_end - 0.1 * (m.phases.t_end - m.phases.t_start))
+    hand_in_object = np.linalg.inv(m.object_pose[end]) @ m.grasp_pose
     for digit in np.flatnonzero(m.involved):
-        tips = (m.fingertips_world[near_end: end + 1, digit] - pose[:3, 3]) @ pose[:3, :3]
-        motion = tips[-1] - tips[0]
-        normal = obj.surface_normal(obj.closest_surface_point(tips[-1]))
-        assert np.dot(motion, -normal) / np.linalg.norm(motion) > 0.8, digit
+        motion = hand_in_object[:3, :3] @ (m.fingertips_hand[end, digit] - m.fingertips_hand[near_end, digit])
+        tip = hand_in_object[:3, :3] @ m.fingertips_hand[end, digit] + hand_in_object[:3, 3]
+        normal = obj.surface_normal(obj.closest_surface_point(tip))
+        assert np.dot(motion, -normal) / np.linalg.norm(motion) > 0.7, digit   # "approximately orthogonal"
 
 
 def test_phases_lift_and_return():

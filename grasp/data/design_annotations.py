@@ -12,6 +12,7 @@ Run ``python -m grasp.data.design_annotations`` to rewrite ``grasp/data/objects.
 
 from __future__ import annotations
 
+import argparse
 import colorsys
 import json
 from pathlib import Path
@@ -27,14 +28,14 @@ REFERENCE_DIMENSIONS = {
     "box": {"half_extents": [0.03, 0.03, 0.05]},
     "sphere": {"radius": 0.04},
     "cylinder": {"radius": 0.035, "height": 0.12},
-    "disc": {"radius": 0.05, "thickness": 0.02},
+    "disc": {"radius": 0.05, "thickness": 0.025},
 }
 DENSITY = 600.0  # kg/m³, a light wood
 VOLUME = {
     "box": 0.06 * 0.06 * 0.10,
     "sphere": 4.0 / 3.0 * np.pi * 0.04 ** 3,
     "cylinder": np.pi * 0.035 ** 2 * 0.12,
-    "disc": np.pi * 0.05 ** 2 * 0.02,
+    "disc": np.pi * 0.05 ** 2 * 0.025,
 }
 HUES = {shape: [65 + 23 * (4 * k + j) for k in range(3)] for j, shape in enumerate(SHAPES)}
 
@@ -87,8 +88,8 @@ DESIGNS = {
     "spherical_precision": {"sphere": (tilt(TOP, "y", 15), [-0.025, 0.0, 0.085], [
         spherical(R_S, 160, 20), spherical(R_S, 50, 20), spherical(R_S, 10, 15),
         spherical(R_S, -30, 15), spherical(R_S, -70, 20)], False)},
-    "circular_power": {"disc": (tilt(TOP, "y", 8), [-0.040, 0.0, 0.0245], [
-        on_cylinder(R_D, 160, 0.0), on_cylinder(R_D, 45, 0.0), on_cylinder(R_D, 10, 0.0),
+    "circular_power": {"disc": (TOP, [-0.040, 0.0, 0.03], [
+        on_cylinder(R_D, 120, 0.0), on_cylinder(R_D, 45, 0.0), on_cylinder(R_D, 10, 0.0),
         on_cylinder(R_D, -25, 0.0), on_cylinder(R_D, -60, 0.0)], True)},
     "circular_disk": {"disc": (tilt(TOP, "y", 15), [-0.030, 0.0, 0.060], [
         on_cylinder(R_D, 175, 0.0), on_cylinder(R_D, 50, 0.0), on_cylinder(R_D, 15, 0.0),
@@ -102,9 +103,9 @@ DESIGNS = {
     "adducted_wrap": {"cylinder": (SIDE, [0.0, -0.049, -0.012], [
         on_cylinder(R_C, -120, 0.055), on_cylinder(R_C, 40, 0.021), on_cylinder(R_C, 40, -0.001),
         on_cylinder(R_C, 35, -0.024), on_cylinder(R_C, 25, -0.043)], True)},
-    "prismatic_wrap": {"cylinder": (tilt(SIDE, "x", 30), [0.0, -0.049, 0.0], [
-        on_cylinder(R_C, 170, 0.03), on_cylinder(R_C, 20, 0.0), on_cylinder(R_C, 20, -0.02),
-        on_cylinder(R_C, 15, -0.04), N], True)},
+    "prismatic_wrap": {"cylinder": (tilt(SIDE, "x", 25), [0.0, -0.049, 0.022], [
+        on_cylinder(R_C, 170, 0.04), on_cylinder(R_C, 20, 0.012), on_cylinder(R_C, 20, -0.008),
+        on_cylinder(R_C, 15, -0.02), on_cylinder(R_C, 10, -0.038)], True)},
     "thumb_4_finger": {
         "box": (tilt(TOP, "y", 35), [-0.012, 0.0, 0.105], [
             [-0.03, 0.0, 0.03], [0.03, 0.024, 0.03], [0.03, 0.008, 0.03], [0.03, -0.008, 0.03],
@@ -150,11 +151,22 @@ def digit_points(hand: HumanHand, q: np.ndarray, digit: int, n: int = 6) -> tupl
     return np.stack(pts, axis=-2), np.array(radii)
 
 
+def table_height(shape, dims) -> float:
+    """Table top in the object frame (the object rests on it)."""
+    if shape == "box":
+        return -float(dims["half_extents"][2])
+    if shape == "sphere":
+        return -float(dims["radius"])
+    return -0.5 * float(dims["height" if shape == "cylinder" else "thickness"])
+
+
 def _gaps(hand, qs, digit, shape, dims, pose):
+    """Clearance of the digit from the object and the table (min over the digit, fingertip's own)."""
     pts, radii = digit_points(hand, qs, digit)
     world = pts @ pose[:3, :3].T + pose[:3, 3]
     gap = signed_distance(shape, dims, world) - radii
-    return gap.min(axis=-1), gap[..., -1]
+    table_gap = world[..., 2] - table_height(shape, dims) - radii - 0.002
+    return np.minimum(gap, table_gap), gap[..., -1]
 
 
 def close_digit(hand, q, digit, shape, dims, pose, flex_share):
@@ -168,10 +180,13 @@ def close_digit(hand, q, digit, shape, dims, pose, flex_share):
     qs = np.repeat(q[None], len(c), axis=0)
     qs[:, k + 1: k + 3] = start + c * (end - start)
     qs = hand.couple(qs)
-    gap, tip_gap = _gaps(hand, qs, digit, shape, dims, pose)
+    points_gap, tip_gap = _gaps(hand, qs, digit, shape, dims, pose)
     if tip_gap[0] <= 0.0:
         return None
-    touching = np.flatnonzero(gap <= np.minimum(gap[0], 0.0))
+    # a phalanx base that already rests on the object (the palm is there) may stay as deep as it was
+    baseline = np.minimum(points_gap[0], 0.0)
+    gap = (points_gap - baseline).min(axis=-1)
+    touching = np.flatnonzero(gap[1:] <= 0.0) + 1
     if touching.size == 0:
         return None
     first = qs[touching[0]]
@@ -181,11 +196,12 @@ def close_digit(hand, q, digit, shape, dims, pose, flex_share):
     qs2[:, k + 1] = first[k + 1] - 0.3 * c[:, 0]
     qs2[:, k + 2] = first[k + 2] + c[:, 0] * (hi[1] - first[k + 2])
     qs2 = hand.clip(qs2)
-    gap, tip_gap = _gaps(hand, qs2, digit, shape, dims, pose)
+    points_gap, tip_gap = _gaps(hand, qs2, digit, shape, dims, pose)
     ok = np.flatnonzero(tip_gap <= 0.0)
     if ok.size == 0:
         return None
-    return qs2[ok[0]] if gap[ok[0]] > min(gap[0], 0.0) - 1.5e-3 else None
+    gap = (points_gap[ok[0]] - np.minimum(points_gap[0], 0.0)).min()
+    return qs2[ok[0]] if gap > -1.5e-3 else None
 
 
 def contact_of(hand, q, digit, shape, dims, pose):
@@ -226,7 +242,7 @@ def design_at(grasp_type, shape, shift):
     q = rest.copy()
     q[[1, 2]] = (-0.2, 0.0)  # the thumb opens before it closes
     for i in range(1, 5):
-        q[4 * i + 1: 4 * i + 3] = (-0.1, 0.0)
+        q[4 * i + 1: 4 * i + 3] = (-0.35, 0.0)
     contacts = [None] * 5
     placed_tips: list[tuple[np.ndarray, float]] = []
     total_cost = 0.0
@@ -237,7 +253,7 @@ def design_at(grasp_type, shape, shift):
                 q[k: k + 4] = posture
                 q = hand.clip(q)
                 gap, _ = _gaps(hand, q, digit, shape, dims, pose)
-                if gap > 0.004:
+                if gap.min() > 0.004:
                     break
             else:
                 raise RuntimeError(f"{grasp_type}/{shape}: resting digit {digit} touches the object")
@@ -246,7 +262,7 @@ def design_at(grasp_type, shape, shift):
         best = None
         lo, hi = hand.joint_limits[k]
         for abd in np.linspace(lo, hi, 17):
-            for share in (0.35, 0.6, 0.85, 1.0):
+            for share in (0.0, 0.15, 0.35, 0.6, 0.85, 1.0):
                 trial = q.copy()
                 trial[k] = abd
                 closed = close_digit(hand, trial, digit, shape, dims, pose, share)
@@ -294,7 +310,17 @@ def build() -> dict:
 
 
 def main() -> None:
-    data = build()
+    parser = argparse.ArgumentParser(description="Regenerate the grasp annotations of objects.json.")
+    parser.add_argument("--only", nargs="*", help="redesign only these grasp types, keep the others")
+    args = parser.parse_args()
+    if args.only:
+        data = json.loads(Path(__file__).with_name("objects.json").read_text(encoding="utf-8"))
+        for shape in SHAPES:
+            for t in args.only:
+                if shape in DESIGNS[t]:
+                    data["shapes"][shape]["grasps"][t] = design(t, shape)[0]
+    else:
+        data = build()
     parse_catalog(data)
     path = Path(__file__).with_name("objects.json")
     path.write_text(json.dumps(data, indent=1) + "\n", encoding="utf-8")

@@ -1,0 +1,129 @@
+"""Benchmark of the human grasp motion generator and the reference hand (grasp.synth, grasp.humanhand).
+
+Measures, over catalog objects × grasp types × hand sizes × seeds: generation time per
+demonstration, how closely the involved fingertips touch the object at t_end, the deepest fingertip
+penetration during the reach, the timing of the maximum grip aperture and its growth with object
+size, the shape of the hand speed profile, and the FK/IK round-trip error of the hand.
+
+    python -m bench.synth --seed 0 [--quick]
+
+writes bench/results/synth.json.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import time
+from pathlib import Path
+
+import numpy as np
+
+from grasp.humanhand import N_JOINTS, HumanHand
+from grasp.objects import catalog
+from grasp.synth import generate_demonstration, grip_aperture
+
+RESULTS = Path(__file__).resolve().parent / "results" / "synth.json"
+
+
+def start_pose(rng: np.random.Generator) -> np.ndarray:
+    pose = np.eye(4)
+    pose[:3, :3] = np.column_stack([[0, 0, -1], [0, 1, 0], [1, 0, 0]])
+    pose[:3, 3] = (rng.uniform(-0.5, -0.35), rng.uniform(-0.35, -0.1), rng.uniform(0.1, 0.25))
+    return pose
+
+
+def single_peaked(speed: np.ndarray) -> bool:
+    peak = int(np.argmax(speed))
+    tol = 1e-3 * speed.max()
+    return bool(np.all(np.diff(speed[: peak + 1]) > -tol) and np.all(np.diff(speed[peak:]) < tol))
+
+
+def run(seed: int, quick: bool) -> dict:
+    rng = np.random.default_rng(seed)
+    models = catalog()
+    hand_scales = (1.0,) if quick else (0.85, 1.0, 1.15)
+    seeds = (seed,) if quick else tuple(seed + k for k in range(3))
+    object_ids = ("cylinder_medium", "sphere_medium", "box_medium", "disc_medium") if quick else sorted(models)
+    timings, contact_gaps, penetrations, fractions, bells = [], [], [], [], []
+    mga: dict[tuple[str, str], dict[float, list[float]]] = {}
+    for object_id in object_ids:
+        obj = models[object_id]
+        pose = np.eye(4)
+        pose[:3, 3] = (0.0, 0.0, obj.rest_height)
+        for grasp_type in obj.grasp_types:
+            for hand_scale in hand_scales:
+                for s in seeds:
+                    start = start_pose(rng)
+                    t0 = time.perf_counter()
+                    m = generate_demonstration(grasp_type, obj, pose, start, hand_scale=hand_scale, seed=s)
+                    timings.append(time.perf_counter() - t0)
+                    radii = HumanHand(hand_scale).tip_radii
+                    end = m.index_at(m.phases.t_end)
+                    tips = m.fingertips_world[: end + 1] - pose[:3, 3]
+                    gaps = obj.signed_distance(tips) - radii
+                    contact_gaps.extend(np.abs(gaps[-1, m.involved]).tolist())
+                    penetrations.append(float(gaps.min()))
+                    p = m.phases
+                    fractions.append((p.t_pre - p.t_start) / (p.t_end - p.t_start))
+                    reach = (m.t >= p.t_start) & (m.t <= p.t_end)
+                    speed = np.linalg.norm(np.gradient(m.hand_position[reach], m.t[reach], axis=0), axis=1)
+                    bells.append(single_peaked(speed))
+                    peak = float(grip_aperture(m.fingertips_world[reach], m.involved).max())
+                    mga.setdefault((obj.shape, grasp_type), {}).setdefault(obj.scale, []).append(peak)
+    slopes = {}
+    for (shape, grasp_type), by_scale in mga.items():
+        if len(by_scale) < 2:
+            continue
+        scales = np.array(sorted(by_scale))
+        peaks = np.array([np.mean(by_scale[s]) for s in scales])
+        slope, intercept = np.polyfit(scales, peaks, 1)
+        fit = slope * scales + intercept
+        r2 = 1.0 - np.sum((peaks - fit) ** 2) / max(np.sum((peaks - peaks.mean()) ** 2), 1e-12)
+        slopes[f"{shape}/{grasp_type}"] = {"mm_per_unit_scale": round(slope * 1000, 1), "r2": round(float(r2), 3)}
+
+    hand = HumanHand()
+    q = hand.couple(rng.uniform(hand.joint_limits[:, 0], hand.joint_limits[:, 1], (20000, N_JOINTS)))
+    targets = hand.fingertips(q)
+    t0 = time.perf_counter()
+    q_ik, _ = hand.inverse(targets)
+    ik_time = time.perf_counter() - t0
+    ik_error = np.linalg.norm(hand.fingertips(q_ik) - targets, axis=-1)
+
+    contact_mm = np.array(contact_gaps) * 1000
+    fractions = np.array(fractions)
+    return {
+        "benchmark": "synth",
+        "seed": seed,
+        "quick": quick,
+        "machine": {"python": platform.python_version(), "processor": platform.processor() or platform.machine()},
+        "demonstrations": len(timings),
+        "generation_time_s": {"median": float(np.median(timings)), "p95": float(np.percentile(timings, 95))},
+        "contact_gap_at_t_end_mm": {"median": float(np.median(contact_mm)), "p95": float(np.percentile(contact_mm, 95)),
+                                    "max": float(contact_mm.max()), "goal_max": 2.0},
+        "deepest_penetration_during_reach_mm": {"median": float(np.median(penetrations) * -1000),
+                                                "max": float(-1000 * np.min(penetrations)), "goal_max": 2.0},
+        "mga_fraction_of_reach": {"mean": float(fractions.mean()), "std": float(fractions.std()),
+                                  "min": float(fractions.min()), "max": float(fractions.max()),
+                                  "goal": [0.55, 0.80]},
+        "mga_growth_with_object_scale": slopes,
+        "speed_profile_single_peaked_share": float(np.mean(bells)),
+        "ik_round_trip_mm": {"max": float(ik_error.max() * 1000), "p99": float(np.percentile(ik_error, 99) * 1000),
+                             "goal_max": 1.0, "us_per_hand_posture": ik_time / len(q) * 1e6},
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--quick", action="store_true", help="a few demonstrations only (CI smoke test)")
+    args = parser.parse_args()
+    result = run(args.seed, args.quick)
+    RESULTS.parent.mkdir(parents=True, exist_ok=True)
+    RESULTS.write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
+    print(json.dumps(result, indent=2))
+
+
+if __name__ == "__main__":
+    main()
