@@ -1,0 +1,485 @@
+"""The library's operations on the database, one function per API action.
+
+Each mutating function runs inside a caller's write transaction (``Database.write``),
+appends its audit entries to the session and returns them, so the caller can publish the
+matching LibraryEvents after the commit.
+"""
+
+from __future__ import annotations
+
+import base64
+import binascii
+import hashlib
+import json
+from typing import Any
+
+from sqlalchemy import func, select
+from sqlalchemy.exc import IntegrityError
+from sqlalchemy.orm import Session, selectinload
+
+from services.library import schemas
+from services.library.models import (
+    Alias,
+    AliasChange,
+    AuditEntry,
+    Demonstration,
+    Primitive,
+    PrimitiveTag,
+    PrimitiveVersion,
+    VersionDemonstration,
+    utc_now,
+)
+from services.library.problems import ProblemError
+
+LATEST = "latest"
+"""The alias the library moves to every new version itself."""
+
+
+# -- hashing and cursors ---------------------------------------------------------------
+def canonical_json(value: Any) -> bytes:
+    """Sorted keys, no whitespace, UTF-8, finite numbers only: the bytes that get hashed."""
+    return json.dumps(
+        value, sort_keys=True, separators=(",", ":"), ensure_ascii=False, allow_nan=False
+    ).encode()
+
+
+def content_sha256(value: Any) -> str:
+    return hashlib.sha256(canonical_json(value)).hexdigest()
+
+
+def encode_cursor(last_id: int) -> str:
+    return base64.urlsafe_b64encode(f"id:{last_id}".encode()).decode().rstrip("=")
+
+
+def decode_cursor(cursor: str | None) -> int:
+    if not cursor:
+        return 0
+    try:
+        text = base64.urlsafe_b64decode(cursor + "=" * (-len(cursor) % 4)).decode()
+        kind, _, value = text.partition(":")
+        if kind != "id" or not value.isdigit():
+            raise ValueError(text)
+        return int(value)
+    except (ValueError, binascii.Error, UnicodeDecodeError):
+        raise ProblemError(422, "Unprocessable Content", "`cursor` is not one this API gave out.", kind="bad-cursor") from None
+
+
+def fingers_mask(fingers: list[int]) -> int:
+    return sum(1 << f for f in set(fingers))
+
+
+def fingers_list(mask: int) -> list[int]:
+    return [f for f in range(5) if mask >> f & 1]
+
+
+# -- entity tags -----------------------------------------------------------------------
+def primitive_etag(p: Primitive) -> str:
+    return f'"p{p.id}r{p.row_version}"'
+
+
+def alias_etag(a: Alias) -> str:
+    return f'"a{a.id}r{a.row_version}"'
+
+
+def version_etag(v: PrimitiveVersion) -> str:
+    return f'"{v.content_sha256}"'
+
+
+def require_match(if_match: str | None, current: str, what: str) -> None:
+    """RFC 9110 If-Match with strong comparison: 428 without the header, 412 when stale."""
+    if if_match is None:
+        raise ProblemError(
+            428, "Precondition Required",
+            f"Send If-Match with the ETag of the {what} you read.", kind="if-match-required",
+        )
+    tags = [t.strip() for t in if_match.split(",")]
+    if "*" not in tags and current not in tags:
+        raise ProblemError(
+            412, "Precondition Failed",
+            f"The {what} changed since you read it (its ETag is now {current}).",
+            kind="stale", headers={"ETag": current},
+        )
+
+
+def _audit(session: Session, actor: str, action: str, target: str, primitive: str | None = None,
+           version: int | None = None, before: str | None = None, after: str | None = None) -> AuditEntry:
+    entry = AuditEntry(actor=actor, action=action, target=target, primitive=primitive, version=version,
+                       before_sha256=before, after_sha256=after, at=utc_now())
+    session.add(entry)
+    session.flush()
+    return entry
+
+
+# -- primitives ------------------------------------------------------------------------
+def _metadata(p: Primitive) -> dict[str, Any]:
+    return {
+        "name": p.name, "grasp_type": p.grasp_type, "fingers": fingers_list(p.fingers_mask),
+        "volar": p.volar, "hand_model": p.hand_model, "description": p.description,
+        "tags": sorted(t.tag for t in p.tags), "deleted": p.deleted_at is not None,
+    }
+
+
+def primitive_out(p: Primitive) -> dict[str, Any]:
+    return {
+        "name": p.name, "grasp_type": p.grasp_type, "fingers": fingers_list(p.fingers_mask),
+        "volar": p.volar, "hand_model": p.hand_model, "description": p.description,
+        "tags": [t.tag for t in p.tags], "row_version": p.row_version,
+        "latest_version": p.latest_version or None,
+        "aliases": {a.name: a.version_number for a in p.aliases},
+        "created_at": p.created_at, "updated_at": p.updated_at,
+    }
+
+
+def _load_primitive(session: Session, name: str, *, lock: bool = False) -> Primitive:
+    query = select(Primitive).where(Primitive.name == name).options(
+        selectinload(Primitive.tags), selectinload(Primitive.aliases)
+    )
+    p = session.scalar(query.with_for_update() if lock else query)
+    if p is None:
+        raise ProblemError(404, "Not Found", f"No primitive named {name!r}.", kind="no-such-primitive")
+    if p.deleted_at is not None:
+        raise ProblemError(410, "Gone", f"Primitive {name!r} was deleted.", kind="primitive-deleted")
+    return p
+
+
+def get_primitive(session: Session, name: str) -> Primitive:
+    return _load_primitive(session, name)
+
+
+def create_primitive(session: Session, actor: str, body: schemas.PrimitiveCreate) -> tuple[Primitive, list[AuditEntry]]:
+    if session.scalar(select(Primitive.id).where(Primitive.name == body.name)) is not None:
+        raise ProblemError(409, "Conflict", f"A primitive named {body.name!r} exists (or existed).", kind="name-taken")
+    now = utc_now()
+    p = Primitive(
+        name=body.name, grasp_type=body.grasp_type, fingers_mask=fingers_mask(body.fingers),
+        volar=body.volar, hand_model=body.hand_model, description=body.description,
+        tags=[PrimitiveTag(tag=t) for t in sorted(set(body.tags))], aliases=[],
+        row_version=1, latest_version=0, created_at=now, updated_at=now,
+    )
+    session.add(p)
+    session.flush()
+    entry = _audit(session, actor, "primitive.created", f"primitive:{p.name}", p.name, after=content_sha256(_metadata(p)))
+    return p, [entry]
+
+
+def list_primitives(
+    session: Session, *, grasp_type: str | None, fingers: list[int], volar: bool | None,
+    tags: list[str], limit: int, cursor: str | None,
+) -> tuple[list[Primitive], str | None]:
+    query = select(Primitive).where(Primitive.deleted_at.is_(None), Primitive.id > decode_cursor(cursor))
+    if grasp_type is not None:
+        query = query.where(Primitive.grasp_type == grasp_type)
+    if fingers:
+        mask = fingers_mask(fingers)
+        query = query.where(Primitive.fingers_mask.op("&")(mask) == mask)
+    if volar is not None:
+        query = query.where(Primitive.volar.is_(volar))
+    for tag in set(tags):
+        query = query.where(
+            select(PrimitiveTag.primitive_id)
+            .where(PrimitiveTag.primitive_id == Primitive.id, PrimitiveTag.tag == tag)
+            .exists()
+        )
+    query = query.order_by(Primitive.id).limit(limit + 1).options(
+        selectinload(Primitive.tags), selectinload(Primitive.aliases)
+    )
+    rows = list(session.scalars(query))
+    more = len(rows) > limit
+    rows = rows[:limit]
+    return rows, encode_cursor(rows[-1].id) if more else None
+
+
+def patch_primitive(session: Session, actor: str, name: str, if_match: str | None, patch: dict[str, Any]) -> tuple[Primitive, list[AuditEntry]]:
+    p = _load_primitive(session, name, lock=True)
+    require_match(if_match, primitive_etag(p), "primitive")
+    before = content_sha256(_metadata(p))
+    current = {"description": p.description, "tags": [t.tag for t in p.tags]}
+    merged = merge_patch(current, patch)
+    try:
+        result = schemas.PrimitivePatch.model_validate(merged)
+    except ValueError as exc:  # pydantic.ValidationError is a ValueError
+        raise ProblemError(
+            422, "Unprocessable Content",
+            "The merge patch may change `description` and `tags` only, to valid values: " + str(exc).splitlines()[0],
+            kind="bad-patch",
+        ) from None
+    p.description = result.description or ""
+    wanted = sorted(set(result.tags or []))
+    if wanted != [t.tag for t in p.tags]:
+        p.tags = [PrimitiveTag(tag=t) for t in wanted]
+    after = content_sha256(_metadata(p))
+    if after == before:
+        return p, []
+    _touch(p)
+    session.flush()
+    entry = _audit(session, actor, "primitive.updated", f"primitive:{name}", name, before=before, after=after)
+    return p, [entry]
+
+
+def merge_patch(target: Any, patch: Any) -> Any:
+    """RFC 7396 JSON merge patch of ``patch`` onto ``target``."""
+    if not isinstance(patch, dict):
+        return patch
+    result = dict(target) if isinstance(target, dict) else {}
+    for key, value in patch.items():
+        if value is None:
+            result.pop(key, None)
+        else:
+            result[key] = merge_patch(result.get(key), value)
+    return result
+
+
+def delete_primitive(session: Session, actor: str, name: str, if_match: str | None) -> list[AuditEntry]:
+    p = _load_primitive(session, name, lock=True)
+    require_match(if_match, primitive_etag(p), "primitive")
+    before = content_sha256(_metadata(p))
+    p.deleted_at = utc_now()
+    _touch(p)
+    session.flush()
+    return [_audit(session, actor, "primitive.deleted", f"primitive:{name}", name, before=before)]
+
+
+def _touch(p: Primitive) -> None:
+    p.row_version += 1
+    p.updated_at = utc_now()
+
+
+# -- versions --------------------------------------------------------------------------
+def version_out(v: PrimitiveVersion, primitive: str, *, with_payload: bool) -> dict[str, Any]:
+    out = {
+        "primitive": primitive, "number": v.number, "content_sha256": v.content_sha256,
+        "parent": v.parent_number, "producer": v.producer, "status": v.status, "metrics": v.metrics,
+        "demonstrations": [d.id for d in v.demonstrations], "created_at": v.created_at,
+        "created_by": v.created_by,
+    }
+    if with_payload:
+        out["payload"] = v.payload
+    return out
+
+
+def create_version(
+    session: Session, actor: str, name: str, body: schemas.VersionCreate
+) -> tuple[PrimitiveVersion, bool, list[AuditEntry]]:
+    """Add the next numbered version, or return the existing one with identical content.
+
+    The parent primitive row is locked (``FOR UPDATE``; SQLite holds the database write
+    lock already) so concurrent writers get consecutive numbers with no gaps.
+    """
+    p = _load_primitive(session, name, lock=True)
+    payload = body.payload
+    mismatched = [
+        field for field, ours in (
+            ("grasp_type", p.grasp_type), ("fingers", fingers_list(p.fingers_mask)),
+            ("volar", p.volar), ("hand_model", p.hand_model),
+        )
+        if (sorted(set(payload.fingers)) if field == "fingers" else getattr(payload, field)) != ours
+    ]
+    if mismatched:
+        raise ProblemError(
+            422, "Unprocessable Content",
+            f"payload {', '.join(mismatched)} differ from primitive {name!r}.", kind="payload-mismatch",
+        )
+    document = payload.model_dump(mode="json", exclude_unset=True)
+    digest = content_sha256(document)
+    existing = session.scalar(
+        select(PrimitiveVersion)
+        .where(PrimitiveVersion.primitive_id == p.id, PrimitiveVersion.content_sha256 == digest)
+        .options(selectinload(PrimitiveVersion.demonstrations))
+    )
+    if existing is not None:
+        return existing, False, []
+    parent = body.parent if body.parent is not None else (p.latest_version or None)
+    if parent is not None and parent > p.latest_version:
+        raise ProblemError(422, "Unprocessable Content", f"parent version {parent} does not exist.", kind="no-such-parent")
+    demos = _load_demonstrations(session, body.demonstrations)
+    number = p.latest_version + 1
+    p.latest_version = number
+    version = PrimitiveVersion(
+        primitive_id=p.id, number=number, payload=document, content_sha256=digest,
+        parent_number=parent, producer=body.producer, metrics=body.metrics, status=body.status,
+        created_by=actor, created_at=utc_now(), demonstrations=demos,
+    )
+    session.add(version)
+    _set_alias(session, p, LATEST, number, actor)
+    _touch(p)
+    try:
+        session.flush()
+    except IntegrityError:
+        raise ProblemError(409, "Conflict", "A concurrent write took this version number; retry.", kind="write-conflict") from None
+    entry = _audit(session, actor, "version.created", f"primitive:{name}/versions/{number}", name, number, after=digest)
+    return version, True, [entry]
+
+
+def _load_demonstrations(session: Session, ids: list[int]) -> list[Demonstration]:
+    wanted = sorted(set(ids))
+    if not wanted:
+        return []
+    found = list(session.scalars(select(Demonstration).where(Demonstration.id.in_(wanted)).order_by(Demonstration.id)))
+    missing = set(wanted) - {d.id for d in found}
+    if missing:
+        raise ProblemError(422, "Unprocessable Content", f"no demonstrations with ids {sorted(missing)}.", kind="no-such-demonstration")
+    return found
+
+
+def list_versions(session: Session, name: str, limit: int, cursor: str | None) -> tuple[list[PrimitiveVersion], str | None]:
+    p = _load_primitive(session, name)
+    after = decode_cursor(cursor)
+    rows = list(session.scalars(
+        select(PrimitiveVersion)
+        .where(PrimitiveVersion.primitive_id == p.id, PrimitiveVersion.number > after)
+        .order_by(PrimitiveVersion.number).limit(limit + 1)
+        .options(selectinload(PrimitiveVersion.demonstrations))
+    ))
+    more = len(rows) > limit
+    rows = rows[:limit]
+    return rows, encode_cursor(rows[-1].number) if more else None
+
+
+def get_version(session: Session, name: str, ref: str) -> PrimitiveVersion:
+    """Version ``ref`` of ``name``: a number, or the name of an alias."""
+    p = _load_primitive(session, name)
+    if ref.isdigit():
+        number = int(ref)
+    else:
+        alias = next((a for a in p.aliases if a.name == ref), None)
+        if alias is None:
+            raise ProblemError(404, "Not Found", f"Primitive {name!r} has no alias {ref!r}.", kind="no-such-alias")
+        number = alias.version_number
+    v = session.scalar(
+        select(PrimitiveVersion)
+        .where(PrimitiveVersion.primitive_id == p.id, PrimitiveVersion.number == number)
+        .options(selectinload(PrimitiveVersion.demonstrations))
+    )
+    if v is None:
+        raise ProblemError(404, "Not Found", f"Primitive {name!r} has no version {number}.", kind="no-such-version")
+    return v
+
+
+# -- aliases ---------------------------------------------------------------------------
+def alias_out(a: Alias, primitive: str) -> dict[str, Any]:
+    return {"primitive": primitive, "name": a.name, "version": a.version_number,
+            "row_version": a.row_version, "updated_at": a.updated_at}
+
+
+def _set_alias(session: Session, p: Primitive, alias_name: str, number: int, actor: str) -> tuple[Alias, int | None]:
+    alias = next((a for a in p.aliases if a.name == alias_name), None)
+    previous = None if alias is None else alias.version_number
+    if alias is None:
+        alias = Alias(primitive=p, name=alias_name, version_number=number, row_version=1, updated_at=utc_now())
+        session.add(alias)
+    else:
+        alias.version_number, alias.updated_at = number, utc_now()
+        alias.row_version += 1
+    session.flush()
+    session.add(AliasChange(alias_id=alias.id, previous_number=previous, version_number=number, actor=actor, changed_at=utc_now()))
+    return alias, previous
+
+
+def get_alias(session: Session, name: str, alias_name: str) -> tuple[Primitive, Alias]:
+    p = _load_primitive(session, name)
+    alias = next((a for a in p.aliases if a.name == alias_name), None)
+    if alias is None:
+        raise ProblemError(404, "Not Found", f"Primitive {name!r} has no alias {alias_name!r}.", kind="no-such-alias")
+    return p, alias
+
+
+def put_alias(
+    session: Session, actor: str, name: str, alias_name: str, number: int, if_match: str | None
+) -> tuple[Alias, bool, list[AuditEntry]]:
+    """Point an alias at a version; If-Match is required once the alias exists."""
+    p = _load_primitive(session, name, lock=True)
+    alias = next((a for a in p.aliases if a.name == alias_name), None)
+    if alias is not None:
+        require_match(if_match, alias_etag(alias), "alias")
+    elif if_match is not None and if_match.strip() != "*":
+        raise ProblemError(412, "Precondition Failed", f"Alias {alias_name!r} does not exist yet.", kind="stale")
+    if not 1 <= number <= p.latest_version:
+        raise ProblemError(422, "Unprocessable Content", f"Primitive {name!r} has no version {number}.", kind="no-such-version")
+    if alias is not None and alias.version_number == number:
+        return alias, False, []
+    previous = None if alias is None else alias.version_number
+    alias, _ = _set_alias(session, p, alias_name, number, actor)
+    _touch(p)
+    session.flush()
+    target_sha = _version_sha(session, p.id, number)
+    entry = _audit(session, actor, "alias.set", f"primitive:{name}/aliases/{alias_name}", name, number,
+                   before=None if previous is None else _version_sha(session, p.id, previous), after=target_sha)
+    return alias, previous is None, [entry]
+
+
+def _version_sha(session: Session, primitive_id: int, number: int) -> str | None:
+    return session.scalar(
+        select(PrimitiveVersion.content_sha256).where(
+            PrimitiveVersion.primitive_id == primitive_id, PrimitiveVersion.number == number
+        )
+    )
+
+
+def alias_history(session: Session, name: str, alias_name: str) -> list[AliasChange]:
+    _, alias = get_alias(session, name, alias_name)
+    return list(session.scalars(select(AliasChange).where(AliasChange.alias_id == alias.id).order_by(AliasChange.id)))
+
+
+# -- demonstrations --------------------------------------------------------------------
+def demonstration_out(d: Demonstration, *, with_data: bool) -> dict[str, Any]:
+    out = {"id": d.id, "source": d.source, "robot": d.robot, "object_id": d.object_id,
+           "modality": d.modality, "data_uri": d.data_uri, "content_sha256": d.content_sha256,
+           "created_at": d.created_at}
+    if with_data:
+        out |= {"data": d.data, "created_by": d.created_by}
+    return out
+
+
+def create_demonstration(session: Session, actor: str, body: schemas.DemonstrationCreate) -> tuple[Demonstration, bool, list[AuditEntry]]:
+    """Store a demonstration's provenance; the same content returns the existing record."""
+    if (body.data is None) == (body.data_uri is None):
+        raise ProblemError(422, "Unprocessable Content", "Give exactly one of `data` and `data_uri`.", kind="bad-demonstration")
+    if body.data is not None:
+        digest = content_sha256(body.data)
+        if body.content_sha256 is not None and body.content_sha256 != digest:
+            raise ProblemError(422, "Unprocessable Content", f"content_sha256 does not match the data (it hashes to {digest}).", kind="hash-mismatch")
+    elif body.content_sha256 is None:
+        raise ProblemError(422, "Unprocessable Content", "A referenced demonstration needs its content_sha256.", kind="bad-demonstration")
+    else:
+        digest = body.content_sha256
+    existing = session.scalar(select(Demonstration).where(Demonstration.content_sha256 == digest))
+    if existing is not None:
+        return existing, False, []
+    demo = Demonstration(source=body.source, robot=body.robot, object_id=body.object_id, modality=body.modality,
+                         data=body.data, data_uri=body.data_uri, content_sha256=digest, created_by=actor, created_at=utc_now())
+    session.add(demo)
+    session.flush()
+    entry = _audit(session, actor, "demonstration.created", f"demonstration:{demo.id}", after=digest)
+    return demo, True, [entry]
+
+
+def get_demonstration(session: Session, demo_id: int) -> Demonstration:
+    demo = session.get(Demonstration, demo_id)
+    if demo is None:
+        raise ProblemError(404, "Not Found", f"No demonstration {demo_id}.", kind="no-such-demonstration")
+    return demo
+
+
+def list_demonstrations(session: Session, object_id: str | None, limit: int, cursor: str | None) -> tuple[list[Demonstration], str | None]:
+    query = select(Demonstration).where(Demonstration.id > decode_cursor(cursor))
+    if object_id is not None:
+        query = query.where(Demonstration.object_id == object_id)
+    rows = list(session.scalars(query.order_by(Demonstration.id).limit(limit + 1)))
+    more = len(rows) > limit
+    rows = rows[:limit]
+    return rows, encode_cursor(rows[-1].id) if more else None
+
+
+# -- change feed -----------------------------------------------------------------------
+def audit_out(e: AuditEntry) -> dict[str, Any]:
+    return {"id": e.id, "at": e.at, "actor": e.actor, "action": e.action, "target": e.target,
+            "primitive": e.primitive, "version": e.version, "before_sha256": e.before_sha256,
+            "after_sha256": e.after_sha256}
+
+
+def list_events(session: Session, after: int, limit: int) -> list[AuditEntry]:
+    return list(session.scalars(select(AuditEntry).where(AuditEntry.id > after).order_by(AuditEntry.id).limit(limit)))
+
+
+def last_event_id(session: Session) -> int:
+    return session.scalar(select(func.max(AuditEntry.id))) or 0
