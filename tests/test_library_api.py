@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import datetime as dt
 import json
-import os
 import uuid
 from collections.abc import Iterator
 from pathlib import Path
@@ -19,10 +18,10 @@ from typer.testing import CliRunner
 from services.library import cli, store
 from services.library.app import create_app
 from services.library.auth import create_token
-from services.library.db import Database, NotMigratedError, sqlite_url
+from services.library.db import Database, NotMigratedError
 from services.library.models import IdempotencyKey, utc_now
 from services.library.settings import LibrarySettings
-from services.library.testing import PostgresUnavailable, fresh_postgres, new_token
+from services.library.testing import database_for_test, new_token
 
 PAYLOAD = {
     "grasp_type": "pinch",
@@ -46,16 +45,8 @@ class RecordingSink:
 
 @pytest.fixture(scope="module", params=["sqlite", "postgres"])
 def database_url(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
-    if request.param == "sqlite":
-        yield sqlite_url(tmp_path_factory.mktemp("library"))
-        return
-    try:
-        with fresh_postgres() as url:
-            yield url
-    except PostgresUnavailable as exc:
-        if os.environ.get("CI"):
-            pytest.fail(f"CI needs PostgreSQL: {exc}")
-        pytest.skip(str(exc))
+    with database_for_test(request.param, tmp_path_factory.mktemp("library")) as url:
+        yield url
 
 
 class Library:

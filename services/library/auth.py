@@ -17,11 +17,14 @@ from dataclasses import dataclass
 
 from sqlalchemy import select
 from sqlalchemy.orm import Session
+from starlette.requests import HTTPConnection
 
 from services.library.models import ApiToken, AuditEntry, utc_now
+from services.library.problems import ProblemError
 
 SCOPES = ("read", "write", "admin")
 TOKEN_PATTERN = re.compile(r"^gc_([a-z0-9]{4,32})_([A-Za-z0-9_-]{16,128})$")
+REALM = 'Bearer realm="graspcycle-library"'
 CACHE_SECONDS = 2.0
 """How long a verified token is trusted before the database is asked again (revocation delay)."""
 
@@ -139,3 +142,23 @@ class TokenVerifier:
                 self._cache.clear()
             self._cache[digest] = (now, principal)
         return principal
+
+
+def authenticate(request: HTTPConnection, scope: str) -> Principal:
+    """The caller of ``request`` if its bearer token is valid and has ``scope``; else 401 or 403."""
+    principal = request.scope.get("gc.principal")
+    if principal is None:
+        scheme, _, token = request.headers.get("authorization", "").partition(" ")
+        if scheme.lower() != "bearer" or not token.strip():
+            raise ProblemError(401, "Unauthorized", "Send Authorization: Bearer <token>.",
+                               kind="unauthenticated", headers={"WWW-Authenticate": REALM})
+        state = request.app.state
+        principal = state.verifier.verify(state.db.read, token.strip())
+        if principal is None:
+            raise ProblemError(401, "Unauthorized", "The token is unknown, expired or revoked.", kind="unauthenticated",
+                               headers={"WWW-Authenticate": f'{REALM}, error="invalid_token"'})
+        request.scope["gc.principal"] = principal
+    if not principal.allows(scope):
+        raise ProblemError(403, "Forbidden", f"This needs a token with the {scope!r} scope.", kind="insufficient-scope",
+                           headers={"WWW-Authenticate": f'{REALM}, error="insufficient_scope", scope="{scope}"'})
+    return principal

@@ -14,14 +14,13 @@ from sqlalchemy import delete, select
 from sqlalchemy.orm import Session
 
 from services.library import schemas, store
-from services.library.auth import Principal
+from services.library.auth import Principal, authenticate
 from services.library.models import AuditEntry, IdempotencyKey, utc_now
 from services.library.problems import ProblemError, problem_responses
 from services.library.routing import MERGE_PATCH, LibraryRoute
 
 IDEMPOTENCY_STALE = dt.timedelta(seconds=60)
 """An in-flight idempotency key older than this belongs to a request that died; it may be retried."""
-REALM = 'Bearer realm="graspcycle-library"'
 
 bearer = HTTPBearer(auto_error=False, description="Library token `gc_<prefix>_<secret>` (scopes read < write < admin)")
 router = APIRouter(prefix="/v1", route_class=LibraryRoute)
@@ -36,21 +35,11 @@ def require(scope: str) -> Callable[..., Any]:
     """A dependency that admits callers whose token has ``scope`` (or a higher one)."""
 
     async def dependency(
-        request: Request, credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(bearer)]
+        request: Request, _credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(bearer)]
     ) -> Principal:
-        if credentials is None or credentials.scheme.lower() != "bearer":
-            raise ProblemError(401, "Unauthorized", "Send Authorization: Bearer <token>.",
-                               kind="unauthenticated", headers={"WWW-Authenticate": REALM})
-        state = request.app.state
-        principal = state.verifier.verify(state.db.read, credentials.credentials)
-        if principal is None:
-            raise ProblemError(401, "Unauthorized", "The token is unknown, expired or revoked.", kind="unauthenticated",
-                               headers={"WWW-Authenticate": f'{REALM}, error="invalid_token"'})
-        if not principal.allows(scope):
-            raise ProblemError(403, "Forbidden", f"This needs a token with the {scope!r} scope.", kind="insufficient-scope",
-                               headers={"WWW-Authenticate": f'{REALM}, error="insufficient_scope", scope="{scope}"'})
-        return principal
+        return authenticate(request, scope)
 
+    dependency.required_scope = scope  # type: ignore[attr-defined]  # read by LibraryRoute
     return dependency
 
 

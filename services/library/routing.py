@@ -10,6 +10,7 @@ from fastapi import Request, Response
 from fastapi.routing import APIRoute
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
+from services.library.auth import authenticate
 from services.library.problems import problem_response
 
 BODY_METHODS = {"POST", "PUT", "PATCH"}
@@ -54,15 +55,19 @@ class LibraryRoute(APIRoute):
     """An APIRoute that answers 415 for a body of the wrong media type and parses JSON strictly.
 
     PATCH routes take ``application/merge-patch+json`` (RFC 7396), the others ``application/json``.
+    The caller is authenticated first, so a request without a valid token learns nothing but 401.
     """
 
     def get_route_handler(self) -> Callable[[Request], Coroutine[Any, Any, Response]]:
         handler = super().get_route_handler()
         wants_body = self.body_field is not None
         expected = MERGE_PATCH if "PATCH" in self.methods else "application/json"
+        scope = next((s for d in self.dependant.dependencies if (s := getattr(d.call, "required_scope", None))), None)
 
         async def route(request: Request) -> Response:
             if wants_body and request.method in BODY_METHODS:
+                if scope is not None:
+                    authenticate(request, scope)
                 media = request.headers.get("content-type", "").split(";")[0].strip().lower()
                 if media != expected and (media or await request.body()):
                     return problem_response(

@@ -22,12 +22,34 @@ import httpx
 from sqlalchemy import create_engine, text
 from sqlalchemy.engine import make_url
 
+from services.library.db import sqlite_url
+
 ADMIN_URL_DEFAULT = "postgresql+psycopg://postgres@127.0.0.1:5432/test"
 REPO_ROOT = Path(__file__).resolve().parents[2]
 
 
 class PostgresUnavailable(RuntimeError):
     pass
+
+
+@contextlib.contextmanager
+def database_for_test(backend: str, tmp_dir: Path) -> Iterator[str]:
+    """A fresh database URL for a pytest fixture: ``sqlite`` in ``tmp_dir`` or ``postgres``.
+
+    Without a PostgreSQL server the test is skipped, except under CI (``CI`` set), where it fails.
+    """
+    import pytest
+
+    if backend == "sqlite":
+        yield sqlite_url(tmp_dir)
+        return
+    try:
+        with fresh_postgres() as url:
+            yield url
+    except PostgresUnavailable as exc:
+        if os.environ.get("CI"):
+            pytest.fail(f"CI needs PostgreSQL on 127.0.0.1:5432 (.ci/postgres.sh starts it): {exc}")
+        pytest.skip(str(exc))
 
 
 @contextlib.contextmanager
@@ -63,10 +85,11 @@ def new_token() -> str:
 class LibraryServer:
     """``python -m services.library`` in a child process, with an admin bootstrap token."""
 
-    def __init__(self, data_dir: Path, database_url: str | None = None, extra_env: dict[str, str] | None = None) -> None:
+    def __init__(self, data_dir: Path, database_url: str | None = None, extra_env: dict[str, str] | None = None,
+                 token: str | None = None) -> None:
         self.data_dir = data_dir
         self.database_url = database_url
-        self.token = new_token()
+        self.token = token or new_token()
         self.port = free_port()
         self.url = f"http://127.0.0.1:{self.port}"
         self.extra_env = extra_env or {}
