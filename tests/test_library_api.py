@@ -414,7 +414,7 @@ def test_token_cli_create_list_revoke(database_url: str, lib: Library) -> None:
     assert lib.client.get("/v1/primitives", headers={"Authorization": f"Bearer {token}"}).status_code == 200
     assert lib.client.post("/v1/primitives", headers={"Authorization": f"Bearer {token}"}, json={}).status_code == 403
     listed = runner.invoke(cli.app, ["token", "list"], env=env)
-    assert name in listed.output and token.split("_")[2] not in listed.output
+    assert name in listed.output and token.split("_", 2)[2] not in listed.output
     assert runner.invoke(cli.app, ["token", "revoke", name], env=env).exit_code == 0
     lib.app.state.verifier._cache.clear()
     assert lib.client.get("/v1/primitives", headers={"Authorization": f"Bearer {token}"}).status_code == 401

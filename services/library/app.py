@@ -12,6 +12,7 @@ from fastapi.responses import JSONResponse
 from sqlalchemy import text
 
 from services.library import schemas
+from services.library.store import VersionBodyCache
 from services.library.auth import TokenVerifier, ensure_token
 from services.library.db import Database
 from services.library.events import EventSink, NoEvents
@@ -19,6 +20,7 @@ from services.library.problems import PROBLEM_MEDIA_TYPE, Problem, install_probl
 from services.library.routes import router
 from services.library.routing import BodyLimitMiddleware
 from services.library.settings import LibrarySettings
+from services.library.writer import WriteQueue
 
 log = logging.getLogger("graspcycle.library")
 BOOTSTRAP_TOKEN_NAME = "bootstrap"
@@ -49,6 +51,8 @@ def create_app(settings: LibrarySettings, events: EventSink | None = None, db: D
     app.state.settings = settings
     app.state.verifier = TokenVerifier()
     app.state.events = events or NoEvents()
+    app.state.writer = WriteQueue(db, app.state.events)
+    app.state.version_cache = VersionBodyCache()
     install_problem_handlers(app)
     app.include_router(router)
     _add_health_routes(app)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import datetime as dt
+import json
 from collections.abc import Callable
 from typing import Annotated, Any
 
@@ -10,14 +11,15 @@ from fastapi import APIRouter, Body, Depends, Header, Path, Query, Request, Resp
 from fastapi.encoders import jsonable_encoder
 from fastapi.responses import JSONResponse
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
-from sqlalchemy import delete, select
+from sqlalchemy import delete, select, update
 from sqlalchemy.orm import Session
 
 from services.library import schemas, store
 from services.library.auth import Principal, authenticate
-from services.library.models import AuditEntry, IdempotencyKey, utc_now
+from services.library.models import IdempotencyKey, utc_now
 from services.library.problems import ProblemError, problem_responses
 from services.library.routing import MERGE_PATCH, LibraryRoute
+from services.library.writer import WriteQueue
 
 IDEMPOTENCY_STALE = dt.timedelta(seconds=60)
 """An in-flight idempotency key older than this belongs to a request that died; it may be retried."""
@@ -71,57 +73,65 @@ def _not_modified(request: Request, etag: str) -> bool:
 def _mutate(
     request: Request,
     principal: Principal,
-    work: Callable[[Session], tuple[int, Any, dict[str, str], list[AuditEntry]]],
+    work: Callable[[Session], tuple[int, Any, dict[str, str], list[dict[str, Any]]]],
     *,
     idempotency_key: str | None = None,
     request_body: Any = None,
-) -> JSONResponse:
-    """Run ``work`` in a write transaction, keep the Idempotency-Key promise, publish after commit."""
-    state = request.app.state
-    operation = f"{request.method} {request.url.path}"
+) -> Response:
+    """Run ``work`` through the write queue, keeping the Idempotency-Key promise.
+
+    With a key: a first short transaction claims it (``in_flight``); the work's own
+    transaction stores the answer with it (``done``); a failed request releases it.
+    """
+    writer: WriteQueue = request.app.state.writer
     key_id = None
     if idempotency_key is not None:
+        operation = f"{request.method} {request.url.path}"
         request_hash = store.content_sha256({"operation": operation, "body": jsonable_encoder(request_body)})
-        replay, key_id = _claim_key(state.db, principal, idempotency_key, operation, request_hash)
+        replay, key_id = writer.submit(
+            lambda session: (_claim_key(session, principal, idempotency_key, operation, request_hash), [])
+        )
         if replay is not None:
             return replay
+
+    def unit(session: Session) -> tuple[tuple[int, Any, dict[str, str]], list[dict[str, Any]]]:
+        status, body, headers, entries = work(session)
+        body = jsonable_encoder(body)
+        if key_id is not None:
+            session.execute(update(IdempotencyKey).where(IdempotencyKey.id == key_id).values(
+                state="done", response_status=status, response_body=body, response_headers=headers))
+        return (status, body, headers), entries
+
     try:
-        with state.db.write() as session:
-            status, body, headers, entries = work(session)
-            body = jsonable_encoder(body)
-            if key_id is not None:
-                row = session.get(IdempotencyKey, key_id)
-                row.state, row.response_status, row.response_body, row.response_headers = "done", status, body, headers
-            events = [store.audit_out(e) for e in entries]
+        status, body, headers = writer.submit(unit)
     except BaseException:
         if key_id is not None:
-            with state.db.write() as session:
-                session.execute(delete(IdempotencyKey).where(IdempotencyKey.id == key_id))
+            writer.submit(lambda session: (session.execute(delete(IdempotencyKey).where(IdempotencyKey.id == key_id)), []))
         raise
-    state.events.publish(events)
+    if status == 204:
+        return Response(status_code=204, headers=headers)
     return JSONResponse(body, status_code=status, headers=headers)
 
 
-def _claim_key(db: Any, principal: Principal, key: str, operation: str, request_hash: str) -> tuple[JSONResponse | None, int | None]:
-    with db.write() as session:
-        row = session.scalar(select(IdempotencyKey).where(IdempotencyKey.token_id == principal.token_id, IdempotencyKey.key == key))
-        if row is None:
-            row = IdempotencyKey(token_id=principal.token_id, key=key, operation=operation,
-                                 request_sha256=request_hash, state="in_flight", created_at=utc_now())
-            session.add(row)
-            session.flush()
-            return None, row.id
-        if row.request_sha256 != request_hash:
-            raise ProblemError(422, "Unprocessable Content",
-                               "This Idempotency-Key was used with a different request.", kind="idempotency-key-reused")
-        if row.state == "done":
-            headers = dict(row.response_headers or {}) | {"Idempotent-Replayed": "true"}
-            return JSONResponse(row.response_body, status_code=row.response_status, headers=headers), None
-        if utc_now() - row.created_at < IDEMPOTENCY_STALE:
-            raise ProblemError(409, "Conflict", "A request with this Idempotency-Key is still in flight; retry later.",
-                               kind="idempotency-in-flight", headers={"Retry-After": "1"})
-        row.created_at = utc_now()
+def _claim_key(session: Session, principal: Principal, key: str, operation: str, request_hash: str) -> tuple[JSONResponse | None, int | None]:
+    row = session.scalar(select(IdempotencyKey).where(IdempotencyKey.token_id == principal.token_id, IdempotencyKey.key == key))
+    if row is None:
+        row = IdempotencyKey(token_id=principal.token_id, key=key, operation=operation,
+                             request_sha256=request_hash, state="in_flight", created_at=utc_now())
+        session.add(row)
+        session.flush()
         return None, row.id
+    if row.request_sha256 != request_hash:
+        raise ProblemError(422, "Unprocessable Content",
+                           "This Idempotency-Key was used with a different request.", kind="idempotency-key-reused")
+    if row.state == "done":
+        headers = dict(row.response_headers or {}) | {"Idempotent-Replayed": "true"}
+        return JSONResponse(row.response_body, status_code=row.response_status, headers=headers), None
+    if utc_now() - row.created_at < IDEMPOTENCY_STALE:
+        raise ProblemError(409, "Conflict", "A request with this Idempotency-Key is still in flight; retry later.",
+                           kind="idempotency-in-flight", headers={"Retry-After": "1"})
+    row.created_at = utc_now()
+    return None, row.id
 
 
 # -- primitives ------------------------------------------------------------------------
@@ -151,7 +161,7 @@ def create_primitive(request: Request, principal: Writer, body: schemas.Primitiv
                      idempotency_key: IdempotencyKeyHeader = None) -> JSONResponse:
     """Create a primitive (no versions yet). 409 when the name is taken."""
 
-    def work(session: Session) -> tuple[int, Any, dict[str, str], list[AuditEntry]]:
+    def work(session: Session) -> tuple[int, Any, dict[str, str], list[dict[str, Any]]]:
         p, entries = store.create_primitive(session, principal.name, body)
         return 201, store.primitive_out(p), {"ETag": store.primitive_etag(p), "Location": f"/v1/primitives/{p.name}"}, entries
 
@@ -180,7 +190,7 @@ def update_primitive(
     """JSON merge patch (RFC 7396) of `description` and `tags`; If-Match is required."""
     document = patch.model_dump(mode="json", exclude_unset=True)
 
-    def work(session: Session) -> tuple[int, Any, dict[str, str], list[AuditEntry]]:
+    def work(session: Session) -> tuple[int, Any, dict[str, str], list[dict[str, Any]]]:
         p, entries = store.patch_primitive(session, principal.name, name, if_match, document)
         return 200, store.primitive_out(p), {"ETag": store.primitive_etag(p)}, entries
 
@@ -191,11 +201,11 @@ def update_primitive(
                responses=problem_responses(401, 403, 404, 410, 412, 422, 428, 500), tags=["primitives"])
 def delete_primitive(request: Request, principal: Admin, name: PrimitiveName, if_match: IfMatch = None) -> Response:
     """Soft delete (admin): the primitive disappears from lists and answers 410; its history stays."""
-    state = request.app.state
-    with state.db.write() as session:
-        events = [store.audit_out(e) for e in store.delete_primitive(session, principal.name, name, if_match)]
-    state.events.publish(events)
-    return Response(status_code=204)
+
+    def work(session: Session) -> tuple[int, Any, dict[str, str], list[dict[str, Any]]]:
+        return 204, None, {}, store.delete_primitive(session, principal.name, name, if_match)
+
+    return _mutate(request, principal, work)
 
 
 # -- versions --------------------------------------------------------------------------
@@ -220,10 +230,10 @@ def create_version(request: Request, principal: Writer, name: PrimitiveName, bod
                    idempotency_key: IdempotencyKeyHeader = None) -> JSONResponse:
     """Add the next numbered version and move `latest` to it; identical content returns the existing version (200)."""
 
-    def work(session: Session) -> tuple[int, Any, dict[str, str], list[AuditEntry]]:
-        v, created, entries = store.create_version(session, principal.name, name, body)
-        headers = {"ETag": store.version_etag(v), "Location": f"/v1/primitives/{name}/versions/{v.number}"}
-        return (201 if created else 200), store.version_out(v, name, with_payload=True), headers, entries
+    def work(session: Session) -> tuple[int, Any, dict[str, str], list[dict[str, Any]]]:
+        out, created, entries = store.create_version(session, principal.name, name, body)
+        headers = {"ETag": f'"{out["content_sha256"]}"', "Location": f"/v1/primitives/{name}/versions/{out['number']}"}
+        return (201 if created else 200), out, headers, entries
 
     return _mutate(request, principal, work, idempotency_key=idempotency_key, request_body=body.model_dump(mode="json"))
 
@@ -233,13 +243,18 @@ def create_version(request: Request, principal: Writer, name: PrimitiveName, bod
             tags=["versions"])
 def get_version(request: Request, _: Reader, name: PrimitiveName, ref: VersionRef) -> Response:
     """One version with its payload, by number or alias (`latest`, `stable`, …); ETag is its content hash."""
-    with request.app.state.db.read() as session:
-        v = store.get_version(session, name, ref)
-        etag = store.version_etag(v)
-        if _not_modified(request, etag):
-            return Response(status_code=304, headers={"ETag": etag})
-        out = store.version_out(v, name, with_payload=True)
-    return _json(200, out, {"ETag": etag, "Content-Location": f"/v1/primitives/{name}/versions/{v.number}"})
+    state = request.app.state
+    with state.db.read() as session:
+        version_id, number, digest = store.resolve_version(session, name, ref)
+        headers = {"ETag": f'"{digest}"', "Content-Location": f"/v1/primitives/{name}/versions/{number}"}
+        if _not_modified(request, headers["ETag"]):
+            return Response(status_code=304, headers=headers)
+        body = state.version_cache.get(version_id)
+        if body is None:
+            out = store.version_out(store.load_version(session, version_id), name, with_payload=True)
+            body = json.dumps(jsonable_encoder(out), ensure_ascii=False, allow_nan=False, separators=(",", ":")).encode()
+            state.version_cache.put(version_id, body)
+    return Response(body, media_type="application/json", headers=headers)
 
 
 # -- aliases ---------------------------------------------------------------------------
@@ -269,7 +284,7 @@ def put_alias(request: Request, principal: Writer, name: PrimitiveName, alias: A
               if_match: IfMatch = None) -> JSONResponse:
     """Point an alias at a version. Creating needs no If-Match; moving an existing alias requires it."""
 
-    def work(session: Session) -> tuple[int, Any, dict[str, str], list[AuditEntry]]:
+    def work(session: Session) -> tuple[int, Any, dict[str, str], list[dict[str, Any]]]:
         a, created, entries = store.put_alias(session, principal.name, name, alias, body.version, if_match)
         return (201 if created else 200), store.alias_out(a, name), {"ETag": store.alias_etag(a)}, entries
 
@@ -296,7 +311,7 @@ def create_demonstration(request: Request, principal: Writer, body: schemas.Demo
                          idempotency_key: IdempotencyKeyHeader = None) -> JSONResponse:
     """Record a demonstration (provenance of versions), inline or by reference with its SHA-256."""
 
-    def work(session: Session) -> tuple[int, Any, dict[str, str], list[AuditEntry]]:
+    def work(session: Session) -> tuple[int, Any, dict[str, str], list[dict[str, Any]]]:
         d, created, entries = store.create_demonstration(session, principal.name, body)
         return (201 if created else 200), store.demonstration_out(d, with_data=True), {"Location": f"/v1/demonstrations/{d.id}"}, entries
 

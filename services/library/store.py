@@ -11,10 +11,11 @@ import base64
 import binascii
 import hashlib
 import json
+import threading
+from collections import OrderedDict
 from typing import Any
 
-from sqlalchemy import func, select
-from sqlalchemy.exc import IntegrityError
+from sqlalchemy import func, insert, select, update
 from sqlalchemy.orm import Session, selectinload
 
 from services.library import schemas
@@ -102,12 +103,12 @@ def require_match(if_match: str | None, current: str, what: str) -> None:
 
 
 def _audit(session: Session, actor: str, action: str, target: str, primitive: str | None = None,
-           version: int | None = None, before: str | None = None, after: str | None = None) -> AuditEntry:
-    entry = AuditEntry(actor=actor, action=action, target=target, primitive=primitive, version=version,
-                       before_sha256=before, after_sha256=after, at=utc_now())
-    session.add(entry)
-    session.flush()
-    return entry
+           version: int | None = None, before: str | None = None, after: str | None = None) -> dict[str, Any]:
+    """Append an audit entry; returns it as ``audit_out`` gives it (for the event published after commit)."""
+    values = {"at": utc_now(), "actor": actor, "action": action, "target": target, "primitive": primitive,
+              "version": version, "before_sha256": before, "after_sha256": after}
+    entry_id = session.execute(insert(AuditEntry).values(**values).returning(AuditEntry.id)).scalar_one()
+    return {"id": entry_id} | values
 
 
 # -- primitives ------------------------------------------------------------------------
@@ -134,7 +135,7 @@ def _load_primitive(session: Session, name: str, *, lock: bool = False) -> Primi
     query = select(Primitive).where(Primitive.name == name).options(
         selectinload(Primitive.tags), selectinload(Primitive.aliases)
     )
-    p = session.scalar(query.with_for_update() if lock else query)
+    p = session.scalar((query.with_for_update() if lock else query).execution_options(populate_existing=True))
     if p is None:
         raise ProblemError(404, "Not Found", f"No primitive named {name!r}.", kind="no-such-primitive")
     if p.deleted_at is not None:
@@ -146,7 +147,7 @@ def get_primitive(session: Session, name: str) -> Primitive:
     return _load_primitive(session, name)
 
 
-def create_primitive(session: Session, actor: str, body: schemas.PrimitiveCreate) -> tuple[Primitive, list[AuditEntry]]:
+def create_primitive(session: Session, actor: str, body: schemas.PrimitiveCreate) -> tuple[Primitive, list[dict[str, Any]]]:
     if session.scalar(select(Primitive.id).where(Primitive.name == body.name)) is not None:
         raise ProblemError(409, "Conflict", f"A primitive named {body.name!r} exists (or existed).", kind="name-taken")
     now = utc_now()
@@ -189,7 +190,7 @@ def list_primitives(
     return rows, encode_cursor(rows[-1].id) if more else None
 
 
-def patch_primitive(session: Session, actor: str, name: str, if_match: str | None, patch: dict[str, Any]) -> tuple[Primitive, list[AuditEntry]]:
+def patch_primitive(session: Session, actor: str, name: str, if_match: str | None, patch: dict[str, Any]) -> tuple[Primitive, list[dict[str, Any]]]:
     p = _load_primitive(session, name, lock=True)
     require_match(if_match, primitive_etag(p), "primitive")
     before = content_sha256(_metadata(p))
@@ -229,7 +230,7 @@ def merge_patch(target: Any, patch: Any) -> Any:
     return result
 
 
-def delete_primitive(session: Session, actor: str, name: str, if_match: str | None) -> list[AuditEntry]:
+def delete_primitive(session: Session, actor: str, name: str, if_match: str | None) -> list[dict[str, Any]]:
     p = _load_primitive(session, name, lock=True)
     require_match(if_match, primitive_etag(p), "primitive")
     before = content_sha256(_metadata(p))
@@ -259,20 +260,29 @@ def version_out(v: PrimitiveVersion, primitive: str, *, with_payload: bool) -> d
 
 def create_version(
     session: Session, actor: str, name: str, body: schemas.VersionCreate
-) -> tuple[PrimitiveVersion, bool, list[AuditEntry]]:
+) -> tuple[dict[str, Any], bool, list[dict[str, Any]]]:
     """Add the next numbered version, or return the existing one with identical content.
 
     The parent primitive row is locked (``FOR UPDATE``; SQLite holds the database write
-    lock already) so concurrent writers get consecutive numbers with no gaps.
+    lock already) so concurrent writers get consecutive numbers with no gaps. Returns the
+    version as ``version_out`` gives it (with payload), whether it is new, and the audit.
+    This is the hot write path, so it uses plain statements rather than ORM loading.
     """
-    p = _load_primitive(session, name, lock=True)
+    row = session.execute(
+        select(Primitive.id, Primitive.grasp_type, Primitive.fingers_mask, Primitive.volar, Primitive.hand_model,
+               Primitive.latest_version, Primitive.deleted_at)
+        .where(Primitive.name == name).with_for_update()
+    ).one_or_none()
+    if row is None:
+        raise ProblemError(404, "Not Found", f"No primitive named {name!r}.", kind="no-such-primitive")
+    if row.deleted_at is not None:
+        raise ProblemError(410, "Gone", f"Primitive {name!r} was deleted.", kind="primitive-deleted")
     payload = body.payload
     mismatched = [
-        field for field, ours in (
-            ("grasp_type", p.grasp_type), ("fingers", fingers_list(p.fingers_mask)),
-            ("volar", p.volar), ("hand_model", p.hand_model),
-        )
-        if (sorted(set(payload.fingers)) if field == "fingers" else getattr(payload, field)) != ours
+        field for field, theirs, ours in (
+            ("grasp_type", payload.grasp_type, row.grasp_type), ("fingers", fingers_mask(payload.fingers), row.fingers_mask),
+            ("volar", payload.volar, row.volar), ("hand_model", payload.hand_model, row.hand_model),
+        ) if theirs != ours
     ]
     if mismatched:
         raise ProblemError(
@@ -283,31 +293,54 @@ def create_version(
     digest = content_sha256(document)
     existing = session.scalar(
         select(PrimitiveVersion)
-        .where(PrimitiveVersion.primitive_id == p.id, PrimitiveVersion.content_sha256 == digest)
+        .where(PrimitiveVersion.primitive_id == row.id, PrimitiveVersion.content_sha256 == digest)
         .options(selectinload(PrimitiveVersion.demonstrations))
     )
     if existing is not None:
-        return existing, False, []
-    parent = body.parent if body.parent is not None else (p.latest_version or None)
-    if parent is not None and parent > p.latest_version:
+        return version_out(existing, name, with_payload=True), False, []
+    parent = body.parent if body.parent is not None else (row.latest_version or None)
+    if parent is not None and parent > row.latest_version:
         raise ProblemError(422, "Unprocessable Content", f"parent version {parent} does not exist.", kind="no-such-parent")
-    demos = _load_demonstrations(session, body.demonstrations)
-    number = p.latest_version + 1
-    p.latest_version = number
-    version = PrimitiveVersion(
-        primitive_id=p.id, number=number, payload=document, content_sha256=digest,
-        parent_number=parent, producer=body.producer, metrics=body.metrics, status=body.status,
-        created_by=actor, created_at=utc_now(), demonstrations=demos,
+    demo_ids = [d.id for d in _load_demonstrations(session, body.demonstrations)]
+    number, now = row.latest_version + 1, utc_now()
+    version_id = session.execute(
+        insert(PrimitiveVersion).values(
+            primitive_id=row.id, number=number, payload=document, content_sha256=digest, parent_number=parent,
+            producer=body.producer, metrics=body.metrics, status=body.status, created_by=actor, created_at=now,
+        ).returning(PrimitiveVersion.id)
+    ).scalar_one()
+    if demo_ids:
+        session.execute(insert(VersionDemonstration), [{"version_id": version_id, "demonstration_id": d} for d in demo_ids])
+    session.execute(
+        update(Primitive).where(Primitive.id == row.id)
+        .values(latest_version=number, row_version=Primitive.row_version + 1, updated_at=now)
     )
-    session.add(version)
-    _set_alias(session, p, LATEST, number, actor)
-    _touch(p)
-    try:
-        session.flush()
-    except IntegrityError:
-        raise ProblemError(409, "Conflict", "A concurrent write took this version number; retry.", kind="write-conflict") from None
+    _move_alias_fast(session, row.id, LATEST, number, actor, now)
     entry = _audit(session, actor, "version.created", f"primitive:{name}/versions/{number}", name, number, after=digest)
-    return version, True, [entry]
+    out = {
+        "primitive": name, "number": number, "content_sha256": digest, "parent": parent, "producer": body.producer,
+        "status": body.status, "metrics": body.metrics, "demonstrations": demo_ids, "created_at": now,
+        "created_by": actor, "payload": document,
+    }
+    return out, True, [entry]
+
+
+def _move_alias_fast(session: Session, primitive_id: int, alias_name: str, number: int, actor: str, now: Any) -> None:
+    alias = session.execute(
+        select(Alias.id, Alias.version_number).where(Alias.primitive_id == primitive_id, Alias.name == alias_name)
+    ).one_or_none()
+    if alias is None:
+        alias_id = session.execute(
+            insert(Alias).values(primitive_id=primitive_id, name=alias_name, version_number=number, row_version=1, updated_at=now)
+            .returning(Alias.id)
+        ).scalar_one()
+        previous = None
+    else:
+        alias_id, previous = alias.id, alias.version_number
+        session.execute(update(Alias).where(Alias.id == alias_id)
+                        .values(version_number=number, row_version=Alias.row_version + 1, updated_at=now))
+    session.execute(insert(AliasChange).values(alias_id=alias_id, previous_number=previous, version_number=number,
+                                               actor=actor, changed_at=now))
 
 
 def _load_demonstrations(session: Session, ids: list[int]) -> list[Demonstration]:
@@ -335,24 +368,58 @@ def list_versions(session: Session, name: str, limit: int, cursor: str | None) -
     return rows, encode_cursor(rows[-1].number) if more else None
 
 
-def get_version(session: Session, name: str, ref: str) -> PrimitiveVersion:
-    """Version ``ref`` of ``name``: a number, or the name of an alias."""
-    p = _load_primitive(session, name)
+def resolve_version(session: Session, name: str, ref: str) -> tuple[int, int, str]:
+    """(row id, number, content hash) of version ``ref`` of ``name``: a number or an alias name.
+
+    One statement: this is the executor's hot read path.
+    """
+    query = select(Primitive.deleted_at, PrimitiveVersion.id, PrimitiveVersion.number, PrimitiveVersion.content_sha256)
     if ref.isdigit():
-        number = int(ref)
+        query = query.select_from(Primitive).outerjoin(
+            PrimitiveVersion, (PrimitiveVersion.primitive_id == Primitive.id) & (PrimitiveVersion.number == int(ref)))
     else:
-        alias = next((a for a in p.aliases if a.name == ref), None)
-        if alias is None:
-            raise ProblemError(404, "Not Found", f"Primitive {name!r} has no alias {ref!r}.", kind="no-such-alias")
-        number = alias.version_number
-    v = session.scalar(
-        select(PrimitiveVersion)
-        .where(PrimitiveVersion.primitive_id == p.id, PrimitiveVersion.number == number)
-        .options(selectinload(PrimitiveVersion.demonstrations))
-    )
-    if v is None:
-        raise ProblemError(404, "Not Found", f"Primitive {name!r} has no version {number}.", kind="no-such-version")
-    return v
+        query = query.add_columns(Alias.id.label("alias_id")).select_from(Primitive).outerjoin(
+            Alias, (Alias.primitive_id == Primitive.id) & (Alias.name == ref)
+        ).outerjoin(
+            PrimitiveVersion, (PrimitiveVersion.primitive_id == Primitive.id) & (PrimitiveVersion.number == Alias.version_number))
+    row = session.execute(query.where(Primitive.name == name)).one_or_none()
+    if row is None:
+        raise ProblemError(404, "Not Found", f"No primitive named {name!r}.", kind="no-such-primitive")
+    if row.deleted_at is not None:
+        raise ProblemError(410, "Gone", f"Primitive {name!r} was deleted.", kind="primitive-deleted")
+    if not ref.isdigit() and row.alias_id is None:
+        raise ProblemError(404, "Not Found", f"Primitive {name!r} has no alias {ref!r}.", kind="no-such-alias")
+    if row.id is None:
+        raise ProblemError(404, "Not Found", f"Primitive {name!r} has no version {ref}.", kind="no-such-version")
+    return row.id, row.number, row.content_sha256
+
+
+def load_version(session: Session, version_id: int) -> PrimitiveVersion:
+    return session.scalars(
+        select(PrimitiveVersion).where(PrimitiveVersion.id == version_id).options(selectinload(PrimitiveVersion.demonstrations))
+    ).one()
+
+
+class VersionBodyCache:
+    """JSON bodies of versions by row id. Versions are immutable, so entries never go stale."""
+
+    def __init__(self, capacity: int = 2048) -> None:
+        self.capacity = capacity
+        self._bodies: OrderedDict[int, bytes] = OrderedDict()
+        self._lock = threading.Lock()
+
+    def get(self, version_id: int) -> bytes | None:
+        with self._lock:
+            body = self._bodies.get(version_id)
+            if body is not None:
+                self._bodies.move_to_end(version_id)
+            return body
+
+    def put(self, version_id: int, body: bytes) -> None:
+        with self._lock:
+            self._bodies[version_id] = body
+            if len(self._bodies) > self.capacity:
+                self._bodies.popitem(last=False)
 
 
 # -- aliases ---------------------------------------------------------------------------
@@ -385,7 +452,7 @@ def get_alias(session: Session, name: str, alias_name: str) -> tuple[Primitive, 
 
 def put_alias(
     session: Session, actor: str, name: str, alias_name: str, number: int, if_match: str | None
-) -> tuple[Alias, bool, list[AuditEntry]]:
+) -> tuple[Alias, bool, list[dict[str, Any]]]:
     """Point an alias at a version; If-Match is required once the alias exists."""
     p = _load_primitive(session, name, lock=True)
     alias = next((a for a in p.aliases if a.name == alias_name), None)
@@ -430,7 +497,7 @@ def demonstration_out(d: Demonstration, *, with_data: bool) -> dict[str, Any]:
     return out
 
 
-def create_demonstration(session: Session, actor: str, body: schemas.DemonstrationCreate) -> tuple[Demonstration, bool, list[AuditEntry]]:
+def create_demonstration(session: Session, actor: str, body: schemas.DemonstrationCreate) -> tuple[Demonstration, bool, list[dict[str, Any]]]:
     """Store a demonstration's provenance; the same content returns the existing record."""
     if (body.data is None) == (body.data_uri is None):
         raise ProblemError(422, "Unprocessable Content", "Give exactly one of `data` and `data_uri`.", kind="bad-demonstration")
@@ -477,7 +544,7 @@ def audit_out(e: AuditEntry) -> dict[str, Any]:
             "after_sha256": e.after_sha256}
 
 
-def list_events(session: Session, after: int, limit: int) -> list[AuditEntry]:
+def list_events(session: Session, after: int, limit: int) -> list[dict[str, Any]]:
     return list(session.scalars(select(AuditEntry).where(AuditEntry.id > after).order_by(AuditEntry.id).limit(limit)))
 
 
