@@ -15,7 +15,7 @@ import threading
 from collections import OrderedDict
 from typing import Any
 
-from sqlalchemy import func, insert, select, update
+from sqlalchemy import bindparam, func, insert, select
 from sqlalchemy.orm import Session, selectinload
 
 from services.library import schemas
@@ -107,7 +107,7 @@ def _audit(session: Session, actor: str, action: str, target: str, primitive: st
     """Append an audit entry; returns it as ``audit_out`` gives it (for the event published after commit)."""
     values = {"at": utc_now(), "actor": actor, "action": action, "target": target, "primitive": primitive,
               "version": version, "before_sha256": before, "after_sha256": after}
-    entry_id = session.execute(insert(AuditEntry).values(**values).returning(AuditEntry.id)).scalar_one()
+    entry_id = session.connection().execute(_INSERT_AUDIT, values).scalar_one()
     return {"id": entry_id} | values
 
 
@@ -258,6 +258,26 @@ def version_out(v: PrimitiveVersion, primitive: str, *, with_payload: bool) -> d
     return out
 
 
+# The hot write path (create_version) runs prebuilt Core statements: SQLAlchemy compiles
+# each once, and no ORM unit of work runs per request.
+_P, _V, _A = Primitive.__table__, PrimitiveVersion.__table__, Alias.__table__
+_SELECT_PARENT = (
+    select(_P.c.id, _P.c.grasp_type, _P.c.fingers_mask, _P.c.volar, _P.c.hand_model, _P.c.latest_version, _P.c.deleted_at)
+    .where(_P.c.name == bindparam("b_name")).with_for_update()
+)
+_SELECT_SAME_CONTENT = select(_V.c.id).where(_V.c.primitive_id == bindparam("b_pid"), _V.c.content_sha256 == bindparam("b_sha"))
+_INSERT_VERSION = _V.insert().returning(_V.c.id)
+_INSERT_VERSION_DEMOS = VersionDemonstration.__table__.insert()
+_BUMP_PARENT = _P.update().where(_P.c.id == bindparam("b_pid")).values(
+    latest_version=bindparam("b_number"), row_version=_P.c.row_version + 1, updated_at=bindparam("b_now"))
+_SELECT_ALIAS = select(_A.c.id, _A.c.version_number).where(_A.c.primitive_id == bindparam("b_pid"), _A.c.name == bindparam("b_alias"))
+_INSERT_ALIAS = _A.insert().returning(_A.c.id)
+_MOVE_ALIAS = _A.update().where(_A.c.id == bindparam("b_id")).values(
+    version_number=bindparam("b_number"), row_version=_A.c.row_version + 1, updated_at=bindparam("b_now"))
+_INSERT_ALIAS_CHANGE = AliasChange.__table__.insert()
+_INSERT_AUDIT = AuditEntry.__table__.insert().returning(AuditEntry.__table__.c.id)
+
+
 def create_version(
     session: Session, actor: str, name: str, body: schemas.VersionCreate
 ) -> tuple[dict[str, Any], bool, list[dict[str, Any]]]:
@@ -266,13 +286,9 @@ def create_version(
     The parent primitive row is locked (``FOR UPDATE``; SQLite holds the database write
     lock already) so concurrent writers get consecutive numbers with no gaps. Returns the
     version as ``version_out`` gives it (with payload), whether it is new, and the audit.
-    This is the hot write path, so it uses plain statements rather than ORM loading.
     """
-    row = session.execute(
-        select(Primitive.id, Primitive.grasp_type, Primitive.fingers_mask, Primitive.volar, Primitive.hand_model,
-               Primitive.latest_version, Primitive.deleted_at)
-        .where(Primitive.name == name).with_for_update()
-    ).one_or_none()
+    conn = session.connection()
+    row = conn.execute(_SELECT_PARENT, {"b_name": name}).one_or_none()
     if row is None:
         raise ProblemError(404, "Not Found", f"No primitive named {name!r}.", kind="no-such-primitive")
     if row.deleted_at is not None:
@@ -291,56 +307,40 @@ def create_version(
         )
     document = payload.model_dump(mode="json", exclude_unset=True)
     digest = content_sha256(document)
-    existing = session.scalar(
-        select(PrimitiveVersion)
-        .where(PrimitiveVersion.primitive_id == row.id, PrimitiveVersion.content_sha256 == digest)
-        .options(selectinload(PrimitiveVersion.demonstrations))
-    )
+    existing = conn.execute(_SELECT_SAME_CONTENT, {"b_pid": row.id, "b_sha": digest}).scalar_one_or_none()
     if existing is not None:
-        return version_out(existing, name, with_payload=True), False, []
+        return version_out(load_version(session, existing), name, with_payload=True), False, []
     parent = body.parent if body.parent is not None else (row.latest_version or None)
     if parent is not None and parent > row.latest_version:
         raise ProblemError(422, "Unprocessable Content", f"parent version {parent} does not exist.", kind="no-such-parent")
     demo_ids = [d.id for d in _load_demonstrations(session, body.demonstrations)]
     number, now = row.latest_version + 1, utc_now()
-    version_id = session.execute(
-        insert(PrimitiveVersion).values(
-            primitive_id=row.id, number=number, payload=document, content_sha256=digest, parent_number=parent,
-            producer=body.producer, metrics=body.metrics, status=body.status, created_by=actor, created_at=now,
-        ).returning(PrimitiveVersion.id)
-    ).scalar_one()
+    version_id = conn.execute(_INSERT_VERSION, {
+        "primitive_id": row.id, "number": number, "payload": document, "content_sha256": digest, "parent_number": parent,
+        "producer": body.producer, "metrics": body.metrics, "status": body.status, "created_by": actor, "created_at": now,
+    }).scalar_one()
     if demo_ids:
-        session.execute(insert(VersionDemonstration), [{"version_id": version_id, "demonstration_id": d} for d in demo_ids])
-    session.execute(
-        update(Primitive).where(Primitive.id == row.id)
-        .values(latest_version=number, row_version=Primitive.row_version + 1, updated_at=now)
-    )
-    _move_alias_fast(session, row.id, LATEST, number, actor, now)
-    entry = _audit(session, actor, "version.created", f"primitive:{name}/versions/{number}", name, number, after=digest)
+        conn.execute(_INSERT_VERSION_DEMOS, [{"version_id": version_id, "demonstration_id": d} for d in demo_ids])
+    conn.execute(_BUMP_PARENT, {"b_pid": row.id, "b_number": number, "b_now": now})
+    alias = conn.execute(_SELECT_ALIAS, {"b_pid": row.id, "b_alias": LATEST}).one_or_none()
+    if alias is None:
+        alias_id, previous = conn.execute(_INSERT_ALIAS, {
+            "primitive_id": row.id, "name": LATEST, "version_number": number, "row_version": 1, "updated_at": now,
+        }).scalar_one(), None
+    else:
+        alias_id, previous = alias.id, alias.version_number
+        conn.execute(_MOVE_ALIAS, {"b_id": alias_id, "b_number": number, "b_now": now})
+    conn.execute(_INSERT_ALIAS_CHANGE, {"alias_id": alias_id, "previous_number": previous, "version_number": number,
+                                        "actor": actor, "changed_at": now})
+    entry = {"at": now, "actor": actor, "action": "version.created", "target": f"primitive:{name}/versions/{number}",
+             "primitive": name, "version": number, "before_sha256": None, "after_sha256": digest}
+    entry = {"id": conn.execute(_INSERT_AUDIT, entry).scalar_one()} | entry
     out = {
         "primitive": name, "number": number, "content_sha256": digest, "parent": parent, "producer": body.producer,
         "status": body.status, "metrics": body.metrics, "demonstrations": demo_ids, "created_at": now,
         "created_by": actor, "payload": document,
     }
     return out, True, [entry]
-
-
-def _move_alias_fast(session: Session, primitive_id: int, alias_name: str, number: int, actor: str, now: Any) -> None:
-    alias = session.execute(
-        select(Alias.id, Alias.version_number).where(Alias.primitive_id == primitive_id, Alias.name == alias_name)
-    ).one_or_none()
-    if alias is None:
-        alias_id = session.execute(
-            insert(Alias).values(primitive_id=primitive_id, name=alias_name, version_number=number, row_version=1, updated_at=now)
-            .returning(Alias.id)
-        ).scalar_one()
-        previous = None
-    else:
-        alias_id, previous = alias.id, alias.version_number
-        session.execute(update(Alias).where(Alias.id == alias_id)
-                        .values(version_number=number, row_version=Alias.row_version + 1, updated_at=now))
-    session.execute(insert(AliasChange).values(alias_id=alias_id, previous_number=previous, version_number=number,
-                                               actor=actor, changed_at=now))
 
 
 def _load_demonstrations(session: Session, ids: list[int]) -> list[Demonstration]:
