@@ -333,7 +333,7 @@ def test_every_change_is_in_the_feed_and_published_after_commit(lib: Library) ->
     feed = lib.client.get("/v1/events", headers=lib.h("read"), params={"after": after}).json()["items"]
     assert [(e["action"], e["primitive"], e["version"]) for e in feed] == [
         ("primitive.created", name, None), ("version.created", name, 1), ("primitive.updated", name, None),
-        ("alias.set", name, 1), ("primitive.deleted", name, None)]
+        ("alias.created", name, 1), ("primitive.deleted", name, None)]
     assert [e["id"] for e in feed] == sorted(e["id"] for e in feed)
     assert feed[1]["after_sha256"] == store.content_sha256(PAYLOAD)
     published = lib.sink.events[published_before:]

@@ -50,8 +50,7 @@ def create_app(settings: LibrarySettings, events: EventSink | None = None, db: D
     app.state.db = db
     app.state.settings = settings
     app.state.verifier = TokenVerifier()
-    app.state.events = events or NoEvents()
-    app.state.writer = WriteQueue(db, app.state.events)
+    app.state.writer = WriteQueue(db, events or NoEvents())
     app.state.version_cache = VersionBodyCache()
     install_problem_handlers(app)
     app.include_router(router)

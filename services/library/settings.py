@@ -1,16 +1,20 @@
-"""Library settings: command-line flags over ``GC_*`` environment variables over defaults."""
+"""Library settings: command-line flags over ``GC_*`` environment variables over defaults.
+
+The common flags (``--data-dir``/``GC_DATA_DIR``, ``--router``/``GC_ROUTER``, logging) come
+from ``services.base``; these are the library's own.
+"""
 
 from __future__ import annotations
 
 import argparse
 import os
-from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
+from services.base import ServiceConfig
 from services.library.db import sqlite_url
 
-DEFAULT_PORT = 8470
+DEFAULT_PORT = 8000
 
 
 @dataclass(frozen=True)
@@ -21,11 +25,10 @@ class LibrarySettings:
     host: str = "127.0.0.1"
     port: int = DEFAULT_PORT
     bootstrap_token: str | None = None
+    """A token (``gc_<prefix>_<secret>``) made valid with the admin scope at start."""
     auto_migrate: bool = False
     cors_origins: tuple[str, ...] = ()
     max_body_bytes: int = 1 << 20
-    workers: int = 1
-    zenoh_endpoints: tuple[str, ...] = field(default=())
 
     def resolved_database_url(self) -> str:
         if self.database_url:
@@ -34,8 +37,8 @@ class LibrarySettings:
         return sqlite_url(self.data_dir)
 
 
-def _bool(text: str) -> bool:
-    return text.strip().lower() in {"1", "true", "yes", "on"}
+def _env(name: str, default: str = "") -> str:
+    return os.environ.get(f"GC_LIBRARY_{name}", default)
 
 
 def _list(text: str) -> tuple[str, ...]:
@@ -43,36 +46,29 @@ def _list(text: str) -> tuple[str, ...]:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--data-dir", help="data folder (GC_DATA_DIR, default ./data)")
-    parser.add_argument("--database-url", help="SQLAlchemy URL (GC_LIBRARY_DATABASE_URL; default SQLite in the data folder)")
-    parser.add_argument("--host", help="bind address (GC_LIBRARY_HOST, default 127.0.0.1)")
-    parser.add_argument("--port", type=int, help=f"TCP port (GC_LIBRARY_PORT, default {DEFAULT_PORT})")
-    parser.add_argument("--migrate", action="store_true", default=None, help="apply pending migrations at start (GC_LIBRARY_AUTO_MIGRATE=1)")
-    parser.add_argument("--cors-origin", action="append", help="allow CORS from this origin (GC_LIBRARY_CORS_ORIGINS, comma separated)")
-    parser.add_argument("--max-body-bytes", type=int, help="request body cap (GC_LIBRARY_MAX_BODY_BYTES, default 1 MiB)")
-    parser.add_argument("--workers", type=int, help="uvicorn worker processes (GC_LIBRARY_WORKERS, default 1)")
-    parser.add_argument("--zenoh-endpoint", action="append", help="zenoh router endpoint (GC_ZENOH_ENDPOINTS, comma separated)")
+    parser.add_argument("--database-url", default=_env("DATABASE_URL"),
+                        help="SQLAlchemy URL, e.g. postgresql+psycopg://user@host/db (default: SQLite library.db "
+                             "in the data folder) [GC_LIBRARY_DATABASE_URL]")
+    parser.add_argument("--host", default=_env("HOST", "127.0.0.1"), help="bind address [GC_LIBRARY_HOST]")
+    parser.add_argument("--port", type=int, default=int(_env("PORT", str(DEFAULT_PORT))), help="TCP port [GC_LIBRARY_PORT]")
+    parser.add_argument("--migrate", action="store_true", default=_env("AUTO_MIGRATE", "0").lower() in {"1", "true", "yes"},
+                        help="apply pending migrations at start [GC_LIBRARY_AUTO_MIGRATE=1]")
+    parser.add_argument("--cors-origin", default=_env("CORS_ORIGINS"),
+                        help="origins allowed by CORS, comma separated (default: no CORS) [GC_LIBRARY_CORS_ORIGINS]")
+    parser.add_argument("--max-body-bytes", type=int, default=int(_env("MAX_BODY_BYTES", str(1 << 20))),
+                        help="request body cap [GC_LIBRARY_MAX_BODY_BYTES]")
 
 
-def from_args(args: argparse.Namespace | None = None, env: Mapping[str, str] | None = None) -> LibrarySettings:
-    env = os.environ if env is None else env
-    ns = vars(args) if args is not None else {}
-
-    def pick(flag: str, var: str, default: str | None = None) -> str | None:
-        value = ns.get(flag)
-        return str(value) if value is not None else env.get(var, default)
-
-    cors = ns.get("cors_origin") or _list(env.get("GC_LIBRARY_CORS_ORIGINS", ""))
-    zenoh = ns.get("zenoh_endpoint") or _list(env.get("GC_ZENOH_ENDPOINTS", ""))
+def from_config(config: ServiceConfig) -> LibrarySettings:
+    """Settings from the parsed service config; the bootstrap token only from the environment."""
+    extra = config.extra
     return LibrarySettings(
-        data_dir=Path(pick("data_dir", "GC_DATA_DIR", "data") or "data"),
-        database_url=pick("database_url", "GC_LIBRARY_DATABASE_URL") or None,
-        host=pick("host", "GC_LIBRARY_HOST", "127.0.0.1") or "127.0.0.1",
-        port=int(pick("port", "GC_LIBRARY_PORT", str(DEFAULT_PORT)) or DEFAULT_PORT),
-        bootstrap_token=env.get("GC_LIBRARY_BOOTSTRAP_TOKEN") or None,
-        auto_migrate=bool(ns.get("migrate")) or _bool(env.get("GC_LIBRARY_AUTO_MIGRATE", "0")),
-        cors_origins=tuple(cors),
-        max_body_bytes=int(pick("max_body_bytes", "GC_LIBRARY_MAX_BODY_BYTES", str(1 << 20)) or (1 << 20)),
-        workers=int(pick("workers", "GC_LIBRARY_WORKERS", "1") or 1),
-        zenoh_endpoints=tuple(zenoh),
+        data_dir=config.data_dir,
+        database_url=extra.database_url or None,
+        host=extra.host,
+        port=extra.port,
+        bootstrap_token=_env("BOOTSTRAP_TOKEN") or None,
+        auto_migrate=extra.migrate,
+        cors_origins=_list(extra.cors_origin),
+        max_body_bytes=extra.max_body_bytes,
     )

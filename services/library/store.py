@@ -469,7 +469,8 @@ def put_alias(
     _touch(p)
     session.flush()
     target_sha = _version_sha(session, p.id, number)
-    entry = _audit(session, actor, "alias.set", f"primitive:{name}/aliases/{alias_name}", name, number,
+    action = "alias.created" if previous is None else "alias.updated"
+    entry = _audit(session, actor, action, f"primitive:{name}/aliases/{alias_name}", name, number,
                    before=None if previous is None else _version_sha(session, p.id, previous), after=target_sha)
     return alias, previous is None, [entry]
 

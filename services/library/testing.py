@@ -2,7 +2,8 @@
 
 ``fresh_postgres()`` creates ``gc_test_<random>`` on the server of ``GC_TEST_POSTGRES_URL``
 (default ``postgresql+psycopg://postgres@127.0.0.1:5432/test``) and drops it afterwards.
-``LibraryServer`` runs ``python -m services.library`` as a child process on a free port.
+``LibraryServer`` runs ``python -m services.library`` as a child process on a free port,
+connected to a zenoh router (its own in-process ``proto.bus.Router`` unless given one).
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ import httpx
 from sqlalchemy import create_engine, text
 from sqlalchemy.engine import make_url
 
+from proto import bus
 from services.library.db import sqlite_url
 
 ADMIN_URL_DEFAULT = "postgresql+psycopg://postgres@127.0.0.1:5432/test"
@@ -86,7 +88,9 @@ class LibraryServer:
     """``python -m services.library`` in a child process, with an admin bootstrap token."""
 
     def __init__(self, data_dir: Path, database_url: str | None = None, extra_env: dict[str, str] | None = None,
-                 token: str | None = None) -> None:
+                 token: str | None = None, router: str | None = None) -> None:
+        self.router_endpoint = router or f"tcp/127.0.0.1:{free_port()}"
+        self._router = None if router else bus.Router([self.router_endpoint])
         self.data_dir = data_dir
         self.database_url = database_url
         self.token = token or new_token()
@@ -100,7 +104,10 @@ class LibraryServer:
         return {"Authorization": f"Bearer {self.token}"}
 
     def start(self, timeout_s: float = 30.0) -> None:
+        if self._router is not None and self._router.session is None:
+            self._router.start()
         env = dict(os.environ) | self.extra_env | {
+            "GC_ROUTER": self.router_endpoint,
             "GC_DATA_DIR": str(self.data_dir),
             "GC_LIBRARY_BOOTSTRAP_TOKEN": self.token,
             "GC_LIBRARY_AUTO_MIGRATE": "1",
@@ -127,12 +134,15 @@ class LibraryServer:
             self.process.wait(10)
 
     def stop(self) -> None:
+        """SIGTERM and wait; also stops the router this server owns."""
         if self.process is not None and self.process.poll() is None:
             self.process.send_signal(signal.SIGTERM)
             try:
                 self.process.wait(10)
             except subprocess.TimeoutExpired:
                 self.kill()
+        if self._router is not None:
+            self._router.stop()
 
     def __enter__(self) -> LibraryServer:
         self.start()
