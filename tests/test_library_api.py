@@ -427,3 +427,9 @@ def test_expired_and_malformed_tokens_are_refused(lib: Library) -> None:
     for bad in (token, "gc_nope_" + "x" * 20, "garbage", lib.tokens["admin"][:-1] + "?"):
         r = lib.client.get("/v1/primitives", headers={"Authorization": f"Bearer {bad}"})
         assert r.status_code == 401 and r.headers["www-authenticate"].startswith('Bearer realm="graspcycle-library"')
+
+
+def test_a_body_route_without_a_body_answers_at_once(lib: Library) -> None:
+    name = lib.primitive()["name"]
+    r = lib.client.post(f"/v1/primitives/{name}/versions", headers=lib.h(), timeout=5)
+    assert r.status_code == 422 and r.headers["content-type"] == "application/problem+json"

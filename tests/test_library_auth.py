@@ -8,10 +8,10 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
-from fastapi.routing import APIRoute
 from fastapi.testclient import TestClient
 
 from services.library.app import create_app
+from services.library.problems import api_routes
 from services.library.auth import create_token
 from services.library.settings import LibrarySettings
 from services.library.testing import new_token
@@ -35,17 +35,6 @@ def client_and_tokens(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tupl
 
 def concrete(path: str) -> str:
     return re.sub(r"\{(\w+)\}", lambda m: "7" if m.group(1) in {"demo_id", "ref"} else "some-name", path)
-
-
-def api_routes(table: list) -> list[APIRoute]:
-    """The APIRoutes of a route table, including those of included routers."""
-    found = []
-    for route in table:
-        if isinstance(route, APIRoute):
-            found.append(route)
-        elif hasattr(route, "original_router"):
-            found += api_routes(route.original_router.routes)
-    return found
 
 
 def routes(client: TestClient) -> list[tuple[str, str]]:

@@ -8,6 +8,7 @@ from typing import Any
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
+from fastapi.routing import APIRoute
 from pydantic import BaseModel, Field
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
@@ -122,10 +123,10 @@ def install_problem_handlers(app: FastAPI) -> None:
         detail = exc.detail if isinstance(exc.detail, str) else None
         if detail == title_for(exc.status_code):
             detail = None
-        return problem_response(
-            request, exc.status_code, title_for(exc.status_code), detail,
-            headers=dict(exc.headers or {}),
-        )
+        headers = dict(exc.headers or {})
+        if exc.status_code == 405:
+            headers["Allow"] = ", ".join(allowed_methods(request.app, request.url.path))
+        return problem_response(request, exc.status_code, title_for(exc.status_code), detail, headers=headers)
 
     @app.exception_handler(RequestValidationError)
     async def _validation(request: Request, exc: RequestValidationError) -> JSONResponse:
@@ -138,6 +139,22 @@ def install_problem_handlers(app: FastAPI) -> None:
     async def _unexpected(request: Request, exc: Exception) -> JSONResponse:
         log.exception("unhandled error on %s %s", request.method, request.url.path)
         return problem_response(request, 500, title_for(500), "An unexpected error happened; it is logged.")
+
+
+def api_routes(table: list[Any]) -> list[APIRoute]:
+    """The APIRoutes of a route table, including those of included routers."""
+    found: list[APIRoute] = []
+    for route in table:
+        if isinstance(route, APIRoute):
+            found.append(route)
+        elif hasattr(route, "original_router"):
+            found += api_routes(route.original_router.routes)
+    return found
+
+
+def allowed_methods(app: FastAPI, path: str) -> list[str]:
+    """Every method some route serves at ``path`` (the Allow header of a 405)."""
+    return sorted({m for r in api_routes(app.routes) if r.path_regex.match(path) for m in r.methods})
 
 
 def problem_responses(*statuses: int) -> dict[int | str, dict[str, Any]]:

@@ -75,7 +75,10 @@ class LibraryRoute(APIRoute):
                         f"Send the body as {expected}.", kind="media-type",
                         headers={"Accept-Patch" if expected == MERGE_PATCH else "Accept": expected},
                     )
-            return await handler(StrictJSONRequest(request.scope, request.receive))
+            strict = StrictJSONRequest(request.scope, request.receive)
+            if hasattr(request, "_body"):  # already read above: hand it on, the stream is spent
+                strict._body = request._body
+            return await handler(strict)
 
         return route
 
