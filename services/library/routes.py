@@ -249,14 +249,15 @@ def create_version(request: Request, principal: Writer, name: PrimitiveName, bod
 async def get_version(request: Request, _: Reader, name: PrimitiveName, ref: VersionRef) -> Response:
     """One version with its payload, by number or alias (`latest`, `stable`, …); ETag is its content hash."""
     state = request.app.state
-    with state.db.read() as session:
-        version_id, number, digest = store.resolve_version(session, name, ref)
+    with state.db.connect() as conn:
+        version_id, number, digest = store.resolve_version(conn, name, ref)
         headers = {"ETag": f'"{digest}"', "Content-Location": f"/v1/primitives/{name}/versions/{number}"}
         if _not_modified(request, headers["ETag"]):
             return Response(status_code=304, headers=headers)
         body = state.version_cache.get(version_id)
         if body is None:
-            out = store.version_out(store.load_version(session, version_id), name, with_payload=True)
+            with Session(bind=conn) as session:
+                out = store.version_out(store.load_version(session, version_id), name, with_payload=True)
             body = json.dumps(jsonable_encoder(out), ensure_ascii=False, allow_nan=False, separators=(",", ":")).encode()
             state.version_cache.put(version_id, body)
     return Response(body, media_type="application/json", headers=headers)

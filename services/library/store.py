@@ -15,7 +15,7 @@ import threading
 from collections import OrderedDict
 from typing import Any
 
-from sqlalchemy import bindparam, func, insert, select
+from sqlalchemy import Connection, bindparam, func, select
 from sqlalchemy.orm import Session, selectinload
 
 from services.library import schemas
@@ -368,30 +368,40 @@ def list_versions(session: Session, name: str, limit: int, cursor: str | None) -
     return rows, encode_cursor(rows[-1].number) if more else None
 
 
-def resolve_version(session: Session, name: str, ref: str) -> tuple[int, int, str]:
+_RESOLVE_NUMBER = (
+    select(_P.c.deleted_at, _V.c.id.label("version_id"), _V.c.number, _V.c.content_sha256)
+    .select_from(_P.outerjoin(_V, (_V.c.primitive_id == _P.c.id) & (_V.c.number == bindparam("b_number"))))
+    .where(_P.c.name == bindparam("b_name"))
+)
+_RESOLVE_ALIAS = (
+    select(_P.c.deleted_at, _A.c.id.label("alias_id"), _V.c.id.label("version_id"), _V.c.number, _V.c.content_sha256)
+    .select_from(
+        _P.outerjoin(_A, (_A.c.primitive_id == _P.c.id) & (_A.c.name == bindparam("b_alias")))
+        .outerjoin(_V, (_V.c.primitive_id == _P.c.id) & (_V.c.number == _A.c.version_number))
+    )
+    .where(_P.c.name == bindparam("b_name"))
+)
+
+
+def resolve_version(conn: Connection, name: str, ref: str) -> tuple[int, int, str]:
     """(row id, number, content hash) of version ``ref`` of ``name``: a number or an alias name.
 
-    One statement: this is the executor's hot read path.
+    One prebuilt statement: this is the executor's hot read path.
     """
-    query = select(Primitive.deleted_at, PrimitiveVersion.id, PrimitiveVersion.number, PrimitiveVersion.content_sha256)
-    if ref.isdigit():
-        query = query.select_from(Primitive).outerjoin(
-            PrimitiveVersion, (PrimitiveVersion.primitive_id == Primitive.id) & (PrimitiveVersion.number == int(ref)))
+    by_number = ref.isdigit()
+    if by_number:
+        row = conn.execute(_RESOLVE_NUMBER, {"b_name": name, "b_number": int(ref)}).one_or_none()
     else:
-        query = query.add_columns(Alias.id.label("alias_id")).select_from(Primitive).outerjoin(
-            Alias, (Alias.primitive_id == Primitive.id) & (Alias.name == ref)
-        ).outerjoin(
-            PrimitiveVersion, (PrimitiveVersion.primitive_id == Primitive.id) & (PrimitiveVersion.number == Alias.version_number))
-    row = session.execute(query.where(Primitive.name == name)).one_or_none()
+        row = conn.execute(_RESOLVE_ALIAS, {"b_name": name, "b_alias": ref}).one_or_none()
     if row is None:
         raise ProblemError(404, "Not Found", f"No primitive named {name!r}.", kind="no-such-primitive")
     if row.deleted_at is not None:
         raise ProblemError(410, "Gone", f"Primitive {name!r} was deleted.", kind="primitive-deleted")
-    if not ref.isdigit() and row.alias_id is None:
+    if not by_number and row.alias_id is None:
         raise ProblemError(404, "Not Found", f"Primitive {name!r} has no alias {ref!r}.", kind="no-such-alias")
-    if row.id is None:
+    if row.version_id is None:
         raise ProblemError(404, "Not Found", f"Primitive {name!r} has no version {ref}.", kind="no-such-version")
-    return row.id, row.number, row.content_sha256
+    return row.version_id, row.number, row.content_sha256
 
 
 def load_version(session: Session, version_id: int) -> PrimitiveVersion:
