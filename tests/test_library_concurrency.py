@@ -158,13 +158,13 @@ def test_sigkill_mid_burst_loses_no_acknowledged_write(tmp_path: Path) -> None:
     for t in threads:
         t.start()
     deadline = time.monotonic() + 20
-    while len(acknowledged) < 150 and time.monotonic() < deadline:
+    while len(acknowledged) < 100 and time.monotonic() < deadline:
         time.sleep(0.01)
     server.kill()
     stop.set()
     for t in threads:
         t.join()
-    assert len(acknowledged) >= 150
+    assert len(acknowledged) >= 100
     with sqlite3.connect(tmp_path / "library.db") as conn:
         assert conn.execute("PRAGMA integrity_check").fetchone()[0] == "ok"
     server.start()

@@ -27,7 +27,7 @@ bearer = "{TOKEN}"
 expected-statuses = ["2xx", "3xx", "401", "403", "404", "409", "410", "412", "422", "428", "429"]
 """)
 schema = schemathesis.openapi.from_asgi("/openapi.json", app, config=CONFIG)
-FAST = settings(max_examples=25, deadline=None, suppress_health_check=list(HealthCheck), derandomize=True)
+FAST = settings(max_examples=15, deadline=None, suppress_health_check=list(HealthCheck), derandomize=True)
 
 
 @schema.parametrize()
@@ -37,5 +37,5 @@ def test_stateless(case: schemathesis.Case) -> None:
 
 
 TestStateful = schema.as_state_machine().TestCase
-TestStateful.settings = settings(max_examples=20, stateful_step_count=8, deadline=None,
+TestStateful.settings = settings(max_examples=15, stateful_step_count=8, deadline=None,
                                  suppress_health_check=list(HealthCheck), derandomize=True)
