@@ -31,8 +31,13 @@ from bench.common import parse_args, write_result
 from services.library.testing import LibraryServer
 
 SCRIPTS = Path(__file__).with_name("library_wrk")
-PRIMITIVE = {"name": "bench-tripod", "grasp_type": "tripod", "fingers": [0, 1, 2], "volar": False,
-             "hand_model": "armar3b_hand"}
+PRIMITIVE = {
+    "name": "bench-tripod",
+    "grasp_type": "tripod",
+    "fingers": [0, 1, 2],
+    "volar": False,
+    "hand_model": "armar3b_hand",
+}
 GOALS = {"get_rps": 1000, "post_version_rps": 300, "get_p99_ms": 50, "post_version_p99_ms": 50}
 
 
@@ -41,14 +46,21 @@ def wrk(url: str, script: str, token: str, seed: int, duration_s: int, connectio
     env = dict(os.environ, GC_BENCH_TOKEN=token, GC_BENCH_SEED=str(seed))
     result = subprocess.run(
         ["wrk", "-t1", f"-c{connections}", f"-d{duration_s}s", "--timeout", "5s", "-s", str(SCRIPTS / script), url],
-        capture_output=True, text=True, env=env, timeout=duration_s + 30, check=True,
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=duration_s + 30,
+        check=True,
     )
     line = next(ln for ln in result.stdout.splitlines() if ln.startswith("GC_BENCH "))
     summary = json.loads(line.removeprefix("GC_BENCH "))
     if summary["non_2xx"] or summary["socket_errors"]:
         raise RuntimeError(f"wrk saw failures on {url}: {summary}\n{result.stdout}")
-    return {"rps": summary["requests"] / (summary["duration_us"] / 1e6),
-            "p50_ms": summary["p50_us"] / 1000, "p99_ms": summary["p99_us"] / 1000}
+    return {
+        "rps": summary["requests"] / (summary["duration_us"] / 1e6),
+        "p50_ms": summary["p50_us"] / 1000,
+        "p99_ms": summary["p99_us"] / 1000,
+    }
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -62,11 +74,21 @@ def main(argv: Sequence[str] | None = None) -> int:
         base = f"{server.url}/v1/primitives/{PRIMITIVE['name']}"
         with httpx.Client(headers=server.headers) as client:
             client.post(f"{server.url}/v1/primitives", json=PRIMITIVE).raise_for_status()
-            client.post(f"{base}/versions", json={"payload": {k: PRIMITIVE[k] for k in ("grasp_type", "fingers", "volar", "hand_model")}
-                                                  | {"vsg": {"seed": args.seed}, "dmp": {}}, "producer": "bench"}).raise_for_status()
+            client.post(
+                f"{base}/versions",
+                json={
+                    "payload": {k: PRIMITIVE[k] for k in ("grasp_type", "fingers", "volar", "hand_model")}
+                    | {"vsg": {"seed": args.seed}, "dmp": {}},
+                    "producer": "bench",
+                },
+            ).raise_for_status()
         for r in range(repeats):
-            runs["get"].append(wrk(f"{base}/versions/latest", "get.lua", server.token, args.seed, duration_s, connections))
-            runs["post_version"].append(wrk(f"{base}/versions", "post_version.lua", server.token, args.seed + r, duration_s, connections))
+            runs["get"].append(
+                wrk(f"{base}/versions/latest", "get.lua", server.token, args.seed, duration_s, connections)
+            )
+            runs["post_version"].append(
+                wrk(f"{base}/versions", "post_version.lua", server.token, args.seed + r, duration_s, connections)
+            )
         with httpx.Client(headers=server.headers) as client:
             versions = client.get(base).json()["latest_version"]
     figures: dict[str, Any] = {}
@@ -76,9 +98,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         figures[f"{name}_p99_ms"] = round(statistics.median(s["p99_ms"] for s in samples), 2)
     figures["goals"] = GOALS
     figures["meets_goals"] = {k: (figures[k] >= v if k.endswith("_rps") else figures[k] <= v) for k, v in GOALS.items()}
-    figures["setup"] = {"load_generator": "wrk -t1", "connections": connections, "duration_s": duration_s,
-                        "repeats": repeats, "database": "sqlite (WAL, synchronous=FULL)", "uvicorn_workers": 1,
-                        "versions_written": versions}
+    figures["setup"] = {
+        "load_generator": "wrk -t1",
+        "connections": connections,
+        "duration_s": duration_s,
+        "repeats": repeats,
+        "database": "sqlite (WAL, synchronous=FULL)",
+        "uvicorn_workers": 1,
+        "versions_written": versions,
+    }
     figures["runs"] = runs
     path = write_result(args, "library", figures)
     print(json.dumps({k: figures[k] for k in ("get_rps", "get_p99_ms", "post_version_rps", "post_version_p99_ms")}))

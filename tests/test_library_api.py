@@ -58,15 +58,24 @@ class Library:
         return {"Authorization": f"Bearer {self.tokens[scope]}", **extra}
 
     def primitive(self, **overrides: Any) -> dict[str, Any]:
-        body = {"name": f"pinch-{uuid.uuid4().hex[:10]}", "grasp_type": "pinch", "fingers": [0, 1],
-                "volar": False, "hand_model": "armar3b_hand", "tags": ["test"]} | overrides
+        body = {
+            "name": f"pinch-{uuid.uuid4().hex[:10]}",
+            "grasp_type": "pinch",
+            "fingers": [0, 1],
+            "volar": False,
+            "hand_model": "armar3b_hand",
+            "tags": ["test"],
+        } | overrides
         r = self.client.post("/v1/primitives", headers=self.h(), json=body)
         assert r.status_code == 201, r.text
         return r.json()
 
     def version(self, name: str, **payload_overrides: Any) -> Any:
-        return self.client.post(f"/v1/primitives/{name}/versions", headers=self.h(),
-                                json={"payload": PAYLOAD | payload_overrides, "producer": "learner"})
+        return self.client.post(
+            f"/v1/primitives/{name}/versions",
+            headers=self.h(),
+            json={"payload": PAYLOAD | payload_overrides, "producer": "learner"},
+        )
 
 
 @pytest.fixture(scope="module")
@@ -95,8 +104,15 @@ def test_create_get_with_etag_and_not_modified(lib: Library) -> None:
     r = lib.client.get(f"/v1/primitives/{p['name']}", headers=lib.h("read"))
     assert r.status_code == 200 and r.json()["description"] == "two-finger pinch"
     etag = r.headers["etag"]
-    assert lib.client.get(f"/v1/primitives/{p['name']}", headers=lib.h("read", **{"If-None-Match": etag})).status_code == 304
-    again = lib.client.post("/v1/primitives", headers=lib.h(), json={k: p[k] for k in ("name", "grasp_type", "fingers", "volar", "hand_model")})
+    assert (
+        lib.client.get(f"/v1/primitives/{p['name']}", headers=lib.h("read", **{"If-None-Match": etag})).status_code
+        == 304
+    )
+    again = lib.client.post(
+        "/v1/primitives",
+        headers=lib.h(),
+        json={k: p[k] for k in ("name", "grasp_type", "fingers", "volar", "hand_model")},
+    )
     assert again.status_code == 409 and again.headers["content-type"] == "application/problem+json"
 
 
@@ -112,9 +128,13 @@ def test_list_filters_and_cursor_pagination(lib: Library) -> None:
         if cursor is None:
             break
     assert seen == [p["name"] for p in made]
-    volar = lib.client.get("/v1/primitives", headers=lib.h("read"), params={"tag": tag, "volar": "true"}).json()["items"]
+    volar = lib.client.get("/v1/primitives", headers=lib.h("read"), params={"tag": tag, "volar": "true"}).json()[
+        "items"
+    ]
     assert [p["name"] for p in volar] == [p["name"] for i, p in enumerate(made) if i % 2 == 0]
-    middle = lib.client.get("/v1/primitives", headers=lib.h("read"), params={"tag": tag, "fingers": [2, 0]}).json()["items"]
+    middle = lib.client.get("/v1/primitives", headers=lib.h("read"), params={"tag": tag, "fingers": [2, 0]}).json()[
+        "items"
+    ]
     assert [p["name"] for p in middle] == [p["name"] for p in made[3:]]
     other = lib.client.get("/v1/primitives", headers=lib.h("read"), params={"tag": tag, "grasp_type": "tripod"}).json()
     assert other["items"] == []
@@ -127,14 +147,22 @@ def test_patch_needs_if_match_and_applies_a_merge_patch(lib: Library) -> None:
     p = lib.primitive(tags=["a", "b"], description="old")
     url = f"/v1/primitives/{p['name']}"
     etag = lib.client.get(url, headers=lib.h()).headers["etag"]
-    assert lib.client.patch(url, headers=merge_patch_headers(lib, None), content=b'{"description":"new"}').status_code == 428
-    assert lib.client.patch(url, headers=merge_patch_headers(lib, '"p0r0"'), content=b'{"description":"new"}').status_code == 412
+    assert (
+        lib.client.patch(url, headers=merge_patch_headers(lib, None), content=b'{"description":"new"}').status_code
+        == 428
+    )
+    assert (
+        lib.client.patch(url, headers=merge_patch_headers(lib, '"p0r0"'), content=b'{"description":"new"}').status_code
+        == 412
+    )
     assert lib.client.patch(url, headers=lib.h(**{"If-Match": etag}), json={"description": "new"}).status_code == 415
     r = lib.client.patch(url, headers=merge_patch_headers(lib, etag), content=b'{"description":"new","tags":null}')
     assert r.status_code == 200, r.text
     assert (r.json()["description"], r.json()["tags"]) == ("new", [])
     assert lib.client.patch(url, headers=merge_patch_headers(lib, etag), content=b'{"tags":["c"]}').status_code == 412
-    immutable = lib.client.patch(url, headers=merge_patch_headers(lib, r.headers["etag"]), content=b'{"grasp_type":"tripod"}')
+    immutable = lib.client.patch(
+        url, headers=merge_patch_headers(lib, r.headers["etag"]), content=b'{"grasp_type":"tripod"}'
+    )
     assert immutable.status_code == 422
 
 
@@ -146,7 +174,10 @@ def test_soft_delete(lib: Library) -> None:
     assert lib.client.delete(url, headers=lib.h("write", **{"If-Match": etag})).status_code == 403
     assert lib.client.delete(url, headers=lib.h(**{"If-Match": etag})).status_code == 204
     assert lib.client.get(url, headers=lib.h()).status_code == 410
-    names = [x["name"] for x in lib.client.get("/v1/primitives", headers=lib.h(), params={"tag": "test", "limit": 200}).json()["items"]]
+    names = [
+        x["name"]
+        for x in lib.client.get("/v1/primitives", headers=lib.h(), params={"tag": "test", "limit": 200}).json()["items"]
+    ]
     assert p["name"] not in names
     assert lib.version(p["name"]).status_code == 410
 
@@ -166,10 +197,18 @@ def test_versions_are_numbered_hashed_and_deduplicated(lib: Library) -> None:
     assert second.status_code == 201 and second.json()["number"] == 2 and second.json()["parent"] == 1
     latest = lib.client.get(f"/v1/primitives/{name}/versions/latest", headers=lib.h("read"))
     assert latest.json()["number"] == 2
-    assert lib.client.get(f"/v1/primitives/{name}/versions/1", headers=lib.h("read"), ).json()["payload"] == PAYLOAD
+    assert (
+        lib.client.get(
+            f"/v1/primitives/{name}/versions/1",
+            headers=lib.h("read"),
+        ).json()["payload"]
+        == PAYLOAD
+    )
     listed = lib.client.get(f"/v1/primitives/{name}/versions", headers=lib.h("read"), params={"limit": 1}).json()
     assert [v["number"] for v in listed["items"]] == [1] and "payload" not in listed["items"][0]
-    rest = lib.client.get(f"/v1/primitives/{name}/versions", headers=lib.h("read"), params={"cursor": listed["next_cursor"]}).json()
+    rest = lib.client.get(
+        f"/v1/primitives/{name}/versions", headers=lib.h("read"), params={"cursor": listed["next_cursor"]}
+    ).json()
     assert [v["number"] for v in rest["items"]] == [2] and rest["next_cursor"] is None
     assert lib.client.get(f"/v1/primitives/{name}/versions/3", headers=lib.h("read")).status_code == 404
     assert lib.client.get(f"/v1/primitives/{name}", headers=lib.h("read")).json()["latest_version"] == 2
@@ -179,8 +218,11 @@ def test_version_payload_must_match_the_primitive(lib: Library) -> None:
     name = lib.primitive()["name"]
     r = lib.version(name, grasp_type="tripod")
     assert r.status_code == 422 and "grasp_type" in r.json()["detail"]
-    bad_parent = lib.client.post(f"/v1/primitives/{name}/versions", headers=lib.h(),
-                                 json={"payload": PAYLOAD, "producer": "learner", "parent": 5})
+    bad_parent = lib.client.post(
+        f"/v1/primitives/{name}/versions",
+        headers=lib.h(),
+        json={"payload": PAYLOAD, "producer": "learner", "parent": 5},
+    )
     assert bad_parent.status_code == 422
 
 
@@ -188,7 +230,9 @@ def test_version_payload_must_match_the_primitive(lib: Library) -> None:
 def test_non_finite_numbers_are_rejected(lib: Library, literal: str) -> None:
     name = lib.primitive()["name"]
     body = json.dumps({"payload": PAYLOAD | {"vsg": {"k": "X"}}, "producer": "learner"}).replace('"X"', literal)
-    r = lib.client.post(f"/v1/primitives/{name}/versions", headers=lib.h(**{"Content-Type": "application/json"}), content=body)
+    r = lib.client.post(
+        f"/v1/primitives/{name}/versions", headers=lib.h(**{"Content-Type": "application/json"}), content=body
+    )
     assert r.status_code == 422, r.text
     assert r.headers["content-type"] == "application/problem+json"
     assert lib.client.get(f"/v1/primitives/{name}", headers=lib.h()).json()["latest_version"] is None
@@ -202,15 +246,30 @@ def test_size_caps(lib: Library) -> None:
     for _ in range(40):
         deep = [deep]
     assert lib.version(name, dmp={"deep": deep}).status_code == 422
-    too_many_tags = lib.client.post("/v1/primitives", headers=lib.h(), json={
-        "name": "many-tags", "grasp_type": "pinch", "fingers": [0], "volar": False, "hand_model": "h",
-        "tags": [f"t{i}" for i in range(33)]})
+    too_many_tags = lib.client.post(
+        "/v1/primitives",
+        headers=lib.h(),
+        json={
+            "name": "many-tags",
+            "grasp_type": "pinch",
+            "fingers": [0],
+            "volar": False,
+            "hand_model": "h",
+            "tags": [f"t{i}" for i in range(33)],
+        },
+    )
     assert too_many_tags.status_code == 422
-    huge = lib.client.post(f"/v1/primitives/{name}/versions", headers=lib.h(**{"Content-Type": "application/json"}),
-                           content=b'{"x":"' + b"a" * (1 << 20) + b'"}')
+    huge = lib.client.post(
+        f"/v1/primitives/{name}/versions",
+        headers=lib.h(**{"Content-Type": "application/json"}),
+        content=b'{"x":"' + b"a" * (1 << 20) + b'"}',
+    )
     assert huge.status_code == 413 and huge.headers["content-type"] == "application/problem+json"
-    dup = lib.client.post("/v1/primitives", headers=lib.h(**{"Content-Type": "application/json"}),
-                          content=b'{"name":"a","name":"b","grasp_type":"pinch","fingers":[0],"volar":false,"hand_model":"h"}')
+    dup = lib.client.post(
+        "/v1/primitives",
+        headers=lib.h(**{"Content-Type": "application/json"}),
+        content=b'{"name":"a","name":"b","grasp_type":"pinch","fingers":[0],"volar":false,"hand_model":"h"}',
+    )
     assert dup.status_code == 422
 
 
@@ -270,7 +329,12 @@ def test_aliases_with_history_and_if_match(lib: Library) -> None:
     assert lib.client.put(url, headers=lib.h("write", **{"If-Match": '"a0r0"'}), json={"version": 2}).status_code == 412
     moved = lib.client.put(url, headers=lib.h("write", **{"If-Match": created.headers["etag"]}), json={"version": 2})
     assert moved.status_code == 200 and moved.json()["version"] == 2
-    assert lib.client.put(url, headers=lib.h("write", **{"If-Match": moved.headers["etag"]}), json={"version": 3}).status_code == 422
+    assert (
+        lib.client.put(
+            url, headers=lib.h("write", **{"If-Match": moved.headers["etag"]}), json={"version": 3}
+        ).status_code
+        == 422
+    )
     history = lib.client.get(f"{url}/history", headers=lib.h("read")).json()["items"]
     assert [(c["previous"], c["version"]) for c in history] == [(None, 1), (1, 2)]
     latest = lib.client.get(f"/v1/primitives/{name}/aliases/latest/history", headers=lib.h("read")).json()["items"]
@@ -284,29 +348,51 @@ def test_aliases_with_history_and_if_match(lib: Library) -> None:
 # -- demonstrations ----------------------------------------------------------------------
 def test_demonstrations_inline_and_referenced_and_linked(lib: Library) -> None:
     data = {"fingertips_m": [[0.1, 0.2, 0.3]], "run": uuid.uuid4().hex}
-    inline = lib.client.post("/v1/demonstrations", headers=lib.h("write"), json={
-        "source": "online", "object_id": "cylinder_medium", "modality": "markerless_stereo", "data": data})
+    inline = lib.client.post(
+        "/v1/demonstrations",
+        headers=lib.h("write"),
+        json={"source": "online", "object_id": "cylinder_medium", "modality": "markerless_stereo", "data": data},
+    )
     assert inline.status_code == 201 and inline.json()["content_sha256"] == store.content_sha256(data)
-    same = lib.client.post("/v1/demonstrations", headers=lib.h("write"), json={
-        "source": "online", "object_id": "cylinder_medium", "modality": "markerless_stereo", "data": data})
+    same = lib.client.post(
+        "/v1/demonstrations",
+        headers=lib.h("write"),
+        json={"source": "online", "object_id": "cylinder_medium", "modality": "markerless_stereo", "data": data},
+    )
     assert same.status_code == 200 and same.json()["id"] == inline.json()["id"]
     digest = uuid.uuid4().hex * 2
-    ref = lib.client.post("/v1/demonstrations", headers=lib.h("write"), json={
-        "source": "c3d", "object_id": "box_small", "modality": "mocap", "data_uri": "file:///data/demo1.c3d",
-        "content_sha256": digest})
+    ref = lib.client.post(
+        "/v1/demonstrations",
+        headers=lib.h("write"),
+        json={
+            "source": "c3d",
+            "object_id": "box_small",
+            "modality": "mocap",
+            "data_uri": "file:///data/demo1.c3d",
+            "content_sha256": digest,
+        },
+    )
     assert ref.status_code == 201 and ref.json()["data"] is None
     for bad in ({"data_uri": "file:///x.c3d"}, {"data": data, "content_sha256": "0" * 64}, {}):
-        r = lib.client.post("/v1/demonstrations", headers=lib.h("write"), json={
-            "source": "c3d", "object_id": "box_small", "modality": "mocap"} | bad)
+        r = lib.client.post(
+            "/v1/demonstrations",
+            headers=lib.h("write"),
+            json={"source": "c3d", "object_id": "box_small", "modality": "mocap"} | bad,
+        )
         assert r.status_code == 422, bad
     name = lib.primitive()["name"]
     ids = [inline.json()["id"], ref.json()["id"]]
-    v = lib.client.post(f"/v1/primitives/{name}/versions", headers=lib.h(),
-                        json={"payload": PAYLOAD, "producer": "learner", "demonstrations": ids})
+    v = lib.client.post(
+        f"/v1/primitives/{name}/versions",
+        headers=lib.h(),
+        json={"payload": PAYLOAD, "producer": "learner", "demonstrations": ids},
+    )
     assert v.status_code == 201 and v.json()["demonstrations"] == sorted(ids)
     got = lib.client.get(f"/v1/demonstrations/{ids[0]}", headers=lib.h("read")).json()
     assert got["data"] == data
-    listed = lib.client.get("/v1/demonstrations", headers=lib.h("read"), params={"object_id": "box_small"}).json()["items"]
+    listed = lib.client.get("/v1/demonstrations", headers=lib.h("read"), params={"object_id": "box_small"}).json()[
+        "items"
+    ]
     assert ref.json()["id"] in [d["id"] for d in listed]
     assert lib.client.get("/v1/demonstrations/999999999", headers=lib.h("read")).status_code == 404
 
@@ -332,8 +418,12 @@ def test_every_change_is_in_the_feed_and_published_after_commit(lib: Library) ->
     lib.client.delete(f"/v1/primitives/{name}", headers=lib.h(**{"If-Match": etag}))
     feed = lib.client.get("/v1/events", headers=lib.h("read"), params={"after": after}).json()["items"]
     assert [(e["action"], e["primitive"], e["version"]) for e in feed] == [
-        ("primitive.created", name, None), ("version.created", name, 1), ("primitive.updated", name, None),
-        ("alias.created", name, 1), ("primitive.deleted", name, None)]
+        ("primitive.created", name, None),
+        ("version.created", name, 1),
+        ("primitive.updated", name, None),
+        ("alias.created", name, 1),
+        ("primitive.deleted", name, None),
+    ]
     assert [e["id"] for e in feed] == sorted(e["id"] for e in feed)
     assert feed[1]["after_sha256"] == store.content_sha256(PAYLOAD)
     published = lib.sink.events[published_before:]
@@ -423,7 +513,9 @@ def test_token_cli_create_list_revoke(database_url: str, lib: Library) -> None:
 
 def test_expired_and_malformed_tokens_are_refused(lib: Library) -> None:
     with lib.app.state.db.write() as session:
-        _row, token = create_token(session, f"old-{uuid.uuid4().hex[:6]}", ["admin"], expires_at=utc_now() - dt.timedelta(seconds=1))
+        _row, token = create_token(
+            session, f"old-{uuid.uuid4().hex[:6]}", ["admin"], expires_at=utc_now() - dt.timedelta(seconds=1)
+        )
     for bad in (token, "gc_nope_" + "x" * 20, "garbage", lib.tokens["admin"][:-1] + "?"):
         r = lib.client.get("/v1/primitives", headers={"Authorization": f"Bearer {bad}"})
         assert r.status_code == 401 and r.headers["www-authenticate"].startswith('Bearer realm="graspcycle-library"')

@@ -11,8 +11,8 @@ import pytest
 from fastapi.testclient import TestClient
 
 from services.library.app import create_app
-from services.library.problems import api_routes
 from services.library.auth import create_token
+from services.library.problems import api_routes
 from services.library.settings import LibrarySettings
 from services.library.testing import new_token
 
@@ -24,7 +24,9 @@ ORDER = ("read", "write", "admin")
 @pytest.fixture(scope="module")
 def client_and_tokens(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[TestClient, dict[str, str]]]:
     boot = new_token()
-    app = create_app(LibrarySettings(data_dir=Path(tmp_path_factory.mktemp("auth")), auto_migrate=True, bootstrap_token=boot))
+    app = create_app(
+        LibrarySettings(data_dir=Path(tmp_path_factory.mktemp("auth")), auto_migrate=True, bootstrap_token=boot)
+    )
     tokens = {"admin": boot}
     with app.state.db.write() as session:
         for scope in ("read", "write"):
@@ -64,7 +66,9 @@ def test_every_route_checks_its_scope(client_and_tokens: tuple[TestClient, dict[
             continue
         needed = SCOPE_OF[method]
         for scope in ORDER:
-            response = client.request(method, concrete(path), json={}, headers={"Authorization": f"Bearer {tokens[scope]}"})
+            response = client.request(
+                method, concrete(path), json={}, headers={"Authorization": f"Bearer {tokens[scope]}"}
+            )
             if ORDER.index(scope) < ORDER.index(needed):
                 assert response.status_code == 403, (method, path, scope)
                 assert f'scope="{needed}"' in response.headers["www-authenticate"]

@@ -15,8 +15,14 @@ from services.library.client import LibraryClient, LibraryError
 from services.library.settings import LibrarySettings
 from services.library.testing import new_token
 
-PAYLOAD = {"grasp_type": "spherical_precision", "fingers": [0, 1, 2, 3, 4], "volar": False,
-           "hand_model": "armar3b_hand", "vsg": {"k": [3.0]}, "dmp": {"w": [0.25]}}
+PAYLOAD = {
+    "grasp_type": "spherical_precision",
+    "fingers": [0, 1, 2, 3, 4],
+    "volar": False,
+    "hand_model": "armar3b_hand",
+    "vsg": {"k": [3.0]},
+    "dmp": {"w": [0.25]},
+}
 
 
 class LoseFirstResponse(httpx.BaseTransport):
@@ -38,7 +44,9 @@ class LoseFirstResponse(httpx.BaseTransport):
 @pytest.fixture(scope="module")
 def app_and_token(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[TestClient, str]]:
     token = new_token()
-    app = create_app(LibrarySettings(data_dir=Path(tmp_path_factory.mktemp("client")), auto_migrate=True, bootstrap_token=token))
+    app = create_app(
+        LibrarySettings(data_dir=Path(tmp_path_factory.mktemp("client")), auto_migrate=True, bootstrap_token=token)
+    )
     yield TestClient(app), token
     app.state.db.close()
 
@@ -95,7 +103,13 @@ def test_aliases_patch_listing_and_feed(app_and_token: tuple[TestClient, str]) -
     assert demo["id"] >= 1
     items, last = client.events(after=start)
     assert [e["action"] for e in items if e["primitive"] == name] == [
-        "primitive.created", "version.created", "version.created", "alias.created", "alias.updated", "primitive.updated"]
+        "primitive.created",
+        "version.created",
+        "version.created",
+        "alias.created",
+        "alias.updated",
+        "primitive.updated",
+    ]
     assert last == items[-1]["id"]
     with pytest.raises(LibraryError) as missing:
         client.get_primitive("no-such-primitive")

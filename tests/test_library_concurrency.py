@@ -15,8 +15,13 @@ import pytest
 
 from services.library.testing import LibraryServer, database_for_test, new_token
 
-PAYLOAD = {"grasp_type": "tripod", "fingers": [0, 1, 2], "volar": False, "hand_model": "armar3b_hand",
-           "dmp": {"weights": [0.1, 0.2]}}
+PAYLOAD = {
+    "grasp_type": "tripod",
+    "fingers": [0, 1, 2],
+    "volar": False,
+    "hand_model": "armar3b_hand",
+    "dmp": {"weights": [0.1, 0.2]},
+}
 PRIMITIVE = {"grasp_type": "tripod", "fingers": [0, 1, 2], "volar": False, "hand_model": "armar3b_hand"}
 
 
@@ -51,8 +56,10 @@ def test_eight_writers_get_gapless_version_numbers(servers: list[LibraryServer])
         server = servers[w % len(servers)]
         with httpx.Client(base_url=server.url, headers=server.headers, timeout=60) as client:
             for i in range(per_writer):
-                r = client.post(f"/v1/primitives/{name}/versions",
-                                json={"payload": PAYLOAD | {"vsg": {"writer": w, "i": i}}, "producer": f"writer{w}"})
+                r = client.post(
+                    f"/v1/primitives/{name}/versions",
+                    json={"payload": PAYLOAD | {"vsg": {"writer": w, "i": i}}, "producer": f"writer{w}"},
+                )
                 if r.status_code != 201:
                     errors.append(r.text)
                     return
@@ -71,7 +78,9 @@ def test_eight_writers_get_gapless_version_numbers(servers: list[LibraryServer])
     listed, cursor = [], None
     with httpx.Client(base_url=servers[1].url, headers=servers[1].headers) as client:
         while True:
-            page = client.get(f"/v1/primitives/{name}/versions", params={"limit": 200} | ({"cursor": cursor} if cursor else {})).json()
+            page = client.get(
+                f"/v1/primitives/{name}/versions", params={"limit": 200} | ({"cursor": cursor} if cursor else {})
+            ).json()
             listed += [v["number"] for v in page["items"]]
             if (cursor := page["next_cursor"]) is None:
                 break
@@ -90,8 +99,11 @@ def test_optimistic_concurrency_has_one_winner(servers: list[LibraryServer]) -> 
         server = servers[i % len(servers)]
         with httpx.Client(base_url=server.url, timeout=30) as client:
             barrier.wait()
-            r = client.patch(f"/v1/primitives/{name}", content=f'{{"description":"writer {i}"}}',
-                             headers=server.headers | {"If-Match": etag, "Content-Type": "application/merge-patch+json"})
+            r = client.patch(
+                f"/v1/primitives/{name}",
+                content=f'{{"description":"writer {i}"}}',
+                headers=server.headers | {"If-Match": etag, "Content-Type": "application/merge-patch+json"},
+            )
             statuses.append(r.status_code)
 
     threads = [threading.Thread(target=patch, args=(i,)) for i in range(contenders)]
@@ -118,7 +130,9 @@ def test_pagination_is_stable_under_concurrent_inserts(servers: list[LibraryServ
         seen, cursor = [], None
         with httpx.Client(base_url=servers[0].url, headers=servers[0].headers) as client:
             while True:
-                page = client.get("/v1/primitives", params={"tag": tag, "limit": 4} | ({"cursor": cursor} if cursor else {})).json()
+                page = client.get(
+                    "/v1/primitives", params={"tag": tag, "limit": 4} | ({"cursor": cursor} if cursor else {})
+                ).json()
                 seen += [p["name"] for p in page["items"]]
                 time.sleep(0.02)
                 if (cursor := page["next_cursor"]) is None or len(seen) > 200:
@@ -146,8 +160,10 @@ def test_sigkill_mid_burst_loses_no_acknowledged_write(tmp_path: Path) -> None:
                 if stop.is_set():
                     return
                 try:
-                    r = client.post(f"/v1/primitives/{name}/versions",
-                                    json={"payload": PAYLOAD | {"vsg": {"w": w, "i": i}}, "producer": "burst"})
+                    r = client.post(
+                        f"/v1/primitives/{name}/versions",
+                        json={"payload": PAYLOAD | {"vsg": {"w": w, "i": i}}, "producer": "burst"},
+                    )
                 except httpx.HTTPError:
                     return
                 if r.status_code == 201:
@@ -173,12 +189,19 @@ def test_sigkill_mid_burst_loses_no_acknowledged_write(tmp_path: Path) -> None:
         cursor = None
         with httpx.Client(base_url=server.url, headers=server.headers) as client:
             while True:
-                page = client.get(f"/v1/primitives/{name}/versions", params={"limit": 200} | ({"cursor": cursor} if cursor else {})).json()
+                page = client.get(
+                    f"/v1/primitives/{name}/versions", params={"limit": 200} | ({"cursor": cursor} if cursor else {})
+                ).json()
                 stored |= {v["number"]: v["content_sha256"] for v in page["items"]}
                 if (cursor := page["next_cursor"]) is None:
                     break
-            assert client.post(f"/v1/primitives/{name}/versions", json={"payload": PAYLOAD | {"vsg": {"after": "restart"}},
-                                                                          "producer": "burst"}).status_code == 201
+            assert (
+                client.post(
+                    f"/v1/primitives/{name}/versions",
+                    json={"payload": PAYLOAD | {"vsg": {"after": "restart"}}, "producer": "burst"},
+                ).status_code
+                == 201
+            )
     finally:
         server.stop()
     assert {n: stored.get(n) for n in acknowledged} == acknowledged

@@ -14,8 +14,14 @@ import pytest
 from proto import LibraryEvent, bus, keys
 from services.library.testing import LibraryServer
 
-PAYLOAD = {"grasp_type": "circular_disk", "fingers": [0, 1, 2, 3, 4], "volar": False, "hand_model": "armar3b_hand",
-           "vsg": {"k": [1.0]}, "dmp": {"w": [0.5]}}
+PAYLOAD = {
+    "grasp_type": "circular_disk",
+    "fingers": [0, 1, 2, 3, 4],
+    "volar": False,
+    "hand_model": "armar3b_hand",
+    "vsg": {"k": [1.0]},
+    "dmp": {"w": [0.5]},
+}
 
 
 @pytest.fixture(scope="module")
@@ -51,7 +57,10 @@ class Listener:
 
 def new_primitive(client: httpx.Client) -> str:
     name = f"disk-{uuid.uuid4().hex[:8]}"
-    r = client.post("/v1/primitives", json={k: PAYLOAD[k] for k in ("grasp_type", "fingers", "volar", "hand_model")} | {"name": name})
+    r = client.post(
+        "/v1/primitives",
+        json={k: PAYLOAD[k] for k in ("grasp_type", "fingers", "volar", "hand_model")} | {"name": name},
+    )
     assert r.status_code == 201
     return name
 
@@ -71,13 +80,25 @@ def test_each_change_publishes_an_event_with_its_audit_id(server: LibraryServer)
             with listener.lock:
                 listener.events.clear()
             name = new_primitive(client)
-            version = client.post(f"/v1/primitives/{name}/versions", json={"payload": PAYLOAD, "producer": "learner"}).json()
+            version = client.post(
+                f"/v1/primitives/{name}/versions", json={"payload": PAYLOAD, "producer": "learner"}
+            ).json()
             etag = client.get(f"/v1/primitives/{name}").headers["etag"]
-            client.patch(f"/v1/primitives/{name}", content=b'{"tags":["events"]}',
-                         headers={"If-Match": etag, "Content-Type": "application/merge-patch+json"}).raise_for_status()
+            client.patch(
+                f"/v1/primitives/{name}",
+                content=b'{"tags":["events"]}',
+                headers={"If-Match": etag, "Content-Type": "application/merge-patch+json"},
+            ).raise_for_status()
             client.put(f"/v1/primitives/{name}/aliases/stable", json={"version": 1}).raise_for_status()
-            demo = client.post("/v1/demonstrations", json={"source": "online", "object_id": "disc_medium",
-                                                           "modality": "markerless_stereo", "data": {"run": name}})
+            demo = client.post(
+                "/v1/demonstrations",
+                json={
+                    "source": "online",
+                    "object_id": "disc_medium",
+                    "modality": "markerless_stereo",
+                    "data": {"run": name},
+                },
+            )
             assert demo.status_code == 201
             etag = client.get(f"/v1/primitives/{name}").headers["etag"]
             client.delete(f"/v1/primitives/{name}", headers={"If-Match": etag}).raise_for_status()
@@ -87,8 +108,11 @@ def test_each_change_publishes_an_event_with_its_audit_id(server: LibraryServer)
         listener.close()
     mine = [e for e in got if e.audit_id > after]
     assert [e.audit_id for e in sorted(mine, key=lambda e: e.audit_id)] == [e["id"] for e in feed]
-    ours = [(e.target, e.action, e.primitive, e.version, e.alias) for e in sorted(mine, key=lambda e: e.audit_id)
-            if e.primitive == name or e.target == "demonstration"]
+    ours = [
+        (e.target, e.action, e.primitive, e.version, e.alias)
+        for e in sorted(mine, key=lambda e: e.audit_id)
+        if e.primitive == name or e.target == "demonstration"
+    ]
     assert ours == [
         ("primitive", "created", name, 0, ""),
         ("version", "created", name, 1, ""),

@@ -37,5 +37,6 @@ def test_stateless(case: schemathesis.Case) -> None:
 
 
 TestStateful = schema.as_state_machine().TestCase
-TestStateful.settings = settings(max_examples=15, stateful_step_count=8, deadline=None,
-                                 suppress_health_check=list(HealthCheck), derandomize=True)
+TestStateful.settings = settings(
+    max_examples=15, stateful_step_count=8, deadline=None, suppress_health_check=list(HealthCheck), derandomize=True
+)

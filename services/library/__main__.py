@@ -29,8 +29,9 @@ def serve(app: FastAPI, settings: LibrarySettings, service: base.Service) -> Non
     """Publish the app's events through ``service`` and serve HTTP until the service stops."""
     writer = app.state.writer
     writer.events = ZenohEvents(service.publisher(keys.library_events()))
-    server = uvicorn.Server(uvicorn.Config(app, host=settings.host, port=settings.port,
-                                           log_level="warning", access_log=False))
+    server = uvicorn.Server(
+        uvicorn.Config(app, host=settings.host, port=settings.port, log_level="warning", access_log=False)
+    )
 
     def watch() -> None:
         while not service.stopping.wait(1.0):
@@ -49,7 +50,9 @@ def serve(app: FastAPI, settings: LibrarySettings, service: base.Service) -> Non
 def main(argv: list[str] | None = None) -> int:
     config = base.parse_config("library", argv, add_arguments, __doc__)
     settings = from_config(config)
-    logging.basicConfig(level=config.log_level, format="%(asctime)s %(levelname)s %(name)s: %(message)s", stream=sys.stderr)
+    logging.basicConfig(
+        level=config.log_level, format="%(asctime)s %(levelname)s %(name)s: %(message)s", stream=sys.stderr
+    )
     logging.getLogger("alembic").setLevel(logging.WARNING)
     try:
         app = create_app(settings)

@@ -12,14 +12,20 @@ from fastapi.responses import JSONResponse
 from sqlalchemy import text
 
 from services.library import schemas
-from services.library.store import VersionBodyCache
 from services.library.auth import TokenVerifier, ensure_token
 from services.library.db import Database
 from services.library.events import EventSink, NoEvents
-from services.library.problems import PROBLEM_MEDIA_TYPE, Problem, install_problem_handlers, problem_response, problem_responses
+from services.library.problems import (
+    PROBLEM_MEDIA_TYPE,
+    Problem,
+    install_problem_handlers,
+    problem_response,
+    problem_responses,
+)
 from services.library.routes import router
 from services.library.routing import BodyLimitMiddleware
 from services.library.settings import LibrarySettings
+from services.library.store import VersionBodyCache
 from services.library.writer import WriteQueue
 
 log = logging.getLogger("graspcycle.library")
@@ -57,23 +63,36 @@ def create_app(settings: LibrarySettings, events: EventSink | None = None, db: D
     _add_health_routes(app)
     app.add_middleware(BodyLimitMiddleware, max_bytes=settings.max_body_bytes)
     if settings.cors_origins:
-        app.add_middleware(CORSMiddleware, allow_origins=list(settings.cors_origins),
-                           allow_methods=["GET", "POST", "PUT", "PATCH", "DELETE"],
-                           allow_headers=["Authorization", "Content-Type", "If-Match", "If-None-Match", "Idempotency-Key"],
-                           expose_headers=["ETag", "Location"])
+        app.add_middleware(
+            CORSMiddleware,
+            allow_origins=list(settings.cors_origins),
+            allow_methods=["GET", "POST", "PUT", "PATCH", "DELETE"],
+            allow_headers=["Authorization", "Content-Type", "If-Match", "If-None-Match", "Idempotency-Key"],
+            expose_headers=["ETag", "Location"],
+        )
     app.openapi = lambda: _openapi(app)  # type: ignore[method-assign]
     return app
 
 
 def _add_health_routes(app: FastAPI) -> None:
-    @app.get("/healthz", operation_id="health", response_model=schemas.Health, tags=["health"],
-             responses=problem_responses(500))
+    @app.get(
+        "/healthz",
+        operation_id="health",
+        response_model=schemas.Health,
+        tags=["health"],
+        responses=problem_responses(500),
+    )
     async def healthz() -> dict[str, str]:
         """The process is up (no auth)."""
         return {"status": "ok"}
 
-    @app.get("/readyz", operation_id="ready", response_model=schemas.Readiness, tags=["health"],
-             responses=problem_responses(500, 503))
+    @app.get(
+        "/readyz",
+        operation_id="ready",
+        response_model=schemas.Readiness,
+        tags=["health"],
+        responses=problem_responses(500, 503),
+    )
     def readyz(request: Request) -> Any:
         """The database answers and is migrated to this code's head (no auth)."""
         db: Database = request.app.state.db
@@ -82,9 +101,13 @@ def _add_health_routes(app: FastAPI) -> None:
                 session.execute(text("SELECT 1"))
             current, head = db.current_revision(), db.head_revision()
         except Exception as exc:  # noqa: BLE001 - any database failure means "not ready"
-            return problem_response(request, 503, "Service Unavailable", f"database unreachable: {type(exc).__name__}", kind="not-ready")
+            return problem_response(
+                request, 503, "Service Unavailable", f"database unreachable: {type(exc).__name__}", kind="not-ready"
+            )
         if current != head:
-            return problem_response(request, 503, "Service Unavailable", f"database at migration {current}, needs {head}", kind="not-ready")
+            return problem_response(
+                request, 503, "Service Unavailable", f"database at migration {current}, needs {head}", kind="not-ready"
+            )
         return JSONResponse({"status": "ready", "database": db.engine.dialect.name, "migration": current})
 
 
@@ -95,7 +118,9 @@ def _openapi(app: FastAPI) -> dict[str, Any]:
             ref_template="#/components/schemas/{model}"
         )
         for sub in Problem.model_json_schema(ref_template="#/components/schemas/{model}").get("$defs", {}):
-            schema["components"]["schemas"][sub] = Problem.model_json_schema(ref_template="#/components/schemas/{model}")["$defs"][sub]
+            schema["components"]["schemas"][sub] = Problem.model_json_schema(
+                ref_template="#/components/schemas/{model}"
+            )["$defs"][sub]
         schema["components"]["schemas"]["Problem"].pop("$defs", None)
         app.openapi_schema = schema
     return app.openapi_schema

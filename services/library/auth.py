@@ -150,15 +150,30 @@ def authenticate(request: HTTPConnection, scope: str) -> Principal:
     if principal is None:
         scheme, _, token = request.headers.get("authorization", "").partition(" ")
         if scheme.lower() != "bearer" or not token.strip():
-            raise ProblemError(401, "Unauthorized", "Send Authorization: Bearer <token>.",
-                               kind="unauthenticated", headers={"WWW-Authenticate": REALM})
+            raise ProblemError(
+                401,
+                "Unauthorized",
+                "Send Authorization: Bearer <token>.",
+                kind="unauthenticated",
+                headers={"WWW-Authenticate": REALM},
+            )
         state = request.app.state
         principal = state.verifier.verify(state.db.read, token.strip())
         if principal is None:
-            raise ProblemError(401, "Unauthorized", "The token is unknown, expired or revoked.", kind="unauthenticated",
-                               headers={"WWW-Authenticate": f'{REALM}, error="invalid_token"'})
+            raise ProblemError(
+                401,
+                "Unauthorized",
+                "The token is unknown, expired or revoked.",
+                kind="unauthenticated",
+                headers={"WWW-Authenticate": f'{REALM}, error="invalid_token"'},
+            )
         request.scope["gc.principal"] = principal
     if not principal.allows(scope):
-        raise ProblemError(403, "Forbidden", f"This needs a token with the {scope!r} scope.", kind="insufficient-scope",
-                           headers={"WWW-Authenticate": f'{REALM}, error="insufficient_scope", scope="{scope}"'})
+        raise ProblemError(
+            403,
+            "Forbidden",
+            f"This needs a token with the {scope!r} scope.",
+            kind="insufficient-scope",
+            headers={"WWW-Authenticate": f'{REALM}, error="insufficient_scope", scope="{scope}"'},
+        )
     return principal

@@ -24,7 +24,9 @@ token_app = typer.Typer(help="Create, list and revoke library API tokens.", no_a
 app.add_typer(token_app, name="token")
 
 DataDir = Annotated[Path, typer.Option("--data-dir", envvar="GC_DATA_DIR", help="data folder")]
-DatabaseUrl = Annotated[str | None, typer.Option("--database-url", envvar="GC_LIBRARY_DATABASE_URL", help="SQLAlchemy URL")]
+DatabaseUrl = Annotated[
+    str | None, typer.Option("--database-url", envvar="GC_LIBRARY_DATABASE_URL", help="SQLAlchemy URL")
+]
 
 
 def _database(data_dir: Path, database_url: str | None, *, migrated: bool = True) -> Database:
@@ -49,12 +51,15 @@ def migrate(data_dir: DataDir = Path("data"), database_url: DatabaseUrl = None) 
 @token_app.command("create")
 def token_create(
     name: Annotated[str, typer.Argument(help="unique token name, shown as the actor in the audit log")],
-    scope: Annotated[list[str], typer.Option("--scope", "-s", help=f"one of {', '.join(SCOPES)} (repeatable)")] = ["read"],  # noqa: B006
+    scope: Annotated[
+        list[str] | None, typer.Option("--scope", "-s", help=f"one of {', '.join(SCOPES)} (repeatable; default read)")
+    ] = None,
     expires_in_days: Annotated[float | None, typer.Option(help="expiry, in days from now")] = None,
     data_dir: DataDir = Path("data"),
     database_url: DatabaseUrl = None,
 ) -> None:
     """Create a token and print it once (only its hash is stored)."""
+    scope = scope or ["read"]
     try:
         highest_scope(scope)
     except ValueError as exc:

@@ -33,10 +33,19 @@ class LibraryError(RuntimeError):
 
 
 class LibraryClient:
-    def __init__(self, base_url: str | None = None, token: str | None = None, *, http: httpx.Client | None = None,
-                 timeout_s: float = 10.0, retries: int = 5) -> None:
+    def __init__(
+        self,
+        base_url: str | None = None,
+        token: str | None = None,
+        *,
+        http: httpx.Client | None = None,
+        timeout_s: float = 10.0,
+        retries: int = 5,
+    ) -> None:
         token = token or os.environ.get("GC_LIBRARY_TOKEN", "")
-        self.http = http or httpx.Client(base_url=base_url or os.environ.get("GC_LIBRARY_URL", DEFAULT_URL), timeout=timeout_s)
+        self.http = http or httpx.Client(
+            base_url=base_url or os.environ.get("GC_LIBRARY_URL", DEFAULT_URL), timeout=timeout_s
+        )
         if token:
             self.http.headers["Authorization"] = f"Bearer {token}"
         self.retries = retries
@@ -53,8 +62,9 @@ class LibraryClient:
         self.close()
 
     # -- transport -------------------------------------------------------------------
-    def _request(self, method: str, path: str, *, ok: Sequence[int] = (200,), idempotent: bool = False,
-                 **kwargs: Any) -> httpx.Response:
+    def _request(
+        self, method: str, path: str, *, ok: Sequence[int] = (200,), idempotent: bool = False, **kwargs: Any
+    ) -> httpx.Response:
         """Send, retrying transport errors and 409-in-flight when the request is safe to repeat."""
         attempts = self.retries + 1 if idempotent or method == "GET" else 1
         for attempt in range(attempts):
@@ -76,15 +86,44 @@ class LibraryClient:
         raise AssertionError("unreachable")
 
     # -- primitives ------------------------------------------------------------------
-    def create_primitive(self, name: str, grasp_type: str, fingers: Sequence[int], volar: bool, hand_model: str,
-                         description: str = "", tags: Sequence[str] = ()) -> dict[str, Any]:
-        body = {"name": name, "grasp_type": grasp_type, "fingers": list(fingers), "volar": volar,
-                "hand_model": hand_model, "description": description, "tags": list(tags)}
-        return self._request("POST", "/v1/primitives", ok=(201,), json=body, idempotent=True,
-                             headers={"Idempotency-Key": str(uuid.uuid4())}).json()
+    def create_primitive(
+        self,
+        name: str,
+        grasp_type: str,
+        fingers: Sequence[int],
+        volar: bool,
+        hand_model: str,
+        description: str = "",
+        tags: Sequence[str] = (),
+    ) -> dict[str, Any]:
+        body = {
+            "name": name,
+            "grasp_type": grasp_type,
+            "fingers": list(fingers),
+            "volar": volar,
+            "hand_model": hand_model,
+            "description": description,
+            "tags": list(tags),
+        }
+        return self._request(
+            "POST",
+            "/v1/primitives",
+            ok=(201,),
+            json=body,
+            idempotent=True,
+            headers={"Idempotency-Key": str(uuid.uuid4())},
+        ).json()
 
-    def ensure_primitive(self, name: str, grasp_type: str, fingers: Sequence[int], volar: bool, hand_model: str,
-                         description: str = "", tags: Sequence[str] = ()) -> dict[str, Any]:
+    def ensure_primitive(
+        self,
+        name: str,
+        grasp_type: str,
+        fingers: Sequence[int],
+        volar: bool,
+        hand_model: str,
+        description: str = "",
+        tags: Sequence[str] = (),
+    ) -> dict[str, Any]:
         """The primitive ``name``, created if it does not exist yet."""
         try:
             return self.create_primitive(name, grasp_type, fingers, volar, hand_model, description, tags)
@@ -96,8 +135,15 @@ class LibraryClient:
     def get_primitive(self, name: str) -> dict[str, Any]:
         return self._request("GET", f"/v1/primitives/{name}").json()
 
-    def list_primitives(self, *, grasp_type: str | None = None, fingers: Sequence[int] = (), volar: bool | None = None,
-                        tags: Sequence[str] = (), page_size: int = 100) -> Iterator[dict[str, Any]]:
+    def list_primitives(
+        self,
+        *,
+        grasp_type: str | None = None,
+        fingers: Sequence[int] = (),
+        volar: bool | None = None,
+        tags: Sequence[str] = (),
+        page_size: int = 100,
+    ) -> Iterator[dict[str, Any]]:
         """Every matching primitive, following the pagination cursors."""
         params: dict[str, Any] = {"limit": page_size, "fingers": list(fingers), "tag": list(tags)}
         if grasp_type is not None:
@@ -116,24 +162,48 @@ class LibraryClient:
         for attempt in range(2):
             etag = self._request("GET", f"/v1/primitives/{name}").headers["etag"]
             try:
-                return self._request("PATCH", f"/v1/primitives/{name}", content=_json_bytes(patch),
-                                     headers={"If-Match": etag, "Content-Type": MERGE_PATCH}).json()
+                return self._request(
+                    "PATCH",
+                    f"/v1/primitives/{name}",
+                    content=_json_bytes(patch),
+                    headers={"If-Match": etag, "Content-Type": MERGE_PATCH},
+                ).json()
             except LibraryError as exc:
                 if exc.status != 412 or attempt:
                     raise
         raise AssertionError("unreachable")
 
     # -- versions --------------------------------------------------------------------
-    def create_version(self, name: str, payload: dict[str, Any], producer: str, *, metrics: dict[str, Any] | None = None,
-                       parent: int | None = None, status: str = "candidate", demonstrations: Sequence[int] = (),
-                       idempotency_key: str | None = None) -> dict[str, Any]:
+    def create_version(
+        self,
+        name: str,
+        payload: dict[str, Any],
+        producer: str,
+        *,
+        metrics: dict[str, Any] | None = None,
+        parent: int | None = None,
+        status: str = "candidate",
+        demonstrations: Sequence[int] = (),
+        idempotency_key: str | None = None,
+    ) -> dict[str, Any]:
         """Store a version (201) or get the existing one with the same content (200)."""
-        body: dict[str, Any] = {"payload": payload, "producer": producer, "status": status,
-                                "metrics": metrics or {}, "demonstrations": list(demonstrations)}
+        body: dict[str, Any] = {
+            "payload": payload,
+            "producer": producer,
+            "status": status,
+            "metrics": metrics or {},
+            "demonstrations": list(demonstrations),
+        }
         if parent is not None:
             body["parent"] = parent
-        return self._request("POST", f"/v1/primitives/{name}/versions", ok=(200, 201), json=body, idempotent=True,
-                             headers={"Idempotency-Key": idempotency_key or str(uuid.uuid4())}).json()
+        return self._request(
+            "POST",
+            f"/v1/primitives/{name}/versions",
+            ok=(200, 201),
+            json=body,
+            idempotent=True,
+            headers={"Idempotency-Key": idempotency_key or str(uuid.uuid4())},
+        ).json()
 
     def get_version(self, name: str, ref: str | int = "latest") -> dict[str, Any]:
         """Version ``ref`` (number or alias) with its payload; cached, revalidated by ETag."""
@@ -170,21 +240,47 @@ class LibraryClient:
                     raise
                 headers = {}
             try:
-                return self._request("PUT", f"/v1/primitives/{name}/aliases/{alias}", ok=(200, 201),
-                                     json={"version": version}, headers=headers).json()
+                return self._request(
+                    "PUT",
+                    f"/v1/primitives/{name}/aliases/{alias}",
+                    ok=(200, 201),
+                    json={"version": version},
+                    headers=headers,
+                ).json()
             except LibraryError as exc:
                 if exc.status != 412 or attempt:
                     raise
         raise AssertionError("unreachable")
 
     # -- demonstrations and the change feed ------------------------------------------
-    def create_demonstration(self, source: str, object_id: str, modality: str, *, robot: str = "armar3b",
-                             data: Any = None, data_uri: str | None = None,
-                             content_sha256: str | None = None) -> dict[str, Any]:
-        body = {"source": source, "robot": robot, "object_id": object_id, "modality": modality, "data": data,
-                "data_uri": data_uri, "content_sha256": content_sha256}
-        return self._request("POST", "/v1/demonstrations", ok=(200, 201), json=body, idempotent=True,
-                             headers={"Idempotency-Key": str(uuid.uuid4())}).json()
+    def create_demonstration(
+        self,
+        source: str,
+        object_id: str,
+        modality: str,
+        *,
+        robot: str = "armar3b",
+        data: Any = None,
+        data_uri: str | None = None,
+        content_sha256: str | None = None,
+    ) -> dict[str, Any]:
+        body = {
+            "source": source,
+            "robot": robot,
+            "object_id": object_id,
+            "modality": modality,
+            "data": data,
+            "data_uri": data_uri,
+            "content_sha256": content_sha256,
+        }
+        return self._request(
+            "POST",
+            "/v1/demonstrations",
+            ok=(200, 201),
+            json=body,
+            idempotent=True,
+            headers={"Idempotency-Key": str(uuid.uuid4())},
+        ).json()
 
     def events(self, after: int = 0, limit: int = 200) -> tuple[list[dict[str, Any]], int]:
         """Audit entries with id > ``after`` (oldest first) and the id to pass next time."""

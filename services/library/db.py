@@ -74,9 +74,7 @@ class Database:
         self.engine = make_engine(url, pool_size)
         self.is_postgres = self.engine.dialect.name == "postgresql"
         self._reader = sessionmaker(self.engine, expire_on_commit=False)
-        self._writer = sessionmaker(
-            self.engine.execution_options(gc_write=True), expire_on_commit=False
-        )
+        self._writer = sessionmaker(self.engine.execution_options(gc_write=True), expire_on_commit=False)
 
     @contextlib.contextmanager
     def read(self) -> Iterator[Session]:

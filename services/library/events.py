@@ -31,8 +31,13 @@ def library_event(entry: dict[str, Any]) -> LibraryEvent | None:
     alias = entry["target"].rpartition("/aliases/")[2] if target == "alias" else ""
     digest = entry.get("after_sha256") if target in ("version", "alias") else None
     return LibraryEvent(
-        action=action, target=target, primitive=entry.get("primitive") or "", version=entry.get("version") or 0,
-        alias=alias, audit_id=entry["id"], etag=f'"{digest}"' if digest else "",
+        action=action,
+        target=target,
+        primitive=entry.get("primitive") or "",
+        version=entry.get("version") or 0,
+        alias=alias,
+        audit_id=entry["id"],
+        etag=f'"{digest}"' if digest else "",
     )
 
 

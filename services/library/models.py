@@ -89,9 +89,7 @@ class Primitive(Base):
 class PrimitiveTag(Base):
     __tablename__ = "primitive_tag"
 
-    primitive_id: Mapped[int] = mapped_column(
-        ForeignKey("primitive.id", ondelete="CASCADE"), primary_key=True
-    )
+    primitive_id: Mapped[int] = mapped_column(ForeignKey("primitive.id", ondelete="CASCADE"), primary_key=True)
     tag: Mapped[str] = mapped_column(String(64), primary_key=True)
     primitive: Mapped[Primitive] = relationship(back_populates="tags")
 
@@ -142,9 +140,7 @@ class Demonstration(Base):
 class VersionDemonstration(Base):
     __tablename__ = "version_demonstration"
 
-    version_id: Mapped[int] = mapped_column(
-        ForeignKey("primitive_version.id", ondelete="CASCADE"), primary_key=True
-    )
+    version_id: Mapped[int] = mapped_column(ForeignKey("primitive_version.id", ondelete="CASCADE"), primary_key=True)
     demonstration_id: Mapped[int] = mapped_column(ForeignKey("demonstration.id"), primary_key=True)
 
     __table_args__ = (Index("ix_version_demonstration_demo", "demonstration_id"),)

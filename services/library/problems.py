@@ -103,7 +103,8 @@ def _clean_errors(raw: list[Any]) -> list[dict[str, Any]]:
     return [
         {
             "loc": [p if isinstance(p, int) else str(p) for p in e.get("loc", ())],
-            "msg": str(e.get("msg", "")) + (f": {e['ctx']['error']}" if isinstance(e.get("ctx"), dict) and "error" in e["ctx"] else ""),
+            "msg": str(e.get("msg", ""))
+            + (f": {e['ctx']['error']}" if isinstance(e.get("ctx"), dict) and "error" in e["ctx"] else ""),
             "type": str(e.get("type", "")),
         }
         for e in raw
@@ -114,8 +115,13 @@ def install_problem_handlers(app: FastAPI) -> None:
     @app.exception_handler(ProblemError)
     async def _problem(request: Request, exc: ProblemError) -> JSONResponse:
         return problem_response(
-            request, exc.status, exc.title, exc.detail,
-            kind=exc.kind, headers=exc.headers, errors=exc.errors,
+            request,
+            exc.status,
+            exc.title,
+            exc.detail,
+            kind=exc.kind,
+            headers=exc.headers,
+            errors=exc.errors,
         )
 
     @app.exception_handler(StarletteHTTPException)
@@ -131,8 +137,12 @@ def install_problem_handlers(app: FastAPI) -> None:
     @app.exception_handler(RequestValidationError)
     async def _validation(request: Request, exc: RequestValidationError) -> JSONResponse:
         return problem_response(
-            request, 422, title_for(422), "The request does not match the API schema.",
-            kind="validation", errors=_clean_errors(list(exc.errors())),
+            request,
+            422,
+            title_for(422),
+            "The request does not match the API schema.",
+            kind="validation",
+            errors=_clean_errors(list(exc.errors())),
         )
 
     @app.exception_handler(Exception)

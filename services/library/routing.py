@@ -71,8 +71,11 @@ class LibraryRoute(APIRoute):
                 media = request.headers.get("content-type", "").split(";")[0].strip().lower()
                 if media != expected and (media or await request.body()):
                     return problem_response(
-                        request, 415, "Unsupported Media Type",
-                        f"Send the body as {expected}.", kind="media-type",
+                        request,
+                        415,
+                        "Unsupported Media Type",
+                        f"Send the body as {expected}.",
+                        kind="media-type",
                         headers={"Accept-Patch" if expected == MERGE_PATCH else "Accept": expected},
                     )
             strict = StrictJSONRequest(request.scope, request.receive)
@@ -127,7 +130,10 @@ class BodyLimitMiddleware:
     async def _too_large(self, scope: Scope, receive: Receive, send: Send) -> None:
         request = Request(scope, receive)
         response = problem_response(
-            request, 413, "Content Too Large",
-            f"Request bodies are limited to {self.max_bytes} bytes.", kind="too-large",
+            request,
+            413,
+            "Content Too Large",
+            f"Request bodies are limited to {self.max_bytes} bytes.",
+            kind="too-large",
         )
         await response(scope, receive, send)

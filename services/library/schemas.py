@@ -11,7 +11,14 @@ import datetime as dt
 import math
 from typing import Annotated, Any, Literal
 
-from pydantic import AfterValidator, BaseModel, ConfigDict, Field, JsonValue, StringConstraints
+from pydantic import (
+    AfterValidator,
+    BaseModel,
+    ConfigDict,
+    Field,
+    JsonValue,
+    StringConstraints,
+)
 
 MAX_JSON_DEPTH = 32
 MAX_ARRAY_LENGTH = 10_000
@@ -22,9 +29,18 @@ MAX_PAGE_SIZE = 200
 DEFAULT_PAGE_SIZE = 50
 
 GRASP_TYPES = (
-    "spherical_power", "circular_power", "heavy_power_wrap", "medium_precision_wrap",
-    "adducted_wrap", "prismatic_wrap", "spherical_precision", "circular_disk",
-    "thumb_4_finger", "thumb_3_finger", "tripod", "pinch",
+    "spherical_power",
+    "circular_power",
+    "heavy_power_wrap",
+    "medium_precision_wrap",
+    "adducted_wrap",
+    "prismatic_wrap",
+    "spherical_precision",
+    "circular_disk",
+    "thumb_4_finger",
+    "thumb_3_finger",
+    "tripod",
+    "pinch",
 )
 """The twelve canonical grasp types of thesis Table 8.2 (HELPERS conventions)."""
 
@@ -204,7 +220,9 @@ class DemonstrationCreate(StrictModel):
     object_id: Label
     modality: Literal["markerless_stereo", "mocap", "simulation"]
     data: OptionalJson = None
-    data_uri: Annotated[str, StringConstraints(max_length=2048, pattern=r"^[a-z][a-z0-9+.-]*:[^\x00\s]+$")] | None = None
+    data_uri: Annotated[str, StringConstraints(max_length=2048, pattern=r"^[a-z][a-z0-9+.-]*:[^\x00\s]+$")] | None = (
+        None
+    )
     content_sha256: Annotated[str, StringConstraints(pattern=SHA256_PATTERN)] | None = Field(
         default=None, description="Required with data_uri; computed (and checked if given) for inline data"
     )

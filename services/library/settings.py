@@ -46,17 +46,33 @@ def _list(text: str) -> tuple[str, ...]:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--database-url", default=_env("DATABASE_URL"),
-                        help="SQLAlchemy URL, e.g. postgresql+psycopg://user@host/db (default: SQLite library.db "
-                             "in the data folder) [GC_LIBRARY_DATABASE_URL]")
+    parser.add_argument(
+        "--database-url",
+        default=_env("DATABASE_URL"),
+        help="SQLAlchemy URL, e.g. postgresql+psycopg://user@host/db (default: SQLite library.db "
+        "in the data folder) [GC_LIBRARY_DATABASE_URL]",
+    )
     parser.add_argument("--host", default=_env("HOST", "127.0.0.1"), help="bind address [GC_LIBRARY_HOST]")
-    parser.add_argument("--port", type=int, default=int(_env("PORT", str(DEFAULT_PORT))), help="TCP port [GC_LIBRARY_PORT]")
-    parser.add_argument("--migrate", action="store_true", default=_env("AUTO_MIGRATE", "0").lower() in {"1", "true", "yes"},
-                        help="apply pending migrations at start [GC_LIBRARY_AUTO_MIGRATE=1]")
-    parser.add_argument("--cors-origin", default=_env("CORS_ORIGINS"),
-                        help="origins allowed by CORS, comma separated (default: no CORS) [GC_LIBRARY_CORS_ORIGINS]")
-    parser.add_argument("--max-body-bytes", type=int, default=int(_env("MAX_BODY_BYTES", str(1 << 20))),
-                        help="request body cap [GC_LIBRARY_MAX_BODY_BYTES]")
+    parser.add_argument(
+        "--port", type=int, default=int(_env("PORT", str(DEFAULT_PORT))), help="TCP port [GC_LIBRARY_PORT]"
+    )
+    parser.add_argument(
+        "--migrate",
+        action="store_true",
+        default=_env("AUTO_MIGRATE", "0").lower() in {"1", "true", "yes"},
+        help="apply pending migrations at start [GC_LIBRARY_AUTO_MIGRATE=1]",
+    )
+    parser.add_argument(
+        "--cors-origin",
+        default=_env("CORS_ORIGINS"),
+        help="origins allowed by CORS, comma separated (default: no CORS) [GC_LIBRARY_CORS_ORIGINS]",
+    )
+    parser.add_argument(
+        "--max-body-bytes",
+        type=int,
+        default=int(_env("MAX_BODY_BYTES", str(1 << 20))),
+        help="request body cap [GC_LIBRARY_MAX_BODY_BYTES]",
+    )
 
 
 def from_config(config: ServiceConfig) -> LibrarySettings:

@@ -39,9 +39,7 @@ LATEST = "latest"
 # -- hashing and cursors ---------------------------------------------------------------
 def canonical_json(value: Any) -> bytes:
     """Sorted keys, no whitespace, UTF-8, finite numbers only: the bytes that get hashed."""
-    return json.dumps(
-        value, sort_keys=True, separators=(",", ":"), ensure_ascii=False, allow_nan=False
-    ).encode()
+    return json.dumps(value, sort_keys=True, separators=(",", ":"), ensure_ascii=False, allow_nan=False).encode()
 
 
 def content_sha256(value: Any) -> str:
@@ -62,7 +60,9 @@ def decode_cursor(cursor: str | None) -> int:
             raise ValueError(text)
         return int(value)
     except (ValueError, binascii.Error, UnicodeDecodeError):
-        raise ProblemError(422, "Unprocessable Content", "`cursor` is not one this API gave out.", kind="bad-cursor") from None
+        raise ProblemError(
+            422, "Unprocessable Content", "`cursor` is not one this API gave out.", kind="bad-cursor"
+        ) from None
 
 
 def fingers_mask(fingers: list[int]) -> int:
@@ -90,23 +90,43 @@ def require_match(if_match: str | None, current: str, what: str) -> None:
     """RFC 9110 If-Match with strong comparison: 428 without the header, 412 when stale."""
     if if_match is None:
         raise ProblemError(
-            428, "Precondition Required",
-            f"Send If-Match with the ETag of the {what} you read.", kind="if-match-required",
+            428,
+            "Precondition Required",
+            f"Send If-Match with the ETag of the {what} you read.",
+            kind="if-match-required",
         )
     tags = [t.strip() for t in if_match.split(",")]
     if "*" not in tags and current not in tags:
         raise ProblemError(
-            412, "Precondition Failed",
+            412,
+            "Precondition Failed",
             f"The {what} changed since you read it (its ETag is now {current}).",
-            kind="stale", headers={"ETag": current},
+            kind="stale",
+            headers={"ETag": current},
         )
 
 
-def _audit(session: Session, actor: str, action: str, target: str, primitive: str | None = None,
-           version: int | None = None, before: str | None = None, after: str | None = None) -> dict[str, Any]:
+def _audit(
+    session: Session,
+    actor: str,
+    action: str,
+    target: str,
+    primitive: str | None = None,
+    version: int | None = None,
+    before: str | None = None,
+    after: str | None = None,
+) -> dict[str, Any]:
     """Append an audit entry; returns it as ``audit_out`` gives it (for the event published after commit)."""
-    values = {"at": utc_now(), "actor": actor, "action": action, "target": target, "primitive": primitive,
-              "version": version, "before_sha256": before, "after_sha256": after}
+    values = {
+        "at": utc_now(),
+        "actor": actor,
+        "action": action,
+        "target": target,
+        "primitive": primitive,
+        "version": version,
+        "before_sha256": before,
+        "after_sha256": after,
+    }
     entry_id = session.connection().execute(_INSERT_AUDIT, values).scalar_one()
     return {"id": entry_id} | values
 
@@ -114,26 +134,39 @@ def _audit(session: Session, actor: str, action: str, target: str, primitive: st
 # -- primitives ------------------------------------------------------------------------
 def _metadata(p: Primitive) -> dict[str, Any]:
     return {
-        "name": p.name, "grasp_type": p.grasp_type, "fingers": fingers_list(p.fingers_mask),
-        "volar": p.volar, "hand_model": p.hand_model, "description": p.description,
-        "tags": sorted(t.tag for t in p.tags), "deleted": p.deleted_at is not None,
+        "name": p.name,
+        "grasp_type": p.grasp_type,
+        "fingers": fingers_list(p.fingers_mask),
+        "volar": p.volar,
+        "hand_model": p.hand_model,
+        "description": p.description,
+        "tags": sorted(t.tag for t in p.tags),
+        "deleted": p.deleted_at is not None,
     }
 
 
 def primitive_out(p: Primitive) -> dict[str, Any]:
     return {
-        "name": p.name, "grasp_type": p.grasp_type, "fingers": fingers_list(p.fingers_mask),
-        "volar": p.volar, "hand_model": p.hand_model, "description": p.description,
-        "tags": [t.tag for t in p.tags], "row_version": p.row_version,
+        "name": p.name,
+        "grasp_type": p.grasp_type,
+        "fingers": fingers_list(p.fingers_mask),
+        "volar": p.volar,
+        "hand_model": p.hand_model,
+        "description": p.description,
+        "tags": [t.tag for t in p.tags],
+        "row_version": p.row_version,
         "latest_version": p.latest_version or None,
         "aliases": {a.name: a.version_number for a in p.aliases},
-        "created_at": p.created_at, "updated_at": p.updated_at,
+        "created_at": p.created_at,
+        "updated_at": p.updated_at,
     }
 
 
 def _load_primitive(session: Session, name: str, *, lock: bool = False) -> Primitive:
-    query = select(Primitive).where(Primitive.name == name).options(
-        selectinload(Primitive.tags), selectinload(Primitive.aliases)
+    query = (
+        select(Primitive)
+        .where(Primitive.name == name)
+        .options(selectinload(Primitive.tags), selectinload(Primitive.aliases))
     )
     p = session.scalar((query.with_for_update() if lock else query).execution_options(populate_existing=True))
     if p is None:
@@ -147,25 +180,43 @@ def get_primitive(session: Session, name: str) -> Primitive:
     return _load_primitive(session, name)
 
 
-def create_primitive(session: Session, actor: str, body: schemas.PrimitiveCreate) -> tuple[Primitive, list[dict[str, Any]]]:
+def create_primitive(
+    session: Session, actor: str, body: schemas.PrimitiveCreate
+) -> tuple[Primitive, list[dict[str, Any]]]:
     if session.scalar(select(Primitive.id).where(Primitive.name == body.name)) is not None:
         raise ProblemError(409, "Conflict", f"A primitive named {body.name!r} exists (or existed).", kind="name-taken")
     now = utc_now()
     p = Primitive(
-        name=body.name, grasp_type=body.grasp_type, fingers_mask=fingers_mask(body.fingers),
-        volar=body.volar, hand_model=body.hand_model, description=body.description,
-        tags=[PrimitiveTag(tag=t) for t in sorted(set(body.tags))], aliases=[],
-        row_version=1, latest_version=0, created_at=now, updated_at=now,
+        name=body.name,
+        grasp_type=body.grasp_type,
+        fingers_mask=fingers_mask(body.fingers),
+        volar=body.volar,
+        hand_model=body.hand_model,
+        description=body.description,
+        tags=[PrimitiveTag(tag=t) for t in sorted(set(body.tags))],
+        aliases=[],
+        row_version=1,
+        latest_version=0,
+        created_at=now,
+        updated_at=now,
     )
     session.add(p)
     session.flush()
-    entry = _audit(session, actor, "primitive.created", f"primitive:{p.name}", p.name, after=content_sha256(_metadata(p)))
+    entry = _audit(
+        session, actor, "primitive.created", f"primitive:{p.name}", p.name, after=content_sha256(_metadata(p))
+    )
     return p, [entry]
 
 
 def list_primitives(
-    session: Session, *, grasp_type: str | None, fingers: list[int], volar: bool | None,
-    tags: list[str], limit: int, cursor: str | None,
+    session: Session,
+    *,
+    grasp_type: str | None,
+    fingers: list[int],
+    volar: bool | None,
+    tags: list[str],
+    limit: int,
+    cursor: str | None,
 ) -> tuple[list[Primitive], str | None]:
     query = select(Primitive).where(Primitive.deleted_at.is_(None), Primitive.id > decode_cursor(cursor))
     if grasp_type is not None:
@@ -181,8 +232,10 @@ def list_primitives(
             .where(PrimitiveTag.primitive_id == Primitive.id, PrimitiveTag.tag == tag)
             .exists()
         )
-    query = query.order_by(Primitive.id).limit(limit + 1).options(
-        selectinload(Primitive.tags), selectinload(Primitive.aliases)
+    query = (
+        query.order_by(Primitive.id)
+        .limit(limit + 1)
+        .options(selectinload(Primitive.tags), selectinload(Primitive.aliases))
     )
     rows = list(session.scalars(query))
     more = len(rows) > limit
@@ -190,7 +243,9 @@ def list_primitives(
     return rows, encode_cursor(rows[-1].id) if more else None
 
 
-def patch_primitive(session: Session, actor: str, name: str, if_match: str | None, patch: dict[str, Any]) -> tuple[Primitive, list[dict[str, Any]]]:
+def patch_primitive(
+    session: Session, actor: str, name: str, if_match: str | None, patch: dict[str, Any]
+) -> tuple[Primitive, list[dict[str, Any]]]:
     p = _load_primitive(session, name, lock=True)
     require_match(if_match, primitive_etag(p), "primitive")
     before = content_sha256(_metadata(p))
@@ -200,7 +255,8 @@ def patch_primitive(session: Session, actor: str, name: str, if_match: str | Non
         result = schemas.PrimitivePatch.model_validate(merged)
     except ValueError as exc:  # pydantic.ValidationError is a ValueError
         raise ProblemError(
-            422, "Unprocessable Content",
+            422,
+            "Unprocessable Content",
             "The merge patch may change `description` and `tags` only, to valid values: " + str(exc).splitlines()[0],
             kind="bad-patch",
         ) from None
@@ -248,9 +304,15 @@ def _touch(p: Primitive) -> None:
 # -- versions --------------------------------------------------------------------------
 def version_out(v: PrimitiveVersion, primitive: str, *, with_payload: bool) -> dict[str, Any]:
     out = {
-        "primitive": primitive, "number": v.number, "content_sha256": v.content_sha256,
-        "parent": v.parent_number, "producer": v.producer, "status": v.status, "metrics": v.metrics,
-        "demonstrations": [d.id for d in v.demonstrations], "created_at": v.created_at,
+        "primitive": primitive,
+        "number": v.number,
+        "content_sha256": v.content_sha256,
+        "parent": v.parent_number,
+        "producer": v.producer,
+        "status": v.status,
+        "metrics": v.metrics,
+        "demonstrations": [d.id for d in v.demonstrations],
+        "created_at": v.created_at,
         "created_by": v.created_by,
     }
     if with_payload:
@@ -262,18 +324,31 @@ def version_out(v: PrimitiveVersion, primitive: str, *, with_payload: bool) -> d
 # each once, and no ORM unit of work runs per request.
 _P, _V, _A = Primitive.__table__, PrimitiveVersion.__table__, Alias.__table__
 _SELECT_PARENT = (
-    select(_P.c.id, _P.c.grasp_type, _P.c.fingers_mask, _P.c.volar, _P.c.hand_model, _P.c.latest_version, _P.c.deleted_at)
-    .where(_P.c.name == bindparam("b_name")).with_for_update()
+    select(
+        _P.c.id, _P.c.grasp_type, _P.c.fingers_mask, _P.c.volar, _P.c.hand_model, _P.c.latest_version, _P.c.deleted_at
+    )
+    .where(_P.c.name == bindparam("b_name"))
+    .with_for_update()
 )
-_SELECT_SAME_CONTENT = select(_V.c.id).where(_V.c.primitive_id == bindparam("b_pid"), _V.c.content_sha256 == bindparam("b_sha"))
+_SELECT_SAME_CONTENT = select(_V.c.id).where(
+    _V.c.primitive_id == bindparam("b_pid"), _V.c.content_sha256 == bindparam("b_sha")
+)
 _INSERT_VERSION = _V.insert().returning(_V.c.id)
 _INSERT_VERSION_DEMOS = VersionDemonstration.__table__.insert()
-_BUMP_PARENT = _P.update().where(_P.c.id == bindparam("b_pid")).values(
-    latest_version=bindparam("b_number"), row_version=_P.c.row_version + 1, updated_at=bindparam("b_now"))
-_SELECT_ALIAS = select(_A.c.id, _A.c.version_number).where(_A.c.primitive_id == bindparam("b_pid"), _A.c.name == bindparam("b_alias"))
+_BUMP_PARENT = (
+    _P.update()
+    .where(_P.c.id == bindparam("b_pid"))
+    .values(latest_version=bindparam("b_number"), row_version=_P.c.row_version + 1, updated_at=bindparam("b_now"))
+)
+_SELECT_ALIAS = select(_A.c.id, _A.c.version_number).where(
+    _A.c.primitive_id == bindparam("b_pid"), _A.c.name == bindparam("b_alias")
+)
 _INSERT_ALIAS = _A.insert().returning(_A.c.id)
-_MOVE_ALIAS = _A.update().where(_A.c.id == bindparam("b_id")).values(
-    version_number=bindparam("b_number"), row_version=_A.c.row_version + 1, updated_at=bindparam("b_now"))
+_MOVE_ALIAS = (
+    _A.update()
+    .where(_A.c.id == bindparam("b_id"))
+    .values(version_number=bindparam("b_number"), row_version=_A.c.row_version + 1, updated_at=bindparam("b_now"))
+)
 _INSERT_ALIAS_CHANGE = AliasChange.__table__.insert()
 _INSERT_AUDIT = AuditEntry.__table__.insert().returning(AuditEntry.__table__.c.id)
 
@@ -295,15 +370,21 @@ def create_version(
         raise ProblemError(410, "Gone", f"Primitive {name!r} was deleted.", kind="primitive-deleted")
     payload = body.payload
     mismatched = [
-        field for field, theirs, ours in (
-            ("grasp_type", payload.grasp_type, row.grasp_type), ("fingers", fingers_mask(payload.fingers), row.fingers_mask),
-            ("volar", payload.volar, row.volar), ("hand_model", payload.hand_model, row.hand_model),
-        ) if theirs != ours
+        field
+        for field, theirs, ours in (
+            ("grasp_type", payload.grasp_type, row.grasp_type),
+            ("fingers", fingers_mask(payload.fingers), row.fingers_mask),
+            ("volar", payload.volar, row.volar),
+            ("hand_model", payload.hand_model, row.hand_model),
+        )
+        if theirs != ours
     ]
     if mismatched:
         raise ProblemError(
-            422, "Unprocessable Content",
-            f"payload {', '.join(mismatched)} differ from primitive {name!r}.", kind="payload-mismatch",
+            422,
+            "Unprocessable Content",
+            f"payload {', '.join(mismatched)} differ from primitive {name!r}.",
+            kind="payload-mismatch",
         )
     document = payload.model_dump(mode="json", exclude_unset=True)
     digest = content_sha256(document)
@@ -312,33 +393,80 @@ def create_version(
         return version_out(load_version(session, existing), name, with_payload=True), False, []
     parent = body.parent if body.parent is not None else (row.latest_version or None)
     if parent is not None and parent > row.latest_version:
-        raise ProblemError(422, "Unprocessable Content", f"parent version {parent} does not exist.", kind="no-such-parent")
+        raise ProblemError(
+            422, "Unprocessable Content", f"parent version {parent} does not exist.", kind="no-such-parent"
+        )
     demo_ids = [d.id for d in _load_demonstrations(session, body.demonstrations)]
     number, now = row.latest_version + 1, utc_now()
-    version_id = conn.execute(_INSERT_VERSION, {
-        "primitive_id": row.id, "number": number, "payload": document, "content_sha256": digest, "parent_number": parent,
-        "producer": body.producer, "metrics": body.metrics, "status": body.status, "created_by": actor, "created_at": now,
-    }).scalar_one()
+    version_id = conn.execute(
+        _INSERT_VERSION,
+        {
+            "primitive_id": row.id,
+            "number": number,
+            "payload": document,
+            "content_sha256": digest,
+            "parent_number": parent,
+            "producer": body.producer,
+            "metrics": body.metrics,
+            "status": body.status,
+            "created_by": actor,
+            "created_at": now,
+        },
+    ).scalar_one()
     if demo_ids:
         conn.execute(_INSERT_VERSION_DEMOS, [{"version_id": version_id, "demonstration_id": d} for d in demo_ids])
     conn.execute(_BUMP_PARENT, {"b_pid": row.id, "b_number": number, "b_now": now})
     alias = conn.execute(_SELECT_ALIAS, {"b_pid": row.id, "b_alias": LATEST}).one_or_none()
     if alias is None:
-        alias_id, previous = conn.execute(_INSERT_ALIAS, {
-            "primitive_id": row.id, "name": LATEST, "version_number": number, "row_version": 1, "updated_at": now,
-        }).scalar_one(), None
+        alias_id, previous = (
+            conn.execute(
+                _INSERT_ALIAS,
+                {
+                    "primitive_id": row.id,
+                    "name": LATEST,
+                    "version_number": number,
+                    "row_version": 1,
+                    "updated_at": now,
+                },
+            ).scalar_one(),
+            None,
+        )
     else:
         alias_id, previous = alias.id, alias.version_number
         conn.execute(_MOVE_ALIAS, {"b_id": alias_id, "b_number": number, "b_now": now})
-    conn.execute(_INSERT_ALIAS_CHANGE, {"alias_id": alias_id, "previous_number": previous, "version_number": number,
-                                        "actor": actor, "changed_at": now})
-    entry = {"at": now, "actor": actor, "action": "version.created", "target": f"primitive:{name}/versions/{number}",
-             "primitive": name, "version": number, "before_sha256": None, "after_sha256": digest}
+    conn.execute(
+        _INSERT_ALIAS_CHANGE,
+        {
+            "alias_id": alias_id,
+            "previous_number": previous,
+            "version_number": number,
+            "actor": actor,
+            "changed_at": now,
+        },
+    )
+    entry = {
+        "at": now,
+        "actor": actor,
+        "action": "version.created",
+        "target": f"primitive:{name}/versions/{number}",
+        "primitive": name,
+        "version": number,
+        "before_sha256": None,
+        "after_sha256": digest,
+    }
     entry = {"id": conn.execute(_INSERT_AUDIT, entry).scalar_one()} | entry
     out = {
-        "primitive": name, "number": number, "content_sha256": digest, "parent": parent, "producer": body.producer,
-        "status": body.status, "metrics": body.metrics, "demonstrations": demo_ids, "created_at": now,
-        "created_by": actor, "payload": document,
+        "primitive": name,
+        "number": number,
+        "content_sha256": digest,
+        "parent": parent,
+        "producer": body.producer,
+        "status": body.status,
+        "metrics": body.metrics,
+        "demonstrations": demo_ids,
+        "created_at": now,
+        "created_by": actor,
+        "payload": document,
     }
     return out, True, [entry]
 
@@ -350,19 +478,26 @@ def _load_demonstrations(session: Session, ids: list[int]) -> list[Demonstration
     found = list(session.scalars(select(Demonstration).where(Demonstration.id.in_(wanted)).order_by(Demonstration.id)))
     missing = set(wanted) - {d.id for d in found}
     if missing:
-        raise ProblemError(422, "Unprocessable Content", f"no demonstrations with ids {sorted(missing)}.", kind="no-such-demonstration")
+        raise ProblemError(
+            422, "Unprocessable Content", f"no demonstrations with ids {sorted(missing)}.", kind="no-such-demonstration"
+        )
     return found
 
 
-def list_versions(session: Session, name: str, limit: int, cursor: str | None) -> tuple[list[PrimitiveVersion], str | None]:
+def list_versions(
+    session: Session, name: str, limit: int, cursor: str | None
+) -> tuple[list[PrimitiveVersion], str | None]:
     p = _load_primitive(session, name)
     after = decode_cursor(cursor)
-    rows = list(session.scalars(
-        select(PrimitiveVersion)
-        .where(PrimitiveVersion.primitive_id == p.id, PrimitiveVersion.number > after)
-        .order_by(PrimitiveVersion.number).limit(limit + 1)
-        .options(selectinload(PrimitiveVersion.demonstrations))
-    ))
+    rows = list(
+        session.scalars(
+            select(PrimitiveVersion)
+            .where(PrimitiveVersion.primitive_id == p.id, PrimitiveVersion.number > after)
+            .order_by(PrimitiveVersion.number)
+            .limit(limit + 1)
+            .options(selectinload(PrimitiveVersion.demonstrations))
+        )
+    )
     more = len(rows) > limit
     rows = rows[:limit]
     return rows, encode_cursor(rows[-1].number) if more else None
@@ -376,8 +511,9 @@ _RESOLVE_NUMBER = (
 _RESOLVE_ALIAS = (
     select(_P.c.deleted_at, _A.c.id.label("alias_id"), _V.c.id.label("version_id"), _V.c.number, _V.c.content_sha256)
     .select_from(
-        _P.outerjoin(_A, (_A.c.primitive_id == _P.c.id) & (_A.c.name == bindparam("b_alias")))
-        .outerjoin(_V, (_V.c.primitive_id == _P.c.id) & (_V.c.number == _A.c.version_number))
+        _P.outerjoin(_A, (_A.c.primitive_id == _P.c.id) & (_A.c.name == bindparam("b_alias"))).outerjoin(
+            _V, (_V.c.primitive_id == _P.c.id) & (_V.c.number == _A.c.version_number)
+        )
     )
     .where(_P.c.name == bindparam("b_name"))
 )
@@ -406,7 +542,9 @@ def resolve_version(conn: Connection, name: str, ref: str) -> tuple[int, int, st
 
 def load_version(session: Session, version_id: int) -> PrimitiveVersion:
     return session.scalars(
-        select(PrimitiveVersion).where(PrimitiveVersion.id == version_id).options(selectinload(PrimitiveVersion.demonstrations))
+        select(PrimitiveVersion)
+        .where(PrimitiveVersion.id == version_id)
+        .options(selectinload(PrimitiveVersion.demonstrations))
     ).one()
 
 
@@ -434,8 +572,13 @@ class VersionBodyCache:
 
 # -- aliases ---------------------------------------------------------------------------
 def alias_out(a: Alias, primitive: str) -> dict[str, Any]:
-    return {"primitive": primitive, "name": a.name, "version": a.version_number,
-            "row_version": a.row_version, "updated_at": a.updated_at}
+    return {
+        "primitive": primitive,
+        "name": a.name,
+        "version": a.version_number,
+        "row_version": a.row_version,
+        "updated_at": a.updated_at,
+    }
 
 
 def _set_alias(session: Session, p: Primitive, alias_name: str, number: int, actor: str) -> tuple[Alias, int | None]:
@@ -448,7 +591,11 @@ def _set_alias(session: Session, p: Primitive, alias_name: str, number: int, act
         alias.version_number, alias.updated_at = number, utc_now()
         alias.row_version += 1
     session.flush()
-    session.add(AliasChange(alias_id=alias.id, previous_number=previous, version_number=number, actor=actor, changed_at=utc_now()))
+    session.add(
+        AliasChange(
+            alias_id=alias.id, previous_number=previous, version_number=number, actor=actor, changed_at=utc_now()
+        )
+    )
     return alias, previous
 
 
@@ -471,7 +618,9 @@ def put_alias(
     elif if_match is not None and if_match.strip() != "*":
         raise ProblemError(412, "Precondition Failed", f"Alias {alias_name!r} does not exist yet.", kind="stale")
     if not 1 <= number <= p.latest_version:
-        raise ProblemError(422, "Unprocessable Content", f"Primitive {name!r} has no version {number}.", kind="no-such-version")
+        raise ProblemError(
+            422, "Unprocessable Content", f"Primitive {name!r} has no version {number}.", kind="no-such-version"
+        )
     if alias is not None and alias.version_number == number:
         return alias, False, []
     previous = None if alias is None else alias.version_number
@@ -480,8 +629,16 @@ def put_alias(
     session.flush()
     target_sha = _version_sha(session, p.id, number)
     action = "alias.created" if previous is None else "alias.updated"
-    entry = _audit(session, actor, action, f"primitive:{name}/aliases/{alias_name}", name, number,
-                   before=None if previous is None else _version_sha(session, p.id, previous), after=target_sha)
+    entry = _audit(
+        session,
+        actor,
+        action,
+        f"primitive:{name}/aliases/{alias_name}",
+        name,
+        number,
+        before=None if previous is None else _version_sha(session, p.id, previous),
+        after=target_sha,
+    )
     return alias, previous is None, [entry]
 
 
@@ -500,31 +657,61 @@ def alias_history(session: Session, name: str, alias_name: str) -> list[AliasCha
 
 # -- demonstrations --------------------------------------------------------------------
 def demonstration_out(d: Demonstration, *, with_data: bool) -> dict[str, Any]:
-    out = {"id": d.id, "source": d.source, "robot": d.robot, "object_id": d.object_id,
-           "modality": d.modality, "data_uri": d.data_uri, "content_sha256": d.content_sha256,
-           "created_at": d.created_at}
+    out = {
+        "id": d.id,
+        "source": d.source,
+        "robot": d.robot,
+        "object_id": d.object_id,
+        "modality": d.modality,
+        "data_uri": d.data_uri,
+        "content_sha256": d.content_sha256,
+        "created_at": d.created_at,
+    }
     if with_data:
         out |= {"data": d.data, "created_by": d.created_by}
     return out
 
 
-def create_demonstration(session: Session, actor: str, body: schemas.DemonstrationCreate) -> tuple[Demonstration, bool, list[dict[str, Any]]]:
+def create_demonstration(
+    session: Session, actor: str, body: schemas.DemonstrationCreate
+) -> tuple[Demonstration, bool, list[dict[str, Any]]]:
     """Store a demonstration's provenance; the same content returns the existing record."""
     if (body.data is None) == (body.data_uri is None):
-        raise ProblemError(422, "Unprocessable Content", "Give exactly one of `data` and `data_uri`.", kind="bad-demonstration")
+        raise ProblemError(
+            422, "Unprocessable Content", "Give exactly one of `data` and `data_uri`.", kind="bad-demonstration"
+        )
     if body.data is not None:
         digest = content_sha256(body.data)
         if body.content_sha256 is not None and body.content_sha256 != digest:
-            raise ProblemError(422, "Unprocessable Content", f"content_sha256 does not match the data (it hashes to {digest}).", kind="hash-mismatch")
+            raise ProblemError(
+                422,
+                "Unprocessable Content",
+                f"content_sha256 does not match the data (it hashes to {digest}).",
+                kind="hash-mismatch",
+            )
     elif body.content_sha256 is None:
-        raise ProblemError(422, "Unprocessable Content", "A referenced demonstration needs its content_sha256.", kind="bad-demonstration")
+        raise ProblemError(
+            422,
+            "Unprocessable Content",
+            "A referenced demonstration needs its content_sha256.",
+            kind="bad-demonstration",
+        )
     else:
         digest = body.content_sha256
     existing = session.scalar(select(Demonstration).where(Demonstration.content_sha256 == digest))
     if existing is not None:
         return existing, False, []
-    demo = Demonstration(source=body.source, robot=body.robot, object_id=body.object_id, modality=body.modality,
-                         data=body.data, data_uri=body.data_uri, content_sha256=digest, created_by=actor, created_at=utc_now())
+    demo = Demonstration(
+        source=body.source,
+        robot=body.robot,
+        object_id=body.object_id,
+        modality=body.modality,
+        data=body.data,
+        data_uri=body.data_uri,
+        content_sha256=digest,
+        created_by=actor,
+        created_at=utc_now(),
+    )
     session.add(demo)
     session.flush()
     entry = _audit(session, actor, "demonstration.created", f"demonstration:{demo.id}", after=digest)
@@ -538,7 +725,9 @@ def get_demonstration(session: Session, demo_id: int) -> Demonstration:
     return demo
 
 
-def list_demonstrations(session: Session, object_id: str | None, limit: int, cursor: str | None) -> tuple[list[Demonstration], str | None]:
+def list_demonstrations(
+    session: Session, object_id: str | None, limit: int, cursor: str | None
+) -> tuple[list[Demonstration], str | None]:
     query = select(Demonstration).where(Demonstration.id > decode_cursor(cursor))
     if object_id is not None:
         query = query.where(Demonstration.object_id == object_id)
@@ -550,9 +739,17 @@ def list_demonstrations(session: Session, object_id: str | None, limit: int, cur
 
 # -- change feed -----------------------------------------------------------------------
 def audit_out(e: AuditEntry) -> dict[str, Any]:
-    return {"id": e.id, "at": e.at, "actor": e.actor, "action": e.action, "target": e.target,
-            "primitive": e.primitive, "version": e.version, "before_sha256": e.before_sha256,
-            "after_sha256": e.after_sha256}
+    return {
+        "id": e.id,
+        "at": e.at,
+        "actor": e.actor,
+        "action": e.action,
+        "target": e.target,
+        "primitive": e.primitive,
+        "version": e.version,
+        "before_sha256": e.before_sha256,
+        "after_sha256": e.after_sha256,
+    }
 
 
 def list_events(session: Session, after: int, limit: int) -> list[dict[str, Any]]:

@@ -87,8 +87,14 @@ def new_token() -> str:
 class LibraryServer:
     """``python -m services.library`` in a child process, with an admin bootstrap token."""
 
-    def __init__(self, data_dir: Path, database_url: str | None = None, extra_env: dict[str, str] | None = None,
-                 token: str | None = None, router: str | None = None) -> None:
+    def __init__(
+        self,
+        data_dir: Path,
+        database_url: str | None = None,
+        extra_env: dict[str, str] | None = None,
+        token: str | None = None,
+        router: str | None = None,
+    ) -> None:
         self.router_endpoint = router or f"tcp/127.0.0.1:{free_port()}"
         self._router = None if router else bus.Router([self.router_endpoint])
         self.data_dir = data_dir
@@ -106,13 +112,17 @@ class LibraryServer:
     def start(self, timeout_s: float = 30.0) -> None:
         if self._router is not None and self._router.session is None:
             self._router.start()
-        env = dict(os.environ) | self.extra_env | {
-            "GC_ROUTER": self.router_endpoint,
-            "GC_DATA_DIR": str(self.data_dir),
-            "GC_LIBRARY_BOOTSTRAP_TOKEN": self.token,
-            "GC_LIBRARY_AUTO_MIGRATE": "1",
-            "GC_LIBRARY_PORT": str(self.port),
-        }
+        env = (
+            dict(os.environ)
+            | self.extra_env
+            | {
+                "GC_ROUTER": self.router_endpoint,
+                "GC_DATA_DIR": str(self.data_dir),
+                "GC_LIBRARY_BOOTSTRAP_TOKEN": self.token,
+                "GC_LIBRARY_AUTO_MIGRATE": "1",
+                "GC_LIBRARY_PORT": str(self.port),
+            }
+        )
         if self.database_url:
             env["GC_LIBRARY_DATABASE_URL"] = self.database_url
         self.process = subprocess.Popen([sys.executable, "-m", "services.library"], cwd=REPO_ROOT, env=env)

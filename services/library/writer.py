@@ -80,7 +80,7 @@ class WriteQueue:
             log.exception("write batch of %d failed to commit", len(batch))
             for future, ok, value in outcomes:
                 future.set_exception(exc if ok else value)
-            for _unit, future in batch[len(outcomes):]:
+            for _unit, future in batch[len(outcomes) :]:
                 future.set_exception(exc)
             return
         self.batches += 1
