@@ -15,7 +15,7 @@ import threading
 from collections import OrderedDict
 from typing import Any
 
-from sqlalchemy import Connection, bindparam, func, select
+from sqlalchemy import Connection, bindparam, select
 from sqlalchemy.orm import Session, selectinload
 
 from services.library import schemas
@@ -80,10 +80,6 @@ def primitive_etag(p: Primitive) -> str:
 
 def alias_etag(a: Alias) -> str:
     return f'"a{a.id}r{a.row_version}"'
-
-
-def version_etag(v: PrimitiveVersion) -> str:
-    return f'"{v.content_sha256}"'
 
 
 def require_match(if_match: str | None, current: str, what: str) -> None:
@@ -754,7 +750,3 @@ def audit_out(e: AuditEntry) -> dict[str, Any]:
 
 def list_events(session: Session, after: int, limit: int) -> list[dict[str, Any]]:
     return list(session.scalars(select(AuditEntry).where(AuditEntry.id > after).order_by(AuditEntry.id).limit(limit)))
-
-
-def last_event_id(session: Session) -> int:
-    return session.scalar(select(func.max(AuditEntry.id))) or 0
