@@ -8,7 +8,9 @@ then drives, for a fixed time each and repeated:
 * ``post_version``: ``POST /v1/primitives/{name}/versions`` with new content each time
   (every request a durable, numbered version: the learner's write).
 
-Figures are medians over the repeats; every response must be 2xx. Goals (2 cores):
+Figures are medians over the repeats; every response must be 2xx. ``*_server_cpu_ms`` is the
+server process's CPU time per request, a figure that shared, noisy machines disturb less than
+throughput. Goals (2 cores):
 ``get_rps`` >= 1000, ``post_version_rps`` >= 300, both p99 <= 50 ms.
 """
 
@@ -41,9 +43,16 @@ PRIMITIVE = {
 GOALS = {"get_rps": 1000, "post_version_rps": 300, "get_p99_ms": 50, "post_version_p99_ms": 50}
 
 
-def wrk(url: str, script: str, token: str, seed: int, duration_s: int, connections: int) -> dict[str, Any]:
-    """One wrk run; its summary (printed by the Lua ``done`` hook)."""
+def cpu_seconds(pid: int) -> float:
+    """User + system CPU time of process ``pid`` (all its threads), from /proc."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rpartition(")")[2].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def wrk(url: str, script: str, token: str, seed: int, duration_s: int, connections: int, pid: int) -> dict[str, Any]:
+    """One wrk run: its summary (printed by the Lua ``done`` hook) and the server's CPU per request."""
     env = dict(os.environ, GC_BENCH_TOKEN=token, GC_BENCH_SEED=str(seed))
+    cpu_before = cpu_seconds(pid)
     result = subprocess.run(
         ["wrk", "-t1", f"-c{connections}", f"-d{duration_s}s", "--timeout", "5s", "-s", str(SCRIPTS / script), url],
         capture_output=True,
@@ -52,6 +61,7 @@ def wrk(url: str, script: str, token: str, seed: int, duration_s: int, connectio
         timeout=duration_s + 30,
         check=True,
     )
+    cpu = cpu_seconds(pid) - cpu_before
     line = next(ln for ln in result.stdout.splitlines() if ln.startswith("GC_BENCH "))
     summary = json.loads(line.removeprefix("GC_BENCH "))
     if summary["non_2xx"] or summary["socket_errors"]:
@@ -60,6 +70,7 @@ def wrk(url: str, script: str, token: str, seed: int, duration_s: int, connectio
         "rps": summary["requests"] / (summary["duration_us"] / 1e6),
         "p50_ms": summary["p50_us"] / 1000,
         "p99_ms": summary["p99_us"] / 1000,
+        "server_cpu_ms_per_request": 1000 * cpu / max(summary["requests"], 1),
     }
 
 
@@ -82,12 +93,13 @@ def main(argv: Sequence[str] | None = None) -> int:
                     "producer": "bench",
                 },
             ).raise_for_status()
+        pid = server.process.pid
         for r in range(repeats):
             runs["get"].append(
-                wrk(f"{base}/versions/latest", "get.lua", server.token, args.seed, duration_s, connections)
+                wrk(f"{base}/versions/latest", "get.lua", server.token, args.seed, duration_s, connections, pid)
             )
             runs["post_version"].append(
-                wrk(f"{base}/versions", "post_version.lua", server.token, args.seed + r, duration_s, connections)
+                wrk(f"{base}/versions", "post_version.lua", server.token, args.seed + r, duration_s, connections, pid)
             )
         with httpx.Client(headers=server.headers) as client:
             versions = client.get(base).json()["latest_version"]
@@ -96,6 +108,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         figures[f"{name}_rps"] = round(statistics.median(s["rps"] for s in samples), 1)
         figures[f"{name}_p50_ms"] = round(statistics.median(s["p50_ms"] for s in samples), 2)
         figures[f"{name}_p99_ms"] = round(statistics.median(s["p99_ms"] for s in samples), 2)
+        figures[f"{name}_server_cpu_ms"] = round(statistics.median(s["server_cpu_ms_per_request"] for s in samples), 3)
     figures["goals"] = GOALS
     figures["meets_goals"] = {k: (figures[k] >= v if k.endswith("_rps") else figures[k] <= v) for k, v in GOALS.items()}
     figures["setup"] = {
@@ -109,7 +122,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     }
     figures["runs"] = runs
     path = write_result(args, "library", figures)
-    print(json.dumps({k: figures[k] for k in ("get_rps", "get_p99_ms", "post_version_rps", "post_version_p99_ms")}))
+    print(json.dumps({k: v for k, v in figures.items() if k.startswith(("get_", "post_version_"))}))
     print(f"wrote {path}")
     return 0
 

@@ -1,8 +1,9 @@
 """The ``/v1`` endpoints. Handlers are thin: auth, then one ``store`` call in a transaction.
 
-Reads are ``async`` and run their queries on the event loop: they are short and never wait
-for a lock (SQLite WAL and PostgreSQL MVCC readers do not block on writers), and skipping
-the thread pool doubles read throughput. Writes go through the group-commit WriteQueue.
+Every endpoint is ``async``. Reads run their queries on the event loop: they are short and
+never wait for a lock (SQLite WAL and PostgreSQL MVCC readers do not block on writers).
+Writes hand their unit of work to the group-commit WriteQueue thread and await its commit.
+Skipping the thread pool this way doubles throughput.
 """
 
 from __future__ import annotations
@@ -13,7 +14,6 @@ from collections.abc import Callable
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Body, Depends, Header, Path, Query, Request, Response
-from fastapi.encoders import jsonable_encoder
 from fastapi.responses import JSONResponse
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 from sqlalchemy import delete, select, update
@@ -21,6 +21,7 @@ from sqlalchemy.orm import Session
 
 from services.library import schemas, store
 from services.library.auth import Principal, authenticate
+from services.library.jsonio import LibraryJSONResponse, dumps
 from services.library.models import IdempotencyKey, utc_now
 from services.library.problems import ProblemError, problem_responses
 from services.library.routing import MERGE_PATCH, LibraryRoute
@@ -76,7 +77,7 @@ IdempotencyKeyHeader = Annotated[
 
 
 def _json(status: int, body: Any, headers: dict[str, str] | None = None) -> JSONResponse:
-    return JSONResponse(jsonable_encoder(body), status_code=status, headers=headers)
+    return LibraryJSONResponse(body, status_code=status, headers=headers)
 
 
 def _not_modified(request: Request, etag: str) -> bool:
@@ -84,7 +85,7 @@ def _not_modified(request: Request, etag: str) -> bool:
     return header is not None and (header.strip() == "*" or etag in [t.strip() for t in header.split(",")])
 
 
-def _mutate(
+async def _mutate(
     request: Request,
     principal: Principal,
     work: Callable[[Session], tuple[int, Any, dict[str, str], list[dict[str, Any]]]],
@@ -101,8 +102,8 @@ def _mutate(
     key_id = None
     if idempotency_key is not None:
         operation = f"{request.method} {request.url.path}"
-        request_hash = store.content_sha256({"operation": operation, "body": jsonable_encoder(request_body)})
-        replay, key_id = writer.submit(
+        request_hash = store.content_sha256({"operation": operation, "body": request_body})
+        replay, key_id = await writer.run(
             lambda session: (_claim_key(session, principal, idempotency_key, operation, request_hash), [])
         )
         if replay is not None:
@@ -110,7 +111,7 @@ def _mutate(
 
     def unit(session: Session) -> tuple[tuple[int, Any, dict[str, str]], list[dict[str, Any]]]:
         status, body, headers, entries = work(session)
-        body = jsonable_encoder(body)
+        body = json.loads(dumps(body)) if key_id is not None else body  # stored as plain JSON for replay
         if key_id is not None:
             session.execute(
                 update(IdempotencyKey)
@@ -120,16 +121,16 @@ def _mutate(
         return (status, body, headers), entries
 
     try:
-        status, body, headers = writer.submit(unit)
-    except BaseException:
+        status, body, headers = await writer.run(unit)
+    except Exception:  # not on cancellation: a unit already running still commits and marks its key
         if key_id is not None:
-            writer.submit(
+            await writer.run(
                 lambda session: (session.execute(delete(IdempotencyKey).where(IdempotencyKey.id == key_id)), [])
             )
         raise
     if status == 204:
         return Response(status_code=204, headers=headers)
-    return JSONResponse(body, status_code=status, headers=headers)
+    return LibraryJSONResponse(body, status_code=status, headers=headers)
 
 
 def _claim_key(
@@ -211,7 +212,7 @@ async def list_primitives(
     responses={201: {"headers": ETAG_HEADER | LOCATION_HEADER}} | problem_responses(*WRITE_ERRORS),
     tags=["primitives"],
 )
-def create_primitive(
+async def create_primitive(
     request: Request, principal: Writer, body: schemas.PrimitiveCreate, idempotency_key: IdempotencyKeyHeader = None
 ) -> JSONResponse:
     """Create a primitive (no versions yet). 409 when the name is taken."""
@@ -225,7 +226,9 @@ def create_primitive(
             entries,
         )
 
-    return _mutate(request, principal, work, idempotency_key=idempotency_key, request_body=body.model_dump(mode="json"))
+    return await _mutate(
+        request, principal, work, idempotency_key=idempotency_key, request_body=body.model_dump(mode="json")
+    )
 
 
 @router.get(
@@ -252,7 +255,7 @@ async def get_primitive(request: Request, _: Reader, name: PrimitiveName) -> Res
     responses={200: {"headers": ETAG_HEADER}} | problem_responses(*WRITE_ERRORS, 412, 428),
     tags=["primitives"],
 )
-def update_primitive(
+async def update_primitive(
     request: Request,
     principal: Writer,
     name: PrimitiveName,
@@ -266,7 +269,7 @@ def update_primitive(
         p, entries = store.patch_primitive(session, principal.name, name, if_match, document)
         return 200, store.primitive_out(p), {"ETag": store.primitive_etag(p)}, entries
 
-    return _mutate(request, principal, work)
+    return await _mutate(request, principal, work)
 
 
 @router.delete(
@@ -276,13 +279,15 @@ def update_primitive(
     responses=problem_responses(401, 403, 404, 410, 412, 422, 428, 500),
     tags=["primitives"],
 )
-def delete_primitive(request: Request, principal: Admin, name: PrimitiveName, if_match: IfMatch = None) -> Response:
+async def delete_primitive(
+    request: Request, principal: Admin, name: PrimitiveName, if_match: IfMatch = None
+) -> Response:
     """Soft delete (admin): the primitive disappears from lists and answers 410; its history stays."""
 
     def work(session: Session) -> tuple[int, Any, dict[str, str], list[dict[str, Any]]]:
         return 204, None, {}, store.delete_primitive(session, principal.name, name, if_match)
 
-    return _mutate(request, principal, work)
+    return await _mutate(request, principal, work)
 
 
 # -- versions --------------------------------------------------------------------------
@@ -319,7 +324,7 @@ async def list_versions(
     | problem_responses(*WRITE_ERRORS),
     tags=["versions"],
 )
-def create_version(
+async def create_version(
     request: Request,
     principal: Writer,
     name: PrimitiveName,
@@ -333,7 +338,9 @@ def create_version(
         headers = {"ETag": f'"{out["content_sha256"]}"', "Location": f"/v1/primitives/{name}/versions/{out['number']}"}
         return (201 if created else 200), out, headers, entries
 
-    return _mutate(request, principal, work, idempotency_key=idempotency_key, request_body=body.model_dump(mode="json"))
+    return await _mutate(
+        request, principal, work, idempotency_key=idempotency_key, request_body=body.model_dump(mode="json")
+    )
 
 
 @router.get(
@@ -355,9 +362,7 @@ async def get_version(request: Request, _: Reader, name: PrimitiveName, ref: Ver
         if body is None:
             with Session(bind=conn) as session:
                 out = store.version_out(store.load_version(session, version_id), name, with_payload=True)
-            body = json.dumps(
-                jsonable_encoder(out), ensure_ascii=False, allow_nan=False, separators=(",", ":")
-            ).encode()
+            body = dumps(out).encode()
             state.version_cache.put(version_id, body)
     return Response(body, media_type="application/json", headers=headers)
 
@@ -402,7 +407,7 @@ async def get_alias(request: Request, _: Reader, name: PrimitiveName, alias: Ali
     | problem_responses(*WRITE_ERRORS, 412, 428),
     tags=["aliases"],
 )
-def put_alias(
+async def put_alias(
     request: Request,
     principal: Writer,
     name: PrimitiveName,
@@ -416,7 +421,7 @@ def put_alias(
         a, created, entries = store.put_alias(session, principal.name, name, alias, body.version, if_match)
         return (201 if created else 200), store.alias_out(a, name), {"ETag": store.alias_etag(a)}, entries
 
-    return _mutate(request, principal, work)
+    return await _mutate(request, principal, work)
 
 
 @router.get(
@@ -453,7 +458,7 @@ async def get_alias_history(request: Request, _: Reader, name: PrimitiveName, al
     | problem_responses(401, 403, 409, 413, 415, 422, 500),
     tags=["demonstrations"],
 )
-def create_demonstration(
+async def create_demonstration(
     request: Request, principal: Writer, body: schemas.DemonstrationCreate, idempotency_key: IdempotencyKeyHeader = None
 ) -> JSONResponse:
     """Record a demonstration (provenance of versions), inline or by reference with its SHA-256."""
@@ -467,7 +472,9 @@ def create_demonstration(
             entries,
         )
 
-    return _mutate(request, principal, work, idempotency_key=idempotency_key, request_body=body.model_dump(mode="json"))
+    return await _mutate(
+        request, principal, work, idempotency_key=idempotency_key, request_body=body.model_dump(mode="json")
+    )
 
 
 @router.get(

@@ -11,34 +11,11 @@ from fastapi.routing import APIRoute
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from services.library.auth import authenticate
+from services.library.jsonio import strict_loads
 from services.library.problems import problem_response
 
 BODY_METHODS = {"POST", "PUT", "PATCH"}
 MERGE_PATCH = "application/merge-patch+json"
-
-
-def _reject_constant(name: str) -> Any:
-    raise ValueError(f"{name} is not a JSON number")
-
-
-def _no_duplicate_keys(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
-    result = dict(pairs)
-    if len(result) != len(pairs):
-        seen: set[str] = set()
-        duplicate = next(k for k, _ in pairs if k in seen or seen.add(k))
-        raise ValueError(f"duplicate object key {duplicate!r}")
-    return result
-
-
-def strict_loads(body: bytes) -> Any:
-    """Parse RFC 8259 JSON: NaN, Infinity and duplicate keys are errors (json.JSONDecodeError)."""
-    text = body.decode("utf-8", errors="strict") if isinstance(body, bytes) else body
-    try:
-        return json.loads(text, parse_constant=_reject_constant, object_pairs_hook=_no_duplicate_keys)
-    except json.JSONDecodeError:
-        raise
-    except (ValueError, RecursionError) as exc:
-        raise json.JSONDecodeError(str(exc), text, 0) from None
 
 
 class StrictJSONRequest(Request):

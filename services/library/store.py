@@ -321,23 +321,31 @@ def version_out(v: PrimitiveVersion, primitive: str, *, with_payload: bool) -> d
 _P, _V, _A = Primitive.__table__, PrimitiveVersion.__table__, Alias.__table__
 _SELECT_PARENT = (
     select(
-        _P.c.id, _P.c.grasp_type, _P.c.fingers_mask, _P.c.volar, _P.c.hand_model, _P.c.latest_version, _P.c.deleted_at
+        _P.c.id,
+        _P.c.grasp_type,
+        _P.c.fingers_mask,
+        _P.c.volar,
+        _P.c.hand_model,
+        _P.c.latest_version,
+        _P.c.deleted_at,
+        _A.c.id.label("latest_alias_id"),
+        _A.c.version_number.label("latest_alias_number"),
+        select(_V.c.id)
+        .where(_V.c.primitive_id == _P.c.id, _V.c.content_sha256 == bindparam("b_sha"))
+        .scalar_subquery()
+        .label("same_content_id"),
     )
+    .select_from(_P.outerjoin(_A, (_A.c.primitive_id == _P.c.id) & (_A.c.name == bindparam("b_alias"))))
     .where(_P.c.name == bindparam("b_name"))
-    .with_for_update()
+    .with_for_update(of=_P)
 )
-_SELECT_SAME_CONTENT = select(_V.c.id).where(
-    _V.c.primitive_id == bindparam("b_pid"), _V.c.content_sha256 == bindparam("b_sha")
-)
+"""The parent row (locked), its ``latest`` alias and a version with the same content, in one statement."""
 _INSERT_VERSION = _V.insert().returning(_V.c.id)
 _INSERT_VERSION_DEMOS = VersionDemonstration.__table__.insert()
 _BUMP_PARENT = (
     _P.update()
     .where(_P.c.id == bindparam("b_pid"))
     .values(latest_version=bindparam("b_number"), row_version=_P.c.row_version + 1, updated_at=bindparam("b_now"))
-)
-_SELECT_ALIAS = select(_A.c.id, _A.c.version_number).where(
-    _A.c.primitive_id == bindparam("b_pid"), _A.c.name == bindparam("b_alias")
 )
 _INSERT_ALIAS = _A.insert().returning(_A.c.id)
 _MOVE_ALIAS = (
@@ -359,12 +367,14 @@ def create_version(
     version as ``version_out`` gives it (with payload), whether it is new, and the audit.
     """
     conn = session.connection()
-    row = conn.execute(_SELECT_PARENT, {"b_name": name}).one_or_none()
+    payload = body.payload
+    document = payload.model_dump(mode="json", exclude_unset=True)
+    digest = content_sha256(document)
+    row = conn.execute(_SELECT_PARENT, {"b_name": name, "b_sha": digest, "b_alias": LATEST}).one_or_none()
     if row is None:
         raise ProblemError(404, "Not Found", f"No primitive named {name!r}.", kind="no-such-primitive")
     if row.deleted_at is not None:
         raise ProblemError(410, "Gone", f"Primitive {name!r} was deleted.", kind="primitive-deleted")
-    payload = body.payload
     mismatched = [
         field
         for field, theirs, ours in (
@@ -382,11 +392,8 @@ def create_version(
             f"payload {', '.join(mismatched)} differ from primitive {name!r}.",
             kind="payload-mismatch",
         )
-    document = payload.model_dump(mode="json", exclude_unset=True)
-    digest = content_sha256(document)
-    existing = conn.execute(_SELECT_SAME_CONTENT, {"b_pid": row.id, "b_sha": digest}).scalar_one_or_none()
-    if existing is not None:
-        return version_out(load_version(session, existing), name, with_payload=True), False, []
+    if row.same_content_id is not None:
+        return version_out(load_version(session, row.same_content_id), name, with_payload=True), False, []
     parent = body.parent if body.parent is not None else (row.latest_version or None)
     if parent is not None and parent > row.latest_version:
         raise ProblemError(
@@ -412,8 +419,7 @@ def create_version(
     if demo_ids:
         conn.execute(_INSERT_VERSION_DEMOS, [{"version_id": version_id, "demonstration_id": d} for d in demo_ids])
     conn.execute(_BUMP_PARENT, {"b_pid": row.id, "b_number": number, "b_now": now})
-    alias = conn.execute(_SELECT_ALIAS, {"b_pid": row.id, "b_alias": LATEST}).one_or_none()
-    if alias is None:
+    if row.latest_alias_id is None:
         alias_id, previous = (
             conn.execute(
                 _INSERT_ALIAS,
@@ -428,7 +434,7 @@ def create_version(
             None,
         )
     else:
-        alias_id, previous = alias.id, alias.version_number
+        alias_id, previous = row.latest_alias_id, row.latest_alias_number
         conn.execute(_MOVE_ALIAS, {"b_id": alias_id, "b_number": number, "b_now": now})
     conn.execute(
         _INSERT_ALIAS_CHANGE,

@@ -10,6 +10,7 @@ durable. Writes from other processes still serialise on the database lock.
 
 from __future__ import annotations
 
+import asyncio
 import logging
 import queue
 import threading
@@ -37,11 +38,15 @@ class WriteQueue:
         self._thread = threading.Thread(target=self._run, name="library-writer", daemon=True)
         self._thread.start()
 
-    def submit(self, unit: Unit) -> Any:
-        """Run ``unit`` in a write transaction; return its result once committed (or raise its error)."""
+    def submit(self, unit: Unit) -> Future[Any]:
+        """Queue ``unit``; the future gets its result once committed (or its error)."""
         future: Future[Any] = Future()
         self._queue.put((unit, future))
-        return future.result()
+        return future
+
+    async def run(self, unit: Unit) -> Any:
+        """Run ``unit`` in a write transaction and wait, without a thread, for the commit."""
+        return await asyncio.wrap_future(self.submit(unit))
 
     def close(self) -> None:
         self._queue.put(None)
@@ -67,6 +72,8 @@ class WriteQueue:
         try:
             with self.db.write() as session:
                 for unit, future in batch:
+                    if not future.set_running_or_notify_cancel():
+                        continue  # its request went away before the unit started: nothing to do
                     session.expire_all()  # each unit reads fresh rows, whatever earlier units wrote
                     try:
                         with session.begin_nested():
@@ -78,10 +85,10 @@ class WriteQueue:
                         events += unit_events
         except BaseException as exc:  # noqa: BLE001 - the commit failed: nothing of the batch is stored
             log.exception("write batch of %d failed to commit", len(batch))
-            for future, ok, value in outcomes:
-                future.set_exception(exc if ok else value)
-            for _unit, future in batch[len(outcomes) :]:
-                future.set_exception(exc)
+            own_errors = {id(future): value for future, ok, value in outcomes if not ok}
+            for _unit, future in batch:
+                if not future.done():  # cancelled ones are done already
+                    future.set_exception(own_errors.get(id(future), exc))
             return
         self.batches += 1
         self.units += len(batch)
