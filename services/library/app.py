@@ -112,16 +112,23 @@ def _add_health_routes(app: FastAPI) -> None:
 
 
 def _openapi(app: FastAPI) -> dict[str, Any]:
+    """FastAPI's document plus the Problem schema and the bearer scheme on every /v1 operation."""
     if app.openapi_schema is None:
         schema = get_openapi(title=app.title, version=app.version, summary=app.summary, routes=app.routes)
-        schema.setdefault("components", {}).setdefault("schemas", {})["Problem"] = Problem.model_json_schema(
-            ref_template="#/components/schemas/{model}"
-        )
-        for sub in Problem.model_json_schema(ref_template="#/components/schemas/{model}").get("$defs", {}):
-            schema["components"]["schemas"][sub] = Problem.model_json_schema(
-                ref_template="#/components/schemas/{model}"
-            )["$defs"][sub]
-        schema["components"]["schemas"]["Problem"].pop("$defs", None)
+        components = schema.setdefault("components", {})
+        problem = Problem.model_json_schema(ref_template="#/components/schemas/{model}")
+        components.setdefault("schemas", {}).update(problem.pop("$defs", {}), Problem=problem)
+        components["securitySchemes"] = {
+            "HTTPBearer": {
+                "type": "http",
+                "scheme": "bearer",
+                "description": "Library token `gc_<prefix>_<secret>`; scopes read < write < admin",
+            }
+        }
+        for path, operations in schema["paths"].items():
+            if path.startswith("/v1/"):
+                for operation in operations.values():
+                    operation["security"] = [{"HTTPBearer": []}]
         app.openapi_schema = schema
     return app.openapi_schema
 

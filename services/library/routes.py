@@ -15,7 +15,6 @@ from typing import Annotated, Any
 
 from fastapi import APIRouter, Body, Depends, Header, Path, Query, Request, Response
 from fastapi.responses import JSONResponse
-from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 from sqlalchemy import delete, select, update
 from sqlalchemy.orm import Session
 
@@ -30,7 +29,6 @@ from services.library.writer import WriteQueue
 IDEMPOTENCY_STALE = dt.timedelta(seconds=60)
 """An in-flight idempotency key older than this belongs to a request that died; it may be retried."""
 
-bearer = HTTPBearer(auto_error=False, description="Library token `gc_<prefix>_<secret>` (scopes read < write < admin)")
 router = APIRouter(prefix="/v1", route_class=LibraryRoute)
 
 READ_ERRORS = (401, 403, 404, 410, 422, 500)
@@ -42,9 +40,7 @@ LOCATION_HEADER = {"Location": {"description": "URL of the created resource", "s
 def require(scope: str) -> Callable[..., Any]:
     """A dependency that admits callers whose token has ``scope`` (or a higher one)."""
 
-    async def dependency(
-        request: Request, _credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(bearer)]
-    ) -> Principal:
+    async def dependency(request: Request) -> Principal:
         return authenticate(request, scope)
 
     dependency.required_scope = scope  # type: ignore[attr-defined]  # read by LibraryRoute
