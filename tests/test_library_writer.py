@@ -78,7 +78,13 @@ def test_a_cancelled_unit_never_runs(db: Database) -> None:
     writer = WriteQueue(db, Recorder())
     gate = threading.Event()
     started = threading.Event()
-    held: Future[Any] = writer.submit(lambda session: (started.set(), gate.wait(5)) and (None, []))
+
+    def blocker(session: Session) -> tuple[None, list[dict[str, Any]]]:
+        started.set()
+        gate.wait(5)
+        return None, []
+
+    held: Future[Any] = writer.submit(blocker)
     assert started.wait(5)
     cancelled = writer.submit(audit("never"))
     assert cancelled.cancel()
