@@ -30,6 +30,7 @@ from typing import Any
 import httpx
 
 from bench.common import parse_args, write_result
+from grasp.taxonomy import reference_parameters
 from services.library.testing import LibraryServer
 
 SCRIPTS = Path(__file__).with_name("library_wrk")
@@ -40,6 +41,8 @@ PRIMITIVE = {
     "volar": False,
     "hand_model": "armar3b_hand",
 }
+VSG = reference_parameters("tripod").to_dict()
+"""The VSG part of every benchmark version: the tripod reference set of grasp.taxonomy (about 1 kB)."""
 GOALS = {"get_rps": 1000, "post_version_rps": 300, "get_p99_ms": 50, "post_version_p99_ms": 50}
 
 
@@ -51,7 +54,7 @@ def cpu_seconds(pid: int) -> float:
 
 def wrk(url: str, script: str, token: str, seed: int, duration_s: int, connections: int, pid: int) -> dict[str, Any]:
     """One wrk run: its summary (printed by the Lua ``done`` hook) and the server's CPU per request."""
-    env = dict(os.environ, GC_BENCH_TOKEN=token, GC_BENCH_SEED=str(seed))
+    env = dict(os.environ, GC_BENCH_TOKEN=token, GC_BENCH_SEED=str(seed), GC_BENCH_VSG=json.dumps(VSG))
     cpu_before = cpu_seconds(pid)
     result = subprocess.run(
         ["wrk", "-t1", f"-c{connections}", f"-d{duration_s}s", "--timeout", "5s", "-s", str(SCRIPTS / script), url],
@@ -89,7 +92,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 f"{base}/versions",
                 json={
                     "payload": {k: PRIMITIVE[k] for k in ("grasp_type", "fingers", "volar", "hand_model")}
-                    | {"vsg": {"seed": args.seed}, "dmp": {}},
+                    | {"vsg": VSG, "dmp": {"seed": args.seed}},
                     "producer": "bench",
                 },
             ).raise_for_status()

@@ -15,6 +15,7 @@ from fastapi.testclient import TestClient
 from sqlalchemy import select
 from typer.testing import CliRunner
 
+from grasp.taxonomy import reference_parameters
 from services.library import cli, store
 from services.library.app import create_app
 from services.library.auth import create_token
@@ -28,7 +29,7 @@ PAYLOAD = {
     "fingers": [0, 1],
     "volar": False,
     "hand_model": "armar3b_hand",
-    "vsg": {"finger_springs": [[0.1, 0.2, 0.3]], "contact_springs": [1.5, 2.5]},
+    "vsg": reference_parameters("pinch").to_dict(),
     "dmp": {"weights": [0.0, 0.5, -0.25], "tau_s": 1.2},
 }
 
@@ -216,8 +217,12 @@ def test_versions_are_numbered_hashed_and_deduplicated(lib: Library) -> None:
 
 def test_version_payload_must_match_the_primitive(lib: Library) -> None:
     name = lib.primitive()["name"]
-    r = lib.version(name, grasp_type="tripod")
-    assert r.status_code == 422 and "grasp_type" in r.json()["detail"]
+    tripod = lib.version(name, grasp_type="tripod", fingers=[0, 1, 2], vsg=reference_parameters("tripod").to_dict())
+    assert tripod.status_code == 422 and "grasp_type, fingers differ" in tripod.json()["detail"]
+    inconsistent = lib.version(name, grasp_type="tripod")
+    assert inconsistent.status_code == 422 and "must match" in json.dumps(inconsistent.json()["errors"])
+    not_vsg = lib.version(name, vsg={"k": [1.0]})
+    assert not_vsg.status_code == 422 and "not a VSG parameter set" in json.dumps(not_vsg.json()["errors"])
     bad_parent = lib.client.post(
         f"/v1/primitives/{name}/versions",
         headers=lib.h(),
@@ -229,7 +234,7 @@ def test_version_payload_must_match_the_primitive(lib: Library) -> None:
 @pytest.mark.parametrize("literal", ["NaN", "Infinity", "-Infinity", "1e999"])
 def test_non_finite_numbers_are_rejected(lib: Library, literal: str) -> None:
     name = lib.primitive()["name"]
-    body = json.dumps({"payload": PAYLOAD | {"vsg": {"k": "X"}}, "producer": "learner"}).replace('"X"', literal)
+    body = json.dumps({"payload": PAYLOAD | {"dmp": {"k": "X"}}, "producer": "learner"}).replace('"X"', literal)
     r = lib.client.post(
         f"/v1/primitives/{name}/versions", headers=lib.h(**{"Content-Type": "application/json"}), content=body
     )
@@ -240,7 +245,7 @@ def test_non_finite_numbers_are_rejected(lib: Library, literal: str) -> None:
 
 def test_size_caps(lib: Library) -> None:
     name = lib.primitive()["name"]
-    long_array = lib.version(name, vsg={"k": [0.0] * 10_001})
+    long_array = lib.version(name, dmp={"k": [0.0] * 10_001})
     assert long_array.status_code == 422 and "10000" in json.dumps(long_array.json()["errors"])
     deep: Any = 0
     for _ in range(40):

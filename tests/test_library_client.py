@@ -10,6 +10,7 @@ import httpx
 import pytest
 from fastapi.testclient import TestClient
 
+from grasp.taxonomy import reference_parameters
 from services.library.app import create_app
 from services.library.client import LibraryClient, LibraryError
 from services.library.settings import LibrarySettings
@@ -20,7 +21,7 @@ PAYLOAD = {
     "fingers": [0, 1, 2, 3, 4],
     "volar": False,
     "hand_model": "armar3b_hand",
-    "vsg": {"k": [3.0]},
+    "vsg": reference_parameters("spherical_precision").to_dict(),
     "dmp": {"w": [0.25]},
 }
 
@@ -93,7 +94,7 @@ def test_aliases_patch_listing_and_feed(app_and_token: tuple[TestClient, str]) -
     _, start = client.events()
     name = new_primitive(client)
     client.create_version(name, PAYLOAD, "learner")
-    client.create_version(name, PAYLOAD | {"vsg": {"k": [4.0]}}, "learner")
+    client.create_version(name, PAYLOAD | {"dmp": {"w": [4.0]}}, "learner")
     assert client.set_alias(name, "stable", 1)["version"] == 1
     assert client.set_alias(name, "stable", 2)["version"] == 2
     assert client.get_version(name, "stable")["number"] == 2

@@ -13,6 +13,7 @@ from typing import Any
 import httpx
 import pytest
 
+from grasp.taxonomy import reference_parameters
 from services.library.testing import LibraryServer, database_for_test, new_token
 
 PAYLOAD = {
@@ -20,6 +21,7 @@ PAYLOAD = {
     "fingers": [0, 1, 2],
     "volar": False,
     "hand_model": "armar3b_hand",
+    "vsg": reference_parameters("tripod").to_dict(),
     "dmp": {"weights": [0.1, 0.2]},
 }
 PRIMITIVE = {"grasp_type": "tripod", "fingers": [0, 1, 2], "volar": False, "hand_model": "armar3b_hand"}
@@ -58,7 +60,7 @@ def test_eight_writers_get_gapless_version_numbers(servers: list[LibraryServer])
             for i in range(per_writer):
                 r = client.post(
                     f"/v1/primitives/{name}/versions",
-                    json={"payload": PAYLOAD | {"vsg": {"writer": w, "i": i}}, "producer": f"writer{w}"},
+                    json={"payload": PAYLOAD | {"dmp": {"writer": w, "i": i}}, "producer": f"writer{w}"},
                 )
                 if r.status_code != 201:
                     errors.append(r.text)
@@ -162,7 +164,7 @@ def test_sigkill_mid_burst_loses_no_acknowledged_write(tmp_path: Path) -> None:
                 try:
                     r = client.post(
                         f"/v1/primitives/{name}/versions",
-                        json={"payload": PAYLOAD | {"vsg": {"w": w, "i": i}}, "producer": "burst"},
+                        json={"payload": PAYLOAD | {"dmp": {"w": w, "i": i}}, "producer": "burst"},
                     )
                 except httpx.HTTPError:
                     return
@@ -198,7 +200,7 @@ def test_sigkill_mid_burst_loses_no_acknowledged_write(tmp_path: Path) -> None:
             assert (
                 client.post(
                     f"/v1/primitives/{name}/versions",
-                    json={"payload": PAYLOAD | {"vsg": {"after": "restart"}}, "producer": "burst"},
+                    json={"payload": PAYLOAD | {"dmp": {"after": "restart"}}, "producer": "burst"},
                 ).status_code
                 == 201
             )

@@ -11,6 +11,7 @@ from pathlib import Path
 import httpx
 import pytest
 
+from grasp.taxonomy import reference_parameters
 from proto import LibraryEvent, bus, keys
 from services.library.testing import LibraryServer
 
@@ -19,7 +20,7 @@ PAYLOAD = {
     "fingers": [0, 1, 2, 3, 4],
     "volar": False,
     "hand_model": "armar3b_hand",
-    "vsg": {"k": [1.0]},
+    "vsg": reference_parameters("circular_disk").to_dict(),
     "dmp": {"w": [0.5]},
 }
 

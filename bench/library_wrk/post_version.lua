@@ -1,6 +1,7 @@
 -- wrk script: POST a new version (distinct content every request) with a bearer token.
 local token = os.getenv("GC_BENCH_TOKEN")
 local seed = tonumber(os.getenv("GC_BENCH_SEED") or "0")
+local vsg = os.getenv("GC_BENCH_VSG")  -- a grasp.vsg.VSGParameters JSON document
 wrk.method = "POST"
 wrk.headers["Authorization"] = "Bearer " .. token
 wrk.headers["Content-Type"] = "application/json"
@@ -20,8 +21,8 @@ request = function()
   n = n + 1
   local body = string.format(
     '{"payload":{"grasp_type":"tripod","fingers":[0,1,2],"volar":false,"hand_model":"armar3b_hand",' ..
-    '"vsg":{"contact_springs":[%.6f,%.6f,%.6f],"run":"%d-%d-%d"},"dmp":{"weights":[%.6f,%.6f]}},"producer":"bench"}',
-    math.random(), math.random(), math.random(), seed, thread_id or 0, n, math.random(), math.random())
+    '"vsg":%s,"dmp":{"weights":[%.6f,%.6f,%.6f],"run":"%d-%d-%d"}},"producer":"bench"}',
+    vsg, math.random(), math.random(), math.random(), seed, thread_id or 0, n)
   return wrk.format(nil, nil, nil, body)
 end
 

@@ -18,7 +18,10 @@ from pydantic import (
     Field,
     JsonValue,
     StringConstraints,
+    model_validator,
 )
+
+from grasp.vsg import VSGParameters
 
 MAX_JSON_DEPTH = 32
 MAX_ARRAY_LENGTH = 10_000
@@ -135,8 +138,9 @@ class PrimitivePage(BaseModel):
 class PrimitivePayload(BaseModel):
     """The envelope of a stored primitive (grasp-core's VSG + DMP JSON form).
 
-    The library checks the fields it indexes and that the VSG and DMP parts are JSON
-    objects; further fields of the grasp-core format are kept as they are.
+    ``vsg`` must be a ``grasp.vsg.VSGParameters.to_dict()`` document that agrees with the
+    envelope (grasp type, volar flag, fingers involved); ``dmp`` is a JSON object (the hand
+    approach, grasp-core's form); further fields are kept as they are.
     """
 
     model_config = ConfigDict(extra="allow", allow_inf_nan=False)
@@ -148,6 +152,17 @@ class PrimitivePayload(BaseModel):
     vsg: JsonObject = Field(description="Virtual Spring Grasp parameters (grasp-core JSON form)")
     dmp: JsonObject = Field(description="Dynamic movement primitive of the hand approach")
     metrics: JsonObject | None = None
+
+    @model_validator(mode="after")
+    def _vsg_is_a_parameter_set(self) -> PrimitivePayload:
+        try:
+            vsg = VSGParameters.from_dict(self.vsg)
+        except (ValueError, TypeError) as exc:
+            raise ValueError(f"vsg is not a VSG parameter set: {exc}") from None
+        involved = [int(f) for f in range(5) if vsg.fingers_involved[f]]
+        if (vsg.grasp_type, bool(vsg.volar), involved) != (self.grasp_type, self.volar, sorted(set(self.fingers))):
+            raise ValueError("vsg grasp_type, volar and fingers_involved must match the payload's")
+        return self
 
 
 class VersionCreate(StrictModel):
