@@ -10,8 +10,8 @@ then drives, for a fixed time each and repeated:
 
 Figures are medians over the repeats; every response must be 2xx. ``*_server_cpu_ms`` is the
 server process's CPU time per request, a figure that shared, noisy machines disturb less than
-throughput. Goals (2 cores):
-``get_rps`` >= 1000, ``post_version_rps`` >= 300, both p99 <= 50 ms.
+throughput; ``*_rps_per_free_core`` = 1000 / that is the rate one otherwise idle core would
+sustain. Goals (2 cores): ``get_rps`` >= 1000, ``post_version_rps`` >= 300, both p99 <= 50 ms.
 """
 
 from __future__ import annotations
@@ -112,6 +112,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         figures[f"{name}_p50_ms"] = round(statistics.median(s["p50_ms"] for s in samples), 2)
         figures[f"{name}_p99_ms"] = round(statistics.median(s["p99_ms"] for s in samples), 2)
         figures[f"{name}_server_cpu_ms"] = round(statistics.median(s["server_cpu_ms_per_request"] for s in samples), 3)
+        figures[f"{name}_rps_per_free_core"] = round(1000 / figures[f"{name}_server_cpu_ms"], 1)
     figures["goals"] = GOALS
     figures["meets_goals"] = {k: (figures[k] >= v if k.endswith("_rps") else figures[k] <= v) for k, v in GOALS.items()}
     figures["setup"] = {
