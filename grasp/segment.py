@@ -1,0 +1,171 @@
+"""Segmentation of a grasp demonstration into preshape and enclose (thesis §5.4.1).
+
+``G(i)`` is the trajectory of fingertip ``i`` in the hand frame (0 = thumb).
+
+* Tend, marker-based (Eq 5.25): the frame where the fingertip speed
+  ``sqrt(sum_i |dG(i)/dt|^2)`` is minimal once the fingers have closed.
+* Tend, markerless (Eq 5.26): the same speed plus the mean distance ``1/N sum_i |x_g - G(i)|``
+  of the fingertips (base frame) to the object position ``x_g``, which keeps a hand that
+  stops near, but not at, the object from ending the grasp.
+* Tpre (Eq 5.27): the frame of maximal grip aperture, the distance between the thumb and the
+  virtual finger (mean of the other fingertips), between the start and Tend.
+* Tstart: the onset of motion, where hand-plus-fingertip speed first exceeds
+  :data:`ONSET_FRACTION` of its peak.
+
+Noise: positions are differentiated with a Savitzky–Golay filter (cubic, window
+:func:`savgol_window` ≈ 0.15 s, at least 5 frames). We chose it over a Butterworth low-pass
+because it differentiates and smooths in one step, has no phase lag at the end points that
+decide Tend, and keeps the shape of minimum-jerk speed peaks at both 100 Hz (15 frames)
+and 20–25 Hz (5 frames).
+
+Eq 5.25/5.26 are argmins over a plateau once the hand is at rest, so the raw argmin would pick
+a noise minimum anywhere in the hold phase. We search after the closing speed peak and take
+the *first* frame whose cost is within :data:`END_TOLERANCE` of the cost range above the
+minimum: the earliest frame at which the cost reaches its minimal level.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, replace
+
+import numpy as np
+from scipy.signal import savgol_filter
+
+from grasp.demo import Demonstration
+
+ONSET_FRACTION = 0.05
+"""Tstart: fraction of the peak speed that marks the onset of motion."""
+END_TOLERANCE = 0.01
+"""Tend: a frame is at the minimal level when its cost is below min + tol * (peak - min)."""
+SAVGOL_WINDOW_S = 0.15
+SAVGOL_POLYORDER = 3
+
+
+def savgol_window(dt: float, window_s: float = SAVGOL_WINDOW_S, n_frames: int | None = None) -> int:
+    """Odd Savitzky–Golay window length (frames) covering about ``window_s`` seconds."""
+    w = max(5, int(round(window_s / dt)) | 1)
+    if n_frames is not None:
+        w = min(w, n_frames if n_frames % 2 else n_frames - 1)
+    return w
+
+
+def smooth(x: np.ndarray, dt: float, deriv: int = 0, window_s: float = SAVGOL_WINDOW_S) -> np.ndarray:
+    """Savitzky–Golay smoothed signal (``deriv=0``) or its derivative along axis 0 (units/s^deriv)."""
+    w = savgol_window(dt, window_s, x.shape[0])
+    return savgol_filter(x, w, min(SAVGOL_POLYORDER, w - 1), deriv=deriv, delta=dt, axis=0,
+                         mode="interp")
+
+
+def smoothing_window_s(dt: float) -> float:
+    """Savitzky–Golay window (s) for a sampling interval: 0.15 s for mocap rates (≥ 50 Hz),
+    0.3 s for stereo rates (20–25 Hz), whose noise is several millimetres."""
+    return SAVGOL_WINDOW_S if dt <= 0.02 else 2.0 * SAVGOL_WINDOW_S
+
+
+def smooth_tracks(demo: Demonstration) -> Demonstration:
+    """Savitzky–Golay smoothing of every position track of a gap-free demonstration, done
+    before the hand frame is built (Eq 5.24 builds it from fingertips, whose noise would
+    otherwise be amplified by the frame's rotation)."""
+    if demo.has_gaps():
+        raise ValueError("fill the gaps before smoothing (grasp.demo.fill_gaps)")
+    w = smoothing_window_s(demo.dt)
+    return replace(
+        demo, hand_position=smooth(demo.hand_position, demo.dt, window_s=w),
+        fingertips=smooth(demo.fingertips, demo.dt, window_s=w),
+        markers={k: smooth(v, demo.dt, window_s=w) for k, v in demo.markers.items()})
+
+
+def fingertip_speed(G: np.ndarray, dt: float) -> np.ndarray:
+    """``sqrt(sum_i |dG(i)/dt|^2)`` per frame (m/s) of (T, N, 3) in-hand fingertips (Eq 5.25)."""
+    v = smooth(G.reshape(len(G), -1), dt, deriv=1)
+    return np.sqrt(np.sum(v ** 2, axis=1))
+
+
+def grip_aperture(G: np.ndarray) -> np.ndarray:
+    """Eq 5.27 aperture: ``|G(0) - 1/(N-1) sum_{i>=1} G(i)|`` per frame (m)."""
+    return np.linalg.norm(G[:, 0] - G[:, 1:].mean(axis=1), axis=1)
+
+
+@dataclass(frozen=True)
+class Segmentation:
+    """Frame indices (into the demonstration) and times (s) of the grasp phases."""
+
+    start: int
+    pre: int
+    end: int
+    t_start: float
+    t_pre: float
+    t_end: float
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def t_end_index(G: np.ndarray, dt: float, fingertips_base: np.ndarray | None = None,
+                object_position: np.ndarray | None = None, after: int = 0) -> int:
+    """Tend by Eq 5.25, or by Eq 5.26 when the object position (and base-frame fingertips) are
+    given. Searches from the closing speed peak after frame ``after``."""
+    speed = fingertip_speed(G, dt)
+    cost = speed
+    if object_position is not None:
+        if fingertips_base is None:
+            raise ValueError("Eq 5.26 needs the base-frame fingertips with the object position")
+        dist = np.linalg.norm(fingertips_base - object_position[None, None, :], axis=2).mean(axis=1)
+        cost = speed + dist
+    peak = after + int(np.argmax(speed[after:]))
+    window = cost[peak:]
+    lo, hi = float(window.min()), float(window.max())
+    return peak + int(np.argmax(window <= lo + END_TOLERANCE * (hi - lo)))
+
+
+def t_pre_index(G: np.ndarray, start: int, end: int, dt: float) -> int:
+    """Tpre by Eq 5.27: the frame of maximal grip aperture in ``(start, end)``.
+
+    The aperture is flat at its maximum, so under noise its raw argmax wanders; we take the
+    vertex of a least-squares parabola fitted to the smoothed aperture over one smoothing
+    window around the argmax."""
+    if end - start < 3:
+        raise ValueError("segment too short to find Tpre")
+    aperture = smooth(grip_aperture(G), dt)
+    k = start + 1 + int(np.argmax(aperture[start + 1:end]))
+    half = savgol_window(dt) // 2
+    lo, hi = max(start + 1, k - half), min(end - 1, k + half)
+    if hi - lo >= 2:
+        c2, c1, _ = np.polyfit(np.arange(lo, hi + 1) - k, aperture[lo:hi + 1], 2)
+        if c2 < 0.0:
+            k = int(round(k - c1 / (2.0 * c2)))
+    return int(np.clip(k, start + 1, end - 1))
+
+
+def motion_onset_index(hand_position: np.ndarray, G: np.ndarray, dt: float) -> int:
+    """Tstart: the last frame before the peak of hand plus fingertip speed (m/s) at which the
+    speed is below ONSET_FRACTION of its range above the noise floor (10th percentile)."""
+    v_hand = np.linalg.norm(smooth(hand_position, dt, deriv=1), axis=1)
+    speed = v_hand + fingertip_speed(G, dt)
+    floor = float(np.percentile(speed, 10))
+    peak = int(np.argmax(speed))
+    below = np.flatnonzero(speed[:peak] < floor + ONSET_FRACTION * (speed[peak] - floor))
+    return int(below[-1]) if below.size else 0
+
+
+def segment(t: np.ndarray, G: np.ndarray, hand_position: np.ndarray,
+            fingertips_base: np.ndarray | None = None,
+            object_position: np.ndarray | None = None) -> Segmentation:
+    """Cut a demonstration: Tstart (motion onset), Tend (Eq 5.25, or Eq 5.26 with the object
+    position), Tpre (Eq 5.27).
+
+    Args:
+        t: (T,) time stamps, s.
+        G: (T, 5, 3) fingertips in the hand frame, m.
+        hand_position: (T, 3) hand positions (base frame), m.
+        fingertips_base: (T, 5, 3) fingertips in the base frame (markerless Eq 5.26).
+        object_position: (3,) object position in the base frame (markerless Eq 5.26).
+    """
+    dt = float(np.median(np.diff(t)))
+    start = motion_onset_index(hand_position, G, dt)
+    aperture = smooth(grip_aperture(G), dt)
+    first_max = start + int(np.argmax(aperture[start:]))
+    end = t_end_index(G, dt, fingertips_base, object_position, after=first_max)
+    pre = t_pre_index(G, start, end, dt)
+    return Segmentation(start=start, pre=pre, end=end, t_start=float(t[start]),
+                        t_pre=float(t[pre]), t_end=float(t[end]))
