@@ -1,0 +1,550 @@
+"""VSG parameter estimation from one demonstration (thesis Ch 6, §8.3.1).
+
+The model is grasp-core's VSG (``grasp.vsg``, Eq 4.26, unit masses, critically damped springs).
+Its acceleration is linear in the spring constants k and in their square roots (the damping
+``2 sqrt(k)``)::
+
+    a(t) = X(t) k - 2 V(t) sqrt(k) + a_known(t)                       (Eq 6.7)
+
+``X`` holds the spring displacement terms of Eq 6.2–6.4 and ``V`` the velocity terms of
+Eq 6.6, both built from ``grasp.vsg``'s ``*_spring_terms`` functions; ``a_known`` collects
+what has no unknown: the limit springs of Eq 4.21 and a known external force f_e. The output
+observations are the fingertip accelerations (Eq 6.5).
+
+The scheme (Fig. 6.1):
+
+1. The problem is split into the finger springs k_f (7), the contact springs (kc1, kcvf) and
+   the stabilisation springs (ks1, ksvf); each is solved with the others fixed (Eq 6.9),
+   sweeping over the three groups until Eq 6.10–6.13 hold.
+2. The frames are cut into subsets of ``subset_size`` frames; each subset is solved on its own.
+3. For each group solve, ``n_samples`` candidates around the previous estimate (Eq 6.19) are
+   scored by the regularised error g_E (Eq 6.22 + 6.38) and the best starts the solver (Eq 6.20).
+4. The solver is Total Least Squares by alternating steps: a parameter step, Levenberg–Marquardt
+   (``scipy.optimize.least_squares(method="lm")``) on the data-corrected velocities (Eq 6.17), and
+   a data-correction step on the velocities (Eq 6.18, 6.39–6.41).
+5. Non-negativity: the parameter step runs inside the active-set loop of Lawson & Hanson
+   (Eq 6.34–6.37).
+6. g_E carries the Tikhonov term ``gamma |k|^2`` (Eq 6.38); the frame residuals are weighted by
+   the inverse of the tridiagonal covariance C2 (Eq 6.47, 6.49) estimated from the residuals of
+   the previous iteration's estimate.
+7. Subset solutions near zero or more than 20 % from the mean are infeasible and discarded; the
+   feasible ones are fused by their mean; outer iterations repeat 2–7 around the fused estimate
+   until Eq 6.10 holds.
+
+Readings of the thesis made here (the text leaves them open):
+
+* Eq 6.38 writes ``gamma |k|``; we use ``gamma |k|^2`` (the Tikhonov form, and a least-squares
+  residual for LM) on the error averaged over the subset's rows, so one gamma serves any subset
+  size. :data:`DEFAULT_GAMMA` was chosen on VSG-simulated grasps (see ``bench/estimation.py``,
+  ``--choose-gamma``): the value minimising the worst relative parameter error over the twelve
+  Table 8.2 types, among a logarithmic grid.
+* Eq 6.41's data correction is taken as the minimum-norm (orthogonal) correction of each data
+  point's velocities: for a row with residual r and damping coefficients b = 2 sqrt(k),
+  ``delta_v = -r b / (kappa + |b|^2)``, where ``kappa = var(accel noise) / var(velocity noise)``
+  follows from the Savitzky–Golay derivative filters that produced the data.
+* Infeasible: ``|k_s| < null_fraction * |mean|`` or ``|k_s - mean| > 0.2 |mean|`` (vector norms),
+  the mean taken over the not-null solutions and re-taken over the survivors until stable.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+from scipy.linalg import solve_triangular
+from scipy.interpolate import make_interp_spline
+from scipy.optimize import least_squares
+from scipy.signal import savgol_coeffs
+
+from grasp import vsg
+from grasp.segment import SAVGOL_POLYORDER, savgol_window, smooth, smoothing_window_s
+
+GROUPS = ("finger", "contact", "stabilisation")
+GROUP_SLICES = {"finger": slice(0, 7), "contact": slice(7, 9), "stabilisation": slice(9, 11)}
+
+DEFAULT_GAMMA = 0.0
+"""Tikhonov weight (m^2): chosen on simulated data, see the module docstring."""
+
+
+# --------------------------------------------------------------------------- observations
+
+
+@dataclass
+class Observations:
+    """Observation matrices of one demonstration (T frames, 15 rows = 5 fingertips x 3).
+
+    For group g with parameters k_g: response_g = X[g] k_g - 2 V[g] sqrt(k_g), arrays (T, 15, p_g).
+    """
+
+    t: np.ndarray
+    X: dict[str, np.ndarray]
+    V: dict[str, np.ndarray]
+    accel: np.ndarray
+    """(T, 15) observed fingertip accelerations (Eq 6.5)."""
+    known: np.ndarray
+    """(T, 15) acceleration with no unknown parameter (limit springs, external force)."""
+    kappa: float = 1.0
+    """Noise variance ratio accel/velocity (1/s^2) used by the data correction."""
+
+    @property
+    def n_frames(self) -> int:
+        return len(self.t)
+
+    def subset(self, idx: np.ndarray) -> Observations:
+        return Observations(self.t[idx], {g: m[idx] for g, m in self.X.items()},
+                            {g: m[idx] for g, m in self.V.items()}, self.accel[idx],
+                            self.known[idx], self.kappa)
+
+    def response(self, group: str, k: np.ndarray, V: np.ndarray | None = None) -> np.ndarray:
+        """(T, 15) acceleration produced by one spring group with constants ``k``."""
+        V = self.V[group] if V is None else V
+        return self.X[group] @ k - 2.0 * (V @ np.sqrt(np.maximum(k, 0.0)))
+
+    def residual(self, k: np.ndarray) -> np.ndarray:
+        """(T, 15) observed minus modelled acceleration for the full parameter vector (11,)."""
+        model = self.known + sum(self.response(g, k[GROUP_SLICES[g]]) for g in GROUPS)
+        return self.accel - model
+
+
+def _linear_sqrt_terms(force) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Split a force ``f(k) = L + k E - 2 sqrt(k) D`` (a critically damped spring of stiffness k)
+    into (L, E, D) from three evaluations: f(0) = L, f(1) = L + E - 2D, f(4) = L + 4E - 4D."""
+    f0, f1, f4 = force(0.0), force(1.0), force(4.0)
+    E = 0.5 * (f4 - 2.0 * f1 + f0)
+    D = 0.5 * (f0 + E - f1)
+    return f0, E, D
+
+
+def build_observations(t: np.ndarray, x: np.ndarray, v: np.ndarray, a: np.ndarray,
+                       geometry: vsg.VSGParameters, external: np.ndarray | None = None,
+                       kappa: float = 1.0) -> Observations:
+    """Observation matrices (Eq 6.2–6.6) of in-hand fingertip states.
+
+    The columns are taken from grasp-core's force functions themselves (``grasp.vsg``), each
+    spring group's force split into its displacement part (X, Eq 6.2–6.4) and its velocity part
+    (V, Eq 6.6) by :func:`_linear_sqrt_terms`, so the estimator explains the data with exactly
+    the model that reproduces it.
+
+    Args:
+        t: (T,) VSG time (s, 0 at the start of the grasp).
+        x, v, a: (T, 5, 3) fingertip positions (m), velocities (m/s), accelerations (m/s^2).
+        geometry: the VSG instance whose spring lengths, contacts, limits, timing and involved
+            fingers the data are explained with (its stiffness is ignored).
+        external: optional known external force f_e, (T, 5, 3) m/s^2 (unit masses).
+    """
+    T = len(t)
+    p = geometry
+    cols: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {g: [] for g in GROUPS}
+    known = np.zeros((T, 5, 3)) if external is None else np.array(external, dtype=float)
+
+    for m in range(vsg.N_FINGER_SPRINGS):
+        unit = np.zeros(vsg.N_FINGER_SPRINGS)
+        unit[m] = 1.0
+        _, E, D = _linear_sqrt_terms(
+            lambda k: vsg.finger_spring_forces(x, v, k * unit, p.finger_lengths))
+        cols["finger"].append((E, D))
+
+    for j in (7, 8):  # kc1, kcvf: per-frame stiffness profile kc_i(t) for a unit constant
+        unit_k = np.zeros(vsg.N_PARAMETERS)
+        unit_k[j] = 1.0
+        unit_p = p.replace(stiffness=unit_k)
+        profile = np.stack([unit_p.contact_stiffness(ti) for ti in t])  # (T, 5)
+        lengths = np.stack([p.contact_lengths(ti) for ti in t])
+        _, E, D = _linear_sqrt_terms(
+            lambda k: vsg.contact_spring_forces(x, v, p.contacts[None], k * profile, lengths))
+        cols["contact"].append((E, D))
+
+    for j in (9, 10):  # ks1, ksvf
+        unit_k = np.zeros(vsg.N_PARAMETERS)
+        unit_k[j] = 1.0
+        sel = vsg.stabilisation_spring_constants(unit_k)
+        L, E, D = _linear_sqrt_terms(
+            lambda k: vsg.stabilisation_spring_forces(
+                x, v, k * sel, p.stabilisation_lengths, p.stabilisation_min,
+                p.stabilisation_max, p.limit_stiffness))
+        cols["stabilisation"].append((E, D))
+        if j == 9:
+            known = known + L  # the limit springs (Eq 4.21) have no unknown constant
+
+    X = {g: np.stack([E.reshape(T, 15) for E, _ in c], axis=2) for g, c in cols.items()}
+    V = {g: np.stack([D.reshape(T, 15) for _, D in c], axis=2) for g, c in cols.items()}
+    return Observations(t=np.asarray(t, float), X=X, V=V, accel=a.reshape(T, 15),
+                        known=known.reshape(T, 15), kappa=kappa)
+
+
+# --------------------------------------------------------------------------- weighting (Eq 6.47)
+
+
+def c2_whitening(residual: np.ndarray) -> np.ndarray:
+    """Whitening matrix A (Tl x Tl) with A^T A = W = C2^-1 (Eq 6.47), scaled to unit mean variance.
+
+    C2 is tridiagonal: sigma_t^2 on the diagonal (per-frame residual variance) and
+    rho sigma^2_min(t, t+1) beside it, rho the lag-one correlation of the residuals,
+    clipped to |rho| <= 0.45 so that C2 stays positive definite.
+    """
+    e = residual.reshape(len(residual), -1)
+    var = np.mean(e ** 2, axis=1)
+    var = np.maximum(var, 1e-6 * max(var.mean(), 1e-30))
+    var = var / var.mean()
+    num = np.sum(e[1:] * e[:-1])
+    den = np.sqrt(np.sum(e[1:] ** 2) * np.sum(e[:-1] ** 2)) + 1e-300
+    rho = float(np.clip(num / den, -0.45, 0.45))
+    C = np.diag(var)
+    off = rho * var[:-1]
+    C += np.diag(off, 1) + np.diag(off, -1)
+    try:
+        U = np.linalg.cholesky(C)
+    except np.linalg.LinAlgError:
+        U = np.linalg.cholesky(np.diag(var))
+    return solve_triangular(U, np.eye(len(var)), lower=True)
+
+
+# --------------------------------------------------------------------------- one group's solver
+
+
+@dataclass
+class EstimationConfig:
+    """Meta parameters of the scheme (§8.3.1 values where the thesis gives them)."""
+
+    subset_size: int = 20
+    """Frames per subset (thesis: 20 simulated, 20–25 mocap, 8–10 stereo)."""
+    subset_stride: int | None = None
+    """Frames between subset starts (default: subset_size, disjoint subsets)."""
+    n_samples_initial: int = 1000
+    n_samples: int = 100
+    """Proximity samples (Eq 6.19): first subset of the first iteration, then."""
+    sample_scale: tuple[float, float, float] = (0.3, 0.3, 0.3)
+    """a_f, a_c, a_s of Eq 6.19, relative to max(k_prev, 1)."""
+    gamma: float = DEFAULT_GAMMA
+    tls_iterations: int = 3
+    max_sweeps: int = 8
+    max_outer: int = 3
+    epsilon: float = 1e-3
+    """Eq 6.10: relative change |k_i - k_i-1| / |k_i-1| below which an estimate has converged."""
+    delta: tuple[float, float, float] = (np.inf, np.inf, np.inf)
+    """Eq 6.11–6.13 error bounds (mean squared residual, (m/s^2)^2) per group."""
+    feasible_tolerance: float = 0.2
+    null_fraction: float = 0.05
+    weighted: bool = True
+    initial: tuple[float, ...] = (10.0,) * 7 + (40.0, 30.0, 10.0, 5.0)
+    """Centre of the first proximity sampling (no previous estimate yet), typical Table 8.2 sizes."""
+    seed: int = 0
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["delta"] = [float(x) for x in self.delta]
+        return d
+
+
+@dataclass
+class GroupSolve:
+    k: np.ndarray
+    lm_iterations: int
+    cost: float
+
+
+def _group_cost(obs_X: np.ndarray, obs_V: np.ndarray, y: np.ndarray, A: np.ndarray,
+                gamma: float, K: np.ndarray) -> np.ndarray:
+    """g_E (Eq 6.22 + 6.38, weighted) for a batch of candidate vectors K (n, p)."""
+    sq = np.sqrt(np.maximum(K, 0.0))
+    resp = np.einsum("trp,np->ntr", obs_X, K) - 2.0 * np.einsum("trp,np->ntr", obs_V, sq)
+    r = np.einsum("uv,nvr->nur", A, y[None] - resp)
+    n_rows = y.size
+    return np.sum(r ** 2, axis=(1, 2)) / n_rows + gamma * np.sum(K ** 2, axis=1)
+
+
+def _lm_active_set(Xg: np.ndarray, Vg: np.ndarray, y: np.ndarray, A: np.ndarray, gamma: float,
+                   k0: np.ndarray) -> tuple[np.ndarray, int]:
+    """Parameter step: min g_E(k) s.t. k >= 0 by the active set method (Eq 6.34–6.37) around
+    Levenberg–Marquardt (Eq 6.27–6.29) on the free parameters."""
+    p = len(k0)
+    n_rows = y.size
+    scale = 1.0 / np.sqrt(n_rows)
+    sqrt_gamma = np.sqrt(gamma)
+    Xw = np.einsum("uv,vrp->urp", A, Xg).reshape(-1, p) * scale
+    Vw = np.einsum("uv,vrp->urp", A, Vg).reshape(-1, p) * scale
+    yw = (A @ y).ravel() * scale
+    k = np.maximum(k0, 0.0)
+    free = k > 0.0
+    if not free.any():
+        free[:] = True
+        k = np.full(p, 1.0)
+    iterations = 0
+
+    def cost(kv: np.ndarray) -> float:
+        r = Xw @ kv - 2.0 * Vw @ np.sqrt(np.maximum(kv, 0.0)) - yw
+        return float(r @ r + gamma * kv @ kv)
+
+    for _ in range(2 * p + 2):
+        idx = np.flatnonzero(free)
+        if idx.size:
+            Xf, Vf = Xw[:, idx], Vw[:, idx]
+
+            def fun(kf: np.ndarray) -> np.ndarray:
+                s = np.sign(kf) * np.sqrt(np.abs(kf))
+                return np.concatenate([Xf @ kf - 2.0 * Vf @ s - yw, sqrt_gamma * kf])
+
+            def jac(kf: np.ndarray) -> np.ndarray:
+                ds = 0.5 / np.sqrt(np.maximum(np.abs(kf), 1e-8))
+                return np.vstack([Xf - 2.0 * Vf * ds[None, :], sqrt_gamma * np.eye(idx.size)])
+
+            sol = least_squares(fun, k[idx], jac=jac, method="lm", xtol=1e-10, ftol=1e-12,
+                                max_nfev=200 * (idx.size + 1))
+            iterations += int(sol.nfev)
+            k_new = k.copy()
+            k_new[idx] = sol.x
+            negative = k_new < 0.0
+            if negative.any():
+                # Lawson–Hanson step back to the feasible boundary (Eq 6.37)
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    ratio = np.where(negative, k / (k - k_new), np.inf)
+                alpha = float(np.clip(ratio.min(), 0.0, 1.0))
+                k = k + alpha * (k_new - k)
+                hit = negative & (k <= 1e-9 + 1e-6 * np.abs(k_new - k))
+                hit |= negative & (ratio <= alpha + 1e-12)
+                k[hit] = 0.0
+                free &= ~hit
+                continue
+            k = k_new
+        # KKT check of the zero set (Eq 6.34): release a constant whose increase lowers g_E
+        base = cost(k)
+        released = False
+        for m in np.flatnonzero(~free):
+            trial = k.copy()
+            trial[m] = max(1e-3, 1e-3 * np.max(np.abs(k)))
+            if cost(trial) < base:
+                free[m] = True
+                k = trial
+                released = True
+                break
+        if not released:
+            break
+    return np.maximum(k, 0.0), iterations
+
+
+def solve_group(obs: Observations, group: str, y: np.ndarray, k_prev: np.ndarray,
+                A: np.ndarray, cfg: EstimationConfig, n_samples: int,
+                rng: np.random.Generator) -> GroupSolve:
+    """Estimate one spring group on one subset with the others fixed (Eq 6.9):
+    proximity sampling (Eq 6.19–6.20), then TLS by alternating LM parameter steps (Eq 6.17)
+    and data-correction steps on the velocities (Eq 6.18, 6.39–6.41)."""
+    Xg, Vg = obs.X[group], obs.V[group]
+    a = cfg.sample_scale[GROUPS.index(group)]
+    p = len(k_prev)
+    if n_samples > 0:
+        psi = rng.standard_normal((n_samples, p))
+        cand = np.abs(k_prev[None] + a * np.maximum(k_prev, 1.0)[None] * psi)
+        cand = np.vstack([k_prev[None], cand])
+        costs = _group_cost(Xg, Vg, y, A, cfg.gamma, cand)
+        k = cand[int(np.argmin(costs))]
+    else:
+        k = k_prev.copy()
+    iterations = 0
+    V_corr = Vg
+    for _ in range(cfg.tls_iterations):
+        k_new, it = _lm_active_set(Xg, V_corr, y, A, cfg.gamma, k)
+        iterations += it
+        # data correction (M-step): orthogonal correction of each row's velocities
+        b = 2.0 * np.sqrt(k_new)
+        r = y - (Xg @ k_new - 2.0 * (Vg @ np.sqrt(k_new)))
+        delta = -r[..., None] * b / (obs.kappa + b @ b)
+        V_corr = Vg + delta
+        done = np.linalg.norm(k_new - k) <= cfg.epsilon * max(np.linalg.norm(k), 1e-9)
+        k = k_new
+        if done:
+            break
+    cost = float(_group_cost(Xg, V_corr, y, A, cfg.gamma, k[None])[0])
+    return GroupSolve(k=k, lm_iterations=iterations, cost=cost)
+
+
+# --------------------------------------------------------------------------- subsets and fusion
+
+
+@dataclass
+class SubsetResult:
+    frames: tuple[int, int]
+    k: np.ndarray
+    sweeps: int
+    lm_iterations: int
+    residual_ms: float
+    feasible: bool = False
+
+
+def solve_subset(obs: Observations, k_prev: np.ndarray, A: np.ndarray, cfg: EstimationConfig,
+                 n_samples: int, rng: np.random.Generator) -> tuple[np.ndarray, int, int]:
+    """Block-coordinate solve of one subset: finger, contact, stabilisation springs in turn,
+    each with the others fixed, until Eq 6.10–6.13 hold or ``max_sweeps``."""
+    k = k_prev.copy()
+    lm_total = 0
+    sweeps = 0
+    for sweeps in range(1, cfg.max_sweeps + 1):
+        k_old = k.copy()
+        costs = []
+        for g in GROUPS:
+            sl = GROUP_SLICES[g]
+            others = obs.known + sum(obs.response(h, k[GROUP_SLICES[h]]) for h in GROUPS if h != g)
+            res = solve_group(obs, g, obs.accel - others, k[sl], A, cfg,
+                              n_samples if sweeps == 1 else 0, rng)
+            k[sl] = res.k
+            lm_total += res.lm_iterations
+            costs.append(res.cost)
+        change = np.linalg.norm(k - k_old) / max(np.linalg.norm(k_old), 1e-9)
+        if change < cfg.epsilon and all(c < d for c, d in zip(costs, cfg.delta)):
+            break
+    return k, sweeps, lm_total
+
+
+def subset_ranges(n_frames: int, size: int, stride: int | None = None) -> list[tuple[int, int]]:
+    """Frame ranges [start, stop) of the subsets; the last one is stretched to the end."""
+    size = max(3, min(size, n_frames))
+    stride = stride or size
+    starts = list(range(0, max(n_frames - size, 0) + 1, stride))
+    ranges = [(s, s + size) for s in starts]
+    if ranges[-1][1] < n_frames:
+        if n_frames - ranges[-1][1] >= size // 2:
+            ranges.append((n_frames - size, n_frames))
+        else:
+            ranges[-1] = (ranges[-1][0], n_frames)
+    return ranges
+
+
+def fuse(solutions: np.ndarray, tolerance: float = 0.2, null_fraction: float = 0.05
+         ) -> tuple[np.ndarray, np.ndarray]:
+    """Discard infeasible subset solutions and fuse the rest by their mean (§6.3, §8.3.1).
+
+    Returns (fused k, feasible mask). Null: |k_s| below ``null_fraction`` of the median norm;
+    off: |k_s - mean| > tolerance |mean|, the mean re-taken over the survivors until stable.
+    If nothing survives, the median of the not-null solutions is returned (all infeasible).
+    """
+    S = np.asarray(solutions, dtype=float)
+    norms = np.linalg.norm(S, axis=1)
+    ok = norms > null_fraction * max(np.median(norms), 1e-12)
+    if not ok.any():
+        return np.median(S, axis=0), ok
+    centre = np.median(S[ok], axis=0)
+    keep = ok & (np.linalg.norm(S - centre, axis=1) <= tolerance * np.linalg.norm(centre))
+    for _ in range(len(S)):
+        if not keep.any():
+            return centre, keep
+        mean = S[keep].mean(axis=0)
+        new = ok & (np.linalg.norm(S - mean, axis=1) <= tolerance * np.linalg.norm(mean))
+        if np.array_equal(new, keep):
+            break
+        keep = new
+    if not keep.any():
+        return centre, keep
+    return S[keep].mean(axis=0), keep
+
+
+# --------------------------------------------------------------------------- the scheme
+
+
+@dataclass
+class EstimationResult:
+    k: np.ndarray
+    """The fused parameter vector (11,), order ``grasp.vsg.PARAMETER_NAMES``."""
+    subsets: list[SubsetResult]
+    outer_iterations: int
+    feasible_fraction: float
+    residual_rms: float
+    """RMS acceleration residual (m/s^2) of the fused estimate over all frames."""
+    runtime_s: float
+    history: list[list[float]] = field(default_factory=list)
+
+    @property
+    def lm_iterations(self) -> int:
+        return sum(s.lm_iterations for s in self.subsets)
+
+    def diagnostics(self) -> dict:
+        return {"outer_iterations": self.outer_iterations,
+                "feasible_fraction": self.feasible_fraction,
+                "n_subsets": len(self.subsets),
+                "lm_iterations": self.lm_iterations,
+                "residual_rms": self.residual_rms,
+                "runtime_s": self.runtime_s,
+                "history": self.history,
+                "subsets": [{"frames": list(s.frames), "k": s.k.tolist(), "sweeps": s.sweeps,
+                             "lm_iterations": s.lm_iterations, "residual_ms": s.residual_ms,
+                             "feasible": s.feasible} for s in self.subsets]}
+
+
+def estimate_parameters(obs: Observations, cfg: EstimationConfig | None = None,
+                        k_init: np.ndarray | None = None) -> EstimationResult:
+    """Run the estimation scheme of Ch 6 on a demonstration's observations."""
+    cfg = cfg or EstimationConfig()
+    t0 = time.perf_counter()
+    rng = np.random.default_rng(cfg.seed)
+    ranges = subset_ranges(obs.n_frames, cfg.subset_size, cfg.subset_stride)
+    subsets_obs = [obs.subset(np.arange(a, b)) for a, b in ranges]
+    k_global = np.array(cfg.initial if k_init is None else k_init, dtype=float)
+    whitening = [np.eye(b - a) for a, b in ranges]
+    history = [k_global.tolist()]
+    results: list[SubsetResult] = []
+    outer = 0
+    for outer in range(1, cfg.max_outer + 1):
+        results = []
+        centre = k_global.copy()
+        for j, (sub, rg) in enumerate(zip(subsets_obs, ranges)):
+            n = cfg.n_samples_initial if (outer == 1 and j == 0) else cfg.n_samples
+            k_sub, sweeps, lm_it = solve_subset(sub, centre, whitening[j], cfg, n, rng)
+            res_ms = float(np.mean(sub.residual(k_sub) ** 2))
+            results.append(SubsetResult(rg, k_sub, sweeps, lm_it, res_ms))
+            if outer == 1:
+                centre = k_sub  # first pass: sample around the preceding subset's estimate
+        S = np.stack([r.k for r in results])
+        fused, keep = fuse(S, cfg.feasible_tolerance, cfg.null_fraction)
+        for r, f in zip(results, keep):
+            r.feasible = bool(f)
+        change = np.linalg.norm(fused - k_global) / max(np.linalg.norm(k_global), 1e-9)
+        k_global = fused
+        history.append(k_global.tolist())
+        if cfg.weighted:
+            whitening = [c2_whitening(sub.residual(k_global)) for sub in subsets_obs]
+        if change < cfg.epsilon:
+            break
+    feasible = float(np.mean([r.feasible for r in results]))
+    rms = float(np.sqrt(np.mean(obs.residual(k_global) ** 2)))
+    return EstimationResult(k=k_global, subsets=results, outer_iterations=outer,
+                            feasible_fraction=feasible, residual_rms=rms,
+                            runtime_s=time.perf_counter() - t0, history=history)
+
+
+# --------------------------------------------------------------------------- derivatives
+
+
+def fingertip_derivatives(t: np.ndarray, x: np.ndarray, breaks: tuple[float, ...] = (),
+                          window_s: float | None = None
+                          ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    """Positions, velocities and accelerations of (T, 5, 3) fingertips, piecewise between
+    ``breaks`` (s): the VSG's acceleration jumps at Tpre, where the contact stiffness ramp
+    restarts (Eq 4.25), so no filter may reach across it.
+
+    ``window_s`` > 0: Savitzky–Golay smoothing and differentiation (``grasp.segment.smooth``),
+    the choice for measured data (default window from ``smoothing_window_s``). ``window_s`` = 0:
+    no smoothing, derivatives of the interpolating quintic spline, for noise-free (simulated)
+    data whose fast start transients a smoothing window would blur.
+
+    Also returns kappa = var(accel noise) / var(velocity noise) of the filter (1/s^2), the
+    weight of the data correction (for the spline, that of the 5-frame cubic filter).
+    """
+    dt = float(np.median(np.diff(t)))
+    w_s = smoothing_window_s(dt) if window_s is None else float(window_s)
+    edges = [0] + [int(np.searchsorted(t, b)) for b in breaks if t[0] < b < t[-1]] + [len(t)]
+    out = [np.empty_like(x) for _ in range(3)]
+    for lo, hi in zip(edges[:-1], edges[1:]):
+        if hi - lo < 6:
+            raise ValueError(f"{hi - lo} frames between breaks: too few to differentiate")
+        if w_s > 0.0:
+            for d in range(3):
+                out[d][lo:hi] = smooth(x[lo:hi], dt, deriv=d, window_s=w_s)
+        else:
+            spline = make_interp_spline(t[lo:hi], x[lo:hi], k=5, axis=0)
+            for d in range(3):
+                out[d][lo:hi] = spline.derivative(d)(t[lo:hi]) if d else x[lo:hi]
+    w = savgol_window(dt, w_s) if w_s > 0.0 else 5
+    order = min(SAVGOL_POLYORDER, w - 1)
+    c1 = savgol_coeffs(w, order, deriv=1, delta=dt)
+    c2 = savgol_coeffs(w, order, deriv=2, delta=dt)
+    kappa = float(np.sum(c2 ** 2) / np.sum(c1 ** 2))
+    return out[0], out[1], out[2], kappa
