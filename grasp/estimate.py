@@ -107,13 +107,13 @@ class Observations:
         return self.accel - model
 
 
-def _linear_sqrt_terms(force) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Split a force ``f(k) = L + k E - 2 sqrt(k) D`` (a critically damped spring of stiffness k)
-    into (L, E, D) from three evaluations: f(0) = L, f(1) = L + E - 2D, f(4) = L + 4E - 4D."""
-    f0, f1, f4 = force(0.0), force(1.0), force(4.0)
+def _linear_sqrt_terms(f0: np.ndarray, f1: np.ndarray, f4: np.ndarray
+                       ) -> tuple[np.ndarray, np.ndarray]:
+    """Split a force ``f(k) = L + k E - 2 sqrt(k) D`` of one critically damped spring constant
+    into (E, D) from f(0) = L, f(1) = L + E - 2D and f(4) = L + 4E - 4D."""
     E = 0.5 * (f4 - 2.0 * f1 + f0)
     D = 0.5 * (f0 + E - f1)
-    return f0, E, D
+    return E, D
 
 
 def build_observations(t: np.ndarray, x: np.ndarray, v: np.ndarray, a: np.ndarray,
@@ -121,10 +121,14 @@ def build_observations(t: np.ndarray, x: np.ndarray, v: np.ndarray, a: np.ndarra
                        kappa: float = 1.0) -> Observations:
     """Observation matrices (Eq 6.2–6.6) of in-hand fingertip states.
 
-    The columns are taken from grasp-core's force functions themselves (``grasp.vsg``), each
-    spring group's force split into its displacement part (X, Eq 6.2–6.4) and its velocity part
-    (V, Eq 6.6) by :func:`_linear_sqrt_terms`, so the estimator explains the data with exactly
-    the model that reproduces it.
+    The columns come from grasp-core's model itself: the acceleration of Eq 4.26 composed, as
+    ``grasp.vsg.vsg_acceleration`` does, of its three group force functions (evaluated for all
+    frames at once; a test checks the two agree). With one spring constant k_j set and all
+    others zero, the acceleration is
+    ``L + k_j E_j - 2 sqrt(k_j) D_j``, so three evaluations (k_j = 0, 1, 4) give the displacement
+    column E_j (Eq 6.2–6.4) and the velocity column D_j (Eq 6.6); L (all constants zero) is the
+    limit-spring part of Eq 4.21, which has no unknown. The estimator thus explains the data
+    with exactly the model that reproduces it.
 
     Args:
         t: (T,) VSG time (s, 0 at the start of the grasp).
@@ -134,43 +138,33 @@ def build_observations(t: np.ndarray, x: np.ndarray, v: np.ndarray, a: np.ndarra
         external: optional known external force f_e, (T, 5, 3) m/s^2 (unit masses).
     """
     T = len(t)
+    n = vsg.N_PARAMETERS
+    x = np.asarray(x, dtype=float)
+    v = np.asarray(v, dtype=float)
     p = geometry
-    cols: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {g: [] for g in GROUPS}
-    known = np.zeros((T, 5, 3)) if external is None else np.array(external, dtype=float)
+    anchors = np.stack([p.contact_anchors(float(tk)) for tk in t])  # (T, 5, 3)
 
-    for m in range(vsg.N_FINGER_SPRINGS):
-        unit = np.zeros(vsg.N_FINGER_SPRINGS)
-        unit[m] = 1.0
-        _, E, D = _linear_sqrt_terms(
-            lambda k: vsg.finger_spring_forces(x, v, k * unit, p.finger_lengths))
-        cols["finger"].append((E, D))
+    def acceleration(k: np.ndarray) -> np.ndarray:
+        """vsg_acceleration (Eq 4.26) for all frames at once, from the same group forces."""
+        q = p.replace(stiffness=k)
+        kc = np.stack([q.contact_stiffness(float(tk)) for tk in t])  # (T, 5)
+        return (vsg.finger_spring_forces(x, v, q.finger_constants, q.finger_lengths)
+                + vsg.contact_spring_forces(x, v, anchors, kc)
+                + vsg.stabilisation_spring_forces(
+                    x, v, q.stabilisation_constants, q.stabilisation_lengths,
+                    q.stabilisation_min, q.stabilisation_max, q.limit_stiffness)).reshape(T, 15)
 
-    for j in (7, 8):  # kc1, kcvf: per-frame stiffness profile kc_i(t) for a unit constant
-        unit_k = np.zeros(vsg.N_PARAMETERS)
-        unit_k[j] = 1.0
-        unit_p = p.replace(stiffness=unit_k)
-        profile = np.stack([unit_p.contact_stiffness(ti) for ti in t])  # (T, 5)
-        lengths = np.stack([p.contact_lengths(ti) for ti in t])
-        _, E, D = _linear_sqrt_terms(
-            lambda k: vsg.contact_spring_forces(x, v, p.contacts[None], k * profile, lengths))
-        cols["contact"].append((E, D))
-
-    for j in (9, 10):  # ks1, ksvf
-        unit_k = np.zeros(vsg.N_PARAMETERS)
-        unit_k[j] = 1.0
-        sel = vsg.stabilisation_spring_constants(unit_k)
-        L, E, D = _linear_sqrt_terms(
-            lambda k: vsg.stabilisation_spring_forces(
-                x, v, k * sel, p.stabilisation_lengths, p.stabilisation_min,
-                p.stabilisation_max, p.limit_stiffness))
-        cols["stabilisation"].append((E, D))
-        if j == 9:
-            known = known + L  # the limit springs (Eq 4.21) have no unknown constant
-
-    X = {g: np.stack([E.reshape(T, 15) for E, _ in c], axis=2) for g, c in cols.items()}
-    V = {g: np.stack([D.reshape(T, 15) for _, D in c], axis=2) for g, c in cols.items()}
+    f0 = acceleration(np.zeros(n))
+    E = np.empty((T, 15, n))
+    D = np.empty((T, 15, n))
+    for j in range(n):
+        unit = np.eye(n)[j]
+        E[:, :, j], D[:, :, j] = _linear_sqrt_terms(f0, acceleration(unit), acceleration(4.0 * unit))
+    known = f0 if external is None else f0 + np.asarray(external, dtype=float).reshape(T, 15)
+    X = {g: E[:, :, GROUP_SLICES[g]].copy() for g in GROUPS}
+    V = {g: D[:, :, GROUP_SLICES[g]].copy() for g in GROUPS}
     return Observations(t=np.asarray(t, float), X=X, V=V, accel=a.reshape(T, 15),
-                        known=known.reshape(T, 15), kappa=kappa)
+                        known=known, kappa=kappa)
 
 
 # --------------------------------------------------------------------------- weighting (Eq 6.47)

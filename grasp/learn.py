@@ -1,0 +1,203 @@
+"""One-shot learning of a grasp primitive from one demonstration (thesis Ch 5.4, Ch 6, §7.3.2).
+
+:func:`learn_primitive` is what the learner service calls:
+
+demonstration → validation and gap filling (``grasp.demo``) → smoothing and hand frame
+(Eq 5.23 with the hand markers, Eq 5.24 otherwise; ``grasp.handframe``) → segmentation
+(Tstart, Tpre, Tend by Eq 5.25/5.26/5.27; ``grasp.segment``) → normalisation to the reference
+hand (§7.3.2; ``grasp.normalize``) → VSG spring constants by the scheme of Ch 6
+(``grasp.estimate``) → DMP of the hand approach: position by RFWR (or LWR), orientation as a
+quaternion DMP (§6.5; ``grasp.dmp``).
+
+The result, :class:`LearnedPrimitive`, is plain JSON via :meth:`LearnedPrimitive.to_dict`.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+from grasp import taxonomy
+from grasp.demo import Demonstration, DemonstrationError, fill_gaps
+from grasp.dmp import DMP, QuaternionDMP, basis_features
+from grasp.estimate import (EstimationConfig, EstimationResult, build_observations,
+                            estimate_parameters, fingertip_derivatives)
+from grasp.handframe import fingertips_in_hand_frame, hand_frames, rotation_to_quaternion
+from grasp.normalize import hand_length_ratio, to_reference_hand
+from grasp.rfwr import RFWR
+from grasp.segment import Segmentation, segment, smooth, smooth_tracks
+from grasp.vsg import VSGParameters
+
+N_DMP_BASIS = 15
+"""Basis functions of the hand approach DMP (§8.3: 10–20 are needed)."""
+LIMIT_MARGIN = 0.1
+"""The demonstrated fingertip distances from the palm lie at least this fraction inside the
+stabilisation limits of Eq 4.21 (the demonstrating hand reached them, so they are reachable)."""
+
+SUBSET_SIZE_MOCAP_S = 0.2
+SUBSET_SIZE_STEREO_S = 0.4
+"""Subset durations (s): the thesis's 20–25 frames at 100 Hz, 8–10 frames at 20–25 Hz."""
+
+
+def estimation_config_for(dt: float, **overrides) -> EstimationConfig:
+    """The estimation meta parameters for a sampling interval (mocap ≤ 20 ms, else stereo)."""
+    size_s = SUBSET_SIZE_MOCAP_S if dt <= 0.02 else SUBSET_SIZE_STEREO_S
+    return EstimationConfig(subset_size=max(8, int(round(size_s / dt))), **overrides)
+
+
+@dataclass
+class LearnedPrimitive:
+    """What one demonstration teaches: VSG instance, hand approach DMPs, segmentation, diagnostics."""
+
+    vsg: VSGParameters
+    hand_dmp: DMP
+    orientation_dmp: QuaternionDMP
+    segmentation: Segmentation
+    hand_length_m: float
+    diagnostics: dict = field(default_factory=dict)
+    fingertips_reference: np.ndarray | None = None
+    """(T, 5, 3) the segmented, normalised in-hand fingertips the VSG was fitted to (m)."""
+
+    def to_dict(self) -> dict:
+        def dmp_dict(d):
+            return {"weights": d.weights.tolist(), "centres": d.centres.tolist(),
+                    "widths": d.widths.tolist(), "start": d.start.tolist(),
+                    "goal": d.goal.tolist(), "duration": d.duration, "alpha": d.alpha,
+                    "stiffness": d.stiffness, "damping": d.damping}
+        return {"vsg": self.vsg.to_dict(), "hand_dmp": dmp_dict(self.hand_dmp),
+                "orientation_dmp": dmp_dict(self.orientation_dmp),
+                "segmentation": self.segmentation.to_dict(),
+                "hand_length_m": self.hand_length_m,
+                "hand_length_ratio": hand_length_ratio(self.hand_length_m),
+                "diagnostics": self.diagnostics}
+
+
+def fingers_for(grasp_type: str | None) -> np.ndarray:
+    """Fingers involved: from the taxonomy when the grasp type is known, else all five."""
+    if grasp_type is None:
+        return np.ones(5, dtype=bool)
+    return np.array(taxonomy.grasp_type(grasp_type).fingers_involved, dtype=bool)
+
+
+def vsg_geometry(G: np.ndarray, seg_pre: int, fingers: np.ndarray, t_pre: float, t_end: float,
+                 grasp_type: str | None = None) -> VSGParameters:
+    """The VSG instance (stiffness still unknown) that a segmented, normalised in-hand
+    trajectory G (frames Tstart..Tend) defines: contacts and spring lengths from the final
+    configuration (Eq 4.18, §4.3.1), preshape contact lengths from the fingertip distances to
+    their contacts at Tpre (the preshape equilibrium, §4.3.5), stabilisation limits of the
+    reference hand widened to contain the demonstration."""
+    final = G[-1]
+    pre_len = np.where(fingers, np.linalg.norm(G[seg_pre] - final, axis=1), 0.0)
+    d = np.linalg.norm(G, axis=2)
+    lo = np.minimum(taxonomy.REFERENCE_STABILISATION_MIN, (1.0 - LIMIT_MARGIN) * d.min(axis=0))
+    hi = np.maximum(taxonomy.REFERENCE_STABILISATION_MAX, (1.0 + LIMIT_MARGIN) * d.max(axis=0))
+    volar = bool(taxonomy.grasp_type(grasp_type).volar) if grasp_type else False
+    return VSGParameters.from_final_configuration(
+        np.ones(11), final, fingers, stabilisation_min=lo, stabilisation_max=hi,
+        preshape_lengths=pre_len, t_pre=t_pre, t_end=t_end, volar=volar, grasp_type=grasp_type)
+
+
+def fit_forcing_rfwr(dmp: DMP, times: np.ndarray, x: np.ndarray, v: np.ndarray, a: np.ndarray,
+                     seed: int = 0) -> dict:
+    """Fit the position DMP's forcing term by RFWR (§6.5; Schaal & Atkeson 1998).
+
+    The forcing targets follow Eq 6.53 (f = tau^2 x'' - K (g - x) + D tau x'). RFWR learns
+    f(s) incrementally with its own receptive fields; the DMP's fixed basis (Eq 4.29) then
+    takes the weights that best reproduce the RFWR model on a dense phase grid (linear
+    least squares). Returns fit diagnostics (fields, RMS target and transfer errors).
+    """
+    t = times - times[0]
+    tau = float(t[-1])
+    dmp.duration = tau
+    dmp.set_start(x[0])
+    dmp.set_goal(x[-1])
+    s = dmp.canonical.phase(t, tau)
+    targets = tau * tau * a - dmp.stiffness * (dmp.goal - x) + dmp.damping * tau * v
+    scale = max(float(np.abs(targets).max()), 1e-9)
+    model = RFWR(1, x.shape[1]).fit(s[:, None], targets / scale, rng=np.random.default_rng(seed))
+    grid = dmp.canonical.phase(np.linspace(0.0, tau, 400), tau)
+    f_grid = model.predict(grid[:, None]) * scale
+    Phi = basis_features(grid, dmp.centres, dmp.widths)
+    W, *_ = np.linalg.lstsq(Phi, f_grid, rcond=None)
+    dmp.weights = W.T.copy()
+    fitted = basis_features(s, dmp.centres, dmp.widths) @ dmp.weights.T
+    rfwr_pred = model.predict(s[:, None]) * scale
+    return {"rfwr_fields": model.n_fields,
+            "rfwr_rms": float(np.sqrt(np.mean((rfwr_pred - targets) ** 2))),
+            "dmp_rms": float(np.sqrt(np.mean((fitted - targets) ** 2))),
+            "target_rms": float(np.sqrt(np.mean(targets ** 2)))}
+
+
+def learn_primitive(demo: Demonstration, object_position: np.ndarray | None = None, *,
+                    grasp_type: str | None = None, fingers_involved: np.ndarray | None = None,
+                    dmp_method: Literal["rfwr", "lwr"] = "rfwr",
+                    estimation: EstimationConfig | None = None,
+                    seed: int = 0) -> LearnedPrimitive:
+    """Learn a grasp primitive from one demonstration.
+
+    Args:
+        demo: the demonstration (validated here; gaps are filled).
+        object_position: (3,) grasped object position (base frame, m); used by the markerless
+            Tend (Eq 5.26). Defaults to ``demo.object_position``.
+        grasp_type: the label given with the demonstration (canonical id), if any; it decides
+            the fingers involved and volar. Defaults to ``demo.label``.
+        fingers_involved: (5,) bool override of the fingers taking part in the grasp.
+        dmp_method: "rfwr" (§6.5, the thesis's choice) or "lwr" for the position DMP.
+        estimation: meta parameters of the Ch 6 scheme (default: by sampling rate).
+
+    Raises:
+        DemonstrationError: the demonstration cannot give a primitive (the message says why).
+    """
+    t0 = time.perf_counter()
+    demo.validate()
+    grasp_type = grasp_type if grasp_type is not None else demo.label
+    fingers = fingers_for(grasp_type) if fingers_involved is None else \
+        np.asarray(fingers_involved, dtype=bool)
+    obj = demo.object_position if object_position is None else np.asarray(object_position, float)
+    filled = fill_gaps(demo)
+    smoothed = smooth_tracks(filled)
+    R = hand_frames(smoothed)
+    G = fingertips_in_hand_frame(smoothed.fingertips, smoothed.hand_position, R)
+    markerless = demo.source != "mocap"
+    seg = segment(smoothed.t, smoothed.fingertips, smoothed.hand_position, smoothed.fingertips,
+                  obj if markerless else None)
+    if seg.end - seg.start < 10:
+        raise DemonstrationError(
+            f"grasp segment has only {seg.end - seg.start + 1} frames (Tstart {seg.t_start:.3f} s, "
+            f"Tend {seg.t_end:.3f} s): no grasping movement found")
+    frames = slice(seg.start, seg.end + 1)
+    t_vsg = smoothed.t[frames] - seg.t_start
+    Gn = to_reference_hand(G[frames], demo.hand_length_m)
+    t_pre, t_end = seg.t_pre - seg.t_start, seg.t_end - seg.t_start
+    geometry = vsg_geometry(Gn, seg.pre - seg.start, fingers, t_pre, t_end, grasp_type)
+    x, v, a, kappa = fingertip_derivatives(t_vsg, Gn, breaks=(t_pre,))
+    obs = build_observations(t_vsg, x, v, a, geometry, kappa=kappa)
+    cfg = estimation or estimation_config_for(demo.dt, seed=seed)
+    result: EstimationResult = estimate_parameters(obs, cfg)
+    vsg = geometry.replace(stiffness=result.k)
+
+    hand = smoothed.hand_position[frames]
+    hand_dmp = DMP(3, N_DMP_BASIS)
+    if dmp_method == "rfwr":
+        dt = demo.dt
+        hv, ha = smooth(hand, dt, deriv=1), smooth(hand, dt, deriv=2)
+        dmp_diag = fit_forcing_rfwr(hand_dmp, t_vsg, hand, hv, ha, seed=seed)
+    elif dmp_method == "lwr":
+        hand_dmp.fit(t_vsg, hand)
+        dmp_diag = {}
+    else:
+        raise ValueError(f"dmp_method must be 'rfwr' or 'lwr', got {dmp_method!r}")
+    orientation_dmp = QuaternionDMP(N_DMP_BASIS).fit(t_vsg, rotation_to_quaternion(R[frames]))
+
+    diagnostics = {"estimation": result.diagnostics(), "dmp": {"method": dmp_method, **dmp_diag},
+                   "hand_frame": "markers (Eq 5.23)" if "RPM" in demo.markers else
+                   "fingertips (Eq 5.24)",
+                   "tend_rule": "Eq 5.26" if markerless and obj is not None else "Eq 5.25",
+                   "filled_gaps": bool(demo.has_gaps()),
+                   "learn_time_s": time.perf_counter() - t0}
+    return LearnedPrimitive(vsg=vsg, hand_dmp=hand_dmp, orientation_dmp=orientation_dmp,
+                            segmentation=seg, hand_length_m=demo.hand_length_m,
+                            diagnostics=diagnostics, fingertips_reference=Gn)
