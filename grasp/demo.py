@@ -35,7 +35,7 @@ HAND_LENGTH_RANGE_M = (0.10, 0.30)
 are almost certainly wrong."""
 MAX_FINGERTIP_TO_HAND_M = 0.40
 """A fingertip farther than this from the hand position means wrong units or wrong labels."""
-MAX_GAP_S = 0.25
+MAX_GAP_S = 0.3
 """Longest gap :func:`fill_gaps` bridges by interpolation."""
 
 
@@ -270,3 +270,29 @@ def fill_gaps(demo: Demonstration, max_gap_s: float = MAX_GAP_S) -> Demonstratio
     markers = {k: _fill_track(t, v, k, max_gap_s) for k, v in demo.markers.items()}
     return replace(demo, hand_position=hand, fingertips=tips, hand_orientation=quat,
                    markers=markers)
+
+
+HAND_MARKER = "RPM"
+FINGERTIP_MARKERS = ("RTH", "RIN", "RMI", "RRI", "RPI")
+"""Default marker mapping (§5.4): RPM on the back of the hand, one marker per fingertip nail
+in fingertip order (RMI is the middle-finger marker of Eq 5.23)."""
+
+
+def from_marker_tracks(t: np.ndarray, markers: dict[str, np.ndarray], *, hand_length_m: float,
+                       hand_marker: str = HAND_MARKER,
+                       fingertip_markers: tuple[str, ...] = FINGERTIP_MARKERS,
+                       label: str | None = None,
+                       object_position: np.ndarray | None = None) -> Demonstration:
+    """A mocap demonstration from named marker trajectories (m; NaN = gap) and a marker mapping:
+    the hand position is ``hand_marker``, the fingertips the five ``fingertip_markers``."""
+    missing = [m for m in (hand_marker, *fingertip_markers) if m not in markers]
+    if missing:
+        raise DemonstrationError(f"marker mapping names markers not in the data: {missing}")
+    if len(fingertip_markers) != N_FINGERS:
+        raise DemonstrationError(f"need {N_FINGERS} fingertip markers, got {len(fingertip_markers)}")
+    arrays = {k: np.asarray(v, dtype=float) for k, v in markers.items()}
+    return Demonstration(
+        t=np.asarray(t, dtype=float), hand_position=arrays[hand_marker],
+        fingertips=np.stack([arrays[m] for m in fingertip_markers], axis=1), markers=arrays,
+        source="mocap", label=label, hand_length_m=float(hand_length_m),
+        object_position=None if object_position is None else np.asarray(object_position, float))

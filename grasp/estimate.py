@@ -58,7 +58,7 @@ from scipy.optimize import least_squares
 from scipy.signal import savgol_coeffs
 
 from grasp import vsg
-from grasp.segment import SAVGOL_POLYORDER, savgol_window, smooth, smoothing_window_s
+from grasp.segment import SAVGOL_POLYORDER, savgol_window, smooth
 
 GROUPS = ("finger", "contact", "stabilisation")
 GROUP_SLICES = {"finger": slice(0, 7), "contact": slice(7, 9), "stabilisation": slice(9, 11)}
@@ -203,13 +203,14 @@ class EstimationConfig:
 
     subset_size: int = 20
     """Frames per subset (thesis: 20 simulated, 20–25 mocap, 8–10 stereo)."""
-    subset_stride: int | None = None
-    """Frames between subset starts (default: subset_size, disjoint subsets)."""
+    interleaved: bool = True
+    """Cut the frames into interleaved subsets (every n-th frame, each spanning the whole
+    grasp) rather than contiguous windows; see :func:`subset_indices`."""
     n_samples_initial: int = 1000
     n_samples: int = 100
     """Proximity samples (Eq 6.19): first subset of the first iteration, then."""
     sample_scale: tuple[float, float, float] = (0.3, 0.3, 0.3)
-    """a_f, a_c, a_s of Eq 6.19, relative to max(k_prev, 1)."""
+    """a_f, a_c, a_s of Eq 6.19, relative to max(k_prev, typical size ``initial``)."""
     gamma: float = DEFAULT_GAMMA
     tls_iterations: int = 3
     max_sweeps: int = 8
@@ -249,7 +250,7 @@ def _group_cost(obs_X: np.ndarray, obs_V: np.ndarray, y: np.ndarray, A: np.ndarr
 
 
 def _lm_active_set(Xg: np.ndarray, Vg: np.ndarray, y: np.ndarray, A: np.ndarray, gamma: float,
-                   k0: np.ndarray) -> tuple[np.ndarray, int]:
+                   k0: np.ndarray, typical: np.ndarray) -> tuple[np.ndarray, int]:
     """Parameter step: min g_E(k) s.t. k >= 0 by the active set method (Eq 6.34–6.37) around
     Levenberg–Marquardt (Eq 6.27–6.29) on the free parameters."""
     p = len(k0)
@@ -263,7 +264,7 @@ def _lm_active_set(Xg: np.ndarray, Vg: np.ndarray, y: np.ndarray, A: np.ndarray,
     free = k > 0.0
     if not free.any():
         free[:] = True
-        k = np.full(p, 1.0)
+        k = 0.1 * typical
     iterations = 0
 
     def cost(kv: np.ndarray) -> float:
@@ -301,16 +302,22 @@ def _lm_active_set(Xg: np.ndarray, Vg: np.ndarray, y: np.ndarray, A: np.ndarray,
                 free &= ~hit
                 continue
             k = k_new
-        # KKT check of the zero set (Eq 6.34): release a constant whose increase lowers g_E
+        # KKT check of the zero set (Eq 6.34): release a constant whose increase lowers g_E.
+        # g_E is not convex in k (the damping grows with sqrt(k), infinitely steep at 0), so
+        # the one-sided derivative at 0 can point up while a larger k lies lower: probe a few
+        # magnitudes up to the typical size of the constant instead of an infinitesimal step.
         base = cost(k)
         released = False
         for m in np.flatnonzero(~free):
-            trial = k.copy()
-            trial[m] = max(1e-3, 1e-3 * np.max(np.abs(k)))
-            if cost(trial) < base:
-                free[m] = True
-                k = trial
-                released = True
+            for probe in (0.01, 0.1, 1.0):
+                trial = k.copy()
+                trial[m] = probe * typical[m]
+                if cost(trial) < base:
+                    free[m] = True
+                    k = trial
+                    released = True
+                    break
+            if released:
                 break
         if not released:
             break
@@ -325,10 +332,11 @@ def solve_group(obs: Observations, group: str, y: np.ndarray, k_prev: np.ndarray
     and data-correction steps on the velocities (Eq 6.18, 6.39–6.41)."""
     Xg, Vg = obs.X[group], obs.V[group]
     a = cfg.sample_scale[GROUPS.index(group)]
+    typical = np.asarray(cfg.initial, dtype=float)[GROUP_SLICES[group]]
     p = len(k_prev)
     if n_samples > 0:
         psi = rng.standard_normal((n_samples, p))
-        cand = np.abs(k_prev[None] + a * np.maximum(k_prev, 1.0)[None] * psi)
+        cand = np.abs(k_prev[None] + a * np.maximum(k_prev, typical)[None] * psi)
         cand = np.vstack([k_prev[None], cand])
         costs = _group_cost(Xg, Vg, y, A, cfg.gamma, cand)
         k = cand[int(np.argmin(costs))]
@@ -337,7 +345,7 @@ def solve_group(obs: Observations, group: str, y: np.ndarray, k_prev: np.ndarray
     iterations = 0
     V_corr = Vg
     for _ in range(cfg.tls_iterations):
-        k_new, it = _lm_active_set(Xg, V_corr, y, A, cfg.gamma, k)
+        k_new, it = _lm_active_set(Xg, V_corr, y, A, cfg.gamma, k, typical)
         iterations += it
         # data correction (M-step): orthogonal correction of each row's velocities
         b = 2.0 * np.sqrt(k_new)
@@ -358,6 +366,7 @@ def solve_group(obs: Observations, group: str, y: np.ndarray, k_prev: np.ndarray
 @dataclass
 class SubsetResult:
     frames: tuple[int, int]
+    """First and last frame of the subset."""
     k: np.ndarray
     sweeps: int
     lm_iterations: int
@@ -389,18 +398,23 @@ def solve_subset(obs: Observations, k_prev: np.ndarray, A: np.ndarray, cfg: Esti
     return k, sweeps, lm_total
 
 
-def subset_ranges(n_frames: int, size: int, stride: int | None = None) -> list[tuple[int, int]]:
-    """Frame ranges [start, stop) of the subsets; the last one is stretched to the end."""
+def subset_indices(n_frames: int, size: int, interleaved: bool = True) -> list[np.ndarray]:
+    """Cut ``n_frames`` frames into subsets of about ``size`` frames.
+
+    Contiguous: consecutive windows (the last one absorbs the remainder). Interleaved: subset j
+    takes frames j, j + n, j + 2n, ... with n = n_frames // size subsets, so every subset spans
+    the whole grasp. The VSG is a strongly simplified hand (§8.3.1: "the modelling error due to
+    the simplification of the hand structure"); on human data the best local parameters of a
+    window differ between preshape and enclose, so contiguous subsets disagree and fail the
+    20 % feasibility test, while interleaved subsets see the same movement with different
+    samples of the noise.
+    """
     size = max(3, min(size, n_frames))
-    stride = stride or size
-    starts = list(range(0, max(n_frames - size, 0) + 1, stride))
-    ranges = [(s, s + size) for s in starts]
-    if ranges[-1][1] < n_frames:
-        if n_frames - ranges[-1][1] >= size // 2:
-            ranges.append((n_frames - size, n_frames))
-        else:
-            ranges[-1] = (ranges[-1][0], n_frames)
-    return ranges
+    n_sub = max(1, n_frames // size)
+    if interleaved:
+        return [np.arange(j, n_frames, n_sub) for j in range(n_sub)]
+    edges = np.linspace(0, n_frames, n_sub + 1).round().astype(int)
+    return [np.arange(a, b) for a, b in zip(edges[:-1], edges[1:])]
 
 
 def fuse(solutions: np.ndarray, tolerance: float = 0.2, null_fraction: float = 0.05
@@ -469,10 +483,10 @@ def estimate_parameters(obs: Observations, cfg: EstimationConfig | None = None,
     cfg = cfg or EstimationConfig()
     t0 = time.perf_counter()
     rng = np.random.default_rng(cfg.seed)
-    ranges = subset_ranges(obs.n_frames, cfg.subset_size, cfg.subset_stride)
-    subsets_obs = [obs.subset(np.arange(a, b)) for a, b in ranges]
+    ranges = subset_indices(obs.n_frames, cfg.subset_size, cfg.interleaved)
+    subsets_obs = [obs.subset(idx) for idx in ranges]
     k_global = np.array(cfg.initial if k_init is None else k_init, dtype=float)
-    whitening = [np.eye(b - a) for a, b in ranges]
+    whitening = [np.eye(len(idx)) for idx in ranges]
     history = [k_global.tolist()]
     results: list[SubsetResult] = []
     outer = 0
@@ -483,7 +497,7 @@ def estimate_parameters(obs: Observations, cfg: EstimationConfig | None = None,
             n = cfg.n_samples_initial if (outer == 1 and j == 0) else cfg.n_samples
             k_sub, sweeps, lm_it = solve_subset(sub, centre, whitening[j], cfg, n, rng)
             res_ms = float(np.mean(sub.residual(k_sub) ** 2))
-            results.append(SubsetResult(rg, k_sub, sweeps, lm_it, res_ms))
+            results.append(SubsetResult((int(rg[0]), int(rg[-1])), k_sub, sweeps, lm_it, res_ms))
             if outer == 1:
                 centre = k_sub  # first pass: sample around the preceding subset's estimate
         S = np.stack([r.k for r in results])
@@ -506,6 +520,18 @@ def estimate_parameters(obs: Observations, cfg: EstimationConfig | None = None,
 
 # --------------------------------------------------------------------------- derivatives
 
+DERIVATIVE_WINDOW_MOCAP_S = 0.3
+DERIVATIVE_WINDOW_STEREO_S = 0.5
+"""Savitzky–Golay windows for the accelerations (s). Measured on the synthetic demonstrations
+(0.5 mm noise at 100 Hz, 4 mm at 25 Hz): 0.15 s leaves accelerations with noise of the order
+of the in-hand signal (0.16 m/s^2 rms); 0.3 s brings it to 0.03 m/s^2 at a signal bias below
+0.06 m/s^2; at 25 Hz and 4 mm, 0.5 s gives 0.12 m/s^2."""
+
+
+def derivative_window_s(dt: float) -> float:
+    """The acceleration filter window for a sampling interval (mocap ≤ 20 ms, else stereo)."""
+    return DERIVATIVE_WINDOW_MOCAP_S if dt <= 0.02 else DERIVATIVE_WINDOW_STEREO_S
+
 
 def fingertip_derivatives(t: np.ndarray, x: np.ndarray, breaks: tuple[float, ...] = (),
                           window_s: float | None = None
@@ -523,7 +549,7 @@ def fingertip_derivatives(t: np.ndarray, x: np.ndarray, breaks: tuple[float, ...
     weight of the data correction (for the spline, that of the 5-frame cubic filter).
     """
     dt = float(np.median(np.diff(t)))
-    w_s = smoothing_window_s(dt) if window_s is None else float(window_s)
+    w_s = derivative_window_s(dt) if window_s is None else float(window_s)
     edges = [0] + [int(np.searchsorted(t, b)) for b in breaks if t[0] < b < t[-1]] + [len(t)]
     out = [np.empty_like(x) for _ in range(3)]
     for lo, hi in zip(edges[:-1], edges[1:]):

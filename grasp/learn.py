@@ -25,7 +25,7 @@ from grasp.demo import Demonstration, DemonstrationError, fill_gaps
 from grasp.dmp import DMP, QuaternionDMP, basis_features
 from grasp.estimate import (EstimationConfig, EstimationResult, build_observations,
                             estimate_parameters, fingertip_derivatives)
-from grasp.handframe import fingertips_in_hand_frame, hand_frames, rotation_to_quaternion
+from grasp.handframe import fingertips_in_hand_frame, hand_frames, rotation_to_quaternion, quaternion_to_rotation
 from grasp.normalize import hand_length_ratio, to_reference_hand
 from grasp.rfwr import RFWR
 from grasp.segment import Segmentation, segment, smooth, smooth_tracks
@@ -159,11 +159,11 @@ def learn_primitive(demo: Demonstration, object_position: np.ndarray | None = No
     obj = demo.object_position if object_position is None else np.asarray(object_position, float)
     filled = fill_gaps(demo)
     smoothed = smooth_tracks(filled)
-    R = hand_frames(smoothed)
+    R = quaternion_to_rotation(smoothed.hand_orientation) if smoothed.hand_orientation is not None and not smoothed.markers else hand_frames(smoothed)
     G = fingertips_in_hand_frame(smoothed.fingertips, smoothed.hand_position, R)
     markerless = demo.source != "mocap"
-    seg = segment(smoothed.t, smoothed.fingertips, smoothed.hand_position, smoothed.fingertips,
-                  obj if markerless else None)
+    seg = segment(smoothed.t, smoothed.fingertips, smoothed.hand_position,
+                  obj if markerless else None, fingers)
     if seg.end - seg.start < 10:
         raise DemonstrationError(
             f"grasp segment has only {seg.end - seg.start + 1} frames (Tstart {seg.t_start:.3f} s, "
@@ -201,3 +201,31 @@ def learn_primitive(demo: Demonstration, object_position: np.ndarray | None = No
     return LearnedPrimitive(vsg=vsg, hand_dmp=hand_dmp, orientation_dmp=orientation_dmp,
                             segmentation=seg, hand_length_m=demo.hand_length_m,
                             diagnostics=diagnostics, fingertips_reference=Gn)
+
+
+def reproduce_fingertips(primitive: LearnedPrimitive, dt: float = 0.005) -> np.ndarray:
+    """The learned VSG's fingertip movement under the demonstrated conditions: from the
+    demonstrated start configuration at rest, over the demonstrated Tend, with the demonstrated
+    contacts (grasp-core's integrator, ``grasp.integrate.integrate_grasp``), sampled at the
+    demonstration's frames; (T, 5, 3) in the reference hand's frame (m)."""
+    from grasp.integrate import integrate_grasp
+
+    G = primitive.fingertips_reference
+    if G is None:
+        raise ValueError("primitive carries no demonstration trajectory")
+    seg = primitive.segmentation
+    t_frames = np.linspace(0.0, seg.t_end - seg.t_start, len(G))
+    traj = integrate_grasp(primitive.vsg, G[0], duration=primitive.vsg.t_end, dt=dt)
+    flat = traj.fingertips.reshape(len(traj.times), 15)
+    out = np.stack([np.interp(t_frames, traj.times, flat[:, j]) for j in range(15)], axis=1)
+    return out.reshape(len(G), 5, 3)
+
+
+def reproduction_error_m(primitive: LearnedPrimitive) -> float:
+    """Mean fingertip deviation (m, subject hand scale) between demonstration and reproduction
+    over the involved fingers and all frames (§8.3.1)."""
+    G = primitive.fingertips_reference
+    rep = reproduce_fingertips(primitive)
+    fingers = primitive.vsg.fingers_involved
+    dev = np.linalg.norm(rep - G, axis=2)[:, fingers]
+    return float(dev.mean() * hand_length_ratio(primitive.hand_length_m))

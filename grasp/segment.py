@@ -101,20 +101,33 @@ class Segmentation:
         return asdict(self)
 
 
-def t_end_index(G: np.ndarray, dt: float, fingertips_base: np.ndarray | None = None,
-                object_position: np.ndarray | None = None, after: int = 0) -> int:
-    """Tend by Eq 5.25, or by Eq 5.26 when the object position (and base-frame fingertips) are
-    given. Searches from the closing speed peak after frame ``after``."""
-    speed = fingertip_speed(G, dt)
+def first_movement(speed: np.ndarray, fraction: float = 0.5) -> tuple[int, int]:
+    """(peak, stop): the first movement's speed peak and the frame after it where the speed
+    next rises above ``fraction`` of the global maximum (the next movement, e.g. a lift), or
+    the end. A demonstration may go on after the grasp (lift, place, release, return)."""
+    level = fraction * float(speed.max())
+    first = int(np.argmax(speed >= level))
+    below = np.flatnonzero(speed[first:] < level)
+    fall = first + (int(below[0]) if below.size else len(speed) - first)
+    peak = first + int(np.argmax(speed[first:fall]))
+    rise = np.flatnonzero(speed[fall:] >= level)
+    stop = fall + int(rise[0]) if rise.size else len(speed)
+    return peak, stop
+
+
+def t_end_index(fingertips: np.ndarray, dt: float, object_position: np.ndarray | None = None
+                ) -> int:
+    """Tend by Eq 5.25, or by Eq 5.26 when the object position is given; ``fingertips``
+    (T, 5, 3) in the base frame, so the speed vanishes only when hand and fingers are both at
+    rest. Searched between the reach's speed peak and the next movement."""
+    speed = fingertip_speed(fingertips, dt)
     cost = speed
     if object_position is not None:
-        if fingertips_base is None:
-            raise ValueError("Eq 5.26 needs the base-frame fingertips with the object position")
-        dist = np.linalg.norm(fingertips_base - object_position[None, None, :], axis=2).mean(axis=1)
+        dist = np.linalg.norm(fingertips - object_position[None, None, :], axis=2).mean(axis=1)
         cost = speed + dist
-    peak = after + int(np.argmax(speed[after:]))
-    window = cost[peak:]
-    lo, hi = float(window.min()), float(window.max())
+    peak, stop = first_movement(speed)
+    window = cost[peak:stop]
+    lo, hi = float(np.percentile(window, 25)), float(window[0])
     return peak + int(np.argmax(window <= lo + END_TOLERANCE * (hi - lo)))
 
 
@@ -137,35 +150,47 @@ def t_pre_index(G: np.ndarray, start: int, end: int, dt: float) -> int:
     return int(np.clip(k, start + 1, end - 1))
 
 
-def motion_onset_index(hand_position: np.ndarray, G: np.ndarray, dt: float) -> int:
-    """Tstart: the last frame before the peak of hand plus fingertip speed (m/s) at which the
-    speed is below ONSET_FRACTION of its range above the noise floor (10th percentile)."""
+def motion_onset_index(hand_position: np.ndarray, fingertips: np.ndarray, dt: float) -> int:
+    """Tstart: the last frame before the first movement's peak of hand plus fingertip speed
+    (m/s) at which the speed is below ONSET_FRACTION of its range above the noise floor
+    (10th percentile)."""
     v_hand = np.linalg.norm(smooth(hand_position, dt, deriv=1), axis=1)
-    speed = v_hand + fingertip_speed(G, dt)
+    speed = v_hand + fingertip_speed(fingertips, dt)
     floor = float(np.percentile(speed, 10))
-    peak = int(np.argmax(speed))
+    peak, _ = first_movement(speed)
     below = np.flatnonzero(speed[:peak] < floor + ONSET_FRACTION * (speed[peak] - floor))
     return int(below[-1]) if below.size else 0
 
 
-def segment(t: np.ndarray, G: np.ndarray, hand_position: np.ndarray,
-            fingertips_base: np.ndarray | None = None,
-            object_position: np.ndarray | None = None) -> Segmentation:
+def segment(t: np.ndarray, fingertips: np.ndarray, hand_position: np.ndarray,
+            object_position: np.ndarray | None = None,
+            fingers: np.ndarray | None = None) -> Segmentation:
     """Cut a demonstration: Tstart (motion onset), Tend (Eq 5.25, or Eq 5.26 with the object
     position), Tpre (Eq 5.27).
 
     Args:
         t: (T,) time stamps, s.
-        G: (T, 5, 3) fingertips in the hand frame, m.
-        hand_position: (T, 3) hand positions (base frame), m.
-        fingertips_base: (T, 5, 3) fingertips in the base frame (markerless Eq 5.26).
+        fingertips: (T, 5, 3) fingertip positions in the base frame, m (smoothed).
+        hand_position: (T, 3) hand positions in the base frame, m.
         object_position: (3,) object position in the base frame (markerless Eq 5.26).
+        fingers: (5,) bool fingers involved; the virtual finger of Eq 5.27 is the mean of the
+            involved non-thumb fingers (default: all four, as printed).
     """
     dt = float(np.median(np.diff(t)))
-    start = motion_onset_index(hand_position, G, dt)
-    aperture = smooth(grip_aperture(G), dt)
-    first_max = start + int(np.argmax(aperture[start:]))
-    end = t_end_index(G, dt, fingertips_base, object_position, after=first_max)
+    G = fingertips if fingers is None else _virtual_finger_view(fingertips, fingers)
+    start = motion_onset_index(hand_position, fingertips, dt)
+    end = t_end_index(fingertips, dt, object_position)
+    if end - start < 3:
+        raise ValueError("no grasping movement found: Tend lies at the motion onset")
     pre = t_pre_index(G, start, end, dt)
     return Segmentation(start=start, pre=pre, end=end, t_start=float(t[start]),
                         t_pre=float(t[pre]), t_end=float(t[end]))
+
+
+def _virtual_finger_view(fingertips: np.ndarray, fingers: np.ndarray) -> np.ndarray:
+    """Thumb plus the involved other fingertips, so that Eq 5.27's mean runs over them."""
+    fingers = np.asarray(fingers, dtype=bool)
+    others = np.flatnonzero(fingers[1:]) + 1
+    if others.size == 0:
+        others = np.arange(1, 5)
+    return np.concatenate([fingertips[:, :1], fingertips[:, others]], axis=1)
