@@ -35,7 +35,7 @@ HAND_LENGTH_RANGE_M = (0.10, 0.30)
 are almost certainly wrong."""
 MAX_FINGERTIP_TO_HAND_M = 0.40
 """A fingertip farther than this from the hand position means wrong units or wrong labels."""
-MAX_GAP_S = 0.3
+MAX_GAP_S = 0.5
 """Longest gap :func:`fill_gaps` bridges by interpolation."""
 
 

@@ -212,10 +212,10 @@ class EstimationConfig:
     sample_scale: tuple[float, float, float] = (0.3, 0.3, 0.3)
     """a_f, a_c, a_s of Eq 6.19, relative to max(k_prev, typical size ``initial``)."""
     gamma: float = DEFAULT_GAMMA
-    tls_iterations: int = 3
-    max_sweeps: int = 8
+    tls_iterations: int = 2
+    max_sweeps: int = 20
     max_outer: int = 3
-    epsilon: float = 1e-3
+    epsilon: float = 1e-4
     """Eq 6.10: relative change |k_i - k_i-1| / |k_i-1| below which an estimate has converged."""
     delta: tuple[float, float, float] = (np.inf, np.inf, np.inf)
     """Eq 6.11–6.13 error bounds (mean squared residual, (m/s^2)^2) per group."""
@@ -284,7 +284,7 @@ def _lm_active_set(Xg: np.ndarray, Vg: np.ndarray, y: np.ndarray, A: np.ndarray,
                 ds = 0.5 / np.sqrt(np.maximum(np.abs(kf), 1e-8))
                 return np.vstack([Xf - 2.0 * Vf * ds[None, :], sqrt_gamma * np.eye(idx.size)])
 
-            sol = least_squares(fun, k[idx], jac=jac, method="lm", xtol=1e-10, ftol=1e-12,
+            sol = least_squares(fun, k[idx], jac=jac, method="lm", xtol=1e-8, ftol=1e-10,
                                 max_nfev=200 * (idx.size + 1))
             iterations += int(sol.nfev)
             k_new = k.copy()

@@ -23,9 +23,9 @@ import numpy as np
 from grasp import taxonomy
 from grasp.demo import Demonstration, DemonstrationError, fill_gaps
 from grasp.dmp import DMP, QuaternionDMP, basis_features
-from grasp.estimate import (EstimationConfig, EstimationResult, build_observations,
-                            estimate_parameters, fingertip_derivatives)
-from grasp.handframe import fingertips_in_hand_frame, hand_frames, rotation_to_quaternion, quaternion_to_rotation
+from grasp.estimate import (EstimationConfig, EstimationResult, Observations,
+                            build_observations, estimate_parameters, fingertip_derivatives)
+from grasp.handframe import fingertips_in_hand_frame, hand_frames, rotation_to_quaternion
 from grasp.normalize import hand_length_ratio, to_reference_hand
 from grasp.rfwr import RFWR
 from grasp.segment import Segmentation, segment, smooth, smooth_tracks
@@ -131,6 +131,63 @@ def fit_forcing_rfwr(dmp: DMP, times: np.ndarray, x: np.ndarray, v: np.ndarray, 
             "target_rms": float(np.sqrt(np.mean(targets ** 2)))}
 
 
+@dataclass
+class PreparedDemonstration:
+    """A demonstration cut, framed and normalised, with its observation matrices (Ch 6)."""
+
+    demo: Demonstration
+    smoothed: Demonstration
+    frames: np.ndarray
+    """(T, 3, 3) hand frames of every frame."""
+    segmentation: Segmentation
+    fingertips: np.ndarray
+    """(n, 5, 3) normalised in-hand fingertips from Tstart to Tend (m)."""
+    t_vsg: np.ndarray
+    geometry: VSGParameters
+    observations: Observations
+    tend_rule: str
+
+
+def prepare_demonstration(demo: Demonstration, object_position: np.ndarray | None = None, *,
+                          grasp_type: str | None = None,
+                          fingers_involved: np.ndarray | None = None) -> PreparedDemonstration:
+    """Validation, gap filling, smoothing, hand frame (Eq 5.23/5.24), segmentation
+    (Eq 5.25–5.27), normalisation (§7.3.2) and observation matrices (Eq 6.2–6.6).
+
+    Raises:
+        DemonstrationError: the demonstration cannot give a primitive (the message says why).
+    """
+    demo.validate()
+    grasp_type = grasp_type if grasp_type is not None else demo.label
+    fingers = fingers_for(grasp_type) if fingers_involved is None else \
+        np.asarray(fingers_involved, dtype=bool)
+    obj = demo.object_position if object_position is None else np.asarray(object_position, float)
+    smoothed = smooth_tracks(fill_gaps(demo))
+    R = hand_frames(smoothed)
+    G = fingertips_in_hand_frame(smoothed.fingertips, smoothed.hand_position, R)
+    markerless = demo.source != "mocap"
+    try:
+        seg = segment(smoothed.t, smoothed.fingertips, smoothed.hand_position,
+                      obj if markerless else None, fingers)
+    except ValueError as exc:
+        raise DemonstrationError(str(exc)) from None
+    if seg.end - seg.start < 10:
+        raise DemonstrationError(
+            f"grasp segment has only {seg.end - seg.start + 1} frames (Tstart {seg.t_start:.3f} s, "
+            f"Tend {seg.t_end:.3f} s): no grasping movement found")
+    frames = slice(seg.start, seg.end + 1)
+    t_vsg = smoothed.t[frames] - seg.t_start
+    Gn = to_reference_hand(G[frames], demo.hand_length_m)
+    t_pre, t_end = seg.t_pre - seg.t_start, seg.t_end - seg.t_start
+    geometry = vsg_geometry(Gn, seg.pre - seg.start, fingers, t_pre, t_end, grasp_type)
+    x, v, a, kappa = fingertip_derivatives(t_vsg, Gn, breaks=(t_pre,))
+    obs = build_observations(t_vsg, x, v, a, geometry, kappa=kappa)
+    return PreparedDemonstration(
+        demo=demo, smoothed=smoothed, frames=R, segmentation=seg, fingertips=Gn, t_vsg=t_vsg,
+        geometry=geometry, observations=obs,
+        tend_rule="Eq 5.26" if markerless and obj is not None else "Eq 5.25")
+
+
 def learn_primitive(demo: Demonstration, object_position: np.ndarray | None = None, *,
                     grasp_type: str | None = None, fingers_involved: np.ndarray | None = None,
                     dmp_method: Literal["rfwr", "lwr"] = "rfwr",
@@ -152,55 +209,37 @@ def learn_primitive(demo: Demonstration, object_position: np.ndarray | None = No
         DemonstrationError: the demonstration cannot give a primitive (the message says why).
     """
     t0 = time.perf_counter()
-    demo.validate()
-    grasp_type = grasp_type if grasp_type is not None else demo.label
-    fingers = fingers_for(grasp_type) if fingers_involved is None else \
-        np.asarray(fingers_involved, dtype=bool)
-    obj = demo.object_position if object_position is None else np.asarray(object_position, float)
-    filled = fill_gaps(demo)
-    smoothed = smooth_tracks(filled)
-    R = quaternion_to_rotation(smoothed.hand_orientation) if smoothed.hand_orientation is not None and not smoothed.markers else hand_frames(smoothed)
-    G = fingertips_in_hand_frame(smoothed.fingertips, smoothed.hand_position, R)
-    markerless = demo.source != "mocap"
-    seg = segment(smoothed.t, smoothed.fingertips, smoothed.hand_position,
-                  obj if markerless else None, fingers)
-    if seg.end - seg.start < 10:
-        raise DemonstrationError(
-            f"grasp segment has only {seg.end - seg.start + 1} frames (Tstart {seg.t_start:.3f} s, "
-            f"Tend {seg.t_end:.3f} s): no grasping movement found")
-    frames = slice(seg.start, seg.end + 1)
-    t_vsg = smoothed.t[frames] - seg.t_start
-    Gn = to_reference_hand(G[frames], demo.hand_length_m)
-    t_pre, t_end = seg.t_pre - seg.t_start, seg.t_end - seg.t_start
-    geometry = vsg_geometry(Gn, seg.pre - seg.start, fingers, t_pre, t_end, grasp_type)
-    x, v, a, kappa = fingertip_derivatives(t_vsg, Gn, breaks=(t_pre,))
-    obs = build_observations(t_vsg, x, v, a, geometry, kappa=kappa)
+    if dmp_method not in ("rfwr", "lwr"):
+        raise ValueError(f"dmp_method must be 'rfwr' or 'lwr', got {dmp_method!r}")
+    prep = prepare_demonstration(demo, object_position, grasp_type=grasp_type,
+                                 fingers_involved=fingers_involved)
     cfg = estimation or estimation_config_for(demo.dt, seed=seed)
-    result: EstimationResult = estimate_parameters(obs, cfg)
-    vsg = geometry.replace(stiffness=result.k)
+    result: EstimationResult = estimate_parameters(prep.observations, cfg)
+    vsg = prep.geometry.replace(stiffness=result.k)
 
-    hand = smoothed.hand_position[frames]
+    seg = prep.segmentation
+    frames = slice(seg.start, seg.end + 1)
+    hand = prep.smoothed.hand_position[frames]
     hand_dmp = DMP(3, N_DMP_BASIS)
     if dmp_method == "rfwr":
         dt = demo.dt
         hv, ha = smooth(hand, dt, deriv=1), smooth(hand, dt, deriv=2)
-        dmp_diag = fit_forcing_rfwr(hand_dmp, t_vsg, hand, hv, ha, seed=seed)
-    elif dmp_method == "lwr":
-        hand_dmp.fit(t_vsg, hand)
-        dmp_diag = {}
+        dmp_diag = fit_forcing_rfwr(hand_dmp, prep.t_vsg, hand, hv, ha, seed=seed)
     else:
-        raise ValueError(f"dmp_method must be 'rfwr' or 'lwr', got {dmp_method!r}")
-    orientation_dmp = QuaternionDMP(N_DMP_BASIS).fit(t_vsg, rotation_to_quaternion(R[frames]))
+        hand_dmp.fit(prep.t_vsg, hand)
+        dmp_diag = {}
+    orientation_dmp = QuaternionDMP(N_DMP_BASIS).fit(
+        prep.t_vsg, rotation_to_quaternion(prep.frames[frames]))
 
     diagnostics = {"estimation": result.diagnostics(), "dmp": {"method": dmp_method, **dmp_diag},
                    "hand_frame": "markers (Eq 5.23)" if "RPM" in demo.markers else
                    "fingertips (Eq 5.24)",
-                   "tend_rule": "Eq 5.26" if markerless and obj is not None else "Eq 5.25",
+                   "tend_rule": prep.tend_rule,
                    "filled_gaps": bool(demo.has_gaps()),
                    "learn_time_s": time.perf_counter() - t0}
     return LearnedPrimitive(vsg=vsg, hand_dmp=hand_dmp, orientation_dmp=orientation_dmp,
                             segmentation=seg, hand_length_m=demo.hand_length_m,
-                            diagnostics=diagnostics, fingertips_reference=Gn)
+                            diagnostics=diagnostics, fingertips_reference=prep.fingertips)
 
 
 def reproduce_fingertips(primitive: LearnedPrimitive, dt: float = 0.005) -> np.ndarray:

@@ -19,9 +19,11 @@ decide Tend, and keeps the shape of minimum-jerk speed peaks at both 100 Hz (15 
 and 20–25 Hz (5 frames).
 
 Eq 5.25/5.26 are argmins over a plateau once the hand is at rest, so the raw argmin would pick
-a noise minimum anywhere in the hold phase. We search after the closing speed peak and take
-the *first* frame whose cost is within :data:`END_TOLERANCE` of the cost range above the
-minimum: the earliest frame at which the cost reaches its minimal level.
+a noise minimum anywhere in the hold phase. We search between the reach's speed peak and the
+next movement (a demonstration may go on: lift, place, release) and take the *first* frame
+whose cost is within :data:`END_TOLERANCE` of the peak-to-rest range above the rest level (the
+minimum of the running median of the cost, which ignores single noise dips): the earliest
+frame at which the cost reaches its minimal level.
 """
 
 from __future__ import annotations
@@ -29,13 +31,14 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, replace
 
 import numpy as np
+from scipy.ndimage import median_filter
 from scipy.signal import savgol_filter
 
 from grasp.demo import Demonstration
 
 ONSET_FRACTION = 0.05
 """Tstart: fraction of the peak speed that marks the onset of motion."""
-END_TOLERANCE = 0.01
+END_TOLERANCE = 0.03
 """Tend: a frame is at the minimal level when its cost is below min + tol * (peak - min)."""
 SAVGOL_WINDOW_S = 0.15
 SAVGOL_POLYORDER = 3
@@ -78,7 +81,18 @@ def smooth_tracks(demo: Demonstration) -> Demonstration:
 def fingertip_speed(G: np.ndarray, dt: float) -> np.ndarray:
     """``sqrt(sum_i |dG(i)/dt|^2)`` per frame (m/s) of (T, N, 3) in-hand fingertips (Eq 5.25)."""
     v = smooth(G.reshape(len(G), -1), dt, deriv=1)
-    return np.sqrt(np.sum(v ** 2, axis=1))
+    speed = np.sqrt(np.sum(v ** 2, axis=1))
+    return _hold_edges(speed, savgol_window(dt, n_frames=len(G)) // 2)
+
+
+def _hold_edges(x: np.ndarray, half: int) -> np.ndarray:
+    """Replace the first and last ``half`` samples, where a Savitzky–Golay derivative
+    extrapolates a polynomial and noise makes it jump, by the nearest interior value."""
+    if len(x) > 2 * half + 1 and half > 0:
+        x = x.copy()
+        x[:half] = x[half]
+        x[-half:] = x[-half - 1]
+    return x
 
 
 def grip_aperture(G: np.ndarray) -> np.ndarray:
@@ -101,17 +115,18 @@ class Segmentation:
         return asdict(self)
 
 
-def first_movement(speed: np.ndarray, fraction: float = 0.5) -> tuple[int, int]:
-    """(peak, stop): the first movement's speed peak and the frame after it where the speed
-    next rises above ``fraction`` of the global maximum (the next movement, e.g. a lift), or
-    the end. A demonstration may go on after the grasp (lift, place, release, return)."""
-    level = fraction * float(speed.max())
-    first = int(np.argmax(speed >= level))
-    below = np.flatnonzero(speed[first:] < level)
-    fall = first + (int(below[0]) if below.size else len(speed) - first)
-    peak = first + int(np.argmax(speed[first:fall]))
-    rise = np.flatnonzero(speed[fall:] >= level)
-    stop = fall + int(rise[0]) if rise.size else len(speed)
+def first_movement(speed: np.ndarray, fraction: float = 0.5, rest_fraction: float = 0.1
+                   ) -> tuple[int, int]:
+    """(peak, stop) of the first movement: its speed peak, and the frame where the speed, after
+    falling below ``rest_fraction`` of the global maximum (the hand came to rest), next rises
+    above ``fraction`` of it (the next movement: lift, place, release, return) or the end."""
+    top = float(speed.max())
+    first = int(np.argmax(speed >= fraction * top))
+    rest = np.flatnonzero(speed[first:] < rest_fraction * top)
+    settle = first + int(rest[0]) if rest.size else len(speed)
+    peak = first + int(np.argmax(speed[first:settle]))
+    rise = np.flatnonzero(speed[settle:] >= fraction * top)
+    stop = settle + int(rise[0]) if rise.size else len(speed)
     return peak, stop
 
 
@@ -127,7 +142,8 @@ def t_end_index(fingertips: np.ndarray, dt: float, object_position: np.ndarray |
         cost = speed + dist
     peak, stop = first_movement(speed)
     window = cost[peak:stop]
-    lo, hi = float(np.percentile(window, 25)), float(window[0])
+    rest = median_filter(window, size=savgol_window(dt), mode="nearest")
+    lo, hi = float(rest.min()), float(window[0])
     return peak + int(np.argmax(window <= lo + END_TOLERANCE * (hi - lo)))
 
 
@@ -135,18 +151,20 @@ def t_pre_index(G: np.ndarray, start: int, end: int, dt: float) -> int:
     """Tpre by Eq 5.27: the frame of maximal grip aperture in ``(start, end)``.
 
     The aperture is flat at its maximum, so under noise its raw argmax wanders; we take the
-    vertex of a least-squares parabola fitted to the smoothed aperture over one smoothing
-    window around the argmax."""
+    maximum of a least-squares cubic (a parabola would be biased by the different speeds of
+    opening and closing) fitted to the smoothed aperture over one smoothing window around the
+    argmax."""
     if end - start < 3:
         raise ValueError("segment too short to find Tpre")
     aperture = smooth(grip_aperture(G), dt)
     k = start + 1 + int(np.argmax(aperture[start + 1:end]))
     half = savgol_window(dt) // 2
     lo, hi = max(start + 1, k - half), min(end - 1, k + half)
-    if hi - lo >= 2:
-        c2, c1, _ = np.polyfit(np.arange(lo, hi + 1) - k, aperture[lo:hi + 1], 2)
-        if c2 < 0.0:
-            k = int(round(k - c1 / (2.0 * c2)))
+    if hi - lo >= 4:
+        u = np.arange(lo, hi + 1) - k
+        coeffs = np.polyfit(u, aperture[lo:hi + 1], 3)
+        fine = np.linspace(u[0], u[-1], 20 * len(u))
+        k = int(round(k + fine[int(np.argmax(np.polyval(coeffs, fine)))]))
     return int(np.clip(k, start + 1, end - 1))
 
 
@@ -154,7 +172,8 @@ def motion_onset_index(hand_position: np.ndarray, fingertips: np.ndarray, dt: fl
     """Tstart: the last frame before the first movement's peak of hand plus fingertip speed
     (m/s) at which the speed is below ONSET_FRACTION of its range above the noise floor
     (10th percentile)."""
-    v_hand = np.linalg.norm(smooth(hand_position, dt, deriv=1), axis=1)
+    v_hand = _hold_edges(np.linalg.norm(smooth(hand_position, dt, deriv=1), axis=1),
+                         savgol_window(dt, n_frames=len(hand_position)) // 2)
     speed = v_hand + fingertip_speed(fingertips, dt)
     floor = float(np.percentile(speed, 10))
     peak, _ = first_movement(speed)

@@ -1,0 +1,266 @@
+"""Benchmark of the VSG estimation scheme (thesis §8.3.1, Tables 8.1–8.3).
+
+    python -m bench.estimation --seed 0 [--quick] [--choose-gamma]
+
+Writes ``bench/results/estimation.json``:
+
+* ``recovery_rel_error_max``: VSG-simulated grasps (the Table 8.2 parameters of every type on
+  grasp-core's reference geometry, 2 s at 40 Hz, preshape ending at 0.66 Tend plus a Gaussian
+  repelling perturbation centred there, known to the estimator as f_e), worst relative
+  parameter error over types (goal <= 0.01).
+* ``methods.<name>.<marker|markerless>.{iterations,runtime_s,feasible_frac}``: the same subsets
+  of 8 mocap-like and 8 stereo-like demonstrations solved by the proposed scheme and by NLopt's
+  MMA, TNEWTON_PRECOND, LBFGS, SLSQP and VAR2 on the same objective (Table 8.1).
+* ``reproduction_mm.<marker|markerless>.<type>``: mean fingertip deviation between demonstration
+  and reproduction under the demonstrated conditions.
+* ``consistency_cv.<type>``: mean coefficient of variation of the parameters learned from four
+  demonstrations of the type (Table 8.3).
+* ``learn_one_s_p50``: median wall time of ``learn_primitive`` (segmentation to parameters).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from bench.demos import synthetic_demo
+from grasp import taxonomy, vsg
+from grasp.estimate import (DEFAULT_GAMMA, EstimationConfig, build_observations,
+                            estimate_parameters, fingertip_derivatives, fuse, solve_subset,
+                            subset_indices)
+from grasp.integrate import rk4_step
+from grasp.learn import (estimation_config_for, learn_primitive, prepare_demonstration,
+                         reproduction_error_m)
+
+RESULTS = Path(__file__).resolve().parent / "results"
+NLOPT_METHODS = ("MMA", "TNEWTON_PRECOND", "LBFGS", "SLSQP", "VAR2")
+FIVE_FINGER = {t for t in taxonomy.TABLE_8_2_TYPES
+               if all(taxonomy.grasp_type(t).fingers_involved)}
+
+
+# ----------------------------------------------------------------------------- recovery
+
+
+def simulate_vsg_grasp(type_id: str, t_end: float = 2.0, rate_hz: float = 40.0,
+                       perturbation: float = 0.5, width_s: float = 0.1, h: float = 1e-3):
+    """A VSG-simulated grasp (§8.3.1): the type's Table 8.2 parameters, preshape ending at
+    0.66 Tend, and a Gaussian repelling force (m/s^2) from the fingertips' centre, centred at
+    Tpre. RK4 with step ``h`` on grasp-core's ``vsg_acceleration``; sampled at ``rate_hz``.
+    Returns (params, t, x, external) with x (T, 5, 3)."""
+    p = taxonomy.reference_parameters(type_id).replace(t_pre=0.66 * t_end, t_end=t_end)
+    x = taxonomy.reference_grasp(type_id).start.copy()
+
+    def external(xs: np.ndarray, t: float) -> np.ndarray:
+        d = xs - xs.mean(axis=0)
+        return perturbation * np.exp(-0.5 * ((t - p.t_pre) / width_s) ** 2) * \
+            d / np.linalg.norm(d, axis=1, keepdims=True)
+
+    def deriv(t: float, y: np.ndarray) -> np.ndarray:
+        xs, vs = y[:15].reshape(5, 3), y[15:].reshape(5, 3)
+        return np.concatenate([vs.ravel(), vsg.vsg_acceleration(xs, vs, t, p, external(xs, t)).ravel()])
+
+    y = np.concatenate([x.ravel(), np.zeros(15)])
+    n = int(round(t_end / h))
+    every = int(round(1.0 / (rate_hz * h)))
+    ts, xs, fe = [], [], []
+    for k in range(n + 1):
+        t = k * h
+        if k % every == 0:
+            ts.append(t)
+            xs.append(y[:15].reshape(5, 3).copy())
+            fe.append(external(xs[-1], t))
+        y = rk4_step(deriv, t, y, h)
+    return p, np.array(ts), np.array(xs), np.array(fe)
+
+
+def recovery(types: list[str], cfg: EstimationConfig) -> dict:
+    """Relative parameter errors on VSG-simulated, noise-free grasps (positions only)."""
+    per_type = {}
+    for tid in types:
+        p, t, x, fe = simulate_vsg_grasp(tid)
+        xs, v, a, kappa = fingertip_derivatives(t, x, breaks=(p.t_pre,), window_s=0.0)
+        obs = build_observations(t, xs, v, a, p, external=fe, kappa=kappa)
+        res = estimate_parameters(obs, cfg)
+        rel = np.abs(res.k - p.stiffness) / p.stiffness
+        per_type[tid] = {"rel_error_max": float(rel.max()), "feasible_frac": res.feasible_fraction,
+                         "runtime_s": res.runtime_s, "k": res.k.tolist()}
+    return {"recovery_rel_error_max": max(v["rel_error_max"] for v in per_type.values()),
+            "recovery": per_type}
+
+
+def choose_gamma(types: list[str], grid: list[float]) -> dict:
+    """The Tikhonov gamma (Eq 6.38) chosen on simulated data: the grid value with the smallest
+    worst relative recovery error (module docstring of grasp.estimate)."""
+    out = {}
+    for g in grid:
+        out[str(g)] = recovery(types, EstimationConfig(gamma=g))["recovery_rel_error_max"]
+    best = min(out, key=out.get)
+    return {"gamma_grid": out, "gamma_best": float(best)}
+
+
+# ----------------------------------------------------------------------------- Table 8.1
+
+
+def _objective(sub, gamma: float):
+    """g_E(k) of all 11 constants on one subset (the same objective as the scheme, W = I)."""
+    X = np.concatenate([sub.X[g] for g in ("finger", "contact", "stabilisation")], axis=2)
+    V = np.concatenate([sub.V[g] for g in ("finger", "contact", "stabilisation")], axis=2)
+    X = X.reshape(-1, 11)
+    V = V.reshape(-1, 11)
+    y = (sub.accel - sub.known).ravel()
+    n = y.size
+
+    def f(k: np.ndarray, grad: np.ndarray) -> float:
+        sq = np.sqrt(np.maximum(k, 1e-12))
+        r = X @ k - 2.0 * V @ sq - y
+        if grad.size:
+            J = X - V / sq[None, :]
+            grad[:] = 2.0 * (J.T @ r) / n + 2.0 * gamma * k
+        return float(r @ r / n + gamma * k @ k)
+    return f
+
+
+def solve_nlopt(method: str, sub, k0: np.ndarray, gamma: float, maxeval: int) -> tuple[np.ndarray, int]:
+    import nlopt
+
+    count = [0]
+    f = _objective(sub, gamma)
+
+    def wrapped(k, grad):
+        count[0] += 1
+        return f(k, grad)
+    opt = nlopt.opt(getattr(nlopt, "LD_" + method), 11)
+    opt.set_lower_bounds(np.zeros(11))
+    opt.set_upper_bounds(np.full(11, 1e4))
+    opt.set_min_objective(wrapped)
+    opt.set_xtol_rel(1e-8)
+    opt.set_maxeval(maxeval)
+    best = {"k": np.asarray(k0, float), "f": np.inf}
+
+    def tracked(k, grad):
+        value = wrapped(k, grad)
+        if value < best["f"]:
+            best["k"], best["f"] = np.array(k), value
+        return value
+    opt.set_min_objective(tracked)
+    try:
+        k = opt.optimize(np.asarray(k0, float))
+    except (nlopt.RoundoffLimited, nlopt.runtime_error, ValueError, RuntimeError):
+        k = best["k"]  # the algorithm gave up: keep its best point so far
+    return np.asarray(k), count[0]
+
+
+def table_8_1(n_demos: int, seed: int, quick: bool) -> dict:
+    """Table 8.1: the proposed scheme and NLopt algorithms on the same subsets."""
+    methods: dict[str, dict] = {"proposed": {}}
+    for m in NLOPT_METHODS:
+        methods[m] = {}
+    maxeval = 300 if quick else 10000
+    for mode, key in (("mocap", "marker"), ("stereo", "markerless")):
+        subsets, cfgs = [], []
+        for j in range(n_demos):
+            tid = taxonomy.TABLE_8_2_TYPES[j % len(taxonomy.TABLE_8_2_TYPES)]
+            sd = synthetic_demo(tid, seed * 1000 + j, mode)
+            prep = prepare_demonstration(sd.demo, grasp_type=tid)
+            cfg = estimation_config_for(sd.demo.dt, seed=seed)
+            subsets.append((prep.observations,
+                            subset_indices(prep.observations.n_frames, cfg.subset_size,
+                                           cfg.interleaved)))
+            cfgs.append(cfg)
+        # proposed: the whole scheme per demonstration; its subset solutions are counted
+        t0 = time.perf_counter()
+        feas, iters, n_sub = [], 0, 0
+        for (obs, _), cfg in zip(subsets, cfgs):
+            res = estimate_parameters(obs, cfg)
+            feas += [s.feasible for s in res.subsets]
+            iters += res.lm_iterations
+            n_sub += len(res.subsets)
+        methods["proposed"][key] = {"iterations": iters / max(n_sub, 1),
+                                    "runtime_s": time.perf_counter() - t0,
+                                    "feasible_frac": float(np.mean(feas)), "n_subsets": n_sub}
+        for m in NLOPT_METHODS:
+            t0 = time.perf_counter()
+            feas, iters, n_sub = [], 0, 0
+            for (obs, idx_list), cfg in zip(subsets, cfgs):
+                sols = []
+                for idx in idx_list:
+                    k, it = solve_nlopt(m, obs.subset(idx), np.array(cfg.initial), cfg.gamma, maxeval)
+                    sols.append(k)
+                    iters += it
+                    n_sub += 1
+                _, keep = fuse(np.stack(sols), cfg.feasible_tolerance, cfg.null_fraction)
+                feas += list(keep)
+            methods[m][key] = {"iterations": iters / max(n_sub, 1),
+                               "runtime_s": time.perf_counter() - t0,
+                               "feasible_frac": float(np.mean(feas)), "n_subsets": n_sub}
+    return {"methods": methods}
+
+
+# ----------------------------------------------------------------------------- learning
+
+
+def learning_figures(types: list[str], seed: int, n_consistency: int) -> dict:
+    """Reproduction error per type (mocap-like and stereo-like), consistency over
+    ``n_consistency`` mocap-like demonstrations, and the learning time."""
+    repro: dict[str, dict[str, float]] = {"marker": {}, "markerless": {}}
+    times: list[float] = []
+    consistency: dict[str, float] = {}
+    for tid in types:
+        ks = []
+        for j in range(n_consistency):
+            sd = synthetic_demo(tid, seed * 1000 + 100 + j, "mocap")
+            t0 = time.perf_counter()
+            lp = learn_primitive(sd.demo, grasp_type=tid, seed=seed)
+            times.append(time.perf_counter() - t0)
+            ks.append(lp.vsg.stiffness)
+            if j == 0:
+                repro["marker"][tid] = 1000.0 * reproduction_error_m(lp)
+        K = np.stack(ks)
+        mean = K.mean(axis=0)
+        used = mean > 1e-3 * max(mean.max(), 1e-12)
+        consistency[tid] = float(np.mean(K.std(axis=0)[used] / mean[used])) if used.any() else float("nan")
+        sd = synthetic_demo(tid, seed * 1000 + 200, "stereo")
+        lp = learn_primitive(sd.demo, grasp_type=tid, seed=seed)
+        repro["markerless"][tid] = 1000.0 * reproduction_error_m(lp)
+    return {"reproduction_mm": repro, "consistency_cv": consistency,
+            "learn_one_s_p50": statistics.median(times), "learn_one_s_all": times}
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--quick", action="store_true", help="a few seconds, for CI")
+    ap.add_argument("--choose-gamma", action="store_true",
+                    help="also sweep the Tikhonov gamma on simulated data")
+    ap.add_argument("--out", type=Path, default=RESULTS / "estimation.json")
+    args = ap.parse_args(argv)
+    types = list(taxonomy.TABLE_8_2_TYPES)
+    t0 = time.perf_counter()
+    out: dict = {"seed": args.seed, "quick": args.quick, "gamma": DEFAULT_GAMMA}
+    out.update(recovery(types[:2] if args.quick else types, EstimationConfig()))
+    out.update(table_8_1(1 if args.quick else 8, args.seed, args.quick))
+    out.update(learning_figures(types[:1] if args.quick else types, args.seed,
+                                1 if args.quick else 4))
+    if args.choose_gamma:
+        out.update(choose_gamma(types, [0.0, 1e-10, 1e-9, 1e-8, 1e-7, 1e-6]))
+    out["goals"] = {"recovery_rel_error_max": 0.01, "feasible_frac_marker": 0.90,
+                    "feasible_frac_markerless": 0.80, "runtime_factor_vs_nlopt": 10.0,
+                    "reproduction_mm_five_finger_marker": 5.0,
+                    "reproduction_mm_other_marker": 10.0, "reproduction_mm_markerless": 10.0,
+                    "learn_one_s_p50": 1.0}
+    out["five_finger_types"] = sorted(FIVE_FINGER)
+    out["wall_time_s"] = time.perf_counter() - t0
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(out, indent=2))
+    print(json.dumps({k: out[k] for k in ("recovery_rel_error_max", "learn_one_s_p50")}))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
