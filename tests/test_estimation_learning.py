@@ -1,0 +1,45 @@
+"""RFWR, the DMP of the hand approach, and learn_primitive end to end (§6.5)."""
+
+import json
+
+import numpy as np
+import pytest
+
+from bench.demos import synthetic_demo
+from grasp.demo import DemonstrationError
+from grasp.learn import learn_primitive, reproduction_error_m
+from grasp.rfwr import RFWR
+from grasp.vsg import VSGParameters
+from tests.estimation_fixtures import known_phase_demo
+
+
+def test_rfwr_learns_a_nonlinear_function_incrementally():
+    rng = np.random.default_rng(0)
+    x = rng.uniform(0.0, 1.0, 300)
+    y = np.sin(8 * x) * np.exp(-x) + 0.3 * x
+    model = RFWR(1, 1).fit(x[:, None], (y + rng.normal(0, 0.01, x.shape))[:, None])
+    grid = np.linspace(0.05, 0.95, 50)
+    err = model.predict(grid[:, None])[:, 0] - (np.sin(8 * grid) * np.exp(-grid) + 0.3 * grid)
+    assert np.sqrt(np.mean(err ** 2)) < 0.03
+    assert 5 <= model.n_fields <= 40
+
+
+def test_learn_primitive_from_mocap_demo_is_json_and_reproduces():
+    sd = synthetic_demo("thumb_4_finger", 3, "mocap")
+    lp = learn_primitive(sd.demo, grasp_type="thumb_4_finger")
+    d = json.loads(json.dumps(lp.to_dict()))
+    vsg = VSGParameters.from_dict(d["vsg"])
+    assert np.all(vsg.stiffness >= 0) and vsg.grasp_type == "thumb_4_finger"
+    assert 10 <= len(d["hand_dmp"]["weights"][0]) <= 20
+    assert d["segmentation"]["t_start"] < d["segmentation"]["t_pre"] < d["segmentation"]["t_end"]
+    assert d["diagnostics"]["estimation"]["n_subsets"] >= 2
+    assert reproduction_error_m(lp) < 0.05
+    rollout_t, rollout = lp.hand_dmp.rollout(0.01)
+    assert np.linalg.norm(rollout[-1] - lp.hand_dmp.goal) < 0.01
+
+
+def test_learn_primitive_rejects_a_demo_without_grasp():
+    d = known_phase_demo()
+    still = d.slice(0, 20)
+    with pytest.raises(DemonstrationError):
+        learn_primitive(still)
