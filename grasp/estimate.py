@@ -212,6 +212,8 @@ class EstimationConfig:
     sample_scale: tuple[float, float, float] = (0.3, 0.3, 0.3)
     """a_f, a_c, a_s of Eq 6.19, relative to max(k_prev, typical size ``initial``)."""
     gamma: float = DEFAULT_GAMMA
+    lm_tolerance: float = 1e-8
+    """xtol (relative step) of the Levenberg–Marquardt parameter step; ftol is 100x smaller."""
     tls_iterations: int = 2
     max_sweeps: int = 20
     max_outer: int = 3
@@ -250,7 +252,8 @@ def _group_cost(obs_X: np.ndarray, obs_V: np.ndarray, y: np.ndarray, A: np.ndarr
 
 
 def _lm_active_set(Xg: np.ndarray, Vg: np.ndarray, y: np.ndarray, A: np.ndarray, gamma: float,
-                   k0: np.ndarray, typical: np.ndarray) -> tuple[np.ndarray, int]:
+                   k0: np.ndarray, typical: np.ndarray, tol: float = 1e-8
+                   ) -> tuple[np.ndarray, int]:
     """Parameter step: min g_E(k) s.t. k >= 0 by the active set method (Eq 6.34–6.37) around
     Levenberg–Marquardt (Eq 6.27–6.29) on the free parameters."""
     p = len(k0)
@@ -260,12 +263,17 @@ def _lm_active_set(Xg: np.ndarray, Vg: np.ndarray, y: np.ndarray, A: np.ndarray,
     Xw = np.einsum("uv,vrp->urp", A, Xg).reshape(-1, p) * scale
     Vw = np.einsum("uv,vrp->urp", A, Vg).reshape(-1, p) * scale
     yw = (A @ y).ravel() * scale
+    # The residual is linear in (k, sqrt k): replacing the rows by the triangular factor of
+    # [X V y] changes |r|^2 only by a constant, so LM takes the same steps on 2p+1 rows.
+    R = np.linalg.qr(np.hstack([Xw, Vw, yw[:, None]]), mode="r")
+    Xw, Vw, yw = R[:, :p], R[:, p:2 * p], R[:, 2 * p]
     k = np.maximum(k0, 0.0)
     free = k > 0.0
     if not free.any():
         free[:] = True
         k = 0.1 * typical
     iterations = 0
+    released_once = np.zeros(p, dtype=bool)
 
     def cost(kv: np.ndarray) -> float:
         r = Xw @ kv - 2.0 * Vw @ np.sqrt(np.maximum(kv, 0.0)) - yw
@@ -284,7 +292,7 @@ def _lm_active_set(Xg: np.ndarray, Vg: np.ndarray, y: np.ndarray, A: np.ndarray,
                 ds = 0.5 / np.sqrt(np.maximum(np.abs(kf), 1e-8))
                 return np.vstack([Xf - 2.0 * Vf * ds[None, :], sqrt_gamma * np.eye(idx.size)])
 
-            sol = least_squares(fun, k[idx], jac=jac, method="lm", xtol=1e-8, ftol=1e-10,
+            sol = least_squares(fun, k[idx], jac=jac, method="lm", xtol=tol, ftol=1e-2 * tol,
                                 max_nfev=200 * (idx.size + 1))
             iterations += int(sol.nfev)
             k_new = k.copy()
@@ -308,12 +316,13 @@ def _lm_active_set(Xg: np.ndarray, Vg: np.ndarray, y: np.ndarray, A: np.ndarray,
         # magnitudes up to the typical size of the constant instead of an infinitesimal step.
         base = cost(k)
         released = False
-        for m in np.flatnonzero(~free):
+        for m in np.flatnonzero(~free & ~released_once):  # no cycling (Lawson–Hanson)
             for probe in (0.01, 0.1, 1.0):
                 trial = k.copy()
                 trial[m] = probe * typical[m]
                 if cost(trial) < base:
                     free[m] = True
+                    released_once[m] = True
                     k = trial
                     released = True
                     break
@@ -345,7 +354,7 @@ def solve_group(obs: Observations, group: str, y: np.ndarray, k_prev: np.ndarray
     iterations = 0
     V_corr = Vg
     for _ in range(cfg.tls_iterations):
-        k_new, it = _lm_active_set(Xg, V_corr, y, A, cfg.gamma, k, typical)
+        k_new, it = _lm_active_set(Xg, V_corr, y, A, cfg.gamma, k, typical, cfg.lm_tolerance)
         iterations += it
         # data correction (M-step): orthogonal correction of each row's velocities
         b = 2.0 * np.sqrt(k_new)

@@ -42,10 +42,16 @@ SUBSET_SIZE_STEREO_S = 0.4
 """Subset durations (s): the thesis's 20–25 frames at 100 Hz, 8–10 frames at 20–25 Hz."""
 
 
+DEMO_CONVERGENCE = {"epsilon": 1e-3, "max_sweeps": 5, "max_outer": 2, "lm_tolerance": 1e-5}
+"""Convergence settings for measured demonstrations: their model error (§8.3.1) is far above
+what a tighter Eq 6.10 threshold would resolve (the 1e-4 default serves simulated data)."""
+
+
 def estimation_config_for(dt: float, **overrides) -> EstimationConfig:
     """The estimation meta parameters for a sampling interval (mocap ≤ 20 ms, else stereo)."""
     size_s = SUBSET_SIZE_MOCAP_S if dt <= 0.02 else SUBSET_SIZE_STEREO_S
-    return EstimationConfig(subset_size=max(8, int(round(size_s / dt))), **overrides)
+    settings = {**DEMO_CONVERGENCE, **overrides}
+    return EstimationConfig(subset_size=max(8, int(round(size_s / dt))), **settings)
 
 
 @dataclass
@@ -177,11 +183,14 @@ def prepare_demonstration(demo: Demonstration, object_position: np.ndarray | Non
             f"Tend {seg.t_end:.3f} s): no grasping movement found")
     frames = slice(seg.start, seg.end + 1)
     t_vsg = smoothed.t[frames] - seg.t_start
-    Gn = to_reference_hand(G[frames], demo.hand_length_m)
+    G_ref = to_reference_hand(G, demo.hand_length_m)
+    Gn = G_ref[frames]
     t_pre, t_end = seg.t_pre - seg.t_start, seg.t_end - seg.t_start
     geometry = vsg_geometry(Gn, seg.pre - seg.start, fingers, t_pre, t_end, grasp_type)
-    x, v, a, kappa = fingertip_derivatives(t_vsg, Gn, breaks=(t_pre,))
-    obs = build_observations(t_vsg, x, v, a, geometry, kappa=kappa)
+    # Human movement is smooth through Tpre (unlike the VSG, whose contact ramp restarts
+    # there), and differentiating the whole recording keeps filter edges away from Tstart/Tend.
+    _, v, a, kappa = fingertip_derivatives(smoothed.t, G_ref)
+    obs = build_observations(t_vsg, Gn, v[frames], a[frames], geometry, kappa=kappa)
     return PreparedDemonstration(
         demo=demo, smoothed=smoothed, frames=R, segmentation=seg, fingertips=Gn, t_vsg=t_vsg,
         geometry=geometry, observations=obs,

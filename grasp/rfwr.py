@@ -170,7 +170,7 @@ class RFWR:
         wsum = w.sum(axis=1, keepdims=True)
         return np.einsum("nk,nkq->nq", w, yk) / np.maximum(wsum, 1e-12)
 
-    def fit(self, X: np.ndarray, Y: np.ndarray, epochs: int = 5,
+    def fit(self, X: np.ndarray, Y: np.ndarray, epochs: int = 3,
             rng: np.random.Generator | None = None) -> RFWR:
         """Present the samples ``epochs`` times in random order (incremental learning)."""
         rng = rng or np.random.default_rng(0)
