@@ -40,6 +40,10 @@ from grasp.learn import (estimation_config_for, learn_primitive, prepare_demonst
 
 RESULTS = Path(__file__).resolve().parent / "results"
 NLOPT_METHODS = ("MMA", "TNEWTON_PRECOND", "LBFGS", "SLSQP", "VAR2")
+RECOVERY_CONFIG = EstimationConfig(interleaved=False, max_sweeps=60, epsilon=1e-5)
+"""Simulated grasps follow the model exactly: contiguous subsets of 20 frames as in §8.3.1,
+and sweeps until the change per sweep is below 1e-5 (the block-coordinate iteration of
+Eq 6.9 converges slowly on the stiff types)."""
 FIVE_FINGER = {t for t in taxonomy.TABLE_8_2_TYPES
                if all(taxonomy.grasp_type(t).fingers_involved)}
 
@@ -99,7 +103,8 @@ def choose_gamma(types: list[str], grid: list[float]) -> dict:
     worst relative recovery error (module docstring of grasp.estimate)."""
     out = {}
     for g in grid:
-        out[str(g)] = recovery(types, EstimationConfig(gamma=g))["recovery_rel_error_max"]
+        cfg = EstimationConfig(interleaved=False, gamma=g)
+        out[str(g)] = recovery(types, cfg)["recovery_rel_error_max"]
     best = min(out, key=out.get)
     return {"gamma_grid": out, "gamma_best": float(best)}
 
@@ -243,7 +248,7 @@ def main(argv: list[str] | None = None) -> int:
     types = list(taxonomy.TABLE_8_2_TYPES)
     t0 = time.perf_counter()
     out: dict = {"seed": args.seed, "quick": args.quick, "gamma": DEFAULT_GAMMA}
-    out.update(recovery(types[:2] if args.quick else types, EstimationConfig()))
+    out.update(recovery(types[:1] if args.quick else types, RECOVERY_CONFIG))
     out.update(table_8_1(1 if args.quick else 8, args.seed, args.quick))
     out.update(learning_figures(types[:1] if args.quick else types, args.seed,
                                 1 if args.quick else 4))

@@ -65,14 +65,15 @@ class Classification:
 @dataclass
 class ClassifierConfig:
     n_points: int = N_FEATURE_POINTS
-    C: float = 10.0
+    C: float = 100.0
     """SVC soft-margin constant."""
-    gamma: float = 0.5
+    gamma: float = 4.0
     """RBF width on standardised latent features (1 / feature dimension scale)."""
     nu: float = 0.05
     """OneClassSVM nu: fraction of a primitive's own demonstrations allowed outside."""
-    support_margin: float = 0.5
-    """A model reacts only if the one-class support value exceeds -margin (latent units²)."""
+    support_margin: float = 0.1
+    """A model reacts only if its one-class support value exceeds the lowest value among the
+    primitive's own demonstrations minus ``support_margin`` times the model's offset rho."""
 
     def to_dict(self) -> dict:
         return dict(vars(self))
@@ -89,6 +90,7 @@ class GraspClassifier:
         self._scale: np.ndarray | None = None
         self._binary: dict[str, SVC | OneClassSVM] = {}
         self._support: dict[str, OneClassSVM] = {}
+        self._floor: dict[str, float] = {}
 
     @property
     def primitives(self) -> list[str]:
@@ -134,12 +136,14 @@ class GraspClassifier:
         y = np.array(self._labels)
         cfg = self.config
         gamma = cfg.gamma / X.shape[1]
-        self._binary, self._support = {}, {}
+        self._binary, self._support, self._floor = {}, {}, {}
         prims = self.primitives
         for p in prims:
             pos = X[y == p]
             support = OneClassSVM(nu=cfg.nu, gamma=gamma).fit(pos)
             self._support[p] = support
+            own = support.decision_function(pos)
+            self._floor[p] = float(own.min() - cfg.support_margin * abs(float(support.offset_[0])))
             if len(prims) == 1:
                 self._binary[p] = support
             else:
@@ -160,8 +164,9 @@ class GraspClassifier:
         if not self._binary:
             return Classification(primitive_id=None, decisions={})
         dec, sup = self.decisions(G)
-        margin = self.config.support_margin
-        reacting = [p for p in dec if dec[p] > 0.0 and sup[p] > -margin]
+        one_class = len(self._binary) == 1  # the binary model is the one-class model itself
+        reacting = [p for p in dec
+                    if (one_class or dec[p] > 0.0) and sup[p] >= self._floor[p]]
         best = max(reacting, key=lambda p: dec[p]) if reacting else None
         return Classification(primitive_id=best, decisions=dec, reacting=sorted(reacting))
 

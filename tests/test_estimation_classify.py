@@ -1,0 +1,77 @@
+"""Grasp-type classification (§7.4.1): latent space, one model per primitive, novelty, state."""
+
+import json
+
+import numpy as np
+import pytest
+
+from grasp.classify import GraspClassifier, merge_parameters, resample_trajectory
+
+
+def _family(kind: int, rng: np.random.Generator, n: int = 40) -> np.ndarray:
+    """A synthetic closing movement: fingertips move from a common start to a layout that
+    depends on ``kind``; small random variation between demonstrations."""
+    start = np.tile(np.array([0.05, 0.0, 0.10]), (5, 1)) + rng.normal(0, 0.001, (5, 3))
+    size = rng.uniform(0.85, 1.15)  # object size / hand size variation between demonstrations
+    end = start + size * np.array([[0.04 * np.cos(kind), 0.04 * np.sin(kind), -0.02 * kind]] * 5)
+    end[0] *= -1.0
+    s = np.linspace(0, 1, n)[:, None, None]
+    return start + (10 * s ** 3 - 15 * s ** 4 + 6 * s ** 5) * (end - start) + \
+        rng.normal(0, 0.0005, (n, 5, 3))
+
+
+@pytest.fixture
+def trained():
+    rng = np.random.default_rng(0)
+    clf = GraspClassifier()
+    for kind in range(3):
+        for _ in range(10):
+            clf.add(f"type{kind}", _family(kind, rng), refit=False)
+    clf.fit()
+    return clf, rng
+
+
+def test_known_types_are_recognised_and_new_ones_flagged(trained):
+    clf, rng = trained
+    hits = [clf.classify(_family(kind, rng)).primitive_id == f"type{kind}"
+            for kind in range(3) for _ in range(5)]
+    assert np.mean(hits) >= 0.9
+    novel = clf.classify(_family(7, rng))
+    assert novel.is_new and novel.reacting == []
+
+
+def test_single_primitive_uses_a_one_class_model():
+    rng = np.random.default_rng(1)
+    clf = GraspClassifier()
+    for _ in range(10):
+        clf.add("only", _family(0, rng), refit=False)
+    clf.fit()
+    assert np.mean([clf.classify(_family(0, rng)).primitive_id == "only" for _ in range(10)]) >= 0.8
+    assert clf.classify(_family(2, rng)).is_new
+
+
+def test_state_round_trip_gives_identical_decisions(trained):
+    clf, rng = trained
+    state = json.loads(json.dumps(clf.to_dict()))
+    back = GraspClassifier.from_dict(state)
+    for kind in (0, 1, 2, 5):
+        G = _family(kind, rng)
+        a, b = clf.classify(G), back.classify(G)
+        assert a.primitive_id == b.primitive_id
+        assert a.decisions == pytest.approx(b.decisions, abs=1e-9)
+
+
+def test_bad_state_and_input_raise():
+    with pytest.raises(ValueError, match="version"):
+        GraspClassifier.from_dict({"version": 99})
+    with pytest.raises(ValueError):
+        resample_trajectory(np.zeros((10, 4, 3)))
+    with pytest.raises(ValueError):
+        resample_trajectory(np.full((10, 5, 3), np.nan))
+    assert GraspClassifier().classify(np.zeros((10, 5, 3))).is_new
+
+
+def test_update_is_mean_of_stored_and_new():
+    np.testing.assert_allclose(merge_parameters([1.0, 3.0], [3.0, 5.0]), [2.0, 4.0])
+    with pytest.raises(ValueError):
+        merge_parameters([1.0], [1.0, 2.0])
