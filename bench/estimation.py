@@ -166,7 +166,7 @@ def table_8_1(n_demos: int, seed: int, quick: bool) -> dict:
     methods: dict[str, dict] = {"proposed": {}}
     for m in NLOPT_METHODS:
         methods[m] = {}
-    maxeval = 300 if quick else 10000
+    maxeval = 100 if quick else 10000
     for mode, key in (("mocap", "marker"), ("stereo", "markerless")):
         subsets, cfgs = [], []
         for j in range(n_demos):
@@ -248,7 +248,8 @@ def main(argv: list[str] | None = None) -> int:
     types = list(taxonomy.TABLE_8_2_TYPES)
     t0 = time.perf_counter()
     out: dict = {"seed": args.seed, "quick": args.quick, "gamma": DEFAULT_GAMMA}
-    out.update(recovery(types[:1] if args.quick else types, RECOVERY_CONFIG))
+    out.update(recovery(["tripod"], EstimationConfig(interleaved=False)) if args.quick
+               else recovery(types, RECOVERY_CONFIG))
     out.update(table_8_1(1 if args.quick else 8, args.seed, args.quick))
     out.update(learning_figures(types[:1] if args.quick else types, args.seed,
                                 1 if args.quick else 4))

@@ -38,8 +38,11 @@ LIMIT_MARGIN = 0.1
 stabilisation limits of Eq 4.21 (the demonstrating hand reached them, so they are reachable)."""
 
 SUBSET_SIZE_MOCAP_S = 0.2
-SUBSET_SIZE_STEREO_S = 0.4
-"""Subset durations (s): the thesis's 20–25 frames at 100 Hz, 8–10 frames at 20–25 Hz."""
+SUBSET_SIZE_STEREO_S = 0.6
+"""Subset durations (s). Mocap: the thesis's 20–25 frames at 100 Hz. Stereo: the thesis chose
+the size "to maximize the number of feasible local solutions ... experimentally" (§8.3.1,
+8–10 frames at 20 Hz); on our 25 Hz, 4 mm data 8, 10 and 15 frames gave 30 %, 16 % and 64 %
+feasible subset solutions over eight demonstrations, so 15 frames (0.6 s)."""
 
 
 DEMO_CONVERGENCE = {"epsilon": 1e-3, "max_sweeps": 5, "max_outer": 2, "lm_tolerance": 1e-5}
@@ -50,8 +53,8 @@ what a tighter Eq 6.10 threshold would resolve (the 1e-4 default serves simulate
 def estimation_config_for(dt: float, **overrides) -> EstimationConfig:
     """The estimation meta parameters for a sampling interval (mocap ≤ 20 ms, else stereo)."""
     size_s = SUBSET_SIZE_MOCAP_S if dt <= 0.02 else SUBSET_SIZE_STEREO_S
-    settings = {**DEMO_CONVERGENCE, **overrides}
-    return EstimationConfig(subset_size=max(8, int(round(size_s / dt))), **settings)
+    settings = {"subset_size": max(8, int(round(size_s / dt))), **DEMO_CONVERGENCE, **overrides}
+    return EstimationConfig(**settings)
 
 
 @dataclass
