@@ -1,0 +1,94 @@
+"""The scene around the robot (issue item 5): floor, light, a table in reach of the right hand, objects.
+
+World frame = the robot base frame at platform zero (reference §0: x right, y forward, z up,
+origin on the floor under the platform centre). The table stands in front of the robot, its top
+at :data:`TABLE_TOP_Z`; the default object place (:data:`OBJECT_PLACE`) is about 0.62 m from the
+right shoulder (reach to the TCP 0.72 m). The demonstrator stands on the far side of the table,
+facing the robot.
+
+Every catalog object is a free body, built once; an object not in the scene is *parked* on the
+floor behind the robot, out of every camera's view, so spawning, moving and removing never
+recompile the model.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from grasp.objects import TABLE_RGB, ObjectModel
+
+TABLE_TOP_Z = 0.90
+TABLE_CENTER_XY = (0.15, 0.73)
+TABLE_HALF_XY = (0.45, 0.30)
+TABLE_THICKNESS = 0.04
+TABLE_RGBA = (*TABLE_RGB, 1.0)
+FLOOR_RGBA = (0.42, 0.40, 0.38, 1.0)
+OBJECT_PLACE = np.array([0.20, 0.60, TABLE_TOP_Z])
+"""Default object position on the table top (the object's bottom rests here)."""
+OBJECT_BODY_PREFIX = "object_"
+PARK_Y = -2.5
+PARK_SPACING = 0.4
+DEMONSTRATOR_START = np.array([0.10, 1.20, 1.05])
+"""Where the demonstrator's hand starts and returns to: across the table, above its far edge."""
+OBJECT_FRICTION = (1.0, 0.01, 0.0005)
+
+
+def demonstrator_start_pose() -> np.ndarray:
+    """The demonstrator's hand frame at rest across the table: palm down, fingers towards the robot.
+
+    Hand frame (grasp.humanhand): x palm normal (down), y towards the thumb (+x world for a right
+    hand facing the robot), z distal (towards the robot, −y world).
+    """
+    pose = np.eye(4)
+    pose[:3, :3] = np.column_stack([[0.0, 0.0, -1.0], [1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
+    pose[:3, 3] = DEMONSTRATOR_START
+    return pose
+
+
+def add_environment(spec: mujoco.MjSpec) -> None:
+    """Floor (unless the robot file has one), a light without shadows and the table."""
+    world = spec.worldbody
+    if not any(g.type == mujoco.mjtGeom.mjGEOM_PLANE for g in spec.geoms):
+        world.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[6, 6, 0.1], rgba=FLOOR_RGBA)
+    spec.visual.headlight.ambient = [0.15, 0.15, 0.15]
+    spec.visual.headlight.diffuse = [0.25, 0.25, 0.25]
+    spec.visual.headlight.specular = [0.0, 0.0, 0.0]
+    world.add_light(name="ceiling", pos=[0.2, 0.6, 3.0], dir=[0.1, 0.3, -1], type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL,
+                    castshadow=False, diffuse=[0.55, 0.55, 0.55], ambient=[0.2, 0.2, 0.2], specular=[0.05, 0.05, 0.05])
+    table = world.add_body(name="table", pos=[*TABLE_CENTER_XY, 0.0])
+    table.add_geom(
+        name="table_top", type=mujoco.mjtGeom.mjGEOM_BOX, rgba=TABLE_RGBA,
+        size=[*TABLE_HALF_XY, TABLE_THICKNESS / 2], pos=[0, 0, TABLE_TOP_Z - TABLE_THICKNESS / 2],
+    )
+    leg_half = (TABLE_TOP_Z - TABLE_THICKNESS) / 2
+    for i, (sx, sy) in enumerate(((1, 1), (1, -1), (-1, 1), (-1, -1))):
+        table.add_geom(
+            name=f"table_leg{i}", type=mujoco.mjtGeom.mjGEOM_BOX, rgba=TABLE_RGBA, size=[0.02, 0.02, leg_half],
+            pos=[sx * (TABLE_HALF_XY[0] - 0.03), sy * (TABLE_HALF_XY[1] - 0.03), leg_half],
+        )
+
+
+def park_position(index: int, obj: ObjectModel) -> np.ndarray:
+    """Resting position of parked object ``index``: a row on the floor behind the robot."""
+    return np.array([-2.0 + PARK_SPACING * index, PARK_Y, obj.rest_height])
+
+
+def add_object(spec: mujoco.MjSpec, index: int, obj: ObjectModel) -> None:
+    """One catalog object as a free body with its shape, colour and mass, parked."""
+    body = spec.worldbody.add_body(name=OBJECT_BODY_PREFIX + obj.object_id, pos=park_position(index, obj))
+    body.add_freejoint(name=OBJECT_BODY_PREFIX + obj.object_id)
+    geom = body.add_geom(name=OBJECT_BODY_PREFIX + obj.object_id, rgba=(*obj.rgb, 1.0), mass=obj.mass,
+                         friction=OBJECT_FRICTION, condim=4)
+    d = obj.dimensions
+    if obj.shape == "box":
+        geom.type = mujoco.mjtGeom.mjGEOM_BOX
+        geom.size = np.asarray(d["half_extents"], float)
+    elif obj.shape == "sphere":
+        geom.type = mujoco.mjtGeom.mjGEOM_SPHERE
+        geom.size = [d["radius"], 0, 0]
+    elif obj.shape in ("cylinder", "disc"):
+        geom.type = mujoco.mjtGeom.mjGEOM_CYLINDER
+        geom.size = [d["radius"], 0.5 * d["height" if obj.shape == "cylinder" else "thickness"], 0]
+    else:
+        raise ValueError(f"unknown object shape {obj.shape!r}")

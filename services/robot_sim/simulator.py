@@ -1,0 +1,629 @@
+"""The simulation core (no zenoh): ARMAR-IIIb, table, objects and demonstrator in one MuJoCo model.
+
+:class:`Simulator` composes the scene with ``mujoco.MjSpec`` (the robot file of
+``services/robot_sim/models`` plus :mod:`.scene` and :mod:`.demonstrator`), steps it one control
+period at a time (:meth:`Simulator.step`: physics at ``physics_hz``, default 500 Hz, commands and
+the demonstrator updated at ``control_hz``, 100 Hz), reads the sensors as proto messages, renders
+all cameras with one ``mujoco.Renderer``, applies commands, injects errors and resets exactly.
+Tests, benchmarks and the service (``python -m services.robot_sim``) all drive this class.
+
+Frames: the world frame is the robot base frame at platform zero. Sensor messages use the
+frames a real robot would (``base`` for camera poses, the sensor site for F/T); ground truth is in
+``world``. Every public method is thread-safe (one re-entrant lock), so a service can answer
+queries from zenoh threads while its main loop steps.
+"""
+
+from __future__ import annotations
+
+import copy
+import logging
+import os
+import threading
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import mujoco  # noqa: E402
+import numpy as np  # noqa: E402
+from scipy.spatial.transform import Rotation  # noqa: E402
+
+from grasp import objects as catalog_module  # noqa: E402
+from grasp.humanhand import MARKER_NAMES, HumanHand  # noqa: E402
+from grasp.synth import generate_demonstration  # noqa: E402
+from proto import (  # noqa: E402
+    CameraFrame,
+    GtDemonstrator,
+    GtImagePoints,
+    GtObjects,
+    GtRobotHand,
+    Imu,
+    JointCommand,
+    JointState,
+    Tactile,
+    Wrench,
+)
+from services.robot_sim import c3d, scene  # noqa: E402
+from services.robot_sim.actuation import CommandOutcome, CommandTable  # noqa: E402
+from services.robot_sim.demonstrator import DemonstratorHand, Playback, add_demonstrator, build_playback  # noqa: E402
+from services.robot_sim.injection import ErrorLevels, ErrorModel  # noqa: E402
+from services.robot_sim.layout import CAMERA_NAMES, RobotLayout, load_robot_spec, opencv_pose  # noqa: E402
+
+log = logging.getLogger("services.robot_sim")
+
+WORKSPACE_LOW = np.array([-3.0, -3.0, 0.0])
+WORKSPACE_HIGH = np.array([3.0, 3.0, 2.5])
+"""Spawn poses must lie in this box (world frame, metres)."""
+
+
+class SimInputError(ValueError):
+    """A query or command the simulator refuses, with the reason (becomes SimReply.error)."""
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """Rates (Hz), image size, cameras rendered, initial objects and error levels."""
+
+    physics_hz: float = 500.0
+    control_hz: float = 100.0
+    camera_hz: float = 25.0
+    width: int = 640
+    height: int = 480
+    cameras: tuple[str, ...] = CAMERA_NAMES
+    objects: tuple[str, ...] = ("cylinder_medium",)
+    errors: ErrorLevels = field(default_factory=ErrorLevels)
+    c3d_dir: Path | None = None
+
+    def __post_init__(self) -> None:
+        substeps = self.physics_hz / self.control_hz
+        per_set = self.control_hz / self.camera_hz
+        if self.physics_hz < 500 or abs(substeps - round(substeps)) > 1e-9:
+            raise ValueError("physics_hz must be ≥ 500 and a whole multiple of control_hz")
+        if self.camera_hz <= 0 or abs(per_set - round(per_set)) > 1e-9:
+            raise ValueError("control_hz must be a whole multiple of camera_hz")
+        unknown = set(self.cameras) - set(CAMERA_NAMES)
+        if unknown:
+            raise ValueError(f"unknown cameras {sorted(unknown)}; known: {list(CAMERA_NAMES)}")
+        if not (16 <= self.width <= 4096 and 16 <= self.height <= 4096):
+            raise ValueError("image size must be within 16..4096 pixels")
+
+
+def _pose_to_qpos(pose: np.ndarray) -> np.ndarray:
+    quat_xyzw = Rotation.from_matrix(pose[:3, :3]).as_quat()
+    return np.concatenate([pose[:3, 3], np.roll(quat_xyzw, 1)])
+
+
+def _body_pose(data: mujoco.MjData, body_id: int) -> np.ndarray:
+    pose = np.eye(4)
+    pose[:3, :3] = data.xmat[body_id].reshape(3, 3)
+    pose[:3, 3] = data.xpos[body_id]
+    return pose
+
+
+def _site_pose(data: mujoco.MjData, site_id: int) -> np.ndarray:
+    pose = np.eye(4)
+    pose[:3, :3] = data.site_xmat[site_id].reshape(3, 3)
+    pose[:3, 3] = data.site_xpos[site_id]
+    return pose
+
+
+def check_pose(pose: np.ndarray, what: str = "pose") -> np.ndarray:
+    """Validate a 4×4 rigid transform inside the workspace; raise SimInputError."""
+    pose = np.asarray(pose, float)
+    if pose.shape != (4, 4) or not np.isfinite(pose).all():
+        raise SimInputError(f"{what} must be a finite 4×4 matrix")
+    rotation = pose[:3, :3]
+    if np.abs(rotation @ rotation.T - np.eye(3)).max() > 1e-6 or np.linalg.det(rotation) < 0:
+        raise SimInputError(f"{what}: the rotation part is not a proper rotation matrix")
+    if np.abs(pose[3] - [0, 0, 0, 1]).max() > 1e-9:
+        raise SimInputError(f"{what}: the last row must be (0, 0, 0, 1)")
+    if np.any(pose[:3, 3] < WORKSPACE_LOW) or np.any(pose[:3, 3] > WORKSPACE_HIGH):
+        raise SimInputError(f"{what}: position {pose[:3, 3].round(3).tolist()} is outside the workspace "
+                            f"{WORKSPACE_LOW.tolist()}..{WORKSPACE_HIGH.tolist()} m")
+    return pose
+
+
+class Simulator:
+    """ARMAR-IIIb, table, catalog objects and the demonstrator hand in MuJoCo (see module docstring)."""
+
+    def __init__(self, config: SimConfig | None = None, robot_spec: mujoco.MjSpec | None = None):
+        self.config = config or SimConfig()
+        self.lock = threading.RLock()
+        self.catalog = catalog_module.catalog()
+        unknown = [o for o in self.config.objects if o not in self.catalog]
+        if unknown:
+            raise ValueError(f"unknown objects {unknown}; known: {sorted(self.catalog)}")
+        spec = robot_spec if robot_spec is not None else load_robot_spec()
+        spec.option.timestep = 1.0 / self.config.physics_hz
+        spec.visual.quality.offsamples = 0
+        spec.visual.quality.shadowsize = 0
+        spec.visual.global_.offwidth = max(self.config.width, 640)
+        spec.visual.global_.offheight = max(self.config.height, 480)
+        scene.add_environment(spec)
+        self.object_ids = list(self.catalog)
+        for i, object_id in enumerate(self.object_ids):
+            scene.add_object(spec, i, self.catalog[object_id])
+        add_demonstrator(spec)
+        self.spec = spec
+        self.model = spec.compile()
+        self.data = mujoco.MjData(self.model)
+        self.layout = RobotLayout(self.model)
+        self.hand = DemonstratorHand(self.model)
+        self.substeps = int(round(self.config.physics_hz / self.config.control_hz))
+        self.ticks_per_camera_set = int(round(self.config.control_hz / self.config.camera_hz))
+        self.tick_ns = int(round(1e9 / self.config.control_hz))
+        self._object_body = {o: self.model.body(scene.OBJECT_BODY_PREFIX + o).id for o in self.object_ids}
+        self._object_qpos = {
+            o: self.model.jnt_qposadr[self.model.joint(scene.OBJECT_BODY_PREFIX + o).id] for o in self.object_ids
+        }
+        self._object_dof = {
+            o: self.model.jnt_dofadr[self.model.joint(scene.OBJECT_BODY_PREFIX + o).id] for o in self.object_ids
+        }
+        self._object_geom = {o: self.model.geom(scene.OBJECT_BODY_PREFIX + o).id for o in self.object_ids}
+        self._geom_object = {g: o for o, g in self._object_geom.items()}
+        self._initial_errors = self.config.errors
+        self.layout.apply_home(self.model, self.data)
+        mujoco.mj_forward(self.model, self.data)
+        self.commands = CommandTable(
+            self.layout.command_names,
+            self.layout.command_lower,
+            self.layout.command_upper,
+            self.layout.command_positions(self.data),
+            aliases=self.layout.command_aliases,
+        )
+        self._renderer: mujoco.Renderer | None = None
+        self._belief = mujoco.MjData(self.model)
+        self._state_reset()
+        for i, object_id in enumerate(self.config.objects):
+            self._place(object_id, self.default_object_pose(object_id, i))
+        mujoco.mj_forward(self.model, self.data)
+        self._initial_data = copy.copy(self.data)
+        self._initial_in_scene = set(self.in_scene)
+
+    # ------------------------------------------------------------------ state and time
+    def _state_reset(self, seed: int | None = None) -> None:
+        levels = self._initial_errors if seed is None else replace(self._initial_errors, seed=seed)
+        self.errors = ErrorModel(levels, self.layout.joint_names, self.config.cameras)
+        self.tick = 0
+        self.camera_set_seq = 0
+        self.in_scene: set[str] = set()
+        self.playback: Playback | None = None
+        self.last_demonstration: Playback | None = None
+        self._carry: tuple[str, np.ndarray] | None = None
+        self._readings: np.ndarray | None = None
+        self.commands.reset()
+        self.hand.set_scale(self.model, 1.0)
+        for object_id in self.object_ids:
+            self.model.body_gravcomp[self._object_body[object_id]] = 0.0
+
+    @property
+    def stamp_ns(self) -> int:
+        """Simulation time of the current state, integer nanoseconds."""
+        return self.tick * self.tick_ns
+
+    @property
+    def time_s(self) -> float:
+        return self.tick * self.tick_ns * 1e-9
+
+    def camera_due(self) -> bool:
+        """True when the current tick is a camera exposure (every control_hz / camera_hz ticks)."""
+        return self.tick % self.ticks_per_camera_set == 0
+
+    def reset(self, seed: int | None = None) -> None:
+        """Restore the initial state exactly (qpos, qvel, actuator state, objects, errors, counters).
+
+        With ``seed`` the error draws and noise streams are re-seeded with it; without, with the
+        initial seed.
+        """
+        with self.lock:
+            mujoco.mj_copyData(self.data, self.model, self._initial_data)
+            self._state_reset(seed)
+            self.in_scene = set(self._initial_in_scene)
+            self.hand.park(self.data)
+            mujoco.mj_forward(self.model, self.data)
+
+    # ------------------------------------------------------------------ stepping
+    def step(self, ticks: int = 1) -> None:
+        """Advance ``ticks`` control periods: apply commands and the demonstrator, step physics."""
+        for _ in range(ticks):
+            with self.lock:
+                now = self.time_s
+                self.data.ctrl[self.layout.actuator_ids] = self.commands.targets(now)
+                self._drive_demonstrator(now)
+                for _ in range(self.substeps):
+                    mujoco.mj_step(self.model, self.data)
+                mujoco.mj_forward(self.model, self.data)
+                self.tick += 1
+                self._readings = None
+                if self.playback is not None and self.playback.finished(self.time_s):
+                    self._end_demonstration()
+
+    def _drive_demonstrator(self, now: float) -> None:
+        playback = self.playback
+        if playback is None:
+            return
+        k = playback.tick_at(now)
+        self.hand.pose(self.data, playback.segment_pos[k], playback.segment_quat[k])
+        object_id = playback.object_id
+        body = self._object_body[object_id]
+        if playback.attach_tick <= k < playback.release_tick:
+            if self._carry is None:
+                hand_to_object = np.linalg.inv(playback.hand_pose[k]) @ _body_pose(self.data, body)
+                self._carry = (object_id, hand_to_object)
+                self.model.body_gravcomp[body] = 1.0
+            pose = playback.hand_pose[k] @ self._carry[1]
+            following = playback.hand_pose[min(k + 1, playback.ticks - 1)] @ self._carry[1]
+            self._set_object_state(object_id, pose, following, playback.tick_s)
+        elif self._carry is not None:
+            self._release()
+
+    def _set_object_state(self, object_id: str, pose: np.ndarray, following: np.ndarray, dt: float) -> None:
+        adr, dof = self._object_qpos[object_id], self._object_dof[object_id]
+        self.data.qpos[adr : adr + 7] = _pose_to_qpos(pose)
+        self.data.qvel[dof : dof + 3] = (following[:3, 3] - pose[:3, 3]) / dt
+        rotvec_world = Rotation.from_matrix(following[:3, :3] @ pose[:3, :3].T).as_rotvec() / dt
+        self.data.qvel[dof + 3 : dof + 6] = pose[:3, :3].T @ rotvec_world
+
+    def _release(self) -> None:
+        object_id, _ = self._carry
+        dof = self._object_dof[object_id]
+        self.data.qvel[dof : dof + 6] = 0.0
+        self.model.body_gravcomp[self._object_body[object_id]] = 0.0
+        self._carry = None
+
+    def _end_demonstration(self) -> None:
+        if self._carry is not None:
+            self._release()
+        self.last_demonstration = self.playback
+        self.playback = None
+        self.hand.park(self.data)
+
+    # ------------------------------------------------------------------ commands
+    def command(self, command: JointCommand) -> CommandOutcome:
+        """Take a JointCommand; its targets apply from the next step (latest command per joint wins)."""
+        return self.commands.submit(command, self.time_s)
+
+    # ------------------------------------------------------------------ sensors
+    def _joint_readings(self) -> np.ndarray:
+        if self._readings is None:
+            self._readings = self.errors.joint_readings(self.data.qpos[self.layout.joint_qpos])
+        return self._readings
+
+    def joint_state(self) -> JointState:
+        """Encoders of every robot joint (offsets and noise applied), then the hand actuators."""
+        with self.lock:
+            layout = self.layout
+            position = np.concatenate([self._joint_readings(), self.data.actuator_length[layout.hand_actuator_ids]])
+            velocity = np.concatenate(
+                [self.data.qvel[layout.joint_dof], self.data.actuator_velocity[layout.hand_actuator_ids]]
+            )
+            effort = np.concatenate(
+                [self.data.qfrc_actuator[layout.joint_dof], self.data.actuator_force[layout.hand_actuator_ids]]
+            )
+            return JointState(
+                stamp_ns=self.stamp_ns, frame="joints", names=layout.joint_names + layout.hand_actuator_names,
+                position=position, velocity=velocity, effort=effort,
+            )
+
+    def wrenches(self) -> list[Wrench]:
+        """Wrist F/T readings (N, N·m) in each sensor's site frame, with F/T noise."""
+        with self.lock:
+            out = []
+            for side, (force_adr, torque_adr, site) in self.layout.ft.items():
+                out.append(Wrench(
+                    stamp_ns=self.stamp_ns, frame=site, side=side,
+                    force=self.errors.ft_reading(self.data.sensordata[force_adr : force_adr + 3].copy()),
+                    torque=self.errors.ft_reading(self.data.sensordata[torque_adr : torque_adr + 3].copy()),
+                ))
+            return out
+
+    def tactile(self) -> list[Tactile]:
+        """Touch sensor forces (N) per hand: five fingertips and the palm."""
+        with self.lock:
+            return [
+                Tactile(stamp_ns=self.stamp_ns, frame=side, side=side, sensors=list(names),
+                        force=self.errors.ft_reading(self.data.sensordata[adrs].copy()).clip(min=0.0))
+                for side, (names, adrs) in self.layout.touch.items()
+            ]
+
+    def imu(self) -> Imu:
+        """Head IMU: orientation of its frame in the world, angular velocity and acceleration (sensor frame)."""
+        with self.lock:
+            imu = self.layout.imu
+            quat = np.roll(Rotation.from_matrix(self.data.site_xmat[imu.site].reshape(3, 3)).as_quat(), 1)
+            return Imu(
+                stamp_ns=self.stamp_ns, frame=imu.site_name, orientation=quat,
+                angular_velocity=self.data.sensordata[imu.gyro : imu.gyro + 3].copy(),
+                linear_acceleration=self.data.sensordata[imu.accelerometer : imu.accelerometer + 3].copy(),
+            )
+
+    # ------------------------------------------------------------------ cameras
+    def intrinsics(self, camera: str) -> np.ndarray:
+        """3×3 pinhole matrix K of a camera at the configured image size (OpenCV pixel convention)."""
+        return self.layout.intrinsics(self.model, camera, self.config.width, self.config.height)
+
+    def true_camera_pose(self, camera: str) -> np.ndarray:
+        """Camera → world, OpenCV axes, from the true state."""
+        return opencv_pose(self.data, self.model.camera(camera).id)
+
+    def believed_camera_poses(self) -> dict[str, np.ndarray]:
+        """Camera → robot base (OpenCV axes) as the robot computes it: encoder readings through
+        head kinematics, composed with the injected extrinsic error."""
+        with self.lock:
+            belief = self._belief
+            belief.qpos[:] = self.data.qpos
+            belief.qpos[self.layout.joint_qpos] = self._joint_readings()
+            mujoco.mj_kinematics(self.model, belief)
+            mujoco.mj_camlight(self.model, belief)
+            world_base = _body_pose(belief, self.layout.base_body)
+            base_world = np.linalg.inv(world_base)
+            return {
+                name: self.errors.believed_camera_pose(name, base_world @ opencv_pose(belief, self.model.camera(name).id))
+                for name in self.config.cameras
+            }
+
+    def renderer(self) -> mujoco.Renderer:
+        """The one Renderer all cameras share (created on first use; shadows, reflections, skybox off)."""
+        if self._renderer is None:
+            self._renderer = mujoco.Renderer(self.model, self.config.height, self.config.width)
+            flags = self._renderer.scene.flags
+            for flag in (mujoco.mjtRndFlag.mjRND_SHADOW, mujoco.mjtRndFlag.mjRND_REFLECTION,
+                         mujoco.mjtRndFlag.mjRND_SKYBOX, mujoco.mjtRndFlag.mjRND_FOG, mujoco.mjtRndFlag.mjRND_HAZE):
+                flags[flag] = 0
+        return self._renderer
+
+    def render(self, camera: str, noise: bool = True) -> np.ndarray:
+        """One RGB image (height, width, 3) uint8 from ``camera`` of the current state."""
+        with self.lock:
+            renderer = self.renderer()
+            renderer.update_scene(self.data, camera=camera)
+            image = renderer.render()
+            return self.errors.noisy_image(image) if noise else image
+
+    def camera_set(self) -> list[CameraFrame]:
+        """Render every configured camera; all frames share ``set_seq`` and the stamp."""
+        with self.lock:
+            poses = self.believed_camera_poses()
+            frames = []
+            for name in self.config.cameras:
+                eye, kind = name.split("_")
+                frames.append(CameraFrame(
+                    stamp_ns=self.stamp_ns, frame="base", eye=eye, kind=kind, set_seq=self.camera_set_seq,
+                    image=self.render(name), K=self.intrinsics(name), T_base_cam=poses[name],
+                ))
+            self.camera_set_seq += 1
+            return frames
+
+    def project(self, camera: str, points_world: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Pixels (N, 2) of world points through the TRUE camera pose and intrinsics, and depth (N,)."""
+        pose = self.true_camera_pose(camera)
+        p_cam = (np.asarray(points_world, float) - pose[:3, 3]) @ pose[:3, :3]
+        uvw = p_cam @ self.intrinsics(camera).T
+        depth = p_cam[:, 2]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            uv = uvw[:, :2] / np.where(np.abs(depth) > 1e-9, depth, np.nan)[:, None]
+        return uv, depth
+
+    def _visible(self, camera: str, points: np.ndarray, uv: np.ndarray, depth: np.ndarray,
+                 own_geoms: list[set[int]], radius: np.ndarray) -> np.ndarray:
+        """In the image, in front of the camera and not occluded (a ray from the camera centre to the
+        point first hits one of the point's own geoms, or nothing before the point's surface)."""
+        w, h = self.config.width, self.config.height
+        inside = (depth > 0) & np.isfinite(uv).all(axis=1)
+        inside &= (uv[:, 0] >= -0.5) & (uv[:, 0] < w - 0.5) & (uv[:, 1] >= -0.5) & (uv[:, 1] < h - 0.5)
+        origin = self.true_camera_pose(camera)[:3, 3]
+        geom = np.zeros(1, np.int32)
+        visible = np.zeros(len(points), bool)
+        for i in np.flatnonzero(inside):
+            direction = points[i] - origin
+            distance = float(np.linalg.norm(direction))
+            hit = mujoco.mj_ray(self.model, self.data, origin, direction / distance, None, True, -1, geom)
+            visible[i] = hit < 0 or int(geom[0]) in own_geoms[i] or hit >= distance - radius[i] - 1e-4
+        return visible
+
+    def image_points(self) -> list[GtImagePoints]:
+        """Ground-truth pixels of the demonstrator's fingertips and palm and the right wrist marker, per camera."""
+        with self.lock:
+            fingertips, hand_pose = self._demonstrator_truth()
+            marker = self.data.site_xpos[self.layout.hands["right"].marker_site]
+            out = []
+            tip_geoms = [{int(g), int(d)} for g, d in zip(self.hand.tip_geom_ids, self.hand.distal_geom_ids)]
+            for name in self.config.cameras:
+                eye, kind = name.split("_")
+                uv, depth = self.project(name, np.vstack([fingertips, hand_pose[:3, 3], marker]))
+                visible = self._visible(name, fingertips, uv[:5], depth[:5], tip_geoms, self.hand.tip_radii)
+                if self.playback is None:
+                    visible[:] = False
+                out.append(GtImagePoints(
+                    stamp_ns=self.stamp_ns, frame=name, eye=eye, kind=kind, set_seq=self.camera_set_seq - 1,
+                    fingertips_uv=np.nan_to_num(uv[:5], nan=-1.0, posinf=-1.0, neginf=-1.0),
+                    fingertips_visible=visible,
+                    hand_uv=np.nan_to_num(uv[5], nan=-1.0, posinf=-1.0, neginf=-1.0),
+                    marker_uv=np.nan_to_num(uv[6], nan=-1.0, posinf=-1.0, neginf=-1.0),
+                ))
+            return out
+
+    # ------------------------------------------------------------------ ground truth
+    def _demonstrator_truth(self) -> tuple[np.ndarray, np.ndarray]:
+        """World fingertips (5, 3) and hand pose (4, 4) of the demonstrator now."""
+        if self.playback is None:
+            parked = _body_pose(self.data, self.hand.hand_body_id)
+            return np.tile(parked[:3, 3], (5, 1)), parked
+        k = self.playback.tick_at(self.time_s)
+        return self.playback.fingertips[k], self.playback.hand_pose[k]
+
+    def gt_demonstrator(self) -> GtDemonstrator:
+        with self.lock:
+            fingertips, hand_pose = self._demonstrator_truth()
+            playback = self.playback
+            return GtDemonstrator(
+                stamp_ns=self.stamp_ns, frame="world", active=playback is not None,
+                phase=playback.phase[playback.tick_at(self.time_s)] if playback else "idle",
+                grasp_type=playback.grasp_type if playback else "",
+                object_id=playback.object_id if playback else "",
+                hand_pose=hand_pose, fingertips=fingertips,
+            )
+
+    def object_pose(self, object_id: str) -> np.ndarray:
+        """True world pose of a catalog object (parked objects included)."""
+        return _body_pose(self.data, self._object_body[object_id])
+
+    def gt_objects(self) -> GtObjects:
+        with self.lock:
+            ids = [o for o in self.object_ids if o in self.in_scene]
+            poses = np.array([self.object_pose(o) for o in ids]).reshape(-1, 4, 4)
+            return GtObjects(stamp_ns=self.stamp_ns, frame="world", object_ids=ids, poses=poses)
+
+    def contacts(self, side: str) -> list[str]:
+        """``link:object`` for every contact between a robot hand link and an object."""
+        hand_bodies = self.layout.hands[side].bodies
+        found = set()
+        for c in self.data.contact[: self.data.ncon]:
+            for own, other in ((c.geom1, c.geom2), (c.geom2, c.geom1)):
+                body = self.model.geom_bodyid[own]
+                if body in hand_bodies and other in self._geom_object:
+                    found.add(f"{self.model.body(body).name}:{self._geom_object[other]}")
+        return sorted(found)
+
+    def gt_robot_hands(self) -> list[GtRobotHand]:
+        with self.lock:
+            out = []
+            for side, hand in self.layout.hands.items():
+                out.append(GtRobotHand(
+                    stamp_ns=self.stamp_ns, frame="world", side=side,
+                    pose=_body_pose(self.data, hand.body),
+                    fingertips=self.data.site_xpos[hand.fingertip_sites].copy(),
+                    marker=self.data.site_xpos[hand.marker_site].copy(),
+                    contacts=self.contacts(side),
+                ))
+            return out
+
+    # ------------------------------------------------------------------ objects
+    def default_object_pose(self, object_id: str, slot: int = 0) -> np.ndarray:
+        """Upright on the table at the default place, shifted 0.16 m to the left per ``slot``."""
+        obj = self.catalog[object_id]
+        pose = np.eye(4)
+        pose[:3, 3] = scene.OBJECT_PLACE + [-0.16 * slot, 0.0, obj.rest_height]
+        return pose
+
+    def _place(self, object_id: str, pose: np.ndarray) -> None:
+        adr, dof = self._object_qpos[object_id], self._object_dof[object_id]
+        self.data.qpos[adr : adr + 7] = _pose_to_qpos(pose)
+        self.data.qvel[dof : dof + 6] = 0.0
+        self.in_scene.add(object_id)
+
+    def _park(self, object_id: str) -> None:
+        index = self.object_ids.index(object_id)
+        pose = np.eye(4)
+        pose[:3, 3] = scene.park_position(index, self.catalog[object_id])
+        self._place(object_id, pose)
+        self.in_scene.discard(object_id)
+
+    def spawn(self, object_ids: list[str], poses: np.ndarray, replace_others: bool = True) -> dict:
+        """Place catalog objects at world poses (moving those already there); ``replace_others`` parks the rest."""
+        with self.lock:
+            object_ids = list(object_ids)
+            poses = np.asarray(poses, float).reshape(-1, 4, 4) if len(object_ids) else np.zeros((0, 4, 4))
+            if len(poses) != len(object_ids):
+                raise SimInputError(f"{len(object_ids)} object ids but {len(poses)} poses")
+            if len(set(object_ids)) != len(object_ids):
+                raise SimInputError("an object id is given twice")
+            unknown = [o for o in object_ids if o not in self.catalog]
+            if unknown:
+                raise SimInputError(f"unknown object ids {unknown}; known: {sorted(self.catalog)}")
+            for object_id, pose in zip(object_ids, poses):
+                check_pose(pose, f"pose of {object_id}")
+            busy = self.playback.object_id if self.playback is not None else None
+            touched = set(object_ids) | (set(self.in_scene) - set(object_ids) if replace_others else set())
+            if busy in touched:
+                raise SimInputError(f"{busy} is being demonstrated on; wait until the demonstration ends")
+            if replace_others:
+                for object_id in sorted(self.in_scene - set(object_ids)):
+                    self._park(object_id)
+            for object_id, pose in zip(object_ids, poses):
+                self._place(object_id, pose)
+            mujoco.mj_forward(self.model, self.data)
+            return {"in_scene": sorted(self.in_scene)}
+
+    # ------------------------------------------------------------------ demonstrations
+    def demonstrate(self, grasp_type: str, object_id: str, speed: float = 1.0, hand_scale: float = 1.0,
+                    seed: int = 0) -> dict:
+        """Start a demonstration on an object in the scene; refused while one runs."""
+        with self.lock:
+            if self.playback is not None:
+                raise SimInputError(f"a demonstration ({self.playback.grasp_type} on {self.playback.object_id}) "
+                                    "is running; wait until it ends")
+            if object_id not in self.catalog:
+                raise SimInputError(f"unknown object id {object_id!r}; known: {sorted(self.catalog)}")
+            if object_id not in self.in_scene:
+                raise SimInputError(f"{object_id} is not in the scene; spawn it first")
+            obj = self.catalog[object_id]
+            if grasp_type not in obj.grasps:
+                raise SimInputError(f"{grasp_type!r} is not annotated for {object_id}; "
+                                    f"applicable: {list(obj.grasp_types)}")
+            if not (np.isfinite(speed) and 0.25 <= speed <= 4.0):
+                raise SimInputError("speed must lie in [0.25, 4]")
+            if not (np.isfinite(hand_scale) and 0.85 <= hand_scale <= 1.15):
+                raise SimInputError("hand_scale must lie in [0.85, 1.15]")
+            motion = generate_demonstration(
+                grasp_type, obj, self.object_pose(object_id), scene.demonstrator_start_pose(),
+                hand_scale=hand_scale, speed=speed, seed=seed, rate_hz=self.config.control_hz,
+            )
+            self.playback = build_playback(motion, HumanHand(hand_scale), self.time_s, self.tick_ns * 1e-9)
+            self.hand.set_scale(self.model, hand_scale)
+            self._drive_demonstrator(self.time_s)
+            mujoco.mj_forward(self.model, self.data)
+            detail = {
+                "grasp_type": grasp_type, "object_id": object_id, "start_ns": self.stamp_ns,
+                "duration_s": (self.playback.ticks - 1) * self.playback.tick_s,
+                "phase_times_s": {k: float(v) for k, v in motion.phase_times.items()},
+            }
+            if self.config.c3d_dir is not None:
+                path = Path(self.config.c3d_dir) / f"demo_{self.stamp_ns}_{grasp_type}_{object_id}.c3d"
+                detail["c3d"] = str(export_c3d(motion, path))
+            return detail
+
+    # ------------------------------------------------------------------ errors and state
+    def inject_errors(self, levels: ErrorLevels) -> dict:
+        """Replace every error level (and draw new encoder offsets and camera errors from ``levels.seed``)."""
+        with self.lock:
+            self.errors = ErrorModel(levels, self.layout.joint_names, self.config.cameras)
+            self._readings = None
+            return levels.as_dict()
+
+    def state(self) -> dict:
+        """A summary: time, objects in the scene, demonstration, error levels and command counters."""
+        with self.lock:
+            playback = self.playback
+            return {
+                "stamp_ns": self.stamp_ns,
+                "tick": self.tick,
+                "in_scene": sorted(self.in_scene),
+                "objects": sorted(self.catalog),
+                "cameras": list(self.config.cameras),
+                "demonstration": None if playback is None else {
+                    "grasp_type": playback.grasp_type, "object_id": playback.object_id,
+                    "phase": playback.phase[playback.tick_at(self.time_s)],
+                    "remaining_s": max(0.0, playback.start_s + (playback.ticks - 1) * playback.tick_s - self.time_s),
+                },
+                "errors": self.errors.levels.as_dict(),
+                "commands": dict(self.commands.counts),
+                "joints": {
+                    name: [float(lo), float(hi)]
+                    for name, lo, hi in zip(self.commands.names, self.commands.lower, self.commands.upper)
+                },
+                "rates_hz": {"physics": self.config.physics_hz, "control": self.config.control_hz,
+                             "camera": self.config.camera_hz},
+            }
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+
+def export_c3d(motion, path: str | Path) -> Path:
+    """Write a HumanGraspMotion's markers (world frame) as a C3D file with the §5.4 marker names."""
+    times = np.asarray(motion.t, float)
+    rate = (len(times) - 1) / (times[-1] - times[0]) if len(times) > 1 else 100.0
+    return c3d.write_markers_c3d(path, np.asarray(motion.markers, float), rate, MARKER_NAMES)
