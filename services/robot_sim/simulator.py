@@ -609,7 +609,7 @@ class Simulator:
                 "errors": self.errors.levels.as_dict(),
                 "commands": dict(self.commands.counts),
                 "joints": {
-                    name: [float(lo), float(hi)]
+                    name: [float(lo) if np.isfinite(lo) else None, float(hi) if np.isfinite(hi) else None]
                     for name, lo, hi in zip(self.commands.names, self.commands.lower, self.commands.upper)
                 },
                 "rates_hz": {"physics": self.config.physics_hz, "control": self.config.control_hz,
