@@ -1,28 +1,23 @@
 """Where the robot's parts are in the compiled scene model: joints, actuators, sensors, cameras, hands.
 
-Names follow ``models/armar3b.xml`` (robot-model): joints and their position actuators share the
-joint names of reference §1 (``Shoulder_1_R``, ``Eye_Left``, …); the eight actuators of each hand
-are ``Thumb_R_J0``, ``Thumb_R_J1``, ``Index_R_J0``, ``Index_R_J1``, ``Middle_R_J0``,
-``Middle_R_J1``, ``Ring_Pinkie_R`` (ring and pinkie coupled) and ``Hand_Palm_2_R``; sites and
-sensors are ``{side}_ft``, ``{side}_{digit}_touch``, ``{side}_{digit}_tip``, ``{side}_marker``,
-``{side}_hand_frame`` and ``head_imu``.
+Names come from :mod:`services.robot_sim.model` (robot-model): joints and their position
+actuators share the joint names of reference §1 (``Shoulder_1_R``, ``Eye_Left``, …); each hand has
+eight actuators (``HAND_ACTUATORS``: ``Thumb_R_J0``, ``Thumb_R_J1``, ``Index_R_J0``,
+``Index_R_J1``, ``Middle_R_J0``, ``Middle_R_J1``, ``Ring_Pinkie_R``, ``Hand_Palm_2_R``).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 
 import mujoco
 import numpy as np
 
-CAMERA_NAMES = ("left_wide", "left_foveal", "right_wide", "right_foveal")
+from services.robot_sim import model as robot
+
+CAMERA_NAMES = robot.CAMERAS
 SIDES = ("left", "right")
-DIGITS = ("thumb", "index", "middle", "ring", "pinkie")
-TOUCH_PADS = (*DIGITS, "palm")
-BASE_BODY = "platform"
 HAND_BODY = {"right": "hand_R", "left": "hand_L"}
-MODEL_FILE = Path(__file__).resolve().parent / "models" / "armar3b.xml"
 
 HOME_POSTURE = {
     "Neck_1_Pitch": 0.64,
@@ -35,19 +30,6 @@ HOME_POSTURE = {
 }
 """The initial posture: the head nods forward and the eyes tilt down so the wide views see the
 table; the arms hang lowered beside the table, out of the view and of the demonstrator's way."""
-
-
-def load_robot_spec() -> mujoco.MjSpec:
-    """The ARMAR-IIIb robot file as an editable spec (the scene is added to it)."""
-    return mujoco.MjSpec.from_file(str(MODEL_FILE))
-
-
-def opencv_pose(data: mujoco.MjData, camera_id: int) -> np.ndarray:
-    """Camera → world pose with OpenCV axes (x right, y down, z along the view) from MuJoCo's (−z view, y up)."""
-    pose = np.eye(4)
-    pose[:3, :3] = data.cam_xmat[camera_id].reshape(3, 3) @ np.diag([1.0, -1.0, -1.0])
-    pose[:3, 3] = data.cam_xpos[camera_id]
-    return pose
 
 
 @dataclass(frozen=True)
@@ -103,27 +85,28 @@ class RobotLayout:
             [a for a, n in enumerate(self.command_names) if n not in self.joint_names], int
         )
         self.hand_actuator_names = [self.command_names[a] for a in self.hand_actuator_ids]
-        self.base_body = model.body(BASE_BODY).id
+        self.base_body = model.body(robot.BASE_BODY).id
         self.ft = {
             side: (
-                model.sensor_adr[model.sensor(f"{side}_ft_force").id],
-                model.sensor_adr[model.sensor(f"{side}_ft_torque").id],
-                f"{side}_ft",
+                model.sensor_adr[model.sensor(robot.FT_SENSORS[side][0]).id],
+                model.sensor_adr[model.sensor(robot.FT_SENSORS[side][1]).id],
+                robot.FT_SITES[side],
             )
             for side in SIDES
         }
         self.touch = {
             side: (
-                [f"{side}_{pad}" for pad in TOUCH_PADS],
-                np.array([model.sensor_adr[model.sensor(f"{side}_{pad}_touch").id] for pad in TOUCH_PADS]),
+                list(robot.TOUCH_SENSORS[side]),
+                np.array([model.sensor_adr[model.sensor(n).id] for n in robot.TOUCH_SENSORS[side]]),
             )
             for side in SIDES
         }
+        _quat, gyro, accelerometer = robot.IMU_SENSORS
         self.imu = ImuLayout(
-            site=model.site("head_imu").id,
-            site_name="head_imu",
-            gyro=model.sensor_adr[model.sensor("head_imu_gyro").id],
-            accelerometer=model.sensor_adr[model.sensor("head_imu_accel").id],
+            site=model.site(robot.IMU_SITE).id,
+            site_name=robot.IMU_SITE,
+            gyro=model.sensor_adr[model.sensor(gyro).id],
+            accelerometer=model.sensor_adr[model.sensor(accelerometer).id],
         )
         self.hands = {}
         for side in SIDES:
@@ -131,9 +114,9 @@ class RobotLayout:
             subtree = frozenset(b for b in range(model.nbody) if self._descends(b, body))
             self.hands[side] = HandLayout(
                 body=body,
-                frame_site=model.site(f"{side}_hand_frame").id,
-                fingertip_sites=np.array([model.site(f"{side}_{d}_tip").id for d in DIGITS]),
-                marker_site=model.site(f"{side}_marker").id,
+                frame_site=model.site(robot.HAND_FRAME_SITES[side]).id,
+                fingertip_sites=np.array([model.site(n).id for n in robot.FINGERTIP_SITES[side]]),
+                marker_site=model.site(robot.MARKER_SITES[side]).id,
                 bodies=subtree,
             )
 
@@ -152,10 +135,3 @@ class RobotLayout:
     def command_positions(self, data: mujoco.MjData) -> np.ndarray:
         """The current position of every commandable joint (the initial targets)."""
         return data.qpos[self.model.jnt_qposadr[self.actuator_joint]].copy()
-
-    @staticmethod
-    def intrinsics(model: mujoco.MjModel, camera: str, width: int, height: int) -> np.ndarray:
-        """Pinhole K of a MuJoCo camera (square pixels, from ``fovy``) with OpenCV's pixel-centre convention."""
-        fovy = np.deg2rad(model.cam_fovy[model.camera(camera).id])
-        f = 0.5 * height / np.tan(0.5 * fovy)
-        return np.array([[f, 0.0, 0.5 * width - 0.5], [0.0, f, 0.5 * height - 0.5], [0.0, 0.0, 1.0]])

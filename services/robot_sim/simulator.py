@@ -47,7 +47,8 @@ from services.robot_sim import c3d, scene  # noqa: E402
 from services.robot_sim.actuation import CommandOutcome, CommandTable  # noqa: E402
 from services.robot_sim.demonstrator import DemonstratorHand, Playback, add_demonstrator, build_playback  # noqa: E402
 from services.robot_sim.injection import ErrorLevels, ErrorModel  # noqa: E402
-from services.robot_sim.layout import CAMERA_NAMES, RobotLayout, load_robot_spec, opencv_pose  # noqa: E402
+from services.robot_sim import model as robot  # noqa: E402
+from services.robot_sim.layout import CAMERA_NAMES, RobotLayout  # noqa: E402
 
 log = logging.getLogger("services.robot_sim")
 
@@ -133,7 +134,7 @@ class Simulator:
         unknown = [o for o in self.config.objects if o not in self.catalog]
         if unknown:
             raise ValueError(f"unknown objects {unknown}; known: {sorted(self.catalog)}")
-        spec = robot_spec if robot_spec is not None else load_robot_spec()
+        spec = robot_spec if robot_spec is not None else robot.load_spec()
         spec.option.timestep = 1.0 / self.config.physics_hz
         spec.visual.quality.offsamples = 0
         spec.visual.quality.shadowsize = 0
@@ -340,11 +341,11 @@ class Simulator:
     # ------------------------------------------------------------------ cameras
     def intrinsics(self, camera: str) -> np.ndarray:
         """3×3 pinhole matrix K of a camera at the configured image size (OpenCV pixel convention)."""
-        return self.layout.intrinsics(self.model, camera, self.config.width, self.config.height)
+        return robot.camera_intrinsics(self.model, camera, self.config.width, self.config.height)
 
     def true_camera_pose(self, camera: str) -> np.ndarray:
         """Camera → world, OpenCV axes, from the true state."""
-        return opencv_pose(self.data, self.model.camera(camera).id)
+        return robot.camera_pose_opencv(self.data, camera)
 
     def believed_camera_poses(self) -> dict[str, np.ndarray]:
         """Camera → robot base (OpenCV axes) as the robot computes it: encoder readings through
@@ -355,10 +356,9 @@ class Simulator:
             belief.qpos[self.layout.joint_qpos] = self._joint_readings()
             mujoco.mj_kinematics(self.model, belief)
             mujoco.mj_camlight(self.model, belief)
-            world_base = _body_pose(belief, self.layout.base_body)
-            base_world = np.linalg.inv(world_base)
+            base_world = np.linalg.inv(robot.base_pose(belief))
             return {
-                name: self.errors.believed_camera_pose(name, base_world @ opencv_pose(belief, self.model.camera(name).id))
+                name: self.errors.believed_camera_pose(name, base_world @ robot.camera_pose_opencv(belief, name))
                 for name in self.config.cameras
             }
 
