@@ -56,7 +56,7 @@ class RobotLayout:
         self.model = model
         robot_joints = [
             j for j in range(model.njnt)
-            if model.jnt_type[j] in (mujoco.mjtJoint.mjJNT_HINGE, mujoco.mjtJoint.mjJNT_SLIDE)
+            if int(model.jnt_type[j]) in (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
             and not model.joint(j).name.startswith(("object_", "demo_"))
         ]
         self.joint_ids = np.array(robot_joints, int)
@@ -69,14 +69,14 @@ class RobotLayout:
         self.command_aliases = {
             model.joint(int(j)).name: a
             for a, j in enumerate(self.actuator_joint)
-            if model.actuator_trntype[a] == mujoco.mjtTrn.mjTRN_JOINT and model.joint(int(j)).name not in self.command_names
+            if int(model.actuator_trntype[a]) == int(mujoco.mjtTrn.mjTRN_JOINT) and model.joint(int(j)).name not in self.command_names
         }
         lower = np.full(model.nu, -np.inf)
         upper = np.full(model.nu, np.inf)
         for a in range(model.nu):
             if model.actuator_ctrllimited[a]:
                 lower[a], upper[a] = model.actuator_ctrlrange[a]
-            elif model.actuator_trntype[a] == mujoco.mjtTrn.mjTRN_JOINT:
+            elif int(model.actuator_trntype[a]) == int(mujoco.mjtTrn.mjTRN_JOINT):
                 j = int(self.actuator_joint[a])
                 if model.jnt_limited[j]:
                     lower[a], upper[a] = model.jnt_range[j]
