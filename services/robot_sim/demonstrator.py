@@ -5,10 +5,10 @@ motion from :func:`grasp.synth.generate_demonstration`, a human grasp motion gen
 nothing of the VSG model. Each rigid segment (forearm, palm, 15 phalanges) is a **mocap body**
 posed every control tick by forward kinematics of the motion's hand pose and finger joints, so
 the hand is exactly where the motion says, with no dynamics. Its geoms are visual only (no
-collisions): a human grasp need not be simulated with contact physics. Between closing the hand
-(the grasp's Tend) and releasing it after putting the object back, the object is carried
-kinematically: its free joint follows the hand (pose relative to the hand frozen at Tend, velocity
-from the hand's motion, gravity compensated), and falls back under physics at release.
+collisions): a human grasp need not be simulated with contact physics. The object is carried
+kinematically: while the motion lifts it and puts it back (``t_lift`` to ``t_place``) its free
+joint follows the motion's object pose (velocity from the motion, gravity compensated), and
+physics takes over again when it is back on the table.
 
 The hand is built once at the reference size; another ``hand_scale`` rescales the geoms in the
 compiled model (sizes, offsets and bounding radii), which is exact for a uniformly scaled hand.
@@ -20,9 +20,10 @@ from dataclasses import dataclass
 
 import mujoco
 import numpy as np
-from scipy.spatial.transform import Rotation, Slerp
+from scipy.spatial.transform import Rotation
 
 from grasp.humanhand import DIGIT_NAMES, SEGMENT_NAMES, HumanHand
+from grasp.synth import HumanGraspMotion, PhaseTimes
 
 SKIN_RGBA = (0.87, 0.67, 0.55, 1.0)
 PREFIX = "demo_"
@@ -134,75 +135,89 @@ class DemonstratorHand:
         data.mocap_quat[self.mocap_ids] = (1.0, 0.0, 0.0, 0.0)
 
 
+PHASES = ("rest", "reach", "enclose", "hold", "lift", "put_back", "release", "return")
+"""Phase labels: before ``t_start`` rest; reach until ``t_pre`` (maximum aperture, the preshape);
+enclose until ``t_end`` (hand closed on the contacts); hold until ``t_lift``; lift until
+``t_lifted``; put back until ``t_place``; release until ``t_release``; return until ``t_return``,
+then rest again."""
+
+
+def phase_labels(t: np.ndarray, phases: PhaseTimes) -> list[str]:
+    """The phase label of every sample time ``t`` (s from the motion's start)."""
+    bounds = [phases.t_start, phases.t_pre, phases.t_end, phases.t_lift, phases.t_lifted, phases.t_place,
+              phases.t_release, phases.t_return]
+    index = np.searchsorted(np.asarray(bounds), t, side="right")
+    return [PHASES[i] if i < len(PHASES) else "rest" for i in index]
+
+
 @dataclass
 class Playback:
-    """A demonstration resampled to the control ticks: everything the simulator writes or reports.
+    """A demonstration laid out on the control ticks: everything the simulator writes or reports.
 
-    Arrays are per tick k (time ``start_s + k * tick_s``): ``segment_pos`` (K, 17, 3),
-    ``segment_quat`` (K, 17, 4), ``hand_pose`` (K, 4, 4), ``fingertips`` (K, 5, 3) world, and
-    ``phase`` (K,) names. The object is carried from tick ``attach_tick`` to ``release_tick``.
+    The motion is generated at the control rate, so sample k plays at ``start_s + k * tick_s``.
+    Per tick: ``segment_pos`` (K, 17, 3) and ``segment_quat`` (K, 17, 4) of the hand's mocap
+    bodies, ``hand_pose`` (K, 4, 4), ``fingertips`` (K, 5, 3) world, ``phase`` labels, and
+    ``carried`` (K,) the ticks at which the object moves with the hand (motion's ``object_pose``).
     """
 
-    grasp_type: str
-    object_id: str
+    motion: HumanGraspMotion
     start_s: float
     tick_s: float
     segment_pos: np.ndarray
     segment_quat: np.ndarray
-    hand_pose: np.ndarray
-    fingertips: np.ndarray
     phase: list[str]
-    attach_tick: int
-    release_tick: int
-    motion: object
+    carried: np.ndarray
+
+    @property
+    def grasp_type(self) -> str:
+        return self.motion.grasp_type
+
+    @property
+    def object_id(self) -> str:
+        return self.motion.object_id
+
+    @property
+    def hand_pose(self) -> np.ndarray:
+        return self.motion.hand_pose
+
+    @property
+    def fingertips(self) -> np.ndarray:
+        return self.motion.fingertips_world
+
+    @property
+    def object_pose(self) -> np.ndarray:
+        return self.motion.object_pose
 
     @property
     def ticks(self) -> int:
         return len(self.phase)
 
+    @property
+    def end_s(self) -> float:
+        return self.start_s + (self.ticks - 1) * self.tick_s
+
     def tick_at(self, now_s: float) -> int:
-        """Index of the sample at simulation time ``now_s`` (clamped to the last one)."""
+        """Index of the sample at simulation time ``now_s`` (clamped to the motion)."""
         return int(min(max(round((now_s - self.start_s) / self.tick_s), 0), self.ticks - 1))
 
     def finished(self, now_s: float) -> bool:
-        return now_s >= self.start_s + (self.ticks - 1) * self.tick_s - 1e-9
+        return now_s >= self.end_s - 1e-9
 
 
-def resample(times: np.ndarray, hand_pose: np.ndarray, joints: np.ndarray, tick_s: float):
-    """Resample hand poses (N, 4, 4) and joints (N, 20) from ``times`` to a uniform ``tick_s`` grid."""
-    grid = np.arange(times[0], times[-1] + 0.5 * tick_s, tick_s)
-    grid = np.clip(grid, times[0], times[-1])
-    position = np.stack([np.interp(grid, times, hand_pose[:, k, 3]) for k in range(3)], axis=-1)
-    rotation = Slerp(times, Rotation.from_matrix(hand_pose[:, :3, :3]))(grid).as_matrix()
-    pose = np.tile(np.eye(4), (len(grid), 1, 1))
-    pose[:, :3, :3] = rotation
-    pose[:, :3, 3] = position
-    q = np.stack([np.interp(grid, times, joints[:, k]) for k in range(joints.shape[1])], axis=-1)
-    return grid, pose, q
-
-
-def build_playback(motion, hand: HumanHand, start_s: float, tick_s: float) -> Playback:
-    """Precompute the per-tick segment poses of a HumanGraspMotion (world frame)."""
-    times = np.asarray(motion.t, float)
-    grid, pose, q = resample(times - times[0], np.asarray(motion.hand_pose, float), np.asarray(motion.joints), tick_s)
-    world = segment_world_poses(hand, pose, q)
-    fingertips = hand.fingertips(q) @ np.transpose(pose[:, :3, :3], (0, 2, 1)) + pose[:, None, :3, 3]
-    phase_names, phase_starts = zip(*sorted(motion.phase_times.items(), key=lambda kv: kv[1]))
-    phase_index = np.searchsorted(np.asarray(phase_starts) - times[0], grid + 1e-9, side="right") - 1
-    phase = [phase_names[max(i, 0)] for i in phase_index]
-    attach_tick = int(np.searchsorted(grid, motion.t_grasp - times[0] - 1e-9))
-    release_tick = int(np.searchsorted(grid, motion.t_release - times[0] - 1e-9))
+def build_playback(motion: HumanGraspMotion, start_s: float, tick_s: float) -> Playback:
+    """Precompute the per-tick mocap poses of a motion generated at the control rate (world frame)."""
+    if abs(motion.rate_hz * tick_s - 1.0) > 1e-9:
+        raise ValueError(f"the motion is sampled at {motion.rate_hz} Hz, the control ticks at {1 / tick_s} Hz")
+    hand = HumanHand(motion.hand_scale)
+    world = segment_world_poses(hand, motion.hand_pose, motion.finger_joints)
+    phases = motion.phases
+    t = np.asarray(motion.t, float)
     return Playback(
-        grasp_type=motion.grasp_type,
-        object_id=motion.object_id,
+        motion=motion,
         start_s=start_s,
         tick_s=tick_s,
         segment_pos=world[..., :3, 3].copy(),
         segment_quat=_quat_wxyz(world[..., :3, :3]),
-        hand_pose=pose,
-        fingertips=fingertips,
-        phase=phase,
-        attach_tick=attach_tick,
-        release_tick=release_tick,
-        motion=motion,
+        phase=phase_labels(t, phases),
+        carried=(t > phases.t_lift) & (t <= phases.t_place),
     )

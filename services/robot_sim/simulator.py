@@ -29,8 +29,7 @@ import numpy as np  # noqa: E402
 from scipy.spatial.transform import Rotation  # noqa: E402
 
 from grasp import objects as catalog_module  # noqa: E402
-from grasp.humanhand import MARKER_NAMES, HumanHand  # noqa: E402
-from grasp.synth import generate_demonstration  # noqa: E402
+from grasp.synth import HumanGraspMotion, generate_demonstration  # noqa: E402
 from proto import (  # noqa: E402
     CameraFrame,
     GtDemonstrator,
@@ -190,7 +189,6 @@ class Simulator:
         self.in_scene: set[str] = set()
         self.playback: Playback | None = None
         self.last_demonstration: Playback | None = None
-        self._carry: tuple[str, np.ndarray] | None = None
         self._readings: np.ndarray | None = None
         self.commands.reset()
         self.hand.set_scale(self.model, 1.0)
@@ -245,18 +243,13 @@ class Simulator:
             return
         k = playback.tick_at(now)
         self.hand.pose(self.data, playback.segment_pos[k], playback.segment_quat[k])
-        object_id = playback.object_id
-        body = self._object_body[object_id]
-        if playback.attach_tick <= k < playback.release_tick:
-            if self._carry is None:
-                hand_to_object = np.linalg.inv(playback.hand_pose[k]) @ _body_pose(self.data, body)
-                self._carry = (object_id, hand_to_object)
-                self.model.body_gravcomp[body] = 1.0
-            pose = playback.hand_pose[k] @ self._carry[1]
-            following = playback.hand_pose[min(k + 1, playback.ticks - 1)] @ self._carry[1]
-            self._set_object_state(object_id, pose, following, playback.tick_s)
-        elif self._carry is not None:
-            self._release()
+        body = self._object_body[playback.object_id]
+        if playback.carried[k]:
+            self.model.body_gravcomp[body] = 1.0
+            following = playback.object_pose[min(k + 1, playback.ticks - 1)]
+            self._set_object_state(playback.object_id, playback.object_pose[k], following, playback.tick_s)
+        elif self.model.body_gravcomp[body] != 0.0:
+            self._release(playback.object_id)
 
     def _set_object_state(self, object_id: str, pose: np.ndarray, following: np.ndarray, dt: float) -> None:
         adr, dof = self._object_qpos[object_id], self._object_dof[object_id]
@@ -265,16 +258,13 @@ class Simulator:
         rotvec_world = Rotation.from_matrix(following[:3, :3] @ pose[:3, :3].T).as_rotvec() / dt
         self.data.qvel[dof + 3 : dof + 6] = pose[:3, :3].T @ rotvec_world
 
-    def _release(self) -> None:
-        object_id, _ = self._carry
+    def _release(self, object_id: str) -> None:
         dof = self._object_dof[object_id]
         self.data.qvel[dof : dof + 6] = 0.0
         self.model.body_gravcomp[self._object_body[object_id]] = 0.0
-        self._carry = None
 
     def _end_demonstration(self) -> None:
-        if self._carry is not None:
-            self._release()
+        self._release(self.playback.object_id)
         self.last_demonstration = self.playback
         self.playback = None
         self.hand.park(self.data)
@@ -569,14 +559,14 @@ class Simulator:
                 grasp_type, obj, self.object_pose(object_id), scene.demonstrator_start_pose(),
                 hand_scale=hand_scale, speed=speed, seed=seed, rate_hz=self.config.control_hz,
             )
-            self.playback = build_playback(motion, HumanHand(hand_scale), self.time_s, self.tick_ns * 1e-9)
+            self.playback = build_playback(motion, self.time_s, self.tick_ns * 1e-9)
             self.hand.set_scale(self.model, hand_scale)
             self._drive_demonstrator(self.time_s)
             mujoco.mj_forward(self.model, self.data)
             detail = {
                 "grasp_type": grasp_type, "object_id": object_id, "start_ns": self.stamp_ns,
                 "duration_s": (self.playback.ticks - 1) * self.playback.tick_s,
-                "phase_times_s": {k: float(v) for k, v in motion.phase_times.items()},
+                "phase_times_s": {k: float(v) for k, v in motion.phases.as_dict().items()},
             }
             if self.config.c3d_dir is not None:
                 path = Path(self.config.c3d_dir) / f"demo_{self.stamp_ns}_{grasp_type}_{object_id}.c3d"
@@ -604,7 +594,7 @@ class Simulator:
                 "demonstration": None if playback is None else {
                     "grasp_type": playback.grasp_type, "object_id": playback.object_id,
                     "phase": playback.phase[playback.tick_at(self.time_s)],
-                    "remaining_s": max(0.0, playback.start_s + (playback.ticks - 1) * playback.tick_s - self.time_s),
+                    "remaining_s": max(0.0, playback.end_s - self.time_s),
                 },
                 "errors": self.errors.levels.as_dict(),
                 "commands": dict(self.commands.counts),
@@ -622,8 +612,6 @@ class Simulator:
             self._renderer = None
 
 
-def export_c3d(motion, path: str | Path) -> Path:
+def export_c3d(motion: HumanGraspMotion, path: str | Path) -> Path:
     """Write a HumanGraspMotion's markers (world frame) as a C3D file with the §5.4 marker names."""
-    times = np.asarray(motion.t, float)
-    rate = (len(times) - 1) / (times[-1] - times[0]) if len(times) > 1 else 100.0
-    return c3d.write_markers_c3d(path, np.asarray(motion.markers, float), rate, MARKER_NAMES)
+    return c3d.write_markers_c3d(path, motion.markers, motion.rate_hz, motion.marker_names)

@@ -1,0 +1,135 @@
+"""The demonstrator: a kinematic human hand driven by grasp.synth, in the simulator.
+
+For every grasp type of Table 8.2 the hand's fingertip spheres touch the object's annotated
+contacts at Tend; the object is lifted and put back; a running demonstration refuses another;
+the hand scales; the ground truth exports to C3D with the §5.4 marker names."""
+
+from __future__ import annotations
+
+import services.robot_sim  # noqa: F401  (EGL before mujoco)
+
+import numpy as np
+import pytest
+
+from grasp.humanhand import MARKER_NAMES
+from grasp.objects import GRASP_TYPES
+from services.robot_sim.c3d import read_markers_c3d
+from services.robot_sim.simulator import SimConfig, SimInputError, Simulator, export_c3d
+
+TOUCH_TOLERANCE_M = 0.0015
+
+
+@pytest.fixture(scope="module")
+def sim():
+    simulator = Simulator(SimConfig(objects=("cylinder_medium",)))
+    yield simulator
+    simulator.close()
+
+
+def _object_for(sim, grasp_type: str) -> str:
+    for size in ("medium", "large", "small"):
+        for object_id, obj in sim.catalog.items():
+            if obj.size == size and grasp_type in obj.grasps:
+                return object_id
+    raise AssertionError(f"no catalog object is annotated for {grasp_type}")
+
+
+def _start(sim, grasp_type: str, **kwargs) -> str:
+    sim.reset()
+    object_id = _object_for(sim, grasp_type)
+    sim.spawn([object_id], sim.default_object_pose(object_id)[None])
+    sim.demonstrate(grasp_type, object_id, **kwargs)
+    return object_id
+
+
+@pytest.mark.parametrize("grasp_type", GRASP_TYPES)
+def test_fingertips_touch_the_annotated_contacts_at_tend(sim, grasp_type):
+    _start(sim, grasp_type, seed=7)
+    motion = sim.playback.motion
+    sim.step(int(np.ceil(motion.phases.t_end * motion.rate_hz)) + 1)
+    assert sim.gt_demonstrator().phase == "hold"
+    tips = sim.data.geom_xpos[sim.hand.tip_geom_ids]  # where the rendered fingertip spheres are
+    gap = np.linalg.norm(tips - motion.contacts_world, axis=1) - sim.hand.tip_radii
+    involved = motion.involved
+    assert np.all(np.abs(gap[involved]) < TOUCH_TOLERANCE_M), gap
+    np.testing.assert_allclose(sim.gt_demonstrator().fingertips, tips, atol=1e-9)
+
+
+def test_the_object_is_lifted_put_back_and_the_hand_leaves(sim):
+    object_id = _start(sim, "heavy_power_wrap", seed=2)
+    start = sim.object_pose(object_id)
+    phases = sim.playback.motion.phases
+    seen = set()
+    lifted = 0.0
+    while sim.playback is not None:
+        sim.step()
+        seen.add(sim.gt_demonstrator().phase)
+        lifted = max(lifted, sim.object_pose(object_id)[2, 3] - start[2, 3])
+    assert lifted > 0.04
+    assert {"reach", "enclose", "hold", "lift", "put_back", "release", "return"} <= seen
+    sim.step(50)
+    np.testing.assert_allclose(sim.object_pose(object_id)[:3, 3], start[:3, 3], atol=0.003)
+    assert not sim.gt_demonstrator().active
+    assert sim.state()["demonstration"] is None
+    assert sim.time_s >= phases.t_return
+
+
+def test_a_running_demonstration_refuses_another_and_spawns_of_its_object(sim):
+    object_id = _start(sim, "pinch")
+    with pytest.raises(SimInputError, match="running"):
+        sim.demonstrate("pinch", object_id)
+    with pytest.raises(SimInputError, match="being demonstrated"):
+        sim.spawn([object_id], sim.default_object_pose(object_id)[None])
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        (dict(grasp_type="no_grasp", object_id="cylinder_medium"), "not annotated"),
+        (dict(grasp_type="pinch", object_id="teapot"), "unknown object"),
+        (dict(grasp_type="pinch", object_id="box_small"), "not in the scene"),
+        (dict(grasp_type="pinch", object_id="cylinder_medium", speed=9.0), "speed"),
+        (dict(grasp_type="pinch", object_id="cylinder_medium", hand_scale=1.5), "hand_scale"),
+    ],
+)
+def test_bad_demonstration_requests_are_refused(sim, kwargs, message):
+    sim.reset()
+    with pytest.raises(SimInputError, match=message):
+        sim.demonstrate(**kwargs)
+    assert sim.playback is None
+
+
+def test_hand_scale_and_speed_shape_the_demonstration(sim):
+    _start(sim, "tripod", hand_scale=1.15, speed=1.0, seed=3)
+    slow_end = sim.playback.end_s
+    palm = sim.model.geom_size[sim.model.geom("demo_hand").id].copy()
+    _start(sim, "tripod", hand_scale=0.85, speed=2.0, seed=3)
+    assert sim.playback.end_s < 0.7 * slow_end
+    np.testing.assert_allclose(sim.model.geom_size[sim.model.geom("demo_hand").id] * 1.15 / 0.85, palm)
+
+
+def test_demonstrator_is_visible_and_skin_coloured_in_the_wide_views(sim):
+    _start(sim, "heavy_power_wrap", seed=1)
+    sim.step(int(sim.playback.motion.phases.t_end * 100))
+    sim.camera_set()
+    for points in sim.image_points():
+        if points.kind != "wide":
+            continue
+        image = sim.render(f"{points.eye}_{points.kind}", noise=False)
+        u, v = np.rint(points.hand_uv).astype(int)
+        r, g, b = image[v, u].astype(int)
+        assert r > g > b, (points.eye, image[v, u])  # skin: red > green > blue
+        for (u, v), visible in zip(np.rint(points.fingertips_uv).astype(int), points.fingertips_visible):
+            if visible:
+                r, g, b = image[v, u].astype(int)
+                assert r > g > b
+
+
+def test_export_c3d_writes_the_motion_markers(sim, tmp_path):
+    _start(sim, "prismatic_wrap", seed=4)
+    motion = sim.playback.motion
+    path = export_c3d(motion, tmp_path / "demo.c3d")
+    markers, rate, labels = read_markers_c3d(path)
+    assert labels == list(MARKER_NAMES)
+    assert rate == pytest.approx(motion.rate_hz)
+    np.testing.assert_allclose(markers, motion.markers, atol=1e-6)
