@@ -45,6 +45,7 @@ class HandLayout:
 class ImuLayout:
     site: int
     site_name: str
+    orientation: int
     gyro: int
     accelerometer: int
 
@@ -101,10 +102,11 @@ class RobotLayout:
             )
             for side in SIDES
         }
-        _quat, gyro, accelerometer = robot.IMU_SENSORS
+        orientation, gyro, accelerometer = robot.IMU_SENSORS
         self.imu = ImuLayout(
             site=model.site(robot.IMU_SITE).id,
             site_name=robot.IMU_SITE,
+            orientation=model.sensor_adr[model.sensor(orientation).id],
             gyro=model.sensor_adr[model.sensor(gyro).id],
             accelerometer=model.sensor_adr[model.sensor(accelerometer).id],
         )

@@ -6,8 +6,8 @@ at :data:`TABLE_TOP_Z`; the default object place (:data:`OBJECT_PLACE`) is about
 right shoulder (reach to the TCP 0.72 m). The demonstrator stands on the far side of the table,
 facing the robot.
 
-Every catalog object is a free body, built once; an object not in the scene is *parked* on the
-floor behind the robot, out of every camera's view, so spawning, moving and removing never
+Every catalog object is a free body, built once; an object not in the scene is *parked* in the air
+behind the robot, gravity compensated and out of every camera's view, so spawning, moving and removing never
 recompile the model.
 """
 
@@ -29,6 +29,7 @@ OBJECT_PLACE = np.array([0.20, 0.60, TABLE_TOP_Z])
 OBJECT_BODY_PREFIX = "object_"
 PARK_Y = -2.5
 PARK_SPACING = 0.4
+PARK_Z = 0.6
 DEMONSTRATOR_START = np.array([0.10, 1.20, 1.05])
 """Where the demonstrator's hand starts and returns to: across the table, above its far edge."""
 OBJECT_FRICTION = (1.0, 0.01, 0.0005)
@@ -69,14 +70,17 @@ def add_environment(spec: mujoco.MjSpec) -> None:
         )
 
 
-def park_position(index: int, obj: ObjectModel) -> np.ndarray:
-    """Resting position of parked object ``index``: a row on the floor behind the robot."""
-    return np.array([-2.0 + PARK_SPACING * index, PARK_Y, obj.rest_height])
+def park_position(index: int) -> np.ndarray:
+    """Where parked object ``index`` floats (gravity compensated, touching nothing): a row behind the robot.
+
+    Parked objects make no contacts, so they cost the solver nothing.
+    """
+    return np.array([-2.0 + PARK_SPACING * index, PARK_Y, PARK_Z])
 
 
 def add_object(spec: mujoco.MjSpec, index: int, obj: ObjectModel) -> None:
     """One catalog object as a free body with its shape, colour and mass, parked."""
-    body = spec.worldbody.add_body(name=OBJECT_BODY_PREFIX + obj.object_id, pos=park_position(index, obj))
+    body = spec.worldbody.add_body(name=OBJECT_BODY_PREFIX + obj.object_id, pos=park_position(index), gravcomp=1.0)
     body.add_freejoint(name=OBJECT_BODY_PREFIX + obj.object_id)
     geom = body.add_geom(name=OBJECT_BODY_PREFIX + obj.object_id, rgba=(*obj.rgb, 1.0), mass=obj.mass,
                          friction=OBJECT_FRICTION, condim=4)

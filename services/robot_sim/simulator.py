@@ -56,6 +56,12 @@ WORKSPACE_HIGH = np.array([3.0, 3.0, 2.5])
 """Spawn poses must lie in this box (world frame, metres)."""
 
 
+RENDER_SLICES = 16
+RENDER_STACKS = 8
+"""Tessellation of spheres, capsules and cylinders: software rendering spends about a third less
+per frame than with MuJoCo's 28 × 16, and a fingertip sphere stays round to within 2 % of its radius."""
+
+
 class SimInputError(ValueError):
     """A query or command the simulator refuses, with the reason (becomes SimReply.error)."""
 
@@ -137,6 +143,8 @@ class Simulator:
         spec.option.timestep = 1.0 / self.config.physics_hz
         spec.visual.quality.offsamples = 0
         spec.visual.quality.shadowsize = 0
+        spec.visual.quality.numslices = RENDER_SLICES
+        spec.visual.quality.numstacks = RENDER_STACKS
         spec.visual.global_.offwidth = max(self.config.width, 640)
         spec.visual.global_.offheight = max(self.config.height, 480)
         scene.add_environment(spec)
@@ -192,8 +200,6 @@ class Simulator:
         self._readings: np.ndarray | None = None
         self.commands.reset()
         self.hand.set_scale(self.model, 1.0)
-        for object_id in self.object_ids:
-            self.model.body_gravcomp[self._object_body[object_id]] = 0.0
 
     @property
     def stamp_ns(self) -> int:
@@ -218,6 +224,8 @@ class Simulator:
             mujoco.mj_copyData(self.data, self.model, self._initial_data)
             self._state_reset(seed)
             self.in_scene = set(self._initial_in_scene)
+            for object_id in self.object_ids:
+                self.model.body_gravcomp[self._object_body[object_id]] = 0.0 if object_id in self.in_scene else 1.0
             self.hand.park(self.data)
             mujoco.mj_forward(self.model, self.data)
 
@@ -321,9 +329,9 @@ class Simulator:
         """Head IMU: orientation of its frame in the world, angular velocity and acceleration (sensor frame)."""
         with self.lock:
             imu = self.layout.imu
-            quat = np.roll(Rotation.from_matrix(self.data.site_xmat[imu.site].reshape(3, 3)).as_quat(), 1)
             return Imu(
-                stamp_ns=self.stamp_ns, frame=imu.site_name, orientation=quat,
+                stamp_ns=self.stamp_ns, frame=imu.site_name,
+                orientation=self.data.sensordata[imu.orientation : imu.orientation + 4].copy(),
                 angular_velocity=self.data.sensordata[imu.gyro : imu.gyro + 3].copy(),
                 linear_acceleration=self.data.sensordata[imu.accelerometer : imu.accelerometer + 3].copy(),
             )
@@ -466,13 +474,14 @@ class Simulator:
 
     def contacts(self, side: str) -> list[str]:
         """``link:object`` for every contact between a robot hand link and an object."""
+        if self.data.ncon == 0:
+            return []
         hand_bodies = self.layout.hands[side].bodies
+        pairs = self.data.contact.geom[: self.data.ncon]
         found = set()
-        for c in self.data.contact[: self.data.ncon]:
-            for own, other in ((c.geom1, c.geom2), (c.geom2, c.geom1)):
-                body = self.model.geom_bodyid[own]
-                if body in hand_bodies and other in self._geom_object:
-                    found.add(f"{self.model.body(body).name}:{self._geom_object[other]}")
+        for own, other in np.concatenate([pairs, pairs[:, ::-1]]):
+            if int(other) in self._geom_object and int(self.model.geom_bodyid[own]) in hand_bodies:
+                found.add(f"{self.model.body(int(self.model.geom_bodyid[own])).name}:{self._geom_object[int(other)]}")
         return sorted(found)
 
     def gt_robot_hands(self) -> list[GtRobotHand]:
@@ -496,17 +505,21 @@ class Simulator:
         pose[:3, 3] = scene.OBJECT_PLACE + [-0.16 * slot, 0.0, obj.rest_height]
         return pose
 
-    def _place(self, object_id: str, pose: np.ndarray) -> None:
+    def _set_pose(self, object_id: str, pose: np.ndarray) -> None:
         adr, dof = self._object_qpos[object_id], self._object_dof[object_id]
         self.data.qpos[adr : adr + 7] = _pose_to_qpos(pose)
         self.data.qvel[dof : dof + 6] = 0.0
+
+    def _place(self, object_id: str, pose: np.ndarray) -> None:
+        self._set_pose(object_id, pose)
+        self.model.body_gravcomp[self._object_body[object_id]] = 0.0
         self.in_scene.add(object_id)
 
     def _park(self, object_id: str) -> None:
-        index = self.object_ids.index(object_id)
         pose = np.eye(4)
-        pose[:3, 3] = scene.park_position(index, self.catalog[object_id])
-        self._place(object_id, pose)
+        pose[:3, 3] = scene.park_position(self.object_ids.index(object_id))
+        self._set_pose(object_id, pose)
+        self.model.body_gravcomp[self._object_body[object_id]] = 1.0
         self.in_scene.discard(object_id)
 
     def spawn(self, object_ids: list[str], poses: np.ndarray, replace_others: bool = True) -> dict:
