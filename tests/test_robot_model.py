@@ -194,6 +194,60 @@ def test_reference_points_and_masses(mj_model):
         assert 0.2 <= mj_model.body(f"palm_2_{side}").mass[0] <= 0.4
 
 
+@pytest.mark.parametrize("pose, tcp_mm", [
+    ({"Elbow_R": -np.pi / 2}, (425.6, 143, 681.5)),  # arm straight down (§5)
+    ({"Shoulder_1_R": -np.pi / 2, "Elbow_R": -np.pi / 2}, (425.6, 816.5, 1395)),  # straight forward
+])
+def test_reference_arm_poses_put_the_tcp_where_the_reference_says(mj_model, pose, tcp_mm):
+    d = mujoco.MjData(mj_model)
+    _set_joints(mj_model, d, pose)
+    mujoco.mj_kinematics(mj_model, d)
+    np.testing.assert_allclose(d.site("right_tcp").xpos * 1000, tcp_mm, atol=1.5)
+
+
+@pytest.mark.parametrize("joint, value, direction, cameras", [
+    ("Eye_Left", 0.3, (1, 0, 0), ("left_wide", "left_foveal")),  # + = look right
+    ("Eye_Right", 0.3, (1, 0, 0), ("right_wide", "right_foveal")),
+    ("Cameras", 0.08, (0, 0, 1), robot.CAMERAS),  # + = look up
+    ("Neck_3_Yaw", 0.3, (1, 0, 0), robot.CAMERAS),  # + = turn head right
+    ("Neck_1_Pitch", 0.3, (0, 0, -1), robot.CAMERAS),  # + = nod forward
+    ("Hip_Yaw", 0.3, (-1, 0, 0), robot.CAMERAS),  # + = turn left
+])
+def test_gaze_follows_the_reference_sign_conventions(mj_model, joint, value, direction, cameras):
+    d = mujoco.MjData(mj_model)
+    mujoco.mj_forward(mj_model, d)
+    for camera in robot.CAMERAS:
+        np.testing.assert_allclose(robot.camera_pose_opencv(d, camera)[:3, 2], (0, 1, 0), atol=1e-12)
+    _set_joints(mj_model, d, {joint: value})
+    mujoco.mj_forward(mj_model, d)
+    for camera in robot.CAMERAS:
+        moved = robot.camera_pose_opencv(d, camera)[:3, 2] @ (0, 1, 0) < 1 - 1e-9
+        assert moved == (camera in cameras), camera
+    for camera in cameras:
+        view = robot.camera_pose_opencv(d, camera)[:3, 2]
+        assert view @ np.asarray(direction, float) > 0.05, camera
+
+
+@pytest.mark.parametrize("side", robot.SIDES)
+@pytest.mark.parametrize("joint, tip, hand_axis, sign", [
+    ("Index_{c}_J0", "index", 0, -1),  # + = flex: fingers curl towards the palm side (-x)
+    ("Pinkie_{c}_J1", "pinkie", 0, -1),
+    ("Hand_Palm_2_{c}", "middle", 0, -1),  # + = cup the palm
+    ("Thumb_{c}_J0", "thumb", 2, 1),  # + = the thumb swings towards the fingertips (+z)
+])
+def test_hand_joints_flex_towards_the_palm(mj_model, side, joint, tip, hand_axis, sign):
+    c = "R" if side == "right" else "L"
+    d = mujoco.MjData(mj_model)
+    mujoco.mj_kinematics(mj_model, d)
+    frame = d.site(robot.HAND_FRAME_SITES[side])
+    rotation, origin = frame.xmat.reshape(3, 3).copy(), frame.xpos.copy()
+    before = rotation.T @ (d.site(f"{side}_{tip}_tip").xpos - origin)
+    _set_joints(mj_model, d, {joint.format(c=c): 0.4})
+    mujoco.mj_kinematics(mj_model, d)
+    after = rotation.T @ (d.site(f"{side}_{tip}_tip").xpos - origin)
+    assert sign * (after[hand_axis] - before[hand_axis]) > 0.01
+
+
 def test_zero_pose_hand_frame_orientation(mj_model):
     """Right hand at zero pose: x = (0.259, 0, -0.966), y = (-0.966, 0, -0.259), z = (0, 1, 0) (§2.1)."""
     d = _zero_pose(mj_model)
@@ -240,6 +294,24 @@ def test_pinocchio_and_mujoco_forward_kinematics_agree(mj_model):
             np.testing.assert_allclose(pose[:3, :3], expected[:3, :3], atol=1e-6, err_msg=name)
 
 
+def test_joint_order_works_on_a_composed_scene(mj_model):
+    """A scene with free objects (extra qpos entries) still maps robot joints by name."""
+    spec = robot.load_spec()
+    for name, pos in (("object_a", [0.2, 0.6, 1.0]), ("object_b", [0.0, 0.7, 1.0])):
+        body = spec.worldbody.add_body(name=name, pos=pos)
+        body.add_freejoint(name=name)
+        body.add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[0.03, 0, 0])
+    scene = spec.compile()
+    assert scene.nq == mj_model.nq + 14
+    pin_model, pin_data = kinematics.load_pinocchio_model(mj_model)
+    order = kinematics.JointOrder.between(scene, pin_model)
+    d = mujoco.MjData(scene)
+    d.qpos[:] = np.random.default_rng(11).uniform(-0.3, 0.3, scene.nq)
+    mujoco.mj_kinematics(scene, d)
+    pose = kinematics.frame_pose(pin_model, pin_data, order.to_pinocchio(d.qpos), "left_index_tip")
+    np.testing.assert_allclose(pose[:3, 3], d.site("left_index_tip").xpos, atol=1e-9)
+
+
 def test_pinocchio_jacobian_matches_mujoco(mj_model):
     pin_model, pin_data = kinematics.load_pinocchio_model(mj_model)
     order = kinematics.JointOrder.between(mj_model, pin_model)
@@ -254,6 +326,11 @@ def test_pinocchio_jacobian_matches_mujoco(mj_model):
     np.testing.assert_allclose(jac[3:], jacr[:, order.qpos_of_q], atol=1e-9)
     with pytest.raises(KeyError):
         kinematics.frame_pose(pin_model, pin_data, order.to_pinocchio(d.qpos), "no_such_frame")
+    arm = kinematics.q_indices(pin_model, robot.ARM_JOINTS["right"])
+    arm_dofs = [mj_model.joint(n).dofadr[0] for n in robot.ARM_JOINTS["right"]]
+    np.testing.assert_allclose(jac[:3, arm], jacp[:, arm_dofs], atol=1e-9)
+    with pytest.raises(KeyError):
+        kinematics.q_indices(pin_model, ["Elbow_X"])
 
 
 def test_pinocchio_mass_matrix_matches_mujoco(mj_model):
@@ -321,6 +398,31 @@ def test_ring_and_pinkie_move_together(mj_model):
     assert abs(d.joint("Middle_L_J0").qpos[0]) < 0.02
 
 
+def test_hand_coupling_maps_between_actuators_and_joints(mj_model):
+    targets = {"Ring_Pinkie_R": 0.7, "Index_R_J1": 0.3, "Hand_Palm_2_R": -0.2}
+    angles = robot.hand_joint_angles("right", targets)
+    assert angles == {"Ring_R_J0": 0.7, "Ring_R_J1": 0.7, "Pinkie_R_J0": 0.7, "Pinkie_R_J1": 0.7,
+                      "Index_R_J1": 0.3, "Hand_Palm_2_R": -0.2}
+    assert robot.hand_actuator_targets("right", angles) == pytest.approx(targets)
+    mean = robot.hand_actuator_targets("left", {"Ring_L_J0": 0.2, "Pinkie_L_J1": 0.6})
+    assert mean == pytest.approx({"Ring_Pinkie_L": 0.4})
+    with pytest.raises(KeyError):
+        robot.hand_joint_angles("right", {"Ring_Pinkie_L": 0.1})
+    with pytest.raises(KeyError):
+        robot.hand_actuator_targets("left", {"Elbow_L": 0.1})
+    # The table agrees with the compiled model: each actuator drives the first joint it lists.
+    for side in robot.SIDES:
+        for name, pairs in robot.HAND_COUPLING[side].items():
+            joint_id = mj_model.actuator_trnid[mj_model.actuator(name).id, 0]
+            assert mj_model.joint(joint_id).name == pairs[0][0]
+        hand = mj_model.body(robot.HAND_BODIES[side]).id
+        for site in robot.FINGERTIP_SITES[side]:
+            body = mj_model.site(site).bodyid[0]
+            while body not in (hand, 0):
+                body = mj_model.body_parentid[body]
+            assert body == hand, site
+
+
 def _robot_with_obstacle(geom_type: mujoco.mjtGeom, size, offset_in_hand) -> mujoco.MjModel:
     """The robot plus a static geom at a right-hand-frame offset (local z = the hand's y)."""
     zero = _zero_pose(robot.load_model())
@@ -353,6 +455,38 @@ def test_hand_closes_around_cylinder_and_touch_sensors_respond():
     # ...pressing with at most their force limit; the left hand feels nothing.
     assert np.all(np.abs(d.actuator_force) <= m.actuator_forcerange[:, 1] + 1e-9)
     assert all(d.sensor(s).data[0] == 0 for s in robot.TOUCH_SENSORS["left"])
+
+
+def test_hand_holds_a_free_cylinder_against_gravity():
+    """Palm turned sideways (forearm rolled 90°): a free 0.5 kg cylinder stays in the closed hand."""
+    roll = {"Underarm_R": np.pi / 2}
+    zero = mujoco.MjData(base := robot.load_model())
+    _set_joints(base, zero, roll)
+    mujoco.mj_forward(base, zero)
+    hand = zero.site("right_hand_frame")
+    rotation = hand.xmat.reshape(3, 3)
+    x, y, z, w = Rotation.from_matrix(np.column_stack([rotation[:, 0], -rotation[:, 2], rotation[:, 1]])).as_quat()
+    spec = robot.load_spec()
+    body = spec.worldbody.add_body(name="object_cylinder", pos=hand.xpos + rotation @ [-0.05, 0.02, 0.13],
+                                   quat=[w, x, y, z])
+    body.add_freejoint(name="object_cylinder")
+    body.add_geom(type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[0.03, 0.06, 0], mass=0.5)
+    m = spec.compile()
+    d = mujoco.MjData(m)
+    _set_joints(m, d, roll)
+    d.ctrl[m.actuator("Underarm_R").id] = roll["Underarm_R"]
+    gravity = m.opt.gravity.copy()
+    m.opt.gravity[:] = 0  # close the hand first, then let the object's weight act
+    for name in robot.HAND_ACTUATORS["right"][:7]:
+        d.ctrl[m.actuator(name).id] = np.pi / 2
+    _step(m, d, 1.0)
+    held_at = d.body("object_cylinder").xpos.copy()
+    m.opt.gravity[:] = gravity
+    _step(m, d, 1.0)
+    settled_at = d.body("object_cylinder").xpos.copy()
+    assert np.linalg.norm(settled_at - held_at) < 0.005
+    _step(m, d, 1.0)
+    assert np.linalg.norm(d.body("object_cylinder").xpos - settled_at) < 0.001  # no slipping
 
 
 def test_palm_touch_sensor_feels_the_cupping_palm():
@@ -389,6 +523,7 @@ def test_wrist_force_torque_reads_hand_weight(mj_model):
 def test_head_imu_at_rest(mj_model):
     d = mujoco.MjData(mj_model)
     _step(mj_model, d, 0.3)
+    assert d.ncon == 0  # the platform stands clear of the floor; no self-contacts
     np.testing.assert_allclose(d.sensor("head_imu_accel").data, [0, 0, 9.81], atol=0.05)
     np.testing.assert_allclose(d.sensor("head_imu_gyro").data, 0, atol=1e-3)
     # IMU axes: x forward (+y of the base), y left (-x), z up.

@@ -9,7 +9,9 @@ equals :func:`services.robot_sim.model.camera_pose_opencv` of the simulator.
 
 Frames: every body (``pin.BODY``), every site (``pin.OP_FRAME``: hand frames, fingertips,
 TCP, markers, F/T, IMU) and the four cameras. Configurations: Pinocchio's ``q`` has one entry
-per joint like MuJoCo's ``qpos``; :class:`JointOrder` converts between the two by name.
+per joint like MuJoCo's ``qpos``; :class:`JointOrder` converts between the two by name, also
+for a composed scene model (objects with free joints, the demonstrator) as long as the robot's
+joint names are not prefixed.
 """
 
 from __future__ import annotations
@@ -76,6 +78,16 @@ class JointOrder:
         out = np.array(qpos, dtype=float)
         out[self.qpos_of_q] = q
         return out
+
+
+def q_indices(model: pin.Model, names) -> np.ndarray:
+    """Pinocchio q (= v) indices of the named joints, in the given order (e.g. an arm group)."""
+    indices = []
+    for name in names:
+        if not model.existJointName(name):
+            raise KeyError(f"no joint named {name!r}")
+        indices.append(model.joints[model.getJointId(name)].idx_q)
+    return np.array(indices, dtype=int)
 
 
 def frame_pose(model: pin.Model, data: pin.Data, q: np.ndarray, name: str) -> np.ndarray:

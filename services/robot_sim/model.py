@@ -4,6 +4,11 @@ The model (``models/armar3b.xml``) follows ``shared/reference/armar3b.md``. Base
 the reference: x = robot's right, y = forward, z = up, origin on the floor under the
 platform centre. Every body has identity orientation at the zero pose.
 
+Dynamics: position servos (``kp``, damping ratio 1, force limits) on the platform, hip, head,
+eye and arm joints, with gravity compensation of the robot's own links (bodies have
+``gravcomp=1``); pneumatic hand actuators are compliant position servos behind a first-order
+pressure lag (``dyntype=filterexact``, 80 ms) with torque limits, see :data:`HAND_COUPLING`.
+
 Composing a scene: load the robot as the root spec and add the scene to it, so the robot's
 compiler settings (radians) and options apply::
 
@@ -27,6 +32,7 @@ are in group 4 (hidden by default).
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
 from types import MappingProxyType
 
@@ -99,6 +105,9 @@ ACTUATOR_GROUPS = MappingProxyType({
 })
 """All 43 actuators by group: position servos named after their joint; pneumatic hand actuators."""
 
+HAND_BODIES = MappingProxyType({side: f"hand_{_CODE[side]}" for side in SIDES})
+"""Per side: the hand body (flange and palm 1); the fingers and palm 2 are its descendants."""
+
 CAMERAS = ("left_wide", "left_foveal", "right_wide", "right_foveal")
 CAMERA_RESOLUTION = (640, 480)
 """Image width, height in pixels of every eye camera."""
@@ -106,7 +115,9 @@ CAMERA_RESOLUTION = (640, 480)
 FT_SITES = MappingProxyType({side: f"{side}_ft" for side in SIDES})
 FT_SENSORS = MappingProxyType({side: (f"{side}_ft_force", f"{side}_ft_torque") for side in SIDES})
 """Per side: (force, torque) sensor names; 3 values each, in the ``{side}_ft`` site frame
-(the hand frame orientation, at the wrist centre)."""
+(the hand frame orientation, at the wrist centre, 40 mm before the flange). They give the
+wrench the forearm exerts on everything beyond the sensor: at rest, the hand's weight
+pointing up (+m·g) and its moment about the sensor origin."""
 
 TOUCH_SENSORS = MappingProxyType(
     {side: tuple(f"{side}_{digit}_touch" for digit in DIGITS) + (f"{side}_palm_touch",) for side in SIDES})
@@ -132,6 +143,34 @@ platform's X/Y slides and yaw; it equals the world frame when those three joints
 
 IMU_SITE = "head_imu"
 IMU_SENSORS = ("head_imu_quat", "head_imu_gyro", "head_imu_accel")
+
+
+def hand_joint_angles(side: str, actuator_targets: Mapping[str, float]) -> dict[str, float]:
+    """Joint angles (rad) the hand's coupling gives for actuator targets (rad), unloaded hand."""
+    coupling = HAND_COUPLING[side]
+    unknown = set(actuator_targets) - set(coupling)
+    if unknown:
+        raise KeyError(f"not {side} hand actuators: {sorted(unknown)}")
+    return {joint: ratio * float(target) for name, target in actuator_targets.items()
+            for joint, ratio in coupling[name]}
+
+
+def hand_actuator_targets(side: str, joint_angles: Mapping[str, float]) -> dict[str, float]:
+    """Actuator targets (rad) closest, in least squares, to the given hand joint angles (rad).
+
+    Joints not given leave their actuator out; a coupled actuator gets the least-squares value
+    over the coupled joints that are given (e.g. the mean of ring and pinkie angles).
+    """
+    known = {joint for pairs in HAND_COUPLING[side].values() for joint, _ in pairs}
+    unknown = set(joint_angles) - known
+    if unknown:
+        raise KeyError(f"not {side} hand joints: {sorted(unknown)}")
+    targets = {}
+    for name, pairs in HAND_COUPLING[side].items():
+        given = [(ratio, float(joint_angles[joint])) for joint, ratio in pairs if joint in joint_angles]
+        if given:
+            targets[name] = sum(r * a for r, a in given) / sum(r * r for r, _ in given)
+    return targets
 
 
 def load_model() -> mujoco.MjModel:

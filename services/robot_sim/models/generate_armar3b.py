@@ -8,6 +8,12 @@ The left side is generated from the right one by the mirror x -> -x: positions p
 rotation axes a -> -M a (axial vectors), frames R -> M R diag(1, -1, 1); only the joint
 limits are taken per side from the tables.
 
+Gravity: every moving robot body has ``gravcomp="1"`` and the arm, hip, head and eye joints
+``actuatorgravcomp``, i.e. the joint controllers hold the weight of the robot's own links (as
+the real position-controlled robot does) and this compensation counts as actuator force.
+Payloads and contacts are not compensated. It is joint-space, so the wrist F/T sensors still
+read the full weight of the hand beyond them.
+
 Run ``python -m services.robot_sim.models.generate_armar3b`` after editing this file; the
 generated XML is committed next to it and is what every service loads.
 """
@@ -116,7 +122,7 @@ MATERIALS = {
     "armar_blue": "0.30 0.36 0.46 1",
     "armar_eye": "0.08 0.08 0.09 1",
     "armar_marker": "1 0 0 1",
-    "floor": "0.42 0.42 0.40 1",
+    "armar_floor": "0.42 0.42 0.40 1",
 }
 
 # Collision bits: robot geoms collide with ordinary geoms (contype bit 0) but not with each other.
@@ -219,17 +225,24 @@ def rod_inertia(mass: float, length: float, radius: float) -> np.ndarray:
     return np.array([transverse, transverse, mass * radius**2 / 2.0])
 
 
-def hand_box(body: ET.Element, side: Side, name: str, lo, hi, origin, material: str, kind="geom") -> None:
-    """A hand-aligned box given by its min/max corners in right-hand coordinates (m)."""
+def _hand_box_placement(side: Side, lo, hi, origin) -> tuple[str, str, str]:
+    """pos, quat, half-size of a hand-aligned box given by min/max corners in right-hand
+    coordinates (m), relative to the body whose anchor is ``origin`` (hand coordinates)."""
     lo, hi = np.asarray(lo, float), np.asarray(hi, float)
     centre = side.hand_vec((lo + hi) / 2 - origin)
-    half = (hi - lo) / 2
-    quat = quat_of(side.hand_rotation)
-    if kind == "geom":
-        geom(body, name, material, type="box", pos=fmt(centre), quat=quat, size=fmt(half))
-    else:
-        sub(body, "site", name=name, type="box", pos=fmt(centre), quat=quat, size=fmt(half),
-            group="4", rgba="0 0.6 0.9 0.25")
+    return fmt(centre), quat_of(side.hand_rotation), fmt((hi - lo) / 2)
+
+
+def hand_box(body: ET.Element, side: Side, name: str, lo, hi, origin, material: str) -> None:
+    """A hand-aligned collision box."""
+    pos, quat, half = _hand_box_placement(side, lo, hi, origin)
+    geom(body, name, material, type="box", pos=pos, quat=quat, size=half)
+
+
+def touch_zone(body: ET.Element, side: Side, name: str, lo, hi, origin) -> None:
+    """A hand-aligned box site: the volume a ``touch`` sensor collects contacts from."""
+    pos, quat, half = _hand_box_placement(side, lo, hi, origin)
+    sub(body, "site", name=name, type="box", pos=pos, quat=quat, size=half, group="4", rgba="0 0.6 0.9 0.25")
 
 
 # ---------------------------------------------------------------------------------------
@@ -325,12 +338,11 @@ def build_arm(torso: ET.Element, side: Side) -> None:
     for stem, offset, axis, mass, com, diag in ARM_CHAIN:
         name = f"{stem}_{side.code}"
         body = sub(parent, "body", name=f"{stem.lower()}_{side.code}_link", pos=fmt(side.pos(offset)), gravcomp="1")
-        kp, _, armature = SERVO[stem]
-        hinge(body, name, side.axis(axis), ARM_LIMITS[side.code][stem], armature, gravcomp=True)
+        hinge(body, name, side.axis(axis), ARM_LIMITS[side.code][stem], SERVO[stem][2], gravcomp=True)
         inertial(body, mass, side.pos(com), diag)
         arm_geoms(body, side, stem)
         parent = body
-    ft = sub(parent, "body", name=f"ft_sensor_{side.code}", pos="0 0 0")
+    ft = sub(parent, "body", name=f"ft_sensor_{side.code}", pos="0 0 0", gravcomp="1")
     sub(ft, "site", name=f"{side.word}_ft", pos="0 0 0", quat=quat_of(side.hand_rotation), size="0.01",
         group="4")
     inertial(ft, MASS_FT_SENSOR, (0, 0.02, 0), rod_inertia(MASS_FT_SENSOR, 0.035, 0.032)[[0, 2, 1]])
@@ -363,7 +375,7 @@ def build_hand(ft: ET.Element, side: Side) -> None:
     w = side.word
     c = side.code
     hand_quat = quat_of(side.hand_rotation)
-    hand = sub(ft, "body", name=f"hand_{c}", pos=fmt(side.pos(HAND_FLANGE_OFFSET)))
+    hand = sub(ft, "body", name=f"hand_{c}", pos=fmt(side.pos(HAND_FLANGE_OFFSET)), gravcomp="1")
     palm_1_size = np.array([0.0315, 0.0895, 0.059])
     inertial(hand, MASS_PALM_1, side.hand_vec((-0.004, 0.0213, 0.036)), box_inertia(MASS_PALM_1, palm_1_size),
              quat=hand_quat)
@@ -382,15 +394,14 @@ def build_hand(ft: ET.Element, side: Side) -> None:
     build_digit(hand, side, "thumb", THUMB_J0_ANCHOR, origin, along=np.array([-1.0, 0, 0]),
                 pad=np.array([0, 0, 1.0]), axis=(0, 1, 0))
 
-    palm_2 = sub(hand, "body", name=f"palm_2_{c}", pos=fmt(side.hand_vec(PALM_2_ANCHOR)))
+    palm_2 = sub(hand, "body", name=f"palm_2_{c}", pos=fmt(side.hand_vec(PALM_2_ANCHOR)), gravcomp="1")
     hinge(palm_2, f"Hand_Palm_2_{c}", side.hand_axis((0, -1, 0)), (-HALF_PI, HALF_PI), HAND_JOINT_ARMATURE * 4,
           HAND_JOINT_DAMPING * 4)
     palm_2_lo, palm_2_hi = np.array([-0.015, -0.0235, 0.063]), np.array([-0.004, 0.066, 0.104])
     inertial(palm_2, MASS_PALM_2, side.hand_vec((palm_2_lo + palm_2_hi) / 2 - PALM_2_ANCHOR),
              box_inertia(MASS_PALM_2, palm_2_hi - palm_2_lo), quat=hand_quat)
     hand_box(palm_2, side, f"palm_2_{c}", palm_2_lo, palm_2_hi, PALM_2_ANCHOR, "armar_mid")
-    hand_box(palm_2, side, f"{w}_palm_pad", (-0.022, -0.0235, 0.064), (-0.010, 0.066, 0.104), PALM_2_ANCHOR, "",
-             kind="site")
+    touch_zone(palm_2, side, f"{w}_palm_pad", (-0.022, -0.0235, 0.064), (-0.010, 0.066, 0.104), PALM_2_ANCHOR)
     for digit in DIGITS[1:]:
         anchor = np.array([PALM_2_ANCHOR[0], FINGER_J0_Y[digit], PALM_2_ANCHOR[2] + FINGER_J0_Z_FROM_PALM_2[digit]])
         build_digit(palm_2, side, digit, anchor, PALM_2_ANCHOR, along=np.array([0, 0, 1.0]),
@@ -406,9 +417,9 @@ def build_digit(parent: ET.Element, side: Side, digit: str, anchor, parent_ancho
     c = side.code
     w = side.word
     name = digit.capitalize()
-    hand_quat = quat_of(side.hand_rotation)
     limits = (0.0, HALF_PI)
-    link_0 = sub(parent, "body", name=f"{digit}_0_{c}", pos=fmt(side.hand_vec(anchor - parent_anchor)))
+    link_0 = sub(parent, "body", name=f"{digit}_0_{c}", pos=fmt(side.hand_vec(anchor - parent_anchor)),
+                 gravcomp="1")
     hinge(link_0, f"{name}_{c}_J0", side.hand_axis(axis), limits, HAND_JOINT_ARMATURE, HAND_JOINT_DAMPING)
     inertial(link_0, MASS_FINGER_J0, side.hand_vec(along * SEGMENT_J0 / 2),
              rod_inertia(MASS_FINGER_J0, SEGMENT_J0, RADIUS_J0)[[0, 0, 2]], quat=quat_of(rod_frame(side, along)))
@@ -418,7 +429,7 @@ def build_digit(parent: ET.Element, side: Side, digit: str, anchor, parent_ancho
 
     length = FINGER_J1_LENGTH[digit]
     back = -pad * DISTAL_BACK_OFFSET
-    link_1 = sub(link_0, "body", name=f"{digit}_1_{c}", pos=fmt(side.hand_vec(along * SEGMENT_J0)))
+    link_1 = sub(link_0, "body", name=f"{digit}_1_{c}", pos=fmt(side.hand_vec(along * SEGMENT_J0)), gravcomp="1")
     hinge(link_1, f"{name}_{c}_J1", side.hand_axis(axis), limits, HAND_JOINT_ARMATURE, HAND_JOINT_DAMPING)
     inertial(link_1, MASS_FINGER_J1[digit], side.hand_vec(back + along * length / 2),
              rod_inertia(MASS_FINGER_J1[digit], length, RADIUS_J1), quat=quat_of(rod_frame(side, along)))
@@ -433,8 +444,7 @@ def build_digit(parent: ET.Element, side: Side, digit: str, anchor, parent_ancho
     centre = back + along * (start + end) / 2
     half_along = (end - start) / 2
     half = np.abs(along) * half_along + (1 - np.abs(along)) * 0.012
-    sub(link_1, "site", name=f"{w}_{digit}_pad", type="box", pos=fmt(side.hand_vec(centre)), quat=hand_quat,
-        size=fmt(half), group="4", rgba="0 0.6 0.9 0.25")
+    touch_zone(link_1, side, f"{w}_{digit}_pad", centre - half, centre + half, np.zeros(3))
 
 
 def rod_frame(side: Side, along) -> np.ndarray:
@@ -527,7 +537,7 @@ def build_model() -> ET.Element:
     for name, rgba in MATERIALS.items():
         sub(asset, "material", name=name, rgba=rgba, specular="0.2", shininess="0.3", reflectance="0")
     world = sub(root, "worldbody")
-    sub(world, "geom", name="floor", type="plane", size="5 5 0.05", material="floor")
+    sub(world, "geom", name="floor", type="plane", size="5 5 0.05", material="armar_floor")
     platform = build_platform(world)
     torso = build_hip(platform)
     build_head(torso)
