@@ -246,3 +246,31 @@ def test_state_summary(sim):
     assert state["demonstration"] is None
     assert set(state["joints"]) == set(sim.commands.names)
     assert len(state["objects"]) >= 12
+
+
+def test_gaze_command_centres_a_point_in_both_foveal_views(sim):
+    point = np.array([-0.05, 0.70, 1.00])
+    command = sim.gaze_command(point)
+    assert set(command.names) >= {"Neck_1_Pitch", "Eye_Left", "Eye_Right"}
+    sim.command(command)
+    sim.step(200)
+    for camera in ("left_foveal", "right_foveal"):
+        (u, v), depth = sim.project(camera, point[None])[0][0], sim.project(camera, point[None])[1][0]
+        assert depth > 0
+        assert abs(u - 319.5) < 15 and abs(v - 239.5) < 15, (camera, u, v)
+    with pytest.raises(SimInputError):
+        sim.gaze_command(np.array([np.nan, 0.0, 1.0]))
+
+
+def test_initial_gaze_sees_the_default_object_place(sim):
+    centre = sim.object_pose("cylinder_medium")[:3, 3]
+    for camera in robot.CAMERAS:
+        uv, depth = sim.project(camera, centre[None])
+        assert depth[0] > 0 and 0 < uv[0, 0] < 640 and 0 < uv[0, 1] < 480, camera
+
+
+def test_imu_orientation_is_the_head_frame(sim):
+    imu = sim.imu()
+    site = sim.data.site_xmat[sim.layout.imu.site].reshape(3, 3)
+    expected = Rotation.from_matrix(site).as_quat()
+    assert abs(np.dot(np.roll(expected, 1), imu.orientation)) == pytest.approx(1.0, abs=1e-6)

@@ -20,16 +20,13 @@ SIDES = ("left", "right")
 HAND_BODY = {"right": "hand_R", "left": "hand_L"}
 
 HOME_POSTURE = {
-    "Neck_1_Pitch": 0.64,
-    "Neck_3_Yaw": 0.15,
-    "Cameras": -0.34,
     "Shoulder_2_R": 0.15,
     "Shoulder_2_L": 0.15,
     "Elbow_R": -1.2,
     "Elbow_L": -1.2,
 }
-"""The initial posture: the head nods forward and the eyes tilt down so the wide views see the
-table; the arms hang lowered beside the table, out of the view and of the demonstrator's way."""
+"""The initial arm posture: lowered beside the table, out of the view and of the demonstrator's
+way. The head and eyes start looking at the default object place (:func:`gaze.look_at`)."""
 
 
 @dataclass(frozen=True)

@@ -26,6 +26,8 @@ TABLE_RGBA = (*TABLE_RGB, 1.0)
 FLOOR_RGBA = (0.42, 0.40, 0.38, 1.0)
 OBJECT_PLACE = np.array([0.20, 0.60, TABLE_TOP_Z])
 """Default object position on the table top (the object's bottom rests here)."""
+GAZE_HOME = OBJECT_PLACE + np.array([0.0, 0.0, 0.06])
+"""Where the robot looks at start: just above the default object place."""
 OBJECT_BODY_PREFIX = "object_"
 PARK_Y = -2.5
 PARK_SPACING = 0.4

@@ -44,6 +44,7 @@ from proto import (  # noqa: E402
 )
 from services.robot_sim import c3d, scene  # noqa: E402
 from services.robot_sim.actuation import CommandOutcome, CommandTable  # noqa: E402
+from services.robot_sim.gaze import look_at  # noqa: E402
 from services.robot_sim.demonstrator import DemonstratorHand, Playback, add_demonstrator, build_playback  # noqa: E402
 from services.robot_sim.injection import ErrorLevels, ErrorModel  # noqa: E402
 from services.robot_sim import model as robot  # noqa: E402
@@ -171,6 +172,8 @@ class Simulator:
         self._geom_object = {g: o for o, g in self._object_geom.items()}
         self._initial_errors = self.config.errors
         self.layout.apply_home(self.model, self.data)
+        for name, value in look_at(self.model, self.data.qpos, scene.GAZE_HOME).items():
+            self.data.qpos[self.model.jnt_qposadr[self.model.joint(name).id]] = value
         mujoco.mj_forward(self.model, self.data)
         self.commands = CommandTable(
             self.layout.command_names,
@@ -281,6 +284,18 @@ class Simulator:
     def command(self, command: JointCommand) -> CommandOutcome:
         """Take a JointCommand; its targets apply from the next step (latest command per joint wins)."""
         return self.commands.submit(command, self.time_s)
+
+    def gaze_command(self, point_base: np.ndarray, source: str = "gaze") -> JointCommand:
+        """A JointCommand turning head and eyes so both foveal cameras look at ``point_base``
+        (robot base frame), solved on the current posture (a convenience for tests and tools)."""
+        with self.lock:
+            point = np.asarray(point_base, float)
+            if point.shape != (3,) or not np.isfinite(point).all():
+                raise SimInputError("the gaze point must be three finite coordinates")
+            world = robot.base_pose(self.data) @ np.append(point, 1.0)
+            targets = look_at(self.model, self.data.qpos, world[:3])
+            return JointCommand(stamp_ns=self.stamp_ns, source=source, names=list(targets),
+                                position=np.array(list(targets.values())))
 
     # ------------------------------------------------------------------ sensors
     def _joint_readings(self) -> np.ndarray:
