@@ -133,3 +133,14 @@ def test_export_c3d_writes_the_motion_markers(sim, tmp_path):
     assert labels == list(MARKER_NAMES)
     assert rate == pytest.approx(motion.rate_hz)
     np.testing.assert_allclose(markers, motion.markers, atol=1e-6)
+
+
+def test_c3d_directory_gets_every_demonstration(tmp_path):
+    sim = Simulator(SimConfig(objects=("sphere_medium",), c3d_dir=tmp_path))
+    try:
+        grasp_type = sim.catalog["sphere_medium"].grasp_types[0]
+        detail = sim.demonstrate(grasp_type, "sphere_medium", seed=5)
+        markers, _rate, labels = read_markers_c3d(detail["c3d"])
+        assert labels == list(MARKER_NAMES) and len(markers) == sim.playback.ticks
+    finally:
+        sim.close()

@@ -70,33 +70,41 @@ class SimLoop:
         elif ahead < -MAX_LAG_S:
             self._anchor = (now, self.sim.time_s)
 
+    def _messages(self) -> tuple[list[tuple[tuple, Message]], list[tuple[tuple, Message]]]:
+        """Step once and read everything out under the simulator's lock (so a query such as a
+        reset cannot fall between the step and the readings): sensor and camera messages."""
+        sim = self.sim
+        with sim.lock:
+            sim.step()
+            self._measure()
+            stamp = sim.stamp_ns
+            sensors: list[tuple[tuple, Message]] = [
+                (("clock",), Clock(stamp_ns=stamp, frame="", mode=self.mode, rtf=float(self.rtf))),
+                (("joints",), sim.joint_state()),
+                *((("ft", w.side), w) for w in sim.wrenches()),
+                *((("tactile", t.side), t) for t in sim.tactile()),
+                (("imu",), sim.imu()),
+            ]
+            if self.ground_truth:
+                sensors += [(("gt", "demonstrator"), sim.gt_demonstrator()), (("gt", "objects"), sim.gt_objects())]
+                sensors += [(("gt", "hand", h.side), h) for h in sim.gt_robot_hands()]
+            cameras: list[tuple[tuple, Message]] = []
+            if sim.camera_due():
+                cameras = [(("camera", f.eye, f.kind), f) for f in sim.camera_set()]
+                if self.ground_truth:
+                    cameras += [(("gt", "image", p.eye, p.kind), p) for p in sim.image_points()]
+            return sensors, cameras
+
     def tick(self) -> None:
         """One control period: step, publish sensors (and cameras when due), pace or wait."""
-        sim = self.sim
-        sim.step()
-        self._measure()
-        stamp = sim.stamp_ns
-        self.publish(("clock",), Clock(stamp_ns=stamp, frame="", mode=self.mode, rtf=float(self.rtf)))
-        self.publish(("joints",), sim.joint_state())
-        for wrench in sim.wrenches():
-            self.publish(("ft", wrench.side), wrench)
-        for tactile in sim.tactile():
-            self.publish(("tactile", tactile.side), tactile)
-        self.publish(("imu",), sim.imu())
-        if self.ground_truth:
-            self.publish(("gt", "demonstrator"), sim.gt_demonstrator())
-            self.publish(("gt", "objects"), sim.gt_objects())
-            for hand in sim.gt_robot_hands():
-                self.publish(("gt", "hand", hand.side), hand)
-        if sim.camera_due():
-            frames = sim.camera_set()
+        sensors, cameras = self._messages()
+        for channel, message in sensors:
+            self.publish(channel, message)
+        if cameras:
             if self.mode == "lockstep":
-                self.barrier.expect(stamp)
-            for frame in frames:
-                self.publish(("camera", frame.eye, frame.kind), frame)
-            if self.ground_truth:
-                for points in sim.image_points():
-                    self.publish(("gt", "image", points.eye, points.kind), points)
+                self.barrier.expect(cameras[0][1].stamp_ns)
+            for channel, message in cameras:
+                self.publish(channel, message)
             if self.mode == "lockstep":
                 self.barrier.wait()
         if self.mode == "realtime":
