@@ -150,7 +150,7 @@ def test_objects_are_rendered_where_projected(sim):
 
 
 def test_spawn_moves_places_and_parks_objects(sim):
-    sim.spawn(["sphere_large"], _pose(0.1, 0.65, 1.0)[None], replace_others=False)
+    sim.spawn(["sphere_large"], _pose(0.4, 0.65, 1.0)[None], replace_others=False)
     assert set(sim.gt_objects().object_ids) == {"cylinder_medium", "box_medium", "sphere_large"}
     sim.step(100)
     gt = sim.gt_objects()
@@ -171,13 +171,17 @@ def test_spawn_moves_places_and_parks_objects(sim):
         (["box_small"], [_pose(0, 0, 9.0)], "workspace"),
         (["box_small"], [np.full((4, 4), np.inf)], "finite"),
         (["box_small"], [], "poses"),
+        (["box_small"], [_pose(0.2, 0.6, 0.93)], "sink"),  # into the table
+        (["box_small"], [_pose(0.2, 0.6, 0.96)], "sink"),  # into the cylinder already there
     ],
 )
 def test_bad_spawn_requests_are_refused_and_change_nothing(sim, ids, poses, message):
     before = sim.data.qpos.copy()
+    in_scene = set(sim.in_scene)
     with pytest.raises(SimInputError, match=message):
-        sim.spawn(ids, np.array(poses).reshape(-1, 4, 4))
+        sim.spawn(ids, np.array(poses).reshape(-1, 4, 4), replace_others=False)
     assert np.array_equal(sim.data.qpos, before)
+    assert sim.in_scene == in_scene
 
 
 def test_encoder_offsets_shift_readings_and_camera_belief(sim):

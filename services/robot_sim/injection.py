@@ -23,6 +23,9 @@ IMAGE_NOISE_BANK_PIXELS = 4 * 640 * 480 * 3
 class ErrorLevels:
     """Error levels; every value is a standard deviation except the camera extrinsic error.
 
+    Encoder offsets and joint noise apply to every robot joint in its unit (rad for hinges, m for
+    the platform's two slides).
+
     ``camera_translation_m`` and ``camera_rotation_rad`` are magnitudes: each camera's believed
     pose is off by a translation of exactly that length and a rotation of exactly that angle, in
     seeded random directions.

@@ -55,6 +55,8 @@ log = logging.getLogger("services.robot_sim")
 WORKSPACE_LOW = np.array([-3.0, -3.0, 0.0])
 WORKSPACE_HIGH = np.array([3.0, 3.0, 2.5])
 """Spawn poses must lie in this box (world frame, metres)."""
+MAX_SPAWN_PENETRATION_M = 0.003
+"""A spawned object may not start deeper than this in the table, the robot or another object."""
 
 
 RENDER_SLICES = 16
@@ -435,7 +437,8 @@ class Simulator:
         return visible
 
     def image_points(self) -> list[GtImagePoints]:
-        """Ground-truth pixels of the demonstrator's fingertips and palm and the right wrist marker, per camera."""
+        """Ground-truth pixels of the demonstrator's fingertips and palm and the right wrist marker, per
+        camera, for the camera set just rendered (same ``set_seq``); from the TRUE camera poses."""
         with self.lock:
             fingertips, hand_pose = self._demonstrator_truth()
             marker = self.data.site_xpos[self.layout.hands["right"].marker_site]
@@ -505,7 +508,7 @@ class Simulator:
             for side, hand in self.layout.hands.items():
                 out.append(GtRobotHand(
                     stamp_ns=self.stamp_ns, frame="world", side=side,
-                    pose=_body_pose(self.data, hand.body),
+                    pose=_site_pose(self.data, hand.frame_site),
                     fingertips=self.data.site_xpos[hand.fingertip_sites].copy(),
                     marker=self.data.site_xpos[hand.marker_site].copy(),
                     contacts=self.contacts(side),
@@ -555,13 +558,32 @@ class Simulator:
             touched = set(object_ids) | (set(self.in_scene) - set(object_ids) if replace_others else set())
             if busy in touched:
                 raise SimInputError(f"{busy} is being demonstrated on; wait until the demonstration ends")
+            saved = (self.data.qpos.copy(), self.data.qvel.copy(), self.model.body_gravcomp.copy(), set(self.in_scene))
             if replace_others:
                 for object_id in sorted(self.in_scene - set(object_ids)):
                     self._park(object_id)
             for object_id, pose in zip(object_ids, poses):
                 self._place(object_id, pose)
             mujoco.mj_forward(self.model, self.data)
+            overlap = self._penetration(set(object_ids))
+            if overlap:
+                self.data.qpos[:], self.data.qvel[:], self.model.body_gravcomp[:], self.in_scene = saved
+                mujoco.mj_forward(self.model, self.data)
+                raise SimInputError(f"{overlap[0]} would sink {overlap[2] * 1000:.0f} mm into {overlap[1]}; "
+                                    "choose a free pose")
             return {"in_scene": sorted(self.in_scene)}
+
+    def _penetration(self, object_ids: set[str]) -> tuple[str, str, float] | None:
+        """The deepest contact of one of ``object_ids`` deeper than :data:`MAX_SPAWN_PENETRATION_M`:
+        (object, what it sinks into, depth in m), or None."""
+        worst = None
+        for contact in self.data.contact[: self.data.ncon]:
+            for own, other in ((contact.geom1, contact.geom2), (contact.geom2, contact.geom1)):
+                object_id = self._geom_object.get(int(own))
+                depth = -float(contact.dist)
+                if object_id in object_ids and depth > MAX_SPAWN_PENETRATION_M and (worst is None or depth > worst[2]):
+                    worst = (object_id, self.model.geom(int(other)).name or f"geom {int(other)}", depth)
+        return worst
 
     # ------------------------------------------------------------------ demonstrations
     def demonstrate(self, grasp_type: str, object_id: str, speed: float = 1.0, hand_scale: float = 1.0,
