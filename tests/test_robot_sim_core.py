@@ -278,3 +278,23 @@ def test_imu_orientation_is_the_head_frame(sim):
     site = sim.data.site_xmat[sim.layout.imu.site].reshape(3, 3)
     expected = Rotation.from_matrix(site).as_quat()
     assert abs(np.dot(np.roll(expected, 1), imu.orientation)) == pytest.approx(1.0, abs=1e-6)
+
+
+def test_the_right_hand_reaches_the_default_object_place(sim):
+    """Position IK of the right TCP onto the object centre on the table (the scene is in reach)."""
+    from scipy.optimize import least_squares
+
+    model, data = sim.model, mujoco.MjData(sim.model)
+    data.qpos[:] = sim.data.qpos
+    ids = [model.joint(n).id for n in robot.ARM_JOINTS["right"]]
+    adr, (low, high) = model.jnt_qposadr[ids], model.jnt_range[ids].T
+    tcp = model.site(robot.TCP_SITES["right"]).id
+    target = sim.object_pose("cylinder_medium")[:3, 3]
+
+    def residual(q):
+        data.qpos[adr] = q
+        mujoco.mj_kinematics(model, data)
+        return data.site_xpos[tcp] - target
+
+    solution = least_squares(residual, np.clip(data.qpos[adr], low, high), bounds=(low, high))
+    assert np.linalg.norm(solution.fun) < 1e-3

@@ -17,7 +17,6 @@ from services.robot_sim import model as robot
 
 CAMERA_NAMES = robot.CAMERAS
 SIDES = ("left", "right")
-HAND_BODY = {"right": "hand_R", "left": "hand_L"}
 
 HOME_POSTURE = {
     "Shoulder_2_R": 0.15,
@@ -109,7 +108,7 @@ class RobotLayout:
         )
         self.hands = {}
         for side in SIDES:
-            body = model.body(HAND_BODY[side]).id
+            body = model.body(robot.HAND_BODIES[side]).id
             subtree = frozenset(b for b in range(model.nbody) if self._descends(b, body))
             self.hands[side] = HandLayout(
                 body=body,
