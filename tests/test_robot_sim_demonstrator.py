@@ -144,3 +144,19 @@ def test_c3d_directory_gets_every_demonstration(tmp_path):
         assert labels == list(MARKER_NAMES) and len(markers) == sim.playback.ticks
     finally:
         sim.close()
+
+
+def test_image_points_report_occluded_fingertips_as_invisible(sim):
+    _start(sim, "heavy_power_wrap", seed=1)
+    sim.step(int(sim.playback.motion.phases.t_end * 100))
+    sim.camera_set()
+    before = {f"{p.eye}_{p.kind}": p for p in sim.image_points()}
+    camera = max(before, key=lambda name: before[name].fingertips_visible.sum())
+    assert before[camera].fingertips_visible.any()
+    screen = sim.true_camera_pose(camera)
+    screen[:3, 3] += 0.15 * screen[:3, 2]  # a box 15 cm in front of the lens
+    screen[:3, :3] = np.eye(3)
+    sim.spawn(["box_large"], screen[None], replace_others=False)
+    after = {f"{p.eye}_{p.kind}": p for p in sim.image_points()}
+    assert not after[camera].fingertips_visible.any()
+    np.testing.assert_allclose(after[camera].fingertips_uv, before[camera].fingertips_uv)
