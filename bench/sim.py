@@ -7,8 +7,9 @@ whenever one ends) and every message encoded as it would be published (msgpack; 
 itself is left out). Goal: ``rtf`` ≥ 1.0 on 2 cores with software EGL rendering.
 ``render_ms_per_camera`` times one noise-free render (scene update, draw, read-back);
 ``physics_us_per_step`` one ``mj_step`` of the whole scene. All figures are medians over repeats.
-The machines are shared, so ``rtf_cpu`` (simulated seconds per CPU second used by this process)
-and the load average are reported next to the wall-clock ``rtf``.
+The machines are shared, so CPU-time figures (``rtf_cpu``: simulated seconds per CPU second used
+by this process, renderer threads included; ``render_cpu_ms_per_camera``,
+``physics_cpu_us_per_step``) and the load average are reported next to the wall-clock ones.
 """
 
 from __future__ import annotations
@@ -57,6 +58,17 @@ def real_time_factor(sim: Simulator, sim_seconds: float, counter: list[int]) -> 
     return simulated / (time.perf_counter() - start_wall), simulated / (time.process_time() - start_cpu)
 
 
+def median_cpu_time(fn, repeats: int, inner: int) -> float:
+    """Median over ``repeats`` of the CPU time (s, all threads of this process) of one of ``inner`` calls."""
+    times = []
+    for _ in range(repeats):
+        start = time.process_time()
+        for _ in range(inner):
+            fn()
+        times.append((time.process_time() - start) / inner)
+    return statistics.median(times)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args = parse_args("sim", argv, __doc__.splitlines()[0])
     repeats = 1 if args.quick else 5
@@ -73,8 +85,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         name: 1e3 * median_time(lambda name=name: sim.render(name, noise=False), repeats=repeats, inner=10)
         for name in sim.config.cameras
     }
-    noise_ms = 1e3 * median_time(lambda: sim.render("left_wide"), repeats=repeats, inner=10) - render_ms["left_wide"]
+    render_cpu_ms = 1e3 * median_cpu_time(lambda: sim.render("left_wide", noise=False), repeats, inner=10)
+    image = sim.render("left_wide", noise=False)
+    noise_ms = 1e3 * median_time(lambda: sim.errors.noisy_image(image), repeats=repeats, inner=10)
     physics_s = median_time(lambda: mujoco.mj_step(sim.model, sim.data), repeats=repeats, inner=200)
+    physics_cpu_s = median_cpu_time(lambda: mujoco.mj_step(sim.model, sim.data), repeats, inner=200)
     camera_set_ms = 1e3 * median_time(sim.camera_set, repeats=repeats, inner=3)
     sim.close()
 
@@ -86,9 +101,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         "load_average_1min": round(os.getloadavg()[0], 2),
         "render_ms_per_camera": round(statistics.median(render_ms.values()), 2),
         "render_ms_by_camera": {k: round(v, 2) for k, v in render_ms.items()},
+        "render_cpu_ms_per_camera": round(render_cpu_ms, 2),
         "image_noise_ms_per_camera": round(noise_ms, 3),
         "camera_set_ms": round(camera_set_ms, 2),
         "physics_us_per_step": round(physics_s * 1e6, 1),
+        "physics_cpu_us_per_step": round(physics_cpu_s * 1e6, 1),
         "config": {"physics_hz": sim.config.physics_hz, "control_hz": sim.config.control_hz,
                    "camera_hz": sim.config.camera_hz, "cameras": list(sim.config.cameras),
                    "image": [sim.config.width, sim.config.height], "sim_seconds_per_run": sim_seconds},

@@ -157,7 +157,10 @@ class Playback:
     The motion is generated at the control rate, so sample k plays at ``start_s + k * tick_s``.
     Per tick: ``segment_pos`` (K, 17, 3) and ``segment_quat`` (K, 17, 4) of the hand's mocap
     bodies, ``hand_pose`` (K, 4, 4), ``fingertips`` (K, 5, 3) world, ``phase`` labels, and
-    ``carried`` (K,) the ticks at which the object moves with the hand (motion's ``object_pose``).
+    ``carried`` (K,) the ticks at which the object moves with the hand, and its free-joint state
+    then: ``object_qpos`` (K, 7: position, quaternion w x y z) from the motion's ``object_pose`` and
+    ``object_qvel`` (K, 6: linear velocity in the world, angular velocity in the body frame) by
+    finite differences.
     """
 
     motion: HumanGraspMotion
@@ -167,6 +170,8 @@ class Playback:
     segment_quat: np.ndarray
     phase: list[str]
     carried: np.ndarray
+    object_qpos: np.ndarray
+    object_qvel: np.ndarray
 
     @property
     def grasp_type(self) -> str:
@@ -183,10 +188,6 @@ class Playback:
     @property
     def fingertips(self) -> np.ndarray:
         return self.motion.fingertips_world
-
-    @property
-    def object_pose(self) -> np.ndarray:
-        return self.motion.object_pose
 
     @property
     def ticks(self) -> int:
@@ -212,6 +213,10 @@ def build_playback(motion: HumanGraspMotion, start_s: float, tick_s: float) -> P
     world = segment_world_poses(hand, motion.hand_pose, motion.finger_joints)
     phases = motion.phases
     t = np.asarray(motion.t, float)
+    poses = motion.object_pose
+    following = np.concatenate([poses[1:], poses[-1:]])
+    rotation = Rotation.from_matrix(poses[:, :3, :3])
+    angular_world = (Rotation.from_matrix(following[:, :3, :3]) * rotation.inv()).as_rotvec() / tick_s
     return Playback(
         motion=motion,
         start_s=start_s,
@@ -220,4 +225,7 @@ def build_playback(motion: HumanGraspMotion, start_s: float, tick_s: float) -> P
         segment_quat=_quat_wxyz(world[..., :3, :3]),
         phase=phase_labels(t, phases),
         carried=(t > phases.t_lift) & (t <= phases.t_place),
+        object_qpos=np.concatenate([poses[:, :3, 3], np.roll(rotation.as_quat(), 1, axis=-1)], axis=-1),
+        object_qvel=np.concatenate([(following[:, :3, 3] - poses[:, :3, 3]) / tick_s,
+                                    np.einsum("nji,nj->ni", poses[:, :3, :3], angular_world)], axis=-1),
     )

@@ -155,6 +155,7 @@ class Simulator:
         for i, object_id in enumerate(self.object_ids):
             scene.add_object(spec, i, self.catalog[object_id])
         add_demonstrator(spec)
+        scene.add_floor_last(spec)
         self.spec = spec
         self.model = spec.compile()
         self.data = mujoco.MjData(self.model)
@@ -259,17 +260,11 @@ class Simulator:
         body = self._object_body[playback.object_id]
         if playback.carried[k]:
             self.model.body_gravcomp[body] = 1.0
-            following = playback.object_pose[min(k + 1, playback.ticks - 1)]
-            self._set_object_state(playback.object_id, playback.object_pose[k], following, playback.tick_s)
+            adr, dof = self._object_qpos[playback.object_id], self._object_dof[playback.object_id]
+            self.data.qpos[adr : adr + 7] = playback.object_qpos[k]
+            self.data.qvel[dof : dof + 6] = playback.object_qvel[k]
         elif self.model.body_gravcomp[body] != 0.0:
             self._release(playback.object_id)
-
-    def _set_object_state(self, object_id: str, pose: np.ndarray, following: np.ndarray, dt: float) -> None:
-        adr, dof = self._object_qpos[object_id], self._object_dof[object_id]
-        self.data.qpos[adr : adr + 7] = _pose_to_qpos(pose)
-        self.data.qvel[dof : dof + 3] = (following[:3, 3] - pose[:3, 3]) / dt
-        rotvec_world = Rotation.from_matrix(following[:3, :3] @ pose[:3, :3].T).as_rotvec() / dt
-        self.data.qvel[dof + 3 : dof + 6] = pose[:3, :3].T @ rotvec_world
 
     def _release(self, object_id: str) -> None:
         dof = self._object_dof[object_id]
