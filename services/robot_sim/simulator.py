@@ -6,6 +6,7 @@ period at a time (:meth:`Simulator.step`: physics at ``physics_hz``, default 500
 the demonstrator updated at ``control_hz``, 100 Hz), reads the sensors as proto messages, renders
 all cameras with one ``mujoco.Renderer``, applies commands, injects errors and resets exactly.
 Tests, benchmarks and the service (``python -m services.robot_sim``) all drive this class.
+Importing it (through the ``services.robot_sim`` package) selects EGL rendering.
 
 Frames: the world frame is the robot base frame at platform zero. Sensor messages use the
 frames a real robot would (``base`` for camera poses, the sensor site for F/T); ground truth is in
@@ -17,20 +18,17 @@ from __future__ import annotations
 
 import copy
 import logging
-import os
 import threading
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-os.environ.setdefault("MUJOCO_GL", "egl")
+import mujoco
+import numpy as np
+from scipy.spatial.transform import Rotation
 
-import mujoco  # noqa: E402
-import numpy as np  # noqa: E402
-from scipy.spatial.transform import Rotation  # noqa: E402
-
-from grasp import objects as catalog_module  # noqa: E402
-from grasp.synth import HumanGraspMotion, generate_demonstration  # noqa: E402
-from proto import (  # noqa: E402
+from grasp import objects as catalog_module
+from grasp.synth import HumanGraspMotion, generate_demonstration
+from proto import (
     CameraFrame,
     GtDemonstrator,
     GtImagePoints,
@@ -42,13 +40,13 @@ from proto import (  # noqa: E402
     Tactile,
     Wrench,
 )
-from services.robot_sim import c3d, scene  # noqa: E402
-from services.robot_sim.actuation import CommandOutcome, CommandTable  # noqa: E402
-from services.robot_sim.gaze import look_at  # noqa: E402
-from services.robot_sim.demonstrator import DemonstratorHand, Playback, add_demonstrator, build_playback  # noqa: E402
-from services.robot_sim.injection import ErrorLevels, ErrorModel  # noqa: E402
-from services.robot_sim import model as robot  # noqa: E402
-from services.robot_sim.layout import CAMERA_NAMES, RobotLayout  # noqa: E402
+from services.robot_sim import c3d, scene
+from services.robot_sim import model as robot
+from services.robot_sim.actuation import CommandOutcome, CommandTable
+from services.robot_sim.demonstrator import DemonstratorHand, Playback, add_demonstrator, build_playback
+from services.robot_sim.gaze import look_at
+from services.robot_sim.injection import ErrorLevels, ErrorModel
+from services.robot_sim.layout import CAMERA_NAMES, RobotLayout
 
 log = logging.getLogger("services.robot_sim")
 
@@ -57,8 +55,6 @@ WORKSPACE_HIGH = np.array([3.0, 3.0, 2.5])
 """Spawn poses must lie in this box (world frame, metres)."""
 MAX_SPAWN_PENETRATION_M = 0.003
 """A spawned object may not start deeper than this in the table, the robot or another object."""
-
-
 RENDER_SLICES = 16
 RENDER_STACKS = 8
 """Tessellation of spheres, capsules and cylinders: software rendering spends about a third less
