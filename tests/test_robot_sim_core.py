@@ -298,3 +298,17 @@ def test_the_right_hand_reaches_the_default_object_place(sim):
 
     solution = least_squares(residual, np.clip(data.qpos[adr], low, high), bounds=(low, high))
     assert np.linalg.norm(solution.fun) < 1e-3
+
+
+def test_robot_hand_ground_truth(sim):
+    sim.step(2)
+    hands = {h.side: h for h in sim.gt_robot_hands()}
+    right = hands["right"]
+    right.encode()
+    site = sim.model.site(robot.HAND_FRAME_SITES["right"]).id
+    np.testing.assert_allclose(right.pose[:3, 3], sim.data.site_xpos[site])
+    tips = [sim.data.site_xpos[sim.model.site(n).id] for n in robot.FINGERTIP_SITES["right"]]
+    np.testing.assert_allclose(right.fingertips, tips)
+    np.testing.assert_allclose(right.marker, sim.data.site_xpos[sim.model.site(robot.MARKER_SITES["right"]).id])
+    assert right.contacts == []  # nothing touches the hand at rest
+    assert hands["left"].marker[0] < 0 < right.marker[0]
