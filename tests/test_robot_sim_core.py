@@ -249,6 +249,7 @@ def test_state_summary(sim):
     assert state["in_scene"] == ["box_medium", "cylinder_medium"]
     assert state["demonstration"] is None
     assert set(state["joints"]) == set(sim.commands.names)
+    assert state["joint_groups"]["right_hand"] == list(robot.HAND_ACTUATORS["right"])
     assert len(state["objects"]) >= 12
 
 

@@ -623,7 +623,8 @@ class Simulator:
             return levels.as_dict()
 
     def state(self) -> dict:
-        """A summary: time, objects in the scene, demonstration, error levels and command counters."""
+        """A summary: time, objects in the scene, demonstration, error levels, command counters and
+        every commandable joint with its limits (``None`` = unbounded) and group."""
         with self.lock:
             playback = self.playback
             return {
@@ -643,6 +644,7 @@ class Simulator:
                     name: [float(lo) if np.isfinite(lo) else None, float(hi) if np.isfinite(hi) else None]
                     for name, lo, hi in zip(self.commands.names, self.commands.lower, self.commands.upper)
                 },
+                "joint_groups": {group: list(names) for group, names in robot.ACTUATOR_GROUPS.items()},
                 "rates_hz": {"physics": self.config.physics_hz, "control": self.config.control_hz,
                              "camera": self.config.camera_hz},
             }
