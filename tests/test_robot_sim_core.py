@@ -313,3 +313,15 @@ def test_robot_hand_ground_truth(sim):
     np.testing.assert_allclose(right.marker, sim.data.site_xpos[sim.model.site(robot.MARKER_SITES["right"]).id])
     assert right.contacts == []  # nothing touches the hand at rest
     assert hands["left"].marker[0] < 0 < right.marker[0]
+
+
+def test_a_diverging_simulation_is_restored_not_left_in_the_zero_pose(sim):
+    initial = sim.data.qpos.copy()
+    sim.step(5)
+    dof = sim.model.jnt_dofadr[sim.model.joint("object_cylinder_medium").id]
+    sim.data.qvel[dof] = np.nan  # what an exploding contact would leave behind
+    sim.step()
+    assert sim.instabilities == 1 and sim.state()["instabilities"] == 1
+    assert np.array_equal(sim.data.qpos, initial) and sim.tick == 0
+    sim.step(3)
+    assert np.isfinite(sim.data.qpos).all() and sim.tick == 3

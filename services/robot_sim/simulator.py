@@ -61,6 +61,10 @@ RENDER_STACKS = 8
 per frame than with MuJoCo's 28 × 16, and a fingertip sphere stays round to within 2 % of its radius."""
 
 
+_DIVERGENCE_WARNINGS = (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
+                        mujoco.mjtWarning.mjWARN_BADQACC)
+
+
 class SimInputError(ValueError):
     """A query or command the simulator refuses, with the reason (becomes SimReply.error)."""
 
@@ -182,6 +186,7 @@ class Simulator:
             aliases=self.layout.command_aliases,
         )
         self._renderer: mujoco.Renderer | None = None
+        self.instabilities = 0
         self._belief = mujoco.MjData(self.model)
         self._state_reset()
         for i, object_id in enumerate(self.config.objects):
@@ -241,11 +246,25 @@ class Simulator:
                 self._drive_demonstrator(now)
                 for _ in range(self.substeps):
                     mujoco.mj_step(self.model, self.data)
+                if self._diverged():
+                    continue
                 mujoco.mj_forward(self.model, self.data)
                 self.tick += 1
                 self._readings = None
                 if self.playback is not None and self.playback.finished(self.time_s):
                     self._end_demonstration()
+
+    def _diverged(self) -> bool:
+        """True (after restoring the initial state) if MuJoCo found a bad position, velocity or
+        acceleration during the last steps; MuJoCo itself then resets to the zero pose, which no
+        robot would do. Counted in ``state()["instabilities"]`` and logged."""
+        warnings = sum(self.data.warning[w].number for w in _DIVERGENCE_WARNINGS)
+        if warnings == 0:
+            return False
+        self.instabilities += 1
+        log.error("the simulation diverged at %.3f s (bad qpos/qvel/qacc); restoring the initial state", self.time_s)
+        self.reset()
+        return True
 
     def _drive_demonstrator(self, now: float) -> None:
         playback = self.playback
@@ -640,6 +659,7 @@ class Simulator:
                 },
                 "errors": self.errors.levels.as_dict(),
                 "commands": dict(self.commands.counts),
+                "instabilities": self.instabilities,
                 "joints": {
                     name: [float(lo) if np.isfinite(lo) else None, float(hi) if np.isfinite(hi) else None]
                     for name, lo, hi in zip(self.commands.names, self.commands.lower, self.commands.upper)
