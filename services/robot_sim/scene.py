@@ -2,13 +2,13 @@
 
 World frame = the robot base frame at platform zero (reference §0: x right, y forward, z up,
 origin on the floor under the platform centre). The table stands in front of the robot, its top
-at :data:`TABLE_TOP_Z`; the default object place (:data:`OBJECT_PLACE`) is about 0.62 m from the
-right shoulder (reach to the TCP 0.72 m). The demonstrator stands on the far side of the table,
-facing the robot.
+at :data:`TABLE_TOP_Z`; an object centre 6 cm above the default place (:data:`OBJECT_PLACE`) is
+about 0.63 m from the right shoulder (reach to the TCP 0.72 m; a test checks the right TCP gets
+there). The demonstrator stands on the far side of the table, facing the robot.
 
-Every catalog object is a free body, built once; an object not in the scene is *parked* in the air
-behind the robot, gravity compensated and out of every camera's view, so spawning, moving and removing never
-recompile the model.
+Every catalog object is a free body, built once; an object not in the scene is *parked* in the
+air behind the robot, gravity compensated and out of every camera's view, so spawning, moving and
+removing never recompile the model.
 """
 
 from __future__ import annotations
