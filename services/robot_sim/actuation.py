@@ -75,9 +75,6 @@ class CommandTable:
             self.counts.clear()
             self._logged.clear()
 
-    def index(self, name: str) -> int | None:
-        return self._index.get(name)
-
     def _once(self, kind: str, name: str, message: str, *args: object) -> None:
         if (kind, name) not in self._logged:
             self._logged.add((kind, name))

@@ -133,7 +133,12 @@ def check_pose(pose: np.ndarray, what: str = "pose") -> np.ndarray:
 
 
 class Simulator:
-    """ARMAR-IIIb, table, catalog objects and the demonstrator hand in MuJoCo (see module docstring)."""
+    """ARMAR-IIIb, table, catalog objects and the demonstrator hand in MuJoCo (see module docstring).
+
+    ``playback`` is the running demonstration (None when idle; its ``motion`` is the
+    HumanGraspMotion) and ``last_demonstration`` the one that ended last, e.g. for
+    :func:`export_c3d`.
+    """
 
     def __init__(self, config: SimConfig | None = None, robot_spec: mujoco.MjSpec | None = None):
         self.config = config or SimConfig()
