@@ -325,3 +325,16 @@ def test_a_diverging_simulation_is_restored_not_left_in_the_zero_pose(sim):
     assert np.array_equal(sim.data.qpos, initial) and sim.tick == 0
     sim.step(3)
     assert np.isfinite(sim.data.qpos).all() and sim.tick == 3
+
+
+def test_foveal_cameras_can_be_rendered_only_while_demonstrating():
+    sim = Simulator(SimConfig(foveal="demonstrating"))
+    try:
+        assert [f"{f.eye}_{f.kind}" for f in sim.camera_set()] == ["left_wide", "right_wide"]
+        assert [f"{p.eye}_{p.kind}" for p in sim.image_points()] == ["left_wide", "right_wide"]
+        sim.demonstrate(sim.catalog["cylinder_medium"].grasp_types[0], "cylinder_medium")
+        assert len(sim.camera_set()) == 4 and len(sim.image_points()) == 4
+    finally:
+        sim.close()
+    with pytest.raises(ValueError):
+        SimConfig(foveal="sometimes")

@@ -22,7 +22,7 @@ from services.robot_sim.injection import ErrorLevels
 from services.robot_sim.layout import CAMERA_NAMES
 from services.robot_sim.lockstep import LockstepBarrier
 from services.robot_sim.runner import SimLoop
-from services.robot_sim.simulator import SimConfig, Simulator, SimInputError
+from services.robot_sim.simulator import FOVEAL_MODES, SimConfig, Simulator, SimInputError
 
 STATUS_EVERY_TICKS = 100
 
@@ -48,6 +48,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--control-hz", type=float, default=100.0)
     parser.add_argument("--camera-hz", type=float, default=25.0)
     parser.add_argument("--cameras", default=",".join(CAMERA_NAMES), help="cameras to render, comma separated")
+    parser.add_argument("--foveal", choices=FOVEAL_MODES, default=_env("SIM_FOVEAL", "always"),
+                        help="render the foveal cameras always or only while the demonstrator acts [GC_SIM_FOVEAL]")
     parser.add_argument("--objects", default=_env("SIM_OBJECTS", "cylinder_medium"),
                         help="catalog objects on the table at start, comma separated [GC_SIM_OBJECTS]")
     parser.add_argument("--image-noise", type=float, default=2.0, help="camera noise σ, grey levels")
@@ -74,6 +76,7 @@ def sim_config(args: argparse.Namespace) -> SimConfig:
             joint_noise_std_rad=args.joint_noise, ft_noise_std=args.ft_noise, seed=args.seed,
         ),
         c3d_dir=args.c3d_dir,
+        foveal=args.foveal,
     )
 
 

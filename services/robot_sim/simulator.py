@@ -65,6 +65,9 @@ _DIVERGENCE_WARNINGS = (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWA
                         mujoco.mjtWarning.mjWARN_BADQACC)
 
 
+FOVEAL_MODES = ("always", "demonstrating")
+
+
 class SimInputError(ValueError):
     """A query or command the simulator refuses, with the reason (becomes SimReply.error)."""
 
@@ -82,8 +85,13 @@ class SimConfig:
     objects: tuple[str, ...] = ("cylinder_medium",)
     errors: ErrorLevels = field(default_factory=ErrorLevels)
     c3d_dir: Path | None = None
+    foveal: str = "always"
+    """``always``, or ``demonstrating``: render the foveal cameras only while the demonstrator
+    acts (they serve fingertip tracking), halving the rendering cost otherwise."""
 
     def __post_init__(self) -> None:
+        if self.foveal not in FOVEAL_MODES:
+            raise ValueError(f"foveal must be one of {list(FOVEAL_MODES)}, got {self.foveal!r}")
         substeps = self.physics_hz / self.control_hz
         per_set = self.control_hz / self.camera_hz
         if self.physics_hz < 500 or abs(substeps - round(substeps)) > 1e-9:
@@ -191,6 +199,7 @@ class Simulator:
             aliases=self.layout.command_aliases,
         )
         self._renderer: mujoco.Renderer | None = None
+        self._set_cameras: tuple[str, ...] = self.config.cameras
         self.instabilities = 0
         self._belief = mujoco.MjData(self.model)
         self._state_reset()
@@ -410,12 +419,20 @@ class Simulator:
             image = renderer.render()
             return self.errors.noisy_image(image) if noise else image
 
+    def active_cameras(self) -> tuple[str, ...]:
+        """The cameras of the next set: all configured ones, or, with ``foveal="demonstrating"``,
+        the foveal ones only while a demonstration runs."""
+        if self.config.foveal == "demonstrating" and self.playback is None:
+            return tuple(c for c in self.config.cameras if not c.endswith("_foveal"))
+        return self.config.cameras
+
     def camera_set(self) -> list[CameraFrame]:
-        """Render every configured camera; all frames share ``set_seq`` and the stamp."""
+        """Render the active cameras; all frames share ``set_seq`` and the stamp."""
         with self.lock:
             poses = self.believed_camera_poses()
             frames = []
-            for name in self.config.cameras:
+            self._set_cameras = self.active_cameras()
+            for name in self._set_cameras:
                 eye, kind = name.split("_")
                 frames.append(CameraFrame(
                     stamp_ns=self.stamp_ns, frame="base", eye=eye, kind=kind, set_seq=self.camera_set_seq,
@@ -453,13 +470,13 @@ class Simulator:
 
     def image_points(self) -> list[GtImagePoints]:
         """Ground-truth pixels of the demonstrator's fingertips and palm and the right wrist marker, per
-        camera, for the camera set just rendered (same ``set_seq``); from the TRUE camera poses."""
+        camera of the set just rendered (same ``set_seq``); from the TRUE camera poses."""
         with self.lock:
             fingertips, hand_pose = self._demonstrator_truth()
             marker = self.data.site_xpos[self.layout.hands["right"].marker_site]
             out = []
             tip_geoms = [{int(g), int(d)} for g, d in zip(self.hand.tip_geom_ids, self.hand.distal_geom_ids)]
-            for name in self.config.cameras:
+            for name in self._set_cameras:
                 eye, kind = name.split("_")
                 uv, depth = self.project(name, np.vstack([fingertips, hand_pose[:3, 3], marker]))
                 visible = self._visible(name, fingertips, uv[:5], depth[:5], tip_geoms, self.hand.tip_radii)
