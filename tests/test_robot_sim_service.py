@@ -187,3 +187,14 @@ def test_lockstep_waits_for_acks_and_times_out():
         assert state.detail["lockstep"]["participants"] == ["tester"]
     finally:
         running.close()
+
+
+def test_a_bad_configuration_exits_with_a_clear_message():
+    endpoint = _endpoint()
+    with bus.Router([endpoint]):
+        result = subprocess.run(
+            [sys.executable, "-m", "services.robot_sim", "--router", endpoint, "--physics-hz", "300"],
+            cwd=ROOT, env=dict(os.environ, MUJOCO_GL="egl"), capture_output=True, text=True, timeout=60,
+        )
+    assert result.returncode != 0
+    assert "bad configuration: physics_hz must be ≥ 500" in result.stderr

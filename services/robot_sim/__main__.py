@@ -175,7 +175,10 @@ class SimService:
 
 def run(service: base.Service) -> None:
     args = service.config.extra
-    sim = Simulator(sim_config(args))
+    try:
+        sim = Simulator(sim_config(args))
+    except ValueError as exc:
+        raise SystemExit(f"robot_sim: bad configuration: {exc}") from None
     barrier = None
     if args.mode == "lockstep":
         participants = _names(args.lockstep_participants)
