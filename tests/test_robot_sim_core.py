@@ -244,6 +244,13 @@ def test_reset_restores_the_initial_state_bit_for_bit(sim):
     assert np.array_equal(sim.data.qpos, first_run)  # and the run after it repeats exactly
 
 
+def test_a_bad_reset_seed_is_refused_and_changes_nothing(sim):
+    sim.step(3)
+    with pytest.raises(SimInputError, match="seed"):
+        sim.reset(seed=-5)
+    assert sim.tick == 3
+
+
 def test_state_summary(sim):
     state = sim.state()
     assert state["in_scene"] == ["box_medium", "cylinder_medium"]

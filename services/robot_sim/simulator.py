@@ -202,7 +202,7 @@ class Simulator:
         self._set_cameras: tuple[str, ...] = self.config.cameras
         self.instabilities = 0
         self._belief = mujoco.MjData(self.model)
-        self._state_reset()
+        self._state_reset(self._initial_errors)
         for i, object_id in enumerate(self.config.objects):
             self._place(object_id, self.default_object_pose(object_id, i))
         mujoco.mj_forward(self.model, self.data)
@@ -210,8 +210,7 @@ class Simulator:
         self._initial_in_scene = set(self.in_scene)
 
     # ------------------------------------------------------------------ state and time
-    def _state_reset(self, seed: int | None = None) -> None:
-        levels = self._initial_errors if seed is None else replace(self._initial_errors, seed=seed)
+    def _state_reset(self, levels: ErrorLevels) -> None:
         self.errors = ErrorModel(levels, self.layout.joint_names, self.config.cameras)
         self.tick = 0
         self.camera_set_seq = 0
@@ -241,9 +240,13 @@ class Simulator:
         With ``seed`` the error draws and noise streams are re-seeded with it; without, with the
         initial seed.
         """
+        try:
+            levels = self._initial_errors if seed is None else replace(self._initial_errors, seed=seed)
+        except ValueError as exc:
+            raise SimInputError(f"reset: {exc}") from None
         with self.lock:
             mujoco.mj_copyData(self.data, self.model, self._initial_data)
-            self._state_reset(seed)
+            self._state_reset(levels)
             self.in_scene = set(self._initial_in_scene)
             for object_id in self.object_ids:
                 self.model.body_gravcomp[self._object_body[object_id]] = 0.0 if object_id in self.in_scene else 1.0
