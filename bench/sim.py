@@ -6,7 +6,9 @@ service's full load: physics at 500 Hz, control and sensors at 100 Hz, all four 
 whenever one ends) and every message encoded as it would be published (msgpack; the zenoh put
 itself is left out). Goal: ``rtf`` ≥ 1.0 on 2 cores with software EGL rendering.
 ``render_ms_per_camera`` times one noise-free render (scene update, draw, read-back);
-``physics_us_per_step`` one ``mj_step`` of the whole scene. All figures are medians over repeats.
+``physics_us_per_step`` one ``mj_step`` of the whole scene. ``rtf_idle_wide_only`` is the loop
+with no demonstration and ``--foveal demonstrating`` (two wide cameras rendered), the load of an
+executor-only run. All figures are medians over repeats.
 The machines are shared, so CPU-time figures (``rtf_cpu``: simulated seconds per CPU second used
 by this process, renderer threads included; ``render_cpu_ms_per_camera``,
 ``physics_cpu_us_per_step``) and the load average are reported next to the wall-clock ones.
@@ -39,7 +41,7 @@ def _keep_demonstrating(sim: Simulator, counter: list[int]) -> None:
         counter[0] += 1
 
 
-def real_time_factor(sim: Simulator, sim_seconds: float, counter: list[int]) -> tuple[float, float]:
+def real_time_factor(sim: Simulator, sim_seconds: float, counter: list[int] | None) -> tuple[float, float]:
     """Simulated seconds per wall second and per CPU second of this process (all its threads,
     the renderer's included) of the fast loop over ``sim_seconds`` of simulation."""
     encoded = [0]
@@ -52,7 +54,8 @@ def real_time_factor(sim: Simulator, sim_seconds: float, counter: list[int]) -> 
     stop = threading.Event()
     start_wall, start_cpu, start_sim = time.perf_counter(), time.process_time(), sim.time_s
     for _ in range(ticks):
-        _keep_demonstrating(sim, counter)
+        if counter is not None:
+            _keep_demonstrating(sim, counter)
         loop.run(stop, max_ticks=1)
     simulated = sim.time_s - start_sim
     return simulated / (time.perf_counter() - start_wall), simulated / (time.process_time() - start_cpu)
@@ -93,12 +96,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     camera_set_ms = 1e3 * median_time(sim.camera_set, repeats=repeats, inner=3)
     sim.close()
 
+    idle = Simulator(SimConfig(foveal="demonstrating", errors=ErrorLevels(seed=args.seed)))
+    idle.camera_set()  # create the renderer outside the timings
+    idle_runs = [real_time_factor(idle, sim_seconds, None) for _ in range(repeats)]
+    idle.close()
+
     figures = {
         "rtf": round(statistics.median(rtf), 3),
         "rtf_runs": [round(r, 3) for r in rtf],
         "rtf_goal": 1.0,
         "rtf_cpu": round(statistics.median(rtf_cpu), 3),
         "load_average_1min": round(os.getloadavg()[0], 2),
+        "rtf_idle_wide_only": round(statistics.median(r[0] for r in idle_runs), 3),
+        "rtf_cpu_idle_wide_only": round(statistics.median(r[1] for r in idle_runs), 3),
         "render_ms_per_camera": round(statistics.median(render_ms.values()), 2),
         "render_ms_by_camera": {k: round(v, 2) for k, v in render_ms.items()},
         "render_cpu_ms_per_camera": round(render_cpu_ms, 2),
