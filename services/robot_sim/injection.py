@@ -24,7 +24,8 @@ class ErrorLevels:
     """Error levels; every value is a standard deviation except the camera extrinsic error.
 
     Encoder offsets and joint noise apply to every robot joint in its unit (rad for hinges, m for
-    the platform's two slides).
+    the platform's two slides); ``ft_noise_std`` to the wrist forces (N), torques (N·m) and the
+    touch sensors (N, clipped at zero).
 
     ``camera_translation_m`` and ``camera_rotation_rad`` are magnitudes: each camera's believed
     pose is off by a translation of exactly that length and a rotation of exactly that angle, in
