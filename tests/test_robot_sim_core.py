@@ -138,6 +138,19 @@ def test_image_noise_has_the_configured_sigma(sim):
     assert np.array_equal(sim.render("left_wide"), sim.render("left_wide", noise=False))
 
 
+def test_view_culling_leaves_the_image_unchanged(sim):
+    sim.demonstrate(sim.catalog["cylinder_medium"].grasp_types[0], "cylinder_medium")
+    sim.step(120)
+    for camera in robot.CAMERAS:
+        culled = sim.render(camera, noise=False)
+        alpha = sim.model.geom_rgba[:, 3].copy()
+        renderer = sim.renderer()
+        renderer.update_scene(sim.data, camera=camera)  # every geom
+        assert np.array_equal(renderer.render(), culled), camera
+        assert np.array_equal(sim.model.geom_rgba[:, 3], alpha)
+        assert 0 < sim._in_view(camera).sum() < sim.model.ngeom
+
+
 def test_objects_are_rendered_where_projected(sim):
     sim.inject_errors(ErrorLevels(image_noise_std=0.0))
     obj = sim.catalog["cylinder_medium"]
