@@ -61,8 +61,8 @@ RENDER_STACKS = 8
 per frame than with MuJoCo's 28 × 16, and a fingertip sphere stays round to within 2 % of its radius."""
 
 
-_DIVERGENCE_WARNINGS = (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
-                        mujoco.mjtWarning.mjWARN_BADQACC)
+_DIVERGENCE_WARNINGS = [int(mujoco.mjtWarning.mjWARN_BADQPOS), int(mujoco.mjtWarning.mjWARN_BADQVEL),
+                        int(mujoco.mjtWarning.mjWARN_BADQACC)]
 
 
 FOVEAL_MODES = ("always", "demonstrating")
@@ -275,8 +275,7 @@ class Simulator:
         """True (after restoring the initial state) if MuJoCo found a bad position, velocity or
         acceleration during the last steps; MuJoCo itself then resets to the zero pose, which no
         robot would do. Counted in ``state()["instabilities"]`` and logged."""
-        warnings = sum(self.data.warning[w].number for w in _DIVERGENCE_WARNINGS)
-        if warnings == 0:
+        if not self.data.warning.number[_DIVERGENCE_WARNINGS].any():
             return False
         self.instabilities += 1
         log.error("the simulation diverged at %.3f s (bad qpos/qvel/qacc); restoring the initial state", self.time_s)
