@@ -15,7 +15,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import services.robot_sim  # noqa: F401  (selects EGL before mujoco is imported)
-from proto import JointCommand, Message, SimDemonstrate, SimInjectErrors, SimReply, SimReset, SimSpawn, StepAck, bus, keys
+from proto import DecodeError, JointCommand, Message, SimDemonstrate, SimInjectErrors, SimReply, SimReset, SimSpawn, StepAck, bus, keys
 from proto.messages import CLOCK_MODES
 from services import base
 from services.robot_sim.injection import ErrorLevels
@@ -114,7 +114,11 @@ class SimService:
         if publisher is None:
             publisher = self.service.publisher(channel_key(channel, self.service.robot))
             self._publishers[channel] = publisher
-        publisher.put(message)
+        try:
+            publisher.put(message)
+        except DecodeError as exc:  # a reading the wire contract refuses is dropped, not fatal
+            self.service.counters.add("errors")
+            self.service.drops.drop(publisher.key, f"not published: {exc}")
 
     def _reply(self, action: Callable[[], dict]) -> SimReply:
         try:
