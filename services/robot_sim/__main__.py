@@ -15,7 +15,19 @@ from collections.abc import Callable
 from pathlib import Path
 
 import services.robot_sim  # noqa: F401  (selects EGL before mujoco is imported)
-from proto import DecodeError, JointCommand, Message, SimDemonstrate, SimInjectErrors, SimReply, SimReset, SimSpawn, StepAck, bus, keys
+from proto import (
+    DecodeError,
+    JointCommand,
+    Message,
+    SimDemonstrate,
+    SimInjectErrors,
+    SimReply,
+    SimReset,
+    SimSpawn,
+    StepAck,
+    bus,
+    keys,
+)
 from proto.messages import CLOCK_MODES
 from services import base
 from services.robot_sim.injection import ErrorLevels
