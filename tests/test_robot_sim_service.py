@@ -133,7 +133,8 @@ def test_queries_answer_and_refuse_clearly(sim_process):
     assert not bad.ok and "unknown object" in bad.error
     refused = sim_process.query("demonstrate", SimDemonstrate(grasp_type="not_a_grasp", object_id="sphere_medium"))
     assert not refused.ok and "not annotated" in refused.error
-    injected = sim_process.query("inject_errors", SimInjectErrors(encoder_offset_std_rad=0.01, image_noise_std=2.0, seed=4))
+    levels = SimInjectErrors(encoder_offset_std_rad=0.01, image_noise_std=2.0, seed=4)
+    injected = sim_process.query("inject_errors", levels)
     assert injected.ok and injected.detail["encoder_offset_std_rad"] == 0.01
     too_big = sim_process.query("inject_errors", SimInjectErrors(camera_rotation_rad=3.0))
     assert not too_big.ok and "camera extrinsic" in too_big.error

@@ -63,11 +63,12 @@ class RobotLayout:
         self.actuator_ids = np.arange(model.nu)
         self.command_names = [model.actuator(a).name for a in range(model.nu)]
         self.actuator_joint = model.actuator_trnid[:, 0].copy()
-        self.command_aliases = {
-            model.joint(int(j)).name: a
+        joint_actuators = [
+            (a, model.joint(int(j)).name)
             for a, j in enumerate(self.actuator_joint)
-            if int(model.actuator_trntype[a]) == int(mujoco.mjtTrn.mjTRN_JOINT) and model.joint(int(j)).name not in self.command_names
-        }
+            if int(model.actuator_trntype[a]) == int(mujoco.mjtTrn.mjTRN_JOINT)
+        ]
+        self.command_aliases = {name: a for a, name in joint_actuators if name not in self.command_names}
         lower = np.full(model.nu, -np.inf)
         upper = np.full(model.nu, np.inf)
         for a in range(model.nu):

@@ -69,8 +69,8 @@ def add_environment(spec: mujoco.MjSpec) -> None:
     spec.visual.headlight.ambient = [0.15, 0.15, 0.15]
     spec.visual.headlight.diffuse = [0.25, 0.25, 0.25]
     spec.visual.headlight.specular = [0.0, 0.0, 0.0]
-    world.add_light(name="ceiling", pos=[0.2, 0.6, 3.0], dir=[0.1, 0.3, -1], type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL,
-                    castshadow=False, diffuse=[0.55, 0.55, 0.55], ambient=[0.2, 0.2, 0.2], specular=[0.05, 0.05, 0.05])
+    world.add_light(name="ceiling", pos=[0.2, 0.6, 3.0], dir=[0.1, 0.3, -1],
+                    type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL, castshadow=False, diffuse=[0.55, 0.55, 0.55], ambient=[0.2, 0.2, 0.2], specular=[0.05, 0.05, 0.05])
     table = world.add_body(name="table", pos=[*TABLE_CENTER_XY, 0.0])
     table.add_geom(
         name="table_top", type=mujoco.mjtGeom.mjGEOM_BOX, rgba=TABLE_RGBA,
