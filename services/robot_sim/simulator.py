@@ -66,6 +66,9 @@ _DIVERGENCE_WARNINGS = [int(mujoco.mjtWarning.mjWARN_BADQPOS), int(mujoco.mjtWar
 
 
 FOVEAL_MODES = ("always", "demonstrating")
+VISIBILITY_RAYS = 5
+_VISIBILITY_OFFSETS = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, -1.0, 0.0]])
+"""Camera-frame offsets (in units of 0.6 fingertip radius) of the visibility rays' targets."""
 
 
 class SimInputError(ValueError):
@@ -478,19 +481,28 @@ class Simulator:
 
     def _visible(self, camera: str, points: np.ndarray, uv: np.ndarray, depth: np.ndarray,
                  own_geoms: list[set[int]], radius: np.ndarray) -> np.ndarray:
-        """In the image, in front of the camera and not occluded (a ray from the camera centre to the
-        point first hits one of the point's own geoms, or nothing before the point's surface)."""
+        """In the image, in front of the camera and not occluded.
+
+        A fingertip sphere counts as seen when most of :data:`VISIBILITY_RAYS` rays from the camera
+        centre, to its centre and to points at 0.6 radius around it across the view, reach the
+        fingertip itself (its sphere or distal phalanx) or nothing closer than its surface.
+        """
         w, h = self.config.width, self.config.height
         inside = (depth > 0) & np.isfinite(uv).all(axis=1)
         inside &= (uv[:, 0] >= -0.5) & (uv[:, 0] < w - 0.5) & (uv[:, 1] >= -0.5) & (uv[:, 1] < h - 0.5)
-        origin = self.true_camera_pose(camera)[:3, 3]
-        geom = np.zeros(1, np.int32)
+        pose = self.true_camera_pose(camera)
+        origin = pose[:3, 3]
         visible = np.zeros(len(points), bool)
         for i in np.flatnonzero(inside):
-            direction = points[i] - origin
-            distance = float(np.linalg.norm(direction))
-            hit = mujoco.mj_ray(self.model, self.data, origin, direction / distance, None, True, -1, geom)
-            visible[i] = hit < 0 or int(geom[0]) in own_geoms[i] or hit >= distance - radius[i] - 1e-4
+            targets = points[i] + 0.6 * radius[i] * (_VISIBILITY_OFFSETS @ pose[:3, :3].T)
+            directions = targets - origin
+            distances = np.linalg.norm(directions, axis=1)
+            geoms = np.zeros(len(targets), np.int32)
+            hits = np.zeros(len(targets))
+            mujoco.mj_multiRay(self.model, self.data, origin, (directions / distances[:, None]).ravel(), None,
+                               True, -1, geoms, hits, None, len(targets), float(distances.max() + 1.0))
+            seen = (hits < 0) | np.isin(geoms, list(own_geoms[i])) | (hits >= distances - radius[i] - 1e-4)
+            visible[i] = seen.sum() * 2 > len(targets)
         return visible
 
     def image_points(self) -> list[GtImagePoints]:
