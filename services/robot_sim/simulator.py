@@ -66,7 +66,6 @@ _DIVERGENCE_WARNINGS = [int(mujoco.mjtWarning.mjWARN_BADQPOS), int(mujoco.mjtWar
 
 
 FOVEAL_MODES = ("always", "demonstrating")
-VISIBILITY_RAYS = 5
 _VISIBILITY_OFFSETS = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, -1.0, 0.0]])
 """Camera-frame offsets (in units of 0.6 fingertip radius) of the visibility rays' targets."""
 
@@ -483,8 +482,8 @@ class Simulator:
                  own_geoms: list[set[int]], radius: np.ndarray) -> np.ndarray:
         """In the image, in front of the camera and not occluded.
 
-        A fingertip sphere counts as seen when most of :data:`VISIBILITY_RAYS` rays from the camera
-        centre, to its centre and to points at 0.6 radius around it across the view, reach the
+        A fingertip sphere counts as seen when most of five rays from the camera centre, to its
+        centre and to four points at 0.6 radius around it across the view, reach the
         fingertip itself (its sphere or distal phalanx) or nothing closer than its surface.
         """
         w, h = self.config.width, self.config.height
