@@ -50,6 +50,14 @@ from services.robot_sim.layout import CAMERA_NAMES, RobotLayout
 
 log = logging.getLogger("services.robot_sim")
 
+
+def _mujoco_warning(message: str) -> None:
+    log.warning("MuJoCo: %s", message)
+
+
+mujoco.set_mju_user_warning(_mujoco_warning)
+"""MuJoCo's warnings go to this log instead of a MUJOCO_LOG.TXT in the working directory."""
+
 WORKSPACE_LOW = np.array([-3.0, -3.0, 0.0])
 WORKSPACE_HIGH = np.array([3.0, 3.0, 2.5])
 """Spawn poses must lie in this box (world frame, metres)."""
