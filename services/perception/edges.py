@@ -1,0 +1,139 @@
+"""Multi-scale edges with local scale control (thesis §5.3.5, Eq 5.7–5.9; Elder & Zucker 1996).
+
+The gradient is measured with steerable Gaussian-derivative basis filters (Eq 5.7) at the
+scales σ_k = 0.5, 1, 2, 4 px. At each pixel the *minimum reliable scale* is used: the
+smallest σ_k whose response magnitude (Eq 5.8) exceeds the noise threshold c_k of Eq 5.9,
+
+    c_k = s_l √(−2 ln(1 − (1 − α)^(1/R))) / (2 √(2π) σ_k²),
+
+where R is the number of pixels, α the significance level and s_l the *local* noise
+level. As in the thesis, s_l is estimated per pixel within a 2σ_max × 2σ_max window: the
+local standard deviation of the image's fine-scale residual (image minus its σ = 1
+blur), which measures sensor noise in flat regions and grows near strong structure, so
+that weak edges survive in quiet areas and noise next to strong edges is suppressed.
+Rendered images carry no sensor noise, so ``noise_floor`` keeps s_l from collapsing to
+zero. Edges are the reliable gradients that are maxima along the gradient direction at
+their own minimum reliable scale (non-maximum suppression per scale).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+SCALES = (0.5, 1.0, 2.0, 4.0)
+"""σ_k in pixels, finest first (thesis §8.2: 4, 2, 1, 0.5)."""
+
+
+@dataclass(frozen=True)
+class EdgeMap:
+    """Per-pixel edge result: ``edges`` (bool), gradient ``theta`` (rad, towards brighter),
+    scale-normalised magnitude ``strength`` (≈ step height in grey levels) and ``scale`` (σ used, 0 = none)."""
+
+    edges: np.ndarray
+    theta: np.ndarray
+    strength: np.ndarray
+    scale: np.ndarray
+
+    def points(self) -> tuple[np.ndarray, np.ndarray]:
+        """Edge pixel coordinates (N, 2) as (x, y) and their gradient directions (N,)."""
+        ys, xs = np.nonzero(self.edges)
+        return np.column_stack([xs, ys]).astype(np.float32), self.theta[ys, xs]
+
+
+def basis_kernels(sigma: float) -> tuple[np.ndarray, np.ndarray]:
+    """1-D factors of Eq 5.7: G^x_k(x, y) = d(x) g(y) with d(x) = −x/(√(2π)σ³) e^{−x²/2σ²}, g the 1-D Gaussian.
+
+    ``d`` is returned reversed, because OpenCV filters by correlation and we want the convolution.
+    """
+    half = max(2, int(math.ceil(3.5 * sigma)))
+    x = np.arange(-half, half + 1, dtype=np.float64)
+    g = np.exp(-(x**2) / (2 * sigma**2)) / (math.sqrt(2 * math.pi) * sigma)
+    d = -x / sigma**2 * g
+    return d[::-1].astype(np.float32).copy(), g.astype(np.float32)
+
+
+def gradient(gray: np.ndarray, sigma: float) -> tuple[np.ndarray, np.ndarray]:
+    """Responses r^x_k, r^y_k of the basis filters (Eq 5.7) at scale ``sigma`` (float32 images)."""
+    d, g = basis_kernels(sigma)
+    rx = cv2.sepFilter2D(gray, cv2.CV_32F, d, g, borderType=cv2.BORDER_REPLICATE)
+    ry = cv2.sepFilter2D(gray, cv2.CV_32F, g, d, borderType=cv2.BORDER_REPLICATE)
+    return rx, ry
+
+
+def noise_threshold_factor(sigma: float, n_pixels: int, alpha: float) -> float:
+    """c_k / s_l of Eq 5.9 for an image of ``n_pixels`` pixels."""
+    alpha_p = 1.0 - (1.0 - alpha) ** (1.0 / max(n_pixels, 1))
+    return math.sqrt(-2.0 * math.log(alpha_p)) / (2.0 * math.sqrt(2.0 * math.pi) * sigma**2)
+
+
+def local_noise(gray: np.ndarray, window: int, noise_floor: float) -> np.ndarray:
+    """s_l: standard deviation of the fine-scale residual within a ``window`` × ``window`` neighbourhood."""
+    residual = gray - cv2.GaussianBlur(gray, (0, 0), 1.0, borderType=cv2.BORDER_REPLICATE)
+    var = cv2.blur(residual * residual, (window, window), borderType=cv2.BORDER_REPLICATE)
+    return np.maximum(np.sqrt(np.maximum(var, 0.0)), noise_floor)
+
+
+def non_maximum_suppression(magnitude: np.ndarray, theta: np.ndarray, candidates: np.ndarray) -> np.ndarray:
+    """True at the ``candidates`` where ``magnitude`` is a maximum along the gradient direction.
+
+    Directions are quantised to 0°, 45°, 90° and 135°; only candidate pixels are examined.
+    """
+    h, w = magnitude.shape
+    ys, xs = np.nonzero(candidates)
+    keep = np.zeros((h, w), bool)
+    if len(xs) == 0:
+        return keep
+    angle = np.mod(theta[ys, xs], np.pi)
+    sector = (np.floor((angle + np.pi / 8) / (np.pi / 4)).astype(np.int8)) % 4
+    dy = np.array([0, 1, 1, 1], np.int64)[sector]
+    dx = np.array([1, 1, 0, -1], np.int64)[sector]
+    m = magnitude[ys, xs]
+    ahead = magnitude[np.clip(ys + dy, 0, h - 1), np.clip(xs + dx, 0, w - 1)]
+    behind = magnitude[np.clip(ys - dy, 0, h - 1), np.clip(xs - dx, 0, w - 1)]
+    is_max = (m >= ahead) & (m > behind)
+    keep[ys[is_max], xs[is_max]] = True
+    return keep
+
+
+def multiscale_edges(
+    gray: np.ndarray,
+    scales: tuple[float, ...] = SCALES,
+    alpha: float = 0.5,
+    noise_floor: float = 1.0,
+    min_step: float = 6.0,
+    n_pixels: int | None = None,
+) -> EdgeMap:
+    """Edges of a grey image (0..255) by local scale control (Eq 5.7–5.9) and non-maximum suppression.
+
+    ``n_pixels`` is R of Eq 5.9 (default: the image size, which for a region of interest
+    should be the full frame's), ``min_step`` a floor on the edge contrast in grey levels.
+    """
+    gray = np.asarray(gray, np.float32)
+    n_pixels = n_pixels or gray.size
+    window = max(3, int(round(2 * max(scales))))
+    s_l = local_noise(gray, window, noise_floor)
+    h, w = gray.shape
+    theta = np.zeros((h, w), np.float32)
+    strength = np.zeros((h, w), np.float32)
+    scale = np.zeros((h, w), np.float32)
+    undecided = np.ones((h, w), bool)
+    edges = np.zeros((h, w), bool)
+    for sigma in scales:
+        rx, ry = gradient(gray, sigma)
+        magnitude = cv2.magnitude(rx, ry)
+        reliable = undecided & (magnitude > noise_threshold_factor(sigma, n_pixels, alpha) * s_l)
+        ys, xs = np.nonzero(reliable)
+        direction = np.arctan2(ry[ys, xs], rx[ys, xs])
+        theta[ys, xs] = direction
+        # a step of height h gives a magnitude of h / (√(2π) σ) at any scale
+        strength[ys, xs] = magnitude[ys, xs] * (math.sqrt(2 * math.pi) * sigma)
+        scale[ys, xs] = sigma
+        # localise at the pixel's own (minimum reliable) scale
+        edges |= non_maximum_suppression(magnitude, theta, reliable)
+        undecided &= ~reliable
+    edges &= strength >= min_step
+    return EdgeMap(edges=edges, theta=theta, strength=strength, scale=scale)
