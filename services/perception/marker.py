@@ -1,0 +1,85 @@
+"""The robot's red wrist marker balls (DESIGN §5 robot_sim; the executor servos on them).
+
+Red blobs are found in every view that sees them; blobs of the two eyes of one camera kind
+are paired by the epipolar constraint and triangulated. A ball's silhouette centroid is
+the projection of its centre (to first order), so the triangulated point is the ball
+centre. When a ball is paired in both the wide and the foveal views, all four rays are
+used. Which wrist a ball belongs to is decided in the base frame: the right wrist at
+x > 0 (the robot's right), the left at x < 0.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from services.perception import stereo
+from services.perception.skin import clean_mask
+
+MARKER_HUE_TOL = 5
+"""OpenCV hue units around 0 (red)."""
+
+
+def red_blobs(rgb: np.ndarray, sat_min: int = 170, val_min: int = 60, min_area: float = 12.0, max_blobs: int = 4) -> list[tuple[np.ndarray, float]]:
+    """Centroids (x, y) and areas of saturated red blobs, largest first."""
+    hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV)
+    h = hsv[..., 0]
+    red = ((h <= MARKER_HUE_TOL) | (h >= 180 - MARKER_HUE_TOL)) & (hsv[..., 1] >= sat_min) & (hsv[..., 2] >= val_min)
+    mask = clean_mask(red.astype(np.uint8) * 255, 3, 3)
+    n, _, stats, centroids = cv2.connectedComponentsWithStats(mask, connectivity=8)
+    found = [(np.asarray(centroids[i], float), float(stats[i, cv2.CC_STAT_AREA])) for i in range(1, n)
+             if stats[i, cv2.CC_STAT_AREA] >= min_area]
+    return sorted(found, key=lambda b: -b[1])[:max_blobs]
+
+
+@dataclass(frozen=True)
+class MarkerEstimate:
+    """One marker ball: side, centre (m, base), pixels per view name, confidence 0..1."""
+
+    side: str
+    position: np.ndarray
+    uv: dict[str, np.ndarray]
+    confidence: float
+
+
+View = tuple[np.ndarray, np.ndarray, np.ndarray]
+"""(rgb, K, T_base_cam)"""
+
+
+def locate_markers(views: dict[str, View], max_epipolar_px: float = 3.0) -> list[MarkerEstimate]:
+    """Markers from views named ``{eye}_{kind}``; pairs are formed per camera kind."""
+    detections = {name: red_blobs(rgb) for name, (rgb, _, _) in views.items()}
+    candidates: list[tuple[np.ndarray, dict[str, np.ndarray], float]] = []
+    for kind in ("wide", "foveal"):
+        left, right = f"left_{kind}", f"right_{kind}"
+        if left not in views or right not in views:
+            continue
+        (_, K_l, T_l), (_, K_r, T_r) = views[left], views[right]
+        uv_l = np.array([c for c, _ in detections[left]]).reshape(-1, 2)
+        uv_r = np.array([c for c, _ in detections[right]]).reshape(-1, 2)
+        F = stereo.fundamental_matrix(K_l, T_l, K_r, T_r)
+        P_l, P_r = stereo.projection_matrix(K_l, T_l), stereo.projection_matrix(K_r, T_r)
+        for i, j in stereo.match_epipolar(uv_l, uv_r, F, max_epipolar_px):
+            point = stereo.triangulate(uv_l[i], uv_r[j], P_l, P_r)[0]
+            depth_ok = all(((point - T[:3, 3]) @ T[:3, :3])[2] > 0.05 for T in (T_l, T_r))
+            if depth_ok:
+                epi = float(stereo.epipolar_distance(uv_l[i], uv_r[j], F))
+                candidates.append((point, {left: uv_l[i], right: uv_r[j]}, float(np.exp(-epi / max_epipolar_px))))
+    out: list[MarkerEstimate] = []
+    for side, sign in (("right", 1.0), ("left", -1.0)):
+        mine = [c for c in candidates if np.sign(c[0][0]) == sign]
+        if not mine:
+            continue
+        # merge the wide and foveal observations of the same ball
+        anchor = max(mine, key=lambda c: c[2])[0]
+        same = [c for c in mine if np.linalg.norm(c[0] - anchor) < 0.05]
+        uv = {k: v for c in same for k, v in c[1].items()}
+        if len(uv) > 2:
+            projections = [stereo.projection_matrix(views[k][1], views[k][2]) for k in uv]
+            position = stereo.triangulate_views(list(uv.values()), projections)
+        else:
+            position = anchor
+        out.append(MarkerEstimate(side, position, uv, max(c[2] for c in same)))
+    return out

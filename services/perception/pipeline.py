@@ -1,0 +1,223 @@
+"""The whole perception step on one camera set, without zenoh (the service is a thin layer on it).
+
+:class:`Perception` takes the frames of one camera set (any subset of the four cameras)
+and returns the tracks of DESIGN §4 in the robot base frame: the demonstrator's hand from
+the wide views (:mod:`.hand`), the five fingertips from the foveal views
+(:mod:`.fingertips`, one tracker per view, then per-finger epipolar matching and
+triangulation), the catalog objects (:mod:`.objects`) and the wrist markers
+(:mod:`.marker`), plus the gaze target. A missing or unusable view only makes the tracks
+that need it lost; nothing here raises on image content.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+
+from proto import CameraFrame, FingertipTrack, HandTrack, MarkerTrack, ObjectTrack
+from services.perception import stereo
+from services.perception.ar2 import FingertipMotionModel
+from services.perception.fingertips import FingertipTracker, TrackerConfig, ViewEstimate
+from services.perception.hand import HandParticleFilter, observe_hand
+from services.perception.marker import locate_markers
+from services.perception.objects import ObjectPrior, locate_objects
+
+log = logging.getLogger("services.perception")
+
+EYES = ("left", "right")
+LABEL_MISMATCH_PX = 25.0
+"""Extra cost (px) of pairing fingertips with different labels in the two views."""
+
+
+@dataclass
+class PerceptionConfig:
+    handedness: str = "right"
+    epipolar_tol_px: float = 6.0
+    objects_every: int = 5
+    """Objects are static between grasps: segment them every n-th camera set."""
+    tracker: TrackerConfig = field(default_factory=TrackerConfig)
+
+
+@dataclass
+class PerceptionResult:
+    """The messages of one camera set (stamps set) and the gaze target (base frame) or None."""
+
+    hand: HandTrack
+    fingertips: FingertipTrack
+    objects: ObjectTrack | None
+    markers: list[MarkerTrack]
+    gaze_target: np.ndarray | None
+    views: dict[str, ViewEstimate]
+
+
+def usable(frame: CameraFrame | None) -> bool:
+    """A frame with an RGB image of at least 16×16 that is neither all black nor all saturated."""
+    if frame is None:
+        return False
+    image = frame.image
+    if image.ndim != 3 or image.shape[2] != 3 or image.shape[0] < 16 or image.shape[1] < 16:
+        return False
+    sample = image[::8, ::8]
+    return bool(sample.max() > 8 and sample.min() < 247)
+
+
+class Perception:
+    """All trackers of one robot; :meth:`process` runs one camera set."""
+
+    def __init__(self, priors: list[ObjectPrior], config: PerceptionConfig | None = None,
+                 motion: FingertipMotionModel | None = None, seed: int = 0):
+        self.config = config or PerceptionConfig()
+        self.priors = priors
+        motion = motion or FingertipMotionModel.load()
+        tracker_config = self.config.tracker
+        if tracker_config.handedness != self.config.handedness:
+            tracker_config = TrackerConfig(**{**tracker_config.__dict__, "handedness": self.config.handedness})
+        self.trackers = {eye: FingertipTracker(tracker_config, motion, seed=seed + i) for i, eye in enumerate(EYES)}
+        self.hand_filters = {eye: HandParticleFilter(seed=seed + 10 + i) for i, eye in enumerate(EYES)}
+        self.hand_missing = {eye: 0 for eye in EYES}
+        self.sets = 0
+        self.last_fingertips = np.zeros((5, 3))
+        self.last_hand = np.zeros(3)
+        self.last_objects: ObjectTrack | None = None
+
+    def reset(self) -> None:
+        for tracker in self.trackers.values():
+            tracker.reset()
+        for f in self.hand_filters.values():
+            f.initialised = False
+
+    def process(self, frames: dict[str, CameraFrame]) -> PerceptionResult:
+        """One camera set: ``frames`` maps ``{eye}_{kind}`` to its CameraFrame (missing views allowed)."""
+        good = {name: f for name, f in frames.items() if usable(f)}
+        stamp = max((f.stamp_ns for f in frames.values()), default=0)
+        hand = self._hand(good)
+        fingertips, views = self._fingertips(good)
+        objects = None
+        if self.sets % max(self.config.objects_every, 1) == 0:
+            objects = self._objects(good)
+        markers = self._markers(good)
+        for message in (hand, fingertips, objects, *markers):
+            if message is not None:
+                message.stamp_ns = stamp
+                message.frame = "base"
+        target = None
+        if not hand.lost:
+            target = hand.position.copy()
+            if (~fingertips.lost).sum() >= 3:
+                target = 0.5 * (target + fingertips.position[~fingertips.lost].mean(axis=0))
+        self.sets += 1
+        return PerceptionResult(hand, fingertips, objects, markers, target, views)
+
+    # -- hand (wide views) ---------------------------------------------------------------
+
+    def _hand(self, frames: dict[str, CameraFrame]) -> HandTrack:
+        uv = np.zeros((2, 2))
+        ellipses = np.zeros((2, 5))
+        seen = []
+        for i, eye in enumerate(EYES):
+            frame = frames.get(f"{eye}_wide")
+            obs = observe_hand(frame.image) if frame is not None else None
+            pf = self.hand_filters[eye]
+            if obs is None:
+                self.hand_missing[eye] += 1
+                if self.hand_missing[eye] > 10:
+                    pf.initialised = False
+                if not pf.initialised:
+                    continue
+            else:
+                self.hand_missing[eye] = 0
+            state = pf.step(obs)
+            uv[i] = state[:2]
+            if obs is not None:
+                ellipses[i] = [state[0], state[1], obs.ellipse[2], obs.ellipse[2] * state[3], state[2]]
+                seen.append((eye, frame))
+        if len(seen) < 2:
+            return HandTrack(position=self.last_hand.copy(), uv=uv, ellipse=ellipses, confidence=0.0, lost=True)
+        (_, fl), (_, fr) = seen
+        P_l = stereo.projection_matrix(fl.K, fl.T_base_cam)
+        P_r = stereo.projection_matrix(fr.K, fr.T_base_cam)
+        position = stereo.triangulate(uv[0], uv[1], P_l, P_r)[0]
+        F = stereo.fundamental_matrix(fl.K, fl.T_base_cam, fr.K, fr.T_base_cam)
+        epi = float(stereo.epipolar_distance(uv[0], uv[1], F))
+        confidence = float(np.exp(-epi / (2 * self.config.epipolar_tol_px)))
+        lost = epi > 4 * self.config.epipolar_tol_px
+        if not lost:
+            self.last_hand = position
+        return HandTrack(position=position, uv=uv, ellipse=ellipses, confidence=confidence, lost=bool(lost))
+
+    # -- fingertips (foveal views) ---------------------------------------------------------
+
+    def _fingertips(self, frames: dict[str, CameraFrame]) -> tuple[FingertipTrack, dict[str, ViewEstimate]]:
+        views: dict[str, ViewEstimate] = {}
+        for eye in EYES:
+            frame = frames.get(f"{eye}_foveal")
+            if frame is None:
+                views[eye] = ViewEstimate.nothing()
+                continue
+            views[eye] = self.trackers[eye].process(frame.image)
+        uv = np.stack([views[e].uv for e in EYES])
+        radius = np.stack([views[e].radius for e in EYES])
+        lost = np.ones(5, bool)
+        confidence = np.zeros(5)
+        position = self.last_fingertips.copy()
+        fl, fr = frames.get("left_foveal"), frames.get("right_foveal")
+        if fl is not None and fr is not None:
+            left, right = views["left"], views["right"]
+            F = stereo.fundamental_matrix(fl.K, fl.T_base_cam, fr.K, fr.T_base_cam)
+            P_l = stereo.projection_matrix(fl.K, fl.T_base_cam)
+            P_r = stereo.projection_matrix(fr.K, fr.T_base_cam)
+            cost = stereo.epipolar_distance(left.uv[:, None, :], right.uv[None, :, :], F)
+            cost = cost + LABEL_MISMATCH_PX * (1 - np.eye(5))
+            cost[left.lost] = 1e6
+            cost[:, right.lost] = 1e6
+            rows, cols = linear_sum_assignment(cost)
+            for j, k in zip(rows, cols):
+                epi = cost[j, k] - (LABEL_MISMATCH_PX if j != k else 0.0)
+                if cost[j, k] >= 1e6 or epi > self.config.epipolar_tol_px:
+                    continue
+                point = stereo.triangulate(left.uv[j], right.uv[k], P_l, P_r)[0]
+                in_front = all(((point - f.T_base_cam[:3, 3]) @ f.T_base_cam[:3, :3])[2] > 0.05 for f in (fl, fr))
+                if not in_front:
+                    continue
+                position[j] = point
+                lost[j] = False
+                agree = 1.0 if j == k else 0.5
+                confidence[j] = agree * min(left.confidence[j], right.confidence[k]) * np.exp(-epi / self.config.epipolar_tol_px)
+        self.last_fingertips = position.copy()
+        track = FingertipTrack(
+            position=position, uv=uv, radius_px=radius, confidence=confidence, lost=lost,
+            reinitialised=bool(views["left"].reinitialised or views["right"].reinitialised),
+        )
+        return track, views
+
+    # -- objects and markers (wide, and foveal for markers) ---------------------------------
+
+    def _objects(self, frames: dict[str, CameraFrame]) -> ObjectTrack:
+        fl, fr = frames.get("left_wide"), frames.get("right_wide")
+        if fl is None or fr is None or not self.priors:
+            return ObjectTrack()
+        found = locate_objects((fl.image, fl.K, fl.T_base_cam), (fr.image, fr.K, fr.T_base_cam), self.priors)
+        track = ObjectTrack(
+            labels=[o.object_id for o in found], shapes=[o.shape for o in found],
+            center=np.array([o.centre for o in found]).reshape(-1, 3),
+            size=np.array([o.size for o in found]).reshape(-1, 3),
+            confidence=np.array([o.confidence for o in found]),
+        )
+        self.last_objects = track
+        return track
+
+    def _markers(self, frames: dict[str, CameraFrame]) -> list[MarkerTrack]:
+        views = {name: (f.image, f.K, f.T_base_cam) for name, f in frames.items()}
+        out = []
+        for m in locate_markers(views):
+            uv = np.zeros((2, 2))
+            for i, eye in enumerate(EYES):
+                for kind in ("wide", "foveal"):
+                    if f"{eye}_{kind}" in m.uv:
+                        uv[i] = m.uv[f"{eye}_{kind}"]
+                        break
+            out.append(MarkerTrack(side=m.side, position=m.position, uv=uv, confidence=m.confidence, lost=False))
+        return out

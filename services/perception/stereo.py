@@ -1,0 +1,83 @@
+"""Stereo geometry in the robot base frame: projection, epipolar matching and triangulation.
+
+Every camera comes with K and T_base_cam (camera → base, OpenCV axes) from the frame it
+belongs to, so all results are in the base frame. Two-view points are triangulated with
+``cv2.triangulatePoints`` (linear DLT); points seen by more views use the same DLT over
+all of them.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+
+
+def projection_matrix(K: np.ndarray, T_base_cam: np.ndarray) -> np.ndarray:
+    """P = K [Rᵀ | −Rᵀ t] (3×4): base-frame points to pixels."""
+    R, t = T_base_cam[:3, :3], T_base_cam[:3, 3]
+    return K @ np.hstack([R.T, (-R.T @ t)[:, None]])
+
+
+def project(points: np.ndarray, K: np.ndarray, T_base_cam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Pixels (N, 2) and depths (N,) of base-frame points (N, 3)."""
+    cam = (np.asarray(points, float) - T_base_cam[:3, 3]) @ T_base_cam[:3, :3]
+    depth = cam[:, 2]
+    safe = np.where(np.abs(depth) > 1e-9, depth, np.nan)
+    uv = (cam[:, :2] / safe[:, None]) @ K[:2, :2].T + K[:2, 2]
+    return uv, depth
+
+
+def triangulate(uv_a: np.ndarray, uv_b: np.ndarray, P_a: np.ndarray, P_b: np.ndarray) -> np.ndarray:
+    """Base-frame points (N, 3) from matched pixels (N, 2) in two views."""
+    uv_a = np.asarray(uv_a, np.float64).reshape(-1, 2)
+    uv_b = np.asarray(uv_b, np.float64).reshape(-1, 2)
+    if len(uv_a) == 0:
+        return np.zeros((0, 3))
+    X = cv2.triangulatePoints(P_a, P_b, uv_a.T.copy(), uv_b.T.copy())
+    return (X[:3] / X[3]).T
+
+
+def triangulate_views(uvs: list[np.ndarray], projections: list[np.ndarray]) -> np.ndarray:
+    """One base-frame point (3,) from its pixels in two or more views (linear DLT, SVD)."""
+    if len(uvs) < 2:
+        raise ValueError("a point needs at least two views")
+    rows = []
+    for (u, v), P in zip(uvs, projections):
+        rows.append(u * P[2] - P[0])
+        rows.append(v * P[2] - P[1])
+    A = np.asarray(rows)
+    A /= np.linalg.norm(A, axis=1, keepdims=True)
+    X = np.linalg.svd(A)[2][-1]
+    return X[:3] / X[3]
+
+
+def fundamental_matrix(K_a: np.ndarray, T_a: np.ndarray, K_b: np.ndarray, T_b: np.ndarray) -> np.ndarray:
+    """F with x_bᵀ F x_a = 0 for pixels of one base-frame point in views a and b."""
+    T_ba = np.linalg.inv(T_b) @ T_a  # camera a → camera b
+    R, t = T_ba[:3, :3], T_ba[:3, 3]
+    tx = np.array([[0, -t[2], t[1]], [t[2], 0, -t[0]], [-t[1], t[0], 0]])
+    return np.linalg.inv(K_b).T @ tx @ R @ np.linalg.inv(K_a)
+
+
+def epipolar_distance(uv_a: np.ndarray, uv_b: np.ndarray, F: np.ndarray) -> np.ndarray:
+    """Distance (px) of each point of view b (…, 2) from the epipolar line of its partner in view a."""
+    ha = np.concatenate([uv_a, np.ones(uv_a.shape[:-1] + (1,))], axis=-1)
+    hb = np.concatenate([uv_b, np.ones(uv_b.shape[:-1] + (1,))], axis=-1)
+    lines = ha @ F.T
+    return np.abs((lines * hb).sum(-1)) / np.maximum(np.linalg.norm(lines[..., :2], axis=-1), 1e-12)
+
+
+def match_epipolar(uv_a: np.ndarray, uv_b: np.ndarray, F: np.ndarray, max_distance_px: float) -> list[tuple[int, int]]:
+    """Pairs (i, j) of points in views a and b that best satisfy the epipolar constraint (Hungarian)."""
+    if len(uv_a) == 0 or len(uv_b) == 0:
+        return []
+    cost = epipolar_distance(np.asarray(uv_a)[:, None, :], np.asarray(uv_b)[None, :, :], F)
+    rows, cols = linear_sum_assignment(np.where(cost <= max_distance_px, cost, 1e6))
+    return [(int(i), int(j)) for i, j in zip(rows, cols) if cost[i, j] <= max_distance_px]
+
+
+def reprojection_error(point: np.ndarray, uvs: list[np.ndarray], Ks: list[np.ndarray], Ts: list[np.ndarray]) -> float:
+    """Largest pixel distance between ``point`` reprojected and its observations."""
+    errors = [np.linalg.norm(project(point[None], K, T)[0][0] - uv) for uv, K, T in zip(uvs, Ks, Ts)]
+    return float(max(errors))

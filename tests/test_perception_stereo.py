@@ -1,0 +1,52 @@
+"""Triangulation and epipolar matching of projected known points (the issue: within 0.5 mm)."""
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from services.perception import stereo
+
+
+def eye_cameras(vergence: float = 0.05):
+    K = np.array([[1620.0, 0, 319.5], [0, 1620.0, 239.5], [0, 0, 1]])
+    cams = []
+    for x, pan in ((-0.0465, vergence), (0.0465, -vergence)):
+        T = np.eye(4)
+        # looking forward (+y base) and down 30°, verged towards the middle
+        R = Rotation.from_euler("zx", [pan, -np.pi / 2 - 0.5]).as_matrix()
+        T[:3, :3] = R
+        T[:3, 3] = [x, 0.243, 1.6675]
+        cams.append((K, T))
+    return cams
+
+
+def test_triangulation_of_projected_points_within_half_a_millimetre():
+    rng = np.random.default_rng(1)
+    (Ka, Ta), (Kb, Tb) = eye_cameras()
+    points = np.array([0.0, 0.75, 1.25]) + rng.uniform(-0.05, 0.05, (50, 3))
+    uv_a, depth_a = stereo.project(points, Ka, Ta)
+    uv_b, depth_b = stereo.project(points, Kb, Tb)
+    assert (depth_a > 0).all() and (depth_b > 0).all()
+    Pa, Pb = stereo.projection_matrix(Ka, Ta), stereo.projection_matrix(Kb, Tb)
+    two_view = stereo.triangulate(uv_a, uv_b, Pa, Pb)
+    assert np.abs(two_view - points).max() < 0.5e-3
+    many = np.array([stereo.triangulate_views([a, b], [Pa, Pb]) for a, b in zip(uv_a, uv_b)])
+    assert np.abs(many - points).max() < 0.5e-3
+
+
+def test_epipolar_matching_pairs_shuffled_points():
+    (Ka, Ta), (Kb, Tb) = eye_cameras()
+    points = np.array([[0.0, 0.75, 1.2], [0.05, 0.8, 1.3], [-0.04, 0.7, 1.25], [0.02, 0.76, 1.15]])
+    uv_a, _ = stereo.project(points, Ka, Ta)
+    uv_b, _ = stereo.project(points, Kb, Tb)
+    perm = np.array([2, 0, 3, 1])
+    F = stereo.fundamental_matrix(Ka, Ta, Kb, Tb)
+    assert stereo.epipolar_distance(uv_a, uv_b, F).max() < 1e-6
+    pairs = stereo.match_epipolar(uv_a, uv_b[perm], F, max_distance_px=3.0)
+    assert sorted((i, int(perm[j])) for i, j in pairs) == [(i, i) for i in range(4)]
+
+
+def test_reprojection_error_is_zero_for_exact_points():
+    (Ka, Ta), (Kb, Tb) = eye_cameras()
+    p = np.array([0.01, 0.74, 1.22])
+    uvs = [stereo.project(p[None], K, T)[0][0] for K, T in ((Ka, Ta), (Kb, Tb))]
+    assert stereo.reprojection_error(p, uvs, [Ka, Kb], [Ta, Tb]) < 1e-6
