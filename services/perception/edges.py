@@ -53,6 +53,9 @@ def basis_kernels(sigma: float) -> tuple[np.ndarray, np.ndarray]:
     x = np.arange(-half, half + 1, dtype=np.float64)
     g = np.exp(-(x**2) / (2 * sigma**2)) / (math.sqrt(2 * math.pi) * sigma)
     d = -x / sigma**2 * g
+    # normalise the sampled kernels: g sums to 1, d measures a unit ramp as 1
+    g /= g.sum()
+    d /= -(x * d).sum()
     return d[::-1].astype(np.float32).copy(), g.astype(np.float32)
 
 
@@ -104,7 +107,7 @@ def multiscale_edges(
     scales: tuple[float, ...] = SCALES,
     alpha: float = 0.5,
     noise_floor: float = 1.0,
-    min_step: float = 6.0,
+    min_step: float = 8.0,
     n_pixels: int | None = None,
 ) -> EdgeMap:
     """Edges of a grey image (0..255) by local scale control (Eq 5.7–5.9) and non-maximum suppression.

@@ -6,11 +6,15 @@ around the hand (Eq 5.7–5.9) → Hough density for the current fingertip radiu
 (later frames) AR(2) prediction (Eq 5.19–5.22), particle filter (Eq 5.12–5.14) and
 mean-shift correction with radius re-estimation (Eq 5.15–5.18) → loss detection and
 re-initialisation of lost fingers near their last estimate.
+
+For speed the region of interest follows the predicted fingertips, and a region whose
+fingertips are larger than ``max_working_radius`` px is processed at half resolution
+(the results are mapped back to full-resolution pixels).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import cv2
 import numpy as np
@@ -37,8 +41,9 @@ class TrackerConfig:
     """A finger is lost when its density falls below this fraction of its running reference."""
     reinit_radius_factor: float = 3.0
     min_blob_px: float = 400.0
-    roi_margin_factor: float = 4.0
+    roi_margin_factor: float = 3.0
     radius_gain: float = 0.3
+    max_working_radius: float = 16.0
     skin: SkinModel = field(default_factory=SkinModel)
 
 
@@ -60,13 +65,31 @@ class ViewEstimate:
 
 @dataclass
 class Debug:
-    """What the dashboards show: ROI origin (x, y), edge map, Hough density, particles and bins (full-image px)."""
+    """What the dashboards show, in full-image px: ROI origin (x, y) and scale, edge map and
+    Hough density (ROI images at that scale), particles (M, 5, 2) and maximum bins (K, 2)."""
 
     origin: tuple[int, int] = (0, 0)
+    scale: float = 1.0
     edges: np.ndarray | None = None
     hough: np.ndarray | None = None
     particles: np.ndarray | None = None
     bins: np.ndarray | None = None
+
+
+@dataclass
+class _Region:
+    """A crop of the frame at a scale: full px = origin + local / scale."""
+
+    origin: np.ndarray
+    scale: float
+    rgb: np.ndarray
+    skin: np.ndarray
+
+    def to_local(self, p: np.ndarray) -> np.ndarray:
+        return (np.asarray(p) - self.origin) * self.scale
+
+    def to_full(self, p: np.ndarray) -> np.ndarray:
+        return self.origin + np.asarray(p) / self.scale
 
 
 class FingertipTracker:
@@ -98,15 +121,9 @@ class FingertipTracker:
         """Track one frame; never raises on image content (black, saturated, no hand)."""
         if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.shape[0] < 16 or rgb.shape[1] < 16:
             raise ValueError(f"expected an RGB image, got shape {rgb.shape}")
-        mask = skin_mask(rgb, self.config.skin)
-        found = blobs(mask, min_area=self.config.min_blob_px, max_blobs=1)
-        if not found:
-            return self._no_hand()
-        hand = found[0]
-        hand_mask = hand.mask.astype(np.uint8) * 255
         if not self.initialised:
-            return self._initialise(rgb, hand_mask)
-        return self._track(rgb, hand_mask)
+            return self._initialise(rgb)
+        return self._track(rgb)
 
     def _no_hand(self) -> ViewEstimate:
         self.frames_without_hand += 1
@@ -116,12 +133,27 @@ class FingertipTracker:
         self.debug = Debug()
         return self._estimate(reinitialised=False)
 
-    def _observe(self, rgb: np.ndarray, hand_mask: np.ndarray, roi: tuple[int, int, int, int], radius: float):
-        """Edges, Hough density and maximum bins in the ROI (x0, y0, x1, y1); bins in ROI px."""
-        x0, y0, x1, y1 = roi
-        gray = cv2.cvtColor(np.ascontiguousarray(rgb[y0:y1, x0:x1]), cv2.COLOR_RGB2GRAY)
-        skin = hand_mask[y0:y1, x0:x1]
-        edge_map = multiscale_edges(gray, n_pixels=rgb.shape[0] * rgb.shape[1])
+    def _region(self, rgb: np.ndarray, around: np.ndarray, margin: float, radius: float) -> _Region | None:
+        """The crop around ``around`` (K, 2) with its skin mask, or None without enough skin (no hand)."""
+        h, w = rgb.shape[:2]
+        lo = np.floor(around.min(axis=0) - margin).astype(int)
+        hi = np.ceil(around.max(axis=0) + margin).astype(int)
+        x0, y0 = int(np.clip(lo[0], 0, w - 8)), int(np.clip(lo[1], 0, h - 8))
+        x1, y1 = int(np.clip(hi[0], x0 + 8, w)), int(np.clip(hi[1], y0 + 8, h))
+        crop = np.ascontiguousarray(rgb[y0:y1, x0:x1])
+        scale = 1.0 if radius <= self.config.max_working_radius else 0.5
+        if scale != 1.0:
+            crop = cv2.resize(crop, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
+        skin = skin_mask(crop, self.config.skin)
+        if np.count_nonzero(skin) < self.config.min_blob_px * scale**2:
+            return None
+        return _Region(np.array([x0, y0], float), scale, crop, skin)
+
+    def _observe(self, region: _Region, radius: float):
+        """Edges, Hough density and maximum bins of a region (all in local px of the region)."""
+        gray = cv2.cvtColor(region.rgb, cv2.COLOR_RGB2GRAY)
+        skin = region.skin
+        edge_map = multiscale_edges(gray, n_pixels=int(640 * 480 * region.scale**2))
         near_skin = cv2.dilate(skin, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (7, 7))) > 0
         edges = edge_map.edges & near_skin
         ys, xs = np.nonzero(edges)
@@ -131,35 +163,35 @@ class FingertipTracker:
         top = float(density.max()) if density.size else 0.0
         bins, values = peaks(density, min_distance=radius, threshold=self.config.bin_threshold * top,
                              max_peaks=self.config.max_bins)
-        self.debug = Debug(origin=(x0, y0), edges=edges, hough=density, bins=bins + [x0, y0])
+        self.debug = Debug(origin=tuple(int(v) for v in region.origin), scale=region.scale, edges=edges,
+                           hough=density, bins=region.to_full(bins))
         return points, theta, density, bins, values
 
-    def _roi(self, shape: tuple[int, ...], around: np.ndarray, margin: float) -> tuple[int, int, int, int]:
-        lo = np.floor(around.min(axis=0) - margin).astype(int)
-        hi = np.ceil(around.max(axis=0) + margin).astype(int)
-        x0, y0 = max(lo[0], 0), max(lo[1], 0)
-        x1, y1 = min(hi[0], shape[1]), min(hi[1], shape[0])
-        return x0, y0, max(x1, x0 + 8), max(y1, y0 + 8)
-
-    def _initialise(self, rgb: np.ndarray, hand_mask: np.ndarray) -> ViewEstimate:
+    def _initialise(self, rgb: np.ndarray) -> ViewEstimate:
+        found = blobs(skin_mask(rgb, self.config.skin), min_area=self.config.min_blob_px, max_blobs=1)
+        if not found:
+            return self._no_hand()
+        hand_mask = found[0].mask.astype(np.uint8) * 255
         centre, palm_r, dist = palm_centre(hand_mask)
-        radius = finger_radius(dist, centre, palm_r)
+        radius_full = finger_radius(dist, centre, palm_r)
         ys, xs = np.nonzero(hand_mask)
-        roi = self._roi(rgb.shape, np.column_stack([xs, ys]).astype(float), 2 * radius)
-        points, theta, density, bins, values = self._observe(rgb, hand_mask, roi, radius)
-        origin = np.array(roi[:2], float)
-        chosen = select_candidates(bins + origin, values, centre, palm_r)
+        region = self._region(rgb, np.column_stack([xs, ys]).astype(float), 2 * radius_full, radius_full)
+        if region is None:
+            return self._no_hand()
+        radius = radius_full * region.scale
+        points, theta, density, bins, values = self._observe(region, radius)
+        chosen = select_candidates(region.to_full(bins), values, centre, palm_r)
         if len(chosen) < N_FINGERS:
             self.lost[:] = True
             return self._estimate(reinitialised=False)
-        tips = label_fingertips(bins[chosen] + origin, centre, self.config.handedness)
-        refined = mean_shift(density, tips - origin, np.full(N_FINGERS, 0.3 * radius), sigma_bounds=(0.2 * radius, 0.4 * radius))
+        tips = region.to_local(label_fingertips(region.to_full(bins[chosen]), centre, self.config.handedness))
+        refined = mean_shift(density, tips, np.full(N_FINGERS, 0.3 * radius), sigma_bounds=(0.2 * radius, 0.4 * radius))
         radii, _ = voter_radius(refined.centres, points, theta, np.full(N_FINGERS, radius))
-        self.tips = refined.centres + origin
+        self.tips = region.to_full(refined.centres)
         self.previous = self.tips.copy()
-        self.radii = radii
-        self.initial_radii = radii.copy()
-        self.reference = np.maximum(refined.density, 1e-6)
+        self.radii = radii / region.scale
+        self.initial_radii = self.radii.copy()
+        self.reference = np.maximum(refined.density * radius, 1e-6)  # density · r is scale-free
         self.link_mean = link_lengths(self.tips)
         self.lost[:] = False
         self.palm = centre
@@ -167,70 +199,76 @@ class FingertipTracker:
         self.frames_without_hand = 0
         self.pf.initialise(self.tips)
         self.debug.particles = self.pf.particles.copy()
-        return self._estimate(reinitialised=True, density=refined.density)
+        return self._estimate(reinitialised=True, density=refined.density * radius)
 
-    def _track(self, rgb: np.ndarray, hand_mask: np.ndarray) -> ViewEstimate:
+    def _track(self, rgb: np.ndarray) -> ViewEstimate:
         cfg = self.config
-        self.frames_without_hand = 0
-        radius = float(np.median(self.radii))
+        radius_full = float(np.median(self.radii))
         displacement = self.motion.displacement(self.tips, self.previous, self.link_mean)
         predicted = self.tips + displacement
-        roi = self._roi(rgb.shape, np.vstack([predicted, self.palm[None]]), cfg.roi_margin_factor * radius + 10)
-        points, theta, density, bins, values = self._observe(rgb, hand_mask, roi, radius)
-        origin = np.array(roi[:2], float)
+        region = self._region(rgb, predicted, cfg.roi_margin_factor * radius_full + 8, radius_full)
+        if region is None:
+            return self._no_hand()
+        self.frames_without_hand = 0
+        s = region.scale
+        radius = radius_full * s
+        radii_local = self.radii * s
+        points, theta, density, bins, values = self._observe(region, radius)
         if len(bins) == 0:
             self.lost[:] = True
             self.previous, self.tips = self.tips, predicted
             return self._estimate(reinitialised=False)
-        # particle filter in ROI coordinates
-        self.pf.particles -= origin
-        order = sweep_order(bins, self.palm - origin, cfg.handedness)
+        # particle filter in the region's local pixels
+        order = sweep_order(bins, region.to_local(self.palm), cfg.handedness)
         distance_map = contour_distance_map(bins, order, density.shape)
+        self.pf.particles = region.to_local(self.pf.particles)
         self.pf.resample()
-        self.pf.predict(displacement)
+        self.pf.predict(displacement * s, scale=s)
         self.pf.weigh(bins, distance_map)
         estimate = self.pf.estimate()
-        refined = mean_shift(density, estimate, 0.3 * self.radii, sigma_bounds=(0.2 * self.radii, 0.4 * self.radii))
+        # coarse to fine: a wide kernel reaches a fingertip that moved, a narrow one then keeps off the finger's ridge
+        coarse = mean_shift(density, estimate, 0.6 * radii_local, sigma_bounds=(0.5 * radii_local, 0.8 * radii_local), max_iterations=8)
+        refined = mean_shift(density, coarse.centres, 0.3 * radii_local, sigma_bounds=(0.2 * radii_local, 0.4 * radii_local))
         self.pf.shift(refined.centres - estimate)
-        self.debug.particles = self.pf.particles + origin
-        self.pf.particles += origin
-        centres = refined.centres + origin
+        centres_local = refined.centres
         # loss detection: weak density, off the skin, or two fingers on one bin
-        lost = refined.density < cfg.loss_ratio * self.reference
-        iy = np.clip(np.rint(centres[:, 1]).astype(int), 0, hand_mask.shape[0] - 1)
-        ix = np.clip(np.rint(centres[:, 0]).astype(int), 0, hand_mask.shape[1] - 1)
-        lost |= hand_mask[iy, ix] == 0
+        strength = refined.density * radius  # scale-free, like the reference
+        lost = strength < cfg.loss_ratio * self.reference
+        hh, ww = region.skin.shape
+        iy = np.clip(np.rint(centres_local[:, 1]).astype(int), 0, hh - 1)
+        ix = np.clip(np.rint(centres_local[:, 0]).astype(int), 0, ww - 1)
+        lost |= region.skin[iy, ix] == 0
         for j in range(N_FINGERS):
             for k in range(j + 1, N_FINGERS):
-                if np.linalg.norm(centres[j] - centres[k]) < 0.8 * radius:
-                    weaker = j if refined.density[j] < refined.density[k] else k
-                    lost[weaker] = True
+                if np.linalg.norm(centres_local[j] - centres_local[k]) < 0.8 * radius:
+                    lost[j if refined.density[j] < refined.density[k] else k] = True
         reinitialised = False
         if lost.any():
-            reinitialised = self._reinitialise(lost, centres, bins + origin, values, radius)
-        density_now = refined.density.copy()
+            reinitialised = self._reinitialise(lost, centres_local, bins, values, radius, region)
         good = ~lost
-        radii, voters = voter_radius(centres - origin, points, theta, self.radii)
+        new_radii, voters = voter_radius(centres_local, points, theta, radii_local)
         gain = cfg.radius_gain * (good & (voters >= 5))
-        self.radii = np.clip((1 - gain) * self.radii + gain * radii, 0.75 * self.initial_radii, 1.35 * self.initial_radii)
-        self.reference[good] = 0.9 * self.reference[good] + 0.1 * density_now[good]
+        self.radii = np.clip((1 - gain) * self.radii + gain * new_radii / s, 0.75 * self.initial_radii, 1.35 * self.initial_radii)
+        self.reference[good] = 0.9 * self.reference[good] + 0.1 * strength[good]
+        centres = region.to_full(centres_local)
+        self.debug.particles = region.to_full(self.pf.particles)
+        self.pf.particles = region.to_full(self.pf.particles)
+        self.palm = self.palm + (centres - self.tips)[good].mean(axis=0) if good.any() else self.palm
         self.previous, self.tips = self.tips, centres
         self.link_mean = 0.95 * self.link_mean + 0.05 * link_lengths(centres)
-        ys, xs = np.nonzero(hand_mask[roi[1]:roi[3], roi[0]:roi[2]])
-        if len(xs):
-            self.palm = 0.8 * self.palm + 0.2 * (palm_centre(hand_mask[roi[1]:roi[3], roi[0]:roi[2]])[0] + origin)
         self.lost = lost
-        return self._estimate(reinitialised=reinitialised, density=density_now)
+        return self._estimate(reinitialised=reinitialised, density=strength)
 
-    def _reinitialise(self, lost: np.ndarray, centres: np.ndarray, bins: np.ndarray, values: np.ndarray, radius: float) -> bool:
-        """Put each lost finger on the strongest free bin near its last estimate (thesis §8.2)."""
+    def _reinitialise(self, lost: np.ndarray, centres: np.ndarray, bins: np.ndarray, values: np.ndarray,
+                      radius: float, region: _Region) -> bool:
+        """Put each lost finger on the strongest free bin near its last estimate (thesis §8.2); local px."""
+        last = region.to_local(self.tips)
         taken = centres[~lost]
         found = False
         for j in np.nonzero(lost)[0]:
-            near = np.linalg.norm(bins - self.tips[j], axis=1) < self.config.reinit_radius_factor * radius
+            near = np.linalg.norm(bins - last[j], axis=1) < self.config.reinit_radius_factor * radius
             if len(taken):
-                free = np.linalg.norm(bins[:, None] - taken[None], axis=-1).min(axis=1) > radius
-                near &= free
+                near &= np.linalg.norm(bins[:, None] - taken[None], axis=-1).min(axis=1) > radius
             if near.any():
                 best = np.nonzero(near)[0][np.argmax(values[near])]
                 centres[j] = bins[best]

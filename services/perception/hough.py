@@ -4,7 +4,8 @@ Each edge pixel (x, y) with gradient direction θ votes once per radius r_m of t
 R_n = {m_0 r, …, m_n r} at the two points (u, v) = (x ± r_m cos θ, y ± r_m sin θ) of
 Eq 5.11; the accumulator I_H is then smoothed with the Gaussian G(r/2) into the density on
 which the particle filter and mean shift work. A vote may be restricted to centres that
-lie in the (skin) foreground, which removes the outward votes of a convex fingertip.
+lie in the (skin) foreground, which removes the outward votes of a convex fingertip, and
+the ridge that a finger's parallel sides vote along its axis can be suppressed.
 """
 
 from __future__ import annotations
@@ -14,6 +15,8 @@ import numpy as np
 
 RADIUS_FACTORS = (0.7, 0.85, 1.0, 1.15, 1.3)
 """m_0 … m_n of the radius set R_n (0 < m_0 < m_n < 2)."""
+ANISOTROPY_WEIGHT = 0.5
+"""How much of the one-directional (finger-side) vote mass is removed, 0..1."""
 
 
 def hough_accumulator(
@@ -24,8 +27,15 @@ def hough_accumulator(
     factors: tuple[float, ...] = RADIUS_FACTORS,
     foreground: np.ndarray | None = None,
     smooth: bool = True,
+    anisotropy_weight: float = ANISOTROPY_WEIGHT,
 ) -> np.ndarray:
-    """The (smoothed) Hough space I_H (float32, ``shape``) for edge ``points`` (N, 2) as (x, y)."""
+    """The (smoothed) Hough space I_H (float32, ``shape``) for edge ``points`` (N, 2) as (x, y).
+
+    With ``anisotropy_weight`` k > 0 the density is N − k |Σ e^{2iφ}|, φ the direction from
+    which each vote came: votes from a circular arc come from all around (their doubled
+    angles cancel), while the two parallel sides of a finger vote from two opposite
+    directions only and build a ridge along the finger axis, which this removes.
+    """
     h, w = shape
     if len(points) == 0:
         return np.zeros(shape, np.float32)
@@ -34,17 +44,24 @@ def hough_accumulator(
     offsets = (radii[:, None, None] * direction[None]).reshape(-1, 2)  # (R·N, 2)
     base = np.tile(points, (len(radii), 1))
     centres = np.concatenate([base + offsets, base - offsets])
+    doubled = np.tile(2.0 * np.asarray(theta, np.float32), 2 * len(radii))
     u = np.rint(centres[:, 0]).astype(np.int64)
     v = np.rint(centres[:, 1]).astype(np.int64)
-    inside = (u >= 0) & (u < w) & (v >= 0) & (v < h)
-    u, v = u[inside], v[inside]
+    keep = (u >= 0) & (u < w) & (v >= 0) & (v < h)
     if foreground is not None:
-        keep = foreground[v, u] > 0
-        u, v = u[keep], v[keep]
-    votes = np.bincount(v * w + u, minlength=h * w).astype(np.float32).reshape(h, w)
+        keep[keep] = foreground[v[keep], u[keep]] > 0
+    index = v[keep] * w + u[keep]
+    votes = np.bincount(index, minlength=h * w).astype(np.float32).reshape(h, w)
+    sigma = max(radius / 2.0, 0.5)
     if smooth:
-        votes = cv2.GaussianBlur(votes, (0, 0), max(radius / 2.0, 0.5), borderType=cv2.BORDER_CONSTANT)
-    return votes
+        votes = cv2.GaussianBlur(votes, (0, 0), sigma, borderType=cv2.BORDER_CONSTANT)
+    if anisotropy_weight <= 0:
+        return votes
+    fields = []
+    for component in (np.cos(doubled[keep]), np.sin(doubled[keep])):
+        f = np.bincount(index, weights=component, minlength=h * w).astype(np.float32).reshape(h, w)
+        fields.append(cv2.GaussianBlur(f, (0, 0), sigma, borderType=cv2.BORDER_CONSTANT) if smooth else f)
+    return np.maximum(votes - anisotropy_weight * cv2.magnitude(fields[0], fields[1]), 0.0)
 
 
 def peaks(density: np.ndarray, min_distance: float, threshold: float = 0.0, max_peaks: int = 20) -> tuple[np.ndarray, np.ndarray]:

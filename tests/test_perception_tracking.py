@@ -1,0 +1,125 @@
+"""Labelling, particle filter, mean shift and AR(2) on rendered hands with known fingertips."""
+
+import numpy as np
+import pytest
+
+from services.perception.ar2 import AR2, FingertipMotionModel, fit_ar2, link_lengths
+from services.perception.fingertip_pf import FingertipParticleFilter, contour_distance_map
+from services.perception.fingertips import FingertipTracker, TrackerConfig
+from services.perception.labelling import label_fingertips, sweep_order
+from services.perception.meanshift import mean_shift
+from tests.test_perception_scenes import HandScene
+
+
+@pytest.fixture(scope="module", params=["right", "left"])
+def scene(request):
+    s = HandScene(handedness=request.param)
+    s.handedness = request.param
+    yield s
+    s.close()
+
+
+def test_labelling_orders_the_five_fingertips_of_an_open_hand(scene):
+    view = scene.render(cameras=("left",))[0]
+    tracker = FingertipTracker(TrackerConfig(handedness=scene.handedness))
+    estimate = tracker.process(view.image)
+    assert estimate.initialised and estimate.reinitialised and not estimate.lost.any()
+    error = np.linalg.norm(estimate.uv - view.tips_uv, axis=1)
+    assert error.max() < 5.0, f"fingertip i must be labelled as finger i, errors {error.round(1)}"
+
+
+def test_line_sweep_is_thumb_first_and_counter_clockwise_for_a_right_hand():
+    centre = np.array([100.0, 200.0])
+    # thumb right and low, then index, middle, ring, pinkie sweeping over the top to the left
+    tips = np.array([[190.0, 170.0], [140.0, 80.0], [100.0, 70.0], [70.0, 80.0], [40.0, 110.0]])
+    shuffled = tips[[3, 0, 4, 1, 2]]
+    assert np.array_equal(label_fingertips(shuffled, centre, "right"), tips)
+    mirrored = tips * [-1, 1] + [200, 0]
+    assert np.array_equal(label_fingertips(mirrored[[2, 4, 0, 3, 1]], centre * [-1, 1] + [200, 0], "left"), mirrored)
+    with pytest.raises(ValueError):
+        sweep_order(tips, centre, "both")
+
+
+@pytest.mark.parametrize("motion", ["translate", "rotate", "depth"])
+def test_tracker_follows_a_rendered_sequence(scene, motion):
+    tracker = FingertipTracker(TrackerConfig(handedness=scene.handedness))
+    errors, reinit = [], 0
+    frames = 16
+    for t in range(frames):
+        a = t / (frames - 1)
+        pose = {
+            "translate": dict(position=(0.03 * np.sin(2 * np.pi * a), 0.0, -0.045 + 0.015 * np.sin(np.pi * a))),
+            "rotate": dict(roll=0.4 * np.sin(np.pi * a)),
+            "depth": dict(position=(0.0, -0.12 * np.sin(np.pi * a), -0.045)),
+        }[motion]
+        view = scene.render(cameras=("left",), **pose)[0]
+        estimate = tracker.process(view.image)
+        reinit += estimate.reinitialised and t > 0
+        errors.append(np.linalg.norm(estimate.uv - view.tips_uv, axis=1))
+    errors = np.array(errors)
+    assert errors.mean() < 3.0 and np.percentile(errors, 95) < 6.0, errors.round(1)
+    assert reinit == 0
+
+
+def test_tracker_radius_follows_the_hand_towards_the_camera(scene):
+    tracker = FingertipTracker(TrackerConfig(handedness=scene.handedness))
+    first = scene.render(cameras=("left",))[0]
+    start = np.median(tracker.process(first.image).radius)
+    for t in range(1, 12):
+        view = scene.render(cameras=("left",), position=(0.0, -0.015 * t, -0.045))[0]
+        estimate = tracker.process(view.image)
+    growth = view.tip_radius_px[0] / first.tip_radius_px[0]
+    assert np.median(estimate.radius) / start == pytest.approx(growth, rel=0.07)
+
+
+def test_particle_filter_converges_on_a_synthetic_observation_sequence():
+    rng = np.random.default_rng(0)
+    truth = np.array([[300.0, 200.0], [250.0, 110.0], [210.0, 100.0], [170.0, 110.0], [140.0, 140.0]])
+    pf = FingertipParticleFilter(seed=1)
+    pf.initialise(truth + [12.0, -8.0], spread_px=3.0)
+    order = np.arange(5)
+    for t in range(12):
+        truth = truth + [1.5, 0.5]
+        bins = np.vstack([truth + rng.normal(0, 0.5, truth.shape), [[60.0, 400.0]]])
+        distance_map = contour_distance_map(bins[:5], order, (480, 640))
+        pf.resample()
+        pf.predict(np.zeros((5, 2)))
+        pf.weigh(bins, distance_map)
+    assert np.linalg.norm(pf.estimate() - truth, axis=1).max() < 2.0
+
+
+def test_mean_shift_converges_to_the_peak_and_its_spread():
+    yy, xx = np.mgrid[0:120, 0:120]
+    density = np.exp(-((xx - 60.3) ** 2 + (yy - 47.8) ** 2) / (2 * 5.0**2)).astype(np.float32)
+    mode = mean_shift(density, np.array([[66.0, 42.0]]), np.array([3.0]))
+    assert np.linalg.norm(mode.centres[0] - [60.3, 47.8]) < 0.1
+    assert mode.sigmas[0] == pytest.approx(5.0, rel=0.1), "Eq 5.18 with c = 2 recovers the peak's spread"
+
+
+def test_ar2_fit_recovers_a_known_model_and_predicts_displacements():
+    rng = np.random.default_rng(2)
+    A1, A2 = np.diag([1.6, 1.5]), np.diag([-0.7, -0.6])
+    seqs = []
+    for _ in range(5):
+        q = np.zeros((300, 2))
+        for t in range(2, 300):
+            q[t] = A1 @ q[t - 1] + A2 @ q[t - 2] + rng.normal(0, 0.1, 2)
+        seqs.append(q + [5.0, -3.0])
+    model = fit_ar2(seqs)
+    assert np.abs(model.A1 - A1).max() < 0.08 and np.abs(model.A2 - A2).max() < 0.08
+    assert model.b0 == pytest.approx([0.1, 0.1], rel=0.2)
+    cv = FingertipMotionModel(AR2.constant_velocity(5, 1.0), AR2.constant_velocity(2, 1.0))
+    tips = np.array([[300.0, 200.0], [250.0, 110.0], [210.0, 100.0], [170.0, 110.0], [140.0, 140.0]])
+    # a pure translation continues as a translation
+    step = cv.displacement(tips + 2.0, tips, link_lengths(tips))
+    assert np.allclose(step, 2.0)
+    # an opening hand keeps opening: the total link length keeps growing, about as extrapolated
+    centre = tips.mean(axis=0)
+    opened = centre + 1.02 * (tips - centre)
+    predicted = opened + cv.displacement(opened, tips, link_lengths(tips))
+    assert link_lengths(predicted).sum() == pytest.approx(1.04 * link_lengths(tips).sum(), rel=0.005)
+
+
+def test_shipped_motion_model_loads():
+    model = FingertipMotionModel.load()
+    assert model.links.A1.shape == (5, 5) and model.mean.A1.shape == (2, 2)
