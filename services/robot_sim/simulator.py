@@ -29,8 +29,7 @@ import numpy as np  # noqa: E402
 from scipy.spatial.transform import Rotation  # noqa: E402
 
 from grasp import objects as catalog_module  # noqa: E402
-from grasp.humanhand import MARKER_NAMES, HumanHand  # noqa: E402
-from grasp.synth import generate_demonstration  # noqa: E402
+from grasp.synth import HumanGraspMotion, generate_demonstration  # noqa: E402
 from proto import (  # noqa: E402
     CameraFrame,
     GtDemonstrator,
@@ -47,13 +46,20 @@ from services.robot_sim import c3d, scene  # noqa: E402
 from services.robot_sim.actuation import CommandOutcome, CommandTable  # noqa: E402
 from services.robot_sim.demonstrator import DemonstratorHand, Playback, add_demonstrator, build_playback  # noqa: E402
 from services.robot_sim.injection import ErrorLevels, ErrorModel  # noqa: E402
-from services.robot_sim.layout import CAMERA_NAMES, RobotLayout, load_robot_spec, opencv_pose  # noqa: E402
+from services.robot_sim import model as robot  # noqa: E402
+from services.robot_sim.layout import CAMERA_NAMES, RobotLayout  # noqa: E402
 
 log = logging.getLogger("services.robot_sim")
 
 WORKSPACE_LOW = np.array([-3.0, -3.0, 0.0])
 WORKSPACE_HIGH = np.array([3.0, 3.0, 2.5])
 """Spawn poses must lie in this box (world frame, metres)."""
+
+
+RENDER_SLICES = 16
+RENDER_STACKS = 8
+"""Tessellation of spheres, capsules and cylinders: software rendering spends about a third less
+per frame than with MuJoCo's 28 × 16, and a fingertip sphere stays round to within 2 % of its radius."""
 
 
 class SimInputError(ValueError):
@@ -133,10 +139,12 @@ class Simulator:
         unknown = [o for o in self.config.objects if o not in self.catalog]
         if unknown:
             raise ValueError(f"unknown objects {unknown}; known: {sorted(self.catalog)}")
-        spec = robot_spec if robot_spec is not None else load_robot_spec()
+        spec = robot_spec if robot_spec is not None else robot.load_spec()
         spec.option.timestep = 1.0 / self.config.physics_hz
         spec.visual.quality.offsamples = 0
         spec.visual.quality.shadowsize = 0
+        spec.visual.quality.numslices = RENDER_SLICES
+        spec.visual.quality.numstacks = RENDER_STACKS
         spec.visual.global_.offwidth = max(self.config.width, 640)
         spec.visual.global_.offheight = max(self.config.height, 480)
         scene.add_environment(spec)
@@ -189,12 +197,9 @@ class Simulator:
         self.in_scene: set[str] = set()
         self.playback: Playback | None = None
         self.last_demonstration: Playback | None = None
-        self._carry: tuple[str, np.ndarray] | None = None
         self._readings: np.ndarray | None = None
         self.commands.reset()
         self.hand.set_scale(self.model, 1.0)
-        for object_id in self.object_ids:
-            self.model.body_gravcomp[self._object_body[object_id]] = 0.0
 
     @property
     def stamp_ns(self) -> int:
@@ -219,6 +224,8 @@ class Simulator:
             mujoco.mj_copyData(self.data, self.model, self._initial_data)
             self._state_reset(seed)
             self.in_scene = set(self._initial_in_scene)
+            for object_id in self.object_ids:
+                self.model.body_gravcomp[self._object_body[object_id]] = 0.0 if object_id in self.in_scene else 1.0
             self.hand.park(self.data)
             mujoco.mj_forward(self.model, self.data)
 
@@ -244,18 +251,13 @@ class Simulator:
             return
         k = playback.tick_at(now)
         self.hand.pose(self.data, playback.segment_pos[k], playback.segment_quat[k])
-        object_id = playback.object_id
-        body = self._object_body[object_id]
-        if playback.attach_tick <= k < playback.release_tick:
-            if self._carry is None:
-                hand_to_object = np.linalg.inv(playback.hand_pose[k]) @ _body_pose(self.data, body)
-                self._carry = (object_id, hand_to_object)
-                self.model.body_gravcomp[body] = 1.0
-            pose = playback.hand_pose[k] @ self._carry[1]
-            following = playback.hand_pose[min(k + 1, playback.ticks - 1)] @ self._carry[1]
-            self._set_object_state(object_id, pose, following, playback.tick_s)
-        elif self._carry is not None:
-            self._release()
+        body = self._object_body[playback.object_id]
+        if playback.carried[k]:
+            self.model.body_gravcomp[body] = 1.0
+            following = playback.object_pose[min(k + 1, playback.ticks - 1)]
+            self._set_object_state(playback.object_id, playback.object_pose[k], following, playback.tick_s)
+        elif self.model.body_gravcomp[body] != 0.0:
+            self._release(playback.object_id)
 
     def _set_object_state(self, object_id: str, pose: np.ndarray, following: np.ndarray, dt: float) -> None:
         adr, dof = self._object_qpos[object_id], self._object_dof[object_id]
@@ -264,16 +266,13 @@ class Simulator:
         rotvec_world = Rotation.from_matrix(following[:3, :3] @ pose[:3, :3].T).as_rotvec() / dt
         self.data.qvel[dof + 3 : dof + 6] = pose[:3, :3].T @ rotvec_world
 
-    def _release(self) -> None:
-        object_id, _ = self._carry
+    def _release(self, object_id: str) -> None:
         dof = self._object_dof[object_id]
         self.data.qvel[dof : dof + 6] = 0.0
         self.model.body_gravcomp[self._object_body[object_id]] = 0.0
-        self._carry = None
 
     def _end_demonstration(self) -> None:
-        if self._carry is not None:
-            self._release()
+        self._release(self.playback.object_id)
         self.last_demonstration = self.playback
         self.playback = None
         self.hand.park(self.data)
@@ -330,9 +329,9 @@ class Simulator:
         """Head IMU: orientation of its frame in the world, angular velocity and acceleration (sensor frame)."""
         with self.lock:
             imu = self.layout.imu
-            quat = np.roll(Rotation.from_matrix(self.data.site_xmat[imu.site].reshape(3, 3)).as_quat(), 1)
             return Imu(
-                stamp_ns=self.stamp_ns, frame=imu.site_name, orientation=quat,
+                stamp_ns=self.stamp_ns, frame=imu.site_name,
+                orientation=self.data.sensordata[imu.orientation : imu.orientation + 4].copy(),
                 angular_velocity=self.data.sensordata[imu.gyro : imu.gyro + 3].copy(),
                 linear_acceleration=self.data.sensordata[imu.accelerometer : imu.accelerometer + 3].copy(),
             )
@@ -340,11 +339,11 @@ class Simulator:
     # ------------------------------------------------------------------ cameras
     def intrinsics(self, camera: str) -> np.ndarray:
         """3×3 pinhole matrix K of a camera at the configured image size (OpenCV pixel convention)."""
-        return self.layout.intrinsics(self.model, camera, self.config.width, self.config.height)
+        return robot.camera_intrinsics(self.model, camera, self.config.width, self.config.height)
 
     def true_camera_pose(self, camera: str) -> np.ndarray:
         """Camera → world, OpenCV axes, from the true state."""
-        return opencv_pose(self.data, self.model.camera(camera).id)
+        return robot.camera_pose_opencv(self.data, camera)
 
     def believed_camera_poses(self) -> dict[str, np.ndarray]:
         """Camera → robot base (OpenCV axes) as the robot computes it: encoder readings through
@@ -355,10 +354,9 @@ class Simulator:
             belief.qpos[self.layout.joint_qpos] = self._joint_readings()
             mujoco.mj_kinematics(self.model, belief)
             mujoco.mj_camlight(self.model, belief)
-            world_base = _body_pose(belief, self.layout.base_body)
-            base_world = np.linalg.inv(world_base)
+            base_world = np.linalg.inv(robot.base_pose(belief))
             return {
-                name: self.errors.believed_camera_pose(name, base_world @ opencv_pose(belief, self.model.camera(name).id))
+                name: self.errors.believed_camera_pose(name, base_world @ robot.camera_pose_opencv(belief, name))
                 for name in self.config.cameras
             }
 
@@ -476,13 +474,14 @@ class Simulator:
 
     def contacts(self, side: str) -> list[str]:
         """``link:object`` for every contact between a robot hand link and an object."""
+        if self.data.ncon == 0:
+            return []
         hand_bodies = self.layout.hands[side].bodies
+        pairs = self.data.contact.geom[: self.data.ncon]
         found = set()
-        for c in self.data.contact[: self.data.ncon]:
-            for own, other in ((c.geom1, c.geom2), (c.geom2, c.geom1)):
-                body = self.model.geom_bodyid[own]
-                if body in hand_bodies and other in self._geom_object:
-                    found.add(f"{self.model.body(body).name}:{self._geom_object[other]}")
+        for own, other in np.concatenate([pairs, pairs[:, ::-1]]):
+            if int(other) in self._geom_object and int(self.model.geom_bodyid[own]) in hand_bodies:
+                found.add(f"{self.model.body(int(self.model.geom_bodyid[own])).name}:{self._geom_object[int(other)]}")
         return sorted(found)
 
     def gt_robot_hands(self) -> list[GtRobotHand]:
@@ -506,17 +505,21 @@ class Simulator:
         pose[:3, 3] = scene.OBJECT_PLACE + [-0.16 * slot, 0.0, obj.rest_height]
         return pose
 
-    def _place(self, object_id: str, pose: np.ndarray) -> None:
+    def _set_pose(self, object_id: str, pose: np.ndarray) -> None:
         adr, dof = self._object_qpos[object_id], self._object_dof[object_id]
         self.data.qpos[adr : adr + 7] = _pose_to_qpos(pose)
         self.data.qvel[dof : dof + 6] = 0.0
+
+    def _place(self, object_id: str, pose: np.ndarray) -> None:
+        self._set_pose(object_id, pose)
+        self.model.body_gravcomp[self._object_body[object_id]] = 0.0
         self.in_scene.add(object_id)
 
     def _park(self, object_id: str) -> None:
-        index = self.object_ids.index(object_id)
         pose = np.eye(4)
-        pose[:3, 3] = scene.park_position(index, self.catalog[object_id])
-        self._place(object_id, pose)
+        pose[:3, 3] = scene.park_position(self.object_ids.index(object_id))
+        self._set_pose(object_id, pose)
+        self.model.body_gravcomp[self._object_body[object_id]] = 1.0
         self.in_scene.discard(object_id)
 
     def spawn(self, object_ids: list[str], poses: np.ndarray, replace_others: bool = True) -> dict:
@@ -569,14 +572,14 @@ class Simulator:
                 grasp_type, obj, self.object_pose(object_id), scene.demonstrator_start_pose(),
                 hand_scale=hand_scale, speed=speed, seed=seed, rate_hz=self.config.control_hz,
             )
-            self.playback = build_playback(motion, HumanHand(hand_scale), self.time_s, self.tick_ns * 1e-9)
+            self.playback = build_playback(motion, self.time_s, self.tick_ns * 1e-9)
             self.hand.set_scale(self.model, hand_scale)
             self._drive_demonstrator(self.time_s)
             mujoco.mj_forward(self.model, self.data)
             detail = {
                 "grasp_type": grasp_type, "object_id": object_id, "start_ns": self.stamp_ns,
                 "duration_s": (self.playback.ticks - 1) * self.playback.tick_s,
-                "phase_times_s": {k: float(v) for k, v in motion.phase_times.items()},
+                "phase_times_s": {k: float(v) for k, v in motion.phases.as_dict().items()},
             }
             if self.config.c3d_dir is not None:
                 path = Path(self.config.c3d_dir) / f"demo_{self.stamp_ns}_{grasp_type}_{object_id}.c3d"
@@ -604,12 +607,12 @@ class Simulator:
                 "demonstration": None if playback is None else {
                     "grasp_type": playback.grasp_type, "object_id": playback.object_id,
                     "phase": playback.phase[playback.tick_at(self.time_s)],
-                    "remaining_s": max(0.0, playback.start_s + (playback.ticks - 1) * playback.tick_s - self.time_s),
+                    "remaining_s": max(0.0, playback.end_s - self.time_s),
                 },
                 "errors": self.errors.levels.as_dict(),
                 "commands": dict(self.commands.counts),
                 "joints": {
-                    name: [float(lo), float(hi)]
+                    name: [float(lo) if np.isfinite(lo) else None, float(hi) if np.isfinite(hi) else None]
                     for name, lo, hi in zip(self.commands.names, self.commands.lower, self.commands.upper)
                 },
                 "rates_hz": {"physics": self.config.physics_hz, "control": self.config.control_hz,
@@ -622,8 +625,6 @@ class Simulator:
             self._renderer = None
 
 
-def export_c3d(motion, path: str | Path) -> Path:
+def export_c3d(motion: HumanGraspMotion, path: str | Path) -> Path:
     """Write a HumanGraspMotion's markers (world frame) as a C3D file with the §5.4 marker names."""
-    times = np.asarray(motion.t, float)
-    rate = (len(times) - 1) / (times[-1] - times[0]) if len(times) > 1 else 100.0
-    return c3d.write_markers_c3d(path, np.asarray(motion.markers, float), rate, MARKER_NAMES)
+    return c3d.write_markers_c3d(path, motion.markers, motion.rate_hz, motion.marker_names)
