@@ -92,6 +92,17 @@ class _Region:
         return self.origin + np.asarray(p) / self.scale
 
 
+def rotation_homography(K_prev: np.ndarray, T_prev: np.ndarray, K: np.ndarray, T: np.ndarray) -> np.ndarray:
+    """H = K Rᵀ R_prev K_prev⁻¹: previous pixels → current pixels for a rotating camera (translation neglected)."""
+    return K @ T[:3, :3].T @ T_prev[:3, :3] @ np.linalg.inv(K_prev)
+
+
+def apply_homography(H: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Map pixels (N, 2) through the homography H."""
+    p = np.asarray(points, float) @ H[:, :2].T + H[:, 2]
+    return p[:, :2] / p[:, 2:]
+
+
 class FingertipTracker:
     """Tracks the five fingertips of one hand in one view; :meth:`process` takes an RGB frame."""
 
@@ -117,13 +128,26 @@ class FingertipTracker:
 
     # -- the processing line ---------------------------------------------------------------
 
-    def process(self, rgb: np.ndarray) -> ViewEstimate:
-        """Track one frame; never raises on image content (black, saturated, no hand)."""
+    def process(self, rgb: np.ndarray, ego_motion: np.ndarray | None = None) -> ViewEstimate:
+        """Track one frame; never raises on image content (black, saturated, no hand).
+
+        ``ego_motion`` is the homography (3×3) that maps the previous frame's pixels to this
+        frame's for the camera's own rotation (the active head), see :func:`rotation_homography`.
+        """
         if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.shape[0] < 16 or rgb.shape[1] < 16:
             raise ValueError(f"expected an RGB image, got shape {rgb.shape}")
         if not self.initialised:
             return self._initialise(rgb)
+        if ego_motion is not None:
+            self._compensate(np.asarray(ego_motion, float))
         return self._track(rgb)
+
+    def _compensate(self, H: np.ndarray) -> None:
+        """Move every image-space state by the camera's own motion."""
+        self.tips = apply_homography(H, self.tips)
+        self.previous = apply_homography(H, self.previous)
+        self.palm = apply_homography(H, self.palm[None])[0]
+        self.pf.particles = apply_homography(H, self.pf.particles.reshape(-1, 2)).reshape(self.pf.particles.shape)
 
     def _no_hand(self) -> ViewEstimate:
         self.frames_without_hand += 1
@@ -180,8 +204,14 @@ class FingertipTracker:
             return self._no_hand()
         radius = radius_full * region.scale
         points, theta, density, bins, values = self._observe(region, radius)
-        chosen = select_candidates(region.to_full(bins), values, centre, palm_r)
-        if len(chosen) < N_FINGERS:
+        chosen = select_candidates(region.to_full(bins), values, centre, palm_r, dist)
+        full_bins = region.to_full(bins[chosen]) if len(chosen) else np.zeros((0, 2))
+        h, w = rgb.shape[:2]
+        margin = 2 * radius_full
+        inside = np.all((full_bins > margin) & (full_bins < [w - margin, h - margin]))
+        apart = len(full_bins) < 2 or np.min(np.linalg.norm(full_bins[:, None] - full_bins[None], axis=-1)
+                                             + 1e9 * np.eye(len(full_bins))) > 1.5 * radius_full
+        if len(chosen) < N_FINGERS or not inside or not apart or radius_full < 3.0:
             self.lost[:] = True
             return self._estimate(reinitialised=False)
         tips = region.to_local(label_fingertips(region.to_full(bins[chosen]), centre, self.config.handedness))

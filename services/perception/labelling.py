@@ -6,7 +6,9 @@ maximum Hough bins well outside the palm. For a right hand the thumb is the righ
 candidate and the others follow by a counter-clockwise line sweep in polar coordinates
 around the palm centre (as seen in the image, y up); for a left hand the thumb is the
 left-most candidate and the sweep runs clockwise. Result order: thumb, index, middle,
-ring, pinkie.
+ring, pinkie. We take the thumb and the sweep sense from the hand itself (see
+:func:`sweep_order`), so the labelling also works on a hand seen from its back with the
+fingers pointing down, where the index can lie further right than the thumb.
 """
 
 from __future__ import annotations
@@ -33,26 +35,55 @@ def finger_radius(dist: np.ndarray, centre: np.ndarray, palm_radius: float, quan
 
 
 def sweep_order(points: np.ndarray, centre: np.ndarray, handedness: str) -> np.ndarray:
-    """Indices of ``points`` (N, 2) in thumb-first line-sweep order (right: CCW from the right-most)."""
+    """Indices of ``points`` (N, 2) in thumb-first line-sweep order around the palm ``centre``.
+
+    Sorted by polar angle, the fingertips of an open hand leave their largest angular gap
+    between the thumb and the pinkie, so the two ends of the sweep are the tips next to that
+    gap. The thumb is the end further right for a right hand (left for a left hand), the
+    thesis's "right-most bin" rule applied to the two candidates it can be, and the sweep
+    runs from it across the other fingers: counter-clockwise (as seen in the image) for an
+    upright right hand with its palm to the camera, as in the thesis, clockwise when the
+    fingers point down, as for a right hand seen from its back reaching towards the camera.
+    """
     if handedness not in ("right", "left"):
         raise ValueError(f"handedness must be 'right' or 'left', got {handedness!r}")
     points = np.asarray(points, np.float64)
+    if len(points) < 2:
+        return np.arange(len(points))
     angle = np.arctan2(-(points[:, 1] - centre[1]), points[:, 0] - centre[0])  # image y points down
-    if handedness == "right":
-        thumb = int(np.argmax(points[:, 0]))
-        rel = np.mod(angle - angle[thumb], 2 * np.pi)
-    else:
-        thumb = int(np.argmin(points[:, 0]))
-        rel = np.mod(angle[thumb] - angle, 2 * np.pi)
-    return np.argsort(rel, kind="stable")
+    ccw = np.argsort(angle, kind="stable")
+    gaps = np.mod(np.roll(angle[ccw], -1) - angle[ccw], 2 * np.pi)
+    k = int(np.argmax(gaps))  # the gap lies between ccw[k] and ccw[k + 1]
+    first, last = ccw[(k + 1) % len(ccw)], ccw[k]
+    forward = np.roll(ccw, -(k + 1))  # from ``first`` counter-clockwise to ``last``
+    first_is_thumb = points[first, 0] >= points[last, 0] if handedness == "right" else points[first, 0] <= points[last, 0]
+    return forward if first_is_thumb else forward[::-1]
 
 
 def select_candidates(
-    positions: np.ndarray, values: np.ndarray, centre: np.ndarray, palm_radius: float, n: int = 5, min_factor: float = 1.3
+    positions: np.ndarray,
+    values: np.ndarray,
+    centre: np.ndarray,
+    palm_radius: float,
+    dist: np.ndarray | None = None,
+    n: int = 5,
+    min_factor: float = 1.3,
+    max_thickness: float = 0.45,
 ) -> np.ndarray:
-    """Indices of the ``n`` strongest peaks lying farther than ``min_factor`` palm radii from the palm centre."""
-    dist = np.hypot(positions[:, 0] - centre[0], positions[:, 1] - centre[1])
-    idx = np.nonzero(dist > min_factor * palm_radius)[0]
+    """Indices of the ``n`` strongest peaks that can be fingertips.
+
+    A fingertip lies farther than ``min_factor`` palm radii from the palm centre and, with
+    the distance transform ``dist`` of the skin blob, on a part thinner than
+    ``max_thickness`` palm radii (a finger, not the forearm: about 0.23 against 0.65).
+    """
+    d = np.hypot(positions[:, 0] - centre[0], positions[:, 1] - centre[1])
+    ok = d > min_factor * palm_radius
+    if dist is not None:
+        ix = np.clip(np.rint(positions[:, 0]).astype(int), 0, dist.shape[1] - 1)
+        iy = np.clip(np.rint(positions[:, 1]).astype(int), 0, dist.shape[0] - 1)
+        thickness = dist[iy, ix]
+        ok &= (thickness > 0.05 * palm_radius) & (thickness < max_thickness * palm_radius)
+    idx = np.nonzero(ok)[0]
     return idx[np.argsort(-values[idx])][:n]
 
 

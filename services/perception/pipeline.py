@@ -20,7 +20,7 @@ from scipy.optimize import linear_sum_assignment
 from proto import CameraFrame, FingertipTrack, HandTrack, MarkerTrack, ObjectTrack
 from services.perception import stereo
 from services.perception.ar2 import FingertipMotionModel
-from services.perception.fingertips import FingertipTracker, TrackerConfig, ViewEstimate
+from services.perception.fingertips import FingertipTracker, TrackerConfig, ViewEstimate, apply_homography, rotation_homography
 from services.perception.hand import HandParticleFilter, observe_hand
 from services.perception.marker import locate_markers
 from services.perception.objects import ObjectPrior, locate_objects
@@ -82,8 +82,10 @@ class Perception:
         self.last_fingertips = np.zeros((5, 3))
         self.last_hand = np.zeros(3)
         self.last_objects: ObjectTrack | None = None
+        self.last_camera: dict[str, tuple[np.ndarray, np.ndarray]] = {}
 
     def reset(self) -> None:
+        self.last_camera = {}
         for tracker in self.trackers.values():
             tracker.reset()
         for f in self.hand_filters.values():
@@ -93,6 +95,12 @@ class Perception:
         """One camera set: ``frames`` maps ``{eye}_{kind}`` to its CameraFrame (missing views allowed)."""
         good = {name: f for name, f in frames.items() if usable(f)}
         stamp = max((f.stamp_ns for f in frames.values()), default=0)
+        ego = {}
+        for name, f in good.items():
+            if name in self.last_camera:
+                ego[name] = rotation_homography(*self.last_camera[name], f.K, f.T_base_cam)
+            self.last_camera[name] = (f.K, f.T_base_cam)
+        self.ego = ego
         hand = self._hand(good)
         fingertips, views = self._fingertips(good)
         objects = None
@@ -106,7 +114,7 @@ class Perception:
         target = None
         if not hand.lost:
             target = hand.position.copy()
-            if (~fingertips.lost).sum() >= 3:
+            if (~fingertips.lost).sum() >= 4 and fingertips.confidence[~fingertips.lost].mean() > 0.5:
                 target = 0.5 * (target + fingertips.position[~fingertips.lost].mean(axis=0))
         self.sets += 1
         return PerceptionResult(hand, fingertips, objects, markers, target, views)
@@ -121,6 +129,9 @@ class Perception:
             frame = frames.get(f"{eye}_wide")
             obs = observe_hand(frame.image) if frame is not None else None
             pf = self.hand_filters[eye]
+            H = self.ego.get(f"{eye}_wide")
+            if H is not None and pf.initialised:
+                pf.particles[:, :2] = apply_homography(H, pf.particles[:, :2])
             if obs is None:
                 self.hand_missing[eye] += 1
                 if self.hand_missing[eye] > 10:
@@ -157,7 +168,7 @@ class Perception:
             if frame is None:
                 views[eye] = ViewEstimate.nothing()
                 continue
-            views[eye] = self.trackers[eye].process(frame.image)
+            views[eye] = self.trackers[eye].process(frame.image, self.ego.get(f"{eye}_foveal"))
         uv = np.stack([views[e].uv for e in EYES])
         radius = np.stack([views[e].radius for e in EYES])
         lost = np.ones(5, bool)

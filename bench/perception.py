@@ -1,0 +1,280 @@
+"""Perception benchmark: trackers against robot_sim ground truth, in lockstep (issue 7).
+
+Each sequence resets the simulator, places an object, starts a motion of the demonstrator
+hand (a grasp demonstration, or a pure translation, rotation or opening/closing of the
+hand) and then, camera set by camera set, renders the four cameras, runs
+:class:`services.perception.pipeline.Perception` on them, applies its gaze command and
+compares the tracks with the ground truth of that very set (lockstep by construction: the
+simulator waits for perception). Fingertip pixel errors are taken in the foveal views for
+the fingertips the simulator reports visible; 3-D errors in the base frame.
+
+Run: ``python -m bench.perception --seed 0 [--quick]`` → ``bench/results/perception.json``.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from collections import defaultdict
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import numpy as np  # noqa: E402
+
+from bench.common import median_time, parse_args, write_result  # noqa: E402
+from grasp.humanhand import HumanHand  # noqa: E402
+from grasp.objects import GRASP_TYPES  # noqa: E402
+from proto import JointCommand  # noqa: E402
+from services.perception.gaze import GAZE_JOINTS, GazeController  # noqa: E402
+from services.perception.objects import priors_from_catalog  # noqa: E402
+from services.perception.pipeline import Perception, PerceptionConfig  # noqa: E402
+from services.robot_sim.demonstrator import build_playback  # noqa: E402
+from services.robot_sim.model import base_pose  # noqa: E402
+from services.robot_sim.simulator import SimConfig, Simulator  # noqa: E402
+
+OBJECTS = ("cylinder_medium", "sphere_small", "box_large", "disc_medium", "sphere_large", "cylinder_small")
+MOTION_KINDS = ("translation", "rotation", "open_close", "grasp")
+
+
+@dataclass(frozen=True)
+class Sequence_:
+    kind: str
+    grasp_type: str
+    object_id: str
+    hand_scale: float
+    seed: int
+
+
+def sequences(quick: bool, seed: int, catalog) -> list[Sequence_]:
+    rng = np.random.default_rng(seed)
+    out = []
+    if quick:
+        return [Sequence_("grasp", "tripod", "cylinder_medium", 1.0, seed),
+                Sequence_("translation", "tripod", "cylinder_medium", 1.0, seed + 1)]
+    for i, grasp_type in enumerate(GRASP_TYPES):
+        usable = [o for o in OBJECTS if grasp_type in catalog[o].grasps] or [o for o in catalog if grasp_type in catalog[o].grasps]
+        for k in range(2):
+            obj = usable[(i + k) % len(usable)]
+            out.append(Sequence_("grasp", grasp_type, obj, float(rng.choice([0.9, 1.0, 1.1])), seed + 100 * i + k))
+    for kind in ("translation", "rotation", "open_close"):
+        for k in range(6):
+            out.append(Sequence_(kind, "tripod", "cylinder_medium", float(rng.choice([0.9, 1.0, 1.1])), seed + 1000 + 10 * k))
+    return out
+
+
+def scripted_motion(sim: Simulator, seq: Sequence_):
+    """A demonstration's first preshape pose held and moved: translated, rotated, or opened and closed."""
+    obj = sim.catalog[seq.object_id]
+    from grasp.synth import generate_demonstration
+    from services.robot_sim import scene
+
+    base = generate_demonstration(seq.grasp_type, obj, sim.object_pose(seq.object_id), scene.demonstrator_start_pose(),
+                                  hand_scale=seq.hand_scale, seed=seq.seed, rate_hz=sim.config.control_hz)
+    hand = HumanHand(seq.hand_scale)
+    n = int(3.0 * sim.config.control_hz)
+    t = np.arange(n) / sim.config.control_hz
+    a = 0.5 - 0.5 * np.cos(2 * np.pi * t / t[-1])  # 0 → 1 → 0, smooth
+    k_pre = int(np.searchsorted(base.t, base.phases.t_pre))
+    pose0 = base.hand_pose[k_pre].copy()
+    joints_open = base.finger_joints[k_pre]
+    joints_rest = hand.rest_posture()
+    poses = np.repeat(pose0[None], n, axis=0)
+    joints = np.repeat(joints_open[None], n, axis=0)
+    if seq.kind == "translation":
+        poses[:, :3, 3] += a[:, None] * np.array([0.10, -0.05, 0.06])
+    elif seq.kind == "rotation":
+        from scipy.spatial.transform import Rotation
+        for i in range(n):
+            poses[i, :3, :3] = Rotation.from_rotvec([0, 0, 0.6 * a[i]]).as_matrix() @ pose0[:3, :3]
+        poses[:, :3, 3] += a[:, None] * np.array([0.0, 0.0, 0.04])
+    elif seq.kind == "open_close":
+        joints = joints_open[None] + a[:, None] * (base.finger_joints[int(np.searchsorted(base.t, base.phases.t_end))] - joints_open)[None]
+        joints = (1 - a)[:, None] * joints_rest[None] * 0 + joints
+    tips_hand = hand.fingertips(joints)
+    tips_world = np.einsum("nij,nkj->nki", poses[:, :3, :3], tips_hand) + poses[:, None, :3, 3]
+    from dataclasses import replace
+    from grasp.synth import PhaseTimes
+
+    end = float(t[-1]) + 10.0
+    phases = PhaseTimes(**{name: (0.0 if name == "t_start" else end) for name in PhaseTimes.__dataclass_fields__})
+    motion = replace(base, t=t, hand_pose=poses, finger_joints=joints, fingertips_world=tips_world,
+                     fingertips_hand=tips_hand, markers=np.zeros((n, 8, 3)),
+                     object_pose=np.repeat(sim.object_pose(seq.object_id)[None], n, axis=0), phases=phases)
+    return motion
+
+
+class Run:
+    """Error samples of one benchmark run, by motion kind."""
+
+    def __init__(self):
+        self.samples = defaultdict(lambda: defaultdict(list))
+        self.sequences = defaultdict(list)
+
+    def add(self, kind: str, name: str, values) -> None:
+        self.samples[kind][name].extend(np.atleast_1d(np.asarray(values, float)).tolist())
+
+
+def run_sequence(sim: Simulator, seq: Sequence_, run: Run, priors, warmup_sets: int = 8, verbose: bool = False) -> None:
+    sim.reset(seed=seq.seed)
+    sim.spawn([seq.object_id], sim.default_object_pose(seq.object_id)[None])
+    perception = Perception(priors, PerceptionConfig(handedness="right"), seed=seq.seed)
+    gaze = GazeController()
+    state = sim.joint_state()
+    gaze.reset(dict(zip(state.names, state.position)))
+    if seq.kind == "grasp":
+        detail = sim.demonstrate(seq.grasp_type, seq.object_id, hand_scale=seq.hand_scale, seed=seq.seed)
+        duration = detail["duration_s"]
+    else:
+        motion = scripted_motion(sim, seq)
+        sim.hand.set_scale(sim.model, seq.hand_scale)
+        sim.playback = build_playback(motion, HumanHand(seq.hand_scale), sim.time_s, sim.tick_ns * 1e-9)
+        duration = float(motion.t[-1])
+    T_base_world = np.linalg.inv(base_pose(sim.data))
+    n_sets = int(duration * sim.config.camera_hz)
+    reinitialised = 0
+    tracked = False
+    last_stamp = None
+    for k in range(n_sets):
+        while not sim.camera_due():
+            sim.step()
+        frames = {f"{f.eye}_{f.kind}": f for f in sim.camera_set()}
+        truth = {f"{g.eye}_{g.kind}": g for g in sim.image_points()}
+        gt = sim.gt_demonstrator()
+        result = perception.process(frames)
+        if result.gaze_target is not None:
+            dt = 1.0 / sim.config.camera_hz
+            cams = {e: (frames[f"{e}_foveal"].K, frames[f"{e}_foveal"].T_base_cam) for e in ("left", "right")}
+            targets = gaze.update(result.gaze_target, cams, dt)
+            sim.command(JointCommand(stamp_ns=sim.stamp_ns, source="perception", names=list(GAZE_JOINTS),
+                                     position=np.array([targets[n] for n in GAZE_JOINTS])))
+        sim.step()
+        if k < warmup_sets or not gt.active:
+            continue
+        # fingertips, 2-D per foveal view (visible ones) and 3-D
+        tips_gt = (T_base_world[:3, :3] @ gt.fingertips.T).T + T_base_world[:3, 3]
+        for i, eye in enumerate(("left", "right")):
+            view = result.views[eye]
+            g = truth[f"{eye}_foveal"]
+            if view.initialised:
+                ok = g.fingertips_visible & ~view.lost
+                run.add(seq.kind, "fingertip_px", np.linalg.norm(view.uv[ok] - g.fingertips_uv[ok], axis=1))
+                run.add(seq.kind, "fingertip_lost_frac", (g.fingertips_visible & view.lost)[g.fingertips_visible])
+        both = truth["left_foveal"].fingertips_visible & truth["right_foveal"].fingertips_visible & ~result.fingertips.lost
+        run.add(seq.kind, "fingertip_mm", 1000 * np.linalg.norm(result.fingertips.position[both] - tips_gt[both], axis=1))
+        hand_gt = T_base_world[:3, :3] @ gt.hand_pose[:3, 3] + T_base_world[:3, 3]
+        if not result.hand.lost:
+            run.add(seq.kind, "hand_mm", 1000 * np.linalg.norm(result.hand.position - hand_gt))
+        if result.objects is not None:
+            for label, centre in zip(result.objects.labels, result.objects.center):
+                if label == seq.object_id and gt.phase in ("rest", "reach"):
+                    obj_gt = T_base_world[:3, :3] @ sim.object_pose(label)[:3, 3] + T_base_world[:3, 3]
+                    run.add(seq.kind, "object_mm", 1000 * np.linalg.norm(centre - obj_gt))
+        reinitialised += int(result.fingertips.reinitialised)
+        tracked = tracked or result.views["left"].initialised
+        if verbose:
+            print(k, gt.phase, "hand", None if result.hand.lost else round(1000 * np.linalg.norm(result.hand.position - hand_gt)),
+                  "vis", truth["left_foveal"].fingertips_visible.astype(int), "lost", result.views["left"].lost.astype(int),
+                  "err", np.round(np.linalg.norm(result.views["left"].uv - truth["left_foveal"].fingertips_uv, axis=1)))
+    run.sequences[seq.kind].append(dict(grasp_type=seq.grasp_type, object_id=seq.object_id, hand_scale=seq.hand_scale,
+                                        initialised=tracked, reinitialisations=reinitialised))
+
+
+def marker_sequence(sim: Simulator, run: Run, priors, seed: int, sets: int = 12) -> None:
+    """The robot raises its right hand into view at a few poses; the marker is triangulated."""
+    sim.reset(seed=seed)
+    perception = Perception(priors, seed=seed)
+    rng = np.random.default_rng(seed)
+    T_base_world = np.linalg.inv(base_pose(sim.data))
+    arm = ["Shoulder_1_R", "Shoulder_2_R", "Elbow_R"]
+    for k in range(sets):
+        q = np.array([-0.9, 0.25, -0.6]) + rng.uniform(-0.15, 0.15, 3)
+        sim.command(JointCommand(stamp_ns=sim.stamp_ns, source="bench", names=arm, position=q))
+        sim.step(60)
+        while not sim.camera_due():
+            sim.step()
+        frames = {f"{f.eye}_{f.kind}": f for f in sim.camera_set()}
+        result = perception.process(frames)
+        truth = {h.side: h for h in sim.gt_robot_hands()}
+        for m in result.markers:
+            gt = T_base_world[:3, :3] @ truth[m.side].marker + T_base_world[:3, 3]
+            run.add("marker", "marker_mm", 1000 * np.linalg.norm(m.position - gt))
+
+
+def stereo_rate(sim: Simulator, priors, seed: int) -> float:
+    """Camera sets per second of the fingertip pipeline (both foveal views), median over repeats."""
+    sim.reset(seed=seed)
+    sim.spawn(["cylinder_medium"], sim.default_object_pose("cylinder_medium")[None])
+    sim.demonstrate("tripod", "cylinder_medium", seed=seed)
+    perception = Perception(priors, seed=seed)
+    sets = []
+    for _ in range(30):
+        sim.step(sim.ticks_per_camera_set)
+        sets.append({f"{f.eye}_{f.kind}": f for f in sim.camera_set()})
+    for frames in sets[:10]:
+        perception._fingertips(frames)
+    it = iter(sets[10:] * 10)
+    per_set = median_time(lambda: perception._fingertips(next(it)), repeats=20)
+    return 1.0 / per_set
+
+
+def summarise(values: list[float]) -> dict:
+    if not values:
+        return {"mean": None, "p95": None, "n": 0}
+    v = np.asarray(values)
+    return {"mean": round(float(v.mean()), 2), "p95": round(float(np.percentile(v, 95)), 2), "n": int(len(v))}
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = parse_args("perception", argv, __doc__.splitlines()[0])
+    sim = Simulator(SimConfig(objects=("cylinder_medium",), errors=_camera_noise()))
+    priors = priors_from_catalog()
+    run = Run()
+    seqs = sequences(args.quick, args.seed, sim.catalog)
+    started = time.perf_counter()
+    for i, seq in enumerate(seqs):
+        run_sequence(sim, seq, run, priors)
+        print(f"[{i + 1}/{len(seqs)}] {seq.kind} {seq.grasp_type} {seq.object_id} ×{seq.hand_scale}", flush=True)
+    marker_sequence(sim, run, priors, args.seed, sets=4 if args.quick else 12)
+    rate = stereo_rate(sim, priors, args.seed)
+    all_kinds = [k for k in run.samples if k != "marker"]
+    pooled = defaultdict(list)
+    for kind in all_kinds:
+        for name, values in run.samples[kind].items():
+            pooled[name].extend(values)
+    seq_list = [s for kind in run.sequences.values() for s in kind]
+    clean = [s for s in seq_list if s["initialised"] and s["reinitialisations"] <= 1]
+    figures = {
+        "sequences": len(seq_list),
+        "fingertip_px_mean": summarise(pooled["fingertip_px"])["mean"],
+        "fingertip_px_p95": summarise(pooled["fingertip_px"])["p95"],
+        "fingertip_mm_mean": summarise(pooled["fingertip_mm"])["mean"],
+        "hand_mm_mean": summarise(pooled["hand_mm"])["mean"],
+        "object_mm_mean": summarise(pooled["object_mm"])["mean"],
+        "marker_mm_mean": summarise(run.samples["marker"]["marker_mm"])["mean"],
+        "tracked_without_reinit_frac": round(len(clean) / max(len(seq_list), 1), 3),
+        "stereo_hz": round(rate, 1),
+        "fingertip_lost_frac": summarise(pooled["fingertip_lost_frac"])["mean"],
+        "by_motion": {kind: {name: summarise(v) for name, v in run.samples[kind].items()} for kind in all_kinds},
+        "goals": {"fingertip_px_mean": 3, "fingertip_px_p95": 8, "fingertip_mm_mean": 5, "hand_mm_mean": 10,
+                  "object_mm_mean": 5, "marker_mm_mean": 3, "tracked_without_reinit_frac": 0.95, "stereo_hz": 25},
+        "wall_s": round(time.perf_counter() - started, 1),
+    }
+    path = write_result(args, "perception", figures)
+    print(path)
+    for key in ("fingertip_px_mean", "fingertip_px_p95", "fingertip_mm_mean", "hand_mm_mean", "object_mm_mean",
+                "marker_mm_mean", "tracked_without_reinit_frac", "stereo_hz"):
+        print(f"{key:30s} {figures[key]}  (goal {figures['goals'][key]})")
+    sim.close()
+    return 0
+
+
+def _camera_noise():
+    from services.robot_sim.injection import ErrorLevels
+
+    return ErrorLevels(image_noise_std=2.0)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
