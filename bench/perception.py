@@ -181,21 +181,31 @@ def run_sequence(sim: Simulator, seq: Sequence_, run: Run, priors, warmup_sets: 
                                         initialised=tracked, reinitialisations=reinitialised))
 
 
+def raise_right_hand(sim: Simulator, rng: np.random.Generator | None = None) -> None:
+    """Bring the robot's right hand over the table into the wide views (out sideways, up, in)."""
+    def go(names, q, ticks):
+        sim.command(JointCommand(stamp_ns=sim.stamp_ns, source="bench", names=names, position=np.array(q, float)))
+        sim.step(ticks)
+
+    go(["Shoulder_2_R"], [0.8], 100)
+    go(["Shoulder_1_R"], [-1.3], 100)
+    go(["Shoulder_2_R"], [0.2], 100)
+    jitter = np.zeros(3) if rng is None else rng.uniform([-0.05, 0.0, 0.0], [0.05, 0.2, 0.2])
+    go(["Shoulder_1_R", "Elbow_R", "Upperarm_R"], np.array([-0.5, 0.0, 0.7]) + jitter, 150)
+
+
 def marker_sequence(sim: Simulator, run: Run, priors, seed: int, sets: int = 12) -> None:
     """The robot raises its right hand into view at a few poses; the marker is triangulated."""
-    sim.reset(seed=seed)
     perception = Perception(priors, seed=seed)
     rng = np.random.default_rng(seed)
-    T_base_world = np.linalg.inv(base_pose(sim.data))
-    arm = ["Shoulder_1_R", "Shoulder_2_R", "Elbow_R"]
     for k in range(sets):
-        q = np.array([-0.9, 0.25, -0.6]) + rng.uniform(-0.15, 0.15, 3)
-        sim.command(JointCommand(stamp_ns=sim.stamp_ns, source="bench", names=arm, position=q))
-        sim.step(60)
+        sim.reset(seed=seed + k)
+        raise_right_hand(sim, rng)
         while not sim.camera_due():
             sim.step()
         frames = {f"{f.eye}_{f.kind}": f for f in sim.camera_set()}
         result = perception.process(frames)
+        T_base_world = np.linalg.inv(base_pose(sim.data))
         truth = {h.side: h for h in sim.gt_robot_hands()}
         for m in result.markers:
             gt = T_base_world[:3, :3] @ truth[m.side].marker + T_base_world[:3, 3]

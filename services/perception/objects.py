@@ -3,9 +3,10 @@
 The robot knows its objects (the catalog of ``grasp.objects``): shape, size and one
 saturated colour each. Each wide image is segmented by hue against the catalog colours;
 the silhouette centroids of an object in the two views are triangulated (the silhouette
-centroid of a convex object projects close to its centre, unlike a surface point), and its
-extent along the base axes is measured from the silhouette's width and height at the
-triangulated depth.
+centroid of a convex object projects close to its centre, unlike a surface point). Every
+object has its own colour, so the colour names the catalog entry, and with it the shape and
+the size (a silhouette's width is no good size measure in the wide-angle views: perspective
+widens an off-axis object's outline by a third).
 """
 
 from __future__ import annotations
@@ -81,7 +82,7 @@ def segment_objects(rgb: np.ndarray, priors: list[ObjectPrior], hue_tol: float =
 
 @dataclass(frozen=True)
 class ObjectEstimate:
-    """One object in the base frame: centre (m), size (m, extent along base x, y, z), confidence 0..1."""
+    """One object in the base frame: centre (m), size (m, extent along the object's x, y, z), confidence 0..1."""
 
     object_id: str
     shape: str
@@ -111,14 +112,7 @@ def locate_objects(
         if epi > max_epipolar_px:
             continue
         centre = stereo.triangulate(a.centroid, b.centroid, P_l, P_r)[0]
-        size = np.zeros(3)
-        for sil, K, T in ((a, K_l, T_l), (b, K_r, T_r)):
-            depth = float(((centre - T[:3, 3]) @ T[:3, :3])[2])
-            extent_cam = np.array([sil.bbox[2] / K[0, 0], sil.bbox[3] / K[1, 1], 0.0]) * depth
-            size += np.abs(T[:3, :3]) @ extent_cam / 2  # camera x, y extents along the base axes
-        # the extent along the viewing direction is not visible: take the known model's
-        depth_axis = int(np.argmax(np.abs(T_l[:3, 2])))
-        size[depth_axis] = 2 * prior.half_extents[1 if prior.shape == "box" else 0]
+        size = 2 * prior.half_extents  # the colour names the catalog entry, and so its size
         agreement = min(a.area, b.area) / max(a.area, b.area)
         confidence = float(agreement * np.exp(-epi / max_epipolar_px))
         out.append(ObjectEstimate(prior.object_id, prior.shape, centre, size, confidence))
