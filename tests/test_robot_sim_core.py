@@ -150,7 +150,7 @@ def test_objects_are_rendered_where_projected(sim):
 
 
 def test_spawn_moves_places_and_parks_objects(sim):
-    sim.spawn(["sphere_large"], _pose(0.1, 0.65, 1.0)[None], replace_others=False)
+    sim.spawn(["sphere_large"], _pose(0.4, 0.65, 1.0)[None], replace_others=False)
     assert set(sim.gt_objects().object_ids) == {"cylinder_medium", "box_medium", "sphere_large"}
     sim.step(100)
     gt = sim.gt_objects()
@@ -171,13 +171,17 @@ def test_spawn_moves_places_and_parks_objects(sim):
         (["box_small"], [_pose(0, 0, 9.0)], "workspace"),
         (["box_small"], [np.full((4, 4), np.inf)], "finite"),
         (["box_small"], [], "poses"),
+        (["box_small"], [_pose(0.2, 0.6, 0.93)], "sink"),  # into the table
+        (["box_small"], [_pose(0.2, 0.6, 0.96)], "sink"),  # into the cylinder already there
     ],
 )
 def test_bad_spawn_requests_are_refused_and_change_nothing(sim, ids, poses, message):
     before = sim.data.qpos.copy()
+    in_scene = set(sim.in_scene)
     with pytest.raises(SimInputError, match=message):
-        sim.spawn(ids, np.array(poses).reshape(-1, 4, 4))
+        sim.spawn(ids, np.array(poses).reshape(-1, 4, 4), replace_others=False)
     assert np.array_equal(sim.data.qpos, before)
+    assert sim.in_scene == in_scene
 
 
 def test_encoder_offsets_shift_readings_and_camera_belief(sim):
@@ -245,4 +249,79 @@ def test_state_summary(sim):
     assert state["in_scene"] == ["box_medium", "cylinder_medium"]
     assert state["demonstration"] is None
     assert set(state["joints"]) == set(sim.commands.names)
+    assert state["joint_groups"]["right_hand"] == list(robot.HAND_ACTUATORS["right"])
     assert len(state["objects"]) >= 12
+
+
+def test_gaze_command_centres_a_point_in_both_foveal_views(sim):
+    point = np.array([-0.05, 0.70, 1.00])
+    command = sim.gaze_command(point)
+    assert set(command.names) >= {"Neck_1_Pitch", "Eye_Left", "Eye_Right"}
+    sim.command(command)
+    sim.step(200)
+    for camera in ("left_foveal", "right_foveal"):
+        (u, v), depth = sim.project(camera, point[None])[0][0], sim.project(camera, point[None])[1][0]
+        assert depth > 0
+        assert abs(u - 319.5) < 15 and abs(v - 239.5) < 15, (camera, u, v)
+    with pytest.raises(SimInputError):
+        sim.gaze_command(np.array([np.nan, 0.0, 1.0]))
+
+
+def test_initial_gaze_sees_the_default_object_place(sim):
+    centre = sim.object_pose("cylinder_medium")[:3, 3]
+    for camera in robot.CAMERAS:
+        uv, depth = sim.project(camera, centre[None])
+        assert depth[0] > 0 and 0 < uv[0, 0] < 640 and 0 < uv[0, 1] < 480, camera
+
+
+def test_imu_orientation_is_the_head_frame(sim):
+    imu = sim.imu()
+    site = sim.data.site_xmat[sim.layout.imu.site].reshape(3, 3)
+    expected = Rotation.from_matrix(site).as_quat()
+    assert abs(np.dot(np.roll(expected, 1), imu.orientation)) == pytest.approx(1.0, abs=1e-6)
+
+
+def test_the_right_hand_reaches_the_default_object_place(sim):
+    """Position IK of the right TCP onto the object centre on the table (the scene is in reach)."""
+    from scipy.optimize import least_squares
+
+    model, data = sim.model, mujoco.MjData(sim.model)
+    data.qpos[:] = sim.data.qpos
+    ids = [model.joint(n).id for n in robot.ARM_JOINTS["right"]]
+    adr, (low, high) = model.jnt_qposadr[ids], model.jnt_range[ids].T
+    tcp = model.site(robot.TCP_SITES["right"]).id
+    target = sim.object_pose("cylinder_medium")[:3, 3]
+
+    def residual(q):
+        data.qpos[adr] = q
+        mujoco.mj_kinematics(model, data)
+        return data.site_xpos[tcp] - target
+
+    solution = least_squares(residual, np.clip(data.qpos[adr], low, high), bounds=(low, high))
+    assert np.linalg.norm(solution.fun) < 1e-3
+
+
+def test_robot_hand_ground_truth(sim):
+    sim.step(2)
+    hands = {h.side: h for h in sim.gt_robot_hands()}
+    right = hands["right"]
+    right.encode()
+    site = sim.model.site(robot.HAND_FRAME_SITES["right"]).id
+    np.testing.assert_allclose(right.pose[:3, 3], sim.data.site_xpos[site])
+    tips = [sim.data.site_xpos[sim.model.site(n).id] for n in robot.FINGERTIP_SITES["right"]]
+    np.testing.assert_allclose(right.fingertips, tips)
+    np.testing.assert_allclose(right.marker, sim.data.site_xpos[sim.model.site(robot.MARKER_SITES["right"]).id])
+    assert right.contacts == []  # nothing touches the hand at rest
+    assert hands["left"].marker[0] < 0 < right.marker[0]
+
+
+def test_a_diverging_simulation_is_restored_not_left_in_the_zero_pose(sim):
+    initial = sim.data.qpos.copy()
+    sim.step(5)
+    dof = sim.model.jnt_dofadr[sim.model.joint("object_cylinder_medium").id]
+    sim.data.qvel[dof] = np.nan  # what an exploding contact would leave behind
+    sim.step()
+    assert sim.instabilities == 1 and sim.state()["instabilities"] == 1
+    assert np.array_equal(sim.data.qpos, initial) and sim.tick == 0
+    sim.step(3)
+    assert np.isfinite(sim.data.qpos).all() and sim.tick == 3

@@ -17,19 +17,15 @@ from services.robot_sim import model as robot
 
 CAMERA_NAMES = robot.CAMERAS
 SIDES = ("left", "right")
-HAND_BODY = {"right": "hand_R", "left": "hand_L"}
 
 HOME_POSTURE = {
-    "Neck_1_Pitch": 0.64,
-    "Neck_3_Yaw": 0.15,
-    "Cameras": -0.34,
     "Shoulder_2_R": 0.15,
     "Shoulder_2_L": 0.15,
     "Elbow_R": -1.2,
     "Elbow_L": -1.2,
 }
-"""The initial posture: the head nods forward and the eyes tilt down so the wide views see the
-table; the arms hang lowered beside the table, out of the view and of the demonstrator's way."""
+"""The initial arm posture: lowered beside the table, out of the view and of the demonstrator's
+way. The head and eyes start looking at the default object place (:func:`gaze.look_at`)."""
 
 
 @dataclass(frozen=True)
@@ -112,7 +108,7 @@ class RobotLayout:
         )
         self.hands = {}
         for side in SIDES:
-            body = model.body(HAND_BODY[side]).id
+            body = model.body(robot.HAND_BODIES[side]).id
             subtree = frozenset(b for b in range(model.nbody) if self._descends(b, body))
             self.hands[side] = HandLayout(
                 body=body,

@@ -6,6 +6,7 @@ period at a time (:meth:`Simulator.step`: physics at ``physics_hz``, default 500
 the demonstrator updated at ``control_hz``, 100 Hz), reads the sensors as proto messages, renders
 all cameras with one ``mujoco.Renderer``, applies commands, injects errors and resets exactly.
 Tests, benchmarks and the service (``python -m services.robot_sim``) all drive this class.
+Importing it (through the ``services.robot_sim`` package) selects EGL rendering.
 
 Frames: the world frame is the robot base frame at platform zero. Sensor messages use the
 frames a real robot would (``base`` for camera poses, the sensor site for F/T); ground truth is in
@@ -17,20 +18,17 @@ from __future__ import annotations
 
 import copy
 import logging
-import os
 import threading
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-os.environ.setdefault("MUJOCO_GL", "egl")
+import mujoco
+import numpy as np
+from scipy.spatial.transform import Rotation
 
-import mujoco  # noqa: E402
-import numpy as np  # noqa: E402
-from scipy.spatial.transform import Rotation  # noqa: E402
-
-from grasp import objects as catalog_module  # noqa: E402
-from grasp.synth import HumanGraspMotion, generate_demonstration  # noqa: E402
-from proto import (  # noqa: E402
+from grasp import objects as catalog_module
+from grasp.synth import HumanGraspMotion, generate_demonstration
+from proto import (
     CameraFrame,
     GtDemonstrator,
     GtImagePoints,
@@ -42,24 +40,29 @@ from proto import (  # noqa: E402
     Tactile,
     Wrench,
 )
-from services.robot_sim import c3d, scene  # noqa: E402
-from services.robot_sim.actuation import CommandOutcome, CommandTable  # noqa: E402
-from services.robot_sim.demonstrator import DemonstratorHand, Playback, add_demonstrator, build_playback  # noqa: E402
-from services.robot_sim.injection import ErrorLevels, ErrorModel  # noqa: E402
-from services.robot_sim import model as robot  # noqa: E402
-from services.robot_sim.layout import CAMERA_NAMES, RobotLayout  # noqa: E402
+from services.robot_sim import c3d, scene
+from services.robot_sim import model as robot
+from services.robot_sim.actuation import CommandOutcome, CommandTable
+from services.robot_sim.demonstrator import DemonstratorHand, Playback, add_demonstrator, build_playback
+from services.robot_sim.gaze import look_at
+from services.robot_sim.injection import ErrorLevels, ErrorModel
+from services.robot_sim.layout import CAMERA_NAMES, RobotLayout
 
 log = logging.getLogger("services.robot_sim")
 
 WORKSPACE_LOW = np.array([-3.0, -3.0, 0.0])
 WORKSPACE_HIGH = np.array([3.0, 3.0, 2.5])
 """Spawn poses must lie in this box (world frame, metres)."""
-
-
+MAX_SPAWN_PENETRATION_M = 0.003
+"""A spawned object may not start deeper than this in the table, the robot or another object."""
 RENDER_SLICES = 16
 RENDER_STACKS = 8
 """Tessellation of spheres, capsules and cylinders: software rendering spends about a third less
 per frame than with MuJoCo's 28 × 16, and a fingertip sphere stays round to within 2 % of its radius."""
+
+
+_DIVERGENCE_WARNINGS = (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
+                        mujoco.mjtWarning.mjWARN_BADQACC)
 
 
 class SimInputError(ValueError):
@@ -152,6 +155,7 @@ class Simulator:
         for i, object_id in enumerate(self.object_ids):
             scene.add_object(spec, i, self.catalog[object_id])
         add_demonstrator(spec)
+        scene.add_floor_last(spec)
         self.spec = spec
         self.model = spec.compile()
         self.data = mujoco.MjData(self.model)
@@ -171,6 +175,8 @@ class Simulator:
         self._geom_object = {g: o for o, g in self._object_geom.items()}
         self._initial_errors = self.config.errors
         self.layout.apply_home(self.model, self.data)
+        for name, value in look_at(self.model, self.data.qpos, scene.GAZE_HOME).items():
+            self.data.qpos[self.model.jnt_qposadr[self.model.joint(name).id]] = value
         mujoco.mj_forward(self.model, self.data)
         self.commands = CommandTable(
             self.layout.command_names,
@@ -180,6 +186,7 @@ class Simulator:
             aliases=self.layout.command_aliases,
         )
         self._renderer: mujoco.Renderer | None = None
+        self.instabilities = 0
         self._belief = mujoco.MjData(self.model)
         self._state_reset()
         for i, object_id in enumerate(self.config.objects):
@@ -239,11 +246,25 @@ class Simulator:
                 self._drive_demonstrator(now)
                 for _ in range(self.substeps):
                     mujoco.mj_step(self.model, self.data)
+                if self._diverged():
+                    continue
                 mujoco.mj_forward(self.model, self.data)
                 self.tick += 1
                 self._readings = None
                 if self.playback is not None and self.playback.finished(self.time_s):
                     self._end_demonstration()
+
+    def _diverged(self) -> bool:
+        """True (after restoring the initial state) if MuJoCo found a bad position, velocity or
+        acceleration during the last steps; MuJoCo itself then resets to the zero pose, which no
+        robot would do. Counted in ``state()["instabilities"]`` and logged."""
+        warnings = sum(self.data.warning[w].number for w in _DIVERGENCE_WARNINGS)
+        if warnings == 0:
+            return False
+        self.instabilities += 1
+        log.error("the simulation diverged at %.3f s (bad qpos/qvel/qacc); restoring the initial state", self.time_s)
+        self.reset()
+        return True
 
     def _drive_demonstrator(self, now: float) -> None:
         playback = self.playback
@@ -254,17 +275,11 @@ class Simulator:
         body = self._object_body[playback.object_id]
         if playback.carried[k]:
             self.model.body_gravcomp[body] = 1.0
-            following = playback.object_pose[min(k + 1, playback.ticks - 1)]
-            self._set_object_state(playback.object_id, playback.object_pose[k], following, playback.tick_s)
+            adr, dof = self._object_qpos[playback.object_id], self._object_dof[playback.object_id]
+            self.data.qpos[adr : adr + 7] = playback.object_qpos[k]
+            self.data.qvel[dof : dof + 6] = playback.object_qvel[k]
         elif self.model.body_gravcomp[body] != 0.0:
             self._release(playback.object_id)
-
-    def _set_object_state(self, object_id: str, pose: np.ndarray, following: np.ndarray, dt: float) -> None:
-        adr, dof = self._object_qpos[object_id], self._object_dof[object_id]
-        self.data.qpos[adr : adr + 7] = _pose_to_qpos(pose)
-        self.data.qvel[dof : dof + 3] = (following[:3, 3] - pose[:3, 3]) / dt
-        rotvec_world = Rotation.from_matrix(following[:3, :3] @ pose[:3, :3].T).as_rotvec() / dt
-        self.data.qvel[dof + 3 : dof + 6] = pose[:3, :3].T @ rotvec_world
 
     def _release(self, object_id: str) -> None:
         dof = self._object_dof[object_id]
@@ -281,6 +296,18 @@ class Simulator:
     def command(self, command: JointCommand) -> CommandOutcome:
         """Take a JointCommand; its targets apply from the next step (latest command per joint wins)."""
         return self.commands.submit(command, self.time_s)
+
+    def gaze_command(self, point_base: np.ndarray, source: str = "gaze") -> JointCommand:
+        """A JointCommand turning head and eyes so both foveal cameras look at ``point_base``
+        (robot base frame), solved on the current posture (a convenience for tests and tools)."""
+        with self.lock:
+            point = np.asarray(point_base, float)
+            if point.shape != (3,) or not np.isfinite(point).all():
+                raise SimInputError("the gaze point must be three finite coordinates")
+            world = robot.base_pose(self.data) @ np.append(point, 1.0)
+            targets = look_at(self.model, self.data.qpos, world[:3])
+            return JointCommand(stamp_ns=self.stamp_ns, source=source, names=list(targets),
+                                position=np.array(list(targets.values())))
 
     # ------------------------------------------------------------------ sensors
     def _joint_readings(self) -> np.ndarray:
@@ -420,7 +447,8 @@ class Simulator:
         return visible
 
     def image_points(self) -> list[GtImagePoints]:
-        """Ground-truth pixels of the demonstrator's fingertips and palm and the right wrist marker, per camera."""
+        """Ground-truth pixels of the demonstrator's fingertips and palm and the right wrist marker, per
+        camera, for the camera set just rendered (same ``set_seq``); from the TRUE camera poses."""
         with self.lock:
             fingertips, hand_pose = self._demonstrator_truth()
             marker = self.data.site_xpos[self.layout.hands["right"].marker_site]
@@ -490,7 +518,7 @@ class Simulator:
             for side, hand in self.layout.hands.items():
                 out.append(GtRobotHand(
                     stamp_ns=self.stamp_ns, frame="world", side=side,
-                    pose=_body_pose(self.data, hand.body),
+                    pose=_site_pose(self.data, hand.frame_site),
                     fingertips=self.data.site_xpos[hand.fingertip_sites].copy(),
                     marker=self.data.site_xpos[hand.marker_site].copy(),
                     contacts=self.contacts(side),
@@ -540,13 +568,32 @@ class Simulator:
             touched = set(object_ids) | (set(self.in_scene) - set(object_ids) if replace_others else set())
             if busy in touched:
                 raise SimInputError(f"{busy} is being demonstrated on; wait until the demonstration ends")
+            saved = (self.data.qpos.copy(), self.data.qvel.copy(), self.model.body_gravcomp.copy(), set(self.in_scene))
             if replace_others:
                 for object_id in sorted(self.in_scene - set(object_ids)):
                     self._park(object_id)
             for object_id, pose in zip(object_ids, poses):
                 self._place(object_id, pose)
             mujoco.mj_forward(self.model, self.data)
+            overlap = self._penetration(set(object_ids))
+            if overlap:
+                self.data.qpos[:], self.data.qvel[:], self.model.body_gravcomp[:], self.in_scene = saved
+                mujoco.mj_forward(self.model, self.data)
+                raise SimInputError(f"{overlap[0]} would sink {overlap[2] * 1000:.0f} mm into {overlap[1]}; "
+                                    "choose a free pose")
             return {"in_scene": sorted(self.in_scene)}
+
+    def _penetration(self, object_ids: set[str]) -> tuple[str, str, float] | None:
+        """The deepest contact of one of ``object_ids`` deeper than :data:`MAX_SPAWN_PENETRATION_M`:
+        (object, what it sinks into, depth in m), or None."""
+        worst = None
+        for contact in self.data.contact[: self.data.ncon]:
+            for own, other in ((contact.geom1, contact.geom2), (contact.geom2, contact.geom1)):
+                object_id = self._geom_object.get(int(own))
+                depth = -float(contact.dist)
+                if object_id in object_ids and depth > MAX_SPAWN_PENETRATION_M and (worst is None or depth > worst[2]):
+                    worst = (object_id, self.model.geom(int(other)).name or f"geom {int(other)}", depth)
+        return worst
 
     # ------------------------------------------------------------------ demonstrations
     def demonstrate(self, grasp_type: str, object_id: str, speed: float = 1.0, hand_scale: float = 1.0,
@@ -595,7 +642,8 @@ class Simulator:
             return levels.as_dict()
 
     def state(self) -> dict:
-        """A summary: time, objects in the scene, demonstration, error levels and command counters."""
+        """A summary: time, objects in the scene, demonstration, error levels, command counters and
+        every commandable joint with its limits (``None`` = unbounded) and group."""
         with self.lock:
             playback = self.playback
             return {
@@ -611,10 +659,12 @@ class Simulator:
                 },
                 "errors": self.errors.levels.as_dict(),
                 "commands": dict(self.commands.counts),
+                "instabilities": self.instabilities,
                 "joints": {
                     name: [float(lo) if np.isfinite(lo) else None, float(hi) if np.isfinite(hi) else None]
                     for name, lo, hi in zip(self.commands.names, self.commands.lower, self.commands.upper)
                 },
+                "joint_groups": {group: list(names) for group, names in robot.ACTUATOR_GROUPS.items()},
                 "rates_hz": {"physics": self.config.physics_hz, "control": self.config.control_hz,
                              "camera": self.config.camera_hz},
             }
