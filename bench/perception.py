@@ -65,44 +65,44 @@ def sequences(quick: bool, seed: int, catalog) -> list[Sequence_]:
 
 
 def scripted_motion(sim: Simulator, seq: Sequence_):
-    """A demonstration's first preshape pose held and moved: translated, rotated, or opened and closed."""
-    obj = sim.catalog[seq.object_id]
-    from grasp.synth import generate_demonstration
+    """The thesis's test motions (§8.2, Fig 8.3) of the open hand held across the table, facing the
+    robot: a translation, a rotation (yaw), or closing and opening the fingers."""
+    from dataclasses import replace
+
+    from scipy.spatial.transform import Rotation
+
+    from grasp.synth import PhaseTimes, generate_demonstration
     from services.robot_sim import scene
 
-    base = generate_demonstration(seq.grasp_type, obj, sim.object_pose(seq.object_id), scene.demonstrator_start_pose(),
+    obj = sim.catalog[seq.object_id]
+    start = scene.demonstrator_start_pose()
+    base = generate_demonstration(seq.grasp_type, obj, sim.object_pose(seq.object_id), start,
                                   hand_scale=seq.hand_scale, seed=seq.seed, rate_hz=sim.config.control_hz)
     hand = HumanHand(seq.hand_scale)
+    rng = np.random.default_rng(seq.seed)
     n = int(3.0 * sim.config.control_hz)
     t = np.arange(n) / sim.config.control_hz
     a = 0.5 - 0.5 * np.cos(2 * np.pi * t / t[-1])  # 0 → 1 → 0, smooth
-    k_pre = int(np.searchsorted(base.t, base.phases.t_pre))
-    pose0 = base.hand_pose[k_pre].copy()
-    joints_open = base.finger_joints[k_pre]
-    joints_rest = hand.rest_posture()
+    pose0 = start.copy()
+    pose0[:3, 3] += np.array([0.0, -0.22, -0.02]) + rng.uniform(-0.03, 0.03, 3)
+    open_hand = hand.rest_posture()
+    closed = base.finger_joints[int(np.searchsorted(base.t, base.phases.t_end))]
     poses = np.repeat(pose0[None], n, axis=0)
-    joints = np.repeat(joints_open[None], n, axis=0)
+    joints = np.repeat(open_hand[None], n, axis=0)
     if seq.kind == "translation":
-        poses[:, :3, 3] += a[:, None] * np.array([0.10, -0.05, 0.06])
+        poses[:, :3, 3] += a[:, None] * np.array([0.10, -0.05, 0.05]) * rng.choice([-1, 1], 3)
     elif seq.kind == "rotation":
-        from scipy.spatial.transform import Rotation
         for i in range(n):
-            poses[i, :3, :3] = Rotation.from_rotvec([0, 0, 0.6 * a[i]]).as_matrix() @ pose0[:3, :3]
-        poses[:, :3, 3] += a[:, None] * np.array([0.0, 0.0, 0.04])
+            poses[i, :3, :3] = Rotation.from_rotvec([0.0, 0.0, 0.5 * a[i]]).as_matrix() @ pose0[:3, :3]
     elif seq.kind == "open_close":
-        joints = joints_open[None] + a[:, None] * (base.finger_joints[int(np.searchsorted(base.t, base.phases.t_end))] - joints_open)[None]
-        joints = (1 - a)[:, None] * joints_rest[None] * 0 + joints
+        joints = open_hand[None] + a[:, None] * (closed - open_hand)[None]
     tips_hand = hand.fingertips(joints)
     tips_world = np.einsum("nij,nkj->nki", poses[:, :3, :3], tips_hand) + poses[:, None, :3, 3]
-    from dataclasses import replace
-    from grasp.synth import PhaseTimes
-
     end = float(t[-1]) + 10.0
     phases = PhaseTimes(**{name: (0.0 if name == "t_start" else end) for name in PhaseTimes.__dataclass_fields__})
-    motion = replace(base, t=t, hand_pose=poses, finger_joints=joints, fingertips_world=tips_world,
-                     fingertips_hand=tips_hand, markers=np.zeros((n, 8, 3)),
-                     object_pose=np.repeat(sim.object_pose(seq.object_id)[None], n, axis=0), phases=phases)
-    return motion
+    return replace(base, t=t, hand_pose=poses, finger_joints=joints, fingertips_world=tips_world,
+                   fingertips_hand=tips_hand, markers=np.zeros((n, 8, 3)),
+                   object_pose=np.repeat(sim.object_pose(seq.object_id)[None], n, axis=0), phases=phases)
 
 
 class Run:
@@ -129,7 +129,7 @@ def run_sequence(sim: Simulator, seq: Sequence_, run: Run, priors, warmup_sets: 
     else:
         motion = scripted_motion(sim, seq)
         sim.hand.set_scale(sim.model, seq.hand_scale)
-        sim.playback = build_playback(motion, HumanHand(seq.hand_scale), sim.time_s, sim.tick_ns * 1e-9)
+        sim.playback = build_playback(motion, sim.time_s, sim.tick_ns * 1e-9)
         duration = float(motion.t[-1])
     T_base_world = np.linalg.inv(base_pose(sim.data))
     n_sets = int(duration * sim.config.camera_hz)
