@@ -223,9 +223,9 @@ def stereo_rate(sim: Simulator, priors, seed: int) -> float:
         sim.step(sim.ticks_per_camera_set)
         sets.append({f"{f.eye}_{f.kind}": f for f in sim.camera_set()})
     for frames in sets[:10]:
-        perception._fingertips(frames)
+        perception.fingertip_step(frames)
     it = iter(sets[10:] * 10)
-    per_set = median_time(lambda: perception._fingertips(next(it)), repeats=20)
+    per_set = median_time(lambda: perception.fingertip_step(next(it)), repeats=20)
     return 1.0 / per_set
 
 

@@ -83,6 +83,7 @@ class Perception:
         self.last_hand = np.zeros(3)
         self.last_objects: ObjectTrack | None = None
         self.last_camera: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+        self.ego: dict[str, np.ndarray] = {}
 
     def reset(self) -> None:
         self.last_camera = {}
@@ -95,12 +96,7 @@ class Perception:
         """One camera set: ``frames`` maps ``{eye}_{kind}`` to its CameraFrame (missing views allowed)."""
         good = {name: f for name, f in frames.items() if usable(f)}
         stamp = max((f.stamp_ns for f in frames.values()), default=0)
-        ego = {}
-        for name, f in good.items():
-            if name in self.last_camera:
-                ego[name] = rotation_homography(*self.last_camera[name], f.K, f.T_base_cam)
-            self.last_camera[name] = (f.K, f.T_base_cam)
-        self.ego = ego
+        self._ego_motion(good)
         hand = self._hand(good)
         fingertips, views = self._fingertips(good)
         objects = None
@@ -118,6 +114,20 @@ class Perception:
                 target = 0.5 * (target + fingertips.position[~fingertips.lost].mean(axis=0))
         self.sets += 1
         return PerceptionResult(hand, fingertips, objects, markers, target, views)
+
+    def fingertip_step(self, frames: dict[str, CameraFrame]) -> FingertipTrack:
+        """Only the fingertip pipeline (both foveal views, triangulation) on a camera set."""
+        good = {name: f for name, f in frames.items() if usable(f) and name.endswith("_foveal")}
+        self._ego_motion(good)
+        return self._fingertips(good)[0]
+
+    def _ego_motion(self, frames: dict[str, CameraFrame]) -> None:
+        """Per view, the homography of the camera's rotation since its previous frame."""
+        self.ego = {}
+        for name, f in frames.items():
+            if name in self.last_camera:
+                self.ego[name] = rotation_homography(*self.last_camera[name], f.K, f.T_base_cam)
+            self.last_camera[name] = (f.K, f.T_base_cam)
 
     # -- hand (wide views) ---------------------------------------------------------------
 

@@ -1,0 +1,151 @@
+"""``python -m services.perception`` against ``python -m services.robot_sim`` in lockstep on a real router.
+
+The simulator waits for perception's StepAck after every camera set, so the figures do not depend
+on the machine's speed. A demonstration runs; perception publishes its tracks in the base frame,
+acknowledges every set and moves the head; the tracks are compared with the simulator's ground
+truth (only this test reads ``gt/``; perception itself never subscribes to it).
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import subprocess
+import sys
+import threading
+import time
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from proto import SimDemonstrate, SimReply, SimReset, bus, decode_any, keys
+from tests.support.net import free_endpoint
+
+ROOT = Path(__file__).resolve().parents[1]
+PERCEPTION = ROOT / "services" / "perception"
+
+
+def test_perception_never_subscribes_to_ground_truth():
+    for path in PERCEPTION.rglob("*.py"):
+        text = path.read_text()
+        assert "keys.gt(" not in text and not re.search(r"[\"']gc/[^\"']*/gt/", text), f"{path} touches gt/"
+        assert "image_points" not in text and "gt_demonstrator" not in text, f"{path} reads simulator truth"
+
+
+class Stack:
+    """Router, robot_sim (lockstep on perception) and perception processes, and a recording session."""
+
+    def __init__(self):
+        self.endpoint = free_endpoint()
+        self.router = bus.Router([self.endpoint]).start()
+        env = dict(os.environ, MUJOCO_GL="egl", PYTHONUNBUFFERED="1")
+        common = ["--router", self.endpoint, "--log-level", "WARNING"]
+        self.perception = subprocess.Popen([sys.executable, "-m", "services.perception", *common], cwd=ROOT, env=env,
+                                           stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        self.sim = subprocess.Popen([sys.executable, "-m", "services.robot_sim", *common, "--mode", "lockstep",
+                                     "--lockstep-participants", "perception", "--lockstep-timeout", "5"],
+                                    cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        self.session = bus.open_session([self.endpoint])
+        self.samples: dict[str, list] = defaultdict(list)
+        self.lock = threading.Lock()
+        self.subscriber = self.session.declare_subscriber("gc/armar3b/**", self._record)
+
+    def _record(self, sample) -> None:
+        key = str(sample.key_expr)
+        if "/camera/" in key:
+            return
+        try:
+            message = decode_any(sample.payload.to_bytes())
+        except Exception:
+            return
+        with self.lock:
+            self.samples[key].append(message)
+
+    def messages(self, key: str) -> list:
+        with self.lock:
+            return list(self.samples[key])
+
+    def query(self, name: str, request, timeout_s: float = 10.0) -> SimReply:
+        return bus.request(self.session, keys.sim(name), request, SimReply, timeout_s=timeout_s)
+
+    def wait_ready(self, timeout_s: float = 90.0) -> None:
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            for p in (self.sim, self.perception):
+                assert p.poll() is None, p.stdout.read()
+            try:
+                self.query("state", SimReset(), timeout_s=1.0)
+                if "perception" in bus.alive(self.session, keys.alive_all(), timeout_s=1.0):
+                    return
+            except bus.QueryError:
+                pass
+            time.sleep(0.2)
+        raise TimeoutError("the stack did not come up")
+
+    def close(self) -> list[str]:
+        outputs = []
+        for p in (self.sim, self.perception):
+            p.terminate()
+            try:
+                out, _ = p.communicate(timeout=20)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                out, _ = p.communicate()
+            outputs.append(out)
+        self.session.close()
+        self.router.stop()
+        return outputs
+
+
+@pytest.fixture(scope="module")
+def stack():
+    s = Stack()
+    try:
+        s.wait_ready()
+        yield s
+    finally:
+        outputs = s.close()
+        assert s.perception.returncode == 0, outputs[1][-3000:]
+
+
+def test_lockstep_demonstration_is_tracked_in_3d(stack):
+    reply = stack.query("demonstrate", SimDemonstrate(grasp_type="tripod", object_id="cylinder_medium", seed=1))
+    assert reply.ok, reply.error
+    start_ns = int(reply.detail["start_ns"])
+    end_ns = start_ns + int(1e9 * reply.detail["duration_s"])
+    tips_key = keys.perception("fingertips")
+    deadline = time.monotonic() + 240
+    while time.monotonic() < deadline:
+        tracks = stack.messages(tips_key)
+        if tracks and tracks[-1].stamp_ns >= end_ns:
+            break
+        assert stack.perception.poll() is None, "perception died"
+        time.sleep(0.2)
+    tracks = [t for t in stack.messages(tips_key) if start_ns <= t.stamp_ns <= end_ns]
+    acks = stack.messages(keys.step_ack("perception"))
+    hands = [h for h in stack.messages(keys.perception("hand")) if start_ns <= h.stamp_ns <= end_ns]
+    truth = {m.stamp_ns: m for m in stack.messages(keys.gt("demonstrator"))}
+    images = {m.stamp_ns: m for m in stack.messages(keys.gt("image/left/foveal"))}
+    images_r = {m.stamp_ns: m for m in stack.messages(keys.gt("image/right/foveal"))}
+    assert len(tracks) >= 100, "one FingertipTrack per camera set of the demonstration"
+    assert {t.stamp_ns for t in tracks} <= {a.stamp_ns for a in acks}, "every processed set is acknowledged"
+    assert all(t.frame == "base" for t in tracks)
+    # the hand from the wide views
+    hand_errors = [np.linalg.norm(h.position - truth[h.stamp_ns].hand_pose[:3, 3]) for h in hands
+                   if not h.lost and h.stamp_ns in truth]
+    assert len(hand_errors) > 0.8 * len(hands) and np.median(hand_errors) < 0.03
+    # the head followed the hand
+    commands = [c for c in stack.messages(keys.joints_command()) if c.source == "perception"]
+    assert commands and set(commands[-1].names) == {"Neck_1_Pitch", "Neck_3_Yaw", "Cameras", "Eye_Left", "Eye_Right"}
+    # fingertips: every confident, visible, triangulated fingertip within 10 mm of the truth
+    errors = []
+    for t in tracks:
+        if t.stamp_ns not in truth or t.stamp_ns not in images or t.stamp_ns not in images_r:
+            continue
+        seen = images[t.stamp_ns].fingertips_visible & images_r[t.stamp_ns].fingertips_visible
+        ok = seen & ~t.lost & (t.confidence > 0.5)
+        errors.extend(np.linalg.norm(t.position[ok] - truth[t.stamp_ns].fingertips[ok], axis=1))
+    assert len(errors) >= 20
+    assert np.median(errors) < 0.010
