@@ -31,7 +31,7 @@ def test_object_centre_and_identity_from_colour(sim, object_id):
     truth = np.linalg.inv(base_pose(sim.data)) @ sim.object_pose(object_id)
     obj = found[0]
     assert obj.shape == sim.catalog[object_id].shape
-    assert np.linalg.norm(obj.centre - truth[:3, 3]) < 0.012
+    assert np.linalg.norm(obj.centre - truth[:3, 3]) < 0.003
     extent = 2 * sim.catalog[object_id].bounding_half_extents
     assert obj.size == pytest.approx(extent), "the catalog entry the colour names"
 
@@ -51,4 +51,4 @@ def test_wrist_marker_is_triangulated_in_the_base_frame(sim):
     assert "right" in markers
     truth = {h.side: h for h in sim.gt_robot_hands()}["right"].marker
     truth = (np.linalg.inv(base_pose(sim.data)) @ np.append(truth, 1.0))[:3]
-    assert np.linalg.norm(markers["right"].position - truth) < 0.006
+    assert np.linalg.norm(markers["right"].position - truth) < 0.004

@@ -1,9 +1,9 @@
 """The robot's red wrist marker balls (DESIGN §5 robot_sim; the executor servos on them).
 
 Red blobs are found in every view that sees them; blobs of the two eyes of one camera kind
-are paired by the epipolar constraint and triangulated. A ball's silhouette centroid is
-the projection of its centre (to first order), so the triangulated point is the ball
-centre. When a ball is paired in both the wide and the foveal views, all four rays are
+are paired by the epipolar constraint and triangulated; the small perspective offset
+between a ball's silhouette centroid and its centre's projection is corrected with the
+ball's known radius (:func:`objects.refine_centre`). When a ball is paired in both the wide and the foveal views, all four rays are
 used. Which wrist a ball belongs to is decided in the base frame: the right wrist at
 x > 0 (the robot's right), the left at x < 0.
 """
@@ -16,21 +16,39 @@ import cv2
 import numpy as np
 
 from services.perception import stereo
+from services.perception.objects import ObjectPrior, refine_centre
 from services.perception.skin import clean_mask
 
 MARKER_HUE_TOL = 5
 """OpenCV hue units around 0 (red)."""
+MARKER_RADIUS_M = 0.025
+"""Radius of the robot's wrist marker balls (the robot's own model)."""
+MARKER_PRIOR = ObjectPrior("marker", "sphere", (1.0, 0.0, 0.0), np.full(3, MARKER_RADIUS_M))
 
 
 def red_blobs(rgb: np.ndarray, sat_min: int = 170, val_min: int = 60, min_area: float = 12.0, max_blobs: int = 4) -> list[tuple[np.ndarray, float]]:
-    """Centroids (x, y) and areas of saturated red blobs, largest first."""
+    """Centres (x, y) and areas of saturated red blobs, largest first.
+
+    A whole ball's centre is its blob's centroid; a ball partly hidden (by its own wrist) keeps
+    the centre of its smallest enclosing circle; a ball cut by the image border is left out.
+    """
     hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV)
     h = hsv[..., 0]
     red = ((h <= MARKER_HUE_TOL) | (h >= 180 - MARKER_HUE_TOL)) & (hsv[..., 1] >= sat_min) & (hsv[..., 2] >= val_min)
     mask = clean_mask(red.astype(np.uint8) * 255, 3, 3)
-    n, _, stats, centroids = cv2.connectedComponentsWithStats(mask, connectivity=8)
-    found = [(np.asarray(centroids[i], float), float(stats[i, cv2.CC_STAT_AREA])) for i in range(1, n)
-             if stats[i, cv2.CC_STAT_AREA] >= min_area]
+    n, labels, stats, centroids = cv2.connectedComponentsWithStats(mask, connectivity=8)
+    found = []
+    for i in range(1, n):
+        area = float(stats[i, cv2.CC_STAT_AREA])
+        x, y, w, h = (int(stats[i, k]) for k in (cv2.CC_STAT_LEFT, cv2.CC_STAT_TOP, cv2.CC_STAT_WIDTH, cv2.CC_STAT_HEIGHT))
+        if area < min_area or x == 0 or y == 0 or x + w >= mask.shape[1] or y + h >= mask.shape[0]:
+            continue  # too small, or cut by the image border
+        centre = np.asarray(centroids[i], float)
+        contours, _ = cv2.findContours((labels == i).astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+        (cx, cy), radius = cv2.minEnclosingCircle(np.vstack(contours))
+        if area < 0.85 * np.pi * radius**2:  # partly hidden: the enclosing circle keeps the ball's centre
+            centre = np.array([cx, cy])
+        found.append((centre, area))
     return sorted(found, key=lambda b: -b[1])[:max_blobs]
 
 
@@ -63,6 +81,7 @@ def locate_markers(views: dict[str, View], max_epipolar_px: float = 3.0) -> list
         P_l, P_r = stereo.projection_matrix(K_l, T_l), stereo.projection_matrix(K_r, T_r)
         for i, j in stereo.match_epipolar(uv_l, uv_r, F, max_epipolar_px):
             point = stereo.triangulate(uv_l[i], uv_r[j], P_l, P_r)[0]
+            point = refine_centre(point, MARKER_PRIOR, (uv_l[i], K_l, T_l), (uv_r[j], K_r, T_r))
             depth_ok = all(((point - T[:3, 3]) @ T[:3, :3])[2] > 0.05 for T in (T_l, T_r))
             if depth_ok:
                 epi = float(stereo.epipolar_distance(uv_l[i], uv_r[j], F))

@@ -2,10 +2,12 @@
 
 The robot knows its objects (the catalog of ``grasp.objects``): shape, size and one
 saturated colour each. Each wide image is segmented by hue against the catalog colours;
-the silhouette centroids of an object in the two views are triangulated (the silhouette
-centroid of a convex object projects close to its centre, unlike a surface point). Every
+the silhouette centroids of an object in the two views are triangulated (a silhouette
+centroid, unlike a surface point, lies near the projection of the centre). Every
 object has its own colour, so the colour names the catalog entry, and with it the shape and
-the size (a silhouette's width is no good size measure in the wide-angle views: perspective
+the size. The triangulated centroid is then corrected with the known model
+(:func:`refine_centre`), since an obliquely seen silhouette's centroid is not the centre's
+projection. (A silhouette's width is no good size measure in the wide-angle views: perspective
 widens an off-axis object's outline by a third).
 """
 
@@ -80,6 +82,52 @@ def segment_objects(rgb: np.ndarray, priors: list[ObjectPrior], hue_tol: float =
     return out
 
 
+def surface_samples(prior: ObjectPrior, n: int = 24) -> np.ndarray:
+    """Points (M, 3) on the known object's surface, object frame (upright, z up)."""
+    ex = np.asarray(prior.half_extents, float)
+    u = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    if prior.shape == "sphere":
+        v = np.linspace(-np.pi / 2, np.pi / 2, n // 2)
+        uu, vv = np.meshgrid(u, v)
+        return ex[0] * np.column_stack([(np.cos(vv) * np.cos(uu)).ravel(), (np.cos(vv) * np.sin(uu)).ravel(), np.sin(vv).ravel()])
+    if prior.shape in ("cylinder", "disc"):
+        ring = np.column_stack([ex[0] * np.cos(u), ex[1] * np.sin(u)])
+        return np.vstack([np.column_stack([ring, np.full(n, z)]) for z in (-ex[2], ex[2])])
+    corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float)
+    return corners * ex
+
+
+def predicted_centroid(centre: np.ndarray, prior: ObjectPrior, K: np.ndarray, T: np.ndarray) -> np.ndarray:
+    """Centroid (x, y) of the known object's silhouette (convex hull of its projection) at ``centre``."""
+    uv, depth = stereo.project(surface_samples(prior) + centre, K, T)
+    if (depth <= 0).any():
+        return stereo.project(centre[None], K, T)[0][0]
+    hull = cv2.convexHull(uv.astype(np.float32))
+    m = cv2.moments(hull)
+    if m["m00"] <= 1e-9:
+        return uv.mean(axis=0)
+    return np.array([m["m10"] / m["m00"], m["m01"] / m["m00"]])
+
+
+def refine_centre(centre: np.ndarray, prior: ObjectPrior, *views: tuple[np.ndarray, np.ndarray, np.ndarray],
+                  iterations: int = 3) -> np.ndarray:
+    """Correct a triangulated silhouette centroid to the object's centre with the known model.
+
+    Seen obliquely, a silhouette's centroid is not the projection of the centre (the top face
+    adds area on one side). Each view's measured centroid is shifted by the model's predicted
+    offset (projection of the centre minus predicted silhouette centroid) and the shifted
+    points are triangulated again; views are (centroid, K, T_base_cam).
+    """
+    P = [stereo.projection_matrix(K, T) for _, K, T in views]
+    for _ in range(iterations):
+        corrected = []
+        for (measured, K, T) in views:
+            offset = stereo.project(centre[None], K, T)[0][0] - predicted_centroid(centre, prior, K, T)
+            corrected.append(np.asarray(measured) + offset)
+        centre = stereo.triangulate(corrected[0], corrected[1], P[0], P[1])[0]
+    return centre
+
+
 @dataclass(frozen=True)
 class ObjectEstimate:
     """One object in the base frame: centre (m), size (m, extent along the object's x, y, z), confidence 0..1."""
@@ -112,6 +160,7 @@ def locate_objects(
         if epi > max_epipolar_px:
             continue
         centre = stereo.triangulate(a.centroid, b.centroid, P_l, P_r)[0]
+        centre = refine_centre(centre, prior, (a.centroid, K_l, T_l), (b.centroid, K_r, T_r))
         size = 2 * prior.half_extents  # the colour names the catalog entry, and so its size
         agreement = min(a.area, b.area) / max(a.area, b.area)
         confidence = float(agreement * np.exp(-epi / max_epipolar_px))
