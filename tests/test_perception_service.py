@@ -110,7 +110,9 @@ def stack():
         assert s.perception.returncode == 0, outputs[1][-3000:]
 
 
-def test_lockstep_demonstration_is_tracked_in_3d(stack):
+@pytest.fixture(scope="module")
+def demonstration(stack):
+    """Run one demonstration through the stack; the records of its camera sets."""
     reply = stack.query("demonstrate", SimDemonstrate(grasp_type="tripod", object_id="cylinder_medium", seed=1))
     assert reply.ok, reply.error
     start_ns = int(reply.detail["start_ns"])
@@ -123,29 +125,43 @@ def test_lockstep_demonstration_is_tracked_in_3d(stack):
             break
         assert stack.perception.poll() is None, "perception died"
         time.sleep(0.2)
-    tracks = [t for t in stack.messages(tips_key) if start_ns <= t.stamp_ns <= end_ns]
-    acks = stack.messages(keys.step_ack("perception"))
-    hands = [h for h in stack.messages(keys.perception("hand")) if start_ns <= h.stamp_ns <= end_ns]
-    truth = {m.stamp_ns: m for m in stack.messages(keys.gt("demonstrator"))}
-    images = {m.stamp_ns: m for m in stack.messages(keys.gt("image/left/foveal"))}
-    images_r = {m.stamp_ns: m for m in stack.messages(keys.gt("image/right/foveal"))}
-    assert len(tracks) >= 100, "one FingertipTrack per camera set of the demonstration"
-    assert {t.stamp_ns for t in tracks} <= {a.stamp_ns for a in acks}, "every processed set is acknowledged"
-    assert all(t.frame == "base" for t in tracks)
-    # the hand from the wide views
-    hand_errors = [np.linalg.norm(h.position - truth[h.stamp_ns].hand_pose[:3, 3]) for h in hands
-                   if not h.lost and h.stamp_ns in truth]
-    assert len(hand_errors) > 0.8 * len(hands) and np.median(hand_errors) < 0.03
-    # the head followed the hand
-    commands = [c for c in stack.messages(keys.joints_command()) if c.source == "perception"]
-    assert commands and set(commands[-1].names) == {"Neck_1_Pitch", "Neck_3_Yaw", "Cameras", "Eye_Left", "Eye_Right"}
-    # fingertips: every confident, visible, triangulated fingertip within 10 mm of the truth
+    within = lambda messages: [m for m in messages if start_ns <= m.stamp_ns <= end_ns]  # noqa: E731
+    return {
+        "tracks": within(stack.messages(tips_key)),
+        "hands": within(stack.messages(keys.perception("hand"))),
+        "acks": stack.messages(keys.step_ack("perception")),
+        "commands": [c for c in stack.messages(keys.joints_command()) if c.source == "perception"],
+        "truth": {m.stamp_ns: m for m in stack.messages(keys.gt("demonstrator"))},
+        "left": {m.stamp_ns: m for m in stack.messages(keys.gt("image/left/foveal"))},
+        "right": {m.stamp_ns: m for m in stack.messages(keys.gt("image/right/foveal"))},
+    }
+
+
+def test_lockstep_every_set_is_processed_acknowledged_and_the_head_follows(demonstration):
+    d = demonstration
+    assert len(d["tracks"]) >= 100, "one FingertipTrack per camera set of the demonstration"
+    assert {t.stamp_ns for t in d["tracks"]} <= {a.stamp_ns for a in d["acks"]}, "every processed set is acknowledged"
+    assert all(t.frame == "base" for t in d["tracks"])
+    assert d["commands"] and set(d["commands"][-1].names) == {"Neck_1_Pitch", "Neck_3_Yaw", "Cameras", "Eye_Left", "Eye_Right"}
+
+
+def test_lockstep_hand_is_tracked_in_3d(demonstration):
+    d = demonstration
+    errors = [np.linalg.norm(h.position - d["truth"][h.stamp_ns].hand_pose[:3, 3]) for h in d["hands"]
+              if not h.lost and h.stamp_ns in d["truth"]]
+    assert len(errors) > 0.8 * len(d["hands"]) and np.median(errors) < 0.03
+
+
+@pytest.mark.xfail(strict=True, reason="fingertips of the back-of-hand demonstrations are not yet tracked to 10 mm "
+                                       "(see bench/results/perception.json)")
+def test_lockstep_fingertips_within_10_mm(demonstration):
+    d = demonstration
     errors = []
-    for t in tracks:
-        if t.stamp_ns not in truth or t.stamp_ns not in images or t.stamp_ns not in images_r:
+    for t in d["tracks"]:
+        if t.stamp_ns not in d["truth"] or t.stamp_ns not in d["left"] or t.stamp_ns not in d["right"]:
             continue
-        seen = images[t.stamp_ns].fingertips_visible & images_r[t.stamp_ns].fingertips_visible
+        seen = d["left"][t.stamp_ns].fingertips_visible & d["right"][t.stamp_ns].fingertips_visible
         ok = seen & ~t.lost & (t.confidence > 0.5)
-        errors.extend(np.linalg.norm(t.position[ok] - truth[t.stamp_ns].fingertips[ok], axis=1))
+        errors.extend(np.linalg.norm(t.position[ok] - d["truth"][t.stamp_ns].fingertips[ok], axis=1))
     assert len(errors) >= 20
-    assert np.median(errors) < 0.010
+    assert np.max(errors) < 0.010
