@@ -35,11 +35,10 @@ from services.robot_sim.model import base_pose  # noqa: E402
 from services.robot_sim.simulator import SimConfig, Simulator  # noqa: E402
 
 OBJECTS = ("cylinder_medium", "sphere_small", "box_large", "disc_medium", "sphere_large", "cylinder_small")
-MOTION_KINDS = ("translation", "rotation", "open_close", "grasp")
 
 
 @dataclass(frozen=True)
-class Sequence_:
+class Trial:
     kind: str
     grasp_type: str
     object_id: str
@@ -47,24 +46,24 @@ class Sequence_:
     seed: int
 
 
-def sequences(quick: bool, seed: int, catalog) -> list[Sequence_]:
+def sequences(quick: bool, seed: int, catalog) -> list[Trial]:
     rng = np.random.default_rng(seed)
     out = []
     if quick:
-        return [Sequence_("grasp", "tripod", "cylinder_medium", 1.0, seed),
-                Sequence_("translation", "tripod", "cylinder_medium", 1.0, seed + 1)]
+        return [Trial("grasp", "tripod", "cylinder_medium", 1.0, seed),
+                Trial("translation", "tripod", "cylinder_medium", 1.0, seed + 1)]
     for i, grasp_type in enumerate(GRASP_TYPES):
         usable = [o for o in OBJECTS if grasp_type in catalog[o].grasps] or [o for o in catalog if grasp_type in catalog[o].grasps]
         for k in range(2):
             obj = usable[(i + k) % len(usable)]
-            out.append(Sequence_("grasp", grasp_type, obj, float(rng.choice([0.9, 1.0, 1.1])), seed + 100 * i + k))
+            out.append(Trial("grasp", grasp_type, obj, float(rng.choice([0.9, 1.0, 1.1])), seed + 100 * i + k))
     for kind in ("translation", "rotation", "open_close"):
         for k in range(6):
-            out.append(Sequence_(kind, "tripod", "cylinder_medium", float(rng.choice([0.9, 1.0, 1.1])), seed + 1000 + 10 * k))
+            out.append(Trial(kind, "tripod", "cylinder_medium", float(rng.choice([0.9, 1.0, 1.1])), seed + 1000 + 10 * k))
     return out
 
 
-def scripted_motion(sim: Simulator, seq: Sequence_):
+def scripted_motion(sim: Simulator, seq: Trial):
     """The thesis's test motions (§8.2, Fig 8.3) of the open hand held across the table, facing the
     robot: a translation, a rotation (yaw), or closing and opening the fingers."""
     from dataclasses import replace
@@ -116,7 +115,7 @@ class Run:
         self.samples[kind][name].extend(np.atleast_1d(np.asarray(values, float)).tolist())
 
 
-def run_sequence(sim: Simulator, seq: Sequence_, run: Run, priors, warmup_sets: int = 8, verbose: bool = False) -> None:
+def run_sequence(sim: Simulator, seq: Trial, run: Run, priors, warmup_sets: int = 8, verbose: bool = False) -> None:
     sim.reset(seed=seq.seed)
     sim.spawn([seq.object_id], sim.default_object_pose(seq.object_id)[None])
     perception = Perception(priors, PerceptionConfig(handedness="right"), seed=seq.seed)
@@ -135,7 +134,6 @@ def run_sequence(sim: Simulator, seq: Sequence_, run: Run, priors, warmup_sets: 
     n_sets = int(duration * sim.config.camera_hz)
     reinitialised = 0
     tracked = False
-    last_stamp = None
     for k in range(n_sets):
         while not sim.camera_due():
             sim.step()

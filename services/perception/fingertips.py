@@ -14,7 +14,7 @@ fingertips are larger than ``max_working_radius`` px is processed at half resolu
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import cv2
 import numpy as np

@@ -12,7 +12,7 @@ that need it lost; nothing here raises on image content.
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
@@ -74,7 +74,7 @@ class Perception:
         motion = motion or FingertipMotionModel.load()
         tracker_config = self.config.tracker
         if tracker_config.handedness != self.config.handedness:
-            tracker_config = TrackerConfig(**{**tracker_config.__dict__, "handedness": self.config.handedness})
+            tracker_config = replace(tracker_config, handedness=self.config.handedness)
         self.trackers = {eye: FingertipTracker(tracker_config, motion, seed=seed + i) for i, eye in enumerate(EYES)}
         self.hand_filters = {eye: HandParticleFilter(seed=seed + 10 + i) for i, eye in enumerate(EYES)}
         self.hand_missing = {eye: 0 for eye in EYES}
