@@ -39,6 +39,8 @@ OBJECTS = ("cylinder_medium", "sphere_small", "box_large", "disc_medium", "spher
 
 @dataclass(frozen=True)
 class Trial:
+    """One benchmark sequence: motion kind, grasp type (for grasps), object, hand size, seed."""
+
     kind: str
     grasp_type: str
     object_id: str
@@ -134,6 +136,7 @@ def run_sequence(sim: Simulator, seq: Trial, run: Run, priors, warmup_sets: int 
     n_sets = int(duration * sim.config.camera_hz)
     reinitialised = 0
     tracked = False
+    started: set[str] = set()
     for k in range(n_sets):
         while not sim.camera_due():
             sim.step()
@@ -141,6 +144,12 @@ def run_sequence(sim: Simulator, seq: Trial, run: Run, priors, warmup_sets: int 
         truth = {f"{g.eye}_{g.kind}": g for g in sim.image_points()}
         gt = sim.gt_demonstrator()
         result = perception.process(frames)
+        for eye, view in result.views.items():
+            # a view's first initialisation is not a re-initialisation
+            reinitialised += int(view.reinitialised and eye in started)
+            if view.initialised:
+                started.add(eye)
+        tracked = len(started) == 2
         if result.gaze_target is not None:
             dt = 1.0 / sim.config.camera_hz
             cams = {e: (frames[f"{e}_foveal"].K, frames[f"{e}_foveal"].T_base_cam) for e in ("left", "right")}
@@ -169,8 +178,6 @@ def run_sequence(sim: Simulator, seq: Trial, run: Run, priors, warmup_sets: int 
                 if label == seq.object_id and gt.phase in ("rest", "reach"):
                     obj_gt = T_base_world[:3, :3] @ sim.object_pose(label)[:3, 3] + T_base_world[:3, 3]
                     run.add(seq.kind, "object_mm", 1000 * np.linalg.norm(centre - obj_gt))
-        reinitialised += int(result.fingertips.reinitialised)
-        tracked = tracked or result.views["left"].initialised
         if verbose:
             print(k, gt.phase, "hand", None if result.hand.lost else round(1000 * np.linalg.norm(result.hand.position - hand_gt)),
                   "vis", truth["left_foveal"].fingertips_visible.astype(int), "lost", result.views["left"].lost.astype(int),
@@ -252,7 +259,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         for name, values in run.samples[kind].items():
             pooled[name].extend(values)
     seq_list = [s for kind in run.sequences.values() for s in kind]
-    clean = [s for s in seq_list if s["initialised"] and s["reinitialisations"] <= 1]
+    clean = [s for s in seq_list if s["initialised"] and s["reinitialisations"] == 0]
     figures = {
         "sequences": len(seq_list),
         "fingertip_px_mean": summarise(pooled["fingertip_px"])["mean"],
@@ -267,6 +274,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "by_motion": {kind: {name: summarise(v) for name, v in run.samples[kind].items()} for kind in all_kinds},
         "goals": {"fingertip_px_mean": 3, "fingertip_px_p95": 8, "fingertip_mm_mean": 5, "hand_mm_mean": 10,
                   "object_mm_mean": 5, "marker_mm_mean": 3, "tracked_without_reinit_frac": 0.95, "stereo_hz": 25},
+        "per_sequence": {kind: runs for kind, runs in run.sequences.items()},
         "wall_s": round(time.perf_counter() - started, 1),
     }
     path = write_result(args, "perception", figures)
