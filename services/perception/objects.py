@@ -1,0 +1,168 @@
+"""Objects by colour in the wide views (DESIGN §4 Object knowledge, thesis §8.5).
+
+The robot knows its objects (the catalog of ``grasp.objects``): shape, size and one
+saturated colour each. Each wide image is segmented by hue against the catalog colours;
+the silhouette centroids of an object in the two views are triangulated (a silhouette
+centroid, unlike a surface point, lies near the projection of the centre). Every
+object has its own colour, so the colour names the catalog entry, and with it the shape and
+the size. The triangulated centroid is then corrected with the known model
+(:func:`refine_centre`), since an obliquely seen silhouette's centroid is not the centre's
+projection. (A silhouette's width is no good size measure in the wide-angle views: perspective
+widens an off-axis object's outline by a third).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from services.perception import stereo
+from services.perception.skin import clean_mask
+
+
+@dataclass(frozen=True)
+class ObjectPrior:
+    """What the robot knows of one object: id, shape, colour (0..1) and bounding half extents (m, object frame)."""
+
+    object_id: str
+    shape: str
+    rgb: tuple[float, float, float]
+    half_extents: np.ndarray
+
+    @property
+    def hue(self) -> float:
+        """OpenCV hue (0..180) of the colour."""
+        ref = np.uint8([[np.clip(np.asarray(self.rgb) * 255, 0, 255)]])
+        return float(cv2.cvtColor(ref, cv2.COLOR_RGB2HSV)[0, 0, 0])
+
+
+def priors_from_catalog() -> list[ObjectPrior]:
+    """The object priors from ``grasp.objects.catalog()``."""
+    from grasp.objects import catalog
+
+    return [ObjectPrior(o.object_id, o.shape, tuple(o.rgb), np.asarray(o.bounding_half_extents, float))
+            for o in catalog().values()]
+
+
+@dataclass(frozen=True)
+class Silhouette:
+    """An object's pixels in one view: centroid (x, y), area px², bounding box (x, y, w, h)."""
+
+    centroid: np.ndarray
+    area: float
+    bbox: tuple[int, int, int, int]
+
+
+def segment_objects(rgb: np.ndarray, priors: list[ObjectPrior], hue_tol: float = 6.0, sat_min: int = 110,
+                    val_min: int = 40, min_area: float = 40.0) -> dict[str, Silhouette]:
+    """The largest silhouette of each catalog object visible in ``rgb``, by nearest catalog hue."""
+    hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV)
+    hue = hsv[..., 0].astype(np.int16)
+    saturated = (hsv[..., 1] >= sat_min) & (hsv[..., 2] >= val_min)
+    hues = np.array([p.hue for p in priors])
+    out: dict[str, Silhouette] = {}
+    for prior, h in zip(priors, hues):
+        diff = np.abs(hue - h)
+        diff = np.minimum(diff, 180 - diff)
+        # nearest catalog hue only, so neighbouring hues do not share pixels
+        others = np.delete(hues, priors.index(prior))
+        margin = min(hue_tol, 0.5 * float(np.min(np.minimum(np.abs(others - h), 180 - np.abs(others - h))))) if len(others) else hue_tol
+        mask = clean_mask(((diff <= margin) & saturated).astype(np.uint8) * 255, 3, 3)
+        n, labels, stats, centroids = cv2.connectedComponentsWithStats(mask, connectivity=8)
+        if n <= 1:
+            continue
+        best = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+        area = float(stats[best, cv2.CC_STAT_AREA])
+        if area < min_area:
+            continue
+        x, y, w, hgt = (int(stats[best, k]) for k in (cv2.CC_STAT_LEFT, cv2.CC_STAT_TOP, cv2.CC_STAT_WIDTH, cv2.CC_STAT_HEIGHT))
+        out[prior.object_id] = Silhouette(np.asarray(centroids[best], float), area, (x, y, w, hgt))
+    return out
+
+
+def surface_samples(prior: ObjectPrior, n: int = 24) -> np.ndarray:
+    """Points (M, 3) on the known object's surface, object frame (upright, z up)."""
+    ex = np.asarray(prior.half_extents, float)
+    u = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    if prior.shape == "sphere":
+        v = np.linspace(-np.pi / 2, np.pi / 2, n // 2)
+        uu, vv = np.meshgrid(u, v)
+        return ex[0] * np.column_stack([(np.cos(vv) * np.cos(uu)).ravel(), (np.cos(vv) * np.sin(uu)).ravel(), np.sin(vv).ravel()])
+    if prior.shape in ("cylinder", "disc"):
+        ring = np.column_stack([ex[0] * np.cos(u), ex[1] * np.sin(u)])
+        return np.vstack([np.column_stack([ring, np.full(n, z)]) for z in (-ex[2], ex[2])])
+    corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float)
+    return corners * ex
+
+
+def predicted_centroid(centre: np.ndarray, prior: ObjectPrior, K: np.ndarray, T: np.ndarray) -> np.ndarray:
+    """Centroid (x, y) of the known object's silhouette (convex hull of its projection) at ``centre``."""
+    uv, depth = stereo.project(surface_samples(prior) + centre, K, T)
+    if (depth <= 0).any():
+        return stereo.project(centre[None], K, T)[0][0]
+    hull = cv2.convexHull(uv.astype(np.float32))
+    m = cv2.moments(hull)
+    if m["m00"] <= 1e-9:
+        return uv.mean(axis=0)
+    return np.array([m["m10"] / m["m00"], m["m01"] / m["m00"]])
+
+
+def refine_centre(centre: np.ndarray, prior: ObjectPrior, *views: tuple[np.ndarray, np.ndarray, np.ndarray],
+                  iterations: int = 3) -> np.ndarray:
+    """Correct a triangulated silhouette centroid to the object's centre with the known model.
+
+    Seen obliquely, a silhouette's centroid is not the projection of the centre (the top face
+    adds area on one side). Each view's measured centroid is shifted by the model's predicted
+    offset (projection of the centre minus predicted silhouette centroid) and the shifted
+    points are triangulated again; views are (centroid, K, T_base_cam).
+    """
+    P = [stereo.projection_matrix(K, T) for _, K, T in views]
+    for _ in range(iterations):
+        corrected = []
+        for (measured, K, T) in views:
+            offset = stereo.project(centre[None], K, T)[0][0] - predicted_centroid(centre, prior, K, T)
+            corrected.append(np.asarray(measured) + offset)
+        centre = stereo.triangulate(corrected[0], corrected[1], P[0], P[1])[0]
+    return centre
+
+
+@dataclass(frozen=True)
+class ObjectEstimate:
+    """One object in the base frame: centre (m), size (m, extent along the object's x, y, z), confidence 0..1."""
+
+    object_id: str
+    shape: str
+    centre: np.ndarray
+    size: np.ndarray
+    confidence: float
+
+
+def locate_objects(
+    left: tuple[np.ndarray, np.ndarray, np.ndarray],
+    right: tuple[np.ndarray, np.ndarray, np.ndarray],
+    priors: list[ObjectPrior],
+    max_epipolar_px: float = 4.0,
+) -> list[ObjectEstimate]:
+    """Objects seen in both views; each view is (rgb, K, T_base_cam)."""
+    (rgb_l, K_l, T_l), (rgb_r, K_r, T_r) = left, right
+    seen_l = segment_objects(rgb_l, priors)
+    seen_r = segment_objects(rgb_r, priors)
+    F = stereo.fundamental_matrix(K_l, T_l, K_r, T_r)
+    P_l, P_r = stereo.projection_matrix(K_l, T_l), stereo.projection_matrix(K_r, T_r)
+    out = []
+    for prior in priors:
+        a, b = seen_l.get(prior.object_id), seen_r.get(prior.object_id)
+        if a is None or b is None:
+            continue
+        epi = float(stereo.epipolar_distance(a.centroid, b.centroid, F))
+        if epi > max_epipolar_px:
+            continue
+        centre = stereo.triangulate(a.centroid, b.centroid, P_l, P_r)[0]
+        centre = refine_centre(centre, prior, (a.centroid, K_l, T_l), (b.centroid, K_r, T_r))
+        size = 2 * prior.half_extents  # the colour names the catalog entry, and so its size
+        agreement = min(a.area, b.area) / max(a.area, b.area)
+        confidence = float(agreement * np.exp(-epi / max_epipolar_px))
+        out.append(ObjectEstimate(prior.object_id, prior.shape, centre, size, confidence))
+    return out
