@@ -21,6 +21,7 @@ from proto.messages import (
     MarkerTrack,
     StepAck,
     LearnerEvent,
+    DemonstrationLabel,
     LibraryEvent,
     GraspRequest,
     GraspCancel,
@@ -43,5 +44,5 @@ __all__ = [
     "Message",
     "decode_any",
     "message_types",
-    'Clock', 'CameraFrame', 'JointState', 'JointCommand', 'Wrench', 'Tactile', 'Imu', 'HandTrack', 'FingertipTrack', 'ObjectTrack', 'MarkerTrack', 'StepAck', 'LearnerEvent', 'LibraryEvent', 'GraspRequest', 'GraspCancel', 'GraspResult', 'ExecutorStatus', 'ServiceStatus', 'SimReset', 'SimSpawn', 'SimDemonstrate', 'SimInjectErrors', 'SimReply', 'GtDemonstrator', 'GtObjects', 'GtRobotHand', 'GtImagePoints',
+    'Clock', 'CameraFrame', 'JointState', 'JointCommand', 'Wrench', 'Tactile', 'Imu', 'HandTrack', 'FingertipTrack', 'ObjectTrack', 'MarkerTrack', 'StepAck', 'LearnerEvent', 'DemonstrationLabel', 'LibraryEvent', 'GraspRequest', 'GraspCancel', 'GraspResult', 'ExecutorStatus', 'ServiceStatus', 'SimReset', 'SimSpawn', 'SimDemonstrate', 'SimInjectErrors', 'SimReply', 'GtDemonstrator', 'GtObjects', 'GtRobotHand', 'GtImagePoints',
 ]

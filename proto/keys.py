@@ -96,6 +96,11 @@ def learner_events(robot: str = DEFAULT_ROBOT) -> str:
     return f"{robot_prefix(robot)}/learner/events"
 
 
+def learner_label(robot: str = DEFAULT_ROBOT) -> str:
+    """The learner's queryable for the label of the next demonstration (DemonstrationLabel)."""
+    return f"{robot_prefix(robot)}/learner/label"
+
+
 def library_events() -> str:
     return "gc/library/events"
 

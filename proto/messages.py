@@ -278,6 +278,31 @@ class LearnerEvent(Message):
 
 
 @dataclass(kw_only=True, eq=False)
+class DemonstrationLabel(Message):
+    """What the demonstrator says about the next demonstration (thesis A.4: human feedback).
+
+    Sent to the learner's label queryable before (or during) a demonstration; the learner
+    answers with the label it stored. ``grasp_type`` is a canonical id; ``fingers`` the
+    fingers involved (0 thumb … 4 pinkie, empty: from the grasp type); ``volar`` palm
+    contact (``palm`` = "yes", "no" or "" for: from the grasp type).
+    """
+
+    TYPE = "DemonstrationLabel"
+    grasp_type: str = ""
+    fingers: list[int] = field(default_factory=list)
+    palm: str = ""
+    object_id: str = ""
+
+    def check(self) -> None:
+        if not self.grasp_type:
+            raise DecodeError("DemonstrationLabel: grasp_type is required")
+        if len(self.fingers) > 5 or len(set(self.fingers)) != len(self.fingers) or any(
+                not isinstance(f, int) or not 0 <= f <= 4 for f in self.fingers):
+            raise DecodeError("DemonstrationLabel: fingers must be distinct indices 0..4")
+        _one_of("palm", self.palm, ("", "yes", "no"))
+
+
+@dataclass(kw_only=True, eq=False)
 class LibraryEvent(Message):
     """A committed library change; ``audit_id`` lets a subscriber catch up via /v1/events."""
 

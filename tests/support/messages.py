@@ -14,6 +14,7 @@ OVERRIDES: dict[str, dict] = {
     "GraspRequest": {"request_id": "r1", "object_id": "cylinder_medium", "grasp_type": "tripod", "primitive": ""},
     "SimDemonstrate": {"grasp_type": "tripod", "object_id": "cylinder_medium"},
     "GtImagePoints": {},
+    "DemonstrationLabel": {"grasp_type": "tripod", "fingers": [0, 1, 2], "palm": "no"},
 }
 
 
