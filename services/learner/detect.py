@@ -1,0 +1,310 @@
+"""Finding demonstrations in track streams: the hand moves toward an object and stops (DESIGN §5).
+
+:class:`DemonstrationDetector` is fed hand samples (the clock of the stream), fingertip
+samples and object positions as they arrive, and answers with :class:`Started`,
+:class:`Ended` (carrying the cut-out :class:`grasp.demo.Demonstration`) and
+:class:`Failed` (with the reason). It is plain state, no I/O, so the online service and
+the batch import of long mocap recordings use the same logic.
+
+* **Start**: the hand speed over :attr:`DetectorConfig.speed_window_s` exceeds
+  ``start_speed`` for ``start_hold_s``; when objects are known, the hand must also move
+  *toward* the nearest one (a lift, a transport with the object or a withdrawal does not
+  start a demonstration). The window begins ``preroll_s`` before that.
+* **End**: the hand and the fingers (relative to the hand) have been at rest for
+  ``rest_hold_s``. The window is accepted as a grasp only if the grip aperture reached its
+  maximum after the hand's peak speed and then closed (the preshape–enclose pattern of
+  Eq 5.27; a release-and-withdraw has its maximum aperture before the speed peak), and,
+  when objects are known, if the hand stopped within ``reach_m`` of the nearest object.
+* **Failure** (each a :class:`Failed` with a reason, the detector then waits for the next
+  start): the hand track lost longer than ``max_gap_s``; no end within ``max_duration_s``;
+  the hand withdrawing from the object before grasping it (an aborted demonstration); a
+  stop away from any object; fingers that never closed; data the demonstration type
+  refuses. Samples with a time stamp not after the previous one are dropped and counted.
+
+Detection works on generous windows; the precise cut (Tstart, Tpre, Tend) is
+:func:`grasp.segment.segment`'s job (Eq 5.25–5.27).
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from grasp.demo import Demonstration, DemonstrationError, Source
+from grasp.segment import grip_aperture
+
+
+@dataclass(frozen=True)
+class DetectorConfig:
+    speed_window_s: float = 0.2
+    start_speed: float = 0.10
+    """m/s: hand speed that starts a demonstration (stereo noise gives ≈ 0.03 m/s over 0.2 s)."""
+    start_hold_s: float = 0.1
+    approach_fraction: float = 0.5
+    """With objects known: the speed toward the nearest object must be this fraction of the speed."""
+    rest_speed: float = 0.04
+    """m/s: hand speed and mean fingertip speed (relative to the hand) counted as rest."""
+    rest_hold_s: float = 0.3
+    preroll_s: float = 0.4
+    max_duration_s: float = 12.0
+    max_gap_s: float = 0.6
+    reach_m: float = 0.2
+    """With objects known: farthest hand–object distance at the end that still counts as a grasp."""
+    withdraw_m: float = 0.12
+    """With objects known: moving this far away from the closest approach aborts the demonstration."""
+    min_closure_m: float = 0.005
+    """Grip aperture must close by at least this much after its maximum."""
+    history_s: float = 2.0
+
+
+@dataclass(frozen=True)
+class Started:
+    demonstration_id: str
+    stamp_ns: int
+
+
+@dataclass(frozen=True)
+class Ended:
+    demonstration_id: str
+    stamp_ns: int
+    demonstration: Demonstration
+    t0_ns: int
+    """Simulation time of the demonstration's first frame (its ``t`` is relative to it)."""
+    object_label: str = ""
+    gaps: dict = field(default_factory=dict)
+    """Frames missing per track, before gap filling."""
+
+
+@dataclass(frozen=True)
+class Failed:
+    demonstration_id: str
+    stamp_ns: int
+    reason: str
+    code: str
+    """Machine-readable: lost, timeout, withdrew, far_from_object, no_closure, bad_data."""
+
+
+Event = Started | Ended | Failed
+
+
+@dataclass
+class _Sample:
+    stamp_ns: int
+    hand: np.ndarray  # (3,), NaN when lost
+
+
+class DemonstrationDetector:
+    """The start/end state machine over one robot's hand, fingertip and object tracks."""
+
+    def __init__(self, config: DetectorConfig | None = None, source: Source = "stereo",
+                 hand_length_m: float = 0.19, id_prefix: str = "demo"):
+        self.config = config or DetectorConfig()
+        self.source = source
+        self.hand_length_m = hand_length_m
+        self.out_of_order = 0
+        self._ids = (f"{id_prefix}-{n:04d}" for n in itertools.count(1))
+        self._history: deque[_Sample] = deque()
+        self._fingertips: dict[int, np.ndarray] = {}
+        self._objects: tuple[np.ndarray, list[str]] = (np.zeros((0, 3)), [])
+        self._active: list[_Sample] | None = None
+        self._id = ""
+        self._fast_since: int | None = None
+        self._rest_since: int | None = None
+        self._lost_since: int | None = None
+        self._closest_m = np.inf
+        self._last_ns = -1
+
+    @property
+    def active(self) -> bool:
+        return self._active is not None
+
+    @property
+    def demonstration_id(self) -> str:
+        return self._id
+
+    # ------------------------------------------------------------------ inputs
+
+    def on_objects(self, centers: np.ndarray, labels: list[str]) -> None:
+        """The latest perceived objects (``centers`` (N, 3), metres)."""
+        self._objects = (np.asarray(centers, float).reshape(-1, 3), list(labels))
+
+    def on_fingertips(self, stamp_ns: int, positions: np.ndarray, lost: np.ndarray) -> None:
+        """Fingertips at ``stamp_ns`` ((5, 3) metres); a lost finger is a gap."""
+        tips = np.array(positions, float).reshape(5, 3)
+        tips[np.asarray(lost, bool)] = np.nan
+        self._fingertips[int(stamp_ns)] = tips
+        if len(self._fingertips) > 20_000:
+            for key in sorted(self._fingertips)[:10_000]:
+                del self._fingertips[key]
+
+    def on_hand(self, stamp_ns: int, position: np.ndarray, lost: bool) -> list[Event]:
+        """One hand sample; returns what it decided (possibly nothing)."""
+        stamp_ns = int(stamp_ns)
+        if stamp_ns <= self._last_ns:
+            self.out_of_order += 1
+            return []
+        self._last_ns = stamp_ns
+        hand = np.full(3, np.nan) if lost else np.asarray(position, float).reshape(3)
+        sample = _Sample(stamp_ns, hand)
+        self._history.append(sample)
+        horizon = stamp_ns - int(self.config.history_s * 1e9)
+        while self._history and self._history[0].stamp_ns < horizon:
+            self._history.popleft()
+        if self._active is None:
+            return self._idle(sample)
+        self._active.append(sample)
+        return self._running(sample)
+
+    def abort(self, reason: str, code: str = "bad_data") -> list[Event]:
+        """Give up the running demonstration (e.g. the service is stopping)."""
+        if self._active is None:
+            return []
+        return [self._fail(reason, code)]
+
+    # ------------------------------------------------------------------ states
+
+    def _velocity(self, samples: list[_Sample] | deque[_Sample]) -> np.ndarray | None:
+        """Hand velocity (m/s) over the last speed window of valid samples."""
+        window = int(self.config.speed_window_s * 1e9)
+        last = samples[-1]
+        if not np.isfinite(last.hand).all():
+            return None
+        for s in reversed(samples):
+            if last.stamp_ns - s.stamp_ns >= window and np.isfinite(s.hand).all():
+                return (last.hand - s.hand) / ((last.stamp_ns - s.stamp_ns) * 1e-9)
+            if last.stamp_ns - s.stamp_ns > 2 * window:
+                return None
+        return None
+
+    def _nearest_object(self, point: np.ndarray) -> tuple[np.ndarray, str, float] | None:
+        centers, labels = self._objects
+        if not len(centers) or not np.isfinite(point).all():
+            return None
+        d = np.linalg.norm(centers - point, axis=1)
+        k = int(np.argmin(d))
+        return centers[k], labels[k] if k < len(labels) else "", float(d[k])
+
+    def _idle(self, sample: _Sample) -> list[Event]:
+        cfg = self.config
+        v = self._velocity(self._history)
+        moving = v is not None and np.linalg.norm(v) > cfg.start_speed
+        if moving and len(self._objects[0]):
+            near = self._nearest_object(sample.hand)
+            towards = (near[0] - sample.hand) / max(near[2], 1e-6)
+            moving = float(v @ towards) > cfg.approach_fraction * float(np.linalg.norm(v))
+        if not moving:
+            self._fast_since = None
+            return []
+        if self._fast_since is None:
+            self._fast_since = sample.stamp_ns
+        if sample.stamp_ns - self._fast_since < cfg.start_hold_s * 1e9:
+            return []
+        begin = self._fast_since - int(cfg.preroll_s * 1e9)
+        self._active = [s for s in self._history if s.stamp_ns >= begin]
+        self._id = next(self._ids)
+        self._rest_since = self._lost_since = None
+        self._closest_m = np.inf
+        self._fast_since = None
+        return [Started(self._id, self._active[0].stamp_ns)]
+
+    def _running(self, sample: _Sample) -> list[Event]:
+        cfg = self.config
+        active = self._active
+        assert active is not None
+        duration_s = (sample.stamp_ns - active[0].stamp_ns) * 1e-9
+        if not np.isfinite(sample.hand).all():
+            self._lost_since = self._lost_since or sample.stamp_ns
+            if (sample.stamp_ns - self._lost_since) * 1e-9 > cfg.max_gap_s:
+                return [self._fail(f"hand track lost for more than {cfg.max_gap_s} s", "lost")]
+            return []
+        self._lost_since = None
+        if duration_s > cfg.max_duration_s:
+            return [self._fail(f"no end of the demonstration within {cfg.max_duration_s} s", "timeout")]
+        near = self._nearest_object(sample.hand)
+        if near is not None:
+            self._closest_m = min(self._closest_m, near[2])
+            if near[2] - self._closest_m > cfg.withdraw_m:
+                return [self._fail(
+                    f"demonstration aborted: the hand withdrew {near[2] - self._closest_m:.2f} m from the object "
+                    "before grasping it", "withdrew")]
+        v = self._velocity(active)
+        if v is None or np.linalg.norm(v) > cfg.rest_speed or not self._fingers_at_rest(active):
+            self._rest_since = None
+            return []
+        self._rest_since = self._rest_since or sample.stamp_ns
+        if (sample.stamp_ns - self._rest_since) * 1e-9 < cfg.rest_hold_s:
+            return []
+        return [self._finish(near)]
+
+    def _fingers_at_rest(self, active: list[_Sample]) -> bool:
+        window = int(self.config.speed_window_s * 1e9)
+        last = active[-1]
+        now = self._fingertips.get(last.stamp_ns)
+        if now is None:
+            return True  # no fingertip sample for this stamp: judge by the hand alone
+        for s in reversed(active):
+            if last.stamp_ns - s.stamp_ns >= window:
+                before = self._fingertips.get(s.stamp_ns)
+                if before is None or not np.isfinite(before).all() or not np.isfinite(now).all():
+                    return True
+                rel = (now - last.hand) - (before - s.hand)
+                speed = np.linalg.norm(rel, axis=1).mean() / ((last.stamp_ns - s.stamp_ns) * 1e-9)
+                return bool(speed < self.config.rest_speed)
+        return False
+
+    def _fail(self, reason: str, code: str) -> Failed:
+        event = Failed(self._id, self._last_ns, reason, code)
+        self._active = None
+        return event
+
+    def _finish(self, near: tuple[np.ndarray, str, float] | None) -> Event:
+        cfg = self.config
+        active = self._active
+        assert active is not None
+        if near is not None and near[2] > cfg.reach_m:
+            return self._fail(f"the hand stopped {near[2]:.2f} m from the nearest object "
+                              f"(more than {cfg.reach_m} m): it never reached one", "far_from_object")
+        stamps = np.array([s.stamp_ns for s in active], dtype=np.int64)
+        hand = np.stack([s.hand for s in active])
+        tips = np.stack([self._fingertips.get(int(k), np.full((5, 3), np.nan)) for k in stamps])
+        t = (stamps - stamps[0]) * 1e-9
+        gaps = {"hand": int((~np.isfinite(hand).all(axis=1)).sum()),
+                "fingertips": int((~np.isfinite(tips).all(axis=2)).any(axis=1).sum())}
+        if not np.isfinite(tips).all(axis=2).all(axis=1).any():
+            return self._fail("no complete fingertip sample during the demonstration", "bad_data")
+        closed, why = self._closed(t, hand, tips)
+        if not closed:
+            return self._fail(why, "no_closure")
+        demo = Demonstration(t=t, hand_position=hand, fingertips=tips, source=self.source,
+                             hand_length_m=self.hand_length_m,
+                             object_position=None if near is None else near[0].copy())
+        try:
+            demo.validate(allow_gaps=True)
+        except DemonstrationError as exc:
+            return self._fail(f"unusable tracks: {exc}", "bad_data")
+        event = Ended(self._id, self._last_ns, demo, int(stamps[0]), "" if near is None else near[1], gaps)
+        self._active = None
+        return event
+
+    def _closed(self, t: np.ndarray, hand: np.ndarray, tips: np.ndarray) -> tuple[bool, str]:
+        """The preshape–enclose test: aperture maximum after the hand's speed peak, then closing."""
+        valid = np.isfinite(tips).all(axis=(1, 2)) & np.isfinite(hand).all(axis=1)
+        if valid.sum() < 5:
+            return False, "too few frames with the hand and all fingertips tracked"
+        tv, hv = t[valid], hand[valid]
+        aperture = grip_aperture(tips[valid] - hv[:, None, :])
+        speed = np.linalg.norm(np.gradient(hv, tv, axis=0), axis=1)
+        k = max(1, int(round(self.config.speed_window_s / max(np.median(np.diff(tv)), 1e-3))))
+        kernel = np.ones(k) / k
+        speed = np.convolve(speed, kernel, mode="same")
+        aperture = np.convolve(np.pad(aperture, (k // 2, k - 1 - k // 2), mode="edge"), kernel, mode="valid")
+        peak_speed, peak_aperture = int(np.argmax(speed)), int(np.argmax(aperture))
+        closure = float(aperture[peak_aperture] - aperture[-1])
+        if closure < self.config.min_closure_m:
+            return False, f"the fingers did not close (aperture fell {closure * 1000:.1f} mm after its maximum)"
+        if peak_aperture < peak_speed:
+            return False, "the grip opened before the hand's peak speed: a release, not a grasp"
+        return True, ""

@@ -1,0 +1,233 @@
+"""What the learner knows: the library's primitives and the grasp classifier over them (§7.4.1).
+
+The classifier (``grasp.classify.GraspClassifier``) is trained on the segmented, normalised
+fingertip trajectories of every demonstration a primitive was learned from. They travel
+with each version (payload key ``classifier.trajectories``, each resampled to
+``N_FEATURE_POINTS`` × 15), so :meth:`Knowledge.rebuild` restores the classifier from the
+library alone, and :meth:`Knowledge.sync` keeps it current from the change feed
+(``/v1/events?after=``, prompted by ``gc/library/events``). Versions learned but not yet
+delivered (in the outbox) are known locally too, so a second demonstration of a new grasp
+made while the library is down updates the first instead of creating a twin.
+
+Deciding what a demonstration teaches (:meth:`Knowledge.decide`):
+a label names the grasp type: the demonstration updates the primitive of that type (the
+first by name) or creates one named after it. Without a label the classifier decides: a
+reacting model names the primitive to update; if none reacts, a new primitive is created
+with a generated name (``learned-NNN``) and the Table 8.2 type whose reference contact
+layout is nearest (pairwise fingertip distances, which need no common hand frame). An
+update is the mean of the stored and the new parameter set (§7.4.1, ``merge_parameters``).
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from grasp import taxonomy
+from grasp.classify import Classification, GraspClassifier, merge_parameters, resample_trajectory
+from services.learner.library_client import LibraryClient
+
+log = logging.getLogger("services.learner.knowledge")
+
+HAND_MODEL = "mmm_reference"
+"""Primitives are learned on the reference hand (§7.3.2)."""
+QUATERNION_KEYS = ("start", "goal")
+"""Entries of the orientation DMP that are unit quaternions (renormalised after a mean)."""
+
+
+@dataclass
+class KnownPrimitive:
+    name: str
+    grasp_type: str
+    fingers: list[int]
+    volar: bool
+    payload: dict
+    version: int | None = None
+    """Latest stored version number; None while only the outbox has it."""
+
+    @property
+    def trajectories(self) -> list[np.ndarray]:
+        raw = (self.payload.get("classifier") or {}).get("trajectories") or []
+        return [np.asarray(tr, float) for tr in raw]
+
+
+@dataclass(frozen=True)
+class Decision:
+    """What to do with a learned demonstration."""
+
+    primitive: str
+    create: bool
+    grasp_type: str
+    fingers: list[int]
+    volar: bool
+    reason: str
+    classification: Classification | None = None
+    decisions: dict = field(default_factory=dict)
+
+
+class Knowledge:
+    """The learner's local picture of the library plus the classifier trained on it (thread-safe)."""
+
+    def __init__(self) -> None:
+        self.primitives: dict[str, KnownPrimitive] = {}
+        self.classifier = GraspClassifier()
+        self.last_event_id = 0
+        self._lock = threading.RLock()
+
+    # ------------------------------------------------------------------ state
+
+    def put(self, name: str, grasp_type: str, fingers: list[int], volar: bool, payload: dict,
+            version: int | None) -> None:
+        with self._lock:
+            self.primitives[name] = KnownPrimitive(name, grasp_type, list(fingers), bool(volar), payload, version)
+            self._refit()
+
+    def remove(self, name: str) -> None:
+        with self._lock:
+            if self.primitives.pop(name, None) is not None:
+                self._refit()
+
+    def _refit(self) -> None:
+        classifier = GraspClassifier(self.classifier.config)
+        for p in sorted(self.primitives.values(), key=lambda p: p.name):
+            for tr in p.trajectories:
+                if tr.shape == (classifier.config.n_points, 15) and np.isfinite(tr).all():
+                    classifier.add(p.name, tr.reshape(-1, 5, 3), refit=False)
+        if classifier.n_demonstrations:
+            classifier.fit()
+        self.classifier = classifier
+
+    # ------------------------------------------------------------------ library
+
+    def rebuild(self, client: LibraryClient) -> None:
+        """Replace everything with the library's current primitives (latest versions)."""
+        _, last = client.events(0)
+        found: dict[str, KnownPrimitive] = {}
+        for meta in client.primitives():
+            self._fetch(client, meta, found)
+        with self._lock:
+            pending = {n: p for n, p in self.primitives.items() if p.version is None and n not in found}
+            self.primitives = found | pending
+            self.last_event_id = last
+            self._refit()
+
+    def sync(self, client: LibraryClient) -> list[str]:
+        """Apply the change feed since the last sync; returns the primitives that changed."""
+        items, last = client.events(self.last_event_id)
+        touched = sorted({e["primitive"] for e in items if e.get("primitive")})
+        with self._lock:
+            for name in touched:
+                meta = client.primitive(name)
+                if meta is None:
+                    self.primitives.pop(name, None)
+                    continue
+                found: dict[str, KnownPrimitive] = {}
+                self._fetch(client, meta, found)
+                if name in found:
+                    self.primitives[name] = found[name]
+            self.last_event_id = last
+            if touched:
+                self._refit()
+        return touched
+
+    @staticmethod
+    def _fetch(client: LibraryClient, meta: dict, into: dict[str, KnownPrimitive]) -> None:
+        if meta.get("latest_version") is None:
+            return
+        version = client.version(meta["name"], "latest")
+        if version is None:
+            return
+        into[meta["name"]] = KnownPrimitive(meta["name"], meta["grasp_type"], meta["fingers"], meta["volar"],
+                                            version["payload"], version["number"])
+
+    # ------------------------------------------------------------------ decisions
+
+    def latent(self, G: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]] | None:
+        """The demonstration's latent trajectory and each primitive's stored ones (for dashboards)."""
+        with self._lock:
+            if not self.classifier.n_demonstrations:
+                return None
+            own = self.classifier.latent(resample_trajectory(G, self.classifier.config.n_points))
+            known = {p.name: self.classifier.latent(np.concatenate(p.trajectories))
+                     for p in self.primitives.values() if p.trajectories}
+            return own, known
+
+    def decide(self, G: np.ndarray, label: dict | None) -> Decision:
+        """Create or update, and which primitive (see the module docstring)."""
+        with self._lock:
+            if label and label.get("grasp_type"):
+                gt = label["grasp_type"]
+                fingers, volar = _label_fingers(label, gt)
+                same = sorted(p.name for p in self.primitives.values() if p.grasp_type == gt)
+                if same:
+                    p = self.primitives[same[0]]
+                    return Decision(p.name, False, p.grasp_type, p.fingers, p.volar, f"label {gt}")
+                return Decision(self._free_name(gt.replace("_", "-")), True, gt, fingers, volar, f"label {gt}")
+            result = self.classifier.classify(G)
+            if result.primitive_id is not None and result.primitive_id in self.primitives:
+                p = self.primitives[result.primitive_id]
+                return Decision(p.name, False, p.grasp_type, p.fingers, p.volar,
+                                f"classified as {p.name}", result, result.decisions)
+            gt = nearest_reference_type(G[-1])
+            fingers, volar = _label_fingers({}, gt)
+            return Decision(self._free_name("learned"), True, gt, fingers, volar,
+                            f"no model reacted: new grasp (nearest reference type {gt})", result, result.decisions)
+
+    def _free_name(self, stem: str) -> str:
+        n = 1
+        while True:
+            name = stem if stem != "learned" and n == 1 else f"{stem}-{n:03d}"
+            if name not in self.primitives:
+                return name
+            n += 1
+
+
+def _label_fingers(label: dict, grasp_type: str) -> tuple[list[int], bool]:
+    g = taxonomy.grasp_type(grasp_type)
+    fingers = label.get("fingers") or [i for i, used in enumerate(g.fingers_involved) if used]
+    volar = label.get("volar")
+    return [int(f) for f in fingers], bool(g.volar if volar is None else volar)
+
+
+def _distances(config: np.ndarray) -> np.ndarray:
+    i, j = np.triu_indices(5, 1)
+    return np.linalg.norm(config[i] - config[j], axis=1)
+
+
+def nearest_reference_type(final_configuration: np.ndarray) -> str:
+    """The Table 8.2 type whose reference final configuration has the nearest pairwise
+    fingertip distances (m, reference hand) to ``final_configuration`` (5, 3)."""
+    own = _distances(np.asarray(final_configuration, float))
+    scores = {t: float(np.linalg.norm(own - _distances(taxonomy.reference_grasp(t).final_configuration)))
+              for t in taxonomy.TABLE_8_2_TYPES}
+    return min(scores, key=scores.get)
+
+
+def mean_parameter_sets(stored: object, new: object, key: str = "") -> object:
+    """The §7.4.1 update of a primitive's JSON parameter set: element-wise mean of every numeric
+    entry both sets share with the same shape (``merge_parameters``); everything else (grasp
+    type, fingers involved, volar, names) is kept from the stored primitive."""
+    if isinstance(stored, dict) and isinstance(new, dict):
+        out = {}
+        for k, v in stored.items():
+            out[k] = mean_parameter_sets(v, new[k], k) if k in new else v
+        return out
+    if isinstance(stored, bool) or isinstance(new, bool):
+        return stored
+    if isinstance(stored, (int, float)) and isinstance(new, (int, float)):
+        return float(merge_parameters(np.array([stored]), np.array([new]))[0])
+    if isinstance(stored, list) and isinstance(new, list):
+        try:
+            a, b = np.asarray(stored), np.asarray(new)
+        except ValueError:  # ragged lists
+            return stored
+        if a.shape != b.shape or a.dtype.kind != "f" or b.dtype.kind not in "fiu":
+            return stored  # booleans, indices, names: kept from the stored primitive
+        mean = merge_parameters(a, b)
+        if key in QUATERNION_KEYS and mean.shape == (4,):
+            mean = mean / max(np.linalg.norm(mean), 1e-12)
+        return mean.tolist()
+    return stored
