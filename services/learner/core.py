@@ -100,9 +100,10 @@ class Learner:
         decision = self.knowledge.decide(learned.fingertips_reference, label)
         wanted = np.zeros(5, bool)
         wanted[decision.fingers] = True
-        if not np.array_equal(wanted, learned.vsg.fingers_involved) or learned.vsg.grasp_type != decision.grasp_type:
+        if not np.array_equal(wanted, learned.vsg.fingers_involved):
             learned = learn_primitive(demo, grasp_type=decision.grasp_type, fingers_involved=wanted)
             outcome.timings["relearn_s"] = time.perf_counter() - t0 - outcome.timings["learn_s"]
+        learned.vsg = learned.vsg.replace(grasp_type=decision.grasp_type, volar=decision.volar)
         outcome.learned, outcome.decision = learned, decision
         self.event("classified", did, stamp_ns, primitive=decision.primitive, reason=decision.reason,
                    detail={"create": decision.create, "grasp_type": decision.grasp_type,
