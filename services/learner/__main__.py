@@ -132,24 +132,25 @@ def run(service: Service) -> None:
         last_sync = 0.0
         while not service.stopping.is_set():
             try:
+                results = learner.deliver(client)  # the outbox first: nothing learned waits for a sync
+                if results and not results[-1].ok and not results[-1].rejected:
+                    raise LibraryError(results[-1].error)
                 if not rebuilt:
                     knowledge.rebuild(client)
                     rebuilt = True
                     service.log.info("knowledge rebuilt: %d primitives", len(knowledge.primitives))
-                if sync_needed.is_set() or time.monotonic() - last_sync > extra.sync_period:
+                elif sync_needed.is_set() or time.monotonic() - last_sync > extra.sync_period:
                     sync_needed.clear()
                     knowledge.sync(client)
                     last_sync = time.monotonic()
-                results = learner.deliver(client)
-                if results and not results[-1].ok and not results[-1].rejected:
-                    raise LibraryError(results[-1].error)
                 backoff.reset()
                 wake.wait(timeout=extra.sync_period)
                 wake.clear()
             except LibraryError as exc:
                 delay = backoff.failed()
                 service.log.warning("library unavailable (%s); retrying in %.1f s", exc, delay)
-                service.stopping.wait(delay)
+                wake.wait(delay)  # a new job or a library event cuts the wait short
+                wake.clear()
 
     threads = [threading.Thread(target=learn_worker, name="learn", daemon=True),
                threading.Thread(target=delivery_worker, name="deliver", daemon=True)]
@@ -163,6 +164,7 @@ def run(service: Service) -> None:
         service.serve(keys.learner_label(service.robot), DemonstrationLabel, labels.offer),
     ]
     service.stopping.wait()
+    wake.set()
     for s in subscriptions:
         s.undeclare()
     work.put(None)
