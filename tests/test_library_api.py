@@ -333,7 +333,7 @@ def test_every_change_is_in_the_feed_and_published_after_commit(lib: Library) ->
     feed = lib.client.get("/v1/events", headers=lib.h("read"), params={"after": after}).json()["items"]
     assert [(e["action"], e["primitive"], e["version"]) for e in feed] == [
         ("primitive.created", name, None), ("version.created", name, 1), ("primitive.updated", name, None),
-        ("alias.set", name, 1), ("primitive.deleted", name, None)]
+        ("alias.created", name, 1), ("primitive.deleted", name, None)]
     assert [e["id"] for e in feed] == sorted(e["id"] for e in feed)
     assert feed[1]["after_sha256"] == store.content_sha256(PAYLOAD)
     published = lib.sink.events[published_before:]
@@ -427,3 +427,9 @@ def test_expired_and_malformed_tokens_are_refused(lib: Library) -> None:
     for bad in (token, "gc_nope_" + "x" * 20, "garbage", lib.tokens["admin"][:-1] + "?"):
         r = lib.client.get("/v1/primitives", headers={"Authorization": f"Bearer {bad}"})
         assert r.status_code == 401 and r.headers["www-authenticate"].startswith('Bearer realm="graspcycle-library"')
+
+
+def test_a_body_route_without_a_body_answers_at_once(lib: Library) -> None:
+    name = lib.primitive()["name"]
+    r = lib.client.post(f"/v1/primitives/{name}/versions", headers=lib.h(), timeout=5)
+    assert r.status_code == 422 and r.headers["content-type"] == "application/problem+json"
