@@ -11,7 +11,9 @@ the batch import of long mocap recordings use the same logic.
   *toward* the nearest one (a lift, a transport with the object or a withdrawal does not
   start a demonstration). The window begins ``preroll_s`` before that.
 * **End**: the hand and the fingers (relative to the hand) have been at rest for
-  ``rest_hold_s``. The window is accepted as a grasp only if the grip aperture reached its
+  ``rest_hold_s``, or the hand, having slowed below ``settle_speed`` at the object (thesis
+  A.4: observation stops once the hand reaches the object), moves on faster than
+  ``start_speed`` (the lift that follows a grasp). The window is accepted as a grasp only if the grip aperture reached its
   maximum after the hand's peak speed and then closed (the preshape–enclose pattern of
   Eq 5.27; a release-and-withdraw has its maximum aperture before the speed peak), and,
   when objects are known, if the hand stopped within ``reach_m`` of the nearest object.
@@ -39,16 +41,20 @@ from grasp.segment import grip_aperture
 
 @dataclass(frozen=True)
 class DetectorConfig:
-    speed_window_s: float = 0.2
-    start_speed: float = 0.10
-    """m/s: hand speed that starts a demonstration (stereo noise gives ≈ 0.03 m/s over 0.2 s)."""
+    speed_window_s: float = 0.3
+    start_speed: float = 0.12
+    """m/s: hand speed that starts a demonstration (4 mm stereo noise gives ≈ 0.03 m/s over 0.3 s)."""
     start_hold_s: float = 0.1
     approach_fraction: float = 0.5
     """With objects known: the speed toward the nearest object must be this fraction of the speed."""
-    rest_speed: float = 0.04
+    rest_speed: float = 0.05
     """m/s: hand speed and mean fingertip speed (relative to the hand) counted as rest."""
+    settle_speed: float = 0.08
+    """m/s: the hand slowing below this at the object has arrived; moving faster than
+    ``start_speed`` again (a lift, a release) then ends the demonstration."""
     rest_hold_s: float = 0.3
-    preroll_s: float = 0.4
+    preroll_s: float = 1.0
+    """Rest kept before the detected start (the segmentation smooths; its edges need margin)."""
     max_duration_s: float = 12.0
     max_gap_s: float = 0.6
     reach_m: float = 0.2
@@ -57,7 +63,7 @@ class DetectorConfig:
     """With objects known: moving this far away from the closest approach aborts the demonstration."""
     min_closure_m: float = 0.005
     """Grip aperture must close by at least this much after its maximum."""
-    history_s: float = 2.0
+    history_s: float = 2.5
 
 
 @dataclass(frozen=True)
@@ -115,6 +121,7 @@ class DemonstrationDetector:
         self._rest_since: int | None = None
         self._lost_since: int | None = None
         self._closest_m = np.inf
+        self._settled = False
         self._last_ns = -1
 
     @property
@@ -167,17 +174,24 @@ class DemonstrationDetector:
     # ------------------------------------------------------------------ states
 
     def _velocity(self, samples: list[_Sample] | deque[_Sample]) -> np.ndarray | None:
-        """Hand velocity (m/s) over the last speed window of valid samples."""
+        """Hand velocity (m/s): the least-squares slope over the last speed window of valid
+        samples (a line fit, so stereo noise of several millimetres averages out)."""
         window = int(self.config.speed_window_s * 1e9)
         last = samples[-1]
         if not np.isfinite(last.hand).all():
             return None
+        picked = []
         for s in reversed(samples):
-            if last.stamp_ns - s.stamp_ns >= window and np.isfinite(s.hand).all():
-                return (last.hand - s.hand) / ((last.stamp_ns - s.stamp_ns) * 1e-9)
-            if last.stamp_ns - s.stamp_ns > 2 * window:
-                return None
-        return None
+            if last.stamp_ns - s.stamp_ns > window:
+                break
+            if np.isfinite(s.hand).all():
+                picked.append(s)
+        if len(picked) < 4 or (last.stamp_ns - picked[-1].stamp_ns) < 0.6 * window:
+            return None
+        t = np.array([p.stamp_ns for p in picked], float) * 1e-9
+        x = np.stack([p.hand for p in picked])
+        tc = t - t.mean()
+        return (tc @ (x - x.mean(axis=0))) / float(tc @ tc)
 
     def _nearest_object(self, point: np.ndarray) -> tuple[np.ndarray, str, float] | None:
         centers, labels = self._objects
@@ -208,6 +222,7 @@ class DemonstrationDetector:
         self._rest_since = self._lost_since = None
         self._closest_m = np.inf
         self._fast_since = None
+        self._settled = False
         return [Started(self._id, self._active[0].stamp_ns)]
 
     def _running(self, sample: _Sample) -> list[Event]:
@@ -231,7 +246,15 @@ class DemonstrationDetector:
                     f"demonstration aborted: the hand withdrew {near[2] - self._closest_m:.2f} m from the object "
                     "before grasping it", "withdrew")]
         v = self._velocity(active)
-        if v is None or np.linalg.norm(v) > cfg.rest_speed or not self._fingers_at_rest(active):
+        if v is None:
+            return []
+        speed = float(np.linalg.norm(v))
+        arrived = near is None or near[2] <= cfg.reach_m
+        if arrived and speed < cfg.settle_speed:
+            self._settled = True
+        if self._settled and speed > cfg.start_speed:
+            return [self._finish(near)]  # the hand moves on (lifts, releases): the grasp was before
+        if speed > cfg.rest_speed or not self._fingers_at_rest(active):
             self._rest_since = None
             return []
         self._rest_since = self._rest_since or sample.stamp_ns
@@ -240,20 +263,24 @@ class DemonstrationDetector:
         return [self._finish(near)]
 
     def _fingers_at_rest(self, active: list[_Sample]) -> bool:
+        """Mean fingertip speed relative to the hand (least-squares slope over the speed
+        window) below ``rest_speed``; True when the fingertips are not tracked."""
         window = int(self.config.speed_window_s * 1e9)
         last = active[-1]
-        now = self._fingertips.get(last.stamp_ns)
-        if now is None:
-            return True  # no fingertip sample for this stamp: judge by the hand alone
+        t, rel = [], []
         for s in reversed(active):
-            if last.stamp_ns - s.stamp_ns >= window:
-                before = self._fingertips.get(s.stamp_ns)
-                if before is None or not np.isfinite(before).all() or not np.isfinite(now).all():
-                    return True
-                rel = (now - last.hand) - (before - s.hand)
-                speed = np.linalg.norm(rel, axis=1).mean() / ((last.stamp_ns - s.stamp_ns) * 1e-9)
-                return bool(speed < self.config.rest_speed)
-        return False
+            if last.stamp_ns - s.stamp_ns > window:
+                break
+            tips = self._fingertips.get(s.stamp_ns)
+            if tips is not None and np.isfinite(tips).all() and np.isfinite(s.hand).all():
+                t.append(s.stamp_ns * 1e-9)
+                rel.append(tips - s.hand)
+        if len(t) < 4:
+            return True
+        tc = np.array(t) - np.mean(t)
+        x = np.stack(rel)
+        slope = np.einsum("t,tfk->fk", tc, x - x.mean(axis=0)) / float(tc @ tc)
+        return bool(np.linalg.norm(slope, axis=1).mean() < self.config.rest_speed)
 
     def _fail(self, reason: str, code: str) -> Failed:
         event = Failed(self._id, self._last_ns, reason, code)

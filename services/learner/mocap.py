@@ -11,7 +11,9 @@ with an empty field or an all-zero triple.
 
 :func:`to_demonstration` turns a recording and a mapping into a
 :class:`grasp.demo.Demonstration` in metres whose ``markers`` carry the four hand markers
-that Eq 5.23 needs (``RPM``, ``RMI`` = middle fingertip marker, ``RPTS``, ``RPPS``).
+under the names of thesis §5.4 (``grasp.humanhand.MARKER_NAMES``: ``RPM``, ``RPTS``, ``RPPS``
+and the fingertips ``RTH``, ``RIN``, ``RMI``, ``RRI``, ``RPI``), so the hand frame comes from
+Eq 5.23.
 """
 
 from __future__ import annotations
@@ -22,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from grasp.demo import Demonstration
+from grasp.demo import FINGERTIP_MARKERS, HAND_MARKER, Demonstration, from_marker_tracks
 
 UNITS_TO_M = {"m": 1.0, "cm": 0.01, "mm": 0.001}
 AXIS_NAMES = ("x", "y", "z")
@@ -286,16 +288,14 @@ def to_demonstration(recording: Recording, mapping: MarkerMapping, hand_length_m
     def track(name: str) -> np.ndarray:
         return scale * recording.markers[name] @ R.T
 
-    tips = np.stack([track(n) for n in mapping.fingertips], axis=1)
-    hand = track(mapping.hand_back)
-    markers = {"RPM": hand, "RMI": tips[:, 2], "RPTS": track(mapping.thumb_side),
-               "RPPS": track(mapping.pinkie_side)}
+    canonical = {HAND_MARKER: track(mapping.hand_back), "RPTS": track(mapping.thumb_side),
+                 "RPPS": track(mapping.pinkie_side)}
+    canonical.update({ours: track(theirs) for ours, theirs in zip(FINGERTIP_MARKERS, mapping.fingertips)})
     obj = None
     if mapping.object_marker:
         o = track(mapping.object_marker)
         valid = np.isfinite(o).all(axis=1)
         if valid.any():
             obj = o[np.flatnonzero(valid)[-1]]
-    return Demonstration(t=np.asarray(recording.t, float), hand_position=hand, fingertips=tips,
-                         markers=markers, source="mocap", label=mapping.label,
-                         hand_length_m=float(hand_length_m or mapping.hand_length_m), object_position=obj)
+    return from_marker_tracks(recording.t, canonical, hand_length_m=float(hand_length_m or mapping.hand_length_m),
+                              label=mapping.label, object_position=obj)
