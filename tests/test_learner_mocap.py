@@ -8,6 +8,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from grasp.humanhand import MARKER_NAMES
 from services.learner.batch import find_grasps, import_files
 from services.learner.core import Learner
 from services.learner.knowledge import Knowledge
@@ -45,7 +46,7 @@ def test_mapping_converts_units_and_axes(tmp_path, demo):
     path = write_c3d(tmp_path / "yup.c3d", demo.t, file_markers)
     mapping = MarkerMapping.from_dict(MAPPING | {"axes": ["x", "-z", "y"]})
     out = to_demonstration(read_recording(path), mapping)
-    assert out.source == "mocap" and set(out.markers) == {"RPM", "RMI", "RPTS", "RPPS"}
+    assert out.source == "mocap" and set(out.markers) == set(MARKER_NAMES)
     assert np.allclose(out.hand_position, demo.hand_position, atol=1e-6)
     assert np.allclose(out.fingertips, demo.fingertips, atol=1e-6)
     assert np.allclose(out.markers["RMI"], demo.fingertips[:, 2], atol=1e-6)
