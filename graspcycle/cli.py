@@ -86,5 +86,44 @@ def bench(
     raise typer.Exit(module.main(argv))
 
 
+LIBRARY_URL = typer.Option(envvar="GC_LIBRARY_URL", help="library base URL")
+LIBRARY_TOKEN = typer.Option(envvar="GC_LIBRARY_TOKEN", help="library bearer token (write scope)")
+
+
+@app.command()
+def learn(
+    files: Annotated[list[Path], typer.Argument(help="recordings: .c3d or Qualisys .tsv exports")],
+    mapping: Annotated[Path, typer.Option(help="marker-mapping JSON file (see README, 'Learner: marker mapping')")],
+    library_url: Annotated[str, LIBRARY_URL] = "http://127.0.0.1:8470",
+    token: Annotated[str, LIBRARY_TOKEN] = "",
+    data_dir: Annotated[Path, typer.Option(help="data folder (learner outbox)")] = Path("data"),
+    hand_length: Annotated[float | None, typer.Option(help="subject hand length in metres (overrides the mapping)")] = None,
+    label: Annotated[str | None, typer.Option(help="grasp type shown in every file (default: classify)")] = None,
+) -> None:
+    """Learn every grasp in recorded demonstrations and store them in the library."""
+    from services.learner.cli import learn_files
+    from services.learner.mocap import MocapError
+
+    try:
+        code = learn_files(files, mapping, library_url, token, data_dir, hand_length, label)
+    except MocapError as exc:
+        raise typer.BadParameter(str(exc), param_hint="--mapping") from exc
+    raise typer.Exit(code)
+
+
+@app.command()
+def bootstrap(
+    library_url: Annotated[str, LIBRARY_URL] = "http://127.0.0.1:8470",
+    token: Annotated[str, LIBRARY_TOKEN] = "",
+    data_dir: Annotated[Path, typer.Option(help="data folder (demonstrator recordings, learner outbox)")] = Path("data"),
+    seed: Annotated[int, typer.Option(help="random seed of the demonstrations")] = 0,
+    force: Annotated[bool, typer.Option("--force", help="add the starter set even if the library is not empty")] = False,
+) -> None:
+    """Fill an empty library with the twelve Table 8.2 grasp types, learned from demonstrator mocap files."""
+    from services.learner.cli import bootstrap as run_bootstrap
+
+    raise typer.Exit(run_bootstrap(library_url, token, data_dir, seed, force))
+
+
 if __name__ == "__main__":
     app()

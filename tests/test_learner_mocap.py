@@ -92,7 +92,7 @@ def test_every_grasp_of_a_long_recording_is_found(demo, object_marker):
     n = demo.n_frames
     assert len(ranges) == 2, (ranges, rejected)
     (a0, a1), (b0, b1) = ranges
-    assert a1 <= 2 * n <= b0  # one grasp in the first third, one in the last; the return skipped
+    assert a1 <= n < 2 * n < b1 and a1 <= b0  # one grasp in the first third, one in the last
     # with an object the return never starts a window (it moves away); without, it is rejected
     assert [r.code for r in rejected] == ([] if object_marker else ["no_closure"])
 

@@ -24,9 +24,10 @@ from services.learner.detect import DemonstrationDetector, DetectorConfig, Ended
 from services.learner.library_client import LibraryClient
 from services.learner.mocap import MarkerMapping, MocapError, read_recording, to_demonstration
 
-MOCAP_DETECTOR = DetectorConfig(start_speed=0.08, rest_speed=0.03, rest_hold_s=0.2, preroll_s=0.3,
-                                max_gap_s=0.25)
-"""Mocap is precise (millimetre noise at 100 Hz), so rest and motion thresholds are tighter."""
+MOCAP_DETECTOR = DetectorConfig(start_speed=0.08, rest_speed=0.03, settle_speed=0.05, rest_hold_s=0.2,
+                                max_gap_s=0.25, min_closure_m=0.003)
+"""Mocap is precise (sub-millimetre noise at 100 Hz), so rest, motion and closure thresholds are
+tighter (a power wrap of a large cylinder closes by only 4–5 mm after its maximum aperture)."""
 
 
 @dataclass(frozen=True)

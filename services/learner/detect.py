@@ -122,6 +122,7 @@ class DemonstrationDetector:
         self._lost_since: int | None = None
         self._closest_m = np.inf
         self._settled = False
+        self._last_window_end_ns = -1
         self._last_ns = -1
 
     @property
@@ -216,7 +217,7 @@ class DemonstrationDetector:
             self._fast_since = sample.stamp_ns
         if sample.stamp_ns - self._fast_since < cfg.start_hold_s * 1e9:
             return []
-        begin = self._fast_since - int(cfg.preroll_s * 1e9)
+        begin = max(self._fast_since - int(cfg.preroll_s * 1e9), self._last_window_end_ns + 1)
         self._active = [s for s in self._history if s.stamp_ns >= begin]
         self._id = next(self._ids)
         self._rest_since = self._lost_since = None
@@ -284,7 +285,7 @@ class DemonstrationDetector:
 
     def _fail(self, reason: str, code: str) -> Failed:
         event = Failed(self._id, self._last_ns, reason, code)
-        self._active = None
+        self._close_window()
         return event
 
     def _finish(self, near: tuple[np.ndarray, str, float] | None) -> Event:
@@ -313,8 +314,13 @@ class DemonstrationDetector:
         except DemonstrationError as exc:
             return self._fail(f"unusable tracks: {exc}", "bad_data")
         event = Ended(self._id, self._last_ns, demo, int(stamps[0]), "" if near is None else near[1], gaps)
-        self._active = None
+        self._close_window()
         return event
+
+    def _close_window(self) -> None:
+        """No later window reaches back into this one (its preroll starts after it)."""
+        self._active = None
+        self._last_window_end_ns = self._last_ns
 
     def _closed(self, t: np.ndarray, hand: np.ndarray, tips: np.ndarray) -> tuple[bool, str]:
         """The preshape–enclose test: aperture maximum after the hand's speed peak, then closing."""
