@@ -99,7 +99,7 @@ def run(seed: int, quick: bool) -> dict:
     from services.library.testing import LibraryServer
     from tests.support.net import free_endpoint
 
-    types = TABLE_8_2_TYPES[:2] if quick else TABLE_8_2_TYPES
+    types = TABLE_8_2_TYPES[:1] if quick else TABLE_8_2_TYPES
     per_type = 1 if quick else 2
     rng = np.random.default_rng(seed)
     endpoint = free_endpoint()
@@ -221,7 +221,7 @@ def _machine() -> dict:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m bench.learner", description=__doc__.splitlines()[0])
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--quick", action="store_true", help="two types, one demonstration each per round")
+    parser.add_argument("--quick", action="store_true", help="one type, one demonstration per round")
     parser.add_argument("--out", type=Path, default=RESULTS)
     args = parser.parse_args(argv)
     result = run(args.seed, args.quick)
