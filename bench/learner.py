@@ -141,6 +141,7 @@ def run(seed: int, quick: bool) -> dict:
                 if done is None or done.kind == "failed":
                     row.update(status="failed", reason=done.reason if done else "timeout")
                     rows.append(row)
+                    print(json.dumps(row), flush=True)
                     continue
                 version = client.version(done.primitive, done.version)
                 demo_record = client.demonstration(version["demonstrations"][0])["data"]

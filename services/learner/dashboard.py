@@ -15,7 +15,7 @@ import numpy as np
 import rerun as rr
 
 from grasp.demo import Demonstration
-from grasp.learn import LearnedPrimitive
+from grasp.learn import LearnedPrimitive, reproduce_fingertips
 from proto import LearnerEvent
 from services.dashboard import set_sim_time
 
@@ -48,6 +48,9 @@ def log_learning(rec: rr.RecordingStream, demo_id: str, demo: Demonstration, lea
     if observed is not None:
         rec.log(f"learner/{demo_id}/hand_frame/observed",
                 rr.LineStrips3D([observed[:, i] for i in range(5)], colors=FINGER_COLOURS, radii=0.0008))
+        estimated = reproduce_fingertips(learned)
+        rec.log(f"learner/{demo_id}/hand_frame/estimated",
+                rr.LineStrips3D([estimated[:, i] for i in range(5)], colors=FINGER_COLOURS // 2 + 100, radii=0.0012))
     if latent is not None:
         own, known = latent
         for name, points in known.items():
