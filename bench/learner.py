@@ -76,10 +76,11 @@ def stereo_stream(sample, t0_ns: int, rng: np.random.Generator) -> tuple[list, n
     return messages, hand_gt, tips_gt
 
 
-def reproduction_mm(vsg_dict: dict, segmentation: dict, t0_offset: int, hand_gt: np.ndarray,
-                    tips_gt: np.ndarray, hand_length_m: float) -> float:
-    """The stored VSG replayed from the true start configuration vs the true in-hand fingertips."""
-    a, b = t0_offset + segmentation["start"], t0_offset + segmentation["end"] + 1
+def reproduction_mm(vsg_dict: dict, segmentation: dict, hand_gt: np.ndarray, tips_gt: np.ndarray,
+                    hand_length_m: float) -> float:
+    """The stored VSG replayed from the true start configuration vs the true in-hand fingertips;
+    ``hand_gt`` (T, 3) and ``tips_gt`` (T, 5, 3) at the frames of the learner's window."""
+    a, b = segmentation["start"], segmentation["end"] + 1
     R = hand_frame_from_fingertips(tips_gt[a:b], hand_gt[a:b])
     G = to_reference_hand(fingertips_in_hand_frame(tips_gt[a:b], hand_gt[a:b], R), hand_length_m)
     vsg = VSGParameters.from_dict(vsg_dict)
@@ -146,10 +147,12 @@ def run(seed: int, quick: bool) -> dict:
                 version = client.version(done.primitive, done.version)
                 demo_record = client.demonstration(version["demonstrations"][0])["data"]
                 offset = int(round((demo_record["t0_ns"] - messages[0].stamp_ns) / 1e9 * STEREO_RATE_HZ))
+                n = len(demo_record["demonstration"]["t"])
                 row.update(status=done.kind.removeprefix("primitive_"), primitive=done.primitive,
                            version=done.version, latency_s=float(done.detail["latency_s"]),
                            reproduction_mm=reproduction_mm(version["payload"]["vsg"], demo_record["segmentation"],
-                                                           offset, hand_gt, tips_gt, sample.motion.hand_length))
+                                                           hand_gt[offset:offset + n], tips_gt[offset:offset + n],
+                                                           sample.motion.hand_length))
                 rows.append(row)
                 print(json.dumps(row), flush=True)
     finally:
@@ -161,6 +164,113 @@ def run(seed: int, quick: bool) -> dict:
         session.close()
         router.stop()
     return summarise(rows, seed, quick)
+
+
+def run_lockstep(seed: int, quick: bool) -> dict:
+    """The same protocol with robot_sim (lockstep, rendering) and perception as child processes:
+    each demonstration is a SimDemonstrate on a spawned catalog object; the learner sees only
+    perception's tracks; the reproduction is measured against ``gt/demonstrator``."""
+    import os
+    import subprocess
+    import sys
+
+    from grasp import objects
+    from proto import GtDemonstrator, SimDemonstrate, SimReply, SimReset, SimSpawn
+    from services.base import Service, parse_config
+    from services.learner.__main__ import add_arguments
+    from services.learner.__main__ import run as run_learner
+    from services.learner.library_client import LibraryClient
+    from services.library.testing import LibraryServer
+    from services.robot_sim import scene
+    from tests.support.net import free_endpoint
+
+    types = TABLE_8_2_TYPES[:1] if quick else TABLE_8_2_TYPES
+    per_type = 1 if quick else 2
+    rng = np.random.default_rng(seed)
+    plan = []
+    for round_ in (1, 2):
+        order = [gt for gt in types for _ in range(per_type)]
+        rng.shuffle(order)
+        for gt in order:
+            candidates = sorted(o.object_id for o in objects.catalog().values() if gt in o.grasp_types)
+            plan.append((round_, gt, candidates[int(rng.integers(len(candidates)))], float(rng.uniform(0.9, 1.1))))
+    endpoint = free_endpoint()
+    tmp = Path(tempfile.mkdtemp(prefix="bench-learner-lockstep-"))
+    router = bus.Router([endpoint]).start()
+    session = bus.open_session([endpoint])
+    events: list[LearnerEvent] = []
+    truth: list[tuple[int, np.ndarray, np.ndarray]] = []
+    bus.subscribe(session, keys.learner_events(), LearnerEvent, lambda m, k: events.append(m))
+    bus.subscribe(session, keys.gt("demonstrator"), GtDemonstrator,
+                  lambda m, k: truth.append((m.stamp_ns, m.hand_pose[:3, 3].copy(), m.fingertips.copy())))
+    env = dict(os.environ, MUJOCO_GL="egl")
+    ids = sorted({p[2] for p in plan})
+    children = [subprocess.Popen([sys.executable, "-m", "services.robot_sim", "--router", endpoint, "--mode", "lockstep",
+                                  "--lockstep-participants", "perception", "--objects", ",".join(ids),
+                                  "--seed", str(seed)], env=env),
+                subprocess.Popen([sys.executable, "-m", "services.perception", "--router", endpoint], env=env)]
+    library = LibraryServer(tmp / "library")
+    library.start()
+    service = Service(parse_config("learner", ["--router", endpoint, "--data-dir", str(tmp / "learner"),
+                                               "--library-url", library.url, "--library-token", library.token],
+                                   add_arguments))
+    thread = threading.Thread(target=run_learner, args=(service,), daemon=True)
+    thread.start()
+    client = LibraryClient(library.url, library.token)
+    rows = []
+    try:
+        bus.wait_alive(session, keys.alive_all(), ["robot_sim", "perception", "learner"], timeout_s=120)
+        bus.request(session, keys.sim("reset"), SimReset(seed=seed), SimReply, timeout_s=60)
+        for n, (round_, gt, object_id, hand_scale) in enumerate(plan):
+            obj = objects.get_object(object_id)
+            pose = objects.pose_matrix(scene.OBJECT_PLACE + [0.0, 0.0, obj.rest_height], np.array([1.0, 0, 0, 0]))
+            bus.request(session, keys.sim("spawn"), SimSpawn(object_ids=[object_id], poses=pose[None]), SimReply,
+                        timeout_s=60)
+            seen = len(events)
+            reply = bus.request(session, keys.sim("demonstrate"),
+                                SimDemonstrate(grasp_type=gt, object_id=object_id, hand_scale=hand_scale,
+                                               seed=seed * 1000 + n), SimReply, timeout_s=60)
+            row = {"round": round_, "grasp_type": gt, "object": object_id, "hand_scale": round(hand_scale, 3)}
+            if not reply.ok:
+                rows.append(row | {"status": "failed", "reason": f"robot_sim: {reply.error}"})
+                continue
+            done = _wait(events, seen, timeout_s=900.0)
+            if done is None or done.kind == "failed":
+                rows.append(row | {"status": "failed", "reason": done.reason if done else "timeout"})
+                print(json.dumps(rows[-1]), flush=True)
+            else:
+                version = client.version(done.primitive, done.version)
+                record = client.demonstration(version["demonstrations"][0])["data"]
+                stamps = record["t0_ns"] + np.round(np.asarray(record["demonstration"]["t"]) * 1e9)
+                ts = np.array([t for t, _, _ in truth], float)
+                hand_gt = np.stack([np.interp(stamps, ts, [h[k] for _, h, _ in truth]) for k in range(3)], axis=1)
+                tips = np.stack([f for _, _, f in truth]).reshape(len(truth), 15)
+                tips_gt = np.stack([np.interp(stamps, ts, tips[:, k]) for k in range(15)], axis=1).reshape(-1, 5, 3)
+                rows.append(row | {"status": done.kind.removeprefix("primitive_"), "primitive": done.primitive,
+                                   "version": done.version, "latency_s": float(done.detail["latency_s"]),
+                                   "reproduction_mm": reproduction_mm(version["payload"]["vsg"], record["segmentation"],
+                                                                      hand_gt, tips_gt, 0.19 * hand_scale)})
+                print(json.dumps(rows[-1]), flush=True)
+            deadline = time.monotonic() + 900
+            while time.monotonic() < deadline:  # the demonstrator finishes (lift, place, return)
+                state = bus.request(session, keys.sim("state"), SimReset(), SimReply, timeout_s=60)
+                if not state.detail.get("demonstration"):
+                    break
+                time.sleep(1.0)
+    finally:
+        service.stopping.set()
+        thread.join(timeout=30)
+        service.close()
+        client.close()
+        library.stop()
+        for child in children:
+            child.terminate()
+            child.wait(30)
+        session.close()
+        router.stop()
+    result = summarise(rows, seed, quick)
+    result.update(source="lockstep", lockstep="robot_sim (lockstep) → perception → learner")
+    return result
 
 
 def _wait(events: list[LearnerEvent], seen: int, timeout_s: float) -> LearnerEvent | None:
@@ -224,8 +334,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--quick", action="store_true", help="one type, one demonstration per round")
     parser.add_argument("--out", type=Path, default=RESULTS)
+    parser.add_argument("--lockstep", action="store_true",
+                        help="tracks from robot_sim (lockstep) and perception instead of grasp.synth")
     args = parser.parse_args(argv)
-    result = run(args.seed, args.quick)
+    result = (run_lockstep if args.lockstep else run)(args.seed, args.quick)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(result, indent=2) + "\n")
     print(json.dumps({k: v for k, v in result.items() if k != "rows"}, indent=2))
