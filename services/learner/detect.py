@@ -13,10 +13,12 @@ the batch import of long mocap recordings use the same logic.
 * **End**: the hand and the fingers (relative to the hand) have been at rest for
   ``rest_hold_s``, or the hand, having slowed below ``settle_speed`` at the object (thesis
   A.4: observation stops once the hand reaches the object), moves on faster than
-  ``start_speed`` (the lift that follows a grasp). The window is accepted as a grasp only if the grip aperture reached its
-  maximum after the hand's peak speed and then closed (the preshape–enclose pattern of
-  Eq 5.27; a release-and-withdraw has its maximum aperture before the speed peak), and,
-  when objects are known, if the hand stopped within ``reach_m`` of the nearest object.
+  ``start_speed`` (the lift that follows a grasp). With objects known, the window is a
+  grasp if the hand stopped within ``reach_m`` of the nearest object. Without objects
+  (mocap without an object marker) only the grip tells a grasp from a lift or a return:
+  the aperture must reach its maximum after the hand's peak speed and then close by
+  ``min_closure_m`` (the preshape–enclose pattern of Eq 5.27; a release-and-withdraw has its
+  maximum aperture before the speed peak).
 * **Failure** (each a :class:`Failed` with a reason, the detector then waits for the next
   start): the hand track lost longer than ``max_gap_s``; no end within ``max_duration_s``;
   the hand withdrawing from the object before grasping it (an aborted demonstration); a
@@ -303,9 +305,10 @@ class DemonstrationDetector:
                 "fingertips": int((~np.isfinite(tips).all(axis=2)).any(axis=1).sum())}
         if not np.isfinite(tips).all(axis=2).all(axis=1).any():
             return self._fail("no complete fingertip sample during the demonstration", "bad_data")
-        closed, why = self._closed(t, hand, tips)
-        if not closed:
-            return self._fail(why, "no_closure")
+        if near is None:  # without objects only the grip pattern tells a grasp from a lift or a return
+            closed, why = self._closed(t, hand, tips)
+            if not closed:
+                return self._fail(why, "no_closure")
         demo = Demonstration(t=t, hand_position=hand, fingertips=tips, source=self.source,
                              hand_length_m=self.hand_length_m,
                              object_position=None if near is None else near[0].copy())
