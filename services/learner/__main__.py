@@ -84,6 +84,8 @@ def run(service: Service) -> None:
     lock = threading.Lock()
 
     def handle(decided: list) -> None:
+        if not decided:
+            return
         for e in decided:
             if isinstance(e, Started):
                 learner.event("demonstration_started", e.demonstration_id, e.stamp_ns)
