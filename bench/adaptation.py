@@ -1,8 +1,9 @@
 """Benchmark: adaptation of grasp primitives (thesis §8.4.2, Fig 8.11; §8.4.3, Fig 8.12).
 
-    python -m bench.adaptation --seed 0 [--quick]
+    python -m bench.adaptation --seed 0 [--quick]      (or: graspcycle bench adaptation)
 
 Writes ``bench/results/adaptation.json`` and, unless --quick, two PNG plots next to it.
+The computation is deterministic; --seed draws the DMP cross-check demonstration.
 
 1. Object scale (Fig 8.11).  For prismatic wrap, tripod and pinch, the Table 8.2 primitive on
    its reference grasp (``grasp.taxonomy``) is adapted to s in {0.5, 0.75, 1, 1.25, 1.5}
@@ -20,8 +21,9 @@ Writes ``bench/results/adaptation.json`` and, unless --quick, two PNG plots next
    given too (``*_peak_drop``).
 3. ``contact_error_mm_max``: largest distance of an involved fingertip from its contact at
    T_end over the twelve Table 8.2 types and all scales.
-4. ``integrate_ms``: median wall time of one 2 s grasp at 100 Hz (hand position DMP,
-   orientation DMP and VSG, one core), repeated.
+4. ``integrate_ms``: median CPU time (this thread, so on one core and unaffected by other
+   processes on a shared machine) of one 2 s grasp at 100 Hz with hand position DMP,
+   orientation DMP, VSG and distance coupling; ``integrate_wall_ms`` is the median wall time.
 5. ``dmp_crosscheck``: our position DMP against ``movement_primitives`` on the same
    demonstration (minimum-jerk reach with a lift, drawn from --seed), 10 basis functions each,
    RMSE of the reproduction.
@@ -29,15 +31,13 @@ Writes ``bench/results/adaptation.json`` and, unless --quick, two PNG plots next
 
 from __future__ import annotations
 
-import argparse
-import json
-import os
-import platform
 import time
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 
+from bench.common import median_time, parse_args, write_result
 from grasp import taxonomy as tx
 from grasp.adapt import adapt_to_scale
 from grasp.baseline import FingertipDMPs
@@ -53,7 +53,6 @@ DT = 0.01  # s, 100 Hz
 PULL_PEAK = 10.0  # m/s^2, about 1 g
 PULL_SIGMA = 0.2  # s
 N_BASIS = 10
-RESULTS = Path(__file__).resolve().parent / "results"
 
 
 def _grasp(params, start, external=None):
@@ -138,35 +137,40 @@ def contact_errors() -> dict:
     return {"contact_error_mm_max": max(per_type.values()), "contact_error_mm_by_type": per_type}
 
 
+def _median_cpu_time(fn, repeats: int) -> float:
+    """Median over ``repeats`` of the CPU time (s) this thread spends in ``fn()``."""
+    samples = []
+    for _ in range(repeats):
+        start = time.thread_time()
+        fn()
+        samples.append(time.thread_time() - start)
+    return float(np.median(samples))
+
+
 def integration_time(repeats: int) -> dict:
-    """Median wall time (ms) of one 2 s grasp at 100 Hz with hand and orientation DMPs."""
+    """Median CPU and wall time (ms) of one 2 s grasp at 100 Hz with hand and orientation DMPs."""
     ref = tx.reference_grasp("prismatic_wrap")
     params = adapt_to_scale(tx.reference_parameters("prismatic_wrap"), 1.0)
     hand = DMP(3, N_BASIS, start=[0.3, -0.3, 0.9], goal=[0.5, 0.0, 1.0])
     orientation = QuaternionDMP(N_BASIS, goal=[0.0, 0.0, 0.0, 1.0])
     integrator = GraspIntegrator(params, ref.start, duration=DURATION, dt=DT, hand=hand,
                                  orientation=orientation, coupling_gain="default")
-    integrator.run()  # compile / warm up
-    samples = []
-    for _ in range(repeats):
-        integrator.reset(ref.start)
-        t0 = time.perf_counter()
-        integrator.run()
-        samples.append(time.perf_counter() - t0)
+    def grasp(g: GraspIntegrator, start: np.ndarray) -> None:
+        g.reset(start)
+        g.run()
+
+    grasp(integrator, ref.start)  # compile / warm up
+    cpu = _median_cpu_time(lambda: grasp(integrator, ref.start), repeats)
+    wall = median_time(lambda: grasp(integrator, ref.start), repeats)
     per_type = []
     for type_id in tx.TABLE_8_2_TYPES:
         p = adapt_to_scale(tx.reference_parameters(type_id), max(SCALES))
-        g = GraspIntegrator(p, tx.reference_grasp(type_id).start, duration=DURATION, dt=DT)
-        g.run()
-        times = []
-        for _ in range(max(3, repeats // 4)):
-            g.reset(tx.reference_grasp(type_id).start)
-            t0 = time.perf_counter()
-            g.run()
-            times.append(time.perf_counter() - t0)
-        per_type.append(float(np.median(times)))
+        start = tx.reference_grasp(type_id).start
+        g = GraspIntegrator(p, start, duration=DURATION, dt=DT)
+        per_type.append(_median_cpu_time(lambda: grasp(g, start), max(3, repeats // 4)))
     return {
-        "integrate_ms": round(float(np.median(samples)) * 1000.0, 4),
+        "integrate_ms": round(cpu * 1000.0, 4),
+        "integrate_wall_ms": round(wall * 1000.0, 4),
         "integrate_ms_repeats": repeats,
         "integrate_ms_worst_type_at_s_1.5": round(max(per_type) * 1000.0, 4),
     }
@@ -240,32 +244,22 @@ def _plots(scale_curves: dict, perturbation_curves: dict, out_dir: Path) -> list
     return [first.name, second.name]
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--quick", action="store_true", help="fewer timing repeats, no plots")
-    parser.add_argument("--out", type=Path, default=RESULTS, help="output directory")
-    args = parser.parse_args(argv)
-    args.out.mkdir(parents=True, exist_ok=True)
-    np.random.seed(args.seed)
+def main(argv: Sequence[str] | None = None) -> int:
+    args = parse_args("adaptation", argv, __doc__.splitlines()[0])
     t_start = time.perf_counter()
-    results: dict = {"benchmark": "adaptation", "seed": args.seed, "quick": args.quick,
-                     "scales": list(SCALES), "duration_s": DURATION, "dt_s": DT}
+    results: dict = {"scales": list(SCALES), "duration_s": DURATION, "dt_s": DT}
     scale_results, scale_curves = scale_study()
     results.update(scale_results)
     perturbation, perturbation_curves = perturbation_study()
     results["perturbation"] = perturbation
     results.update(contact_errors())
-    results.update(integration_time(5 if args.quick else 50))
+    results.update(integration_time(5 if args.quick else 200))
     results.update(dmp_crosscheck(args.seed))
-    results["machine"] = {"platform": platform.platform(), "python": platform.python_version(),
-                          "cpus": os.cpu_count()}
     if not args.quick:
-        results["plots"] = _plots(scale_curves, perturbation_curves, args.out)
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        results["plots"] = _plots(scale_curves, perturbation_curves, args.out.parent)
     results["wall_s"] = round(time.perf_counter() - t_start, 2)
-    path = args.out / "adaptation.json"
-    path.write_text(json.dumps(results, indent=2) + "\n")
-    print(json.dumps({k: v for k, v in results.items() if not k.startswith("dmp.") and not k.startswith("vsg.")}, indent=2))
+    path = write_result(args, "adaptation", results)
     print(f"wrote {path}")
     return 0
 
