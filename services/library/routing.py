@@ -11,34 +11,11 @@ from fastapi.routing import APIRoute
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from services.library.auth import authenticate
+from services.library.jsonio import strict_loads
 from services.library.problems import problem_response
 
 BODY_METHODS = {"POST", "PUT", "PATCH"}
 MERGE_PATCH = "application/merge-patch+json"
-
-
-def _reject_constant(name: str) -> Any:
-    raise ValueError(f"{name} is not a JSON number")
-
-
-def _no_duplicate_keys(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
-    result = dict(pairs)
-    if len(result) != len(pairs):
-        seen: set[str] = set()
-        duplicate = next(k for k, _ in pairs if k in seen or seen.add(k))
-        raise ValueError(f"duplicate object key {duplicate!r}")
-    return result
-
-
-def strict_loads(body: bytes) -> Any:
-    """Parse RFC 8259 JSON: NaN, Infinity and duplicate keys are errors (json.JSONDecodeError)."""
-    text = body.decode("utf-8", errors="strict") if isinstance(body, bytes) else body
-    try:
-        return json.loads(text, parse_constant=_reject_constant, object_pairs_hook=_no_duplicate_keys)
-    except json.JSONDecodeError:
-        raise
-    except (ValueError, RecursionError) as exc:
-        raise json.JSONDecodeError(str(exc), text, 0) from None
 
 
 class StrictJSONRequest(Request):
@@ -71,8 +48,11 @@ class LibraryRoute(APIRoute):
                 media = request.headers.get("content-type", "").split(";")[0].strip().lower()
                 if media != expected and (media or await request.body()):
                     return problem_response(
-                        request, 415, "Unsupported Media Type",
-                        f"Send the body as {expected}.", kind="media-type",
+                        request,
+                        415,
+                        "Unsupported Media Type",
+                        f"Send the body as {expected}.",
+                        kind="media-type",
                         headers={"Accept-Patch" if expected == MERGE_PATCH else "Accept": expected},
                     )
             strict = StrictJSONRequest(request.scope, request.receive)
@@ -97,6 +77,9 @@ class BodyLimitMiddleware:
         declared = dict(scope.get("headers") or ()).get(b"content-length")
         if declared is not None and (not declared.isdigit() or int(declared) > self.max_bytes):
             await self._too_large(scope, receive, send)
+            return
+        if scope["method"] not in BODY_METHODS:  # no route reads their bodies
+            await self.app(scope, receive, send)
             return
         chunks: list[bytes] = []
         size = 0
@@ -127,7 +110,10 @@ class BodyLimitMiddleware:
     async def _too_large(self, scope: Scope, receive: Receive, send: Send) -> None:
         request = Request(scope, receive)
         response = problem_response(
-            request, 413, "Content Too Large",
-            f"Request bodies are limited to {self.max_bytes} bytes.", kind="too-large",
+            request,
+            413,
+            "Content Too Large",
+            f"Request bodies are limited to {self.max_bytes} bytes.",
+            kind="too-large",
         )
         await response(scope, receive, send)
