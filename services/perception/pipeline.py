@@ -20,7 +20,7 @@ from scipy.optimize import linear_sum_assignment
 from proto import CameraFrame, FingertipTrack, HandTrack, MarkerTrack, ObjectTrack
 from services.perception import stereo
 from services.perception.ar2 import FingertipMotionModel
-from services.perception.fingertips import FingertipTracker, TrackerConfig, ViewEstimate
+from services.perception.fingertips import FingertipTracker, TrackerConfig, ViewEstimate, apply_homography, rotation_homography
 from services.perception.hand import HandParticleFilter, observe_hand
 from services.perception.marker import locate_markers
 from services.perception.objects import ObjectPrior, locate_objects
@@ -82,8 +82,11 @@ class Perception:
         self.last_fingertips = np.zeros((5, 3))
         self.last_hand = np.zeros(3)
         self.last_objects: ObjectTrack | None = None
+        self.last_camera: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+        self.ego: dict[str, np.ndarray] = {}
 
     def reset(self) -> None:
+        self.last_camera = {}
         for tracker in self.trackers.values():
             tracker.reset()
         for f in self.hand_filters.values():
@@ -93,6 +96,7 @@ class Perception:
         """One camera set: ``frames`` maps ``{eye}_{kind}`` to its CameraFrame (missing views allowed)."""
         good = {name: f for name, f in frames.items() if usable(f)}
         stamp = max((f.stamp_ns for f in frames.values()), default=0)
+        self._ego_motion(good)
         hand = self._hand(good)
         fingertips, views = self._fingertips(good)
         objects = None
@@ -106,10 +110,24 @@ class Perception:
         target = None
         if not hand.lost:
             target = hand.position.copy()
-            if (~fingertips.lost).sum() >= 3:
+            if (~fingertips.lost).sum() >= 4 and fingertips.confidence[~fingertips.lost].mean() > 0.5:
                 target = 0.5 * (target + fingertips.position[~fingertips.lost].mean(axis=0))
         self.sets += 1
         return PerceptionResult(hand, fingertips, objects, markers, target, views)
+
+    def fingertip_step(self, frames: dict[str, CameraFrame]) -> FingertipTrack:
+        """Only the fingertip pipeline (both foveal views, triangulation) on a camera set."""
+        good = {name: f for name, f in frames.items() if usable(f) and name.endswith("_foveal")}
+        self._ego_motion(good)
+        return self._fingertips(good)[0]
+
+    def _ego_motion(self, frames: dict[str, CameraFrame]) -> None:
+        """Per view, the homography of the camera's rotation since its previous frame."""
+        self.ego = {}
+        for name, f in frames.items():
+            if name in self.last_camera:
+                self.ego[name] = rotation_homography(*self.last_camera[name], f.K, f.T_base_cam)
+            self.last_camera[name] = (f.K, f.T_base_cam)
 
     # -- hand (wide views) ---------------------------------------------------------------
 
@@ -121,6 +139,9 @@ class Perception:
             frame = frames.get(f"{eye}_wide")
             obs = observe_hand(frame.image) if frame is not None else None
             pf = self.hand_filters[eye]
+            H = self.ego.get(f"{eye}_wide")
+            if H is not None and pf.initialised:
+                pf.particles[:, :2] = apply_homography(H, pf.particles[:, :2])
             if obs is None:
                 self.hand_missing[eye] += 1
                 if self.hand_missing[eye] > 10:
@@ -157,7 +178,7 @@ class Perception:
             if frame is None:
                 views[eye] = ViewEstimate.nothing()
                 continue
-            views[eye] = self.trackers[eye].process(frame.image)
+            views[eye] = self.trackers[eye].process(frame.image, self.ego.get(f"{eye}_foveal"))
         uv = np.stack([views[e].uv for e in EYES])
         radius = np.stack([views[e].radius for e in EYES])
         lost = np.ones(5, bool)
