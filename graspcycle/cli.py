@@ -94,7 +94,7 @@ LIBRARY_TOKEN = typer.Option(envvar="GC_LIBRARY_TOKEN", help="library bearer tok
 def learn(
     files: Annotated[list[Path], typer.Argument(help="recordings: .c3d or Qualisys .tsv exports")],
     mapping: Annotated[Path, typer.Option(help="marker-mapping JSON file (see README, 'Learner: marker mapping')")],
-    library_url: Annotated[str, LIBRARY_URL] = "http://127.0.0.1:8470",
+    library_url: Annotated[str, LIBRARY_URL] = "http://127.0.0.1:8000",
     token: Annotated[str, LIBRARY_TOKEN] = "",
     data_dir: Annotated[Path, typer.Option(help="data folder (learner outbox)")] = Path("data"),
     hand_length: Annotated[float | None, typer.Option(help="subject hand length in metres (overrides the mapping)")] = None,
@@ -113,7 +113,7 @@ def learn(
 
 @app.command()
 def bootstrap(
-    library_url: Annotated[str, LIBRARY_URL] = "http://127.0.0.1:8470",
+    library_url: Annotated[str, LIBRARY_URL] = "http://127.0.0.1:8000",
     token: Annotated[str, LIBRARY_TOKEN] = "",
     data_dir: Annotated[Path, typer.Option(help="data folder (demonstrator recordings, learner outbox)")] = Path("data"),
     seed: Annotated[int, typer.Option(help="random seed of the demonstrations")] = 0,

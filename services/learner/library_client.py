@@ -13,7 +13,8 @@ from typing import Any
 
 import httpx
 
-DEFAULT_URL = "http://127.0.0.1:8470"
+DEFAULT_URL = "http://127.0.0.1:8000"
+"""The library's default address (``services.library.settings.DEFAULT_PORT``)."""
 
 
 class LibraryError(RuntimeError):
