@@ -14,7 +14,7 @@ with robot_sim and perception (tracks from rendered images) is not this benchmar
 Keys: ``latency_s_p50`` / ``latency_s_max`` (end of a demonstration, as the learner detects
 it, to its version stored in the library, wall clock); ``created`` and ``updated`` counts per
 round; ``classification_accuracy``: the share of second-round demonstrations that updated
-the primitive first created from their own grasp type; ``reproduction_mm_mean``: the stored
+the primitive created (in the first round) from a demonstration of their own grasp type; ``reproduction_mm_mean``: the stored
 primitive's VSG replayed (``grasp.integrate``) from the demonstration's start configuration,
 against the demonstration's noise-free ground truth (same hand frame, Eq 5.24, and same
 segment), mean fingertip distance over the involved fingers on the subject's hand scale.
@@ -295,13 +295,9 @@ def _wait(events: list[LearnerEvent], seen: int, timeout_s: float) -> LearnerEve
 def summarise(rows: list[dict], seed: int, quick: bool) -> dict:
     stored = [r for r in rows if r["status"] in ("created", "updated")]
     latencies = [r["latency_s"] for r in stored]
-    first_of_type = {}
-    for r in rows:
-        if r["round"] == 1 and r["status"] in ("created", "updated"):
-            first_of_type.setdefault(r["grasp_type"], Counter())[r["primitive"]] += 1
-    own = {gt: c.most_common(1)[0][0] for gt, c in first_of_type.items()}
+    creator = {r["primitive"]: r["grasp_type"] for r in rows if r["round"] == 1 and r["status"] == "created"}
     second = [r for r in rows if r["round"] == 2]
-    correct = [r for r in second if r["status"] == "updated" and own.get(r["grasp_type"]) == r["primitive"]]
+    correct = [r for r in second if r["status"] == "updated" and creator.get(r["primitive"]) == r["grasp_type"]]
     counts = {f"round{k}": Counter(r["status"] for r in rows if r["round"] == k) for k in (1, 2)}
     return {
         "benchmark": "learner", "seed": seed, "quick": quick, "source": "synth-tracks",
