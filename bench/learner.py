@@ -6,18 +6,21 @@ hand sizes and pace) into an empty library, then 24 more. The learner service ru
 outbox); demonstrations reach it as perception's track messages, one frame after the other,
 and the next demonstration starts once the previous one is stored (or failed).
 
-``source`` says where the tracks came from. ``synth-tracks``: HandTrack / FingertipTrack /
-ObjectTrack built from the human motion generator (``grasp.synth``, stereo sampling: 25 Hz,
-4 mm noise), the object track following the object as the hand lifts it. The lockstep run
-with robot_sim and perception (tracks from rendered images) is not this benchmark.
+``source`` says where the tracks came from. ``synth-tracks`` (default): HandTrack /
+FingertipTrack / ObjectTrack built from the human motion generator (``grasp.synth``, stereo
+sampling: 25 Hz, 4 mm noise), the object track following the object as the hand lifts it.
+``lockstep`` (``--lockstep``): robot_sim in lockstep and perception as child processes, each
+demonstration a SimDemonstrate on a spawned catalog object, the learner seeing only
+perception's tracks.
 
 Keys: ``latency_s_p50`` / ``latency_s_max`` (end of a demonstration, as the learner detects
 it, to its version stored in the library, wall clock); ``created`` and ``updated`` counts per
 round; ``classification_accuracy``: the share of second-round demonstrations that updated
-the primitive created (in the first round) from a demonstration of their own grasp type; ``reproduction_mm_mean``: the stored
-primitive's VSG replayed (``grasp.integrate``) from the demonstration's start configuration,
-against the demonstration's noise-free ground truth (same hand frame, Eq 5.24, and same
-segment), mean fingertip distance over the involved fingers on the subject's hand scale.
+the primitive created (in the first round) from a demonstration of their own grasp type;
+``reproduction_mm_mean``: the stored primitive's VSG replayed (``grasp.integrate``) from the
+demonstration's start configuration, against the demonstration's noise-free ground truth
+(same hand frame, Eq 5.24, and same segment), mean fingertip distance over the involved
+fingers on the subject's hand scale.
 """
 
 from __future__ import annotations
