@@ -35,11 +35,12 @@ from services.robot_sim.model import base_pose  # noqa: E402
 from services.robot_sim.simulator import SimConfig, Simulator  # noqa: E402
 
 OBJECTS = ("cylinder_medium", "sphere_small", "box_large", "disc_medium", "sphere_large", "cylinder_small")
-MOTION_KINDS = ("translation", "rotation", "open_close", "grasp")
 
 
 @dataclass(frozen=True)
-class Sequence_:
+class Trial:
+    """One benchmark sequence: motion kind, grasp type (for grasps), object, hand size, seed."""
+
     kind: str
     grasp_type: str
     object_id: str
@@ -47,24 +48,24 @@ class Sequence_:
     seed: int
 
 
-def sequences(quick: bool, seed: int, catalog) -> list[Sequence_]:
+def sequences(quick: bool, seed: int, catalog) -> list[Trial]:
     rng = np.random.default_rng(seed)
     out = []
     if quick:
-        return [Sequence_("grasp", "tripod", "cylinder_medium", 1.0, seed),
-                Sequence_("translation", "tripod", "cylinder_medium", 1.0, seed + 1)]
+        return [Trial("grasp", "tripod", "cylinder_medium", 1.0, seed),
+                Trial("translation", "tripod", "cylinder_medium", 1.0, seed + 1)]
     for i, grasp_type in enumerate(GRASP_TYPES):
         usable = [o for o in OBJECTS if grasp_type in catalog[o].grasps] or [o for o in catalog if grasp_type in catalog[o].grasps]
         for k in range(2):
             obj = usable[(i + k) % len(usable)]
-            out.append(Sequence_("grasp", grasp_type, obj, float(rng.choice([0.9, 1.0, 1.1])), seed + 100 * i + k))
+            out.append(Trial("grasp", grasp_type, obj, float(rng.choice([0.9, 1.0, 1.1])), seed + 100 * i + k))
     for kind in ("translation", "rotation", "open_close"):
         for k in range(6):
-            out.append(Sequence_(kind, "tripod", "cylinder_medium", float(rng.choice([0.9, 1.0, 1.1])), seed + 1000 + 10 * k))
+            out.append(Trial(kind, "tripod", "cylinder_medium", float(rng.choice([0.9, 1.0, 1.1])), seed + 1000 + 10 * k))
     return out
 
 
-def scripted_motion(sim: Simulator, seq: Sequence_):
+def scripted_motion(sim: Simulator, seq: Trial):
     """The thesis's test motions (§8.2, Fig 8.3) of the open hand held across the table, facing the
     robot: a translation, a rotation (yaw), or closing and opening the fingers."""
     from dataclasses import replace
@@ -116,7 +117,7 @@ class Run:
         self.samples[kind][name].extend(np.atleast_1d(np.asarray(values, float)).tolist())
 
 
-def run_sequence(sim: Simulator, seq: Sequence_, run: Run, priors, warmup_sets: int = 8, verbose: bool = False) -> None:
+def run_sequence(sim: Simulator, seq: Trial, run: Run, priors, warmup_sets: int = 8, verbose: bool = False) -> None:
     sim.reset(seed=seq.seed)
     sim.spawn([seq.object_id], sim.default_object_pose(seq.object_id)[None])
     perception = Perception(priors, PerceptionConfig(handedness="right"), seed=seq.seed)
@@ -135,7 +136,7 @@ def run_sequence(sim: Simulator, seq: Sequence_, run: Run, priors, warmup_sets: 
     n_sets = int(duration * sim.config.camera_hz)
     reinitialised = 0
     tracked = False
-    last_stamp = None
+    started: set[str] = set()
     for k in range(n_sets):
         while not sim.camera_due():
             sim.step()
@@ -143,6 +144,12 @@ def run_sequence(sim: Simulator, seq: Sequence_, run: Run, priors, warmup_sets: 
         truth = {f"{g.eye}_{g.kind}": g for g in sim.image_points()}
         gt = sim.gt_demonstrator()
         result = perception.process(frames)
+        for eye, view in result.views.items():
+            # a view's first initialisation is not a re-initialisation
+            reinitialised += int(view.reinitialised and eye in started)
+            if view.initialised:
+                started.add(eye)
+        tracked = len(started) == 2
         if result.gaze_target is not None:
             dt = 1.0 / sim.config.camera_hz
             cams = {e: (frames[f"{e}_foveal"].K, frames[f"{e}_foveal"].T_base_cam) for e in ("left", "right")}
@@ -171,8 +178,6 @@ def run_sequence(sim: Simulator, seq: Sequence_, run: Run, priors, warmup_sets: 
                 if label == seq.object_id and gt.phase in ("rest", "reach"):
                     obj_gt = T_base_world[:3, :3] @ sim.object_pose(label)[:3, 3] + T_base_world[:3, 3]
                     run.add(seq.kind, "object_mm", 1000 * np.linalg.norm(centre - obj_gt))
-        reinitialised += int(result.fingertips.reinitialised)
-        tracked = tracked or result.views["left"].initialised
         if verbose:
             print(k, gt.phase, "hand", None if result.hand.lost else round(1000 * np.linalg.norm(result.hand.position - hand_gt)),
                   "vis", truth["left_foveal"].fingertips_visible.astype(int), "lost", result.views["left"].lost.astype(int),
@@ -254,7 +259,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         for name, values in run.samples[kind].items():
             pooled[name].extend(values)
     seq_list = [s for kind in run.sequences.values() for s in kind]
-    clean = [s for s in seq_list if s["initialised"] and s["reinitialisations"] <= 1]
+    clean = [s for s in seq_list if s["initialised"] and s["reinitialisations"] == 0]
     figures = {
         "sequences": len(seq_list),
         "fingertip_px_mean": summarise(pooled["fingertip_px"])["mean"],
@@ -269,6 +274,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "by_motion": {kind: {name: summarise(v) for name, v in run.samples[kind].items()} for kind in all_kinds},
         "goals": {"fingertip_px_mean": 3, "fingertip_px_p95": 8, "fingertip_mm_mean": 5, "hand_mm_mean": 10,
                   "object_mm_mean": 5, "marker_mm_mean": 3, "tracked_without_reinit_frac": 0.95, "stereo_hz": 25},
+        "per_sequence": {kind: runs for kind, runs in run.sequences.items()},
         "wall_s": round(time.perf_counter() - started, 1),
     }
     path = write_result(args, "perception", figures)
