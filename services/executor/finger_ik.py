@@ -1,0 +1,261 @@
+"""Geometric finger inverse kinematics of the ARMAR-IIIb hand (thesis §7.3.2).
+
+Every digit of the hand is a planar chain: two parallel flexion joints (J0, J1), and for
+the four fingers the palm joint, whose axis is parallel to theirs. Following §7.3.2 the
+fingertip targets of the VSG are mapped to the 8 hand actuators in two passes:
+
+1. each finger's three-joint chain (palm, J0, J1) is solved with equal inner angles (the
+   "trapezoid with equal inner angles": one angle θ for all three joints, chosen to bring
+   the tip closest to its target);
+2. the shared palm joint is fixed at the mean of those angles and every finger is solved
+   again as a two-link chain (law of cosines in the finger's plane); the thumb, which sits
+   on the fixed palm part, is a two-link chain from the start.
+
+The mean of pass 1 is a good but not an exact palm angle when the targets came from a
+hand whose palm was elsewhere; a third step therefore searches the palm angle (one bounded
+scalar search around the mean, pass 2 inside) for the smallest summed tip error of the
+grasping fingers, so that reachable targets are reproduced exactly.
+
+The ring and pinkie share one actuator that drives all four of their joints one to one
+(the model's coupling), so their common angle minimises the summed distance of both tips
+to their targets. Targets are projected onto each finger's plane (the hand has no
+ab/adduction) and joint angles are clipped to the joint limits.
+
+All geometry (joint anchors, axes, tip points, limits) is read from the MuJoCo model at the
+zero pose and expressed in the hand frame site (``{side}_hand_frame``), in metres.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+from scipy.optimize import minimize_scalar
+
+from services.robot_sim import model as robot_model
+
+DIGITS = robot_model.DIGITS
+REACHED_M2 = (0.2e-3) ** 2
+"""Summed squared tip error (m²) below which the palm angle of pass 1 is kept as it is."""
+
+
+@dataclass(frozen=True)
+class PlanarChain:
+    """A digit's joints in its own plane: origin at the first joint, angles about ``axis``."""
+
+    origin: np.ndarray
+    """First joint anchor in the hand frame (m)."""
+    e1: np.ndarray
+    e2: np.ndarray
+    axis: np.ndarray
+    lengths: np.ndarray
+    """Link lengths from each joint to the next joint (the last: to the tip), m."""
+    offsets: np.ndarray
+    """Zero-pose angle of each link in the plane (rad)."""
+    lower: np.ndarray
+    upper: np.ndarray
+
+    def to_plane(self, points: np.ndarray) -> np.ndarray:
+        """Hand-frame points → plane coordinates (the component along the axis is dropped)."""
+        d = np.asarray(points) - self.origin
+        return np.stack([d @ self.e1, d @ self.e2], axis=-1)
+
+    def tip(self, angles: np.ndarray) -> np.ndarray:
+        """Planar forward kinematics: the tip (..., 2) in plane coordinates for joint ``angles`` (..., n)."""
+        cumulative = np.cumsum(angles, axis=-1) + self.offsets
+        return np.stack(
+            [np.sum(self.lengths * np.cos(cumulative), axis=-1), np.sum(self.lengths * np.sin(cumulative), axis=-1)],
+            axis=-1,
+        )
+
+    def equal_angle_tip(self, theta: np.ndarray) -> np.ndarray:
+        """Tips (N, 2) with every joint of the chain at the same angle, for angles ``theta`` (N,)."""
+        return self.tip(np.repeat(np.asarray(theta, dtype=float)[:, None], len(self.lengths), axis=1))
+
+
+def two_link(target: np.ndarray, l1: float, l2: float, offset1: float, offset2: float,
+             lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
+    """Law-of-cosines IK of a planar two-link chain whose links sit at ``offset1/2`` at zero.
+
+    Of the two elbow solutions the one inside the joint limits (else the closer one) is
+    returned, clipped to the limits. An unreachable target gives the stretched or folded
+    chain pointing at it.
+    """
+    r = float(np.hypot(*target))
+    cos_beta = np.clip((r * r - l1 * l1 - l2 * l2) / (2 * l1 * l2), -1.0, 1.0)
+    best, best_violation = None, np.inf
+    for beta in (np.arccos(cos_beta), -np.arccos(cos_beta)):
+        theta0 = np.arctan2(target[1], target[0]) - np.arctan2(l2 * np.sin(beta), l1 + l2 * np.cos(beta)) - offset1
+        theta1 = beta - (offset2 - offset1)
+        angles = (np.array([theta0, theta1]) + np.pi) % (2 * np.pi) - np.pi
+        violation = float(np.sum(np.maximum(lower - angles, 0) + np.maximum(angles - upper, 0)))
+        if violation < best_violation:
+            best, best_violation = angles, violation
+    return np.clip(best, lower, upper)
+
+
+class HandIK:
+    """Fingertip targets (hand frame, m) → the 8 hand actuator targets of one hand."""
+
+    def __init__(self, mj_model: mujoco.MjModel | None = None, side: str = "right"):
+        if side not in robot_model.SIDES:
+            raise ValueError(f"side must be one of {robot_model.SIDES}, got {side!r}")
+        self.side = side
+        model = robot_model.load_model() if mj_model is None else mj_model
+        data = mujoco.MjData(model)
+        mujoco.mj_kinematics(model, data)
+        frame = model.site(robot_model.HAND_FRAME_SITES[side]).id
+        R, p = data.site_xmat[frame].reshape(3, 3), data.site_xpos[frame]
+
+        def in_hand(point: np.ndarray) -> np.ndarray:
+            return R.T @ (point - p)
+
+        code = "R" if side == "right" else "L"
+        palm = model.joint(f"Hand_Palm_2_{code}")
+        self.palm_anchor = in_hand(data.xanchor[palm.id])
+        self.palm_range = model.jnt_range[palm.id].copy()
+        self.tips = np.array([in_hand(data.site_xpos[model.site(s).id]) for s in robot_model.FINGERTIP_SITES[side]])
+        self.chains: dict[str, PlanarChain] = {}
+        self.palm_chains: dict[str, PlanarChain] = {}
+        for i, digit in enumerate(DIGITS):
+            joints = [model.joint(f"{digit.capitalize()}_{code}_J{k}") for k in (0, 1)]
+            anchors = [in_hand(data.xanchor[j.id]) for j in joints]
+            axis = R.T @ data.xaxis[joints[0].id]
+            ranges = np.array([model.jnt_range[j.id] for j in joints])
+            self.chains[digit] = self._chain(anchors + [self.tips[i]], axis, ranges)
+            if digit != "thumb":
+                palm_ranges = np.vstack([self.palm_range, ranges])
+                self.palm_chains[digit] = self._chain([self.palm_anchor] + anchors + [self.tips[i]], axis, palm_ranges)
+
+    @staticmethod
+    def _chain(points: list[np.ndarray], axis: np.ndarray, ranges: np.ndarray) -> PlanarChain:
+        axis = axis / np.linalg.norm(axis)
+        origin = points[0]
+        first = points[1] - origin
+        e1 = first - (first @ axis) * axis
+        e1 /= np.linalg.norm(e1)
+        e2 = np.cross(axis, e1)
+        planar = [np.array([(q - origin) @ e1, (q - origin) @ e2]) for q in points]
+        links = np.diff(np.array(planar), axis=0)
+        return PlanarChain(
+            origin=origin, e1=e1, e2=e2, axis=axis,
+            lengths=np.linalg.norm(links, axis=1),
+            offsets=np.arctan2(links[:, 1], links[:, 0]),
+            lower=ranges[:, 0].copy(), upper=ranges[:, 1].copy(),
+        )
+
+    def _equal_angle(self, chain: PlanarChain, target: np.ndarray) -> float:
+        """Pass 1: the one angle θ for all joints of the chain that brings the tip closest."""
+        goal = chain.to_plane(target)
+        return grid_minimize(
+            lambda theta: np.sum((chain.equal_angle_tip(theta) - goal) ** 2, axis=-1),
+            float(np.max(chain.lower)), float(np.min(chain.upper)),
+        )
+
+    def _finger(self, digit: str, target: np.ndarray, palm_angle: float) -> np.ndarray:
+        """Pass 2: the two-link IK of one digit with the palm joint fixed."""
+        chain = self.chains[digit]
+        goal = self._plane_target(digit, target, palm_angle)
+        return two_link(goal, *chain.lengths, *chain.offsets, chain.lower, chain.upper)
+
+    def solve(
+        self, fingertips: np.ndarray, involved: np.ndarray | None = None, palm_hint: float | None = None
+    ) -> dict[str, float]:
+        """Actuator targets (rad) by actuator name for fingertip targets (5×3, hand frame).
+
+        ``involved`` (5 bools) limits the palm mean of pass 1 to the fingers that grasp;
+        by default all four fingers take part. ``palm_hint`` (the previous control tick's
+        palm angle) narrows the palm search of step 3 to ±0.1 rad around it.
+        """
+        fingertips = np.asarray(fingertips, dtype=float)
+        if fingertips.shape != (5, 3) or not np.isfinite(fingertips).all():
+            raise ValueError("fingertips must be a finite 5×3 array (thumb … pinkie, hand frame, m)")
+        mask = np.ones(5, bool) if involved is None else np.asarray(involved, bool)
+        fingers = [d for i, d in enumerate(DIGITS) if d != "thumb" and mask[i]] or list(DIGITS[1:])
+        mean_palm = np.mean([self._equal_angle(self.palm_chains[d], fingertips[DIGITS.index(d)]) for d in fingers])
+        palm = self._refine_palm(fingertips, float(np.clip(mean_palm, *self.palm_range)), fingers, palm_hint)
+        angles = {d: self._finger(d, fingertips[i], palm) for i, d in enumerate(DIGITS)}
+        code = "R" if self.side == "right" else "L"
+        ring_pinkie = self._coupled(fingertips[3:5], palm)
+        return {
+            f"Thumb_{code}_J0": angles["thumb"][0], f"Thumb_{code}_J1": angles["thumb"][1],
+            f"Index_{code}_J0": angles["index"][0], f"Index_{code}_J1": angles["index"][1],
+            f"Middle_{code}_J0": angles["middle"][0], f"Middle_{code}_J1": angles["middle"][1],
+            f"Ring_Pinkie_{code}": ring_pinkie,
+            f"Hand_Palm_2_{code}": palm,
+        }
+
+    def _tip_error(self, fingertips: np.ndarray, palm: float, fingers: list[str]) -> float:
+        """Summed squared tip error (m²) of ``fingers`` after pass 2 with the palm at ``palm``."""
+        error = 0.0
+        for digit in fingers:
+            i = DIGITS.index(digit)
+            if digit in ("ring", "pinkie"):
+                continue
+            angles = self._finger(digit, fingertips[i], palm)
+            goal = self._plane_target(digit, fingertips[i], palm)
+            error += float(np.sum((self.chains[digit].tip(angles) - goal) ** 2))
+        if "ring" in fingers or "pinkie" in fingers:
+            theta = self._coupled(fingertips[3:5], palm)
+            for digit in ("ring", "pinkie"):
+                goal = self._plane_target(digit, fingertips[DIGITS.index(digit)], palm)
+                error += float(np.sum((self.chains[digit].tip(np.array([theta, theta])) - goal) ** 2))
+        return error
+
+    def _refine_palm(self, fingertips: np.ndarray, start: float, fingers: list[str], hint: float | None) -> float:
+        """Step 3: the palm angle with the smallest tip error, searched around ``start``."""
+        if self._tip_error(fingertips, start, fingers) < REACHED_M2:
+            return start
+        lo, hi = self.palm_range
+        if hint is not None:
+            lo, hi = max(lo, hint - 0.1), min(hi, hint + 0.1)
+        grid = np.unique(np.clip(np.concatenate([[start], np.linspace(lo, hi, 9)]), lo, hi))
+        costs = [self._tip_error(fingertips, a, fingers) for a in grid]
+        best = int(np.argmin(costs))
+        bracket = (grid[max(best - 1, 0)], grid[min(best + 1, len(grid) - 1)])
+        if bracket[1] - bracket[0] < 1e-9:
+            return float(grid[best])
+        result = minimize_scalar(
+            lambda a: self._tip_error(fingertips, a, fingers), bounds=bracket, method="bounded",
+            options={"xatol": 1e-6},
+        )
+        return float(result.x) if result.fun <= costs[best] else float(grid[best])
+
+    def _plane_target(self, digit: str, target: np.ndarray, palm_angle: float) -> np.ndarray:
+        """A fingertip target in the digit's plane, undoing the palm rotation for the fingers."""
+        chain = self.chains[digit]
+        if digit == "thumb":
+            return chain.to_plane(target)
+        rotation = _rotation(self.palm_chains[digit].axis, palm_angle)
+        return chain.to_plane(self.palm_anchor + rotation.T @ (target - self.palm_anchor))
+
+    def _coupled(self, targets: np.ndarray, palm_angle: float) -> float:
+        """The common angle of ring and pinkie J0 = J1 (one actuator) closest to both targets."""
+        chains = [self.chains["ring"], self.chains["pinkie"]]
+        goals = [self._plane_target(d, t, palm_angle) for d, t in zip(("ring", "pinkie"), targets)]
+        lo = max(float(np.max(c.lower)) for c in chains)
+        hi = min(float(np.min(c.upper)) for c in chains)
+        return grid_minimize(
+            lambda theta: sum(np.sum((c.equal_angle_tip(theta) - g) ** 2, axis=-1) for c, g in zip(chains, goals)),
+            lo, hi,
+        )
+
+
+def grid_minimize(cost, lo: float, hi: float, points: int = 33, levels: int = 4) -> float:
+    """Minimise a vectorised scalar ``cost(theta_array)`` on [lo, hi] by nested grids.
+
+    Each level evaluates ``points`` angles at once and zooms into the two cells around the
+    best one; four levels of 33 points resolve a 1.6 rad range to about 1e-5 rad.
+    """
+    for _ in range(levels):
+        grid = np.linspace(lo, hi, points)
+        best = int(np.argmin(cost(grid)))
+        lo, hi = grid[max(best - 1, 0)], grid[min(best + 1, points - 1)]
+    return float(0.5 * (lo + hi))
+
+
+def _rotation(axis: np.ndarray, angle: float) -> np.ndarray:
+    """Rotation matrix about the unit ``axis`` by ``angle`` (Rodrigues)."""
+    k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    return np.eye(3) + np.sin(angle) * k + (1 - np.cos(angle)) * k @ k
