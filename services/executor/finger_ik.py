@@ -12,8 +12,8 @@ fingertip targets of the VSG are mapped to the 8 hand actuators in two passes:
    on the fixed palm part, is a two-link chain from the start.
 
 The mean of pass 1 is a good but not an exact palm angle when the targets came from a
-hand whose palm was elsewhere; a third step therefore searches the palm angle (one bounded
-scalar search around the mean, pass 2 inside) for the smallest summed tip error of the
+hand whose palm was elsewhere; a third step therefore searches the palm angle (nested grids
+of palm angles, pass 2 vectorised over each grid) for the smallest summed tip error of the
 grasping fingers, so that reachable targets are reproduced exactly.
 
 The ring and pinkie share one actuator that drives all four of their joints one to one
@@ -31,7 +31,6 @@ from dataclasses import dataclass
 
 import mujoco
 import numpy as np
-from scipy.optimize import minimize_scalar
 
 from services.robot_sim import model as robot_model
 
@@ -74,24 +73,26 @@ class PlanarChain:
         return self.tip(np.repeat(np.asarray(theta, dtype=float)[:, None], len(self.lengths), axis=1))
 
 
-def two_link(target: np.ndarray, l1: float, l2: float, offset1: float, offset2: float,
+def two_link(targets: np.ndarray, l1: float, l2: float, offset1: float, offset2: float,
              lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
-    """Law-of-cosines IK of a planar two-link chain whose links sit at ``offset1/2`` at zero.
+    """Law-of-cosines IK of planar two-link chains whose links sit at ``offset1/2`` at zero.
 
-    Of the two elbow solutions the one inside the joint limits (else the closer one) is
-    returned, clipped to the limits. An unreachable target gives the stretched or folded
-    chain pointing at it.
+    ``targets`` (..., 2) in the chain's plane; returns the angles (..., 2). Of the two elbow
+    solutions the one inside the joint limits (else the closer one) is returned, clipped to
+    the limits. An unreachable target gives the stretched or folded chain pointing at it.
     """
-    r = float(np.hypot(*target))
+    targets = np.asarray(targets, dtype=float)
+    r = np.hypot(targets[..., 0], targets[..., 1])
     cos_beta = np.clip((r * r - l1 * l1 - l2 * l2) / (2 * l1 * l2), -1.0, 1.0)
-    best, best_violation = None, np.inf
+    candidates, violations = [], []
     for beta in (np.arccos(cos_beta), -np.arccos(cos_beta)):
-        theta0 = np.arctan2(target[1], target[0]) - np.arctan2(l2 * np.sin(beta), l1 + l2 * np.cos(beta)) - offset1
+        theta0 = (np.arctan2(targets[..., 1], targets[..., 0])
+                  - np.arctan2(l2 * np.sin(beta), l1 + l2 * np.cos(beta)) - offset1)
         theta1 = beta - (offset2 - offset1)
-        angles = (np.array([theta0, theta1]) + np.pi) % (2 * np.pi) - np.pi
-        violation = float(np.sum(np.maximum(lower - angles, 0) + np.maximum(angles - upper, 0)))
-        if violation < best_violation:
-            best, best_violation = angles, violation
+        angles = (np.stack([theta0, theta1], axis=-1) + np.pi) % (2 * np.pi) - np.pi
+        candidates.append(angles)
+        violations.append(np.sum(np.maximum(lower - angles, 0) + np.maximum(angles - upper, 0), axis=-1))
+    best = np.where((violations[0] <= violations[1])[..., None], candidates[0], candidates[1])
     return np.clip(best, lower, upper)
 
 
@@ -153,20 +154,14 @@ class HandIK:
             float(np.max(chain.lower)), float(np.min(chain.upper)),
         )
 
-    def _finger(self, digit: str, target: np.ndarray, palm_angle: float) -> np.ndarray:
-        """Pass 2: the two-link IK of one digit with the palm joint fixed."""
-        chain = self.chains[digit]
-        goal = self._plane_target(digit, target, palm_angle)
-        return two_link(goal, *chain.lengths, *chain.offsets, chain.lower, chain.upper)
-
     def solve(
         self, fingertips: np.ndarray, involved: np.ndarray | None = None, palm_hint: float | None = None
     ) -> dict[str, float]:
         """Actuator targets (rad) by actuator name for fingertip targets (5×3, hand frame).
 
-        ``involved`` (5 bools) limits the palm mean of pass 1 to the fingers that grasp;
-        by default all four fingers take part. ``palm_hint`` (the previous control tick's
-        palm angle) narrows the palm search of step 3 to ±0.1 rad around it.
+        ``involved`` (5 bools) limits the palm mean of pass 1 and the palm refinement to the
+        fingers that grasp; by default all four fingers take part. ``palm_hint`` (the previous
+        control tick's palm angle) narrows the palm search of step 3 to ±0.1 rad around it.
         """
         fingertips = np.asarray(fingertips, dtype=float)
         if fingertips.shape != (5, 3) or not np.isfinite(fingertips).all():
@@ -175,9 +170,10 @@ class HandIK:
         fingers = [d for i, d in enumerate(DIGITS) if d != "thumb" and mask[i]] or list(DIGITS[1:])
         mean_palm = np.mean([self._equal_angle(self.palm_chains[d], fingertips[DIGITS.index(d)]) for d in fingers])
         palm = self._refine_palm(fingertips, float(np.clip(mean_palm, *self.palm_range)), fingers, palm_hint)
-        angles = {d: self._finger(d, fingertips[i], palm) for i, d in enumerate(DIGITS)}
+        palms = np.array([palm])
+        angles = {d: self._fingers(d, fingertips[i], palms)[0] for i, d in enumerate(DIGITS[:3])}
         code = "R" if self.side == "right" else "L"
-        ring_pinkie = self._coupled(fingertips[3:5], palm)
+        ring_pinkie = float(self._coupled(fingertips[3:5], palms)[0])
         return {
             f"Thumb_{code}_J0": angles["thumb"][0], f"Thumb_{code}_J1": angles["thumb"][1],
             f"Index_{code}_J0": angles["index"][0], f"Index_{code}_J1": angles["index"][1],
@@ -186,60 +182,72 @@ class HandIK:
             f"Hand_Palm_2_{code}": palm,
         }
 
-    def _tip_error(self, fingertips: np.ndarray, palm: float, fingers: list[str]) -> float:
-        """Summed squared tip error (m²) of ``fingers`` after pass 2 with the palm at ``palm``."""
-        error = 0.0
-        for digit in fingers:
-            i = DIGITS.index(digit)
-            if digit in ("ring", "pinkie"):
-                continue
-            angles = self._finger(digit, fingertips[i], palm)
-            goal = self._plane_target(digit, fingertips[i], palm)
-            error += float(np.sum((self.chains[digit].tip(angles) - goal) ** 2))
+    def _fingers(self, digit: str, target: np.ndarray, palms: np.ndarray) -> np.ndarray:
+        """Pass 2 for many palm angles at once: the two-link IK of one digit, (M, 2) angles."""
+        chain = self.chains[digit]
+        goals = self._plane_targets(digit, target, palms)
+        return two_link(goals, *chain.lengths, *chain.offsets, chain.lower, chain.upper)
+
+    def _tip_errors(self, fingertips: np.ndarray, palms: np.ndarray, fingers: list[str]) -> np.ndarray:
+        """Summed squared tip error (m², shape (M,)) of ``fingers`` after pass 2, per palm angle."""
+        error = np.zeros(len(palms))
+        for digit in ("index", "middle"):
+            if digit in fingers:
+                i = DIGITS.index(digit)
+                angles = self._fingers(digit, fingertips[i], palms)
+                goals = self._plane_targets(digit, fingertips[i], palms)
+                error += np.sum((self.chains[digit].tip(angles) - goals) ** 2, axis=-1)
         if "ring" in fingers or "pinkie" in fingers:
-            theta = self._coupled(fingertips[3:5], palm)
+            theta = self._coupled(fingertips[3:5], palms)
             for digit in ("ring", "pinkie"):
-                goal = self._plane_target(digit, fingertips[DIGITS.index(digit)], palm)
-                error += float(np.sum((self.chains[digit].tip(np.array([theta, theta])) - goal) ** 2))
+                goals = self._plane_targets(digit, fingertips[DIGITS.index(digit)], palms)
+                tips = self.chains[digit].tip(np.stack([theta, theta], axis=-1))
+                error += np.sum((tips - goals) ** 2, axis=-1)
         return error
 
     def _refine_palm(self, fingertips: np.ndarray, start: float, fingers: list[str], hint: float | None) -> float:
-        """Step 3: the palm angle with the smallest tip error, searched around ``start``."""
-        if self._tip_error(fingertips, start, fingers) < REACHED_M2:
+        """Step 3: the palm angle with the smallest tip error, by nested grids over the palm range
+        (or ±0.1 rad around ``hint``), every grid evaluated at once."""
+        if self._tip_errors(fingertips, np.array([start]), fingers)[0] < REACHED_M2:
             return start
         lo, hi = self.palm_range
         if hint is not None:
             lo, hi = max(lo, hint - 0.1), min(hi, hint + 0.1)
-        grid = np.unique(np.clip(np.concatenate([[start], np.linspace(lo, hi, 9)]), lo, hi))
-        costs = [self._tip_error(fingertips, a, fingers) for a in grid]
-        best = int(np.argmin(costs))
-        bracket = (grid[max(best - 1, 0)], grid[min(best + 1, len(grid) - 1)])
-        if bracket[1] - bracket[0] < 1e-9:
-            return float(grid[best])
-        result = minimize_scalar(
-            lambda a: self._tip_error(fingertips, a, fingers), bounds=bracket, method="bounded",
-            options={"xatol": 1e-6},
-        )
-        return float(result.x) if result.fun <= costs[best] else float(grid[best])
+        best_palm, best_cost = start, float(self._tip_errors(fingertips, np.array([start]), fingers)[0])
+        for points in (17, 9, 9, 9):
+            grid = np.linspace(lo, hi, points)
+            costs = self._tip_errors(fingertips, grid, fingers)
+            k = int(np.argmin(costs))
+            if costs[k] < best_cost:
+                best_palm, best_cost = float(grid[k]), float(costs[k])
+            lo, hi = grid[max(k - 1, 0)], grid[min(k + 1, len(grid) - 1)]
+        return best_palm
 
-    def _plane_target(self, digit: str, target: np.ndarray, palm_angle: float) -> np.ndarray:
-        """A fingertip target in the digit's plane, undoing the palm rotation for the fingers."""
+    def _plane_targets(self, digit: str, target: np.ndarray, palms: np.ndarray) -> np.ndarray:
+        """A fingertip target in the digit's plane for each palm angle (M, 2), undoing the palm
+        rotation for the fingers."""
         chain = self.chains[digit]
         if digit == "thumb":
-            return chain.to_plane(target)
-        rotation = _rotation(self.palm_chains[digit].axis, palm_angle)
-        return chain.to_plane(self.palm_anchor + rotation.T @ (target - self.palm_anchor))
+            return np.broadcast_to(chain.to_plane(target), (len(palms), 2))
+        rotations = _rotations(self.palm_chains[digit].axis, palms)
+        local = np.einsum("mji,j->mi", rotations, target - self.palm_anchor) + self.palm_anchor
+        return chain.to_plane(local)
 
-    def _coupled(self, targets: np.ndarray, palm_angle: float) -> float:
-        """The common angle of ring and pinkie J0 = J1 (one actuator) closest to both targets."""
+    def _coupled(self, targets: np.ndarray, palms: np.ndarray) -> np.ndarray:
+        """The common angle of ring and pinkie J0 = J1 (one actuator) closest to both targets,
+        one per palm angle (M,)."""
         chains = [self.chains["ring"], self.chains["pinkie"]]
-        goals = [self._plane_target(d, t, palm_angle) for d, t in zip(("ring", "pinkie"), targets)]
+        goals = [self._plane_targets(d, t, palms) for d, t in zip(("ring", "pinkie"), targets)]
         lo = max(float(np.max(c.lower)) for c in chains)
         hi = min(float(np.min(c.upper)) for c in chains)
-        return grid_minimize(
-            lambda theta: sum(np.sum((c.equal_angle_tip(theta) - g) ** 2, axis=-1) for c, g in zip(chains, goals)),
-            lo, hi,
-        )
+
+        def cost(theta: np.ndarray) -> np.ndarray:  # theta (M, G)
+            return sum(
+                np.sum((c.tip(np.stack([theta, theta], axis=-1)) - g[:, None, :]) ** 2, axis=-1)
+                for c, g in zip(chains, goals)
+            )
+
+        return grid_minimize_rows(cost, np.full(len(palms), lo), np.full(len(palms), hi), points=13, levels=5)
 
 
 def grid_minimize(cost, lo: float, hi: float, points: int = 33, levels: int = 4) -> float:
@@ -255,7 +263,20 @@ def grid_minimize(cost, lo: float, hi: float, points: int = 33, levels: int = 4)
     return float(0.5 * (lo + hi))
 
 
-def _rotation(axis: np.ndarray, angle: float) -> np.ndarray:
-    """Rotation matrix about the unit ``axis`` by ``angle`` (Rodrigues)."""
+def grid_minimize_rows(cost, lo: np.ndarray, hi: np.ndarray, points: int = 33, levels: int = 4) -> np.ndarray:
+    """Row-wise :func:`grid_minimize`: ``cost(theta (M, points)) -> (M, points)``, bounds (M,)."""
+    lo, hi = np.array(lo, dtype=float), np.array(hi, dtype=float)
+    rows = np.arange(len(lo))
+    fractions = np.linspace(0.0, 1.0, points)
+    for _ in range(levels):
+        grid = lo[:, None] + (hi - lo)[:, None] * fractions
+        best = np.argmin(cost(grid), axis=1)
+        lo, hi = grid[rows, np.maximum(best - 1, 0)], grid[rows, np.minimum(best + 1, points - 1)]
+    return 0.5 * (lo + hi)
+
+
+def _rotations(axis: np.ndarray, angles: np.ndarray) -> np.ndarray:
+    """Rotation matrices (M, 3, 3) about the unit ``axis`` by ``angles`` (M,) (Rodrigues)."""
     k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
-    return np.eye(3) + np.sin(angle) * k + (1 - np.cos(angle)) * k @ k
+    s, c = np.sin(angles)[:, None, None], np.cos(angles)[:, None, None]
+    return np.eye(3) + s * k + (1 - c) * (k @ k)
