@@ -58,7 +58,11 @@ class IKResult:
 
 
 class ArmIK:
-    """IK of one 7-DoF arm for a frame of the hand (default: the hand base frame site)."""
+    """IK of one 7-DoF arm for a frame of the hand (default: the hand base frame site).
+
+    ``include_hip`` adds the three hip joints to the chain (§8.5.1: "incorporate the hip rotation
+    into the optimization procedure"); their reference posture is upright (0).
+    """
 
     def __init__(
         self,
@@ -66,6 +70,7 @@ class ArmIK:
         frame: str | None = None,
         posture_weight: float = 0.05,
         orientation_weight: float = 1.0,
+        include_hip: bool = False,
     ):
         if side not in robot_model.SIDES:
             raise ValueError(f"side must be one of {robot_model.SIDES}, got {side!r}")
@@ -75,13 +80,14 @@ class ArmIK:
         self.frame_id = self.model.getFrameId(self.frame)
         if self.frame_id >= self.model.nframes:
             raise KeyError(f"no frame {self.frame!r} in the robot model")
-        self.joint_names = robot_model.ARM_JOINTS[side]
+        hip = robot_model.HIP_JOINTS if include_hip else ()
+        self.joint_names = tuple(hip) + tuple(robot_model.ARM_JOINTS[side])
         self.q_index = np.array([self.model.idx_qs[self.model.getJointId(n)] for n in self.joint_names])
         self.lower = self.model.lowerPositionLimit[self.q_index].copy()
         self.upper = self.model.upperPositionLimit[self.q_index].copy()
         code = "_R" if side == "right" else "_L"
         self.posture = np.clip(
-            np.array([DEFAULT_POSTURE[n.removesuffix(code)] for n in self.joint_names]), self.lower, self.upper
+            np.array([DEFAULT_POSTURE.get(n.removesuffix(code), 0.0) for n in self.joint_names]), self.lower, self.upper
         )
         self.posture_weight = posture_weight
         self.orientation_weight = orientation_weight
@@ -175,3 +181,32 @@ class ArmIK:
             orientation_error_rad=float(np.linalg.norm(error.angular)),
             iterations=int(evaluations),
         )
+
+    def track(self, q: np.ndarray, target: np.ndarray, iterations: int = 4, damping: float = 1e-3) -> IKResult:
+        """A few damped least-squares steps from the arm joints in ``q`` towards ``target``.
+
+        For following a moving target tick by tick from the previous solution (a warm start a
+        few millimetres away): Δθ = Jᵀ(J Jᵀ + λ²I)⁻¹ e with the 6-D pose error e and the
+        damping λ keeping the step finite near singularities, plus the posture term in the
+        null space of J; the joints are clipped into their limits after each step.
+        """
+        q = np.array(q, dtype=float)
+        T_world_target = pin.SE3(self.base_pose(q) @ np.asarray(target, float))
+        x = np.clip(q[self.q_index], self.lower, self.upper)
+        for _ in range(iterations):
+            q[self.q_index] = x
+            pose = self._pose(q)
+            position = T_world_target.translation - pose.translation
+            rotation = pin.log3(T_world_target.rotation @ pose.rotation.T)
+            J = pin.computeFrameJacobian(self.model, self.data, q, self.frame_id, pin.LOCAL_WORLD_ALIGNED)[:, self.q_index]
+            e = np.concatenate([position, rotation])
+            JJt = J @ J.T + damping**2 * np.eye(6)
+            step = J.T @ np.linalg.solve(JJt, e)
+            null = np.eye(len(x)) - J.T @ np.linalg.solve(JJt, J)
+            step += null @ (0.05 * (self.posture - x))
+            x = np.clip(x + step, self.lower, self.upper)
+        q[self.q_index] = x
+        pose = self._pose(q)
+        error = pin.log6(T_world_target.actInv(pose))
+        return IKResult(joints=x, position_error_m=float(np.linalg.norm(pose.translation - T_world_target.translation)),
+                        orientation_error_rad=float(np.linalg.norm(error.angular)), iterations=iterations)

@@ -99,7 +99,9 @@ def two_link(targets: np.ndarray, l1: float, l2: float, offset1: float, offset2:
 class HandIK:
     """Fingertip targets (hand frame, m) → the 8 hand actuator targets of one hand."""
 
-    def __init__(self, mj_model: mujoco.MjModel | None = None, side: str = "right"):
+    def __init__(self, mj_model: mujoco.MjModel | None = None, side: str = "right",
+                 palm_range: tuple[float, float] | None = None):
+        """``palm_range`` narrows the palm joint's range for the IK (rad; default: the model's)."""
         if side not in robot_model.SIDES:
             raise ValueError(f"side must be one of {robot_model.SIDES}, got {side!r}")
         self.side = side
@@ -116,6 +118,8 @@ class HandIK:
         palm = model.joint(f"Hand_Palm_2_{code}")
         self.palm_anchor = in_hand(data.xanchor[palm.id])
         self.palm_range = model.jnt_range[palm.id].copy()
+        if palm_range is not None:
+            self.palm_range = np.clip(np.asarray(palm_range, float), *self.palm_range)
         self.tips = np.array([in_hand(data.site_xpos[model.site(s).id]) for s in robot_model.FINGERTIP_SITES[side]])
         self.chains: dict[str, PlanarChain] = {}
         self.palm_chains: dict[str, PlanarChain] = {}

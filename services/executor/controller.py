@@ -1,0 +1,607 @@
+"""The grasp controller: one 10 ms control tick from observations to joint commands (§7.5, §8.5).
+
+:class:`GraspController` is the executor's core. It owns no I/O: each :meth:`GraspController.tick`
+takes what the robot senses (joint encoders, the perceived object and hand marker, tactile and
+wrist F/T readings) and returns the joint command of the tick (arm joints and the 8 hand
+actuators of one hand), a status and, at the end, the result. Tests drive it against the MuJoCo
+simulator directly; the service drives it from zenoh messages.
+
+Phases (``GraspResult.phase`` is the last one reached):
+
+``ready``     joint-space minimum-jerk move to a pre-grasp pose (the hand backed off its grasp pose
+              along the palm normal), the start of the hand approach;
+``approach``  DMP (hand pose, §4.4) and VSG (fingertips, §4.3) integrated tick by tick with RK4 on
+              one canonical phase (``grasp.integrate``); arm IK for the hand pose, finger IK for the
+              fingertips;
+``servo``     in the last part of the approach, position-based visual servoing (Vahrenkamp et al.
+              2008; ``servo.PositionServo``) corrects the hand target from the perceived marker and
+              object until the hand is within tolerance or a timeout, while the distance coupling of
+              Eq 7.10 holds the fingers back by the visual hand-object distance;
+``close``     the involved digits close further until their tactile sensors report contact, then
+              squeeze by a margin;
+``lift``      the hand rises 10 cm (minimum jerk); ``hold`` 2 s, then the grasp is judged from
+              tactile and F/T (``grasp.reproduce.judge_grasp``).
+
+Any failure (unreachable target, lost perception, cancel) goes to ``abort``: stop, open the hand,
+back off along the palm normal and up, then report the reason.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+from scipy.spatial.transform import Rotation, Slerp
+
+from grasp.dmp import DMP, QuaternionDMP
+from grasp.integrate import GraspIntegrator
+from grasp.objects import ObjectModel
+from grasp.reproduce import (adapt_primitive_vsg, grasp_yaws, judge_grasp, object_pose_from_track,
+                             object_scale, scaled_annotation)
+from grasp.vsg import VSGParameters
+from proto import JointCommand, JointState, MarkerTrack, ObjectTrack, Tactile, Wrench
+from services.executor.arm_ik import ArmIK
+from services.executor.embodiment import HandEmbodiment, hand_embodiment
+from services.executor.finger_ik import HandIK
+from services.executor.servo import PositionServo, hand_from_marker
+from services.robot_sim import model as robot_model
+
+TOUCH_DIGITS = ("thumb", "index", "middle", "ring", "pinkie", "palm")
+GRASP_PALM_RANGE = (0.0, 1.2)
+"""Palm joint range the finger IK may use when grasping (rad): cupping only, never bent back."""
+
+
+class GraspAbort(Exception):
+    """A grasp cannot go on; the message is the reason reported to the caller."""
+
+
+@dataclass(frozen=True)
+class ExecutorOptions:
+    """Timing and tolerances of a grasp (s, m, rad)."""
+
+    servo: bool = True
+    coupling: bool = True
+    ready_s: float = 3.0
+    ready_clearance_m: float = 0.12
+    approach_s: float = 3.0
+    servo_from: float = 0.7
+    """Servoing starts at this fraction of the approach (its last phase)."""
+    servo_timeout_s: float = 4.0
+    servo_tolerance_m: float = 0.003
+    servo_gain: float = 0.3
+    hold_back_distance_m: float = 0.05
+    pregrasp_backoff_m: float = 0.10
+    pregrasp_lift_m: float = 0.04
+    close_rate_rad_s: float = 1.2
+    close_timeout_s: float = 1.5
+    squeeze_rad: float = 0.35
+    touch_threshold_n: float = 0.2
+    lift_m: float = 0.10
+    lift_s: float = 1.5
+    hold_s: float = 2.0
+    retreat_s: float = 1.0
+    perception_timeout_s: float = 0.5
+    reach_tolerance_m: float = 0.005
+    dt: float = 0.01
+
+
+@dataclass
+class Observation:
+    """What the robot senses at one tick (any reading may be missing: None)."""
+
+    stamp_ns: int
+    joints: JointState
+    objects: ObjectTrack | None = None
+    marker: MarkerTrack | None = None
+    tactile: Tactile | None = None
+    wrench: Wrench | None = None
+
+
+@dataclass
+class Primitive:
+    """A grasp primitive as stored in the library: VSG instance and hand approach DMPs."""
+
+    name: str
+    grasp_type: str
+    vsg: VSGParameters
+    position_dmp: dict
+    orientation_dmp: dict
+
+    @classmethod
+    def from_payload(cls, name: str, payload: dict) -> "Primitive":
+        """From a library version payload (learner format: ``vsg`` and ``dmp.position/orientation``)."""
+        try:
+            vsg = VSGParameters.from_dict(payload["vsg"])
+            dmp = payload["dmp"]
+            return cls(name=name, grasp_type=str(payload["grasp_type"]), vsg=vsg,
+                       position_dmp=dict(dmp["position"]), orientation_dmp=dict(dmp["orientation"]))
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ValueError(f"primitive {name!r} has an unusable payload: {exc}") from exc
+
+
+def _dmp_from(spec: dict, kind: type, start: np.ndarray, goal: np.ndarray, duration: float):
+    """A DMP with the primitive's forcing term (weights, basis) and the robot's start and goal."""
+    keys = ("alpha", "stiffness", "damping")
+    kwargs = {k: float(spec[k]) for k in keys if k in spec}
+    weights = np.asarray(spec.get("weights", np.zeros((3, 1))), float)
+    centres = np.asarray(spec.get("centres", [1.0]), float)
+    widths = np.asarray(spec.get("widths", [1.0]), float)
+    args = (3,) if kind is DMP else ()
+    return kind(*args, n_basis=len(centres), weights=weights, centres=centres, widths=widths,
+                start=start, goal=goal, duration=duration, **kwargs)
+
+
+def _quat_wxyz(R: np.ndarray) -> np.ndarray:
+    x, y, z, w = Rotation.from_matrix(R).as_quat()
+    return np.array([w, x, y, z])
+
+
+def _matrix(q_wxyz: np.ndarray) -> np.ndarray:
+    w, x, y, z = q_wxyz
+    return Rotation.from_quat([x, y, z, w]).as_matrix()
+
+
+def _pose(R: np.ndarray, p: np.ndarray) -> np.ndarray:
+    T = np.eye(4)
+    T[:3, :3], T[:3, 3] = R, p
+    return T
+
+
+def _min_jerk(u: float) -> float:
+    u = min(max(u, 0.0), 1.0)
+    return u ** 3 * (10 - 15 * u + 6 * u * u)
+
+
+@dataclass
+class TickOutput:
+    command: JointCommand | None
+    phase: str
+    progress: float
+    hand_error_m: float
+    coupling_force: float
+    done: bool = False
+    success: bool = False
+    reason: str = ""
+    detail: dict = field(default_factory=dict)
+
+
+class RobotModel:
+    """The executor's kinematic models of one arm and hand, built once and shared by grasps."""
+
+    def __init__(self, side: str = "right", include_hip: bool = True):
+        self.side = side
+        self.arm = ArmIK(side, include_hip=include_hip)
+        self.hand = HandIK(side=side, palm_range=GRASP_PALM_RANGE)
+        self.embodiment: HandEmbodiment = hand_embodiment(side)
+        self.arm_joints = list(self.arm.joint_names)
+        self.hand_actuators = list(robot_model.HAND_ACTUATORS[side])
+        self.touch_sensors = [f"{side}_{d}_touch" for d in TOUCH_DIGITS]
+
+    def configuration(self, joints: JointState) -> np.ndarray:
+        """Pinocchio configuration from the encoder readings (unknown joints stay at zero)."""
+        q = pin.neutral(self.arm.model)
+        index = {n: i for i, n in enumerate(joints.names)}
+        for name in self.arm.model.names[1:]:
+            if name in index:
+                joint = self.arm.model.getJointId(name)
+                if self.arm.model.nqs[joint] == 1:
+                    q[self.arm.model.idx_qs[joint]] = joints.position[index[name]]
+        return q
+
+
+class GraspController:
+    """One grasp of one perceived object with one primitive (see the module docstring)."""
+
+    def __init__(self, robot: RobotModel, primitive: Primitive, object_model: ObjectModel, reference: ObjectModel,
+                 grasp_type: str, options: ExecutorOptions | None = None, request_id: str = ""):
+        if grasp_type not in reference.grasps:
+            raise GraspAbort(f"{grasp_type!r} is not annotated for {object_model.object_id}; "
+                             f"applicable: {list(object_model.grasp_types)}")
+        self.robot = robot
+        self.primitive = primitive
+        self.object = object_model
+        self.reference = reference
+        self.grasp_type = grasp_type
+        self.options = options or ExecutorOptions()
+        self.request_id = request_id
+        self.servo = PositionServo(gain=self.options.servo_gain, tolerance_m=self.options.servo_tolerance_m)
+        self.phase = "plan"
+        self.phase_start_ns = 0
+        self.start_ns: int | None = None
+        self.abort_reason = ""
+        self.success = False
+        self.hand_error_m = math.nan
+        self.coupling_force = 0.0
+        self.log: dict[str, list] = {k: [] for k in ("t", "phase", "planned", "executed", "servo_error",
+                                                     "coupling_force", "fingertips")}
+        self._last_object_ns = 0
+        self._last_marker_ns = 0
+        self._marker_seen_ns = -1
+        self._cancel = ""
+        self._palm_hint: float | None = None
+        self._hand_targets = np.zeros(len(robot.hand_actuators))
+        self._arm_target: np.ndarray | None = None
+        self._fingertip_targets: np.ndarray | None = None
+
+    # ------------------------------------------------------------------ public
+    def cancel(self, reason: str = "cancelled by request") -> None:
+        self._cancel = reason
+
+    def tick(self, obs: Observation) -> TickOutput:
+        """One control tick: read ``obs``, advance the phase, return the command."""
+        if self.start_ns is None:
+            self.start_ns = obs.stamp_ns
+        self._note_perception(obs)
+        try:
+            if self._cancel and self.phase not in ("abort", "done"):
+                raise GraspAbort(self._cancel)
+            handler = getattr(self, f"_{self.phase}")
+            return handler(obs)
+        except GraspAbort as exc:
+            return self._begin_abort(obs, str(exc))
+
+    # ------------------------------------------------------------------ perception bookkeeping
+    def _find_object(self, track: ObjectTrack | None) -> tuple[np.ndarray, np.ndarray] | None:
+        if track is None:
+            return None
+        for label, centre, size in zip(track.labels, track.center, track.size):
+            if label == self.object.object_id:
+                return np.asarray(centre, float), np.asarray(size, float)
+        return None
+
+    def _note_perception(self, obs: Observation) -> None:
+        seen = self._find_object(obs.objects)
+        if seen is not None:
+            self._object_centre, self._object_size = seen
+            self._last_object_ns = obs.stamp_ns
+        if obs.marker is not None and not obs.marker.lost and obs.marker.side == self.robot.side:
+            if obs.marker.stamp_ns != self._marker_seen_ns:
+                self._marker_seen_ns = obs.marker.stamp_ns
+                self._marker = np.asarray(obs.marker.position, float)
+                self._last_marker_ns = obs.stamp_ns
+                self._new_marker = True
+
+    def _require_perception(self, obs: Observation, marker: bool) -> None:
+        timeout = self.options.perception_timeout_s * 1e9
+        if obs.stamp_ns - self._last_object_ns > timeout:
+            raise GraspAbort(f"perception lost the object {self.object.object_id} during {self.phase}")
+        if marker and obs.stamp_ns - self._last_marker_ns > timeout:
+            raise GraspAbort(f"perception lost the hand marker during {self.phase}")
+
+    # ------------------------------------------------------------------ helpers
+    def _elapsed(self, obs: Observation) -> float:
+        return (obs.stamp_ns - self.phase_start_ns) * 1e-9
+
+    def _enter(self, phase: str, obs: Observation) -> None:
+        self.phase = phase
+        self.phase_start_ns = obs.stamp_ns
+
+    def _command(self, obs: Observation) -> JointCommand:
+        names = self.robot.arm_joints + self.robot.hand_actuators
+        position = np.concatenate([self._arm_target, self._hand_targets])
+        return JointCommand(stamp_ns=obs.stamp_ns, source="executor", names=names, position=position)
+
+    def _output(self, obs: Observation, progress: float) -> TickOutput:
+        return TickOutput(command=self._command(obs), phase=self.phase, progress=float(min(max(progress, 0.0), 1.0)),
+                          hand_error_m=float(self.hand_error_m) if np.isfinite(self.hand_error_m) else 0.0,
+                          coupling_force=float(self.coupling_force))
+
+    def _solve_arm(self, q: np.ndarray, T_base_robot_hand: np.ndarray, what: str) -> np.ndarray:
+        seed = q.copy()
+        if self._arm_target is not None:
+            seed[self.robot.arm.q_index] = self._arm_target
+        result = self.robot.arm.track(seed, T_base_robot_hand)
+        if not result.reached(self.options.reach_tolerance_m, 0.05):
+            result = self.robot.arm.solve(seed, T_base_robot_hand, restarts=0, max_iterations=30)
+        if not result.reached(self.options.reach_tolerance_m, 0.05):
+            result = self.robot.arm.solve(seed, T_base_robot_hand, restarts=4)
+        if not result.reached(self.options.reach_tolerance_m, 0.05):
+            raise GraspAbort(f"{what} is out of reach (IK misses it by {result.position_error_m * 1e3:.0f} mm, "
+                             f"{math.degrees(result.orientation_error_rad):.0f}°)")
+        return result.joints
+
+    def _hand_from_fingertips(self, fingertips_human: np.ndarray) -> np.ndarray:
+        """Finger IK of the VSG fingertips; solved again once a target has moved by 0.5 mm."""
+        solved = getattr(self, "_fingertips_solved", None)
+        if solved is not None and np.abs(fingertips_human - solved).max() < 5e-4:
+            return self._hand_targets
+        self._fingertips_solved = fingertips_human.copy()
+        targets = self.robot.hand.solve(self.robot.embodiment.to_robot(fingertips_human),
+                                        involved=self.vsg.fingers_involved, palm_hint=self._palm_hint)
+        self._palm_hint = targets[self.robot.hand_actuators[-1]]
+        return np.array([targets[n] for n in self.robot.hand_actuators])
+
+    # ------------------------------------------------------------------ phases
+    def _plan(self, obs: Observation) -> TickOutput:
+        """Adapt the primitive to the perceived object and find a reachable grasp (§7.5)."""
+        seen = self._find_object(obs.objects)
+        if seen is None:
+            raise GraspAbort(f"perception does not see the object {self.object.object_id}")
+        centre, size = seen
+        options, embodiment = self.options, self.robot.embodiment
+        self.scale = object_scale(size, self.reference)
+        annotation = scaled_annotation(self.reference, self.grasp_type, self.scale)
+        self.vsg = adapt_primitive_vsg(self.primitive.vsg, self.reference, self.grasp_type, self.scale,
+                                       embodiment.hand_length_ratio)
+        q = self.robot.configuration(obs.joints)
+        self._arm_target = q[self.robot.arm.q_index].copy()
+        half = self.reference.bounding_half_extents * self.scale
+        candidates = []
+        for yaw in grasp_yaws(self.reference.shape, half):
+            T_obj = object_pose_from_track(centre, yaw)
+            T_human = T_obj @ annotation.hand_pose
+            T_robot = embodiment.robot_hand_pose(T_human)
+            result = self.robot.arm.solve(q, T_robot, restarts=0, max_iterations=40)
+            cost = result.position_error_m + 0.05 * result.orientation_error_rad + 0.02 * float(
+                np.linalg.norm(result.joints - self.robot.arm.posture))
+            candidates.append((cost, yaw, T_obj, T_human, T_robot))
+        candidates.sort(key=lambda c: c[0])
+        last_error = ""
+        for _, yaw, T_obj, T_human, T_robot in candidates[:4]:
+            try:
+                back = T_robot.copy()
+                back[:3, 3] += options.pregrasp_backoff_m * T_robot[:3, 0] + [0.0, 0.0, options.pregrasp_lift_m]
+                self._solve_arm(q, back, "the pre-grasp pose")
+                self._goal_joints = self._solve_arm(q, T_robot, "the grasp pose")
+            except GraspAbort as exc:
+                last_error = str(exc)
+                continue
+            self.object_pose, self.goal_human, self.goal_robot, self.pregrasp_robot = T_obj, T_human, T_robot, back
+            self.yaw = yaw
+            break
+        else:
+            raise GraspAbort(last_error or "no reachable grasp pose")
+        start = self.robot.arm.hand_pose(q)
+        clearance = max(self.pregrasp_robot[2, 3], start[2, 3]) + options.ready_clearance_m
+        above_start, above_pregrasp = start.copy(), self.pregrasp_robot.copy()
+        above_start[2, 3] = above_pregrasp[2, 3] = clearance
+        above_start[:3, :3] = self.pregrasp_robot[:3, :3]
+        self._waypoints = [start, above_start, above_pregrasp, self.pregrasp_robot]
+        self._segment_s = options.ready_s / 3
+        self._start_hand = np.asarray([obs.joints.position[list(obs.joints.names).index(n)]
+                                       if n in obs.joints.names else 0.0 for n in self.robot.hand_actuators])
+        self._enter("ready", obs)
+        return self._ready(obs)
+
+    def _ready(self, obs: Observation) -> TickOutput:
+        """Task-space move to the pre-grasp pose over the table: up from where the hand is, across
+        above the pre-grasp pose, down onto it (min-jerk segments, slerped orientation, IK each tick)."""
+        self._require_perception(obs, marker=False)
+        elapsed = self._elapsed(obs)
+        segments = len(self._waypoints) - 1
+        k = min(int(elapsed / self._segment_s), segments - 1)
+        u = _min_jerk((elapsed - k * self._segment_s) / self._segment_s)
+        a, b = self._waypoints[k], self._waypoints[k + 1]
+        rotation = Slerp([0.0, 1.0], Rotation.from_matrix([a[:3, :3], b[:3, :3]]))([u]).as_matrix()[0]
+        target = _pose(rotation, a[:3, 3] + u * (b[:3, 3] - a[:3, 3]))
+        q = self.robot.configuration(obs.joints)
+        self._arm_target = self._solve_arm(q, target, "the move to the pre-grasp pose")
+        overall = elapsed / (segments * self._segment_s)
+        self._hand_targets = max(0.0, 1 - 2 * overall) * self._start_hand
+        if overall >= 1.0:
+            self._begin_approach(obs)
+        return self._output(obs, overall)
+
+    def _begin_approach(self, obs: Observation) -> None:
+        options, embodiment = self.options, self.robot.embodiment
+        start_human = self.pregrasp_robot @ embodiment.T_robot_human
+        position = _dmp_from(self.primitive.position_dmp, DMP, start_human[:3, 3], self.goal_human[:3, 3],
+                             options.approach_s)
+        orientation = _dmp_from(self.primitive.orientation_dmp, QuaternionDMP, _quat_wxyz(start_human[:3, :3]),
+                                _quat_wxyz(self.goal_human[:3, :3]), options.approach_s)
+        fingertips = embodiment.to_human(embodiment.fingertips_open)
+        self.integrator = GraspIntegrator(self.vsg, fingertips, duration=options.approach_s, hand=position,
+                                          orientation=orientation, dt=options.dt,
+                                          coupling_gain="default" if options.coupling else None)
+        self.servo_offset = np.zeros(3)
+        self._servo_command: np.ndarray | None = None
+        self._servo_started = False
+        self._enter("approach", obs)
+
+    def _hand_target_from_integrator(self) -> np.ndarray:
+        T_human = _pose(_matrix(self.integrator.hand_orientation), self.integrator.hand_position)
+        return self.robot.embodiment.robot_hand_pose(T_human)
+
+    def _approach(self, obs: Observation) -> TickOutput:
+        options = self.options
+        elapsed = self._elapsed(obs)
+        servoing = options.servo and elapsed >= options.servo_from * options.approach_s
+        self._require_perception(obs, marker=servoing)
+        q = self.robot.configuration(obs.joints)
+        planned = self._hand_target_from_integrator()
+        if servoing:
+            if not self._servo_started:
+                self._servo_started, self._servo_start_ns = True, obs.stamp_ns
+                self.phase = "servo"
+            planned = self._servo_step(obs, q, planned)
+        elif options.coupling:
+            self.integrator.set_hand_object_distance(None)
+        fingertips = self.integrator.step()
+        self._fingertip_targets = fingertips
+        self._arm_target = self._solve_arm(q, planned, "the hand approach")
+        self._hand_targets = self._hand_from_fingertips(fingertips)
+        if options.coupling:
+            distance = self.hand_error_m if servoing else float(
+                np.linalg.norm(self.integrator.hand_position - self.goal_human[:3, 3]))
+            self._hand_targets = self._hold_back(self._hand_targets, distance)
+        self._log(obs, planned, q)
+        progress = elapsed / options.approach_s
+        if elapsed >= options.approach_s:
+            if not options.servo:
+                self._finish_approach(obs, q)
+            elif self.servo.converged(*self._visual(q)) or (
+                    obs.stamp_ns - self._servo_start_ns) * 1e-9 >= options.servo_timeout_s:
+                self._finish_approach(obs, q)
+        return self._output(obs, progress)
+
+    def _hold_back(self, targets: np.ndarray, distance: float) -> np.ndarray:
+        """The joint-level side of the distance coupling for ARMAR-IIIb's hand: no digit flexes
+        beyond (1 − d_g / d_0) of its range while the hand is d_g from its grasp pose.
+
+        Eq 7.10 holds the VSG fingertips back; on this hand that alone is not enough, because its
+        thumb, mounted on the proximal palm, sweeps through the space in front of the palm while
+        it flexes, where the object arrives: the cap keeps it (and the fingers) open until the hand
+        is within ``hold_back_distance_m`` of the grasp pose.
+        """
+        cap = (np.pi / 2) * (1.0 - min(max(distance / self.options.hold_back_distance_m, 0.0), 1.0))
+        held = targets.copy()
+        held[:-1] = np.minimum(held[:-1], cap)
+        return held
+
+    _servo = _approach  # the servo phase is the last part of the approach, ticked the same way
+
+    def _visual(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(target, hand) as the cameras see them: the grasp pose from the perceived object, the
+        hand frame from the perceived marker (base frame, m)."""
+        T_obj = object_pose_from_track(self._object_centre, self.yaw)
+        annotation = scaled_annotation(self.reference, self.grasp_type, self.scale)
+        target = self.robot.embodiment.robot_hand_pose(T_obj @ annotation.hand_pose)[:3, 3]
+        R_hand = self.robot.arm.hand_pose(q)[:3, :3]
+        hand = hand_from_marker(self._marker, R_hand, self.robot.embodiment.marker_in_hand)
+        return target, hand
+
+    def _servo_step(self, obs: Observation, q: np.ndarray, planned: np.ndarray) -> np.ndarray:
+        """Correct the hand target by the visual error (PBVS); feed d_g to Eq 7.10.
+
+        Each new marker sighting moves the commanded hand position by clip(λ e): the correction
+        accumulates, so it also absorbs the arm's own steady tracking error (integral action).
+        """
+        target_visual, hand_visual = self._visual(q)
+        error = self.servo.error(target_visual, hand_visual)
+        self.hand_error_m = float(np.linalg.norm(error))
+        if getattr(self, "_new_marker", False):
+            self._new_marker = False
+            commanded = planned[:3, 3] + self.servo_offset
+            self.servo_offset = self.servo.command(target_visual, hand_visual, commanded) - planned[:3, 3]
+        if self.options.coupling:
+            self.integrator.set_hand_object_distance(self.hand_error_m)
+            kc = self.vsg.contact_constants
+            self.coupling_force = float(kc[0] * self.hand_error_m)
+        corrected = planned.copy()
+        corrected[:3, 3] += self.servo_offset
+        return corrected
+
+    def _log(self, obs: Observation, planned: np.ndarray, q: np.ndarray) -> None:
+        self.log["t"].append(obs.stamp_ns * 1e-9)
+        self.log["phase"].append(self.phase)
+        self.log["planned"].append(planned[:3, 3].copy())
+        self.log["executed"].append(self.robot.arm.hand_pose(q)[:3, 3].copy())
+        self.log["servo_error"].append(self.hand_error_m)
+        self.log["coupling_force"].append(self.coupling_force)
+        self.log["fingertips"].append(self.robot.embodiment.to_robot(self._fingertip_targets))
+
+    def _finish_approach(self, obs: Observation, q: np.ndarray) -> None:
+        if self.options.servo and not self.servo.converged(*self._visual(q)):
+            self.detail_servo = "timeout"
+        self._wrench_before = None if obs.wrench is None else np.asarray(obs.wrench.force, float).copy()
+        self._close_base = self._hand_targets.copy()
+        self._close_extra = np.zeros_like(self._hand_targets)
+        self._touched_at: dict[int, float] = {}
+        self._enter("close", obs)
+
+    def _touch(self, obs: Observation) -> dict[str, float]:
+        if obs.tactile is None:
+            return {}
+        forces = dict(zip(obs.tactile.sensors, np.asarray(obs.tactile.force, float)))
+        return {d: float(forces.get(f"{self.robot.side}_{d}_touch", 0.0)) for d in TOUCH_DIGITS}
+
+    def _closing_units(self) -> list[tuple[tuple[str, ...], list[int]]]:
+        """(touch sensors, actuator indices) of each involved unit the close phase flexes: thumb,
+        index, middle, and ring + pinkie (one actuator)."""
+        names, code = self.robot.hand_actuators, "R" if self.robot.side == "right" else "L"
+        involved = self.vsg.fingers_involved
+        units = [(("thumb",), [f"Thumb_{code}_J0", f"Thumb_{code}_J1"], involved[0]),
+                 (("index",), [f"Index_{code}_J0", f"Index_{code}_J1"], involved[1]),
+                 (("middle",), [f"Middle_{code}_J0", f"Middle_{code}_J1"], involved[2]),
+                 (("ring", "pinkie"), [f"Ring_Pinkie_{code}"], involved[3] or involved[4])]
+        return [(sensors, [names.index(a) for a in actuators]) for sensors, actuators, used in units if used]
+
+    def _close(self, obs: Observation) -> TickOutput:
+        """Enclose: flex each involved unit until its tactile sensor reports contact, then squeeze
+        it by ``squeeze_rad`` more (or stop at the close timeout)."""
+        options = self.options
+        elapsed = self._elapsed(obs)
+        touch = self._touch(obs)
+        rate = options.close_rate_rad_s
+        for k, (sensors, actuators) in enumerate(self._closing_units()):
+            if k not in self._touched_at and max(touch.get(s, 0.0) for s in sensors) >= options.touch_threshold_n:
+                self._touched_at[k] = elapsed
+            if k in self._touched_at:
+                squeeze = min(options.squeeze_rad, rate * (elapsed - self._touched_at[k]))
+                self._hand_targets[actuators] = self._close_base[actuators] + self._close_extra[actuators] + squeeze
+            else:
+                self._close_extra[actuators] += rate * options.dt
+                self._hand_targets[actuators] = self._close_base[actuators] + self._close_extra[actuators]
+        palm = len(self._hand_targets) - 1
+        self._hand_targets[:palm] = np.clip(self._hand_targets[:palm], 0.0, np.pi / 2)
+        units = len(self._closing_units())
+        squeezed = len(self._touched_at) == units and elapsed - max(self._touched_at.values()) >= options.squeeze_rad / rate
+        if squeezed or elapsed >= options.close_timeout_s:
+            self._lift_from = self.goal_robot.copy()
+            self._lift_from[:3, 3] += self.servo_offset
+            self._enter("lift", obs)
+        return self._output(obs, elapsed / options.close_timeout_s)
+
+    def _lift(self, obs: Observation) -> TickOutput:
+        options = self.options
+        u = _min_jerk(self._elapsed(obs) / options.lift_s)
+        target = self._lift_from.copy()
+        target[2, 3] += u * options.lift_m
+        q = self.robot.configuration(obs.joints)
+        self._arm_target = self._solve_arm(q, target, "the lift")
+        if u >= 1.0:
+            self._enter("hold", obs)
+        return self._output(obs, u)
+
+    def _hold(self, obs: Observation) -> TickOutput:
+        options = self.options
+        elapsed = self._elapsed(obs)
+        if elapsed < options.hold_s:
+            return self._output(obs, elapsed / options.hold_s)
+        before = self._wrench_before if self._wrench_before is not None else np.zeros(3)
+        holding = np.zeros(3) if obs.wrench is None else np.asarray(obs.wrench.force, float)
+        judgement = judge_grasp(self._touch(obs), self.vsg.fingers_involved, self.vsg.volar, before, holding,
+                                self.object.mass, options.touch_threshold_n)
+        self.success = judgement.success
+        out = self._output(obs, 1.0)
+        out.done, out.success, out.reason = True, judgement.success, judgement.reason
+        out.detail = {"touching": list(judgement.touching), "load_n": judgement.load_n, "scale": self.scale,
+                      "yaw": float(self.yaw), "servo": getattr(self, "detail_servo", "converged")}
+        self.phase = "done"
+        return out
+
+    def _done(self, obs: Observation) -> TickOutput:
+        out = self._output(obs, 1.0)
+        out.done = True
+        out.success = self.success
+        return out
+
+    # ------------------------------------------------------------------ abort
+    def _begin_abort(self, obs: Observation, reason: str) -> TickOutput:
+        self.abort_reason = reason
+        self.aborted_in = self.phase
+        q = self.robot.configuration(obs.joints)
+        if self._arm_target is None:
+            self._arm_target = q[self.robot.arm.q_index].copy()
+        self._retreat_from = self.robot.arm.hand_pose(q)
+        self._retreat_joints = self._arm_target.copy()
+        self._hand_targets = np.zeros(len(self.robot.hand_actuators))
+        self._enter("abort", obs)
+        return self._abort(obs)
+
+    def _abort(self, obs: Observation) -> TickOutput:
+        """Stop, open the hand, back off along the palm normal and up, then report."""
+        u = _min_jerk(self._elapsed(obs) / self.options.retreat_s)
+        back = self._retreat_from.copy()
+        back[:3, 3] += u * (0.08 * back[:3, 0] + np.array([0.0, 0.0, 0.05]))
+        q = self.robot.configuration(obs.joints)
+        result = self.robot.arm.solve(q, back, restarts=0, max_iterations=30)
+        if result.reached(0.01, 0.1):
+            self._arm_target = result.joints
+        out = self._output(obs, u)
+        if u >= 1.0:
+            out.done, out.success, out.reason = True, False, self.abort_reason
+            out.phase = self.aborted_in
+        return out

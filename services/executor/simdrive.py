@@ -1,0 +1,77 @@
+"""Drive a :class:`GraspController` against the zenoh-free simulator core (tests, benchmarks).
+
+The robot's senses are read from the simulator: encoders (with the simulator's injected
+offsets and noise), tactile and wrist F/T. The object and marker tracks a camera would give are
+made from the true object pose and marker site, shifted by one fixed ``camera_bias`` (both are
+seen by the same cameras, so a calibration error moves both alike), with small per-frame noise,
+at the camera rate. The full service path uses the perception service instead.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from proto import MarkerTrack, ObjectTrack
+from services.executor.controller import GraspController, Observation, TickOutput
+from services.robot_sim import model as robot_model
+
+
+@dataclass
+class EmulatedCameras:
+    """Object and marker tracks from the simulator's truth plus a shared calibration bias (m)."""
+
+    camera_bias: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    noise_m: float = 0.0005
+    size_noise_m: float = 0.002
+    seed: int = 0
+    lose_object_after_s: float | None = None
+    lose_marker_after_s: float | None = None
+
+    def __post_init__(self) -> None:
+        self.rng = np.random.default_rng(self.seed)
+        self.camera_bias = np.asarray(self.camera_bias, float)
+
+    def objects(self, sim, object_id: str) -> ObjectTrack:
+        if self.lose_object_after_s is not None and sim.time_s >= self.lose_object_after_s:
+            return ObjectTrack(stamp_ns=sim.stamp_ns, frame="base")
+        obj = sim.catalog[object_id]
+        pose = sim.object_pose(object_id)
+        extent = 2 * np.abs(pose[:3, :3]) @ obj.bounding_half_extents
+        centre = pose[:3, 3] + self.camera_bias + self.rng.normal(0, self.noise_m, 3)
+        size = extent + self.rng.normal(0, self.size_noise_m, 3)
+        return ObjectTrack(stamp_ns=sim.stamp_ns, frame="base", labels=[object_id], shapes=[obj.shape],
+                           center=centre[None], size=size[None], confidence=np.ones(1))
+
+    def marker(self, sim, side: str = "right") -> MarkerTrack:
+        if self.lose_marker_after_s is not None and sim.time_s >= self.lose_marker_after_s:
+            return MarkerTrack(stamp_ns=sim.stamp_ns, frame="base", side=side, lost=True)
+        site = sim.model.site(robot_model.MARKER_SITES[side]).id
+        position = sim.data.site_xpos[site] + self.camera_bias + self.rng.normal(0, self.noise_m, 3)
+        return MarkerTrack(stamp_ns=sim.stamp_ns, frame="base", side=side, position=position, confidence=1.0,
+                           lost=False)
+
+
+def run_grasp(sim, controller: GraspController, cameras: EmulatedCameras, object_id: str,
+              max_s: float = 30.0, on_tick=None) -> TickOutput:
+    """Tick ``controller`` against ``sim`` (100 Hz) until it is done; returns the last output."""
+    side = controller.robot.side
+    objects = marker = None
+    out = None
+    for _ in range(int(max_s * sim.config.control_hz)):
+        if sim.camera_due() or objects is None:
+            objects, marker = cameras.objects(sim, object_id), cameras.marker(sim, side)
+        tactile = next(t for t in sim.tactile() if t.side == side)
+        wrench = next(w for w in sim.wrenches() if w.side == side)
+        obs = Observation(stamp_ns=sim.stamp_ns, joints=sim.joint_state(), objects=objects, marker=marker,
+                          tactile=tactile, wrench=wrench)
+        out = controller.tick(obs)
+        if on_tick is not None:
+            on_tick(sim, out)
+        if out.command is not None:
+            sim.command(out.command)
+        if out.done:
+            return out
+        sim.step()
+    raise TimeoutError(f"the grasp did not finish within {max_s} s of simulated time (phase {out.phase})")
