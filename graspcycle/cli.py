@@ -86,5 +86,39 @@ def bench(
     raise typer.Exit(module.main(argv))
 
 
+@app.command()
+def grasp(
+    object_id: Annotated[str, typer.Option("--object", help="object id as perceived, e.g. cylinder_medium")],
+    grasp_type: Annotated[str, typer.Option("--type", help="grasp type (the newest primitive of it is used)")] = "",
+    primitive: Annotated[str, typer.Option("--primitive", help="primitive NAME[@ALIAS|@VERSION]")] = "",
+    servo: Annotated[bool, typer.Option("--servo/--no-servo", help="visual servoing in the last phase")] = True,
+    coupling: Annotated[bool, typer.Option("--coupling/--no-coupling", help="distance coupling (Eq 7.10)")] = True,
+    robot: Annotated[str, typer.Option(help="robot name")] = keys.DEFAULT_ROBOT,
+    router: Annotated[str, typer.Option(help="zenoh router endpoint")] = "",
+    timeout_s: Annotated[float, typer.Option(help="wait this long for the result (s)")] = 180.0,
+) -> None:
+    """Ask the executor to grasp an object; prints the GraspResult (exit code 1 on failure)."""
+    import uuid
+
+    from proto import GraspRequest, GraspResult, bus
+
+    if bool(grasp_type) == bool(primitive):
+        raise typer.BadParameter("give exactly one of --type and --primitive")
+    request = GraspRequest(request_id=uuid.uuid4().hex[:12], object_id=object_id, grasp_type=grasp_type,
+                           primitive=primitive, servo=servo, coupling=coupling)
+    session = bus.open_session([router or bus.DEFAULT_ENDPOINT])
+    try:
+        result = bus.request(session, keys.executor_grasp(robot), request, GraspResult, timeout_s=timeout_s)
+    except bus.QueryError as exc:
+        typer.echo(f"grasp {request.request_id}: {exc}", err=True)
+        raise typer.Exit(2) from exc
+    finally:
+        session.close()
+    verdict = "success" if result.success else f"failed in {result.phase}: {result.reason}"
+    typer.echo(f"grasp {result.request_id}: {verdict}; final hand error {result.final_hand_error_m * 1e3:.1f} mm; "
+               f"{result.duration_s:.1f} s; {result.detail}")
+    raise typer.Exit(0 if result.success else 1)
+
+
 if __name__ == "__main__":
     app()

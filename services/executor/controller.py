@@ -216,6 +216,8 @@ class GraspController:
         self.coupling_force = 0.0
         self.log: dict[str, list] = {k: [] for k in ("t", "phase", "planned", "executed", "servo_error",
                                                      "coupling_force", "fingertips")}
+        """Per approach tick: time (s), phase, planned and executed hand positions and the fingertip
+        targets (base frame, m), servo error (m), coupling force: for dashboards and tests."""
         self._last_object_ns = 0
         self._last_marker_ns = 0
         self._marker_seen_ns = -1
@@ -490,7 +492,8 @@ class GraspController:
         self.log["executed"].append(self.robot.arm.hand_pose(q)[:3, 3].copy())
         self.log["servo_error"].append(self.hand_error_m)
         self.log["coupling_force"].append(self.coupling_force)
-        self.log["fingertips"].append(self.robot.embodiment.to_robot(self._fingertip_targets))
+        tips = self.robot.embodiment.to_robot(self._fingertip_targets)
+        self.log["fingertips"].append(tips @ planned[:3, :3].T + planned[:3, 3])
 
     def _finish_approach(self, obs: Observation, q: np.ndarray) -> None:
         if self.options.servo and not self.servo.converged(*self._visual(q)):

@@ -2,9 +2,9 @@
 
 The robot's senses are read from the simulator: encoders (with the simulator's injected
 offsets and noise), tactile and wrist F/T. The object and marker tracks a camera would give are
-made from the true object pose and marker site, shifted by one fixed ``camera_bias`` (both are
-seen by the same cameras, so a calibration error moves both alike), with small per-frame noise,
-at the camera rate. The full service path uses the perception service instead.
+made from the true object pose and marker site, moved by one fixed calibration error (a rigid
+``camera_error`` and a ``camera_bias``; both are seen by the same cameras, so a calibration error
+moves both alike), with small per-frame noise, at the camera rate. The full service path uses the perception service instead.
 """
 
 from __future__ import annotations
@@ -23,6 +23,8 @@ class EmulatedCameras:
     """Object and marker tracks from the simulator's truth plus a shared calibration bias (m)."""
 
     camera_bias: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    camera_error: np.ndarray = field(default_factory=lambda: np.eye(4))
+    """A rigid calibration error (4×4, base frame) applied to every perceived point before the bias."""
     noise_m: float = 0.0005
     size_noise_m: float = 0.002
     seed: int = 0
@@ -32,6 +34,11 @@ class EmulatedCameras:
     def __post_init__(self) -> None:
         self.rng = np.random.default_rng(self.seed)
         self.camera_bias = np.asarray(self.camera_bias, float)
+        self.camera_error = np.asarray(self.camera_error, float)
+
+    def _seen(self, point: np.ndarray) -> np.ndarray:
+        T = self.camera_error
+        return T[:3, :3] @ point + T[:3, 3] + self.camera_bias + self.rng.normal(0, self.noise_m, 3)
 
     def objects(self, sim, object_id: str) -> ObjectTrack:
         if self.lose_object_after_s is not None and sim.time_s >= self.lose_object_after_s:
@@ -39,7 +46,7 @@ class EmulatedCameras:
         obj = sim.catalog[object_id]
         pose = sim.object_pose(object_id)
         extent = 2 * np.abs(pose[:3, :3]) @ obj.bounding_half_extents
-        centre = pose[:3, 3] + self.camera_bias + self.rng.normal(0, self.noise_m, 3)
+        centre = self._seen(pose[:3, 3])
         size = extent + self.rng.normal(0, self.size_noise_m, 3)
         return ObjectTrack(stamp_ns=sim.stamp_ns, frame="base", labels=[object_id], shapes=[obj.shape],
                            center=centre[None], size=size[None], confidence=np.ones(1))
@@ -48,7 +55,7 @@ class EmulatedCameras:
         if self.lose_marker_after_s is not None and sim.time_s >= self.lose_marker_after_s:
             return MarkerTrack(stamp_ns=sim.stamp_ns, frame="base", side=side, lost=True)
         site = sim.model.site(robot_model.MARKER_SITES[side]).id
-        position = sim.data.site_xpos[site] + self.camera_bias + self.rng.normal(0, self.noise_m, 3)
+        position = self._seen(sim.data.site_xpos[site])
         return MarkerTrack(stamp_ns=sim.stamp_ns, frame="base", side=side, position=position, confidence=1.0,
                            lost=False)
 

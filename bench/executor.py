@@ -1,0 +1,152 @@
+"""Executor benchmark: grasps on the simulator with error injection, full vs --no-servo vs --no-coupling.
+
+Each trial draws an object (4 shapes × 3 sizes), a pose on the table and a grasp type annotated for
+it, and runs the grasp three ways on the same reset scene: full (servoing + coupling),
+``--no-servo`` and ``--no-coupling``. Errors: encoder offsets σ = 1° and joint/F/T noise in the
+simulator; a camera calibration error of 5 mm and 1° (a rigid error about the head, the same for
+object and marker, as both are seen by the same cameras) with per-frame noise on the tracks.
+
+Success is the robot's own judgement (tactile + F/T) AND the ground truth (object lifted ≥ 5 cm);
+``final_hand_error_mm`` is the true distance between the hand frame and its true grasp pose when
+the hand starts closing.
+
+Scope, stated in the JSON: the controller is driven against the zenoh-free simulator core
+(``services.executor.simdrive``), with the object and marker tracks emulated from the truth plus
+the calibration error, and primitives built from the Table 8.2 reference sets in the library's
+payload format (``grasp.reproduce.reference_primitive_payload``).
+"""
+
+from __future__ import annotations
+
+import os
+import statistics
+import time
+from collections import defaultdict
+from collections.abc import Sequence
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import numpy as np  # noqa: E402
+from scipy.spatial.transform import Rotation  # noqa: E402
+
+from bench.common import parse_args, write_result  # noqa: E402
+from grasp import objects as catalog  # noqa: E402
+from grasp.reproduce import reference_primitive_payload, scaled_annotation  # noqa: E402
+from services.executor.controller import ExecutorOptions, GraspController, Primitive, RobotModel  # noqa: E402
+from services.executor.simdrive import EmulatedCameras, run_grasp  # noqa: E402
+from services.robot_sim import scene  # noqa: E402
+from services.robot_sim.injection import ErrorLevels  # noqa: E402
+from services.robot_sim.simulator import SimConfig, Simulator  # noqa: E402
+
+MODES = {"full": {}, "no_servo": {"servo": False}, "no_coupling": {"coupling": False}}
+HEAD_M = np.array([0.0, 0.1, 1.55])
+"""About where the cameras are (base frame, m): the calibration rotation turns about it."""
+
+
+def camera_error(rng: np.random.Generator, translation_m: float = 0.005, rotation_rad: float = np.radians(1.0)) -> np.ndarray:
+    axis = rng.normal(size=3)
+    R = Rotation.from_rotvec(rotation_rad * axis / np.linalg.norm(axis)).as_matrix()
+    direction = rng.normal(size=3)
+    T = np.eye(4)
+    T[:3, :3] = R
+    T[:3, 3] = HEAD_M - R @ HEAD_M + translation_m * direction / np.linalg.norm(direction)
+    return T
+
+
+def trial(sim: Simulator, robot: RobotModel, object_id: str, grasp_type: str, pose: np.ndarray,
+          mode: str, seed: int) -> dict:
+    sim.reset(seed=seed)
+    sim.spawn([object_id], pose[None])
+    sim.step(20)
+    obj = catalog.get_object(object_id)
+    reference = catalog.get_object(f"{obj.shape}_medium")
+    primitive = Primitive.from_payload(grasp_type, reference_primitive_payload(grasp_type))
+    controller = GraspController(robot, primitive, obj, reference, grasp_type, ExecutorOptions(**MODES[mode]))
+    rng = np.random.default_rng(seed)
+    cameras = EmulatedCameras(camera_error=camera_error(rng), seed=seed)
+    z0 = sim.object_pose(object_id)[2, 3]
+    measured: dict[str, float] = {}
+
+    def on_tick(sim: Simulator, out) -> None:
+        if out.phase == "close" and "hand_error_mm" not in measured:
+            annotation = scaled_annotation(reference, grasp_type, controller.scale)
+            T_obj = sim.object_pose(object_id)
+            yaw_obj = np.eye(4)
+            yaw_obj[:3, 3] = T_obj[:3, 3]
+            c, s = np.cos(controller.yaw), np.sin(controller.yaw)
+            yaw_obj[:3, :3] = [[c, -s, 0], [s, c, 0], [0, 0, 1]]
+            goal = robot.embodiment.robot_hand_pose(yaw_obj @ annotation.hand_pose)[:3, 3]
+            hand = sim.data.site_xpos[sim.model.site("right_hand_frame").id]
+            measured["hand_error_mm"] = float(np.linalg.norm(hand - goal) * 1e3)
+
+    t0, tick0 = time.perf_counter(), sim.tick
+    try:
+        out = run_grasp(sim, controller, cameras, object_id, max_s=25.0, on_tick=on_tick)
+        success, reason, phase = out.success, out.reason, out.phase
+    except TimeoutError as exc:
+        success, reason, phase = False, str(exc), controller.phase
+    wall = time.perf_counter() - t0
+    lifted = sim.object_pose(object_id)[2, 3] - z0
+    return {"object": object_id, "grasp_type": grasp_type, "mode": mode, "judged_success": bool(success),
+            "lifted_m": round(float(lifted), 4), "success": bool(success and lifted >= 0.05), "reason": reason,
+            "phase": phase, "hand_error_mm": measured.get("hand_error_mm"),
+            "loop_hz": (sim.tick - tick0) / wall}
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = parse_args("executor", argv, __doc__)
+    rng = np.random.default_rng(args.seed)
+    n_trials = 1 if args.quick else int(os.environ.get("GC_BENCH_EXECUTOR_TRIALS", "50"))
+    levels = ErrorLevels(encoder_offset_std_rad=np.radians(1.0), joint_noise_std_rad=np.radians(0.05),
+                         ft_noise_std=0.05, seed=args.seed)
+    sim = Simulator(SimConfig(cameras=(), objects=("cylinder_medium",), errors=levels))
+    robot = RobotModel("right")
+    ids = sorted(catalog.catalog())
+    runs = []
+    for k in range(n_trials):
+        object_id = "cylinder_medium" if args.quick else ids[int(rng.integers(len(ids)))]
+        types = catalog.applicable_grasp_types(object_id)
+        grasp_type = "medium_precision_wrap" if args.quick else types[int(rng.integers(len(types)))]
+        obj = catalog.get_object(object_id)
+        pose = np.eye(4)
+        pose[:3, 3] = scene.OBJECT_PLACE + [rng.uniform(-0.06, 0.06), rng.uniform(-0.05, 0.05), obj.rest_height]
+        for mode in (("full",) if args.quick else MODES):
+            result = trial(sim, robot, object_id, grasp_type, pose, mode, seed=args.seed * 1000 + k)
+            runs.append(result)
+            print(f"trial {k} {object_id} {grasp_type} {mode}: success={result['success']} "
+                  f"lifted={result['lifted_m']} err={result['hand_error_mm']} {result['reason']}", flush=True)
+
+    def rate(mode: str) -> float | None:
+        chosen = [r["success"] for r in runs if r["mode"] == mode]
+        return round(sum(chosen) / len(chosen), 3) if chosen else None
+
+    def median_error(mode: str) -> float | None:
+        errors = [r["hand_error_mm"] for r in runs if r["mode"] == mode and r["hand_error_mm"] is not None]
+        return round(statistics.median(errors), 2) if errors else None
+
+    per_type: dict[str, dict[str, list[bool]]] = defaultdict(lambda: defaultdict(list))
+    for r in runs:
+        if r["mode"] == "full":
+            per_type[r["grasp_type"]][catalog.get_object(r["object"]).size].append(r["success"])
+    figures = {
+        "trials": n_trials,
+        "success": {m: rate(m) for m in MODES},
+        "final_hand_error_mm_median": {m: median_error(m) for m in MODES},
+        "per_type_success": {t: {size: round(sum(v) / len(v), 3) for size, v in sizes.items()}
+                             for t, sizes in sorted(per_type.items())},
+        "types_succeeding_on_all_sizes": sorted(
+            t for t, sizes in per_type.items() if len(sizes) == 3 and all(all(v) for v in sizes.values())),
+        "loop_hz": round(statistics.median(r["loop_hz"] for r in runs), 1),
+        "library": "table-8.2-reference-sets",
+        "mode": "simulator core (services.executor.simdrive), emulated object/marker tracks; not the lockstep service stack",
+        "errors": {"encoder_offset_deg": 1.0, "camera_translation_mm": 5.0, "camera_rotation_deg": 1.0,
+                   "track_noise_mm": 0.5, "ft_noise_n": 0.05},
+        "runs": runs,
+    }
+    path = write_result(args, "executor", figures)
+    print(f"wrote {path}: { {k: v for k, v in figures.items() if k != 'runs'} }")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
