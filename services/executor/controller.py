@@ -49,6 +49,8 @@ from services.executor.servo import PositionServo, hand_from_marker
 from services.robot_sim import model as robot_model
 
 TOUCH_DIGITS = ("thumb", "index", "middle", "ring", "pinkie", "palm")
+PLAN_REACH_SCREEN_M = 0.05
+"""Grasp yaws whose quick IK misses by more than this (m, cost units) are not tried further."""
 GRASP_PALM_RANGE = (0.0, 1.2)
 """Palm joint range the finger IK may use when grasping (rad): cupping only, never bent back."""
 
@@ -340,6 +342,9 @@ class GraspController:
                 np.linalg.norm(result.joints - self.robot.arm.posture))
             candidates.append((cost, yaw, T_obj, T_human, T_robot))
         candidates.sort(key=lambda c: c[0])
+        if candidates[0][0] > PLAN_REACH_SCREEN_M:
+            raise GraspAbort(f"the grasp pose is out of reach (IK misses it by at least "
+                             f"{candidates[0][0] * 1e3:.0f} mm at every yaw)")
         last_error = ""
         for _, yaw, T_obj, T_human, T_robot in candidates[:4]:
             try:
@@ -362,8 +367,9 @@ class GraspController:
         above_start[:3, :3] = self.pregrasp_robot[:3, :3]
         self._waypoints = [start, above_start, above_pregrasp, self.pregrasp_robot]
         self._segment_s = options.ready_s / 3
-        self._start_hand = np.asarray([obs.joints.position[list(obs.joints.names).index(n)]
-                                       if n in obs.joints.names else 0.0 for n in self.robot.hand_actuators])
+        measured = dict(zip(obs.joints.names, obs.joints.position))
+        self._start_hand = np.clip([measured.get(n, 0.0) for n in self.robot.hand_actuators],
+                                   [0.0] * 7 + [GRASP_PALM_RANGE[0]], [np.pi / 2] * 7 + [GRASP_PALM_RANGE[1]])
         self._enter("ready", obs)
         return self._ready(obs)
 
@@ -410,13 +416,13 @@ class GraspController:
         options = self.options
         elapsed = self._elapsed(obs)
         servoing = options.servo and elapsed >= options.servo_from * options.approach_s
+        if servoing and not self._servo_started:
+            self._servo_started, self._servo_start_ns = True, obs.stamp_ns
+            self.phase = "servo"
         self._require_perception(obs, marker=servoing)
         q = self.robot.configuration(obs.joints)
         planned = self._hand_target_from_integrator()
         if servoing:
-            if not self._servo_started:
-                self._servo_started, self._servo_start_ns = True, obs.stamp_ns
-                self.phase = "servo"
             planned = self._servo_step(obs, q, planned)
         elif options.coupling:
             self.integrator.set_hand_object_distance(None)

@@ -1,0 +1,114 @@
+"""The grasp controller on the MuJoCo simulator core: a full grasp lifts the cylinder, and every
+failure mode aborts safely (hand open, backed off) with its reason. Real physics, no mocks: the
+senses come from the simulator; the object and marker tracks from its truth moved by one camera
+calibration error (``services.executor.simdrive``)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from grasp import objects as catalog
+from grasp.reproduce import reference_primitive_payload
+from services.executor.controller import ExecutorOptions, GraspAbort, GraspController, Primitive, RobotModel
+from services.executor.simdrive import EmulatedCameras, run_grasp
+from services.robot_sim.injection import ErrorLevels
+from services.robot_sim.simulator import SimConfig, Simulator
+
+OBJECT = "cylinder_medium"
+GRASP = "medium_precision_wrap"
+
+
+@pytest.fixture(scope="module")
+def robot() -> RobotModel:
+    return RobotModel("right")
+
+
+@pytest.fixture(scope="module")
+def sim() -> Simulator:
+    levels = ErrorLevels(encoder_offset_std_rad=np.radians(1.0), ft_noise_std=0.05, seed=3)
+    simulator = Simulator(SimConfig(cameras=(), objects=(OBJECT,), errors=levels))
+    yield simulator
+    simulator.close()
+
+
+def _controller(robot: RobotModel, **options) -> GraspController:
+    obj = catalog.get_object(OBJECT)
+    return GraspController(robot, Primitive.from_payload(GRASP, reference_primitive_payload(GRASP)), obj, obj, GRASP,
+                           ExecutorOptions(**options))
+
+
+def _hand_open(sim: Simulator) -> bool:
+    return all(abs(sim.data.ctrl[sim.model.actuator(a).id]) < 1e-9 for a in
+               ("Thumb_R_J0", "Index_R_J0", "Middle_R_J0", "Ring_Pinkie_R"))
+
+
+def test_a_full_grasp_of_the_medium_cylinder_lifts_it(sim, robot):
+    sim.reset()
+    controller = _controller(robot)
+    z0 = sim.object_pose(OBJECT)[2, 3]
+    phases, commands = [], []
+
+    def on_tick(sim, out):
+        commands.append(out.command is not None)
+        if not phases or phases[-1] != out.phase:
+            phases.append(out.phase)
+
+    out = run_grasp(sim, controller, EmulatedCameras(camera_bias=[0.005, -0.004, 0.003], seed=1), OBJECT,
+                    on_tick=on_tick)
+    assert out.success, out.reason
+    assert phases == ["ready", "approach", "servo", "close", "lift", "hold"]
+    assert all(commands)  # a joint command on every 10 ms tick
+    assert sim.object_pose(OBJECT)[2, 3] - z0 > 0.08  # ground truth: lifted by the 10 cm lift
+    assert out.hand_error_m < 0.005 and out.detail["servo"] == "converged"
+    assert {"thumb"} <= set(out.detail["touching"])
+    servo_errors = [e for e, p in zip(controller.log["servo_error"], controller.log["phase"]) if p == "servo"]
+    assert servo_errors[0] > servo_errors[-1]
+
+
+def test_an_unreachable_object_is_refused_before_the_arm_moves(sim, robot):
+    sim.reset()
+    far = np.eye(4)
+    far[:3, 3] = [1.2, 0.95, 0.96]  # on the far right corner beyond the arm's reach
+    sim.spawn([OBJECT], far[None])
+    out = run_grasp(sim, _controller(robot), EmulatedCameras(), OBJECT, max_s=5)
+    assert not out.success and "out of reach" in out.reason and out.phase == "plan"
+
+
+def test_an_object_the_cameras_do_not_see_is_refused(sim, robot):
+    sim.reset()
+    out = run_grasp(sim, _controller(robot), EmulatedCameras(lose_object_after_s=0.0), OBJECT, max_s=5)
+    assert not out.success and "does not see" in out.reason
+
+
+def test_losing_the_marker_mid_grasp_aborts_safely(sim, robot):
+    sim.reset()
+    out = run_grasp(sim, _controller(robot), EmulatedCameras(lose_marker_after_s=4.6), OBJECT, max_s=12)
+    assert not out.success and "lost the hand marker" in out.reason and out.phase == "servo"
+    assert _hand_open(sim)
+
+
+def test_losing_the_object_mid_approach_aborts_safely(sim, robot):
+    sim.reset()
+    out = run_grasp(sim, _controller(robot), EmulatedCameras(lose_object_after_s=2.0), OBJECT, max_s=8)
+    assert not out.success and "lost the object" in out.reason and out.phase == "ready"
+    assert _hand_open(sim)
+
+
+def test_a_cancelled_grasp_opens_the_hand_and_reports_it(sim, robot):
+    sim.reset()
+    controller = _controller(robot)
+
+    def on_tick(sim, out):
+        if sim.time_s >= 1.0:
+            controller.cancel()
+
+    out = run_grasp(sim, controller, EmulatedCameras(), OBJECT, max_s=6, on_tick=on_tick)
+    assert not out.success and out.reason == "cancelled by request" and _hand_open(sim)
+
+
+def test_a_grasp_type_not_annotated_for_the_object_is_refused(robot):
+    obj = catalog.get_object(OBJECT)
+    with pytest.raises(GraspAbort, match="not annotated"):
+        GraspController(robot, Primitive.from_payload("tripod", reference_primitive_payload("tripod")), obj, obj,
+                        "circular_disk")
