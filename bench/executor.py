@@ -75,7 +75,7 @@ def trial(sim: Simulator, robot: RobotModel, object_id: str, grasp_type: str, po
             yaw_obj[:3, 3] = T_obj[:3, 3]
             c, s = np.cos(controller.yaw), np.sin(controller.yaw)
             yaw_obj[:3, :3] = [[c, -s, 0], [s, c, 0], [0, 0, 1]]
-            goal = robot.embodiment.robot_hand_pose(yaw_obj @ annotation.hand_pose)[:3, 3]
+            goal = controller.grasp_hand_pose(yaw_obj @ annotation.hand_pose)[:3, 3]
             hand = sim.data.site_xpos[sim.model.site("right_hand_frame").id]
             measured["hand_error_mm"] = float(np.linalg.norm(hand - goal) * 1e3)
 

@@ -306,13 +306,46 @@ class GraspController:
                              f"{math.degrees(result.orientation_error_rad):.0f}°)")
         return result.joints
 
+    def grasp_hand_pose(self, T_base_human: np.ndarray) -> np.ndarray:
+        """The robot hand pose for a human hand pose, moved by this grasp's ``hand_offset``."""
+        T = self.robot.embodiment.robot_hand_pose(T_base_human)
+        T[:3, 3] += T[:3, :3] @ self.hand_offset
+        return T
+
+    def _to_robot(self, points_human: np.ndarray) -> np.ndarray:
+        return self.robot.embodiment.to_robot(points_human) - self.hand_offset
+
+    def _fit_hand_offset(self, contacts_human: np.ndarray) -> np.ndarray:
+        """Where the robot hand should sit, relative to the human hand's annotated pose, so that
+        its fingertips reach the contacts of a non-volar grasp (m, robot hand frame).
+
+        A fingertip grasp holds the object with the fingertips, whose reach differs between the
+        human and the robot hand (ARMAR-IIIb's thumb is shorter and sits nearer the wrist), so the
+        hand is moved along its finger axis and away from the palm to where the finger IK
+        reproduces the involved contacts best (a grid search, finger IK inside). Volar grasps keep
+        the annotated placement: the object rests on the palm as annotated.
+        """
+        if self.vsg.volar:
+            return np.zeros(3)
+        involved = self.vsg.fingers_involved
+        best, best_cost = np.zeros(3), np.inf
+        for dz in np.arange(-0.04, 0.091, 0.01):
+            for dx in (0.0, 0.01, 0.02):
+                offset = np.array([dx, 0.0, dz])
+                targets = self.robot.embodiment.to_robot(contacts_human) - offset
+                reached = self.robot.hand.fingertips(self.robot.hand.solve(targets, involved=involved))
+                cost = float(np.sum(np.linalg.norm(reached - targets, axis=1)[involved] ** 2))
+                if cost < best_cost:
+                    best, best_cost = offset, cost
+        return best
+
     def _hand_from_fingertips(self, fingertips_human: np.ndarray) -> np.ndarray:
         """Finger IK of the VSG fingertips; solved again once a target has moved by 0.5 mm."""
         solved = getattr(self, "_fingertips_solved", None)
         if solved is not None and np.abs(fingertips_human - solved).max() < 5e-4:
             return self._hand_targets
         self._fingertips_solved = fingertips_human.copy()
-        targets = self.robot.hand.solve(self.robot.embodiment.to_robot(fingertips_human),
+        targets = self.robot.hand.solve(self._to_robot(fingertips_human),
                                         involved=self.vsg.fingers_involved, palm_hint=self._palm_hint)
         self._palm_hint = targets[self.robot.hand_actuators[-1]]
         return np.array([targets[n] for n in self.robot.hand_actuators])
@@ -329,6 +362,7 @@ class GraspController:
         annotation = scaled_annotation(self.reference, self.grasp_type, self.scale)
         self.vsg = adapt_primitive_vsg(self.primitive.vsg, self.reference, self.grasp_type, self.scale,
                                        embodiment.hand_length_ratio)
+        self.hand_offset = self._fit_hand_offset(self.vsg.contacts)
         q = self.robot.configuration(obs.joints)
         self._arm_target = q[self.robot.arm.q_index].copy()
         half = self.reference.bounding_half_extents * self.scale
@@ -336,7 +370,7 @@ class GraspController:
         for yaw in grasp_yaws(self.reference.shape, half):
             T_obj = object_pose_from_track(centre, yaw)
             T_human = T_obj @ annotation.hand_pose
-            T_robot = embodiment.robot_hand_pose(T_human)
+            T_robot = self.grasp_hand_pose(T_human)
             result = self.robot.arm.solve(q, T_robot, restarts=0, max_iterations=40)
             cost = result.position_error_m + 0.05 * result.orientation_error_rad + 0.02 * float(
                 np.linalg.norm(result.joints - self.robot.arm.posture))
@@ -394,12 +428,12 @@ class GraspController:
 
     def _begin_approach(self, obs: Observation) -> None:
         options, embodiment = self.options, self.robot.embodiment
-        start_human = self.pregrasp_robot @ embodiment.T_robot_human
+        start_human = self.pregrasp_robot @ _pose(np.eye(3), -self.hand_offset) @ embodiment.T_robot_human
         position = _dmp_from(self.primitive.position_dmp, DMP, start_human[:3, 3], self.goal_human[:3, 3],
                              options.approach_s)
         orientation = _dmp_from(self.primitive.orientation_dmp, QuaternionDMP, _quat_wxyz(start_human[:3, :3]),
                                 _quat_wxyz(self.goal_human[:3, :3]), options.approach_s)
-        fingertips = embodiment.to_human(embodiment.fingertips_open)
+        fingertips = embodiment.to_human(embodiment.fingertips_open + self.hand_offset)
         self.integrator = GraspIntegrator(self.vsg, fingertips, duration=options.approach_s, hand=position,
                                           orientation=orientation, dt=options.dt,
                                           coupling_gain="default" if options.coupling else None)
@@ -410,7 +444,7 @@ class GraspController:
 
     def _hand_target_from_integrator(self) -> np.ndarray:
         T_human = _pose(_matrix(self.integrator.hand_orientation), self.integrator.hand_position)
-        return self.robot.embodiment.robot_hand_pose(T_human)
+        return self.grasp_hand_pose(T_human)
 
     def _approach(self, obs: Observation) -> TickOutput:
         options = self.options
@@ -455,7 +489,7 @@ class GraspController:
         """
         cap = (np.pi / 2) * (1.0 - min(max(distance / self.options.hold_back_distance_m, 0.0), 1.0))
         held = targets.copy()
-        held[:-1] = np.minimum(held[:-1], cap)
+        held = np.minimum(held, cap)
         return held
 
     _servo = _approach  # the servo phase is the last part of the approach, ticked the same way
@@ -465,7 +499,7 @@ class GraspController:
         hand frame from the perceived marker (base frame, m)."""
         T_obj = object_pose_from_track(self._object_centre, self.yaw)
         annotation = scaled_annotation(self.reference, self.grasp_type, self.scale)
-        target = self.robot.embodiment.robot_hand_pose(T_obj @ annotation.hand_pose)[:3, 3]
+        target = self.grasp_hand_pose(T_obj @ annotation.hand_pose)[:3, 3]
         R_hand = self.robot.arm.hand_pose(q)[:3, :3]
         hand = hand_from_marker(self._marker, R_hand, self.robot.embodiment.marker_in_hand)
         return target, hand
@@ -498,7 +532,7 @@ class GraspController:
         self.log["executed"].append(self.robot.arm.hand_pose(q)[:3, 3].copy())
         self.log["servo_error"].append(self.hand_error_m)
         self.log["coupling_force"].append(self.coupling_force)
-        tips = self.robot.embodiment.to_robot(self._fingertip_targets)
+        tips = self._to_robot(self._fingertip_targets)
         self.log["fingertips"].append(tips @ planned[:3, :3].T + planned[:3, 3])
 
     def _finish_approach(self, obs: Observation, q: np.ndarray) -> None:

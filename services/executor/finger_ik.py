@@ -114,6 +114,7 @@ class HandIK:
         def in_hand(point: np.ndarray) -> np.ndarray:
             return R.T @ (point - p)
 
+        self._model, self._data, self._frame = model, mujoco.MjData(model), frame
         code = "R" if side == "right" else "L"
         palm = model.joint(f"Hand_Palm_2_{code}")
         self.palm_anchor = in_hand(data.xanchor[palm.id])
@@ -132,6 +133,17 @@ class HandIK:
             if digit != "thumb":
                 palm_ranges = np.vstack([self.palm_range, ranges])
                 self.palm_chains[digit] = self._chain([self.palm_anchor] + anchors + [self.tips[i]], axis, palm_ranges)
+
+    def fingertips(self, actuators: dict[str, float]) -> np.ndarray:
+        """Forward kinematics: the fingertip sites (5×3, hand frame, m) for actuator targets."""
+        data, model = self._data, self._model
+        data.qpos[:] = 0.0
+        for joint, angle in robot_model.hand_joint_angles(self.side, actuators).items():
+            data.qpos[model.jnt_qposadr[model.joint(joint).id]] = angle
+        mujoco.mj_kinematics(model, data)
+        R, p = data.site_xmat[self._frame].reshape(3, 3), data.site_xpos[self._frame]
+        tips = data.site_xpos[[model.site(s).id for s in robot_model.FINGERTIP_SITES[self.side]]]
+        return (tips - p) @ R
 
     @staticmethod
     def _chain(points: list[np.ndarray], axis: np.ndarray, ranges: np.ndarray) -> PlanarChain:
