@@ -85,6 +85,8 @@ class ExecutorOptions:
     hold_s: float = 2.0
     retreat_s: float = 1.0
     perception_timeout_s: float = 0.5
+    acquire_timeout_s: float = 1.0
+    """How long the plan waits for the first sighting of the object (s)."""
     reach_tolerance_m: float = 0.005
     dt: float = 0.01
 
@@ -355,7 +357,15 @@ class GraspController:
         """Adapt the primitive to the perceived object and find a reachable grasp (§7.5)."""
         seen = self._find_object(obs.objects)
         if seen is None:
-            raise GraspAbort(f"perception does not see the object {self.object.object_id}")
+            waited = (obs.stamp_ns - self.start_ns) * 1e-9
+            if waited >= self.options.acquire_timeout_s:
+                raise GraspAbort(f"perception does not see the object {self.object.object_id} "
+                                 f"(waited {waited:.1f} s)")
+            q = self.robot.configuration(obs.joints)
+            self._arm_target = q[self.robot.arm.q_index].copy()
+            measured = dict(zip(obs.joints.names, obs.joints.position))
+            self._hand_targets = np.array([measured.get(n, 0.0) for n in self.robot.hand_actuators])
+            return self._output(obs, 0.0)
         centre, size = seen
         options, embodiment = self.options, self.robot.embodiment
         self.scale = object_scale(size, self.reference)
