@@ -4,7 +4,7 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 export MUJOCO_GL ?= egl
 
-.PHONY: install up test bench clean
+.PHONY: install up test bench compose-env clean
 
 $(VENV)/.installed: pyproject.toml
 	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "graspcycle needs Python 3.11 ($(PYTHON) not found; set PYTHON=...)"; exit 1; }
@@ -23,6 +23,11 @@ test: install
 
 bench: install
 	@for name in $$($(VENV)/bin/graspcycle bench list); do $(VENV)/bin/graspcycle bench $$name || exit 1; done
+
+# docker compose reads GC_LIBRARY_TOKEN from .env: write a random one once.
+compose-env:
+	@test -f .env || echo "GC_LIBRARY_TOKEN=gc_$$(openssl rand -hex 6)_$$(openssl rand -hex 24)" > .env
+	@echo "library token in .env"
 
 clean:
 	rm -rf $(VENV) data .pytest_cache

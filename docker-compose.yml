@@ -12,6 +12,8 @@ x-service: &service
     GC_DATA_DIR: /data
     GC_RECORDING_ID: graspcycle-compose
     GC_RERUN: rerun+http://rerun:9876/proxy
+    GC_LIBRARY_URL: http://library:8000
+    GC_LIBRARY_TOKEN: ${GC_LIBRARY_TOKEN:?set GC_LIBRARY_TOKEN (make compose-env writes one to .env)}
     MUJOCO_GL: egl
 
 services:
@@ -56,6 +58,8 @@ services:
       <<: *service-env
       GC_LIBRARY_HOST: 0.0.0.0
       GC_LIBRARY_PORT: "8000"
+      GC_LIBRARY_AUTO_MIGRATE: "1"
+      GC_LIBRARY_BOOTSTRAP_TOKEN: ${GC_LIBRARY_TOKEN:?set GC_LIBRARY_TOKEN (make compose-env writes one to .env)}
     ports:
       - "8000:8000"
     volumes:

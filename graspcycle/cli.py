@@ -9,7 +9,9 @@ from typing import Annotated
 
 import typer
 
+from graspcycle.launcher import stack_token
 from proto import keys
+from services.library.cli import app as library_app
 
 app = typer.Typer(
     help="graspcycle: a humanoid robot that learns a grasp from one human demonstration and reproduces it.",
@@ -87,7 +89,9 @@ def bench(
 
 
 LIBRARY_URL = typer.Option(envvar="GC_LIBRARY_URL", help="library base URL")
-LIBRARY_TOKEN = typer.Option(envvar="GC_LIBRARY_TOKEN", help="library bearer token (write scope)")
+LIBRARY_TOKEN = typer.Option(
+    envvar="GC_LIBRARY_TOKEN", help="library bearer token (write scope); default: the local stack's DATA_DIR/stack-token"
+)
 
 
 @app.command()
@@ -105,7 +109,7 @@ def learn(
     from services.learner.mocap import MocapError
 
     try:
-        code = learn_files(files, mapping, library_url, token, data_dir, hand_length, label)
+        code = learn_files(files, mapping, library_url, token or stack_token(data_dir), data_dir, hand_length, label)
     except MocapError as exc:
         raise typer.BadParameter(str(exc), param_hint="--mapping") from exc
     raise typer.Exit(code)
@@ -122,7 +126,7 @@ def bootstrap(
     """Fill an empty library with the twelve Table 8.2 grasp types, learned from demonstrator mocap files."""
     from services.learner.cli import bootstrap as run_bootstrap
 
-    raise typer.Exit(run_bootstrap(library_url, token, data_dir, seed, force))
+    raise typer.Exit(run_bootstrap(library_url, token or stack_token(data_dir), data_dir, seed, force))
 
 
 @app.command()
@@ -158,6 +162,8 @@ def grasp(
                f"{result.duration_s:.1f} s; {result.detail}")
     raise typer.Exit(0 if result.success else 1)
 
+
+app.add_typer(library_app, name="library", help="The primitive store: migrations and API tokens.")
 
 if __name__ == "__main__":
     app()

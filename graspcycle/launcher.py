@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import importlib.util
 import os
+import secrets
 import shutil
 import signal
 import subprocess
@@ -57,6 +58,31 @@ def service_exists(name: str) -> bool:
 def service_command(name: str) -> list[str]:
     """The command line of one service, as ``graspcycle up`` and docker compose run it."""
     return ["python", "-m", service_module(name)]
+
+
+STACK_TOKEN_FILE = "stack-token"
+LIBRARY_URL = "http://127.0.0.1:8000"
+
+
+def stack_token(data_dir: Path, create: bool = False) -> str:
+    """The library token of a local stack, kept in ``DATA_DIR/stack-token`` (mode 0600).
+
+    ``graspcycle up`` creates it on first start and hands it to the library as its
+    bootstrap token (admin scope) and to the learner and executor as their bearer token,
+    so a fresh data folder works without setup and restarts keep the same token. Returns
+    "" if there is none and ``create`` is False.
+    """
+    path = data_dir / STACK_TOKEN_FILE
+    if path.exists():
+        return path.read_text().strip()
+    if not create:
+        return ""
+    data_dir.mkdir(parents=True, exist_ok=True)
+    token = f"gc_{secrets.token_hex(6)}_{secrets.token_urlsafe(32)}"
+    descriptor = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+    with os.fdopen(descriptor, "w") as file:
+        file.write(token + "\n")
+    return token
 
 
 def read_credentials(path: Path) -> bus.Credentials:
@@ -144,6 +170,10 @@ class Stack:
             PYTHONUNBUFFERED="1",
         )
         env.setdefault("MUJOCO_GL", "egl")
+        token = os.environ.get("GC_LIBRARY_TOKEN") or stack_token(self.data_dir, create=True)
+        env.setdefault("GC_LIBRARY_URL", LIBRARY_URL)
+        env.update(GC_LIBRARY_TOKEN=token, GC_LIBRARY_BOOTSTRAP_TOKEN=token)
+        env.setdefault("GC_LIBRARY_AUTO_MIGRATE", "1")
         if self.credentials is not None:
             env.update(GC_ZENOH_USER=self.credentials.user, GC_ZENOH_PASSWORD=self.credentials.password)
         env.update(self.extra_env)
@@ -162,6 +192,11 @@ class Stack:
             self._say(f"[graspcycle] zenoh router listening on {self.endpoint}")
         else:
             self._say(f"[graspcycle] using the zenoh router at {self.endpoint}")
+        if "library" in self.services:
+            self._say(
+                f"[graspcycle] library at {LIBRARY_URL}/v1, token in {self.data_dir / STACK_TOKEN_FILE} "
+                f"(curl -H \"Authorization: Bearer $(cat {self.data_dir / STACK_TOKEN_FILE})\" ...)"
+            )
         command = rerun_viewer_command(self.viewer, self.save_path)
         if command is not None:
             self.viewer_process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)

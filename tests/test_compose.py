@@ -74,5 +74,19 @@ def test_docker_compose_parses_the_file():
         if os.environ.get("CI"):
             pytest.fail("docker-compose is not installed (.ci/run installs Debian's docker-compose)")
         pytest.skip("docker-compose not installed (apt-get install docker-compose)")
-    result = subprocess.run([binary, "-f", str(ROOT / "docker-compose.yml"), "config", "-q"], capture_output=True, text=True)
+    command = [binary, "-f", str(ROOT / "docker-compose.yml"), "config", "-q"]
+    env = {k: v for k, v in os.environ.items() if k != "GC_LIBRARY_TOKEN"}
+    refused = subprocess.run(command, capture_output=True, text=True, env=env)
+    assert refused.returncode != 0 and "GC_LIBRARY_TOKEN" in refused.stderr
+    result = subprocess.run(command, capture_output=True, text=True, env=env | {"GC_LIBRARY_TOKEN": "gc_test_0123456789abcdef"})
     assert result.returncode == 0, result.stderr
+
+
+def test_library_token_and_url_are_wired_as_graspcycle_up_wires_them():
+    library = SERVICES["library"]["environment"]
+    assert library["GC_LIBRARY_AUTO_MIGRATE"] == "1"
+    assert library["GC_LIBRARY_BOOTSTRAP_TOKEN"].startswith("${GC_LIBRARY_TOKEN:?")
+    for name in ("learner", "executor"):
+        env = SERVICES[name]["environment"]
+        assert env["GC_LIBRARY_URL"] == "http://library:8000"
+        assert env["GC_LIBRARY_TOKEN"] == library["GC_LIBRARY_BOOTSTRAP_TOKEN"]

@@ -113,3 +113,35 @@ def test_router_with_credentials_admits_only_the_stacks_own_services(tmp_path):
         if observer is not None:
             observer.close()
         stop(process)
+
+
+def test_up_runs_the_library_migrated_with_the_stacks_own_token(tmp_path):
+    import socket
+
+    import httpx
+
+    from graspcycle.launcher import stack_token
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    url = f"http://127.0.0.1:{port}"
+    process, _ = start_up(tmp_path, "--services", "library", GC_LIBRARY_PORT=str(port), GC_LIBRARY_URL=url)
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:
+            try:
+                if httpx.get(f"{url}/readyz", timeout=1).status_code == 200:
+                    break
+            except httpx.HTTPError:
+                time.sleep(0.3)
+        token = stack_token(tmp_path)
+        assert token.startswith("gc_")
+        assert (tmp_path / "stack-token").stat().st_mode & 0o777 == 0o600
+        assert httpx.get(f"{url}/v1/primitives", timeout=5).status_code == 401
+        listed = httpx.get(f"{url}/v1/primitives", headers={"Authorization": f"Bearer {token}"}, timeout=5)
+        assert listed.status_code == 200, listed.text
+    finally:
+        output = stop(process)
+    assert f"token in {tmp_path / 'stack-token'}" in output
+    assert process.returncode == 0, output
