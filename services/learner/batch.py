@@ -22,7 +22,7 @@ from grasp.demo import Demonstration
 from services.learner.core import Learner
 from services.learner.detect import DemonstrationDetector, DetectorConfig, Ended, Failed
 from services.learner.library_client import LibraryClient
-from services.learner.mocap import MarkerMapping, MocapError, read_recording, to_demonstration
+from services.learner.mocap import OBJECT_MARKER, MarkerMapping, MocapError, read_recording, to_demonstration
 
 MOCAP_DETECTOR = DetectorConfig(start_speed=0.08, rest_speed=0.03, settle_speed=0.05, rest_hold_s=0.2,
                                 max_gap_s=0.25, min_closure_m=0.003)
@@ -47,18 +47,20 @@ class ImportRow:
 
 
 def find_grasps(demo: Demonstration, config: DetectorConfig = MOCAP_DETECTOR) -> tuple[list[tuple[int, int]], list[Failed]]:
-    """Frame ranges ``[start, stop)`` of every grasp in a long recording, and the rejected windows."""
+    """Frame ranges ``[start, stop)`` of every grasp in a long recording, and the rejected windows.
+
+    The object is the mapped object marker's track (``markers["object"]``, it moves when the
+    object is lifted), else the demonstration's fixed ``object_position``, else unknown."""
     detector = DemonstrationDetector(config, source=demo.source, hand_length_m=demo.hand_length_m)
     stamps = np.round((demo.t - demo.t[0]) * 1e9).astype(np.int64)
-    obj_track = None
-    if demo.object_position is not None:
-        obj_track = demo.object_position
+    track = demo.markers.get(OBJECT_MARKER)
     ranges, rejected = [], []
     for k, stamp in enumerate(stamps):
         tips = demo.fingertips[k]
         detector.on_fingertips(int(stamp), np.nan_to_num(tips), ~np.isfinite(tips).all(axis=1))
-        if obj_track is not None:
-            detector.on_objects(obj_track[None], ["object"])
+        where = track[k] if track is not None else demo.object_position
+        if where is not None and np.isfinite(where).all():
+            detector.on_objects(where[None], [OBJECT_MARKER])
         hand = demo.hand_position[k]
         for event in detector.on_hand(int(stamp), np.nan_to_num(hand), not np.isfinite(hand).all()):
             if isinstance(event, Ended):

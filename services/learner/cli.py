@@ -22,9 +22,12 @@ from services.learner.library_client import LibraryClient, LibraryError
 from services.learner.mocap import MarkerMapping
 from services.learner.outbox import Outbox
 
+BOOTSTRAP_OBJECT_MARKER = "OBJ"
 BOOTSTRAP_MAPPING = {"hand_back": "RPM", "thumb_side": "RPTS", "pinkie_side": "RPPS",
-                     "fingertips": ["RTH", "RIN", "RMI", "RRI", "RPI"], "units": "mm"}
-"""The demonstrator's C3D export uses the §5.4 marker names (``grasp.humanhand.MARKER_NAMES``)."""
+                     "fingertips": ["RTH", "RIN", "RMI", "RRI", "RPI"], "units": "mm",
+                     "object": BOOTSTRAP_OBJECT_MARKER}
+"""The demonstrator's C3D export uses the §5.4 marker names (``grasp.humanhand.MARKER_NAMES``),
+plus one marker at the centre of the grasped object."""
 TABLE_HEIGHT_M = 0.75
 
 
@@ -75,7 +78,8 @@ def learn_files(files: list[Path], mapping_path: Path, library_url: str, token: 
 def demonstrator_recordings(out_dir: Path, seed: int = 0, types: tuple[str, ...] | None = None
                             ) -> list[tuple[str, Path]]:
     """One C3D file per Table 8.2 type, exported as the simulated demonstrator does
-    (``grasp.synth`` motion on a medium catalog object, markers written by robot_sim's exporter)."""
+    (``grasp.synth`` motion on a medium catalog object, markers written by robot_sim's exporter),
+    with an object marker as a mocap session with a marked object has."""
     from scipy.spatial.transform import Rotation
 
     from grasp import objects, synth
@@ -97,7 +101,8 @@ def demonstrator_recordings(out_dir: Path, seed: int = 0, types: tuple[str, ...]
         start[:3, :3] = Rotation.from_rotvec(rng.normal(0.0, 0.1, 3)).as_matrix() @ grasp_world[:3, :3]
         motion = synth.generate_demonstration(grasp_type, obj, object_pose, start, seed=seed + n, rate_hz=100.0)
         path = out_dir / f"{grasp_type}.c3d"
-        write_markers_c3d(path, motion.markers, motion.rate_hz, motion.marker_names)
+        markers = np.concatenate([motion.markers, motion.object_pose[:, None, :3, 3]], axis=1)
+        write_markers_c3d(path, markers, motion.rate_hz, (*motion.marker_names, BOOTSTRAP_OBJECT_MARKER))
         files.append((grasp_type, path))
     return files
 

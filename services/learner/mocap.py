@@ -13,7 +13,9 @@ with an empty field or an all-zero triple.
 :class:`grasp.demo.Demonstration` in metres whose ``markers`` carry the four hand markers
 under the names of thesis §5.4 (``grasp.humanhand.MARKER_NAMES``: ``RPM``, ``RPTS``, ``RPPS``
 and the fingertips ``RTH``, ``RIN``, ``RMI``, ``RRI``, ``RPI``), so the hand frame comes from
-Eq 5.23.
+Eq 5.23; a mapped object marker is kept as the track ``object`` (where the object is in each
+frame, so the grasps can be found by the hand approaching it) and its first position is the
+demonstration's ``object_position``.
 """
 
 from __future__ import annotations
@@ -27,6 +29,8 @@ import numpy as np
 from grasp.demo import FINGERTIP_MARKERS, HAND_MARKER, Demonstration, from_marker_tracks
 
 UNITS_TO_M = {"m": 1.0, "cm": 0.01, "mm": 0.001}
+OBJECT_MARKER = "object"
+"""Name of the mapped object marker's track in ``Demonstration.markers`` (when the mapping has one)."""
 AXIS_NAMES = ("x", "y", "z")
 MAX_MARKER_FRAMES = 2_000_000
 """Refuse recordings larger than this (frames × markers), a corrupt header otherwise
@@ -296,6 +300,7 @@ def to_demonstration(recording: Recording, mapping: MarkerMapping, hand_length_m
         o = track(mapping.object_marker)
         valid = np.isfinite(o).all(axis=1)
         if valid.any():
-            obj = o[np.flatnonzero(valid)[-1]]
+            obj = o[np.flatnonzero(valid)[0]]
+            canonical[OBJECT_MARKER] = o
     return from_marker_tracks(recording.t, canonical, hand_length_m=float(hand_length_m or mapping.hand_length_m),
                               label=mapping.label, object_position=obj)
