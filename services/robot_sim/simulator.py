@@ -50,6 +50,14 @@ from services.robot_sim.layout import CAMERA_NAMES, RobotLayout
 
 log = logging.getLogger("services.robot_sim")
 
+
+def _mujoco_warning(message: str) -> None:
+    log.warning("MuJoCo: %s", message)
+
+
+mujoco.set_mju_user_warning(_mujoco_warning)
+"""MuJoCo's warnings go to this log instead of a MUJOCO_LOG.TXT in the working directory."""
+
 WORKSPACE_LOW = np.array([-3.0, -3.0, 0.0])
 WORKSPACE_HIGH = np.array([3.0, 3.0, 2.5])
 """Spawn poses must lie in this box (world frame, metres)."""
@@ -66,7 +74,6 @@ _DIVERGENCE_WARNINGS = [int(mujoco.mjtWarning.mjWARN_BADQPOS), int(mujoco.mjtWar
 
 
 FOVEAL_MODES = ("always", "demonstrating")
-VISIBILITY_RAYS = 5
 _VISIBILITY_OFFSETS = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, -1.0, 0.0]])
 """Camera-frame offsets (in units of 0.6 fingertip radius) of the visibility rays' targets."""
 
@@ -483,8 +490,8 @@ class Simulator:
                  own_geoms: list[set[int]], radius: np.ndarray) -> np.ndarray:
         """In the image, in front of the camera and not occluded.
 
-        A fingertip sphere counts as seen when most of :data:`VISIBILITY_RAYS` rays from the camera
-        centre, to its centre and to points at 0.6 radius around it across the view, reach the
+        A fingertip sphere counts as seen when most of five rays from the camera centre, to its
+        centre and to four points at 0.6 radius around it across the view, reach the
         fingertip itself (its sphere or distal phalanx) or nothing closer than its surface.
         """
         w, h = self.config.width, self.config.height
