@@ -91,3 +91,22 @@ def test_out_of_order_samples_are_dropped_and_counted():
     assert detector.out_of_order == 1
     assert kinds(events) == ["Started", "Ended"]
     assert isinstance(events[0], Started) and isinstance(events[1], Ended) and not isinstance(events[1], Failed)
+
+
+def test_a_whole_synthetic_demonstration_is_one_window():
+    """grasp.synth's full cycle (reach, grasp, lift, place, release, return) twice in a row, as
+    perception would track it with the object moving with the hand: one window per grasp (a
+    return that happens to head toward the object first ends as far_from_object, never learned)."""
+    from bench.demos import synthetic_demo
+    from bench.learner import stereo_stream
+    from grasp.taxonomy import TABLE_8_2_TYPES
+
+    rng = np.random.default_rng(0)
+    for n, grasp_type in enumerate(TABLE_8_2_TYPES):
+        detector = DemonstrationDetector()
+        first, _, _ = stereo_stream(synthetic_demo(grasp_type, seed=n, mode="stereo"), 0, rng)
+        second, _, _ = stereo_stream(synthetic_demo(grasp_type, seed=100 + n, mode="stereo"),
+                                     first[-1].stamp_ns + 40_000_000, rng)
+        events = feed(detector, first + second)
+        assert kinds(events).count("Ended") == 2, (grasp_type, kinds(events))
+        assert all(e.code == "far_from_object" for e in events if isinstance(e, Failed)), grasp_type

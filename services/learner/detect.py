@@ -9,7 +9,9 @@ the batch import of long mocap recordings use the same logic.
 * **Start**: the hand speed over :attr:`DetectorConfig.speed_window_s` exceeds
   ``start_speed`` for ``start_hold_s``; when objects are known, the hand must also move
   *toward* the nearest one (a lift, a transport with the object or a withdrawal does not
-  start a demonstration). The window begins ``preroll_s`` before that.
+  start a demonstration), and after a grasp the hand must first leave the object
+  (farther than ``reach_m``): holding, lifting and placing it start nothing. The window
+  begins ``preroll_s`` before the start (never before the previous window's end).
 * **End**: the hand and the fingers (relative to the hand) have been at rest for
   ``rest_hold_s``, or the hand, having slowed below ``settle_speed`` at the object (thesis
   A.4: observation stops once the hand reaches the object), moves on faster than
@@ -125,6 +127,7 @@ class DemonstrationDetector:
         self._closest_m = np.inf
         self._settled = False
         self._last_window_end_ns = -1
+        self._departure_pending = False
         self._last_ns = -1
 
     @property
@@ -206,6 +209,11 @@ class DemonstrationDetector:
 
     def _idle(self, sample: _Sample) -> list[Event]:
         cfg = self.config
+        if self._departure_pending:
+            near = self._nearest_object(sample.hand)
+            if near is None or near[2] <= cfg.reach_m:
+                return []  # still at the grasped object (holding, lifting, placing it)
+            self._departure_pending = False
         v = self._velocity(self._history)
         moving = v is not None and np.linalg.norm(v) > cfg.start_speed
         if moving and len(self._objects[0]):
@@ -318,6 +326,7 @@ class DemonstrationDetector:
             return self._fail(f"unusable tracks: {exc}", "bad_data")
         event = Ended(self._id, self._last_ns, demo, int(stamps[0]), "" if near is None else near[1], gaps)
         self._close_window()
+        self._departure_pending = near is not None
         return event
 
     def _close_window(self) -> None:
