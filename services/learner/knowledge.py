@@ -13,8 +13,11 @@ Deciding what a demonstration teaches (:meth:`Knowledge.decide`):
 a label names the grasp type: the demonstration updates the primitive of that type (the
 first by name) or creates one named after it. Without a label the classifier decides: a
 reacting model names the primitive to update; if none reacts, a new primitive is created
-with a generated name (``learned-NNN``) and the Table 8.2 type whose reference contact
-layout is nearest (pairwise fingertip distances, which need no common hand frame). An
+with a generated name (``learned-NNN``), tagged with the Table 8.2 type whose reference contact
+layout is nearest (pairwise fingertip distances, which need no common hand frame). Nothing
+tells which fingers took part or whether the palm did (thesis A.4 asks the demonstrator), so
+such a primitive keeps all five fingers, as learned, and is non-volar (§8.2: markerless
+observation cannot tell volar from non-volar). An
 update is the mean of the stored and the new parameter set (§7.4.1, ``merge_parameters``).
 """
 
@@ -172,8 +175,7 @@ class Knowledge:
                 return Decision(p.name, False, p.grasp_type, p.fingers, p.volar,
                                 f"classified as {p.name}", result, result.decisions)
             gt = nearest_reference_type(G[-1])
-            fingers, volar = _label_fingers({}, gt)
-            return Decision(self._free_name("learned"), True, gt, fingers, volar,
+            return Decision(self._free_name("learned"), True, gt, list(range(5)), False,
                             f"no model reacted: new grasp (nearest reference type {gt})", result, result.decisions)
 
     def _free_name(self, stem: str) -> str:
