@@ -39,6 +39,10 @@ from grasp.demo import Demonstration
 ONSET_FRACTION = 0.05
 """Tstart: fraction of the peak speed that marks the onset of motion."""
 END_TOLERANCE = 0.03
+"""Tend at stereo rates: a frame is at rest when its cost is below rest + tol * (peak - rest)."""
+END_TOLERANCE_MOCAP = 0.01
+"""Tend at mocap rates (≥ 50 Hz, sub-millimetre noise): the slow final approach of precision
+grasps stays above the noise floor longer, so a lower threshold finds its end."""
 """Tend: a frame is at the minimal level when its cost is below min + tol * (peak - min)."""
 SAVGOL_WINDOW_S = 0.15
 SAVGOL_POLYORDER = 3
@@ -144,7 +148,8 @@ def t_end_index(fingertips: np.ndarray, dt: float, object_position: np.ndarray |
     window = cost[peak:stop]
     rest = median_filter(window, size=savgol_window(dt), mode="nearest")
     lo, hi = float(rest.min()), float(window[0])
-    return peak + int(np.argmax(window <= lo + END_TOLERANCE * (hi - lo)))
+    tol = END_TOLERANCE_MOCAP if dt <= 0.02 else END_TOLERANCE
+    return peak + int(np.argmax(window <= lo + tol * (hi - lo)))
 
 
 def t_pre_index(G: np.ndarray, start: int, end: int, dt: float) -> int:
