@@ -35,9 +35,12 @@ Readings of the thesis made here (the text leaves them open):
 
 * Eq 6.38 writes ``gamma |k|``; we use ``gamma |k|^2`` (the Tikhonov form, and a least-squares
   residual for LM) on the error averaged over the subset's rows, so one gamma serves any subset
-  size. :data:`DEFAULT_GAMMA` was chosen on VSG-simulated grasps (see ``bench/estimation.py``,
-  ``--choose-gamma``): the value minimising the worst relative parameter error over the twelve
-  Table 8.2 types, among a logarithmic grid.
+  size. gamma is chosen on VSG-simulated grasps with known constants, as the thesis says:
+  ``python -m bench.estimation --choose-gamma`` reports the worst relative recovery error over
+  the twelve Table 8.2 types for gamma in {0, 1e-10, ..., 1e-6} m^2. A first comparison on two
+  types gave 1.6–2.6 % at gamma = 0 against 8–11 % at 1e-9 (the small constants, 1.0 in
+  Table 8.2, are pulled towards zero), so :data:`DEFAULT_GAMMA` is 0: on simulated data the
+  subsets, the active set and the fusion already make the problem well posed.
 * Eq 6.41's data correction is taken as the minimum-norm (orthogonal) correction of each data
   point's velocities: for a row with residual r and damping coefficients b = 2 sqrt(k),
   ``delta_v = -r b / (kappa + |b|^2)``, where ``kappa = var(accel noise) / var(velocity noise)``
@@ -64,7 +67,7 @@ GROUPS = ("finger", "contact", "stabilisation")
 GROUP_SLICES = {"finger": slice(0, 7), "contact": slice(7, 9), "stabilisation": slice(9, 11)}
 
 DEFAULT_GAMMA = 0.0
-"""Tikhonov weight (m^2): chosen on simulated data, see the module docstring."""
+"""Tikhonov weight of Eq 6.38 (m^2): chosen on simulated data, see the module docstring."""
 
 
 # --------------------------------------------------------------------------- observations
