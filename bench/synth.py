@@ -47,6 +47,8 @@ def run(seed: int, quick: bool) -> dict:
     seeds = (seed,) if quick else tuple(seed + k for k in range(3))
     object_ids = ("cylinder_medium", "sphere_medium", "box_medium", "disc_medium") if quick else sorted(models)
     timings, contact_gaps, penetrations, fractions, bells = [], [], [], [], []
+    cases: list[tuple[float, str]] = []
+    fractions_by_type: dict[str, list[float]] = {}
     mga: dict[tuple[str, str], dict[float, list[float]]] = {}
     for object_id in object_ids:
         obj = models[object_id]
@@ -65,8 +67,10 @@ def run(seed: int, quick: bool) -> dict:
                     gaps = obj.signed_distance(tips) - radii
                     contact_gaps.extend(np.abs(gaps[-1, m.involved]).tolist())
                     penetrations.append(float(gaps.min()))
+                    cases.append((float(gaps.min()), f"{object_id}/{grasp_type}/hand {hand_scale}/seed {s}"))
                     p = m.phases
                     fractions.append((p.t_pre - p.t_start) / (p.t_end - p.t_start))
+                    fractions_by_type.setdefault(grasp_type, []).append(fractions[-1])
                     reach = (m.t >= p.t_start) & (m.t <= p.t_end)
                     speed = np.linalg.norm(np.gradient(m.hand_position[reach], m.t[reach], axis=0), axis=1)
                     bells.append(single_peaked(speed))
@@ -102,11 +106,17 @@ def run(seed: int, quick: bool) -> dict:
         "generation_time_s": {"median": float(np.median(timings)), "p95": float(np.percentile(timings, 95))},
         "contact_gap_at_t_end_mm": {"median": float(np.median(contact_mm)), "p95": float(np.percentile(contact_mm, 95)),
                                     "max": float(contact_mm.max()), "goal_max": 2.0},
-        "deepest_penetration_during_reach_mm": {"median": float(np.median(penetrations) * -1000),
-                                                "max": float(-1000 * np.min(penetrations)), "goal_max": 2.0},
+        "deepest_penetration_during_reach_mm": {
+            "median": float(np.median(penetrations) * -1000),
+            "p95": float(-1000 * np.percentile(penetrations, 5)),
+            "max": float(-1000 * np.min(penetrations)), "goal_max": 2.0,
+            "share_within_goal": float(np.mean(np.array(penetrations) > -0.002)),
+            "worst": [{"case": name, "mm": round(-1000 * g, 1)} for g, name in sorted(cases)[:5]]},
         "mga_fraction_of_reach": {"mean": float(fractions.mean()), "std": float(fractions.std()),
                                   "min": float(fractions.min()), "max": float(fractions.max()),
-                                  "goal": [0.55, 0.80]},
+                                  "goal": [0.55, 0.80],
+                                  "by_grasp_type_min_max": {t: [round(min(v), 3), round(max(v), 3)]
+                                                            for t, v in sorted(fractions_by_type.items())}},
         "mga_growth_with_object_scale": slopes,
         "speed_profile_single_peaked_share": float(np.mean(bells)),
         "ik_round_trip_mm": {"max": float(ik_error.max() * 1000), "p99": float(np.percentile(ik_error, 99) * 1000),

@@ -5,17 +5,19 @@ catalog (``grasp.objects``), shaping and enclosing it with one of the twelve gra
 it a few centimetres, putting it back, releasing it and returning to the start:
 
 * Transport: minimum-jerk (Flash & Hogan 1985) hand position and slerped orientation, so the hand
-  speed is bell-shaped and zero at both ends; the path bows upwards and sideways by a small random
-  amount (path curvature differs between demonstrations).
+  speed is bell-shaped and zero at both ends; the path bows upwards and (away from the object)
+  sideways by a random amount (path curvature differs between demonstrations), and late in the
+  reach the hand is held off its approach line so it comes to the object from the grasp's side.
 * Digits: after Smeets & Brenner (1999) each digit moves independently to its own contact point
-  (the catalog's annotated contact, jittered by a fraction of a millimetre to a millimetre or two),
-  arriving perpendicular to the surface. In the hand frame each fingertip follows the quintic
-  minimum-jerk path from its rest position to the contact target plus an outward displacement along
-  the contact's surface normal, A·n·τ^p (1 − τ)² (the minimum-jerk solution with a non-zero end
-  acceleration along the normal for p = 3). It makes the hand open wider than the object before it
-  closes, so the maximum grip aperture exceeds the object size by an amount that does not depend on
-  it (aperture grows linearly with size) and occurs late in the reach; p is chosen per demonstration
-  so that it occurs at a sampled fraction (about two thirds) of the movement time.
+  (the catalog's annotated contact, jittered by about a millimetre), arriving perpendicular to the
+  surface: in the hand frame each fingertip heads for an approach point a couple of centimetres off
+  its contact along the surface normal, then moves along the normal onto the contact (``digit_paths``,
+  minimum-jerk legs). The hand thereby opens wider than the object; the maximum grip aperture
+  exceeds the object by an amount that does not depend on it (aperture grows linearly with size)
+  and its timing is set per demonstration to a sampled fraction (about two thirds) of the reach.
+  In power (volar) grasps the fingers wrap around the object, where a perpendicular fingertip
+  approach is impossible; there the digits open in joint space and close around the object
+  (``_wrap_joint_path``). Digits are kept off the table the object rests on.
 * The planned fingertip paths are turned into joint angles by the hand's inverse kinematics and the
   fingertips recomputed by forward kinematics, so the articulated hand and the fingertips agree.
 
@@ -42,9 +44,9 @@ LIFT_HEIGHT = 0.05
 HAND_SCALE_RANGE = (0.85, 1.15)
 SPEED_RANGE = (0.25, 4.0)
 HAND_APPROACH_DISTANCE = 0.06
+"""How far off its final approach line (towards the object centre) the hand is late in the reach, metres."""
 HAND_ARRIVAL = 0.9
 """Fraction of the reach after which only the final approach moves the hand."""
-"""How far off its final approach line (towards the object centre) the hand is late in the reach, metres."""
 APPROACH_AMPLITUDE = 0.022
 """Peak outward displacement of a digit along its contact normal (reference hand, metres)."""
 
@@ -369,7 +371,10 @@ def generate_demonstration(grasp_type: str, obj: ObjectModel, object_pose: np.nd
     ``hand_scale`` sizes the hand (0.85–1.15 of the 0.19 m reference hand); ``speed`` scales the pace
     (1 = natural, about a second for a 40 cm reach); ``seed`` draws the demonstration's variability
     (pace, path curvature, contact jitter, timing of the maximum aperture). The same arguments give
-    the same motion.
+    the same motion. The object is taken to rest upright on a table (its z axis up, the table top
+    ``obj.rest_height`` below its centre), which the digits keep clear of; the annotated grasp is
+    turned about the object's z axis (a symmetry of every catalog shape) to face the start pose.
+    Raises ValueError for a grasp type the object has no annotation for or malformed arguments.
     """
     if grasp_type not in obj.grasps:
         raise ValueError(f"grasp type {grasp_type!r} is not annotated for {obj.object_id}; "
