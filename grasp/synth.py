@@ -39,6 +39,8 @@ from scipy.spatial.transform import Rotation, Slerp
 from grasp.humanhand import MARKER_NAMES, PALM_HALF_LENGTH, PALM_HALF_THICKNESS, PALM_HALF_WIDTH, HumanHand
 from grasp.objects import GraspAnnotation, ObjectModel
 
+PRESHAPE_MIN_FRACTION = 0.3
+"""t_pre (end of preshape) is the maximum grip aperture after this fraction of the reach."""
 LIFT_HEIGHT = 0.05
 """How far the object is lifted after the grasp, metres."""
 HAND_SCALE_RANGE = (0.85, 1.15)
@@ -453,7 +455,7 @@ def generate_demonstration(grasp_type: str, obj: ObjectModel, object_pose: np.nd
     amplitude = APPROACH_AMPLITUDE * hand_scale * rng.uniform(0.85, 1.15)
     mga_fraction = float(np.clip(rng.normal(0.67, 0.03), 0.58, 0.76))
     tau_all = np.clip((t - t_start) / reach_s, 0.0, 1.0)
-    centre = _digit_timing(rest_tips, targets_hand, normals_hand, involved, amplitude, mga_fraction)
+    amplitude, centre = _digit_timing(rest_tips, targets_hand, normals_hand, involved, amplitude, mga_fraction)
     q, _ = hand.inverse(digit_paths(rest_tips, targets_hand, normals_hand, tau_all, amplitude, centre))
     table_z = object_pose[2, 3] - obj.rest_height
     final_q, _ = hand.inverse(targets_hand)
@@ -478,7 +480,8 @@ def generate_demonstration(grasp_type: str, obj: ObjectModel, object_pose: np.nd
     q = _keep_above_table(hand, hand.clip(q), hand_pose, grasp_q, table_z, rate_hz)
 
     tips_hand = hand.fingertips(q)
-    i_pre = int(np.argmax(grip_aperture(tips_hand[reach], involved))) + int(np.argmax(reach))
+    late = reach & (t >= t_start + PRESHAPE_MIN_FRACTION * reach_s)
+    i_pre = int(np.argmax(grip_aperture(tips_hand[late], involved))) + int(np.argmax(late))
     tips_world = np.einsum("nij,nkj->nki", hand_pose[:, :3, :3], tips_hand) + hand_pose[:, None, :3, 3]
     markers_hand = hand.markers(q)
     markers = np.einsum("nij,nkj->nki", hand_pose[:, :3, :3], markers_hand) + hand_pose[:, None, :3, 3]
@@ -497,7 +500,8 @@ def generate_demonstration(grasp_type: str, obj: ObjectModel, object_pose: np.nd
 
 WRAP_OPENING = np.array([0.0, 0.9, 0.8, 0.8 * 2.0 / 3.0])
 """Flexion (abduction, proximal, middle, distal) a finger opens by from its final power-grasp posture."""
-THUMB_OPENING = np.array([0.0, 0.6, 0.5, 0.5])
+THUMB_OPENING = np.array([0.0, 1.5, 1.2, 1.2])
+"""The thumb opens fully (to its extension limits) in a power grasp's preshape."""
 
 
 TABLE_CLEARANCE = 0.002
@@ -592,13 +596,20 @@ def digit_paths(rest_tips: np.ndarray, targets: np.ndarray, normals: np.ndarray,
 
 
 def _digit_timing(rest_tips: np.ndarray, targets: np.ndarray, normals: np.ndarray, involved: np.ndarray,
-                  amplitude: float, fraction: float) -> float:
-    """The ``centre`` of ``digit_paths`` that puts the planned maximum grip aperture at ``fraction``."""
+                  amplitude: float, fraction: float) -> tuple[float, float]:
+    """Amplitude and ``centre`` of ``digit_paths``: the planned maximum grip aperture falls at
+    ``fraction`` of the reach and exceeds the start and final apertures by at least 1 cm (the
+    smallest multiple of the nominal ``amplitude`` that does so)."""
     tau = np.linspace(0.0, 1.0, 401)
     centres = np.linspace(0.45, 0.8, 36)
-    peaks = np.array([tau[np.argmax(grip_aperture(digit_paths(rest_tips, targets, normals, tau, amplitude, c),
-                                                  involved))] for c in centres])
-    return float(centres[np.argmin(np.abs(peaks - fraction))])
+    ends = grip_aperture(np.stack([rest_tips, targets]), involved)
+    for factor in (1.0, 1.5, 2.0, 3.0):
+        apertures = np.array([grip_aperture(digit_paths(rest_tips, targets, normals, tau, factor * amplitude, c),
+                                            involved) for c in centres])
+        best = int(np.argmin(np.abs(tau[np.argmax(apertures, axis=1)] - fraction)))
+        if apertures[best].max() >= ends.max() + 0.01:
+            break
+    return factor * amplitude, float(centres[best])
 
 
 # ---------------------------------------------------------------------------------- sampling

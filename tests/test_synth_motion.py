@@ -103,7 +103,7 @@ def test_fingers_stay_out_of_the_object_and_the_table(object_id, grasp_type):
 
 @pytest.mark.parametrize("grasp_type, shape", [
     ("pinch", "box"), ("thumb_3_finger", "cylinder"), ("spherical_power", "sphere"),
-    ("spherical_precision", "sphere"), ("tripod", "cylinder"), ("circular_disk", "disc"),
+    ("spherical_precision", "sphere"), ("tripod", "cylinder"), ("thumb_4_finger", "cylinder"),
     ("thumb_4_finger", "box"), ("pinch", "cylinder"),
 ])
 def test_maximum_grip_aperture_timing_and_size(grasp_type, shape):
