@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import datetime as dt
 import json
+import os
+import subprocess
+import sys
 import uuid
 from collections.abc import Iterator
 from pathlib import Path
@@ -19,7 +22,7 @@ from grasp.taxonomy import reference_parameters
 from services.library import cli, store
 from services.library.app import create_app
 from services.library.auth import create_token
-from services.library.db import Database, NotMigratedError
+from services.library.db import Database, NotMigratedError, sqlite_url
 from services.library.models import IdempotencyKey, utc_now
 from services.library.settings import LibrarySettings
 from services.library.testing import database_for_test, new_token
@@ -530,3 +533,29 @@ def test_a_body_route_without_a_body_answers_at_once(lib: Library) -> None:
     name = lib.primitive()["name"]
     r = lib.client.post(f"/v1/primitives/{name}/versions", headers=lib.h(), timeout=5)
     assert r.status_code == 422 and r.headers["content-type"] == "application/problem+json"
+
+
+def test_sqlite_connections_are_durable_and_strict(tmp_path: Path) -> None:
+    db = Database(sqlite_url(tmp_path))
+    with db.engine.connect() as conn:
+        pragmas = {
+            p: conn.exec_driver_sql(f"PRAGMA {p}").scalar()
+            for p in ("journal_mode", "synchronous", "foreign_keys", "busy_timeout")
+        }
+    assert pragmas == {"journal_mode": "wal", "synchronous": 2, "foreign_keys": 1, "busy_timeout": 30_000}
+    db.close()
+
+
+def test_the_service_refuses_an_unmigrated_database(tmp_path: Path) -> None:
+    env = dict(os.environ, GC_DATA_DIR=str(tmp_path), GC_ROUTER="tcp/127.0.0.1:1")
+    env.pop("GC_LIBRARY_AUTO_MIGRATE", None)
+    result = subprocess.run(
+        [sys.executable, "-m", "services.library"],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=60,
+        cwd=Path(__file__).resolve().parents[1],
+    )
+    assert result.returncode == 2
+    assert "graspcycle library migrate" in result.stderr
