@@ -14,6 +14,9 @@ import httpx
 import pytest
 
 from grasp.taxonomy import reference_parameters
+from services.library.app import BOOTSTRAP_TOKEN_NAME
+from services.library.auth import ensure_token
+from services.library.db import Database
 from services.library.testing import LibraryServer, database_for_test, new_token
 
 PAYLOAD = {
@@ -29,13 +32,20 @@ PRIMITIVE = {"grasp_type": "tripod", "fingers": [0, 1, 2], "volar": False, "hand
 
 @pytest.fixture(scope="module", params=["sqlite", "postgres"])
 def servers(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory) -> Iterator[list[LibraryServer]]:
-    """Two server processes sharing one database (like two uvicorn workers)."""
+    """Two server processes sharing one database, migrated and given their token first, started together."""
     data_dir = tmp_path_factory.mktemp(f"conc-{request.param}")
     with database_for_test(request.param, data_dir) as url:
         token = new_token()
+        db = Database(url)
+        db.upgrade()
+        with db.write() as session:
+            ensure_token(session, BOOTSTRAP_TOKEN_NAME, token, ["admin"])
+        db.close()
         pair = [LibraryServer(data_dir, database_url=url, token=token) for _ in range(2)]
         for server in pair:
-            server.start()
+            server.launch()
+        for server in pair:
+            server.wait_ready()
         yield pair
         for server in pair:
             server.stop()

@@ -109,7 +109,13 @@ class LibraryServer:
     def headers(self) -> dict[str, str]:
         return {"Authorization": f"Bearer {self.token}"}
 
-    def start(self, timeout_s: float = 30.0) -> None:
+    def start(self, timeout_s: float = 60.0) -> None:
+        """Launch the server and wait until it is ready."""
+        self.launch()
+        self.wait_ready(timeout_s)
+
+    def launch(self) -> None:
+        """Start the child process (and the owned router) without waiting for it."""
         if self._router is not None and self._router.session is None:
             self._router.start()
         env = (
@@ -126,6 +132,10 @@ class LibraryServer:
         if self.database_url:
             env["GC_LIBRARY_DATABASE_URL"] = self.database_url
         self.process = subprocess.Popen([sys.executable, "-m", "services.library"], cwd=REPO_ROOT, env=env)
+
+    def wait_ready(self, timeout_s: float = 60.0) -> None:
+        """Poll /readyz until it answers 200; RuntimeError if the child dies or time runs out."""
+        assert self.process is not None, "launch() first"
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
             if self.process.poll() is not None:
