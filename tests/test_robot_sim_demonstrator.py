@@ -147,10 +147,13 @@ def test_c3d_directory_gets_every_demonstration(tmp_path):
 
 
 def test_image_points_report_occluded_fingertips_as_invisible(sim):
-    _start(sim, "heavy_power_wrap", seed=1)
-    sim.step(int(sim.playback.motion.phases.t_end * 100))
-    sim.camera_set()
-    before = {f"{p.eye}_{p.kind}": p for p in sim.image_points()}
+    _start(sim, "pinch", seed=1)
+    while sim.time_s < sim.playback.motion.phases.t_end:
+        sim.step(4)
+        sim.camera_set()
+        before = {f"{p.eye}_{p.kind}": p for p in sim.image_points()}
+        if any(p.fingertips_visible.any() for p in before.values()):
+            break
     camera = max(before, key=lambda name: before[name].fingertips_visible.sum())
     assert before[camera].fingertips_visible.any()
     screen = sim.true_camera_pose(camera)
