@@ -1,0 +1,579 @@
+"""VSG parameter estimation from one demonstration (thesis Ch 6, §8.3.1).
+
+The model is grasp-core's VSG (``grasp.vsg``, Eq 4.26, unit masses, critically damped springs).
+Its acceleration is linear in the spring constants k and in their square roots (the damping
+``2 sqrt(k)``)::
+
+    a(t) = X(t) k - 2 V(t) sqrt(k) + a_known(t)                       (Eq 6.7)
+
+``X`` holds the spring displacement terms of Eq 6.2–6.4 and ``V`` the velocity terms of
+Eq 6.6, both built from ``grasp.vsg``'s ``*_spring_terms`` functions; ``a_known`` collects
+what has no unknown: the limit springs of Eq 4.21 and a known external force f_e. The output
+observations are the fingertip accelerations (Eq 6.5).
+
+The scheme (Fig. 6.1):
+
+1. The problem is split into the finger springs k_f (7), the contact springs (kc1, kcvf) and
+   the stabilisation springs (ks1, ksvf); each is solved with the others fixed (Eq 6.9),
+   sweeping over the three groups until Eq 6.10–6.13 hold.
+2. The frames are cut into subsets of ``subset_size`` frames; each subset is solved on its own.
+3. For each group solve, ``n_samples`` candidates around the previous estimate (Eq 6.19) are
+   scored by the regularised error g_E (Eq 6.22 + 6.38) and the best starts the solver (Eq 6.20).
+4. The solver is Total Least Squares by alternating steps: a parameter step, Levenberg–Marquardt
+   (``scipy.optimize.least_squares(method="lm")``) on the data-corrected velocities (Eq 6.17), and
+   a data-correction step on the velocities (Eq 6.18, 6.39–6.41).
+5. Non-negativity: the parameter step runs inside the active-set loop of Lawson & Hanson
+   (Eq 6.34–6.37).
+6. g_E carries the Tikhonov term ``gamma |k|^2`` (Eq 6.38); the frame residuals are weighted by
+   the inverse of the tridiagonal covariance C2 (Eq 6.47, 6.49) estimated from the residuals of
+   the previous iteration's estimate.
+7. Subset solutions near zero or more than 20 % from the mean are infeasible and discarded; the
+   feasible ones are fused by their mean; outer iterations repeat 2–7 around the fused estimate
+   until Eq 6.10 holds.
+
+Readings of the thesis made here (the text leaves them open):
+
+* Eq 6.38 writes ``gamma |k|``; we use ``gamma |k|^2`` (the Tikhonov form, and a least-squares
+  residual for LM) on the error averaged over the subset's rows, so one gamma serves any subset
+  size. :data:`DEFAULT_GAMMA` was chosen on VSG-simulated grasps (see ``bench/estimation.py``,
+  ``--choose-gamma``): the value minimising the worst relative parameter error over the twelve
+  Table 8.2 types, among a logarithmic grid.
+* Eq 6.41's data correction is taken as the minimum-norm (orthogonal) correction of each data
+  point's velocities: for a row with residual r and damping coefficients b = 2 sqrt(k),
+  ``delta_v = -r b / (kappa + |b|^2)``, where ``kappa = var(accel noise) / var(velocity noise)``
+  follows from the Savitzky–Golay derivative filters that produced the data.
+* Infeasible: ``|k_s| < null_fraction * |mean|`` or ``|k_s - mean| > 0.2 |mean|`` (vector norms),
+  the mean taken over the not-null solutions and re-taken over the survivors until stable.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+from scipy.linalg import solve_triangular
+from scipy.interpolate import make_interp_spline
+from scipy.optimize import least_squares
+from scipy.signal import savgol_coeffs
+
+from grasp import vsg
+from grasp.segment import SAVGOL_POLYORDER, savgol_window, smooth
+
+GROUPS = ("finger", "contact", "stabilisation")
+GROUP_SLICES = {"finger": slice(0, 7), "contact": slice(7, 9), "stabilisation": slice(9, 11)}
+
+DEFAULT_GAMMA = 0.0
+"""Tikhonov weight (m^2): chosen on simulated data, see the module docstring."""
+
+
+# --------------------------------------------------------------------------- observations
+
+
+@dataclass
+class Observations:
+    """Observation matrices of one demonstration (T frames, 15 rows = 5 fingertips x 3).
+
+    For group g with parameters k_g: response_g = X[g] k_g - 2 V[g] sqrt(k_g), arrays (T, 15, p_g).
+    """
+
+    t: np.ndarray
+    X: dict[str, np.ndarray]
+    V: dict[str, np.ndarray]
+    accel: np.ndarray
+    """(T, 15) observed fingertip accelerations (Eq 6.5)."""
+    known: np.ndarray
+    """(T, 15) acceleration with no unknown parameter (limit springs, external force)."""
+    kappa: float = 1.0
+    """Noise variance ratio accel/velocity (1/s^2) used by the data correction."""
+
+    @property
+    def n_frames(self) -> int:
+        return len(self.t)
+
+    def subset(self, idx: np.ndarray) -> Observations:
+        return Observations(self.t[idx], {g: m[idx] for g, m in self.X.items()},
+                            {g: m[idx] for g, m in self.V.items()}, self.accel[idx],
+                            self.known[idx], self.kappa)
+
+    def response(self, group: str, k: np.ndarray, V: np.ndarray | None = None) -> np.ndarray:
+        """(T, 15) acceleration produced by one spring group with constants ``k``."""
+        V = self.V[group] if V is None else V
+        return self.X[group] @ k - 2.0 * (V @ np.sqrt(np.maximum(k, 0.0)))
+
+    def residual(self, k: np.ndarray) -> np.ndarray:
+        """(T, 15) observed minus modelled acceleration for the full parameter vector (11,)."""
+        model = self.known + sum(self.response(g, k[GROUP_SLICES[g]]) for g in GROUPS)
+        return self.accel - model
+
+
+def _linear_sqrt_terms(f0: np.ndarray, f1: np.ndarray, f4: np.ndarray
+                       ) -> tuple[np.ndarray, np.ndarray]:
+    """Split a force ``f(k) = L + k E - 2 sqrt(k) D`` of one critically damped spring constant
+    into (E, D) from f(0) = L, f(1) = L + E - 2D and f(4) = L + 4E - 4D."""
+    E = 0.5 * (f4 - 2.0 * f1 + f0)
+    D = 0.5 * (f0 + E - f1)
+    return E, D
+
+
+def build_observations(t: np.ndarray, x: np.ndarray, v: np.ndarray, a: np.ndarray,
+                       geometry: vsg.VSGParameters, external: np.ndarray | None = None,
+                       kappa: float = 1.0) -> Observations:
+    """Observation matrices (Eq 6.2–6.6) of in-hand fingertip states.
+
+    The columns come from grasp-core's model itself: the acceleration of Eq 4.26 composed, as
+    ``grasp.vsg.vsg_acceleration`` does, of its three group force functions (evaluated for all
+    frames at once; a test checks the two agree). With one spring constant k_j set and all
+    others zero, the acceleration is
+    ``L + k_j E_j - 2 sqrt(k_j) D_j``, so three evaluations (k_j = 0, 1, 4) give the displacement
+    column E_j (Eq 6.2–6.4) and the velocity column D_j (Eq 6.6); L (all constants zero) is the
+    limit-spring part of Eq 4.21, which has no unknown. The estimator thus explains the data
+    with exactly the model that reproduces it.
+
+    Args:
+        t: (T,) VSG time (s, 0 at the start of the grasp).
+        x, v, a: (T, 5, 3) fingertip positions (m), velocities (m/s), accelerations (m/s^2).
+        geometry: the VSG instance whose spring lengths, contacts, limits, timing and involved
+            fingers the data are explained with (its stiffness is ignored).
+        external: optional known external force f_e, (T, 5, 3) m/s^2 (unit masses).
+    """
+    T = len(t)
+    n = vsg.N_PARAMETERS
+    x = np.asarray(x, dtype=float)
+    v = np.asarray(v, dtype=float)
+    p = geometry
+    anchors = np.stack([p.contact_anchors(float(tk)) for tk in t])  # (T, 5, 3)
+
+    def acceleration(k: np.ndarray) -> np.ndarray:
+        """vsg_acceleration (Eq 4.26) for all frames at once, from the same group forces."""
+        q = p.replace(stiffness=k)
+        kc = np.stack([q.contact_stiffness(float(tk)) for tk in t])  # (T, 5)
+        return (vsg.finger_spring_forces(x, v, q.finger_constants, q.finger_lengths)
+                + vsg.contact_spring_forces(x, v, anchors, kc)
+                + vsg.stabilisation_spring_forces(
+                    x, v, q.stabilisation_constants, q.stabilisation_lengths,
+                    q.stabilisation_min, q.stabilisation_max, q.limit_stiffness)).reshape(T, 15)
+
+    f0 = acceleration(np.zeros(n))
+    E = np.empty((T, 15, n))
+    D = np.empty((T, 15, n))
+    for j in range(n):
+        unit = np.eye(n)[j]
+        E[:, :, j], D[:, :, j] = _linear_sqrt_terms(f0, acceleration(unit), acceleration(4.0 * unit))
+    known = f0 if external is None else f0 + np.asarray(external, dtype=float).reshape(T, 15)
+    X = {g: E[:, :, GROUP_SLICES[g]].copy() for g in GROUPS}
+    V = {g: D[:, :, GROUP_SLICES[g]].copy() for g in GROUPS}
+    return Observations(t=np.asarray(t, float), X=X, V=V, accel=a.reshape(T, 15),
+                        known=known, kappa=kappa)
+
+
+# --------------------------------------------------------------------------- weighting (Eq 6.47)
+
+
+def c2_whitening(residual: np.ndarray) -> np.ndarray:
+    """Whitening matrix A (Tl x Tl) with A^T A = W = C2^-1 (Eq 6.47), scaled to unit mean variance.
+
+    C2 is tridiagonal: sigma_t^2 on the diagonal (per-frame residual variance) and
+    rho sigma^2_min(t, t+1) beside it, rho the lag-one correlation of the residuals,
+    clipped to |rho| <= 0.45 so that C2 stays positive definite.
+    """
+    e = residual.reshape(len(residual), -1)
+    var = np.mean(e ** 2, axis=1)
+    var = np.maximum(var, 1e-6 * max(var.mean(), 1e-30))
+    var = var / var.mean()
+    num = np.sum(e[1:] * e[:-1])
+    den = np.sqrt(np.sum(e[1:] ** 2) * np.sum(e[:-1] ** 2)) + 1e-300
+    rho = float(np.clip(num / den, -0.45, 0.45))
+    C = np.diag(var)
+    off = rho * var[:-1]
+    C += np.diag(off, 1) + np.diag(off, -1)
+    try:
+        U = np.linalg.cholesky(C)
+    except np.linalg.LinAlgError:
+        U = np.linalg.cholesky(np.diag(var))
+    return solve_triangular(U, np.eye(len(var)), lower=True)
+
+
+# --------------------------------------------------------------------------- one group's solver
+
+
+@dataclass
+class EstimationConfig:
+    """Meta parameters of the scheme (§8.3.1 values where the thesis gives them)."""
+
+    subset_size: int = 20
+    """Frames per subset (thesis: 20 simulated, 20–25 mocap, 8–10 stereo)."""
+    interleaved: bool = True
+    """Cut the frames into interleaved subsets (every n-th frame, each spanning the whole
+    grasp) rather than contiguous windows; see :func:`subset_indices`."""
+    n_samples_initial: int = 1000
+    n_samples: int = 100
+    """Proximity samples (Eq 6.19): first subset of the first iteration, then."""
+    sample_scale: tuple[float, float, float] = (0.3, 0.3, 0.3)
+    """a_f, a_c, a_s of Eq 6.19, relative to max(k_prev, typical size ``initial``)."""
+    gamma: float = DEFAULT_GAMMA
+    lm_tolerance: float = 1e-8
+    """xtol (relative step) of the Levenberg–Marquardt parameter step; ftol is 100x smaller."""
+    tls_iterations: int = 2
+    max_sweeps: int = 20
+    max_outer: int = 3
+    epsilon: float = 1e-4
+    """Eq 6.10: relative change |k_i - k_i-1| / |k_i-1| below which an estimate has converged."""
+    delta: tuple[float, float, float] = (np.inf, np.inf, np.inf)
+    """Eq 6.11–6.13 error bounds (mean squared residual, (m/s^2)^2) per group."""
+    feasible_tolerance: float = 0.2
+    null_fraction: float = 0.05
+    weighted: bool = True
+    initial: tuple[float, ...] = (10.0,) * 7 + (40.0, 30.0, 10.0, 5.0)
+    """Centre of the first proximity sampling (no previous estimate yet), typical Table 8.2 sizes."""
+    seed: int = 0
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["delta"] = [float(x) for x in self.delta]
+        return d
+
+
+@dataclass
+class GroupSolve:
+    k: np.ndarray
+    lm_iterations: int
+    cost: float
+
+
+def _group_cost(obs_X: np.ndarray, obs_V: np.ndarray, y: np.ndarray, A: np.ndarray,
+                gamma: float, K: np.ndarray) -> np.ndarray:
+    """g_E (Eq 6.22 + 6.38, weighted) for a batch of candidate vectors K (n, p)."""
+    sq = np.sqrt(np.maximum(K, 0.0))
+    resp = np.einsum("trp,np->ntr", obs_X, K) - 2.0 * np.einsum("trp,np->ntr", obs_V, sq)
+    r = np.einsum("uv,nvr->nur", A, y[None] - resp)
+    n_rows = y.size
+    return np.sum(r ** 2, axis=(1, 2)) / n_rows + gamma * np.sum(K ** 2, axis=1)
+
+
+def _lm_active_set(Xg: np.ndarray, Vg: np.ndarray, y: np.ndarray, A: np.ndarray, gamma: float,
+                   k0: np.ndarray, typical: np.ndarray, tol: float = 1e-8
+                   ) -> tuple[np.ndarray, int]:
+    """Parameter step: min g_E(k) s.t. k >= 0 by the active set method (Eq 6.34–6.37) around
+    Levenberg–Marquardt (Eq 6.27–6.29) on the free parameters."""
+    p = len(k0)
+    n_rows = y.size
+    scale = 1.0 / np.sqrt(n_rows)
+    sqrt_gamma = np.sqrt(gamma)
+    Xw = np.einsum("uv,vrp->urp", A, Xg).reshape(-1, p) * scale
+    Vw = np.einsum("uv,vrp->urp", A, Vg).reshape(-1, p) * scale
+    yw = (A @ y).ravel() * scale
+    # The residual is linear in (k, sqrt k): replacing the rows by the triangular factor of
+    # [X V y] changes |r|^2 only by a constant, so LM takes the same steps on 2p+1 rows.
+    R = np.linalg.qr(np.hstack([Xw, Vw, yw[:, None]]), mode="r")
+    Xw, Vw, yw = R[:, :p], R[:, p:2 * p], R[:, 2 * p]
+    k = np.maximum(k0, 0.0)
+    free = k > 0.0
+    if not free.any():
+        free[:] = True
+        k = 0.1 * typical
+    iterations = 0
+    released_once = np.zeros(p, dtype=bool)
+
+    def cost(kv: np.ndarray) -> float:
+        r = Xw @ kv - 2.0 * Vw @ np.sqrt(np.maximum(kv, 0.0)) - yw
+        return float(r @ r + gamma * kv @ kv)
+
+    for _ in range(2 * p + 2):
+        idx = np.flatnonzero(free)
+        if idx.size:
+            Xf, Vf = Xw[:, idx], Vw[:, idx]
+
+            def fun(kf: np.ndarray) -> np.ndarray:
+                s = np.sign(kf) * np.sqrt(np.abs(kf))
+                return np.concatenate([Xf @ kf - 2.0 * Vf @ s - yw, sqrt_gamma * kf])
+
+            def jac(kf: np.ndarray) -> np.ndarray:
+                ds = 0.5 / np.sqrt(np.maximum(np.abs(kf), 1e-8))
+                return np.vstack([Xf - 2.0 * Vf * ds[None, :], sqrt_gamma * np.eye(idx.size)])
+
+            sol = least_squares(fun, k[idx], jac=jac, method="lm", xtol=tol, ftol=1e-2 * tol,
+                                max_nfev=200 * (idx.size + 1))
+            iterations += int(sol.nfev)
+            k_new = k.copy()
+            k_new[idx] = sol.x
+            negative = k_new < 0.0
+            if negative.any():
+                # Lawson–Hanson step back to the feasible boundary (Eq 6.37)
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    ratio = np.where(negative, k / (k - k_new), np.inf)
+                alpha = float(np.clip(ratio.min(), 0.0, 1.0))
+                k = k + alpha * (k_new - k)
+                hit = negative & (k <= 1e-9 + 1e-6 * np.abs(k_new - k))
+                hit |= negative & (ratio <= alpha + 1e-12)
+                k[hit] = 0.0
+                free &= ~hit
+                continue
+            k = k_new
+        # KKT check of the zero set (Eq 6.34): release a constant whose increase lowers g_E.
+        # g_E is not convex in k (the damping grows with sqrt(k), infinitely steep at 0), so
+        # the one-sided derivative at 0 can point up while a larger k lies lower: probe a few
+        # magnitudes up to the typical size of the constant instead of an infinitesimal step.
+        base = cost(k)
+        released = False
+        for m in np.flatnonzero(~free & ~released_once):  # no cycling (Lawson–Hanson)
+            for probe in (0.01, 0.1, 1.0):
+                trial = k.copy()
+                trial[m] = probe * typical[m]
+                if cost(trial) < base:
+                    free[m] = True
+                    released_once[m] = True
+                    k = trial
+                    released = True
+                    break
+            if released:
+                break
+        if not released:
+            break
+    return np.maximum(k, 0.0), iterations
+
+
+def solve_group(obs: Observations, group: str, y: np.ndarray, k_prev: np.ndarray,
+                A: np.ndarray, cfg: EstimationConfig, n_samples: int,
+                rng: np.random.Generator) -> GroupSolve:
+    """Estimate one spring group on one subset with the others fixed (Eq 6.9):
+    proximity sampling (Eq 6.19–6.20), then TLS by alternating LM parameter steps (Eq 6.17)
+    and data-correction steps on the velocities (Eq 6.18, 6.39–6.41)."""
+    Xg, Vg = obs.X[group], obs.V[group]
+    a = cfg.sample_scale[GROUPS.index(group)]
+    typical = np.asarray(cfg.initial, dtype=float)[GROUP_SLICES[group]]
+    p = len(k_prev)
+    if n_samples > 0:
+        psi = rng.standard_normal((n_samples, p))
+        cand = np.abs(k_prev[None] + a * np.maximum(k_prev, typical)[None] * psi)
+        cand = np.vstack([k_prev[None], cand])
+        costs = _group_cost(Xg, Vg, y, A, cfg.gamma, cand)
+        k = cand[int(np.argmin(costs))]
+    else:
+        k = k_prev.copy()
+    iterations = 0
+    V_corr = Vg
+    for _ in range(cfg.tls_iterations):
+        k_new, it = _lm_active_set(Xg, V_corr, y, A, cfg.gamma, k, typical, cfg.lm_tolerance)
+        iterations += it
+        # data correction (M-step): orthogonal correction of each row's velocities
+        b = 2.0 * np.sqrt(k_new)
+        r = y - (Xg @ k_new - 2.0 * (Vg @ np.sqrt(k_new)))
+        delta = -r[..., None] * b / (obs.kappa + b @ b)
+        V_corr = Vg + delta
+        done = np.linalg.norm(k_new - k) <= cfg.epsilon * max(np.linalg.norm(k), 1e-9)
+        k = k_new
+        if done:
+            break
+    cost = float(_group_cost(Xg, V_corr, y, A, cfg.gamma, k[None])[0])
+    return GroupSolve(k=k, lm_iterations=iterations, cost=cost)
+
+
+# --------------------------------------------------------------------------- subsets and fusion
+
+
+@dataclass
+class SubsetResult:
+    frames: tuple[int, int]
+    """First and last frame of the subset."""
+    k: np.ndarray
+    sweeps: int
+    lm_iterations: int
+    residual_ms: float
+    feasible: bool = False
+
+
+def solve_subset(obs: Observations, k_prev: np.ndarray, A: np.ndarray, cfg: EstimationConfig,
+                 n_samples: int, rng: np.random.Generator) -> tuple[np.ndarray, int, int]:
+    """Block-coordinate solve of one subset: finger, contact, stabilisation springs in turn,
+    each with the others fixed, until Eq 6.10–6.13 hold or ``max_sweeps``."""
+    k = k_prev.copy()
+    lm_total = 0
+    sweeps = 0
+    for sweeps in range(1, cfg.max_sweeps + 1):
+        k_old = k.copy()
+        costs = []
+        for g in GROUPS:
+            sl = GROUP_SLICES[g]
+            others = obs.known + sum(obs.response(h, k[GROUP_SLICES[h]]) for h in GROUPS if h != g)
+            res = solve_group(obs, g, obs.accel - others, k[sl], A, cfg,
+                              n_samples if sweeps == 1 else 0, rng)
+            k[sl] = res.k
+            lm_total += res.lm_iterations
+            costs.append(res.cost)
+        change = np.linalg.norm(k - k_old) / max(np.linalg.norm(k_old), 1e-9)
+        if change < cfg.epsilon and all(c < d for c, d in zip(costs, cfg.delta)):
+            break
+    return k, sweeps, lm_total
+
+
+def subset_indices(n_frames: int, size: int, interleaved: bool = True) -> list[np.ndarray]:
+    """Cut ``n_frames`` frames into subsets of about ``size`` frames.
+
+    Contiguous: consecutive windows (the last one absorbs the remainder). Interleaved: subset j
+    takes frames j, j + n, j + 2n, ... with n = n_frames // size subsets, so every subset spans
+    the whole grasp. The VSG is a strongly simplified hand (§8.3.1: "the modelling error due to
+    the simplification of the hand structure"); on human data the best local parameters of a
+    window differ between preshape and enclose, so contiguous subsets disagree and fail the
+    20 % feasibility test, while interleaved subsets see the same movement with different
+    samples of the noise.
+    """
+    size = max(3, min(size, n_frames))
+    n_sub = max(1, n_frames // size)
+    if interleaved:
+        return [np.arange(j, n_frames, n_sub) for j in range(n_sub)]
+    edges = np.linspace(0, n_frames, n_sub + 1).round().astype(int)
+    return [np.arange(a, b) for a, b in zip(edges[:-1], edges[1:])]
+
+
+def fuse(solutions: np.ndarray, tolerance: float = 0.2, null_fraction: float = 0.05
+         ) -> tuple[np.ndarray, np.ndarray]:
+    """Discard infeasible subset solutions and fuse the rest by their mean (§6.3, §8.3.1).
+
+    Returns (fused k, feasible mask). Null: |k_s| below ``null_fraction`` of the median norm;
+    off: |k_s - mean| > tolerance |mean|, the mean re-taken over the survivors until stable.
+    If nothing survives, the median of the not-null solutions is returned (all infeasible).
+    """
+    S = np.asarray(solutions, dtype=float)
+    norms = np.linalg.norm(S, axis=1)
+    ok = norms > null_fraction * max(np.median(norms), 1e-12)
+    if not ok.any():
+        return np.median(S, axis=0), ok
+    centre = np.median(S[ok], axis=0)
+    keep = ok & (np.linalg.norm(S - centre, axis=1) <= tolerance * np.linalg.norm(centre))
+    for _ in range(len(S)):
+        if not keep.any():
+            return centre, keep
+        mean = S[keep].mean(axis=0)
+        new = ok & (np.linalg.norm(S - mean, axis=1) <= tolerance * np.linalg.norm(mean))
+        if np.array_equal(new, keep):
+            break
+        keep = new
+    if not keep.any():
+        return centre, keep
+    return S[keep].mean(axis=0), keep
+
+
+# --------------------------------------------------------------------------- the scheme
+
+
+@dataclass
+class EstimationResult:
+    k: np.ndarray
+    """The fused parameter vector (11,), order ``grasp.vsg.PARAMETER_NAMES``."""
+    subsets: list[SubsetResult]
+    outer_iterations: int
+    feasible_fraction: float
+    residual_rms: float
+    """RMS acceleration residual (m/s^2) of the fused estimate over all frames."""
+    runtime_s: float
+    history: list[list[float]] = field(default_factory=list)
+
+    @property
+    def lm_iterations(self) -> int:
+        return sum(s.lm_iterations for s in self.subsets)
+
+    def diagnostics(self) -> dict:
+        return {"outer_iterations": self.outer_iterations,
+                "feasible_fraction": self.feasible_fraction,
+                "n_subsets": len(self.subsets),
+                "lm_iterations": self.lm_iterations,
+                "residual_rms": self.residual_rms,
+                "runtime_s": self.runtime_s,
+                "history": self.history,
+                "subsets": [{"frames": list(s.frames), "k": s.k.tolist(), "sweeps": s.sweeps,
+                             "lm_iterations": s.lm_iterations, "residual_ms": s.residual_ms,
+                             "feasible": s.feasible} for s in self.subsets]}
+
+
+def estimate_parameters(obs: Observations, cfg: EstimationConfig | None = None,
+                        k_init: np.ndarray | None = None) -> EstimationResult:
+    """Run the estimation scheme of Ch 6 on a demonstration's observations."""
+    cfg = cfg or EstimationConfig()
+    t0 = time.perf_counter()
+    rng = np.random.default_rng(cfg.seed)
+    ranges = subset_indices(obs.n_frames, cfg.subset_size, cfg.interleaved)
+    subsets_obs = [obs.subset(idx) for idx in ranges]
+    k_global = np.array(cfg.initial if k_init is None else k_init, dtype=float)
+    whitening = [np.eye(len(idx)) for idx in ranges]
+    history = [k_global.tolist()]
+    results: list[SubsetResult] = []
+    outer = 0
+    for outer in range(1, cfg.max_outer + 1):
+        results = []
+        centre = k_global.copy()
+        for j, (sub, rg) in enumerate(zip(subsets_obs, ranges)):
+            n = cfg.n_samples_initial if (outer == 1 and j == 0) else cfg.n_samples
+            k_sub, sweeps, lm_it = solve_subset(sub, centre, whitening[j], cfg, n, rng)
+            res_ms = float(np.mean(sub.residual(k_sub) ** 2))
+            results.append(SubsetResult((int(rg[0]), int(rg[-1])), k_sub, sweeps, lm_it, res_ms))
+            if outer == 1:
+                centre = k_sub  # first pass: sample around the preceding subset's estimate
+        S = np.stack([r.k for r in results])
+        fused, keep = fuse(S, cfg.feasible_tolerance, cfg.null_fraction)
+        for r, f in zip(results, keep):
+            r.feasible = bool(f)
+        change = np.linalg.norm(fused - k_global) / max(np.linalg.norm(k_global), 1e-9)
+        k_global = fused
+        history.append(k_global.tolist())
+        if cfg.weighted:
+            whitening = [c2_whitening(sub.residual(k_global)) for sub in subsets_obs]
+        if change < cfg.epsilon:
+            break
+    feasible = float(np.mean([r.feasible for r in results]))
+    rms = float(np.sqrt(np.mean(obs.residual(k_global) ** 2)))
+    return EstimationResult(k=k_global, subsets=results, outer_iterations=outer,
+                            feasible_fraction=feasible, residual_rms=rms,
+                            runtime_s=time.perf_counter() - t0, history=history)
+
+
+# --------------------------------------------------------------------------- derivatives
+
+DERIVATIVE_WINDOW_MOCAP_S = 0.3
+DERIVATIVE_WINDOW_STEREO_S = 0.5
+"""Savitzky–Golay windows for the accelerations (s). Measured on the synthetic demonstrations
+(0.5 mm noise at 100 Hz, 4 mm at 25 Hz): 0.15 s leaves accelerations with noise of the order
+of the in-hand signal (0.16 m/s^2 rms); 0.3 s brings it to 0.03 m/s^2 at a signal bias below
+0.06 m/s^2; at 25 Hz and 4 mm, 0.5 s gives 0.12 m/s^2."""
+
+
+def derivative_window_s(dt: float) -> float:
+    """The acceleration filter window for a sampling interval (mocap ≤ 20 ms, else stereo)."""
+    return DERIVATIVE_WINDOW_MOCAP_S if dt <= 0.02 else DERIVATIVE_WINDOW_STEREO_S
+
+
+def fingertip_derivatives(t: np.ndarray, x: np.ndarray, breaks: tuple[float, ...] = (),
+                          window_s: float | None = None
+                          ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    """Positions, velocities and accelerations of (T, 5, 3) fingertips, piecewise between
+    ``breaks`` (s): the VSG's acceleration jumps at Tpre, where the contact stiffness ramp
+    restarts (Eq 4.25), so no filter may reach across it.
+
+    ``window_s`` > 0: Savitzky–Golay smoothing and differentiation (``grasp.segment.smooth``),
+    the choice for measured data (default window from ``smoothing_window_s``). ``window_s`` = 0:
+    no smoothing, derivatives of the interpolating quintic spline, for noise-free (simulated)
+    data whose fast start transients a smoothing window would blur.
+
+    Also returns kappa = var(accel noise) / var(velocity noise) of the filter (1/s^2), the
+    weight of the data correction (for the spline, that of the 5-frame cubic filter).
+    """
+    dt = float(np.median(np.diff(t)))
+    w_s = derivative_window_s(dt) if window_s is None else float(window_s)
+    edges = [0] + [int(np.searchsorted(t, b)) for b in breaks if t[0] < b < t[-1]] + [len(t)]
+    out = [np.empty_like(x) for _ in range(3)]
+    for lo, hi in zip(edges[:-1], edges[1:]):
+        if hi - lo < 6:
+            raise ValueError(f"{hi - lo} frames between breaks: too few to differentiate")
+        if w_s > 0.0:
+            for d in range(3):
+                out[d][lo:hi] = smooth(x[lo:hi], dt, deriv=d, window_s=w_s)
+        else:
+            spline = make_interp_spline(t[lo:hi], x[lo:hi], k=5, axis=0)
+            for d in range(3):
+                out[d][lo:hi] = spline.derivative(d)(t[lo:hi]) if d else x[lo:hi]
+    w = savgol_window(dt, w_s) if w_s > 0.0 else 5
+    order = min(SAVGOL_POLYORDER, w - 1)
+    c1 = savgol_coeffs(w, order, deriv=1, delta=dt)
+    c2 = savgol_coeffs(w, order, deriv=2, delta=dt)
+    kappa = float(np.sum(c2 ** 2) / np.sum(c1 ** 2))
+    return out[0], out[1], out[2], kappa

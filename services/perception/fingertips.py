@@ -1,0 +1,318 @@
+"""The fingertip tracker of one foveal view (thesis §5.3.5): the processing line of Fig 5.4.
+
+Per frame: skin segmentation and morphology → multi-scale edges in a region of interest
+around the hand (Eq 5.7–5.9) → Hough density for the current fingertip radius
+(Eq 5.10–5.11) → maximum bins → (first frame) thumb-first labelling on the open hand, or
+(later frames) AR(2) prediction (Eq 5.19–5.22), particle filter (Eq 5.12–5.14) and
+mean-shift correction with radius re-estimation (Eq 5.15–5.18) → loss detection and
+re-initialisation of lost fingers near their last estimate.
+
+For speed the region of interest follows the predicted fingertips, and a region whose
+fingertips are larger than ``max_working_radius`` px is processed at half resolution
+(the results are mapped back to full-resolution pixels).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from services.perception.ar2 import FingertipMotionModel, link_lengths
+from services.perception.edges import multiscale_edges
+from services.perception.fingertip_pf import N_FINGERS, FingertipParticleFilter, contour_distance_map
+from services.perception.hough import hough_accumulator, peaks, voter_radius
+from services.perception.labelling import finger_radius, label_fingertips, palm_centre, select_candidates, sweep_order
+from services.perception.meanshift import mean_shift
+from services.perception.skin import SkinModel, blobs, skin_mask
+
+
+@dataclass(frozen=True)
+class TrackerConfig:
+    """Tuning of one fingertip tracker (pixels unless stated)."""
+
+    handedness: str = "right"
+    n_particles: int = 600
+    max_bins: int = 16
+    bin_threshold: float = 0.12
+    """Maximum bins weaker than this fraction of the strongest are ignored."""
+    loss_ratio: float = 0.3
+    """A finger is lost when its density falls below this fraction of its running reference."""
+    reinit_radius_factor: float = 3.0
+    min_blob_px: float = 400.0
+    roi_margin_factor: float = 3.0
+    radius_gain: float = 0.3
+    max_working_radius: float = 16.0
+    skin: SkinModel = field(default_factory=SkinModel)
+
+
+@dataclass
+class ViewEstimate:
+    """One view's fingertips: uv (5, 2) px, radius (5,) px, confidence (5,) 0..1, lost (5,), re-initialised."""
+
+    uv: np.ndarray
+    radius: np.ndarray
+    confidence: np.ndarray
+    lost: np.ndarray
+    reinitialised: bool = False
+    initialised: bool = False
+
+    @staticmethod
+    def nothing() -> "ViewEstimate":
+        return ViewEstimate(np.zeros((N_FINGERS, 2)), np.zeros(N_FINGERS), np.zeros(N_FINGERS), np.ones(N_FINGERS, bool))
+
+
+@dataclass
+class Debug:
+    """What the dashboards show, in full-image px: ROI origin (x, y) and scale, edge map and
+    Hough density (ROI images at that scale), particles (M, 5, 2) and maximum bins (K, 2)."""
+
+    origin: tuple[int, int] = (0, 0)
+    scale: float = 1.0
+    edges: np.ndarray | None = None
+    hough: np.ndarray | None = None
+    particles: np.ndarray | None = None
+    bins: np.ndarray | None = None
+
+
+@dataclass
+class _Region:
+    """A crop of the frame at a scale: full px = origin + local / scale."""
+
+    origin: np.ndarray
+    scale: float
+    rgb: np.ndarray
+    skin: np.ndarray
+
+    def to_local(self, p: np.ndarray) -> np.ndarray:
+        return (np.asarray(p) - self.origin) * self.scale
+
+    def to_full(self, p: np.ndarray) -> np.ndarray:
+        return self.origin + np.asarray(p) / self.scale
+
+
+def rotation_homography(K_prev: np.ndarray, T_prev: np.ndarray, K: np.ndarray, T: np.ndarray) -> np.ndarray:
+    """H = K Rᵀ R_prev K_prev⁻¹: previous pixels → current pixels for a rotating camera (translation neglected)."""
+    return K @ T[:3, :3].T @ T_prev[:3, :3] @ np.linalg.inv(K_prev)
+
+
+def apply_homography(H: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Map pixels (N, 2) through the homography H."""
+    p = np.asarray(points, float) @ H[:, :2].T + H[:, 2]
+    return p[:, :2] / p[:, 2:]
+
+
+class FingertipTracker:
+    """Tracks the five fingertips of one hand in one view; :meth:`process` takes an RGB frame."""
+
+    def __init__(self, config: TrackerConfig = TrackerConfig(), motion: FingertipMotionModel | None = None, seed: int = 0):
+        self.config = config
+        self.motion = motion or FingertipMotionModel.load()
+        self.pf = FingertipParticleFilter(n_particles=config.n_particles, seed=seed)
+        self.debug = Debug()
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the track; the next frame initialises on the open hand."""
+        self.initialised = False
+        self.tips = np.zeros((N_FINGERS, 2))
+        self.previous = np.zeros((N_FINGERS, 2))
+        self.radii = np.zeros(N_FINGERS)
+        self.initial_radii = np.zeros(N_FINGERS)
+        self.reference = np.zeros(N_FINGERS)
+        self.link_mean = np.zeros(N_FINGERS)
+        self.lost = np.ones(N_FINGERS, bool)
+        self.palm = np.zeros(2)
+        self.frames_without_hand = 0
+
+    # -- the processing line ---------------------------------------------------------------
+
+    def process(self, rgb: np.ndarray, ego_motion: np.ndarray | None = None) -> ViewEstimate:
+        """Track one frame; never raises on image content (black, saturated, no hand).
+
+        ``ego_motion`` is the homography (3×3) that maps the previous frame's pixels to this
+        frame's for the camera's own rotation (the active head), see :func:`rotation_homography`.
+        """
+        if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.shape[0] < 16 or rgb.shape[1] < 16:
+            raise ValueError(f"expected an RGB image, got shape {rgb.shape}")
+        if not self.initialised:
+            return self._initialise(rgb)
+        if ego_motion is not None:
+            self._compensate(np.asarray(ego_motion, float))
+        return self._track(rgb)
+
+    def _compensate(self, H: np.ndarray) -> None:
+        """Move every image-space state by the camera's own motion."""
+        self.tips = apply_homography(H, self.tips)
+        self.previous = apply_homography(H, self.previous)
+        self.palm = apply_homography(H, self.palm[None])[0]
+        self.pf.particles = apply_homography(H, self.pf.particles.reshape(-1, 2)).reshape(self.pf.particles.shape)
+
+    def _no_hand(self) -> ViewEstimate:
+        self.frames_without_hand += 1
+        self.lost[:] = True
+        if self.frames_without_hand > 15:
+            self.initialised = False
+        self.debug = Debug()
+        return self._estimate(reinitialised=False)
+
+    def _region(self, rgb: np.ndarray, around: np.ndarray, margin: float, radius: float) -> _Region | None:
+        """The crop around ``around`` (K, 2) with its skin mask, or None without enough skin (no hand)."""
+        h, w = rgb.shape[:2]
+        lo = np.floor(around.min(axis=0) - margin).astype(int)
+        hi = np.ceil(around.max(axis=0) + margin).astype(int)
+        x0, y0 = int(np.clip(lo[0], 0, w - 8)), int(np.clip(lo[1], 0, h - 8))
+        x1, y1 = int(np.clip(hi[0], x0 + 8, w)), int(np.clip(hi[1], y0 + 8, h))
+        crop = np.ascontiguousarray(rgb[y0:y1, x0:x1])
+        scale = 1.0 if radius <= self.config.max_working_radius else 0.5
+        if scale != 1.0:
+            crop = cv2.resize(crop, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
+        skin = skin_mask(crop, self.config.skin)
+        if np.count_nonzero(skin) < self.config.min_blob_px * scale**2:
+            return None
+        return _Region(np.array([x0, y0], float), scale, crop, skin)
+
+    def _observe(self, region: _Region, radius: float):
+        """Edges, Hough density and maximum bins of a region (all in local px of the region)."""
+        gray = cv2.cvtColor(region.rgb, cv2.COLOR_RGB2GRAY)
+        skin = region.skin
+        edge_map = multiscale_edges(gray, n_pixels=int(640 * 480 * region.scale**2))
+        near_skin = cv2.dilate(skin, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (7, 7))) > 0
+        edges = edge_map.edges & near_skin
+        ys, xs = np.nonzero(edges)
+        points = np.column_stack([xs, ys]).astype(np.float32)
+        theta = edge_map.theta[ys, xs]
+        density = hough_accumulator(points, theta, radius, gray.shape, foreground=skin)
+        top = float(density.max()) if density.size else 0.0
+        bins, values = peaks(density, min_distance=radius, threshold=self.config.bin_threshold * top,
+                             max_peaks=self.config.max_bins)
+        self.debug = Debug(origin=tuple(int(v) for v in region.origin), scale=region.scale, edges=edges,
+                           hough=density, bins=region.to_full(bins))
+        return points, theta, density, bins, values
+
+    def _initialise(self, rgb: np.ndarray) -> ViewEstimate:
+        found = blobs(skin_mask(rgb, self.config.skin), min_area=self.config.min_blob_px, max_blobs=1)
+        if not found:
+            return self._no_hand()
+        hand_mask = found[0].mask.astype(np.uint8) * 255
+        centre, palm_r, dist = palm_centre(hand_mask)
+        radius_full = finger_radius(dist, centre, palm_r)
+        ys, xs = np.nonzero(hand_mask)
+        region = self._region(rgb, np.column_stack([xs, ys]).astype(float), 2 * radius_full, radius_full)
+        if region is None:
+            return self._no_hand()
+        radius = radius_full * region.scale
+        points, theta, density, bins, values = self._observe(region, radius)
+        chosen = select_candidates(region.to_full(bins), values, centre, palm_r, dist)
+        full_bins = region.to_full(bins[chosen]) if len(chosen) else np.zeros((0, 2))
+        h, w = rgb.shape[:2]
+        margin = 2 * radius_full
+        inside = np.all((full_bins > margin) & (full_bins < [w - margin, h - margin]))
+        apart = len(full_bins) < 2 or np.min(np.linalg.norm(full_bins[:, None] - full_bins[None], axis=-1)
+                                             + 1e9 * np.eye(len(full_bins))) > 1.5 * radius_full
+        if len(chosen) < N_FINGERS or not inside or not apart or radius_full < 3.0:
+            self.lost[:] = True
+            return self._estimate(reinitialised=False)
+        tips = region.to_local(label_fingertips(region.to_full(bins[chosen]), centre, self.config.handedness))
+        refined = mean_shift(density, tips, np.full(N_FINGERS, 0.3 * radius), sigma_bounds=(0.2 * radius, 0.4 * radius))
+        radii, _ = voter_radius(refined.centres, points, theta, np.full(N_FINGERS, radius))
+        self.tips = region.to_full(refined.centres)
+        self.previous = self.tips.copy()
+        self.radii = radii / region.scale
+        self.initial_radii = self.radii.copy()
+        self.reference = np.maximum(refined.density * radius, 1e-6)  # density · r is scale-free
+        self.link_mean = link_lengths(self.tips)
+        self.lost[:] = False
+        self.palm = centre
+        self.initialised = True
+        self.frames_without_hand = 0
+        self.pf.initialise(self.tips)
+        self.debug.particles = self.pf.particles.copy()
+        return self._estimate(reinitialised=True, density=refined.density * radius)
+
+    def _track(self, rgb: np.ndarray) -> ViewEstimate:
+        cfg = self.config
+        radius_full = float(np.median(self.radii))
+        displacement = self.motion.displacement(self.tips, self.previous, self.link_mean)
+        predicted = self.tips + displacement
+        region = self._region(rgb, predicted, cfg.roi_margin_factor * radius_full + 8, radius_full)
+        if region is None:
+            return self._no_hand()
+        self.frames_without_hand = 0
+        s = region.scale
+        radius = radius_full * s
+        radii_local = self.radii * s
+        points, theta, density, bins, values = self._observe(region, radius)
+        if len(bins) == 0:
+            self.lost[:] = True
+            self.previous, self.tips = self.tips, predicted
+            return self._estimate(reinitialised=False)
+        # particle filter in the region's local pixels
+        order = sweep_order(bins, region.to_local(self.palm), cfg.handedness)
+        distance_map = contour_distance_map(bins, order, density.shape)
+        self.pf.particles = region.to_local(self.pf.particles)
+        self.pf.resample()
+        self.pf.predict(displacement * s, scale=s)
+        self.pf.weigh(bins, distance_map)
+        estimate = self.pf.estimate()
+        # coarse to fine: a wide kernel reaches a fingertip that moved, a narrow one then keeps off the finger's ridge
+        coarse = mean_shift(density, estimate, 0.6 * radii_local, sigma_bounds=(0.5 * radii_local, 0.8 * radii_local), max_iterations=8)
+        refined = mean_shift(density, coarse.centres, 0.3 * radii_local, sigma_bounds=(0.2 * radii_local, 0.4 * radii_local))
+        self.pf.shift(refined.centres - estimate)
+        centres_local = refined.centres
+        # loss detection: weak density, off the skin, or two fingers on one bin
+        strength = refined.density * radius  # scale-free, like the reference
+        lost = strength < cfg.loss_ratio * self.reference
+        hh, ww = region.skin.shape
+        iy = np.clip(np.rint(centres_local[:, 1]).astype(int), 0, hh - 1)
+        ix = np.clip(np.rint(centres_local[:, 0]).astype(int), 0, ww - 1)
+        lost |= region.skin[iy, ix] == 0
+        for j in range(N_FINGERS):
+            for k in range(j + 1, N_FINGERS):
+                if np.linalg.norm(centres_local[j] - centres_local[k]) < 0.8 * radius:
+                    lost[j if refined.density[j] < refined.density[k] else k] = True
+        reinitialised = False
+        if lost.any():
+            reinitialised = self._reinitialise(lost, centres_local, bins, values, radius, region)
+        good = ~lost
+        new_radii, voters = voter_radius(centres_local, points, theta, radii_local)
+        gain = cfg.radius_gain * (good & (voters >= 5))
+        self.radii = np.clip((1 - gain) * self.radii + gain * new_radii / s, 0.75 * self.initial_radii, 1.35 * self.initial_radii)
+        self.reference[good] = 0.9 * self.reference[good] + 0.1 * strength[good]
+        centres = region.to_full(centres_local)
+        self.debug.particles = region.to_full(self.pf.particles)
+        self.pf.particles = region.to_full(self.pf.particles)
+        self.palm = self.palm + (centres - self.tips)[good].mean(axis=0) if good.any() else self.palm
+        self.previous, self.tips = self.tips, centres
+        self.link_mean = 0.95 * self.link_mean + 0.05 * link_lengths(centres)
+        self.lost = lost
+        return self._estimate(reinitialised=reinitialised, density=strength)
+
+    def _reinitialise(self, lost: np.ndarray, centres: np.ndarray, bins: np.ndarray, values: np.ndarray,
+                      radius: float, region: _Region) -> bool:
+        """Put each lost finger on the strongest free bin near its last estimate (thesis §8.2); local px."""
+        last = region.to_local(self.tips)
+        taken = centres[~lost]
+        found = False
+        for j in np.nonzero(lost)[0]:
+            near = np.linalg.norm(bins - last[j], axis=1) < self.config.reinit_radius_factor * radius
+            if len(taken):
+                near &= np.linalg.norm(bins[:, None] - taken[None], axis=-1).min(axis=1) > radius
+            if near.any():
+                best = np.nonzero(near)[0][np.argmax(values[near])]
+                centres[j] = bins[best]
+                lost[j] = False
+                taken = np.vstack([taken, bins[best][None]])
+                found = True
+        if found:
+            self.pf.initialise(centres, spread_px=1.0)
+        return found
+
+    def _estimate(self, reinitialised: bool, density: np.ndarray | None = None) -> ViewEstimate:
+        if density is None or not self.initialised:
+            confidence = np.zeros(N_FINGERS)
+        else:
+            confidence = np.clip(density / np.maximum(self.reference, 1e-9), 0.0, 1.0) * ~self.lost
+        return ViewEstimate(self.tips.copy(), self.radii.copy(), confidence, self.lost.copy(),
+                            reinitialised=reinitialised, initialised=self.initialised)
