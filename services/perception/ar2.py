@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-DEFAULT_PARAMETERS = Path(__file__).resolve().parent / "data" / "ar2.npz"
+DEFAULT_PARAMETERS = Path(__file__).resolve().parent / "params" / "ar2.npz"
 
 
 @dataclass(frozen=True)

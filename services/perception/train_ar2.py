@@ -4,7 +4,7 @@ The thesis trained on manually labelled image sequences. Here the labels come fr
 the demonstrator's true fingertips of grasp demonstrations of every grasp type, projected at
 the camera rate into a foveal camera held still at its pose at the start of the sequence (the
 tracker compensates the head's own motion separately, so the models learn the hand's motion
-alone). Run ``python -m services.perception.train_ar2`` to rewrite ``data/ar2.npz``.
+alone). Run ``python -m services.perception.train_ar2`` to rewrite ``params/ar2.npz``.
 """
 
 from __future__ import annotations
