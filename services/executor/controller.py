@@ -222,7 +222,10 @@ class GraspController:
                                                      "coupling_force", "fingertips")}
         """Per approach tick: time (s), phase, planned and executed hand positions and the fingertip
         targets (base frame, m), servo error (m), coupling force: for dashboards and tests."""
+        self._object_seen = False
         self._last_object_ns = 0
+        """Stamp of the latest sighting of the object; perception segments objects only
+        every few camera sets, so the latest sighting, not the latest message, is what counts."""
         self._last_marker_ns = 0
         self._marker_seen_ns = -1
         self._cancel = ""
@@ -261,7 +264,7 @@ class GraspController:
         seen = self._find_object(obs.objects)
         if seen is not None:
             self._object_centre, self._object_size = seen
-            self._last_object_ns = obs.stamp_ns
+            self._object_seen, self._last_object_ns = True, obs.stamp_ns
         if obs.marker is not None and not obs.marker.lost and obs.marker.side == self.robot.side:
             if obs.marker.stamp_ns != self._marker_seen_ns:
                 self._marker_seen_ns = obs.marker.stamp_ns
@@ -284,7 +287,9 @@ class GraspController:
         self.phase = phase
         self.phase_start_ns = obs.stamp_ns
 
-    def _command(self, obs: Observation) -> JointCommand:
+    def _command(self, obs: Observation) -> JointCommand | None:
+        if self._arm_target is None:
+            return None
         names = self.robot.arm_joints + self.robot.hand_actuators
         position = np.concatenate([self._arm_target, self._hand_targets])
         return JointCommand(stamp_ns=obs.stamp_ns, source="executor", names=names, position=position)
@@ -293,6 +298,12 @@ class GraspController:
         return TickOutput(command=self._command(obs), phase=self.phase, progress=float(min(max(progress, 0.0), 1.0)),
                           hand_error_m=float(self.hand_error_m) if np.isfinite(self.hand_error_m) else 0.0,
                           coupling_force=float(self.coupling_force))
+
+    def _measured_hand(self, obs: Observation) -> np.ndarray:
+        """The hand actuator positions as measured, clipped into the grasping ranges (rad)."""
+        measured = dict(zip(obs.joints.names, obs.joints.position))
+        return np.clip([measured.get(n, 0.0) for n in self.robot.hand_actuators],
+                       [0.0] * 7 + [GRASP_PALM_RANGE[0]], [np.pi / 2] * 7 + [GRASP_PALM_RANGE[1]])
 
     def _solve_arm(self, q: np.ndarray, T_base_robot_hand: np.ndarray, what: str) -> np.ndarray:
         seed = q.copy()
@@ -355,17 +366,13 @@ class GraspController:
     # ------------------------------------------------------------------ phases
     def _plan(self, obs: Observation) -> TickOutput:
         """Adapt the primitive to the perceived object and find a reachable grasp (§7.5)."""
-        seen = self._find_object(obs.objects)
+        seen = (self._object_centre, self._object_size) if self._object_seen else None
         if seen is None:
             waited = (obs.stamp_ns - self.start_ns) * 1e-9
             if waited >= self.options.acquire_timeout_s:
                 raise GraspAbort(f"perception does not see the object {self.object.object_id} "
                                  f"(waited {waited:.1f} s)")
-            q = self.robot.configuration(obs.joints)
-            self._arm_target = q[self.robot.arm.q_index].copy()
-            measured = dict(zip(obs.joints.names, obs.joints.position))
-            self._hand_targets = np.array([measured.get(n, 0.0) for n in self.robot.hand_actuators])
-            return self._output(obs, 0.0)
+            return self._output(obs, 0.0)  # no command yet: the robot stays as it is
         centre, size = seen
         options, embodiment = self.options, self.robot.embodiment
         self.scale = object_scale(size, self.reference)
@@ -374,7 +381,7 @@ class GraspController:
                                        embodiment.hand_length_ratio)
         self.hand_offset = self._fit_hand_offset(self.vsg.contacts)
         q = self.robot.configuration(obs.joints)
-        self._arm_target = q[self.robot.arm.q_index].copy()
+        self._arm_target = np.clip(q[self.robot.arm.q_index], self.robot.arm.lower, self.robot.arm.upper)
         half = self.reference.bounding_half_extents * self.scale
         candidates = []
         for yaw in grasp_yaws(self.reference.shape, half):
@@ -411,9 +418,7 @@ class GraspController:
         above_start[:3, :3] = self.pregrasp_robot[:3, :3]
         self._waypoints = [start, above_start, above_pregrasp, self.pregrasp_robot]
         self._segment_s = options.ready_s / 3
-        measured = dict(zip(obs.joints.names, obs.joints.position))
-        self._start_hand = np.clip([measured.get(n, 0.0) for n in self.robot.hand_actuators],
-                                   [0.0] * 7 + [GRASP_PALM_RANGE[0]], [np.pi / 2] * 7 + [GRASP_PALM_RANGE[1]])
+        self._start_hand = self._measured_hand(obs)
         self._enter("ready", obs)
         return self._ready(obs)
 
@@ -637,7 +642,7 @@ class GraspController:
         self.aborted_in = self.phase
         q = self.robot.configuration(obs.joints)
         if self._arm_target is None:
-            self._arm_target = q[self.robot.arm.q_index].copy()
+            self._arm_target = np.clip(q[self.robot.arm.q_index], self.robot.arm.lower, self.robot.arm.upper)
         self._retreat_from = self.robot.arm.hand_pose(q)
         self._retreat_joints = self._arm_target.copy()
         self._hand_targets = np.zeros(len(self.robot.hand_actuators))
