@@ -90,7 +90,7 @@ def bench(
 def grasp(
     object_id: Annotated[str, typer.Option("--object", help="object id as perceived, e.g. cylinder_medium")],
     grasp_type: Annotated[str, typer.Option("--type", help="grasp type (the newest primitive of it is used)")] = "",
-    primitive: Annotated[str, typer.Option("--primitive", help="primitive NAME[@ALIAS|@VERSION]")] = "",
+    primitive: Annotated[str, typer.Option("--primitive", help="primitive NAME, NAME@ALIAS or NAME@VERSION")] = "",
     servo: Annotated[bool, typer.Option("--servo/--no-servo", help="visual servoing in the last phase")] = True,
     coupling: Annotated[bool, typer.Option("--coupling/--no-coupling", help="distance coupling (Eq 7.10)")] = True,
     robot: Annotated[str, typer.Option(help="robot name")] = keys.DEFAULT_ROBOT,
