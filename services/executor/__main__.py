@@ -15,7 +15,8 @@ Wiring only; the grasp itself is :class:`services.executor.controller.GraspContr
   ``ft/{side}``; ``gc/library/events`` refresh the primitive cache.
 * Lockstep: the executor acknowledges every joint-state stamp it has processed on
   ``sync/executor``, so robot_sim started with ``--lockstep-participants perception,executor``
-  waits for its commands at each camera set.
+  waits for its commands at each camera set. When it falls behind it skips to the newest joint
+  state (a tick's work is done on the latest senses, never on a backlog).
 """
 
 from __future__ import annotations
@@ -173,8 +174,10 @@ class Executor:
         while not self.service.stopping.is_set():
             self.wake.wait(0.2)
             self.wake.clear()
-            while self.ticks:
-                self.tick(self.ticks.popleft())
+            if self.ticks:
+                latest = self.ticks[-1]  # behind the simulator: skip to the newest state, never lag further
+                self.ticks.clear()
+                self.tick(latest)
             if self.active is None and time.monotonic() - last_idle > 1.0:
                 last_idle = time.monotonic()
                 self.pub_status.put(ExecutorStatus(busy=False, phase="idle"))
