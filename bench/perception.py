@@ -218,19 +218,39 @@ def marker_sequence(sim: Simulator, run: Run, priors, seed: int, sets: int = 12)
 
 
 def stereo_rate(sim: Simulator, priors, seed: int) -> float:
-    """Camera sets per second of the fingertip pipeline (both foveal views), median over repeats."""
+    """Camera sets per second of the fingertip pipeline (both foveal views, triangulation) while
+    the hand is tracked: sets of a thesis translation sequence recorded with active gaze, timed
+    once both views track, median over repeats."""
+    trial = Trial("translation", "tripod", "cylinder_medium", 1.0, seed)
     sim.reset(seed=seed)
-    sim.spawn(["cylinder_medium"], sim.default_object_pose("cylinder_medium")[None])
-    sim.demonstrate("tripod", "cylinder_medium", seed=seed)
+    sim.spawn([trial.object_id], sim.default_object_pose(trial.object_id)[None])
+    motion = scripted_motion(sim, trial)
+    sim.playback = build_playback(motion, sim.time_s, sim.tick_ns * 1e-9)
     perception = Perception(priors, seed=seed)
-    sets = []
-    for _ in range(30):
-        sim.step(sim.ticks_per_camera_set)
-        sets.append({f"{f.eye}_{f.kind}": f for f in sim.camera_set()})
-    for frames in sets[:10]:
-        perception.fingertip_step(frames)
-    it = iter(sets[10:] * 10)
-    per_set = median_time(lambda: perception.fingertip_step(next(it)), repeats=20)
+    gaze = GazeController()
+    state = sim.joint_state()
+    gaze.reset(dict(zip(state.names, state.position)))
+    tracked_sets = []
+    for _ in range(int(float(motion.t[-1]) * sim.config.camera_hz)):
+        while not sim.camera_due():
+            sim.step()
+        frames = {f"{f.eye}_{f.kind}": f for f in sim.camera_set()}
+        result = perception.process(frames)
+        if result.gaze_target is not None:
+            cams = {e: (frames[f"{e}_foveal"].K, frames[f"{e}_foveal"].T_base_cam) for e in ("left", "right")}
+            targets = gaze.update(result.gaze_target, cams, 1.0 / sim.config.camera_hz)
+            sim.command(JointCommand(stamp_ns=sim.stamp_ns, source="perception", names=list(GAZE_JOINTS),
+                                     position=np.array([targets[n] for n in GAZE_JOINTS])))
+        if all(v.initialised for v in result.views.values()):
+            tracked_sets.append({k: v for k, v in frames.items() if k.endswith("_foveal")})
+        sim.step()
+    if len(tracked_sets) < 5:
+        raise RuntimeError("the fingertips were not tracked long enough to time the pipeline")
+    timing = Perception(priors, seed=seed)
+    for frames in tracked_sets[:3]:
+        timing.fingertip_step(frames)
+    it = iter(tracked_sets[3:] * 20)
+    per_set = median_time(lambda: timing.fingertip_step(next(it)), repeats=30)
     return 1.0 / per_set
 
 
