@@ -18,8 +18,9 @@ with its damper acting along the spring, as in a physical spring-damper element:
 springs damp the relative velocity along the pair axis, stabilisation springs the radial
 velocity; the zero-length contact springs are isotropic and damp the full velocity (Eq 4.14).
 Eq 4.6/4.20 print the dampers on the full velocity; that adds damping without stiffness
-across every pre-tensioned spring, and the overdamped system then needs about three times as
-long to settle (slowest mode 0.6/s instead of 2.2/s for the Table 8.2 sets).
+across every pre-tensioned spring, and the overdamped system then needs two to four times as
+long to settle (slowest mode 0.5-1.7/s instead of 2.1-3.8/s for the five-finger Table 8.2 sets
+on their reference grasps).
 
 The force functions below are pure and broadcast over leading dimensions: positions and
 velocities of shape (..., 5, 3) (e.g. (T, 5, 3) for all frames of a demonstration) give forces
@@ -41,9 +42,11 @@ Readings of the thesis text that the equations leave open (documented once, here
 * Eq 4.13/4.25 print the ramp argument as (T - t), which would make the stiffness *fall* to 0
   at the stage end; the text says it rises monotonically and saturates at kc_i, which holds
   for the time elapsed in the stage.  We use the elapsed time: t - T0 in preshape,
-  t - T_pre in enclose (the ramp restarts at T_pre together with the length switch to 0).
-* Table 8.2's four scalar columns are read in the order of the parameter vector k of §4.3.5:
-  (kc1, kcvf, ks1, ksvf); see ``grasp.taxonomy``.
+  t - T_pre in enclose (the ramp restarts at T_pre, when the anchor moves to the contact).
+  Each stage may have its own ramp rate (``preshape_ramp_rate``), since §4.3.5 ends a stage
+  when its ramp has converged.
+* Table 8.2's four scalar columns are read in the printed header order (kc1, ks1, kcvf, ksvf);
+  the reasoning is in ``grasp.taxonomy``.
 """
 
 from __future__ import annotations
@@ -135,18 +138,6 @@ def stiffness_ramp(elapsed: np.ndarray | float, ramp_rate: float) -> np.ndarray:
     """
     ae = ramp_rate * np.maximum(np.asarray(elapsed, dtype=float), 0.0)
     return 1.0 - (1.0 + ae + 0.5 * ae * ae) * np.exp(-ae)
-
-
-def stage_ramp(t: float, t_pre: float, ramp_rate: float) -> tuple[float, bool]:
-    """Ramp value of the two-stage stiffness of Eq 4.25 at time t and whether t is in preshape.
-
-    Preshape is 0 <= t < t_pre (ramp over t), enclose is t >= t_pre (ramp over t - t_pre).
-    Scalar fast path (math, not numpy) for the integrator.
-    """
-    preshape = t < t_pre
-    e = t if preshape else t - t_pre
-    ae = ramp_rate * max(e, 0.0)
-    return 1.0 - (1.0 + ae + 0.5 * ae * ae) * math.exp(-ae), preshape
 
 
 # --------------------------------------------------------------------------- spring terms
@@ -327,14 +318,18 @@ class VSGParameters:
     stiffness              k = (k12, k13, k14, k15, k23, k34, k45, kc1, kcvf, ks1, ksvf), §4.3.5
     fingers_involved       (5,) bool; uninvolved fingers get contact stiffness 0 (§4.3.1)
     contacts               (5, 3) contact points x_vc (final grasp configuration); for an
-                           uninvolved finger its final fingertip position (unused: kc = 0)
+                           uninvolved finger its final fingertip position (no contact spring,
+                           kc = 0, but its spring lengths follow it in ``grasp.adapt``)
     finger_lengths         (7,) finger-spring lengths l_ij (Eq 4.18)
     stabilisation_lengths  (5,) stabilisation lengths l_s_i (||x_i(T)||)
     stabilisation_min/max  (5,) limit lengths l_min_s_i < l_max_s_i of Eq 4.21 (embodiment)
     preshape_lengths       (5,) contact-spring length r_max - r during preshape (Eq 4.25)
     object_centre          (3,) object centre v_m in the hand frame (preshape direction, Eq 7.9)
     t_pre, t_end           end of preshape and of enclose (s), 0 < t_pre < t_end
-    ramp_rate              alpha of the stiffness ramp Eq 4.13 (1/s)
+    ramp_rate              alpha of the stiffness ramp Eq 4.13 in enclose (1/s)
+    preshape_ramp_rate     alpha in preshape (1/s); None: the same as ``ramp_rate``.  §4.3.5:
+                           "the end of each grasp stage is reached once kvc(t) converged", so
+                           a longer stage may ramp more slowly
     limit_stiffness        ks of the limit springs, Eq 4.21
     contact_scale          factor on the contact stiffness (sc = u s after §8.4.2; 1 = as learned)
     volar                  the grasp uses palm contact (Virtual Contact Strip, §4.3.4)
@@ -353,6 +348,7 @@ class VSGParameters:
     t_pre: float
     t_end: float
     ramp_rate: float = 12.0
+    preshape_ramp_rate: float | None = None
     limit_stiffness: float = 200.0
     contact_scale: float = 1.0
     volar: bool = False
@@ -383,6 +379,8 @@ class VSGParameters:
         if not self.t_pre < self.t_end:
             raise ValueError(f"t_pre ({self.t_pre}) must be smaller than t_end ({self.t_end})")
         set_("ramp_rate", _positive(self.ramp_rate, "ramp_rate"))
+        set_("preshape_ramp_rate", self.ramp_rate if self.preshape_ramp_rate is None
+             else _positive(self.preshape_ramp_rate, "preshape_ramp_rate"))
         set_("limit_stiffness", _positive(self.limit_stiffness, "limit_stiffness", allow_zero=True))
         set_("contact_scale", _positive(self.contact_scale, "contact_scale"))
         if not isinstance(self.volar, (bool, np.bool_)):
@@ -418,20 +416,26 @@ class VSGParameters:
         """The 7 finger-spring constants k12 .. k45."""
         return finger_spring_stiffness(self.stiffness)
 
-    def contact_stiffness(self, t: float) -> np.ndarray:
-        """kc_i(t) of Eq 4.25 (per finger) at VSG time t (s)."""
-        ramp, _ = stage_ramp(float(t), self.t_pre, self.ramp_rate)
-        return self._kc * ramp
+    def contact_stiffness(self, t: np.ndarray | float) -> np.ndarray:
+        """kc_i(t) of Eq 4.25 per finger at VSG time(s) t (s); shape t.shape + (5,)."""
+        t = np.asarray(t, dtype=float)
+        ramp = np.where(
+            t < self.t_pre,
+            stiffness_ramp(t, self.preshape_ramp_rate),
+            stiffness_ramp(t - self.t_pre, self.ramp_rate),
+        )
+        return ramp[..., None] * self._kc
 
     @property
     def preshape_anchors(self) -> np.ndarray:
         """Preshape points x_vc_i + l_i n_i, l_i outside each contact, away from the object centre."""
         return self._preshape_anchors
 
-    def contact_anchors(self, t: float) -> np.ndarray:
-        """Anchor of each contact spring at VSG time t: preshape points before t_pre, the
-        contact points after (§4.3.5, Eq 4.25)."""
-        return self._preshape_anchors if t < self.t_pre else self.contacts
+    def contact_anchors(self, t: np.ndarray | float) -> np.ndarray:
+        """Anchor of each contact spring at VSG time(s) t: preshape points before t_pre, the
+        contact points after (§4.3.5, Eq 4.25); shape t.shape + (5, 3)."""
+        pre = (np.asarray(t, dtype=float) < self.t_pre)[..., None, None]
+        return np.where(pre, self._preshape_anchors, self.contacts)
 
     def replace(self, **changes: Any) -> "VSGParameters":
         """A copy with some fields changed (validated again)."""
@@ -525,7 +529,7 @@ class VSGParameters:
 
 _FIELDS = (
     "stiffness", "fingers_involved", "contacts", "finger_lengths", "stabilisation_lengths",
-    "stabilisation_min", "stabilisation_max", "preshape_lengths", "object_centre", "t_pre", "t_end", "ramp_rate",
+    "stabilisation_min", "stabilisation_max", "preshape_lengths", "object_centre", "t_pre", "t_end", "ramp_rate", "preshape_ramp_rate",
     "limit_stiffness", "contact_scale", "volar", "grasp_type",
 )
 
@@ -541,7 +545,8 @@ def vsg_acceleration(
     external: np.ndarray | None = None,
     contact: np.ndarray | None = None,
 ) -> np.ndarray:
-    """Total fingertip acceleration of Eq 4.26 at VSG time t (s); x, v of shape (5, 3).
+    """Total fingertip acceleration of Eq 4.26 at VSG time t (s); x, v of shape (5, 3), or
+    (T, 5, 3) with t of shape (T,) for all frames of a trajectory at once.
 
     x''_i = x''_f_i (finger springs) + x''_c_i (contact springs) + x''_s_i (stabilisation)
     + f_e_i (``external``, (5, 3) or None).  ``contact`` replaces the contact-spring term, e.g.
