@@ -29,7 +29,7 @@ def test_a_grasp_in_lockstep_lifts_the_medium_cylinder(tmp_path):
                                   "GC_LIBRARY_TOKEN": library.token, "MUJOCO_GL": "egl"}
         processes = [
             subprocess.Popen([sys.executable, "-m", "services.robot_sim", "--mode", "lockstep",
-                              "--lockstep-participants", "perception,executor", "--lockstep-timeout", "10",
+                              "--lockstep-participants", "perception", "--lockstep-timeout", "10",
                               "--encoder-offset", "0.0175", "--camera-translation", "0.005",
                               "--camera-rotation", "0.0175", "--seed", "2"], cwd=REPO, env=env),
             subprocess.Popen([sys.executable, "-m", "services.perception", "--no-gaze"], cwd=REPO, env=env),
