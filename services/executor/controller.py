@@ -85,7 +85,7 @@ class ExecutorOptions:
     hold_s: float = 2.0
     retreat_s: float = 1.0
     perception_timeout_s: float = 0.5
-    acquire_timeout_s: float = 1.0
+    acquire_timeout_s: float = 3.0
     """How long the plan waits for the first sighting of the object (s)."""
     reach_tolerance_m: float = 0.005
     dt: float = 0.01
