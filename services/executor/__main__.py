@@ -95,6 +95,8 @@ class Executor:
         self.wake.set()
 
     def on_objects(self, msg: ObjectTrack, _key: str) -> None:
+        if self.objects is None:
+            self.service.log.info("first object track: %s", msg.labels)
         self.objects = msg
 
     def on_marker(self, msg: MarkerTrack, _key: str) -> None:
