@@ -99,7 +99,7 @@ def run(seed: int, quick: bool) -> dict:
     from services.base import Service, parse_config
     from services.learner.__main__ import add_arguments
     from services.learner.__main__ import run as run_learner
-    from services.learner.library_client import LibraryClient
+    from services.library.client import LibraryClient
     from services.library.testing import LibraryServer
     from tests.support.net import free_endpoint
 
@@ -182,7 +182,7 @@ def run_lockstep(seed: int, quick: bool) -> dict:
     from services.base import Service, parse_config
     from services.learner.__main__ import add_arguments
     from services.learner.__main__ import run as run_learner
-    from services.learner.library_client import LibraryClient
+    from services.library.client import LibraryClient
     from services.library.testing import LibraryServer
     from services.robot_sim import scene
     from tests.support.net import free_endpoint

@@ -14,7 +14,7 @@ import pytest
 
 from grasp.reproduce import reference_primitive_payload
 from proto import GraspRequest, GraspResult, bus, keys
-from services.learner.library_client import LibraryClient
+from services.library.client import LibraryClient
 from services.library.testing import LibraryServer
 
 REPO = Path(__file__).resolve().parents[1]

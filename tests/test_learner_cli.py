@@ -8,7 +8,7 @@ from typer.testing import CliRunner
 
 from graspcycle.cli import app
 from services.learner.cli import bootstrap
-from services.learner.library_client import LibraryClient
+from services.library.client import LibraryClient
 from services.library.testing import LibraryServer
 from tests.learner_fixtures import MAPPING, grasp_demo, marker_tracks, with_gaps, write_qualisys_tsv
 

@@ -7,7 +7,7 @@ import pytest
 
 from grasp.taxonomy import TABLE_8_2_TYPES, reference_grasp, reference_parameters
 from services.learner.knowledge import Knowledge, mean_parameter_sets, nearest_reference_type
-from services.learner.library_client import LibraryClient, LibraryRejected
+from services.library.client import LibraryClient, LibraryRejected
 from services.library.testing import LibraryServer
 
 

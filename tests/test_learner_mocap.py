@@ -12,7 +12,7 @@ from grasp.humanhand import MARKER_NAMES
 from services.learner.batch import find_grasps, import_files
 from services.learner.core import Learner
 from services.learner.knowledge import Knowledge
-from services.learner.library_client import LibraryClient
+from services.library.client import LibraryClient
 from services.learner.mocap import (MarkerMapping, MocapError, axes_matrix, read_c3d, read_qualisys_tsv,
                                     read_recording, to_demonstration)
 from services.learner.outbox import Outbox

@@ -3,7 +3,7 @@ replayed (same Idempotency-Key), so every job is stored exactly once; 4xx reject
 
 from __future__ import annotations
 
-from services.learner.library_client import LibraryClient
+from services.library.client import LibraryClient
 from services.learner.outbox import Backoff, Outbox
 from services.library.testing import LibraryServer
 from tests.test_learner_knowledge import _payload, _trajectory

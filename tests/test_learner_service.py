@@ -12,7 +12,7 @@ import pytest
 from proto import DemonstrationLabel, LearnerEvent, bus, keys
 from services.base import Service, parse_config
 from services.learner.__main__ import OUTBOX_FILE, add_arguments, run
-from services.learner.library_client import LibraryClient
+from services.library.client import LibraryClient
 from services.learner.outbox import Outbox
 from services.library.testing import LibraryServer
 from tests.learner_fixtures import grasp_demo, track_stream

@@ -41,7 +41,7 @@ from services.executor import dashboard
 from services.executor.controller import (ExecutorOptions, GraspAbort, GraspController, Observation, RobotModel,
                                           TickOutput)
 from services.executor.primitives import PrimitiveSource, PrimitiveUnavailable
-from services.learner.library_client import DEFAULT_URL, LibraryClient
+from services.library.client import DEFAULT_URL, LibraryClient
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

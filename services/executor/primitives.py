@@ -2,7 +2,7 @@
 
 A request names a primitive as ``NAME``, ``NAME@ALIAS`` or ``NAME@VERSION`` (default alias
 ``latest``), or just a grasp type, for which the newest primitive of that type is taken. Versions
-are fetched over HTTP with the learner's :class:`services.learner.library_client.LibraryClient`
+are fetched over HTTP with the learner's :class:`services.library.client.LibraryClient`
 (one client for the whole project) and kept in a cache; ``gc/library/events`` drop the cached
 alias resolutions of a primitive so the next request sees the change. When the library cannot be
 reached, a cached version is used (and said so); without one the request is refused with the
@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 from proto import LibraryEvent
 from services.executor.controller import Primitive
-from services.learner.library_client import LibraryClient, LibraryError, LibraryUnavailable
+from services.library.client import LibraryClient, LibraryError, LibraryUnavailable
 
 
 class PrimitiveUnavailable(Exception):

@@ -24,7 +24,7 @@ from services.dashboard import open_recording
 from services.learner.core import Learner
 from services.learner.detect import DemonstrationDetector, DetectorConfig, Ended, Failed, Started
 from services.learner.knowledge import Knowledge
-from services.learner.library_client import DEFAULT_URL, LibraryClient, LibraryError
+from services.library.client import DEFAULT_URL, LibraryClient, LibraryError
 from services.learner.outbox import Backoff, Outbox
 
 OUTBOX_FILE = "learner_outbox.db"

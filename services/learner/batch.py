@@ -21,7 +21,7 @@ import numpy as np
 from grasp.demo import Demonstration
 from services.learner.core import Learner
 from services.learner.detect import DemonstrationDetector, DetectorConfig, Ended, Failed
-from services.learner.library_client import LibraryClient
+from services.library.client import LibraryClient
 from services.learner.mocap import OBJECT_MARKER, MarkerMapping, MocapError, read_recording, to_demonstration
 
 MOCAP_DETECTOR = DetectorConfig(start_speed=0.08, rest_speed=0.03, settle_speed=0.05, rest_hold_s=0.2,

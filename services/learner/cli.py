@@ -18,7 +18,7 @@ from services.learner.__main__ import OUTBOX_FILE
 from services.learner.batch import ImportRow, import_files
 from services.learner.core import Learner
 from services.learner.knowledge import Knowledge
-from services.learner.library_client import LibraryClient, LibraryError
+from services.library.client import LibraryClient, LibraryError
 from services.learner.mocap import MarkerMapping
 from services.learner.outbox import Outbox
 

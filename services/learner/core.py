@@ -28,7 +28,7 @@ from grasp.vsg import VSGParameters
 from proto import LearnerEvent
 from services.learner import dashboard
 from services.learner.knowledge import HAND_MODEL, Decision, Knowledge, mean_parameter_sets
-from services.learner.library_client import LibraryClient
+from services.library.client import LibraryClient
 from services.learner.outbox import Delivery, Job, Outbox
 
 log = logging.getLogger("services.learner")

@@ -31,7 +31,7 @@ import numpy as np
 
 from grasp import taxonomy
 from grasp.classify import Classification, GraspClassifier, merge_parameters, resample_trajectory
-from services.learner.library_client import LibraryClient
+from services.library.client import LibraryClient
 
 log = logging.getLogger("services.learner.knowledge")
 

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from services.learner.library_client import LibraryClient, LibraryRejected, LibraryUnavailable
+from services.library.client import LibraryClient, LibraryRejected, LibraryUnavailable
 
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS jobs (

@@ -1,300 +1,139 @@
-"""A small typed HTTP client of the library, for the learner, the executor and the CLI.
+"""HTTP client of the primitive library (``/v1``, bearer token), used by the learner and the executor.
 
-``LibraryClient()`` reads ``GC_LIBRARY_URL`` (default ``http://127.0.0.1:8000``) and
-``GC_LIBRARY_TOKEN``. Creating calls send an ``Idempotency-Key`` and are retried with the
-same key after a transport error or a 409 "in flight", so a write is stored once however
-often it is re-sent. ``get_version`` revalidates its cache with ``If-None-Match``.
-Errors raise :class:`LibraryError` carrying the RFC 9457 problem document.
+Every creating POST carries an ``Idempotency-Key`` chosen by the caller (the outbox makes
+it from the job id), so a request repeated after a timeout or a crash has its effect once.
+Errors are sorted for the outbox: :class:`LibraryUnavailable` (no connection, 5xx, 429,
+a request with the same key still in flight) is worth retrying; :class:`LibraryRejected`
+(any other 4xx, an RFC 9457 problem) is not, and carries the problem's detail.
 """
 
 from __future__ import annotations
 
-import json
-import os
-import threading
-import time
-import uuid
-from collections.abc import Iterator, Sequence
 from typing import Any
 
 import httpx
 
 DEFAULT_URL = "http://127.0.0.1:8000"
-MERGE_PATCH = "application/merge-patch+json"
+"""The library's default address (``services.library.settings.DEFAULT_PORT``)."""
 
 
 class LibraryError(RuntimeError):
-    """A problem answer (``status`` and the problem document) or an unreachable library."""
+    """A library call that did not succeed."""
 
-    def __init__(self, status: int, problem: dict[str, Any]) -> None:
-        super().__init__(f"library: {status} {problem.get('title', '')}: {problem.get('detail', '')}".rstrip(": "))
+
+class LibraryUnavailable(LibraryError):
+    """The library cannot be reached or asks to retry later."""
+
+
+class LibraryRejected(LibraryError):
+    """The library refused the request (4xx); retrying the same request will not help."""
+
+    def __init__(self, status: int, problem: dict[str, Any]):
         self.status = status
         self.problem = problem
+        detail = problem.get("detail") or problem.get("title") or ""
+        super().__init__(f"library answered {status}: {detail}")
 
 
 class LibraryClient:
-    def __init__(
-        self,
-        base_url: str | None = None,
-        token: str | None = None,
-        *,
-        http: httpx.Client | None = None,
-        timeout_s: float = 10.0,
-        retries: int = 5,
-    ) -> None:
-        token = token or os.environ.get("GC_LIBRARY_TOKEN", "")
-        self.http = http or httpx.Client(
-            base_url=base_url or os.environ.get("GC_LIBRARY_URL", DEFAULT_URL), timeout=timeout_s
-        )
-        if token:
-            self.http.headers["Authorization"] = f"Bearer {token}"
-        self.retries = retries
-        self._versions: dict[tuple[str, str], tuple[str, dict[str, Any]]] = {}
-        self._lock = threading.Lock()
+    """A small synchronous client (httpx) of the endpoints the learner and executor need."""
+
+    def __init__(self, url: str = DEFAULT_URL, token: str = "", timeout_s: float = 5.0):
+        self.url = url.rstrip("/")
+        self._http = httpx.Client(base_url=self.url, timeout=timeout_s,
+                                  headers={"Authorization": f"Bearer {token}"} if token else {})
 
     def close(self) -> None:
-        self.http.close()
+        self._http.close()
 
-    def __enter__(self) -> LibraryClient:
-        return self
-
-    def __exit__(self, *_exc: object) -> None:
-        self.close()
-
-    # -- transport -------------------------------------------------------------------
-    def _request(
-        self, method: str, path: str, *, ok: Sequence[int] = (200,), idempotent: bool = False, **kwargs: Any
-    ) -> httpx.Response:
-        """Send, retrying transport errors and 409-in-flight when the request is safe to repeat."""
-        attempts = self.retries + 1 if idempotent or method == "GET" else 1
-        for attempt in range(attempts):
-            last = attempt == attempts - 1
-            try:
-                response = self.http.request(method, path, **kwargs)
-            except httpx.TransportError as exc:
-                if last:
-                    raise LibraryError(0, {"title": "Library unreachable", "detail": str(exc)}) from exc
-                time.sleep(min(0.1 * 2**attempt, 2.0))
-                continue
-            if response.status_code in ok:
-                return response
-            problem = _problem(response)
-            if response.status_code == 409 and problem.get("type", "").endswith("idempotency-in-flight") and not last:
-                time.sleep(float(response.headers.get("retry-after", "1")))
-                continue
-            raise LibraryError(response.status_code, problem)
-        raise AssertionError("unreachable")
-
-    # -- primitives ------------------------------------------------------------------
-    def create_primitive(
-        self,
-        name: str,
-        grasp_type: str,
-        fingers: Sequence[int],
-        volar: bool,
-        hand_model: str,
-        description: str = "",
-        tags: Sequence[str] = (),
-    ) -> dict[str, Any]:
-        body = {
-            "name": name,
-            "grasp_type": grasp_type,
-            "fingers": list(fingers),
-            "volar": volar,
-            "hand_model": hand_model,
-            "description": description,
-            "tags": list(tags),
-        }
-        return self._request(
-            "POST",
-            "/v1/primitives",
-            ok=(201,),
-            json=body,
-            idempotent=True,
-            headers={"Idempotency-Key": str(uuid.uuid4())},
-        ).json()
-
-    def ensure_primitive(
-        self,
-        name: str,
-        grasp_type: str,
-        fingers: Sequence[int],
-        volar: bool,
-        hand_model: str,
-        description: str = "",
-        tags: Sequence[str] = (),
-    ) -> dict[str, Any]:
-        """The primitive ``name``, created if it does not exist yet."""
+    def _call(self, method: str, path: str, *, json: Any = None, params: dict | None = None,
+              idempotency_key: str | None = None) -> httpx.Response:
+        headers = {"Idempotency-Key": idempotency_key} if idempotency_key else {}
         try:
-            return self.create_primitive(name, grasp_type, fingers, volar, hand_model, description, tags)
-        except LibraryError as exc:
-            if exc.status != 409:
-                raise
-            return self.get_primitive(name)
+            response = self._http.request(method, path, json=json, params=params, headers=headers)
+        except httpx.HTTPError as exc:
+            raise LibraryUnavailable(f"{method} {self.url}{path}: {type(exc).__name__}: {exc}") from exc
+        if response.status_code < 400:
+            return response
+        try:
+            problem = response.json()
+        except ValueError:
+            problem = {"detail": response.text[:200]}
+        if not isinstance(problem, dict):
+            problem = {"detail": str(problem)[:200]}
+        if response.status_code >= 500 or response.status_code == 429 or (
+                response.status_code == 409 and "in flight" in str(problem.get("detail", ""))):
+            raise LibraryUnavailable(f"{method} {path}: {response.status_code} {problem.get('detail', '')}")
+        raise LibraryRejected(response.status_code, problem)
 
-    def get_primitive(self, name: str) -> dict[str, Any]:
-        return self._request("GET", f"/v1/primitives/{name}").json()
+    # ------------------------------------------------------------------ reads
 
-    def list_primitives(
-        self,
-        *,
-        grasp_type: str | None = None,
-        fingers: Sequence[int] = (),
-        volar: bool | None = None,
-        tags: Sequence[str] = (),
-        page_size: int = 100,
-    ) -> Iterator[dict[str, Any]]:
-        """Every matching primitive, following the pagination cursors."""
-        params: dict[str, Any] = {"limit": page_size, "fingers": list(fingers), "tag": list(tags)}
-        if grasp_type is not None:
-            params["grasp_type"] = grasp_type
-        if volar is not None:
-            params["volar"] = "true" if volar else "false"
+    def ready(self) -> bool:
+        try:
+            return self._http.get("/readyz").status_code == 200
+        except httpx.HTTPError:
+            return False
+
+    def primitives(self) -> list[dict]:
+        """Every (not deleted) primitive, all pages."""
+        items, cursor = [], None
         while True:
-            page = self._request("GET", "/v1/primitives", params=params).json()
-            yield from page["items"]
-            if page["next_cursor"] is None:
-                return
-            params["cursor"] = page["next_cursor"]
+            params = {"limit": 200} | ({"cursor": cursor} if cursor else {})
+            page = self._call("GET", "/v1/primitives", params=params).json()
+            items += page["items"]
+            cursor = page.get("next_cursor")
+            if not cursor:
+                return items
 
-    def update_primitive(self, name: str, patch: dict[str, Any]) -> dict[str, Any]:
-        """Merge-patch ``description``/``tags``, reading the ETag first (one retry if it went stale)."""
-        for attempt in range(2):
-            etag = self._request("GET", f"/v1/primitives/{name}").headers["etag"]
-            try:
-                return self._request(
-                    "PATCH",
-                    f"/v1/primitives/{name}",
-                    content=_json_bytes(patch),
-                    headers={"If-Match": etag, "Content-Type": MERGE_PATCH},
-                ).json()
-            except LibraryError as exc:
-                if exc.status != 412 or attempt:
-                    raise
-        raise AssertionError("unreachable")
+    def primitive(self, name: str) -> dict | None:
+        """One primitive, None if it does not exist or was deleted."""
+        try:
+            return self._call("GET", f"/v1/primitives/{name}").json()
+        except LibraryRejected as exc:
+            if exc.status in (404, 410):
+                return None
+            raise
 
-    # -- versions --------------------------------------------------------------------
-    def create_version(
-        self,
-        name: str,
-        payload: dict[str, Any],
-        producer: str,
-        *,
-        metrics: dict[str, Any] | None = None,
-        parent: int | None = None,
-        status: str = "candidate",
-        demonstrations: Sequence[int] = (),
-        idempotency_key: str | None = None,
-    ) -> dict[str, Any]:
-        """Store a version (201) or get the existing one with the same content (200)."""
-        body: dict[str, Any] = {
-            "payload": payload,
-            "producer": producer,
-            "status": status,
-            "metrics": metrics or {},
-            "demonstrations": list(demonstrations),
-        }
-        if parent is not None:
-            body["parent"] = parent
-        return self._request(
-            "POST",
-            f"/v1/primitives/{name}/versions",
-            ok=(200, 201),
-            json=body,
-            idempotent=True,
-            headers={"Idempotency-Key": idempotency_key or str(uuid.uuid4())},
-        ).json()
+    def version(self, name: str, ref: str | int = "latest") -> dict | None:
+        """A version with its payload, None if there is none."""
+        try:
+            return self._call("GET", f"/v1/primitives/{name}/versions/{ref}").json()
+        except LibraryRejected as exc:
+            if exc.status in (404, 410):
+                return None
+            raise
 
-    def get_version(self, name: str, ref: str | int = "latest") -> dict[str, Any]:
-        """Version ``ref`` (number or alias) with its payload; cached, revalidated by ETag."""
-        key = (name, str(ref))
-        with self._lock:
-            cached = self._versions.get(key)
-        headers = {"If-None-Match": cached[0]} if cached else {}
-        response = self._request("GET", f"/v1/primitives/{name}/versions/{ref}", ok=(200, 304), headers=headers)
-        if response.status_code == 304 and cached is not None:
-            return cached[1]
-        version = response.json()
-        with self._lock:
-            self._versions[key] = (response.headers["etag"], version)
-        return version
-
-    def list_versions(self, name: str, page_size: int = 200) -> Iterator[dict[str, Any]]:
-        params: dict[str, Any] = {"limit": page_size}
+    def versions(self, name: str) -> list[dict]:
+        items, cursor = [], None
         while True:
-            page = self._request("GET", f"/v1/primitives/{name}/versions", params=params).json()
-            yield from page["items"]
-            if page["next_cursor"] is None:
-                return
-            params["cursor"] = page["next_cursor"]
+            params = {"limit": 200} | ({"cursor": cursor} if cursor else {})
+            page = self._call("GET", f"/v1/primitives/{name}/versions", params=params).json()
+            items += page["items"]
+            cursor = page.get("next_cursor")
+            if not cursor:
+                return items
 
-    # -- aliases ---------------------------------------------------------------------
-    def set_alias(self, name: str, alias: str, version: int) -> dict[str, Any]:
-        """Point ``alias`` at ``version`` (created if new; moved with If-Match, one retry if stale)."""
-        for attempt in range(2):
-            try:
-                etag = self._request("GET", f"/v1/primitives/{name}/aliases/{alias}").headers["etag"]
-                headers = {"If-Match": etag}
-            except LibraryError as exc:
-                if exc.status != 404 or exc.problem.get("type", "").endswith("no-such-primitive"):
-                    raise
-                headers = {}
-            try:
-                return self._request(
-                    "PUT",
-                    f"/v1/primitives/{name}/aliases/{alias}",
-                    ok=(200, 201),
-                    json={"version": version},
-                    headers=headers,
-                ).json()
-            except LibraryError as exc:
-                if exc.status != 412 or attempt:
-                    raise
-        raise AssertionError("unreachable")
+    def demonstration(self, demo_id: int) -> dict:
+        return self._call("GET", f"/v1/demonstrations/{demo_id}").json()
 
-    # -- demonstrations and the change feed ------------------------------------------
-    def create_demonstration(
-        self,
-        source: str,
-        object_id: str,
-        modality: str,
-        *,
-        robot: str = "armar3b",
-        data: Any = None,
-        data_uri: str | None = None,
-        content_sha256: str | None = None,
-    ) -> dict[str, Any]:
-        body = {
-            "source": source,
-            "robot": robot,
-            "object_id": object_id,
-            "modality": modality,
-            "data": data,
-            "data_uri": data_uri,
-            "content_sha256": content_sha256,
-        }
-        return self._request(
-            "POST",
-            "/v1/demonstrations",
-            ok=(200, 201),
-            json=body,
-            idempotent=True,
-            headers={"Idempotency-Key": str(uuid.uuid4())},
-        ).json()
+    def events(self, after: int = 0) -> tuple[list[dict], int]:
+        """Change-feed entries after audit id ``after`` (all pages) and the last id seen."""
+        items: list[dict] = []
+        while True:
+            page = self._call("GET", "/v1/events", params={"after": after, "limit": 200}).json()
+            items += page["items"]
+            if page["last_id"] == after or not page["items"]:
+                return items, after
+            after = page["last_id"]
 
-    def events(self, after: int = 0, limit: int = 200) -> tuple[list[dict[str, Any]], int]:
-        """Audit entries with id > ``after`` (oldest first) and the id to pass next time."""
-        page = self._request("GET", "/v1/events", params={"after": after, "limit": limit}).json()
-        return page["items"], page["last_id"]
+    # ------------------------------------------------------------------ creates
 
+    def create_demonstration(self, body: dict, idempotency_key: str) -> dict:
+        return self._call("POST", "/v1/demonstrations", json=body, idempotency_key=idempotency_key).json()
 
-def _problem(response: httpx.Response) -> dict[str, Any]:
-    try:
-        body = response.json()
-    except ValueError:
-        return {"title": response.reason_phrase, "detail": response.text[:200]}
-    return body if isinstance(body, dict) else {"title": response.reason_phrase}
+    def create_primitive(self, body: dict, idempotency_key: str) -> dict:
+        return self._call("POST", "/v1/primitives", json=body, idempotency_key=idempotency_key).json()
 
-
-def _json_bytes(value: Any) -> bytes:
-    return json.dumps(value, allow_nan=False).encode()
+    def create_version(self, name: str, body: dict, idempotency_key: str) -> dict:
+        return self._call("POST", f"/v1/primitives/{name}/versions", json=body,
+                          idempotency_key=idempotency_key).json()
