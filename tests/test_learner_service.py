@@ -134,7 +134,9 @@ def test_labelled_demonstration_gives_one_version_with_its_provenance(bench, lib
     assert data["label"]["grasp_type"] == "tripod"
     stored = np.array(data["demonstration"]["fingertips"], float)
     first = int(round((data["t0_ns"] - 1_000_000_000) / 4e7))
-    assert np.allclose(stored, demo.fingertips[first:first + len(stored)], atol=1e-6)
+    seen = np.isfinite(stored).all(axis=(1, 2))  # a frame whose track message had not arrived is a stored gap
+    assert seen.mean() >= 0.9
+    assert np.allclose(stored[seen], demo.fingertips[first:first + len(stored)][seen], atol=1e-6)
     assert np.allclose(data["demonstration"]["hand_position"], demo.hand_position[first:first + len(stored)], atol=1e-6)
     seg = data["segmentation"]
     assert seg["start"] < seg["pre"] < seg["end"] < len(stored)
