@@ -19,15 +19,18 @@ MAX_MESSAGE_BYTES = 16 * 1024 * 1024
 """Largest encoded message accepted (a 640×480 RGB frame is 0.9 MiB)."""
 
 ALLOWED_DTYPES = frozenset({"bool", "uint8", "uint16", "int32", "int64", "float32", "float64"})
+_WIRE_NAMES = {np.dtype(name): name for name in ALLOWED_DTYPES}
+"""Native-order dtype → wire name (a dict lookup instead of the slow ``dtype.name``)."""
 
 
 def _default(obj: Any) -> Any:
     if isinstance(obj, np.ndarray):
         dtype = obj.dtype.newbyteorder("<") if obj.dtype.byteorder == ">" else obj.dtype
-        if dtype.name not in ALLOWED_DTYPES:
+        wire_name = _WIRE_NAMES.get(dtype.newbyteorder("="))
+        if wire_name is None:
             raise TypeError(f"array dtype {obj.dtype} cannot be sent; allowed: {sorted(ALLOWED_DTYPES)}")
         data = np.ascontiguousarray(obj, dtype=dtype)
-        inner = _packers().array.pack([dtype.name, list(data.shape), data.tobytes()])
+        inner = _packers().array.pack([wire_name, list(data.shape), data.tobytes()])
         return msgpack.ExtType(EXT_NDARRAY, inner)
     if isinstance(obj, np.generic):
         return obj.item()

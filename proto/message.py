@@ -15,7 +15,7 @@ import numpy as np
 
 from proto import codec
 from proto.errors import DecodeError
-from proto.schema import check_field
+from proto.schema import Checker, field_checker
 
 ENVELOPE = ("v", "type", "stamp_ns", "seq", "frame")
 
@@ -45,21 +45,22 @@ class Message:
             _REGISTRY[cls.TYPE] = cls
 
     @classmethod
-    def _hints(cls) -> dict[str, Any]:
-        hints = cls.__dict__.get("_hints_cache")
-        if hints is None:
-            all_hints = typing.get_type_hints(cls, include_extras=True)
-            hints = {f.name: all_hints[f.name] for f in dataclasses.fields(cls)}
-            cls._hints_cache = hints
-        return hints
+    def _checkers(cls) -> tuple[tuple[str, Checker], ...]:
+        """One compiled check per field, built from the annotations on first use."""
+        checkers = cls.__dict__.get("_checkers_cache")
+        if checkers is None:
+            hints = typing.get_type_hints(cls, include_extras=True)
+            checkers = tuple((f.name, field_checker(f.name, hints[f.name])) for f in dataclasses.fields(cls))
+            cls._checkers_cache = checkers
+        return checkers
 
     def check(self) -> None:
         """Cross-field consistency checks; subclasses raise :class:`DecodeError`."""
 
     def validate(self) -> Self:
         """Validate every field against its annotation and run :meth:`check`."""
-        for name, annotation in self._hints().items():
-            setattr(self, name, check_field(name, annotation, getattr(self, name)))
+        for name, check in self._checkers():
+            setattr(self, name, check(getattr(self, name)))
         if self.stamp_ns < 0 or self.seq < 0:
             raise DecodeError("stamp_ns and seq must not be negative")
         self.check()
