@@ -89,7 +89,8 @@ def lwr_weights(
     return num / np.maximum(den, 1e-300)
 
 
-def _check_array(value: np.ndarray, shape: tuple[int, ...], name: str) -> np.ndarray:
+def finite_array(value: np.ndarray, shape: tuple[int, ...], name: str) -> np.ndarray:
+    """``value`` as a float array of exactly ``shape`` with finite entries; ValueError otherwise."""
     arr = np.array(value, dtype=float)
     if arr.shape != shape:
         raise ValueError(f"{name}: expected shape {shape}, got {arr.shape}")
@@ -131,12 +132,12 @@ class _ForcingTerm:
             c, h = default_basis(n_basis, alpha)
             centres = c if centres is None else centres
             widths = h if widths is None else widths
-        self.centres = _check_array(centres, (n_basis,), "centres")
-        self.widths = _check_array(widths, (n_basis,), "widths")
+        self.centres = finite_array(centres, (n_basis,), "centres")
+        self.widths = finite_array(widths, (n_basis,), "widths")
         if np.any(self.widths <= 0):
             raise ValueError("widths must be positive")
         self.weights = (
-            np.zeros((n_dims, n_basis)) if weights is None else _check_array(weights, (n_dims, n_basis), "weights")
+            np.zeros((n_dims, n_basis)) if weights is None else finite_array(weights, (n_dims, n_basis), "weights")
         )
         if not (math.isfinite(stiffness) and stiffness > 0):
             raise ValueError(f"stiffness must be positive, got {stiffness!r}")
@@ -226,14 +227,14 @@ class DMP(_ForcingTerm):
         super().__init__(n_dims, n_basis, alpha=alpha, stiffness=stiffness, damping=damping,
                          weights=weights, centres=centres, widths=widths, duration=duration)
         self.n_dims = int(n_dims)
-        self.start = np.zeros(n_dims) if start is None else _check_array(start, (n_dims,), "start")
-        self.goal = np.zeros(n_dims) if goal is None else _check_array(goal, (n_dims,), "goal")
+        self.start = np.zeros(n_dims) if start is None else finite_array(start, (n_dims,), "start")
+        self.goal = np.zeros(n_dims) if goal is None else finite_array(goal, (n_dims,), "goal")
 
     def set_goal(self, goal: np.ndarray) -> None:
-        self.goal = _check_array(goal, (self.n_dims,), "goal")
+        self.goal = finite_array(goal, (self.n_dims,), "goal")
 
     def set_start(self, start: np.ndarray) -> None:
-        self.start = _check_array(start, (self.n_dims,), "start")
+        self.start = finite_array(start, (self.n_dims,), "start")
 
     def acceleration(self, x: np.ndarray, v: np.ndarray, s: float) -> np.ndarray:
         """d v / dt = (K (g - x) - D v + f(s)) / tau with v = tau x' (Eq 4.27)."""
@@ -270,7 +271,7 @@ class DMP(_ForcingTerm):
         end = self.duration if duration is None else duration
         n = int(round(end / dt))
         if external is not None:
-            external = _check_array(external, (n, self.n_dims), "external")
+            external = finite_array(external, (n, self.n_dims), "external")
         state = np.concatenate([[1.0], self.start, np.zeros(self.n_dims)])
         out = np.empty((n + 1, self.n_dims))
         out[0] = self.start
@@ -334,7 +335,7 @@ def quat_error(goal: np.ndarray, q: np.ndarray) -> np.ndarray:
 
 
 def _unit_quaternion(q: np.ndarray, name: str) -> np.ndarray:
-    q = _check_array(q, (4,), name)
+    q = finite_array(q, (4,), name)
     n = np.linalg.norm(q)
     if n < 1e-9:
         raise ValueError(f"{name}: zero quaternion")
@@ -491,7 +492,7 @@ class RhythmicDMP:
         gap = (radius - r0) / (n_transient - 1)
         self.transient_width = 1.0 / gap**2
         self.weights = np.zeros((self.n_dims, n_transient + n_periodic))
-        self.anchor = np.zeros(self.n_dims) if anchor is None else _check_array(anchor, (self.n_dims,), "anchor")
+        self.anchor = np.zeros(self.n_dims) if anchor is None else finite_array(anchor, (self.n_dims,), "anchor")
 
     @property
     def tau(self) -> float:
@@ -524,7 +525,7 @@ class RhythmicDMP:
         if t[-1] < self.period:
             raise ValueError("the demonstration must cover at least one period")
         last = t >= t[-1] - self.period
-        self.anchor = y[last].mean(axis=0) if anchor is None else _check_array(anchor, (self.n_dims,), "anchor")
+        self.anchor = y[last].mean(axis=0) if anchor is None else finite_array(anchor, (self.n_dims,), "anchor")
         xd = np.gradient(y, t, axis=0)
         xdd = np.gradient(xd, t, axis=0)
         tau = self.tau
@@ -539,7 +540,7 @@ class RhythmicDMP:
         """Integrate from ``start`` at rest with fixed-step RK4; returns (times, positions)."""
         from grasp.integrate import rk4_step
 
-        x0 = _check_array(start, (self.n_dims,), "start")
+        x0 = finite_array(start, (self.n_dims,), "start")
         n = int(round(duration / dt))
         d, tau = self.n_dims, self.tau
         state = np.concatenate([[0.0, self.r0], x0, np.zeros(d)])

@@ -29,7 +29,7 @@ import numba
 import numpy as np
 
 from grasp.coupling import vsg_time_from_phase
-from grasp.dmp import DEFAULT_ALPHA, DMP, QuaternionDMP
+from grasp.dmp import DEFAULT_ALPHA, DMP, QuaternionDMP, finite_array
 from grasp.vcs import VirtualContactStrip
 from grasp.vsg import FINGER_SPRING_PAIRS, N_FINGERS, VSGParameters
 
@@ -269,15 +269,6 @@ class GraspTrajectory:
         )
 
 
-def _finite(value: np.ndarray, shape: tuple[int, ...], name: str) -> np.ndarray:
-    arr = np.array(value, dtype=float)
-    if arr.shape != shape:
-        raise ValueError(f"{name}: expected shape {shape}, got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name}: contains NaN or infinite values")
-    return arr
-
-
 class GraspIntegrator:
     """RK4 integration of phase + hand DMP + orientation DMP + VSG over ``duration`` seconds.
 
@@ -408,7 +399,7 @@ class GraspIntegrator:
 
     def reset(self, fingertips: np.ndarray) -> None:
         """Back to t = 0: phase 1, DMPs at their start, fingertips at ``fingertips`` at rest."""
-        x = _finite(fingertips, (N_FINGERS, 3), "fingertips")
+        x = finite_array(fingertips, (N_FINGERS, 3), "fingertips")
         y = np.zeros(STATE_SIZE)
         y[S] = 1.0
         y[Q] = 1.0
@@ -498,7 +489,7 @@ class GraspIntegrator:
     def step(self, external: np.ndarray | None = None) -> np.ndarray:
         """Advance one control tick; ``external`` (5, 3) m/s^2 acts during this tick.
         Returns the fingertip positions (5, 3) after the tick."""
-        ext = np.zeros((1, N_FINGERS, 3)) if external is None else _finite(external, (N_FINGERS, 3), "external")[None]
+        ext = np.zeros((1, N_FINGERS, 3)) if external is None else finite_array(external, (N_FINGERS, 3), "external")[None]
         self._advance(1, ext, np.empty((1, STATE_SIZE)))
         return self.fingertips
 
@@ -513,7 +504,7 @@ class GraspIntegrator:
         ext = (
             np.zeros((n_ticks, N_FINGERS, 3))
             if external is None
-            else _finite(external, (n_ticks, N_FINGERS, 3), "external")
+            else finite_array(external, (n_ticks, N_FINGERS, 3), "external")
         )
         states = np.empty((n_ticks + 1, STATE_SIZE))
         states[0] = self._state
