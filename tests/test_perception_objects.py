@@ -36,6 +36,22 @@ def test_object_centre_and_identity_from_colour(sim, object_id):
     assert obj.size == pytest.approx(extent), "the catalog entry the colour names"
 
 
+def test_objects_are_found_despite_camera_calibration_error():
+    from services.robot_sim.injection import ErrorLevels
+
+    errors = ErrorLevels(camera_translation_m=0.005, camera_rotation_rad=np.deg2rad(1.0), seed=3)
+    erring = Simulator(SimConfig(objects=("cylinder_medium",), errors=errors))
+    try:
+        v = views(erring)
+        found = locate_objects(v["left_wide"], v["right_wide"], priors_from_catalog())
+        # The object is still reported (before, the 4 px epipolar bound dropped it); where it is
+        # depends on the calibration: independent 1° errors per camera shift the depth by centimetres.
+        assert [o.object_id for o in found] == ["cylinder_medium"]
+        assert 0 < found[0].confidence <= 1
+    finally:
+        erring.close()
+
+
 def test_no_object_no_detection(sim):
     sim.reset()
     sim.spawn([], np.zeros((0, 4, 4)))

@@ -143,9 +143,15 @@ def locate_objects(
     left: tuple[np.ndarray, np.ndarray, np.ndarray],
     right: tuple[np.ndarray, np.ndarray, np.ndarray],
     priors: list[ObjectPrior],
-    max_epipolar_px: float = 4.0,
+    max_epipolar_px: float = 20.0,
 ) -> list[ObjectEstimate]:
-    """Objects seen in both views; each view is (rgb, K, T_base_cam)."""
+    """Objects seen in both views; each view is (rgb, K, T_base_cam).
+
+    The colour already pairs the two views' blobs; the epipolar distance only rejects a pair
+    that cannot be one object. The bound is wide because the robot's own camera poses carry
+    their calibration error: 1° per camera (robot_sim's error injection) moves a centroid
+    about 10 px off its epipolar line.
+    """
     (rgb_l, K_l, T_l), (rgb_r, K_r, T_r) = left, right
     seen_l = segment_objects(rgb_l, priors)
     seen_r = segment_objects(rgb_r, priors)
