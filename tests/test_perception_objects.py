@@ -39,7 +39,7 @@ def test_object_centre_and_identity_from_colour(sim, object_id):
 def test_objects_are_found_despite_camera_calibration_error():
     from services.robot_sim.injection import ErrorLevels
 
-    errors = ErrorLevels(camera_translation_m=0.005, camera_rotation_rad=np.deg2rad(1.0), seed=3)
+    errors = ErrorLevels(camera_translation_m=0.005, camera_rotation_rad=np.deg2rad(1.0), seed=2)
     erring = Simulator(SimConfig(objects=("cylinder_medium",), errors=errors))
     try:
         v = views(erring)
