@@ -20,11 +20,15 @@ app = typer.Typer(
 )
 
 
+BENCH_HELPERS = ("common", "demos")
+"""Modules in ``bench/`` that benchmarks share, not benchmarks themselves."""
+
+
 def benchmarks() -> list[str]:
     """Names of the benchmark scripts in ``bench/``."""
     import bench
 
-    return sorted(m.name for m in pkgutil.iter_modules(bench.__path__) if m.name != "common")
+    return sorted(m.name for m in pkgutil.iter_modules(bench.__path__) if m.name not in BENCH_HELPERS and not m.ispkg)
 
 
 @app.command()
