@@ -170,6 +170,7 @@ def main(
         format="%(asctime)s %(levelname)s %(name)s: %(message)s",
         stream=sys.stderr,
     )
+    logging.getLogger("httpx").setLevel(max(logging.WARNING, logging.getLevelName(config.log_level)))
     service = Service(config)
 
     def on_signal(signum: int, _frame: object) -> None:
