@@ -14,7 +14,7 @@ from scipy.spatial.transform import Rotation
 
 from proto import JointCommand
 from services.robot_sim import model as robot
-from services.robot_sim.injection import ErrorLevels
+from services.robot_sim.injection import CAMERA_OWN_FRACTION, ErrorLevels
 from services.robot_sim.simulator import SimConfig, SimInputError, Simulator
 
 
@@ -211,13 +211,26 @@ def test_encoder_offsets_shift_readings_and_camera_belief(sim):
     np.testing.assert_array_equal(sim.errors.encoder_offsets, offsets)  # seeded
 
 
-def test_camera_extrinsic_error_has_the_injected_size(sim):
+def test_camera_extrinsic_error_is_one_head_error_shared_by_the_cameras(sim):
+    """5 mm / 1° of head calibration error move every camera by about that much, but the cameras
+    move together: their relative poses (the stereo geometry) stay within the small per-camera part."""
     true_poses = sim.believed_camera_poses()
-    sim.inject_errors(ErrorLevels(camera_translation_m=0.01, camera_rotation_rad=0.02, seed=1))
-    for name, pose in sim.believed_camera_poses().items():
+    translation, rotation = 0.005, np.deg2rad(1.0)
+    sim.inject_errors(ErrorLevels(camera_translation_m=translation, camera_rotation_rad=rotation, seed=1))
+    believed = sim.believed_camera_poses()
+    own = CAMERA_OWN_FRACTION
+    for name, pose in believed.items():
         delta = np.linalg.inv(true_poses[name]) @ pose
-        assert np.linalg.norm(delta[:3, 3]) == pytest.approx(0.01)
-        assert Rotation.from_matrix(delta[:3, :3]).magnitude() == pytest.approx(0.02)
+        assert Rotation.from_matrix(delta[:3, :3]).magnitude() == pytest.approx(rotation, abs=own * rotation * 1.01)
+        # the head rotates about the cameras' centre, the cameras lie within 7 cm of it
+        assert abs(np.linalg.norm(delta[:3, 3]) - translation) < own * translation + rotation * 0.07
+    for a, b in (("left_foveal", "right_foveal"), ("left_wide", "right_wide"), ("left_wide", "left_foveal")):
+        true_relative = np.linalg.inv(true_poses[a]) @ true_poses[b]
+        relative_error = np.linalg.inv(true_relative) @ np.linalg.inv(believed[a]) @ believed[b]
+        assert Rotation.from_matrix(relative_error[:3, :3]).magnitude() <= 2 * own * rotation * 1.01
+        assert np.linalg.norm(relative_error[:3, 3]) <= 2 * own * (translation + rotation * 0.1)
+        shared = np.linalg.inv(true_poses[a]) @ believed[a]
+        assert Rotation.from_matrix(shared[:3, :3]).magnitude() > 5 * 2 * own * rotation
 
 
 def test_ft_and_joint_noise(sim):

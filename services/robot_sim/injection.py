@@ -17,6 +17,9 @@ from scipy.spatial.transform import Rotation
 
 IMAGE_NOISE_BANK_PIXELS = 4 * 640 * 480 * 3
 """Size of the precomputed image noise bank (values); each frame takes a random window of it."""
+CAMERA_OWN_FRACTION = 0.05
+"""Each camera's own extrinsic error (its mounting in the eye, left after the stereo calibration)
+as a fraction of the head's shared error: 5 mm / 1° of the head leave 0.25 mm / 0.05° per camera."""
 
 
 @dataclass(frozen=True)
@@ -27,9 +30,11 @@ class ErrorLevels:
     the platform's two slides); ``ft_noise_std`` to the wrist forces (N), torques (N·m) and the
     touch sensors (N, clipped at zero).
 
-    ``camera_translation_m`` and ``camera_rotation_rad`` are magnitudes: each camera's believed
-    pose is off by a translation of exactly that length and a rotation of exactly that angle, in
-    seeded random directions.
+    ``camera_translation_m`` and ``camera_rotation_rad`` are magnitudes of the head's kinematic
+    calibration error (see :meth:`ErrorModel.believed_camera_poses`): one rigid transform of the
+    head/eye system, a translation of exactly that length and a rotation of exactly that angle in
+    seeded random directions, shared by the four cameras, plus for each camera its own mounting
+    error of :data:`CAMERA_OWN_FRACTION` of those magnitudes.
     """
 
     encoder_offset_std_rad: float = 0.0
@@ -78,8 +83,10 @@ class ErrorModel:
         self.encoder_offsets = draws.normal(0.0, levels.encoder_offset_std_rad, len(joint_names)) if len(
             joint_names
         ) else np.zeros(0)
+        self.head_offset = _perturbation(draws, levels.camera_translation_m, levels.camera_rotation_rad)
         self.camera_offsets = {
-            name: _perturbation(draws, levels.camera_translation_m, levels.camera_rotation_rad)
+            name: _perturbation(draws, CAMERA_OWN_FRACTION * levels.camera_translation_m,
+                                CAMERA_OWN_FRACTION * levels.camera_rotation_rad)
             for name in camera_names
         }
         self._sensor_rng = np.random.default_rng([levels.seed, 2])
@@ -99,9 +106,19 @@ class ErrorModel:
             return value + self._sensor_rng.normal(0.0, self.levels.ft_noise_std, value.shape)
         return value
 
-    def believed_camera_pose(self, name: str, pose: np.ndarray) -> np.ndarray:
-        """The robot's belief of a camera pose: the kinematic pose composed with its extrinsic error."""
-        return pose @ self.camera_offsets[name]
+    def believed_camera_poses(self, poses: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """The robot's belief of its camera poses (camera → base, 4×4) from their kinematic poses.
+
+        On the robot the extrinsic error is the head's kinematic calibration, common to all its
+        cameras: the head error H (``head_offset``) moves the whole camera set rigidly about the
+        cameras' centre c (base axes), ``T_c H T_c⁻¹ · pose``, so the stereo geometry between the
+        cameras survives it; each camera adds its own, much smaller error E_i on its right
+        (``camera_offsets``): believed_i = T_c H T_c⁻¹ · pose_i · E_i.
+        """
+        centre = np.eye(4)
+        centre[:3, 3] = np.mean([pose[:3, 3] for pose in poses.values()], axis=0)
+        head = centre @ self.head_offset @ np.linalg.inv(centre)
+        return {name: head @ pose @ self.camera_offsets[name] for name, pose in poses.items()}
 
     def noisy_image(self, image: np.ndarray) -> np.ndarray:
         """Add Gaussian per-pixel noise (grey levels) with saturation.

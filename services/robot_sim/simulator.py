@@ -400,7 +400,8 @@ class Simulator:
 
     def believed_camera_poses(self) -> dict[str, np.ndarray]:
         """Camera → robot base (OpenCV axes) as the robot computes it: encoder readings through
-        head kinematics, composed with the injected extrinsic error."""
+        head kinematics, with the injected extrinsic error (a rigid error of the head shared by the
+        cameras plus a small per-camera part, :meth:`ErrorModel.believed_camera_poses`)."""
         with self.lock:
             belief = self._belief
             belief.qpos[:] = self.data.qpos
@@ -408,10 +409,8 @@ class Simulator:
             mujoco.mj_kinematics(self.model, belief)
             mujoco.mj_camlight(self.model, belief)
             base_world = np.linalg.inv(robot.base_pose(belief))
-            return {
-                name: self.errors.believed_camera_pose(name, base_world @ robot.camera_pose_opencv(belief, name))
-                for name in self.config.cameras
-            }
+            return self.errors.believed_camera_poses(
+                {name: base_world @ robot.camera_pose_opencv(belief, name) for name in self.config.cameras})
 
     def renderer(self) -> mujoco.Renderer:
         """The one Renderer all cameras share (created on first use; shadows, reflections, skybox off)."""
