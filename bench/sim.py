@@ -6,7 +6,11 @@ service's full load: physics at 500 Hz, control and sensors at 100 Hz, all four 
 whenever one ends) and every message encoded as it would be published (msgpack; the zenoh put
 itself is left out). Goal: ``rtf`` ≥ 1.0 on 2 cores with software EGL rendering.
 ``render_ms_per_camera`` times one noise-free render (scene update, draw, read-back);
-``physics_us_per_step`` one ``mj_step`` of the whole scene. ``rtf_idle_wide_only`` is the loop
+``physics_us_per_step`` one ``mj_step`` of the whole scene. ``fingertip_visible_frac``: the
+demonstrator's fingertips seen (ray-cast ground truth) in both foveal views with the gaze on the
+hand, from the demonstration's start to Tend, mean over the twelve grasp types
+(:func:`fingertip_visibility`; goal ≥ 0.8), ``open_hand_all_visible_frac`` the worst type's
+fraction of open-hand sets with all five seen in both views (goal 1). ``rtf_idle_wide_only`` is the loop
 with no demonstration and ``--foveal demonstrating`` (two wide cameras rendered), the load of an
 executor-only run. All figures are medians over repeats.
 The machines are shared, so CPU-time figures (``rtf_cpu``: simulated seconds per CPU second used
@@ -25,8 +29,11 @@ from collections.abc import Sequence
 import services.robot_sim  # noqa: F401  (EGL before mujoco)
 
 import mujoco
+import numpy as np
 
 from bench.common import median_time, parse_args, write_result
+from grasp.objects import GRASP_TYPES
+from grasp.synth import OPEN_HOLD_S
 from services.robot_sim.injection import ErrorLevels
 from services.robot_sim.runner import SimLoop
 from services.robot_sim.simulator import SimConfig, Simulator
@@ -59,6 +66,41 @@ def real_time_factor(sim: Simulator, sim_seconds: float, counter: list[int] | No
         loop.run(stop, max_ticks=1)
     simulated = sim.time_s - start_sim
     return simulated / (time.perf_counter() - start_wall), simulated / (time.process_time() - start_cpu)
+
+
+def _object_for(sim: Simulator, grasp_type: str) -> str:
+    """The catalog object a grasp type is demonstrated on: the first medium one, else large, else small."""
+    for size in ("medium", "large", "small"):
+        for object_id, obj in sim.catalog.items():
+            if obj.size == size and grasp_type in obj.grasps:
+                return object_id
+    raise ValueError(f"no catalog object is annotated for {grasp_type}")
+
+
+def fingertip_visibility(sim: Simulator, grasp_type: str, seed: int, open_from_s: float = 0.4) -> dict:
+    """Ground-truth fingertip visibility in the foveal views over one demonstration, from its start
+    to Tend, with the gaze kept on the hand (``gaze_command`` on the fingertips' mean at every camera
+    set, as the perception's gaze does): ``visible_frac`` the fraction of fingertip-frames seen (5
+    tips × 2 foveal cameras × sets), ``reach_visible_frac`` the same from Tstart on, and
+    ``open_all_visible_frac`` the fraction of sets of the open-hand phase (from ``open_from_s``,
+    once the gaze has arrived, to OPEN_HOLD_S) in which all five are seen in both views."""
+    sim.reset()
+    object_id = _object_for(sim, grasp_type)
+    sim.spawn([object_id], sim.default_object_pose(object_id)[None])
+    sim.demonstrate(grasp_type, object_id, seed=seed)
+    phases = sim.playback.motion.phases
+    seen, times = [], []
+    while sim.time_s < phases.t_end:
+        if sim.camera_due():
+            sim.command(sim.gaze_command(sim.gt_demonstrator().fingertips.mean(axis=0)))
+            seen.append([p.fingertips_visible for p in sim.image_points() if p.kind == "foveal"])
+            times.append(sim.time_s)
+        sim.step()
+    seen, times = np.array(seen, bool), np.array(times)
+    open_phase = seen[(times >= open_from_s) & (times < OPEN_HOLD_S)]
+    return {"object_id": object_id, "visible_frac": float(seen.mean()),
+            "reach_visible_frac": float(seen[times >= phases.t_start].mean()),
+            "open_all_visible_frac": float(open_phase.all(axis=(1, 2)).mean())}
 
 
 def median_cpu_time(fn, repeats: int, inner: int) -> float:
@@ -96,6 +138,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     camera_set_ms = 1e3 * median_time(sim.camera_set, repeats=repeats, inner=3)
     sim.close()
 
+    viewer = Simulator(SimConfig())
+    visibility = {g: fingertip_visibility(viewer, g, args.seed) for g in GRASP_TYPES}
+    viewer.close()
+
     idle = Simulator(SimConfig(foveal="demonstrating", errors=ErrorLevels(seed=args.seed)))
     idle.camera_set()  # create the renderer outside the timings
     idle_runs = [real_time_factor(idle, sim_seconds, None) for _ in range(repeats)]
@@ -116,6 +162,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         "camera_set_ms": round(camera_set_ms, 2),
         "physics_us_per_step": round(physics_s * 1e6, 1),
         "physics_cpu_us_per_step": round(physics_cpu_s * 1e6, 1),
+        "fingertip_visible_frac": round(statistics.mean(v["visible_frac"] for v in visibility.values()), 3),
+        "fingertip_visible_frac_goal": 0.8,
+        "fingertip_reach_visible_frac": round(statistics.mean(v["reach_visible_frac"] for v in visibility.values()), 3),
+        "open_hand_all_visible_frac": round(min(v["open_all_visible_frac"] for v in visibility.values()), 3),
+        "fingertip_visibility_by_type": {g: {k: (round(x, 3) if isinstance(x, float) else x) for k, x in v.items()}
+                                         for g, v in visibility.items()},
         "config": {"physics_hz": sim.config.physics_hz, "control_hz": sim.config.control_hz,
                    "camera_hz": sim.config.camera_hz, "cameras": list(sim.config.cameras),
                    "image": [sim.config.width, sim.config.height], "sim_seconds_per_run": sim_seconds},

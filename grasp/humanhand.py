@@ -357,6 +357,15 @@ class HumanHand:
             q[4 * i + 1: 4 * i + 3] = (0.35, 0.55)
         return self.couple(q)
 
+    def open_posture(self) -> np.ndarray:
+        """The open hand of a markerless demonstration's start (thesis §8.2, the tracker's
+        initialisation): fingers extended and spread, the thumb abducted to the side, radians (20,)."""
+        q = np.zeros(N_JOINTS)
+        q[0:3] = (-0.20, -0.10, 0.10)
+        for i, spread in zip(range(1, 5), (-0.15, 0.0, 0.12, 0.25)):
+            q[4 * i: 4 * i + 3] = (spread, 0.05, 0.08)
+        return self.couple(q)
+
     def forearm_pose(self, hand_pose: np.ndarray) -> np.ndarray:
         """World pose(s) (..., 4, 4) of the forearm frame (at the wrist, axes of the hand frame)."""
         offset = np.eye(4)

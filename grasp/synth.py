@@ -4,6 +4,12 @@ A demonstration is a right hand (``grasp.humanhand``) reaching from a start pose
 catalog (``grasp.objects``), shaping and enclosing it with one of the twelve grasp types, then lifting
 it a few centimetres, putting it back, releasing it and returning to the start:
 
+* Start: the open hand, fingers extended and spread, held still (the markerless tracker's
+  initialisation, thesis §8.2: the palm visible and facing the camera, which the start pose is
+  for), then the fingers relax before the reach.
+* Grasp orientation: the annotated grasp turned about the object's vertical axis to face the start,
+  or, given a viewpoint (the robot's eyes), the turn from the demonstrator's side that shows that
+  viewpoint most fingertips (a ray test against the object and the hand's own segments).
 * Transport: minimum-jerk (Flash & Hogan 1985) hand position and slerped orientation, so the hand
   speed is bell-shaped and zero at both ends; the path bows upwards and (away from the object)
   sideways by a random amount (path curvature differs between demonstrations), and late in the
@@ -36,7 +42,9 @@ from scipy.ndimage import gaussian_filter1d, maximum_filter1d
 from scipy.optimize import least_squares
 from scipy.spatial.transform import Rotation, Slerp
 
-from grasp.humanhand import MARKER_NAMES, PALM_HALF_LENGTH, PALM_HALF_THICKNESS, PALM_HALF_WIDTH, HumanHand
+from grasp.humanhand import (
+    FOREARM_LENGTH, FOREARM_RADIUS, MARKER_NAMES, PALM_HALF_LENGTH, PALM_HALF_THICKNESS, PALM_HALF_WIDTH, HumanHand,
+)
 from grasp.objects import GraspAnnotation, ObjectModel
 
 PRESHAPE_MIN_FRACTION = 0.3
@@ -51,6 +59,15 @@ HAND_ARRIVAL = 0.9
 """Fraction of the reach after which only the final approach moves the hand."""
 APPROACH_AMPLITUDE = 0.022
 """Peak outward displacement of a digit along its contact normal (reference hand, metres)."""
+OPEN_HOLD_S = 0.8
+"""How long the demonstration starts with the open hand held still (the tracker's initialisation, §8.2), s."""
+RELAX_S = 0.4
+"""Then the fingers relax from the open hand to the relaxed posture the reach starts from, s."""
+STILL_BEFORE_REACH_S = 0.15
+"""Least time the relaxed hand rests before the reach starts (so the onset of motion is the reach's), s."""
+FACING_YAW_LIMIT = np.deg2rad(100.0)
+"""Largest angle between the grasp's finger direction (horizontal) and the start → object direction
+of a grasp turned towards a viewpoint: the hand still comes from the demonstrator's side."""
 
 
 @dataclass(frozen=True)
@@ -189,9 +206,10 @@ def _rot_z(angle: float) -> np.ndarray:
 
 
 def _symmetric_yaw(obj: ObjectModel, annotation: GraspAnnotation, object_pose: np.ndarray,
-                   hand_start: np.ndarray) -> float:
+                   hand_start: np.ndarray, snap: bool = True) -> float:
     """Rotation about the object's z axis (a symmetry of the object) that turns the annotated grasp
-    so the hand approaches from the side of its start position (fingers pointing away from it)."""
+    so the hand approaches from the side of its start position (fingers pointing away from it);
+    ``snap=False`` gives the exact turn, not rounded to a box's symmetries."""
     to_object = np.linalg.inv(object_pose)
     start_in_object = to_object[:3, :3] @ hand_start[:3, 3] + to_object[:3, 3]
     wanted = -start_in_object[:2]
@@ -199,11 +217,78 @@ def _symmetric_yaw(obj: ObjectModel, annotation: GraspAnnotation, object_pose: n
     if np.linalg.norm(wanted) < 1e-6 or np.linalg.norm(fingers) < 1e-6:
         return 0.0
     yaw = np.arctan2(wanted[1], wanted[0]) - np.arctan2(fingers[1], fingers[0])
-    if obj.shape == "box":
+    if snap and obj.shape == "box":
         half = obj.dimensions["half_extents"]
         step = np.pi / 2.0 if np.isclose(half[0], half[1]) else np.pi
         yaw = step * np.round(yaw / step)
     return float(yaw)
+
+
+def _tips_in_sight(hand: HumanHand, obj: ObjectModel, hand_in_object: np.ndarray, q: np.ndarray,
+                   viewpoint: np.ndarray) -> np.ndarray:
+    """Which fingertips (5,) bool of the hand posed at ``hand_in_object`` with joints ``q`` a camera at
+    ``viewpoint`` (object frame) sees: the line from the fingertip sphere to the viewpoint misses the
+    object and the rest of the hand (palm box, forearm, the other phalanges and fingertips)."""
+    kin = hand.forward(q)
+    ends = np.concatenate([kin.joint_positions[:, 1:], kin.fingertips[:, None]], axis=1)
+    starts = kin.joint_positions.reshape(15, 3)
+    ends = ends.reshape(15, 3)
+    radii = np.array([r for d in hand.digits for r in d.segment_radii])
+    forearm = np.array([hand.wrist_position, hand.wrist_position - [0.0, 0.0, FOREARM_LENGTH * hand.scale]])
+    starts = np.vstack([starts, forearm[:1], kin.fingertips])
+    ends = np.vstack([ends, forearm[1:], kin.fingertips])
+    radii = np.concatenate([radii, [FOREARM_RADIUS * hand.scale], hand.tip_radii])
+    own_distal = np.zeros((5, len(radii)), bool)
+    own_distal[np.arange(5), 3 * np.arange(5) + 2] = True
+    own_distal[np.arange(5), 16 + np.arange(5)] = True
+    to_object = hand_in_object[:3, :3], hand_in_object[:3, 3]
+    view_hand = to_object[0].T @ (np.asarray(viewpoint, float) - to_object[1])
+    tips = kin.fingertips
+    rays = view_hand - tips
+    length = np.linalg.norm(rays, axis=1)
+    s = np.linspace(0.0, 1.0, 80)[None, :] * np.minimum(length, 0.5)[:, None] + 1.2 * hand.tip_radii[:, None]
+    points = tips[:, None] + s[..., None] * (rays / length[:, None])[:, None]              # (5, S, 3)
+    segment = ends - starts
+    u = np.einsum("tsk,ck->tsc", points, segment) - np.einsum("ck,ck->c", starts, segment)
+    u = np.clip(u / np.maximum(np.einsum("ck,ck->c", segment, segment), 1e-12), 0.0, 1.0)
+    nearest = starts + u[..., None] * segment                                                 # (5, S, C, 3)
+    inside = np.linalg.norm(points[:, :, None] - nearest, axis=-1) < radii
+    inside &= ~own_distal[:, None, :]
+    half = np.array([PALM_HALF_THICKNESS, PALM_HALF_WIDTH, PALM_HALF_LENGTH]) * hand.scale
+    in_palm = np.all(np.abs(points) < half, axis=-1)
+    in_object = obj.signed_distance(points.reshape(-1, 3) @ to_object[0].T + to_object[1]).reshape(points.shape[:2]) < 0
+    return ~(inside.any(axis=2) | in_palm | in_object).any(axis=1)
+
+
+def _viewed_yaw(hand: HumanHand, obj: ObjectModel, annotation: GraspAnnotation, object_pose: np.ndarray,
+                hand_start: np.ndarray, viewpoint: np.ndarray) -> float:
+    """Rotation about the object's z axis (a symmetry of the object) that turns the annotated grasp so
+    the camera at ``viewpoint`` (world) sees most fingertips at the grasp (:func:`_tips_in_sight`),
+    among the turns whose fingers point at most FACING_YAW_LIMIT away from the start → object direction
+    (the hand comes from the demonstrator's side); ties go to the turn nearest to facing the start."""
+    facing = _symmetric_yaw(obj, annotation, object_pose, hand_start, snap=False)
+    if obj.shape == "box":
+        half = obj.dimensions["half_extents"]
+        step = np.pi / 2.0 if np.isclose(half[0], half[1]) else np.pi
+        candidates = step * np.arange(-4, 5) + step * np.round(facing / step)
+    else:
+        candidates = facing + np.deg2rad(np.arange(-100.0, 101.0, 10.0))
+    deviation = np.abs((candidates - facing + np.pi) % (2.0 * np.pi) - np.pi)
+    candidates, deviation = candidates[deviation <= FACING_YAW_LIMIT + 1e-9], deviation[deviation <= FACING_YAW_LIMIT + 1e-9]
+    to_object = np.linalg.inv(object_pose)
+    view = to_object[:3, :3] @ np.asarray(viewpoint, float) + to_object[:3, 3]
+    scores = []
+    for yaw in candidates:
+        turned = _rotate_annotation(annotation, yaw)
+        normals = obj.surface_normal(turned.contacts)
+        targets = turned.contacts + hand.tip_radii[:, None] * normals
+        to_hand = np.linalg.inv(turned.hand_pose)
+        q, _ = hand.inverse(targets @ to_hand[:3, :3].T + to_hand[:3, 3])
+        rest_q, _ = hand.inverse(annotation.rest_positions_hand * hand.scale)
+        q = np.where(np.repeat(annotation.involved, 4), q, rest_q)
+        scores.append(_tips_in_sight(hand, obj, turned.hand_pose, q, view).sum())
+    best = np.lexsort((deviation, -np.asarray(scores)))[0]
+    return float(candidates[best])
 
 
 def _rotate_annotation(a: GraspAnnotation, yaw: float) -> GraspAnnotation:
@@ -366,7 +451,8 @@ def _bow_vector(start: np.ndarray, end: np.ndarray, rng: np.random.Generator, di
 # ---------------------------------------------------------------------------------- generator
 def generate_demonstration(grasp_type: str, obj: ObjectModel, object_pose: np.ndarray,
                            hand_start_pose: np.ndarray, hand_scale: float = 1.0, speed: float = 1.0,
-                           seed: int = 0, rate_hz: float = 100.0) -> HumanGraspMotion:
+                           seed: int = 0, rate_hz: float = 100.0,
+                           viewpoint: np.ndarray | None = None) -> HumanGraspMotion:
     """Synthesise one demonstration of ``grasp_type`` on ``obj`` (see the module docstring).
 
     ``object_pose`` and ``hand_start_pose`` are world poses (4×4) of the object and the hand frame;
@@ -375,7 +461,12 @@ def generate_demonstration(grasp_type: str, obj: ObjectModel, object_pose: np.nd
     (pace, path curvature, contact jitter, timing of the maximum aperture). The same arguments give
     the same motion. The object is taken to rest upright on a table (its z axis up, the table top
     ``obj.rest_height`` below its centre), which the digits keep clear of; the annotated grasp is
-    turned about the object's z axis (a symmetry of every catalog shape) to face the start pose.
+    turned about the object's z axis (a symmetry of every catalog shape) to face the start pose,
+    or, with a ``viewpoint`` (world point, e.g. the robot's eyes), to the turn from the
+    demonstrator's side that shows the camera there most fingertips (:func:`_viewed_yaw`).
+    The demonstration starts with the open hand (``HumanHand.open_posture``) held still for
+    OPEN_HOLD_S, as a markerless tracker needs to initialise (§8.2; the start pose should show
+    the camera the palm), then the fingers relax for RELAX_S and the reach begins.
     Raises ValueError for a grasp type the object has no annotation for or malformed arguments.
     """
     if grasp_type not in obj.grasps:
@@ -394,7 +485,14 @@ def generate_demonstration(grasp_type: str, obj: ObjectModel, object_pose: np.nd
 
     # -- where the hand and the digits go (object frame, then world)
     base = obj.grasps[grasp_type]
-    annotation = _rotate_annotation(base, _symmetric_yaw(obj, base, object_pose, hand_start_pose))
+    if viewpoint is None:
+        yaw = _symmetric_yaw(obj, base, object_pose, hand_start_pose)
+    else:
+        viewpoint = np.asarray(viewpoint, float)
+        if viewpoint.shape != (3,) or not np.all(np.isfinite(viewpoint)):
+            raise ValueError(f"viewpoint must be three finite coordinates, got {viewpoint!r}")
+        yaw = _viewed_yaw(hand, obj, base, object_pose, hand_start_pose, viewpoint)
+    annotation = _rotate_annotation(base, yaw)
     contacts = _jitter_contacts(obj, annotation, rng, sigma_m=0.0015 * obj.scale)
     contacts = _contacts_above_table(obj, annotation.involved, contacts, HumanHand(hand_scale).tip_radii)
     involved = annotation.involved
@@ -413,7 +511,7 @@ def generate_demonstration(grasp_type: str, obj: ObjectModel, object_pose: np.nd
     distance = float(np.linalg.norm(grasp_pose[:3, 3] - hand_start_pose[:3, 3]))
     pace = speed * rng.uniform(0.85, 1.15)
     reach_s = (0.75 + 1.0 * distance) / pace
-    t_start = 0.3 + rng.uniform(0.0, 0.1)
+    t_start = OPEN_HOLD_S + RELAX_S + STILL_BEFORE_REACH_S + rng.uniform(0.0, 0.1)
     t_end = t_start + reach_s
     t_lift = t_end + 0.3 / pace
     t_lifted = t_lift + 0.7 / pace
@@ -478,6 +576,10 @@ def generate_demonstration(grasp_type: str, obj: ObjectModel, object_pose: np.nd
     s_ret = minimum_jerk((t[back] - t_release) / (t_return - t_release))[:, None]
     q[back] = open_q + s_ret * (rest - open_q)
     q = _keep_above_table(hand, hand.clip(q), hand_pose, grasp_q, table_z, rate_hz)
+    relaxed = q[0].copy()
+    s_relax = minimum_jerk((t - OPEN_HOLD_S) / RELAX_S)[:, None]
+    initial = t < t_start
+    q[initial] = hand.open_posture() + s_relax[initial] * (relaxed - hand.open_posture())
 
     tips_hand = hand.fingertips(q)
     late = reach & (t >= t_start + PRESHAPE_MIN_FRACTION * reach_s)

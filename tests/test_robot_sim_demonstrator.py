@@ -11,6 +11,7 @@ import services.robot_sim  # noqa: F401  (EGL before mujoco)
 import numpy as np
 import pytest
 
+from bench.sim import fingertip_visibility
 from grasp.humanhand import MARKER_NAMES
 from grasp.objects import GRASP_TYPES
 from services.robot_sim.c3d import read_markers_c3d
@@ -163,3 +164,15 @@ def test_image_points_report_occluded_fingertips_as_invisible(sim):
     after = {f"{p.eye}_{p.kind}": p for p in sim.image_points()}
     assert not after[camera].fingertips_visible.any()
     np.testing.assert_allclose(after[camera].fingertips_uv, before[camera].fingertips_uv)
+
+
+@pytest.mark.parametrize("grasp_type", ["tripod", "heavy_power_wrap", "spherical_precision", "pinch"])
+def test_the_robot_sees_the_palm_side_and_the_fingertips(sim, grasp_type):
+    """Thesis §8.2: the open hand starts with its palm to the cameras, all five fingertips seen in
+    both foveal views; with the gaze on the hand most fingertip-frames up to Tend are seen."""
+    visibility = fingertip_visibility(sim, grasp_type, seed=4)
+    assert visibility["open_all_visible_frac"] == 1.0
+    assert visibility["visible_frac"] >= 0.75, visibility
+    palm_normal = sim.playback.motion.hand_pose[0][:3, 0]
+    to_eyes = sim._eyes() - sim.playback.motion.hand_pose[0][:3, 3]
+    assert np.dot(palm_normal, to_eyes) / np.linalg.norm(to_eyes) > 0.95

@@ -6,7 +6,8 @@ import pytest
 from grasp.humanhand import N_JOINTS, HumanHand
 from grasp.objects import catalog, get_object
 from grasp.synth import (
-    LIFT_HEIGHT, generate_demonstration, grip_aperture, minimum_jerk, palm_gap, sample_mocap, sample_stereo,
+    FACING_YAW_LIMIT, LIFT_HEIGHT, OPEN_HOLD_S, RELAX_S, _tips_in_sight, generate_demonstration, grip_aperture,
+    minimum_jerk, palm_gap, sample_mocap, sample_stereo,
 )
 
 
@@ -198,6 +199,44 @@ def test_grasp_turns_to_face_the_demonstrator():
         assert np.dot(fingers[:2], to_object[:2]) / np.linalg.norm(to_object[:2]) > 0.7
 
 
+def test_demonstration_starts_with_the_open_hand_held_still():
+    _, m = demo("box_medium", "tripod", seed=3)
+    hand = HumanHand(m.hand_scale)
+    hold = m.t < OPEN_HOLD_S
+    assert OPEN_HOLD_S >= 0.5 and m.phases.t_start > OPEN_HOLD_S + RELAX_S
+    np.testing.assert_allclose(m.finger_joints[hold], np.broadcast_to(hand.open_posture(), m.finger_joints[hold].shape))
+    np.testing.assert_allclose(m.hand_pose[m.t < m.phases.t_start], np.broadcast_to(m.hand_pose[0], (np.sum(m.t < m.phases.t_start), 4, 4)))
+    spread = m.fingertips_hand[0, 1:, 1]
+    assert np.all(np.diff(spread) < -0.02), "fingers spread apart"
+    # the fingers relax before the reach and are still when it starts
+    speed = np.linalg.norm(np.diff(m.fingertips_hand, axis=0), axis=2).max(axis=1) * m.rate_hz
+    assert speed[(m.t[1:] > OPEN_HOLD_S) & (m.t[1:] < OPEN_HOLD_S + RELAX_S)].max() > 0.02
+    assert speed[(m.t[1:] > OPEN_HOLD_S + RELAX_S) & (m.t[1:] <= m.phases.t_start)].max() < 1e-9
+
+
+@pytest.mark.parametrize("object_id, grasp_type", [("box_medium", "tripod"), ("cylinder_medium", "heavy_power_wrap"),
+                                                   ("sphere_medium", "spherical_precision")])
+def test_a_viewpoint_turns_the_grasp_to_show_it_more_fingertips(object_id, grasp_type):
+    """Above the table on the far side from the start, like the robot's eyes across the table."""
+    obj = get_object(object_id)
+    pose, start = object_pose(obj), start_pose()
+    viewpoint = np.array([0.45, 0.1, 0.6])
+    plain = generate_demonstration(grasp_type, obj, pose, start, seed=5)
+    viewed = generate_demonstration(grasp_type, obj, pose, start, seed=5, viewpoint=viewpoint)
+    hand = HumanHand(1.0)
+
+    def seen(m):
+        i = m.index_at(m.phases.t_end)
+        return _tips_in_sight(hand, obj, np.linalg.inv(pose) @ m.hand_pose[i], m.finger_joints[i],
+                              viewpoint - pose[:3, 3]).sum()
+
+    assert seen(viewed) > seen(plain)
+    fingers, to_object = viewed.grasp_pose[:2, 2], pose[:2, 3] - start[:2, 3]
+    cosine = np.dot(fingers, to_object) / np.linalg.norm(fingers) / np.linalg.norm(to_object)
+    assert cosine >= np.cos(FACING_YAW_LIMIT) - 1e-6
+    assert np.all(np.abs(tip_gaps(obj, viewed, viewed.index_at(viewed.phases.t_end))[viewed.involved]) < 0.0015)
+
+
 def test_speed_scales_the_duration():
     _, slow = demo("sphere_medium", "tripod", speed=0.7, seed=1)
     _, fast = demo("sphere_medium", "tripod", speed=1.4, seed=1)
@@ -207,6 +246,8 @@ def test_speed_scales_the_duration():
 
 def test_bad_arguments_are_value_errors():
     obj = get_object("sphere_medium")
+    with pytest.raises(ValueError, match="viewpoint"):
+        generate_demonstration("tripod", obj, object_pose(obj), start_pose(), viewpoint=np.array([np.nan, 0, 1]))
     with pytest.raises(ValueError, match="not annotated"):
         generate_demonstration("heavy_power_wrap", obj, object_pose(obj), start_pose())
     with pytest.raises(ValueError, match="rigid"):

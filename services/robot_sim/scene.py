@@ -34,17 +34,24 @@ PARK_SPACING = 0.4
 PARK_Z = 0.6
 DEMONSTRATOR_START = np.array([0.10, 1.20, 1.05])
 """Where the demonstrator's hand starts and returns to: across the table, above its far edge."""
+ROBOT_EYES = np.array([0.035, 0.295, 1.526])
+"""Midpoint of the robot's foveal cameras with the head at its home gaze (looking at GAZE_HOME)."""
 OBJECT_FRICTION = (1.0, 0.01, 0.0005)
 
 
 def demonstrator_start_pose() -> np.ndarray:
-    """The demonstrator's hand frame at rest across the table: palm down, fingers towards the robot.
+    """The demonstrator's hand frame at rest across the table: palm towards the robot's eyes,
+    fingers up (the open hand of the tracker's initialisation, thesis §8.2, shows the robot its palm).
 
-    Hand frame (grasp.humanhand): x palm normal (down), y towards the thumb (+x world for a right
-    hand facing the robot), z distal (towards the robot, −y world).
+    Hand frame (grasp.humanhand): x palm normal (towards :data:`ROBOT_EYES`), z distal (up, made
+    orthogonal to x), y = z × x towards the thumb (+x world for a right hand facing the robot).
     """
+    palm = ROBOT_EYES - DEMONSTRATOR_START
+    palm /= np.linalg.norm(palm)
+    distal = np.array([0.0, 0.0, 1.0]) - palm[2] * palm
+    distal /= np.linalg.norm(distal)
     pose = np.eye(4)
-    pose[:3, :3] = np.column_stack([[0.0, 0.0, -1.0], [1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
+    pose[:3, :3] = np.column_stack([palm, np.cross(distal, palm), distal])
     pose[:3, 3] = DEMONSTRATOR_START
     return pose
 

@@ -44,7 +44,7 @@ from services.robot_sim import c3d, scene
 from services.robot_sim import model as robot
 from services.robot_sim.actuation import CommandOutcome, CommandTable
 from services.robot_sim.demonstrator import DemonstratorHand, Playback, add_demonstrator, build_playback
-from services.robot_sim.gaze import look_at
+from services.robot_sim.gaze import GAZE_CAMERAS, look_at
 from services.robot_sim.injection import ErrorLevels, ErrorModel
 from services.robot_sim.layout import CAMERA_NAMES, RobotLayout
 
@@ -661,9 +661,14 @@ class Simulator:
         return worst
 
     # ------------------------------------------------------------------ demonstrations
+    def _eyes(self) -> np.ndarray:
+        """World midpoint of the two foveal cameras now."""
+        return np.mean([self.true_camera_pose(c)[:3, 3] for c in GAZE_CAMERAS], axis=0)
+
     def demonstrate(self, grasp_type: str, object_id: str, speed: float = 1.0, hand_scale: float = 1.0,
                     seed: int = 0) -> dict:
-        """Start a demonstration on an object in the scene; refused while one runs."""
+        """Start a demonstration on an object in the scene; refused while one runs. The grasp is
+        turned to show the robot's eyes most fingertips (``generate_demonstration``'s viewpoint)."""
         with self.lock:
             if self.playback is not None:
                 raise SimInputError(f"a demonstration ({self.playback.grasp_type} on {self.playback.object_id}) "
@@ -683,6 +688,7 @@ class Simulator:
             motion = generate_demonstration(
                 grasp_type, obj, self.object_pose(object_id), scene.demonstrator_start_pose(),
                 hand_scale=hand_scale, speed=speed, seed=seed, rate_hz=self.config.control_hz,
+                viewpoint=self._eyes(),
             )
             self.playback = build_playback(motion, self.time_s, self.tick_ns * 1e-9)
             self.hand.set_scale(self.model, hand_scale)
