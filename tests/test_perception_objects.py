@@ -68,3 +68,47 @@ def test_wrist_marker_is_triangulated_in_the_base_frame(sim):
     truth = {h.side: h for h in sim.gt_robot_hands()}["right"].marker
     truth = (np.linalg.inv(base_pose(sim.data)) @ np.append(truth, 1.0))[:3]
     assert np.linalg.norm(markers["right"].position - truth) < 0.004
+
+
+def test_a_partly_hidden_object_is_incomplete_and_the_memory_keeps_its_whole_estimate(sim):
+    from services.perception.objects import ObjectMemory, triangulate_objects
+
+    priors = priors_from_catalog()
+    object_id = "cylinder_medium"
+
+    def seen(hide_left_of_centre: bool):
+        v = views(sim)
+        out = []
+        for name in ("left_wide", "right_wide"):
+            image, K, T = v[name]
+            image = image.copy()
+            if hide_left_of_centre:  # a grey occluder over the object's left half
+                sil = segment_objects(image, priors)[object_id]
+                x, y, w, h = sil.bbox
+                image[y:y + h, x:x + w // 2] = 110
+            out.append((segment_objects(image, priors), K, T))
+        return out
+
+    sim.reset()
+    sim.spawn([object_id], sim.default_object_pose(object_id)[None])
+    truth = (np.linalg.inv(base_pose(sim.data)) @ sim.object_pose(object_id))[:3, 3]
+    memory = ObjectMemory()
+    whole = seen(False)
+    found = memory.update(triangulate_objects(*whole, priors), priors, whole)
+    assert found[0].complete and np.linalg.norm(found[0].centre - truth) < 0.003
+
+    part = seen(True)
+    partial = triangulate_objects(*part, priors)
+    assert not partial[0].complete
+    assert np.linalg.norm(partial[0].centre - truth) > 0.01, "half a silhouette misplaces the centroid"
+    found = memory.update(partial, priors, part)
+    assert [o.object_id for o in found] == [object_id] and not found[0].complete
+    assert np.linalg.norm(found[0].centre - truth) < 0.003, "the remembered whole estimate"
+    assert memory.update([], priors, [({}, K, T) for _, K, T in part]) == found, "out of view: remembered"
+
+    moved = sim.default_object_pose(object_id)
+    moved[:3, 3] += [0.12, 0.0, 0.0]
+    sim.reset()
+    sim.spawn([object_id], moved[None])
+    part = seen(True)
+    assert memory.update(triangulate_objects(*part, priors), priors, part) == [], "seen in part elsewhere: moved, forgotten"

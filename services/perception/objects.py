@@ -9,6 +9,15 @@ the size. The triangulated centroid is then corrected with the known model
 (:func:`refine_centre`), since an obliquely seen silhouette's centroid is not the centre's
 projection. (A silhouette's width is no good size measure in the wide-angle views: perspective
 widens an off-axis object's outline by a third).
+
+A silhouette cut by the image border (the head follows the demonstrator's hand, so the object
+drifts out of the wide views) or partly hidden (by the hand) has its centroid far from the
+centre's projection: 30–70 mm of error in the triangulated centre. Such an estimate is
+*incomplete* (:attr:`ObjectEstimate.complete`: a truncated silhouette, or less area than the
+model predicts). :class:`ObjectMemory` keeps the last complete estimate of each object (objects
+stand still between grasps) and reports it while the views show only part of the object in
+the place it is remembered at; a part seen elsewhere means the object was moved, and it is
+forgotten until it is seen whole again.
 """
 
 from __future__ import annotations
@@ -48,11 +57,13 @@ def priors_from_catalog() -> list[ObjectPrior]:
 
 @dataclass(frozen=True)
 class Silhouette:
-    """An object's pixels in one view: centroid (x, y), area px², bounding box (x, y, w, h)."""
+    """An object's pixels in one view: centroid (x, y), area px², bounding box (x, y, w, h), and
+    whether the silhouette touches the image border (``truncated``)."""
 
     centroid: np.ndarray
     area: float
     bbox: tuple[int, int, int, int]
+    truncated: bool = False
 
 
 def segment_objects(rgb: np.ndarray, priors: list[ObjectPrior], hue_tol: float = 6.0, sat_min: int = 110,
@@ -78,7 +89,8 @@ def segment_objects(rgb: np.ndarray, priors: list[ObjectPrior], hue_tol: float =
         if area < min_area:
             continue
         x, y, w, hgt = (int(stats[best, k]) for k in (cv2.CC_STAT_LEFT, cv2.CC_STAT_TOP, cv2.CC_STAT_WIDTH, cv2.CC_STAT_HEIGHT))
-        out[prior.object_id] = Silhouette(np.asarray(centroids[best], float), area, (x, y, w, hgt))
+        truncated = x <= 0 or y <= 0 or x + w >= rgb.shape[1] or y + hgt >= rgb.shape[0]
+        out[prior.object_id] = Silhouette(np.asarray(centroids[best], float), area, (x, y, w, hgt), truncated)
     return out
 
 
@@ -97,12 +109,20 @@ def surface_samples(prior: ObjectPrior, n: int = 24) -> np.ndarray:
     return corners * ex
 
 
-def predicted_centroid(centre: np.ndarray, prior: ObjectPrior, K: np.ndarray, T: np.ndarray) -> np.ndarray:
-    """Centroid (x, y) of the known object's silhouette (convex hull of its projection) at ``centre``."""
+def predicted_silhouette(centre: np.ndarray, prior: ObjectPrior, K: np.ndarray, T: np.ndarray) -> np.ndarray | None:
+    """The known object's silhouette at ``centre``: convex hull (N, 2) px of its projection, or None
+    when part of it is behind the camera."""
     uv, depth = stereo.project(surface_samples(prior) + centre, K, T)
     if (depth <= 0).any():
+        return None
+    return cv2.convexHull(uv.astype(np.float32)).reshape(-1, 2)
+
+
+def predicted_centroid(centre: np.ndarray, prior: ObjectPrior, K: np.ndarray, T: np.ndarray) -> np.ndarray:
+    """Centroid (x, y) of the known object's silhouette (:func:`predicted_silhouette`) at ``centre``."""
+    hull = predicted_silhouette(centre, prior, K, T)
+    if hull is None:
         return stereo.project(centre[None], K, T)[0][0]
-    hull = cv2.convexHull(uv.astype(np.float32))
     m = cv2.moments(hull)
     if m["m00"] <= 1e-9:
         return uv.mean(axis=0)
@@ -130,31 +150,46 @@ def refine_centre(centre: np.ndarray, prior: ObjectPrior, *views: tuple[np.ndarr
 
 @dataclass(frozen=True)
 class ObjectEstimate:
-    """One object in the base frame: centre (m), size (m, extent along the object's x, y, z), confidence 0..1."""
+    """One object in the base frame: centre (m), size (m, extent along the object's x, y, z), confidence
+    0..1, and whether both views saw the whole silhouette (``complete``, see the module docstring)."""
 
     object_id: str
     shape: str
     centre: np.ndarray
     size: np.ndarray
     confidence: float
+    complete: bool = True
 
 
 def locate_objects(
     left: tuple[np.ndarray, np.ndarray, np.ndarray],
     right: tuple[np.ndarray, np.ndarray, np.ndarray],
     priors: list[ObjectPrior],
-    max_epipolar_px: float = 20.0,
 ) -> list[ObjectEstimate]:
-    """Objects seen in both views; each view is (rgb, K, T_base_cam).
+    """Objects seen in both wide views, each view (rgb, K, T_base_cam): segmentation, then
+    :func:`triangulate_objects`."""
+    return triangulate_objects((segment_objects(left[0], priors), *left[1:]), (segment_objects(right[0], priors), *right[1:]), priors)
+
+
+def triangulate_objects(
+    left: tuple[dict[str, Silhouette], np.ndarray, np.ndarray],
+    right: tuple[dict[str, Silhouette], np.ndarray, np.ndarray],
+    priors: list[ObjectPrior],
+    max_epipolar_px: float = 20.0,
+    min_area_fraction: float = 0.85,
+) -> list[ObjectEstimate]:
+    """Objects seen in both views; each view is (its silhouettes by object id, K, T_base_cam).
+
+    An estimate is complete when neither silhouette touches the image border and each has at
+    least ``min_area_fraction`` of the area the model predicts at the estimated centre (a whole
+    silhouette has 0.97–0.99 of it, the rest is antialiasing at the outline).
 
     The colour already pairs the two views' blobs; the epipolar distance only rejects a pair
     that cannot be one object. The bound is wide because the robot's own camera poses carry
     their calibration error: 1° per camera (robot_sim's error injection) moves a centroid
     about 10 px off its epipolar line.
     """
-    (rgb_l, K_l, T_l), (rgb_r, K_r, T_r) = left, right
-    seen_l = segment_objects(rgb_l, priors)
-    seen_r = segment_objects(rgb_r, priors)
+    (seen_l, K_l, T_l), (seen_r, K_r, T_r) = left, right
     F = stereo.fundamental_matrix(K_l, T_l, K_r, T_r)
     P_l, P_r = stereo.projection_matrix(K_l, T_l), stereo.projection_matrix(K_r, T_r)
     out = []
@@ -170,5 +205,71 @@ def locate_objects(
         size = 2 * prior.half_extents  # the colour names the catalog entry, and so its size
         agreement = min(a.area, b.area) / max(a.area, b.area)
         confidence = float(agreement * np.exp(-epi / max_epipolar_px))
-        out.append(ObjectEstimate(prior.object_id, prior.shape, centre, size, confidence))
+        complete = not (a.truncated or b.truncated) and all(
+            s.area >= min_area_fraction * predicted_area(centre, prior, K, T) for s, K, T in ((a, K_l, T_l), (b, K_r, T_r)))
+        out.append(ObjectEstimate(prior.object_id, prior.shape, centre, size, confidence, complete))
     return out
+
+
+def predicted_area(centre: np.ndarray, prior: ObjectPrior, K: np.ndarray, T: np.ndarray) -> float:
+    """Area px² of the model's silhouette at ``centre`` (infinite when it reaches behind the camera)."""
+    hull = predicted_silhouette(centre, prior, K, T)
+    return float("inf") if hull is None else float(cv2.contourArea(hull))
+
+
+def within_silhouette(seen: Silhouette, hull: np.ndarray, margin_px: float = 4.0) -> bool:
+    """Whether the seen silhouette's bounding box lies inside the predicted hull's, grown by ``margin_px``."""
+    x, y, w, h = seen.bbox
+    lo, hi = hull.min(axis=0) - margin_px, hull.max(axis=0) + margin_px
+    return bool(x >= lo[0] and y >= lo[1] and x + w - 1 <= hi[0] and y + h - 1 <= hi[1])
+
+
+@dataclass
+class ObjectMemory:
+    """The last complete estimate of each object, kept while the views do not contradict it.
+
+    :meth:`update` takes one set's estimates and the silhouettes and cameras of the two wide
+    views and returns what the robot believes: complete estimates as they are; a remembered
+    object (confidence scaled by ``remembered_confidence``) when it is seen only in part, in one
+    view or in none, as long as every silhouette seen of it lies inside the remembered object's
+    predicted silhouette; an object whose partial silhouette lies elsewhere has moved and is
+    forgotten (and not reported) until seen whole again.
+    """
+
+    remembered_confidence: float = 0.5
+
+    def __post_init__(self) -> None:
+        self.known: dict[str, ObjectEstimate] = {}
+
+    def update(self, found: list[ObjectEstimate], priors: list[ObjectPrior],
+               views: list[tuple[dict[str, Silhouette], np.ndarray, np.ndarray]]) -> list[ObjectEstimate]:
+        """``views``: per wide view (its silhouettes by object id, K, T_base_cam)."""
+        by_id = {o.object_id: o for o in found}
+        out = []
+        for prior in priors:
+            estimate = by_id.get(prior.object_id)
+            if estimate is not None and estimate.complete:
+                self.known[prior.object_id] = estimate
+                out.append(estimate)
+                continue
+            known = self.known.get(prior.object_id)
+            if known is None:
+                continue
+            if self._contradicted(known, prior, views):
+                del self.known[prior.object_id]
+                continue
+            out.append(ObjectEstimate(known.object_id, known.shape, known.centre, known.size,
+                                      known.confidence * self.remembered_confidence, complete=False))
+        return out
+
+    @staticmethod
+    def _contradicted(known: ObjectEstimate, prior: ObjectPrior,
+                      views: list[tuple[dict[str, Silhouette], np.ndarray, np.ndarray]]) -> bool:
+        for seen, K, T in views:
+            silhouette = seen.get(known.object_id)
+            if silhouette is None:
+                continue
+            hull = predicted_silhouette(known.centre, prior, K, T)
+            if hull is None or not within_silhouette(silhouette, hull):
+                return True
+        return False

@@ -23,7 +23,7 @@ from services.perception.ar2 import FingertipMotionModel
 from services.perception.fingertips import FingertipTracker, TrackerConfig, ViewEstimate, apply_homography, rotation_homography
 from services.perception.hand import HandParticleFilter, observe_hand
 from services.perception.marker import locate_markers
-from services.perception.objects import ObjectPrior, locate_objects
+from services.perception.objects import ObjectMemory, ObjectPrior, segment_objects, triangulate_objects
 
 log = logging.getLogger("services.perception")
 
@@ -81,12 +81,13 @@ class Perception:
         self.sets = 0
         self.last_fingertips = np.zeros((5, 3))
         self.last_hand = np.zeros(3)
-        self.last_objects: ObjectTrack | None = None
+        self.object_memory = ObjectMemory()
         self.last_camera: dict[str, tuple[np.ndarray, np.ndarray]] = {}
         self.ego: dict[str, np.ndarray] = {}
 
     def reset(self) -> None:
         self.last_camera = {}
+        self.object_memory = ObjectMemory()
         for tracker in self.trackers.values():
             tracker.reset()
         for f in self.hand_filters.values():
@@ -217,17 +218,19 @@ class Perception:
     # -- objects and markers (wide, and foveal for markers) ---------------------------------
 
     def _objects(self, frames: dict[str, CameraFrame]) -> ObjectTrack:
-        fl, fr = frames.get("left_wide"), frames.get("right_wide")
-        if fl is None or fr is None or not self.priors:
+        """Objects in the wide views, and the remembered ones the views do not contradict (:class:`ObjectMemory`)."""
+        wide = [frames[f"{eye}_wide"] for eye in EYES if f"{eye}_wide" in frames]
+        if not self.priors:
             return ObjectTrack()
-        found = locate_objects((fl.image, fl.K, fl.T_base_cam), (fr.image, fr.K, fr.T_base_cam), self.priors)
+        views = [(segment_objects(f.image, self.priors), f.K, f.T_base_cam) for f in wide]
+        estimates = triangulate_objects(views[0], views[1], self.priors) if len(views) == 2 else []
+        found = self.object_memory.update(estimates, self.priors, views)
         track = ObjectTrack(
             labels=[o.object_id for o in found], shapes=[o.shape for o in found],
             center=np.array([o.centre for o in found]).reshape(-1, 3),
             size=np.array([o.size for o in found]).reshape(-1, 3),
             confidence=np.array([o.confidence for o in found]),
         )
-        self.last_objects = track
         return track
 
     def _markers(self, frames: dict[str, CameraFrame]) -> list[MarkerTrack]:
