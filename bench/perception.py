@@ -86,7 +86,7 @@ def scripted_motion(sim: Simulator, seq: Trial):
     a = 0.5 - 0.5 * np.cos(2 * np.pi * t / t[-1])  # 0 → 1 → 0, smooth
     pose0 = start.copy()
     pose0[:3, 3] += np.array([0.0, -0.22, -0.02]) + rng.uniform(-0.03, 0.03, 3)
-    open_hand = hand.rest_posture()
+    open_hand = hand.open_posture()
     closed = base.finger_joints[int(np.searchsorted(base.t, base.phases.t_end))]
     poses = np.repeat(pose0[None], n, axis=0)
     joints = np.repeat(open_hand[None], n, axis=0)

@@ -123,3 +123,35 @@ def test_ar2_fit_recovers_a_known_model_and_predicts_displacements():
 def test_shipped_motion_model_loads():
     model = FingertipMotionModel.load()
     assert model.links.A1.shape == (5, 5) and model.mean.A1.shape == (2, 2)
+
+
+def test_border_runs_count_where_a_blob_leaves_the_image():
+    from services.perception.labelling import border_runs, whole_hand_in_view
+
+    mask = np.zeros((40, 60), np.uint8)
+    mask[10:30, 20:40] = 255
+    assert border_runs(mask) == 0
+    mask[25:, 28:32] = 255  # the forearm leaves at the bottom
+    assert border_runs(mask) == 1 and whole_hand_in_view(mask)
+    mask[:12, 22:25] = 255  # a finger cut by the top border
+    assert border_runs(mask) == 2 and not whole_hand_in_view(mask)
+
+
+def test_a_hand_whose_fingertips_the_border_cuts_off_is_not_initialised(scene):
+    view = scene.render(cameras=("left",))[0]
+    top = int(view.tips_uv[1:, 1].min()) + 4
+    image = np.roll(view.image, -top, axis=0)  # the image border now cuts the four fingers' tips
+    tracker = FingertipTracker(TrackerConfig(handedness=scene.handedness))
+    estimate = tracker.process(image)
+    assert not estimate.initialised and estimate.lost.all()
+    assert tracker.process(view.image).initialised, "the whole hand initialises"
+
+
+def test_with_the_hands_depth_the_fingertip_radius_follows_f_r_over_z(scene):
+    tracker = FingertipTracker(TrackerConfig(handedness=scene.handedness))
+    view = scene.render(cameras=("left",))[0]
+    start = np.median(tracker.process(view.image, depth_m=0.8).radius)
+    for _ in range(20):  # the same image, but the hand is said to be at half the depth
+        estimate = tracker.process(view.image, depth_m=0.4)
+    band = tracker.config.radius_band
+    assert 2 * start * (1 - band) - 0.1 <= np.median(estimate.radius) <= 2 * start * (1 + band) + 0.1

@@ -7,6 +7,13 @@ around the hand (Eq 5.7–5.9) → Hough density for the current fingertip radiu
 mean-shift correction with radius re-estimation (Eq 5.15–5.18) → loss detection and
 re-initialisation of lost fingers near their last estimate.
 
+A fingertip is a sphere, which projects to a circle of radius f·r/Z whatever the hand's
+orientation, so its image radius changes only with its depth. Given the hand's depth in the
+camera (from the wide-view stereo track), the radius is kept within ``radius_band`` of the
+initial radius scaled by the depth change; voting alone lets it creep (a centre that slips
+down the finger sees the tip's arc farther away, votes a larger radius, slips further: 10–15 px
+in 2 s of a translation).
+
 For speed the region of interest follows the predicted fingertips, and a region whose
 fingertips are larger than ``max_working_radius`` px is processed at half resolution
 (the results are mapped back to full-resolution pixels).
@@ -23,7 +30,9 @@ from services.perception.ar2 import FingertipMotionModel, link_lengths
 from services.perception.edges import multiscale_edges
 from services.perception.fingertip_pf import N_FINGERS, FingertipParticleFilter, contour_distance_map
 from services.perception.hough import hough_accumulator, peaks, voter_radius
-from services.perception.labelling import finger_radius, label_fingertips, palm_centre, select_candidates, sweep_order
+from services.perception.labelling import (
+    finger_radius, label_fingertips, palm_centre, select_candidates, sweep_order, whole_hand_in_view,
+)
 from services.perception.meanshift import mean_shift
 from services.perception.skin import SkinModel, blobs, skin_mask
 
@@ -43,6 +52,8 @@ class TrackerConfig:
     min_blob_px: float = 400.0
     roi_margin_factor: float = 3.0
     radius_gain: float = 0.3
+    radius_band: float = 0.1
+    """With the hand's depth known, the radius stays within this fraction of f·r/Z."""
     max_working_radius: float = 16.0
     skin: SkinModel = field(default_factory=SkinModel)
 
@@ -124,16 +135,19 @@ class FingertipTracker:
         self.link_mean = np.zeros(N_FINGERS)
         self.lost = np.ones(N_FINGERS, bool)
         self.palm = np.zeros(2)
+        self.initial_depth: float | None = None
         self.frames_without_hand = 0
 
     # -- the processing line ---------------------------------------------------------------
 
-    def process(self, rgb: np.ndarray, ego_motion: np.ndarray | None = None) -> ViewEstimate:
+    def process(self, rgb: np.ndarray, ego_motion: np.ndarray | None = None, depth_m: float | None = None) -> ViewEstimate:
         """Track one frame; never raises on image content (black, saturated, no hand).
 
         ``ego_motion`` is the homography (3×3) that maps the previous frame's pixels to this
-        frame's for the camera's own rotation (the active head), see :func:`rotation_homography`.
+        frame's for the camera's own rotation (the active head), see :func:`rotation_homography`;
+        ``depth_m`` the hand's depth in this camera when known (it scales the fingertip radius).
         """
+        self.depth = depth_m if depth_m is not None and np.isfinite(depth_m) and depth_m > 0.05 else None
         if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.shape[0] < 16 or rgb.shape[1] < 16:
             raise ValueError(f"expected an RGB image, got shape {rgb.shape}")
         if not self.initialised:
@@ -196,6 +210,9 @@ class FingertipTracker:
         if not found:
             return self._no_hand()
         hand_mask = found[0].mask.astype(np.uint8) * 255
+        if not whole_hand_in_view(hand_mask):
+            self.lost[:] = True
+            return self._estimate(reinitialised=False)
         centre, palm_r, dist = palm_centre(hand_mask)
         radius_full = finger_radius(dist, centre, palm_r)
         ys, xs = np.nonzero(hand_mask)
@@ -204,7 +221,7 @@ class FingertipTracker:
             return self._no_hand()
         radius = radius_full * region.scale
         points, theta, density, bins, values = self._observe(region, radius)
-        chosen = select_candidates(region.to_full(bins), values, centre, palm_r, dist)
+        chosen = select_candidates(region.to_full(bins), values, centre, palm_r, dist, tip_radius=radius_full)
         full_bins = region.to_full(bins[chosen]) if len(chosen) else np.zeros((0, 2))
         h, w = rgb.shape[:2]
         margin = 2 * radius_full
@@ -225,6 +242,7 @@ class FingertipTracker:
         self.link_mean = link_lengths(self.tips)
         self.lost[:] = False
         self.palm = centre
+        self.initial_depth = self.depth
         self.initialised = True
         self.frames_without_hand = 0
         self.pf.initialise(self.tips)
@@ -278,7 +296,7 @@ class FingertipTracker:
         good = ~lost
         new_radii, voters = voter_radius(centres_local, points, theta, radii_local)
         gain = cfg.radius_gain * (good & (voters >= 5))
-        self.radii = np.clip((1 - gain) * self.radii + gain * new_radii / s, 0.75 * self.initial_radii, 1.35 * self.initial_radii)
+        self.radii = np.clip((1 - gain) * self.radii + gain * new_radii / s, *self._radius_bounds())
         self.reference[good] = 0.9 * self.reference[good] + 0.1 * strength[good]
         centres = region.to_full(centres_local)
         self.debug.particles = region.to_full(self.pf.particles)
@@ -288,6 +306,14 @@ class FingertipTracker:
         self.link_mean = 0.95 * self.link_mean + 0.05 * link_lengths(centres)
         self.lost = lost
         return self._estimate(reinitialised=reinitialised, density=strength)
+
+    def _radius_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Allowed radii (px): f·r/Z from the initial radius and the depth change, ± ``radius_band``;
+        without depths a wide band around the initial radius."""
+        if self.depth is None or self.initial_depth is None:
+            return 0.75 * self.initial_radii, 1.35 * self.initial_radii
+        expected = self.initial_radii * self.initial_depth / self.depth
+        return (1 - self.config.radius_band) * expected, (1 + self.config.radius_band) * expected
 
     def _reinitialise(self, lost: np.ndarray, centres: np.ndarray, bins: np.ndarray, values: np.ndarray,
                       radius: float, region: _Region) -> bool:

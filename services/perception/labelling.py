@@ -60,6 +60,22 @@ def sweep_order(points: np.ndarray, centre: np.ndarray, handedness: str) -> np.n
     return forward if first_is_thumb else forward[::-1]
 
 
+def border_runs(mask: np.ndarray) -> int:
+    """How many separate stretches of the image border the (skin) ``mask`` touches."""
+    m = mask > 0
+    ring = np.concatenate([m[0, :], m[1:, -1], m[-1, -2::-1], m[-2:0:-1, 0]])
+    if ring.all():
+        return 1
+    return int(np.count_nonzero(ring & ~np.roll(ring, 1)))
+
+
+def whole_hand_in_view(mask: np.ndarray) -> bool:
+    """The open hand of the initialisation is wholly in view: its blob meets the image border in at
+    most one stretch (where the forearm leaves the image); a hand whose fingers are cut by the
+    border meets it a second time."""
+    return border_runs(mask) <= 1
+
+
 def select_candidates(
     positions: np.ndarray,
     values: np.ndarray,
@@ -69,12 +85,16 @@ def select_candidates(
     n: int = 5,
     min_factor: float = 1.3,
     max_thickness: float = 0.45,
+    tip_radius: float | None = None,
 ) -> np.ndarray:
     """Indices of the ``n`` strongest peaks that can be fingertips.
 
     A fingertip lies farther than ``min_factor`` palm radii from the palm centre and, with
     the distance transform ``dist`` of the skin blob, on a part thinner than
-    ``max_thickness`` palm radii (a finger, not the forearm: about 0.23 against 0.65).
+    ``max_thickness`` palm radii (a finger, not the forearm: about 0.23 against 0.65). With
+    ``tip_radius`` it must also end its finger: two radii further out, away from the palm
+    centre, there is no skin (a peak at a knuckle, where a finger meets the palm, has its
+    finger there).
     """
     d = np.hypot(positions[:, 0] - centre[0], positions[:, 1] - centre[1])
     ok = d > min_factor * palm_radius
@@ -83,6 +103,13 @@ def select_candidates(
         iy = np.clip(np.rint(positions[:, 1]).astype(int), 0, dist.shape[0] - 1)
         thickness = dist[iy, ix]
         ok &= (thickness > 0.05 * palm_radius) & (thickness < max_thickness * palm_radius)
+        if tip_radius is not None:
+            outward = (positions - centre) / np.maximum(d, 1e-9)[:, None]
+            beyond = positions + 2.0 * tip_radius * outward
+            bx = np.rint(beyond[:, 0]).astype(int)
+            by = np.rint(beyond[:, 1]).astype(int)
+            inside = (bx >= 0) & (bx < dist.shape[1]) & (by >= 0) & (by < dist.shape[0])
+            ok &= inside & (dist[np.clip(by, 0, dist.shape[0] - 1), np.clip(bx, 0, dist.shape[1] - 1)] == 0)
     idx = np.nonzero(ok)[0]
     return idx[np.argsort(-values[idx])][:n]
 

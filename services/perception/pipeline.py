@@ -38,6 +38,11 @@ class PerceptionConfig:
     epipolar_tol_px: float = 6.0
     objects_every: int = 5
     """Objects are static between grasps: segment them every n-th camera set."""
+    initial_gaze_lift_m: float = 0.07
+    """Until the fingertips are tracked, the gaze aims this far above the palm centre (base z), at
+    the middle of the open, upright hand of the initialisation (§5.3.5): aimed at the palm centre,
+    a foveal view cuts the fingertips off (palm centre to middle fingertip 0.13–0.16 m, against a
+    half-height of 0.15 m at a metre)."""
     tracker: TrackerConfig = field(default_factory=TrackerConfig)
 
 
@@ -82,12 +87,14 @@ class Perception:
         self.last_fingertips = np.zeros((5, 3))
         self.last_hand = np.zeros(3)
         self.object_memory = ObjectMemory()
+        self.gaze_offset = np.array([0.0, 0.0, self.config.initial_gaze_lift_m])
         self.last_camera: dict[str, tuple[np.ndarray, np.ndarray]] = {}
         self.ego: dict[str, np.ndarray] = {}
 
     def reset(self) -> None:
         self.last_camera = {}
         self.object_memory = ObjectMemory()
+        self.gaze_offset = np.array([0.0, 0.0, self.config.initial_gaze_lift_m])
         for tracker in self.trackers.values():
             tracker.reset()
         for f in self.hand_filters.values():
@@ -99,7 +106,7 @@ class Perception:
         stamp = max((f.stamp_ns for f in frames.values()), default=0)
         self._ego_motion(good)
         hand = self._hand(good)
-        fingertips, views = self._fingertips(good)
+        fingertips, views = self._fingertips(good, None if hand.lost else hand.position)
         objects = None
         if self.sets % max(self.config.objects_every, 1) == 0:
             objects = self._objects(good)
@@ -108,13 +115,20 @@ class Perception:
             if message is not None:
                 message.stamp_ns = stamp
                 message.frame = "base"
-        target = None
-        if not hand.lost:
-            target = hand.position.copy()
-            if (~fingertips.lost).sum() >= 4 and fingertips.confidence[~fingertips.lost].mean() > 0.5:
-                target = 0.5 * (target + fingertips.position[~fingertips.lost].mean(axis=0))
+        target = self._gaze_target(hand, fingertips)
         self.sets += 1
         return PerceptionResult(hand, fingertips, objects, markers, target, views)
+
+    def _gaze_target(self, hand: HandTrack, fingertips: FingertipTrack) -> np.ndarray | None:
+        """Where the foveal views should look: at the tracked fingertips (their mean), else at the
+        hand with the fingertips' last offset from it (at first :attr:`PerceptionConfig.initial_gaze_lift_m`
+        up), so the target does not jump when the fingertips' confidence dips."""
+        tracked = (~fingertips.lost).sum() >= 4 and fingertips.confidence[~fingertips.lost].mean() > 0.5
+        if hand.lost:
+            return fingertips.position[~fingertips.lost].mean(axis=0) if tracked else None
+        if tracked:
+            self.gaze_offset = fingertips.position[~fingertips.lost].mean(axis=0) - hand.position
+        return hand.position + self.gaze_offset
 
     def fingertip_step(self, frames: dict[str, CameraFrame]) -> FingertipTrack:
         """Only the fingertip pipeline (both foveal views, triangulation) on a camera set."""
@@ -172,14 +186,16 @@ class Perception:
 
     # -- fingertips (foveal views) ---------------------------------------------------------
 
-    def _fingertips(self, frames: dict[str, CameraFrame]) -> tuple[FingertipTrack, dict[str, ViewEstimate]]:
+    def _fingertips(self, frames: dict[str, CameraFrame], hand: np.ndarray | None = None) -> tuple[FingertipTrack, dict[str, ViewEstimate]]:
+        """Both foveal trackers and the triangulation; ``hand`` (base frame) gives each its depth."""
         views: dict[str, ViewEstimate] = {}
         for eye in EYES:
             frame = frames.get(f"{eye}_foveal")
             if frame is None:
                 views[eye] = ViewEstimate.nothing()
                 continue
-            views[eye] = self.trackers[eye].process(frame.image, self.ego.get(f"{eye}_foveal"))
+            depth = None if hand is None else float((hand - frame.T_base_cam[:3, 3]) @ frame.T_base_cam[:3, 2])
+            views[eye] = self.trackers[eye].process(frame.image, self.ego.get(f"{eye}_foveal"), depth)
         uv = np.stack([views[e].uv for e in EYES])
         radius = np.stack([views[e].radius for e in EYES])
         lost = np.ones(5, bool)
