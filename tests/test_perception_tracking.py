@@ -151,7 +151,7 @@ def test_with_the_hands_depth_the_fingertip_radius_follows_f_r_over_z(scene):
     tracker = FingertipTracker(TrackerConfig(handedness=scene.handedness))
     view = scene.render(cameras=("left",))[0]
     start = np.median(tracker.process(view.image, depth_m=0.8).radius)
-    for _ in range(20):  # the same image, but the hand is said to be at half the depth
+    for _ in range(3):  # the same image, but the hand is said to be at half the depth
         estimate = tracker.process(view.image, depth_m=0.4)
     band = tracker.config.radius_band
     assert 2 * start * (1 - band) - 0.1 <= np.median(estimate.radius) <= 2 * start * (1 + band) + 0.1

@@ -49,6 +49,13 @@ class TrackerConfig:
     loss_ratio: float = 0.3
     """A finger is lost when its density falls below this fraction of its running reference."""
     reinit_radius_factor: float = 3.0
+    max_ring_skin: float = 0.7
+    """A fingertip ends its finger: of a ring of 1.8 radii around it at most this fraction is skin
+    (about a third for a fingertip, all of it for a point on the palm or a knuckle)."""
+    reset_after_doubtful_frames: int = 10
+    """After this many frames in doubt (three or more fingers lost, or the fingers out of their
+    thumb-first order) the track is dropped and the tracker initialises again on the next view of
+    the whole open hand."""
     min_blob_px: float = 400.0
     roi_margin_factor: float = 3.0
     radius_gain: float = 0.3
@@ -114,6 +121,19 @@ def apply_homography(H: np.ndarray, points: np.ndarray) -> np.ndarray:
     return p[:, :2] / p[:, 2:]
 
 
+def ring_skin_fraction(skin: np.ndarray, centres: np.ndarray, radii: np.ndarray, samples: int = 16) -> np.ndarray:
+    """Per centre (K, 2) px, the fraction of ``samples`` points on the circle of its radius (K,)
+    that are skin (outside the image counts as not skin)."""
+    angle = np.linspace(0, 2 * np.pi, samples, endpoint=False)
+    ring = centres[:, None, :] + np.asarray(radii)[:, None, None] * np.stack([np.cos(angle), np.sin(angle)], -1)[None]
+    x, y = np.rint(ring[..., 0]).astype(int), np.rint(ring[..., 1]).astype(int)
+    h, w = skin.shape
+    inside = (x >= 0) & (x < w) & (y >= 0) & (y < h)
+    on = np.zeros(x.shape, bool)
+    on[inside] = skin[y[inside], x[inside]] > 0
+    return on.mean(axis=1)
+
+
 class FingertipTracker:
     """Tracks the five fingertips of one hand in one view; :meth:`process` takes an RGB frame."""
 
@@ -137,6 +157,7 @@ class FingertipTracker:
         self.palm = np.zeros(2)
         self.initial_depth: float | None = None
         self.frames_without_hand = 0
+        self.frames_doubtful = 0
 
     # -- the processing line ---------------------------------------------------------------
 
@@ -243,6 +264,7 @@ class FingertipTracker:
         self.lost[:] = False
         self.palm = centre
         self.initial_depth = self.depth
+        self.frames_doubtful = 0
         self.initialised = True
         self.frames_without_hand = 0
         self.pf.initialise(self.tips)
@@ -286,6 +308,7 @@ class FingertipTracker:
         iy = np.clip(np.rint(centres_local[:, 1]).astype(int), 0, hh - 1)
         ix = np.clip(np.rint(centres_local[:, 0]).astype(int), 0, ww - 1)
         lost |= region.skin[iy, ix] == 0
+        lost |= ring_skin_fraction(region.skin, centres_local, 1.8 * radii_local) > cfg.max_ring_skin
         for j in range(N_FINGERS):
             for k in range(j + 1, N_FINGERS):
                 if np.linalg.norm(centres_local[j] - centres_local[k]) < 0.8 * radius:
@@ -305,6 +328,10 @@ class FingertipTracker:
         self.previous, self.tips = self.tips, centres
         self.link_mean = 0.95 * self.link_mean + 0.05 * link_lengths(centres)
         self.lost = lost
+        crossed = not np.array_equal(sweep_order(centres, centres.mean(axis=0), cfg.handedness), np.arange(N_FINGERS))
+        self.frames_doubtful = self.frames_doubtful + 1 if lost.sum() >= 3 or crossed else 0
+        if self.frames_doubtful > cfg.reset_after_doubtful_frames:
+            self.initialised = False
         return self._estimate(reinitialised=reinitialised, density=strength)
 
     def _radius_bounds(self) -> tuple[np.ndarray, np.ndarray]:
@@ -321,8 +348,9 @@ class FingertipTracker:
         last = region.to_local(self.tips)
         taken = centres[~lost]
         found = False
+        tip_like = ring_skin_fraction(region.skin, bins, np.full(len(bins), 1.8 * radius)) <= self.config.max_ring_skin
         for j in np.nonzero(lost)[0]:
-            near = np.linalg.norm(bins - last[j], axis=1) < self.config.reinit_radius_factor * radius
+            near = tip_like & (np.linalg.norm(bins - last[j], axis=1) < self.config.reinit_radius_factor * radius)
             if len(taken):
                 near &= np.linalg.norm(bins[:, None] - taken[None], axis=-1).min(axis=1) > radius
             if near.any():
