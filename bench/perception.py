@@ -8,12 +8,16 @@ compares the tracks with the ground truth of that very set (lockstep by construc
 simulator waits for perception). Fingertip pixel errors are taken in the foveal views for
 the fingertips the simulator reports visible; 3-D errors in the base frame.
 
-Run: ``python -m bench.perception --seed 0 [--quick]`` → ``bench/results/perception.json``.
+Run: ``python -m bench.perception --seed 0 [--quick] [--jobs N]`` → ``bench/results/perception.json``
+(``--jobs N`` runs the sequences in N processes, each with its own simulator; the pipeline rate is
+timed afterwards, alone).
 """
 
 from __future__ import annotations
 
+import multiprocessing
 import os
+import sys
 import time
 from collections import defaultdict
 from collections.abc import Sequence
@@ -261,16 +265,45 @@ def summarise(values: list[float]) -> dict:
     return {"mean": round(float(v.mean()), 2), "p95": round(float(np.percentile(v, 95)), 2), "n": int(len(v))}
 
 
+def run_sequences(seqs: list[Trial]) -> tuple[dict, dict]:
+    """Run ``seqs`` on a simulator of this process; the error samples and per-sequence records as plain dicts."""
+    sim = Simulator(SimConfig(objects=("cylinder_medium",), errors=_camera_noise()))
+    priors = priors_from_catalog()
+    run = Run()
+    try:
+        for seq in seqs:
+            run_sequence(sim, seq, run, priors)
+            print(f"[{os.getpid()}] {seq.kind} {seq.grasp_type} {seq.object_id} ×{seq.hand_scale}", flush=True)
+    finally:
+        sim.close()
+    return {k: dict(v) for k, v in run.samples.items()}, dict(run.sequences)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    jobs = 1
+    if "--jobs" in argv:
+        at = argv.index("--jobs")
+        jobs = max(1, int(argv[at + 1]))
+        del argv[at:at + 2]
     args = parse_args("perception", argv, __doc__.splitlines()[0])
     sim = Simulator(SimConfig(objects=("cylinder_medium",), errors=_camera_noise()))
     priors = priors_from_catalog()
     run = Run()
     seqs = sequences(args.quick, args.seed, sim.catalog)
     started = time.perf_counter()
-    for i, seq in enumerate(seqs):
-        run_sequence(sim, seq, run, priors)
-        print(f"[{i + 1}/{len(seqs)}] {seq.kind} {seq.grasp_type} {seq.object_id} ×{seq.hand_scale}", flush=True)
+    chunks = [seqs[i::jobs] for i in range(jobs)]
+    if jobs == 1:
+        results = [run_sequences(seqs)]
+    else:
+        with multiprocessing.get_context("spawn").Pool(jobs) as pool:
+            results = pool.map(run_sequences, chunks)
+    for samples, per_sequence in results:
+        for kind, named in samples.items():
+            for name, values in named.items():
+                run.add(kind, name, values)
+        for kind, records in per_sequence.items():
+            run.sequences[kind].extend(records)
     marker_sequence(sim, run, priors, args.seed, sets=4 if args.quick else 12)
     rate = stereo_rate(sim, priors, args.seed)
     all_kinds = [k for k in run.samples if k != "marker"]
@@ -296,6 +329,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                   "object_mm_mean": 5, "marker_mm_mean": 3, "tracked_without_reinit_frac": 0.95, "stereo_hz": 25},
         "per_sequence": {kind: runs for kind, runs in run.sequences.items()},
         "wall_s": round(time.perf_counter() - started, 1),
+        "jobs": jobs,
+        "load_average": [round(v, 2) for v in os.getloadavg()],
     }
     path = write_result(args, "perception", figures)
     print(path)
