@@ -10,7 +10,8 @@ the fingertips the simulator reports visible; 3-D errors in the base frame.
 
 Run: ``python -m bench.perception --seed 0 [--quick] [--jobs N]`` → ``bench/results/perception.json``
 (``--jobs N`` runs the sequences in N processes, each with its own simulator; the pipeline rate is
-timed afterwards, alone).
+timed afterwards, alone; ``--every K`` runs every K-th sequence only, all motion kinds and a third
+of the grasp types for K = 3, for a machine too loaded for the full set).
 """
 
 from __future__ import annotations
@@ -281,16 +282,18 @@ def run_sequences(seqs: list[Trial]) -> tuple[dict, dict]:
 
 def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-    jobs = 1
-    if "--jobs" in argv:
-        at = argv.index("--jobs")
-        jobs = max(1, int(argv[at + 1]))
-        del argv[at:at + 2]
+    options = {"--jobs": 1, "--every": 1}
+    for flag in options:
+        if flag in argv:
+            at = argv.index(flag)
+            options[flag] = max(1, int(argv[at + 1]))
+            del argv[at:at + 2]
+    jobs, every = options["--jobs"], options["--every"]
     args = parse_args("perception", argv, __doc__.splitlines()[0])
     sim = Simulator(SimConfig(objects=("cylinder_medium",), errors=_camera_noise()))
     priors = priors_from_catalog()
     run = Run()
-    seqs = sequences(args.quick, args.seed, sim.catalog)
+    seqs = sequences(args.quick, args.seed, sim.catalog)[::every]
     started = time.perf_counter()
     chunks = [seqs[i::jobs] for i in range(jobs)]
     if jobs == 1:
@@ -330,6 +333,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "per_sequence": {kind: runs for kind, runs in run.sequences.items()},
         "wall_s": round(time.perf_counter() - started, 1),
         "jobs": jobs,
+        "every": every,
         "load_average": [round(v, 2) for v in os.getloadavg()],
     }
     path = write_result(args, "perception", figures)
