@@ -108,6 +108,22 @@ def test_loop_blocks_after_each_camera_set_until_acked():
     sim.close()
 
 
+def test_an_ack_on_the_joint_state_of_a_camera_tick_is_for_the_awaited_set():
+    """The executor acks when it has the joint state of the camera tick (published before the
+    images): that ack must count for the set being published, so the loop never waits for it."""
+    sim = Simulator(SimConfig(cameras=("left_wide",)))
+    barrier = LockstepBarrier(["executor"], timeout_s=0.3)
+
+    def publish(channel, message):
+        if channel == ("joints",) and message.stamp_ns % 40_000_000 == 0:
+            assert barrier.ack("executor", message.stamp_ns)
+
+    loop = SimLoop(sim, publish, "lockstep", barrier, ground_truth=False)
+    assert loop.run(threading.Event(), 12) == 12
+    assert barrier.timeouts == 0 and barrier.stale_acks == 0
+    sim.close()
+
+
 def test_fast_mode_runs_without_waiting():
     sim = Simulator(SimConfig(cameras=("left_wide",)))
     loop = SimLoop(sim, lambda channel, message: None, "fast", ground_truth=False)

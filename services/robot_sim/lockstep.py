@@ -1,7 +1,8 @@
 """The lockstep barrier of DESIGN §4 Time: after each camera set, wait for every participant's StepAck.
 
-robot_sim calls :meth:`LockstepBarrier.expect` with the camera set's stamp *before* publishing it,
-publishes, then :meth:`LockstepBarrier.wait`. Participants acknowledge with a StepAck carrying that
+robot_sim calls :meth:`LockstepBarrier.expect` with the camera set's stamp *before* publishing
+anything of that tick (the joint state and the other sensors go out first, and a participant may
+ack on them), publishes, then :meth:`LockstepBarrier.wait`. Participants acknowledge with a StepAck carrying that
 stamp (acks for other stamps are ignored). A wait that runs out of wall time is counted and logged
 once per participant set; the simulation then goes on.
 """

@@ -8,8 +8,9 @@ message to ``publish(channel, message)``, where a channel is a tuple naming the 
 
 Modes: ``fast`` steps as fast as it can; ``realtime`` sleeps so simulation time keeps pace with
 the wall clock (falling behind by more than :data:`MAX_LAG_S` re-anchors instead of racing to
-catch up); ``lockstep`` publishes each camera set and then waits on a :class:`LockstepBarrier`
-until every participant acknowledged its stamp, or the barrier's timeout.
+catch up); ``lockstep`` announces a camera tick's stamp to its :class:`LockstepBarrier` before it
+publishes any message of that tick (sensors, then the camera set), then waits until every
+participant acknowledged that stamp, or the barrier's timeout.
 """
 
 from __future__ import annotations
@@ -98,15 +99,15 @@ class SimLoop:
     def tick(self) -> None:
         """One control period: step, publish sensors (and cameras when due), pace or wait."""
         sensors, cameras = self._messages()
-        for channel, message in sensors:
+        lockstep = bool(cameras) and self.mode == "lockstep"
+        if lockstep:
+            # before anything of this tick goes out: a participant acking on the joint state (the
+            # executor) or on the camera set then acks the stamp awaited, never the previous set's
+            self.barrier.expect(cameras[0][1].stamp_ns)
+        for channel, message in sensors + cameras:
             self.publish(channel, message)
-        if cameras:
-            if self.mode == "lockstep":
-                self.barrier.expect(cameras[0][1].stamp_ns)
-            for channel, message in cameras:
-                self.publish(channel, message)
-            if self.mode == "lockstep":
-                self.barrier.wait()
+        if lockstep:
+            self.barrier.wait()
         if self.mode == "realtime":
             self._pace()
 
