@@ -4,9 +4,9 @@ A demonstration is a right hand (``grasp.humanhand``) reaching from a start pose
 catalog (``grasp.objects``), shaping and enclosing it with one of the twelve grasp types, then lifting
 it a few centimetres, putting it back, releasing it and returning to the start:
 
-* Start: the open hand, fingers extended and spread, held still (the markerless tracker's
-  initialisation, thesis §8.2: the palm visible and facing the camera, which the start pose is
-  for), then the fingers relax before the reach.
+* Start (on request, for a markerless tracker): the open hand, fingers extended and spread,
+  held still (the tracker's initialisation, thesis §8.2: the palm visible and facing the camera,
+  which the start pose is for), then the fingers relax before the reach.
 * Grasp orientation: the annotated grasp turned about the object's vertical axis to face the start,
   or, given a viewpoint (the robot's eyes), the turn from the demonstrator's side that shows that
   viewpoint most fingertips (a ray test against the object and the hand's own segments).
@@ -61,9 +61,9 @@ APPROACH_AMPLITUDE = 0.022
 """Peak outward displacement of a digit along its contact normal (reference hand, metres)."""
 OPEN_HOLD_S = 0.8
 """How long the demonstration starts with the open hand held still (the tracker's initialisation, §8.2), s."""
-RELAX_S = 0.4
+RELAX_S = 0.8
 """Then the fingers relax from the open hand to the relaxed posture the reach starts from, s."""
-STILL_BEFORE_REACH_S = 0.15
+STILL_BEFORE_REACH_S = 0.2
 """Least time the relaxed hand rests before the reach starts (so the onset of motion is the reach's), s."""
 FACING_YAW_LIMIT = np.deg2rad(100.0)
 """Largest angle between the grasp's finger direction (horizontal) and the start → object direction
@@ -452,7 +452,7 @@ def _bow_vector(start: np.ndarray, end: np.ndarray, rng: np.random.Generator, di
 def generate_demonstration(grasp_type: str, obj: ObjectModel, object_pose: np.ndarray,
                            hand_start_pose: np.ndarray, hand_scale: float = 1.0, speed: float = 1.0,
                            seed: int = 0, rate_hz: float = 100.0,
-                           viewpoint: np.ndarray | None = None) -> HumanGraspMotion:
+                           viewpoint: np.ndarray | None = None, open_hand_start: bool = False) -> HumanGraspMotion:
     """Synthesise one demonstration of ``grasp_type`` on ``obj`` (see the module docstring).
 
     ``object_pose`` and ``hand_start_pose`` are world poses (4×4) of the object and the hand frame;
@@ -464,9 +464,10 @@ def generate_demonstration(grasp_type: str, obj: ObjectModel, object_pose: np.nd
     turned about the object's z axis (a symmetry of every catalog shape) to face the start pose,
     or, with a ``viewpoint`` (world point, e.g. the robot's eyes), to the turn from the
     demonstrator's side that shows the camera there most fingertips (:func:`_viewed_yaw`).
-    The demonstration starts with the open hand (``HumanHand.open_posture``) held still for
-    OPEN_HOLD_S, as a markerless tracker needs to initialise (§8.2; the start pose should show
-    the camera the palm), then the fingers relax for RELAX_S and the reach begins.
+    With ``open_hand_start`` the demonstration starts with the open hand (``HumanHand.open_posture``)
+    held still for OPEN_HOLD_S, as a markerless tracker needs to initialise (§8.2; the start pose
+    should show the camera the palm), then the fingers relax for RELAX_S and, after
+    STILL_BEFORE_REACH_S, the reach begins; without, the relaxed hand rests about 0.3 s.
     Raises ValueError for a grasp type the object has no annotation for or malformed arguments.
     """
     if grasp_type not in obj.grasps:
@@ -511,7 +512,7 @@ def generate_demonstration(grasp_type: str, obj: ObjectModel, object_pose: np.nd
     distance = float(np.linalg.norm(grasp_pose[:3, 3] - hand_start_pose[:3, 3]))
     pace = speed * rng.uniform(0.85, 1.15)
     reach_s = (0.75 + 1.0 * distance) / pace
-    t_start = OPEN_HOLD_S + RELAX_S + STILL_BEFORE_REACH_S + rng.uniform(0.0, 0.1)
+    t_start = (OPEN_HOLD_S + RELAX_S + STILL_BEFORE_REACH_S if open_hand_start else 0.3) + rng.uniform(0.0, 0.1)
     t_end = t_start + reach_s
     t_lift = t_end + 0.3 / pace
     t_lifted = t_lift + 0.7 / pace
@@ -576,10 +577,11 @@ def generate_demonstration(grasp_type: str, obj: ObjectModel, object_pose: np.nd
     s_ret = minimum_jerk((t[back] - t_release) / (t_return - t_release))[:, None]
     q[back] = open_q + s_ret * (rest - open_q)
     q = _keep_above_table(hand, hand.clip(q), hand_pose, grasp_q, table_z, rate_hz)
-    relaxed = q[0].copy()
-    s_relax = minimum_jerk((t - OPEN_HOLD_S) / RELAX_S)[:, None]
-    initial = t < t_start
-    q[initial] = hand.open_posture() + s_relax[initial] * (relaxed - hand.open_posture())
+    if open_hand_start:
+        relaxed = q[0].copy()
+        s_relax = minimum_jerk((t - OPEN_HOLD_S) / RELAX_S)[:, None]
+        initial = t < t_start
+        q[initial] = hand.open_posture() + s_relax[initial] * (relaxed - hand.open_posture())
 
     tips_hand = hand.fingertips(q)
     late = reach & (t >= t_start + PRESHAPE_MIN_FRACTION * reach_s)

@@ -200,7 +200,9 @@ def test_grasp_turns_to_face_the_demonstrator():
 
 
 def test_demonstration_starts_with_the_open_hand_held_still():
-    _, m = demo("box_medium", "tripod", seed=3)
+    _, m = demo("box_medium", "tripod", seed=3, open_hand_start=True)
+    _, plain = demo("box_medium", "tripod", seed=3)
+    assert plain.phases.t_start < 0.45
     hand = HumanHand(m.hand_scale)
     hold = m.t < OPEN_HOLD_S
     assert OPEN_HOLD_S >= 0.5 and m.phases.t_start > OPEN_HOLD_S + RELAX_S

@@ -486,29 +486,36 @@ class Simulator:
         return uv, depth
 
     def _visible(self, camera: str, points: np.ndarray, uv: np.ndarray, depth: np.ndarray,
-                 own_geoms: list[set[int]], radius: np.ndarray) -> np.ndarray:
+                 own_geoms: np.ndarray, radius: np.ndarray) -> np.ndarray:
         """In the image, in front of the camera and not occluded.
 
         A fingertip sphere counts as seen when most of five rays from the camera centre, to its
         centre and to four points at 0.6 radius around it across the view, reach the
-        fingertip itself (its sphere or distal phalanx) or nothing closer than its surface.
+        fingertip itself (one of its ``own_geoms`` (N, k): its sphere or distal phalanx) or
+        nothing closer than its surface. All rays of a camera go in one ``mj_multiRay``.
         """
         w, h = self.config.width, self.config.height
         inside = (depth > 0) & np.isfinite(uv).all(axis=1)
         inside &= (uv[:, 0] >= -0.5) & (uv[:, 0] < w - 0.5) & (uv[:, 1] >= -0.5) & (uv[:, 1] < h - 0.5)
+        visible = np.zeros(len(points), bool)
+        index = np.flatnonzero(inside)
+        if not len(index):
+            return visible
         pose = self.true_camera_pose(camera)
         origin = pose[:3, 3]
-        visible = np.zeros(len(points), bool)
-        for i in np.flatnonzero(inside):
-            targets = points[i] + 0.6 * radius[i] * (_VISIBILITY_OFFSETS @ pose[:3, :3].T)
-            directions = targets - origin
-            distances = np.linalg.norm(directions, axis=1)
-            geoms = np.zeros(len(targets), np.int32)
-            hits = np.zeros(len(targets))
-            mujoco.mj_multiRay(self.model, self.data, origin, (directions / distances[:, None]).ravel(), None,
-                               True, -1, geoms, hits, None, len(targets), float(distances.max() + 1.0))
-            seen = (hits < 0) | np.isin(geoms, list(own_geoms[i])) | (hits >= distances - radius[i] - 1e-4)
-            visible[i] = seen.sum() * 2 > len(targets)
+        offsets = _VISIBILITY_OFFSETS @ pose[:3, :3].T
+        targets = points[index, None] + 0.6 * radius[index, None, None] * offsets          # (n, 5, 3)
+        directions = (targets - origin).reshape(-1, 3)
+        distances = np.linalg.norm(directions, axis=1)
+        geoms = np.zeros(len(directions), np.int32)
+        hits = np.zeros(len(directions))
+        mujoco.mj_multiRay(self.model, self.data, origin, (directions / distances[:, None]).ravel(), None,
+                           True, -1, geoms, hits, None, len(directions), float(distances.max() + 1.0))
+        shape = targets.shape[:2]
+        geoms, hits, distances = geoms.reshape(shape), hits.reshape(shape), distances.reshape(shape)
+        own = (geoms[:, :, None] == own_geoms[index, None, :]).any(axis=2)
+        seen = (hits < 0) | own | (hits >= distances - radius[index, None] - 1e-4)
+        visible[index] = seen.sum(axis=1) * 2 > shape[1]
         return visible
 
     def image_points(self) -> list[GtImagePoints]:
@@ -518,7 +525,7 @@ class Simulator:
             fingertips, hand_pose = self._demonstrator_truth()
             marker = self.data.site_xpos[self.layout.hands["right"].marker_site]
             out = []
-            tip_geoms = [{int(g), int(d)} for g, d in zip(self.hand.tip_geom_ids, self.hand.distal_geom_ids)]
+            tip_geoms = np.column_stack([self.hand.tip_geom_ids, self.hand.distal_geom_ids])
             for name in self._set_cameras:
                 eye, kind = name.split("_")
                 uv, depth = self.project(name, np.vstack([fingertips, hand_pose[:3, 3], marker]))
@@ -667,8 +674,10 @@ class Simulator:
 
     def demonstrate(self, grasp_type: str, object_id: str, speed: float = 1.0, hand_scale: float = 1.0,
                     seed: int = 0) -> dict:
-        """Start a demonstration on an object in the scene; refused while one runs. The grasp is
-        turned to show the robot's eyes most fingertips (``generate_demonstration``'s viewpoint)."""
+        """Start a demonstration on an object in the scene; refused while one runs. The hand first
+        shows the robot's eyes its open palm (the tracker's initialisation, thesis §8.2), and the
+        grasp is turned to show them most fingertips (``generate_demonstration``'s
+        ``open_hand_start`` and ``viewpoint``)."""
         with self.lock:
             if self.playback is not None:
                 raise SimInputError(f"a demonstration ({self.playback.grasp_type} on {self.playback.object_id}) "
@@ -688,7 +697,7 @@ class Simulator:
             motion = generate_demonstration(
                 grasp_type, obj, self.object_pose(object_id), scene.demonstrator_start_pose(),
                 hand_scale=hand_scale, speed=speed, seed=seed, rate_hz=self.config.control_hz,
-                viewpoint=self._eyes(),
+                viewpoint=self._eyes(), open_hand_start=True,
             )
             self.playback = build_playback(motion, self.time_s, self.tick_ns * 1e-9)
             self.hand.set_scale(self.model, hand_scale)
