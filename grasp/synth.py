@@ -260,33 +260,45 @@ def _tips_in_sight(hand: HumanHand, obj: ObjectModel, hand_in_object: np.ndarray
     return ~(inside.any(axis=2) | in_palm | in_object).any(axis=1)
 
 
+VIEW_SAMPLES = (0.5, 0.7, 0.85, 1.0)
+"""Fractions of the reach at which :func:`_viewed_yaw` counts the fingertips in sight."""
+
+
 def _viewed_yaw(hand: HumanHand, obj: ObjectModel, annotation: GraspAnnotation, object_pose: np.ndarray,
                 hand_start: np.ndarray, viewpoint: np.ndarray) -> float:
     """Rotation about the object's z axis (a symmetry of the object) that turns the annotated grasp so
-    the camera at ``viewpoint`` (world) sees most fingertips at the grasp (:func:`_tips_in_sight`),
+    the camera at ``viewpoint`` (world) sees most fingertips (:func:`_tips_in_sight`) in the second
+    half of the reach (at VIEW_SAMPLES; hand pose and digits interpolated from the start to the grasp),
     among the turns whose fingers point at most FACING_YAW_LIMIT away from the start → object direction
     (the hand comes from the demonstrator's side); ties go to the turn nearest to facing the start."""
     facing = _symmetric_yaw(obj, annotation, object_pose, hand_start, snap=False)
     if obj.shape == "box":
         half = obj.dimensions["half_extents"]
         step = np.pi / 2.0 if np.isclose(half[0], half[1]) else np.pi
-        candidates = step * np.arange(-4, 5) + step * np.round(facing / step)
+        candidates = np.arange(-np.pi, np.pi - 1e-9, step) + step * np.round(facing / step)
     else:
         candidates = facing + np.deg2rad(np.arange(-100.0, 101.0, 10.0))
     deviation = np.abs((candidates - facing + np.pi) % (2.0 * np.pi) - np.pi)
     candidates, deviation = candidates[deviation <= FACING_YAW_LIMIT + 1e-9], deviation[deviation <= FACING_YAW_LIMIT + 1e-9]
     to_object = np.linalg.inv(object_pose)
     view = to_object[:3, :3] @ np.asarray(viewpoint, float) + to_object[:3, 3]
+    start = to_object @ hand_start
+    rest = hand.rest_posture()
+    uninvolved_q, _ = hand.inverse(annotation.rest_positions_hand * hand.scale)
     scores = []
     for yaw in candidates:
         turned = _rotate_annotation(annotation, yaw)
         normals = obj.surface_normal(turned.contacts)
         targets = turned.contacts + hand.tip_radii[:, None] * normals
         to_hand = np.linalg.inv(turned.hand_pose)
-        q, _ = hand.inverse(targets @ to_hand[:3, :3].T + to_hand[:3, 3])
-        rest_q, _ = hand.inverse(annotation.rest_positions_hand * hand.scale)
-        q = np.where(np.repeat(annotation.involved, 4), q, rest_q)
-        scores.append(_tips_in_sight(hand, obj, turned.hand_pose, q, view).sum())
+        final_q, _ = hand.inverse(targets @ to_hand[:3, :3].T + to_hand[:3, 3])
+        final_q = np.where(np.repeat(annotation.involved, 4), final_q, uninvolved_q)
+        score = 0
+        for tau in VIEW_SAMPLES:
+            pose = _slerp_poses(start, turned.hand_pose, minimum_jerk(np.array(tau / HAND_ARRIVAL)))
+            q = rest + minimum_jerk(np.array(tau)) * (final_q - rest)
+            score += int(_tips_in_sight(hand, obj, pose, q, view).sum())
+        scores.append(score)
     best = np.lexsort((deviation, -np.asarray(scores)))[0]
     return float(candidates[best])
 

@@ -219,18 +219,21 @@ def test_demonstration_starts_with_the_open_hand_held_still():
 @pytest.mark.parametrize("object_id, grasp_type", [("box_medium", "tripod"), ("cylinder_medium", "heavy_power_wrap"),
                                                    ("sphere_medium", "spherical_precision")])
 def test_a_viewpoint_turns_the_grasp_to_show_it_more_fingertips(object_id, grasp_type):
-    """Above the table on the far side from the start, like the robot's eyes across the table."""
+    """A viewpoint above the table on the far side from the start, like the robot's eyes across the
+    table, sees more fingertips in the second half of the reach than with the grasp facing the start."""
     obj = get_object(object_id)
-    pose, start = object_pose(obj), start_pose()
-    viewpoint = np.array([0.45, 0.1, 0.6])
+    pose, start = object_pose(obj), start_pose(x=-0.1, y=0.6)
+    viewpoint = np.array([-0.17, -0.3, 0.6])
     plain = generate_demonstration(grasp_type, obj, pose, start, seed=5)
     viewed = generate_demonstration(grasp_type, obj, pose, start, seed=5, viewpoint=viewpoint)
     hand = HumanHand(1.0)
 
     def seen(m):
-        i = m.index_at(m.phases.t_end)
-        return _tips_in_sight(hand, obj, np.linalg.inv(pose) @ m.hand_pose[i], m.finger_joints[i],
-                              viewpoint - pose[:3, 3]).sum()
+        """Fingertips in sight, summed over the second half of the reach."""
+        p = m.phases
+        frames = range(m.index_at(0.5 * (p.t_start + p.t_end)), m.index_at(p.t_end) + 1, 5)
+        return sum(_tips_in_sight(hand, obj, np.linalg.inv(pose) @ m.hand_pose[i], m.finger_joints[i],
+                                  viewpoint - pose[:3, 3]).sum() for i in frames)
 
     assert seen(viewed) > seen(plain)
     fingers, to_object = viewed.grasp_pose[:2, 2], pose[:2, 3] - start[:2, 3]
