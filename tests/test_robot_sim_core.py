@@ -162,6 +162,27 @@ def test_objects_are_rendered_where_projected(sim):
     assert np.linalg.norm(pixel / max(pixel.max(), 1) - np.array(obj.rgb) / max(obj.rgb)) < 0.35
 
 
+def test_an_unchanged_view_reuses_its_image_and_a_change_draws_anew(sim):
+    sim.step(30)  # the objects have settled
+    first = sim.render("left_foveal", noise=False)
+    drawn = sim.render_stats["drawn"]
+    reused = sim.render_stats["reused"]
+    again = sim.render("left_foveal", noise=False)
+    assert sim.render_stats["reused"] == reused + 1 and sim.render_stats["drawn"] == drawn
+    np.testing.assert_array_equal(again, first)
+    sim._last_image.clear()
+    np.testing.assert_array_equal(sim.render("left_foveal", noise=False), first)  # what a fresh draw gives
+    assert not np.shares_memory(again, sim.render("left_foveal", noise=False))
+    moved = sim.object_pose("cylinder_medium")
+    moved[0, 3] += 0.03
+    sim.spawn(["cylinder_medium"], moved[None], replace_others=False)
+    drawn = sim.render_stats["drawn"]
+    assert not np.array_equal(sim.render("left_foveal", noise=False), first)
+    assert sim.render_stats["drawn"] == drawn + 1
+    noisy = [sim.render("left_foveal") for _ in range(2)]
+    assert not np.array_equal(noisy[0], noisy[1])  # a reused image still gets fresh noise
+
+
 def test_spawn_moves_places_and_parks_objects(sim):
     sim.spawn(["sphere_large"], _pose(0.4, 0.65, 1.0)[None], replace_others=False)
     assert set(sim.gt_objects().object_ids) == {"cylinder_medium", "box_medium", "sphere_large"}

@@ -74,8 +74,38 @@ _DIVERGENCE_WARNINGS = [int(mujoco.mjtWarning.mjWARN_BADQPOS), int(mujoco.mjtWar
 
 
 FOVEAL_MODES = ("always", "demonstrating")
+REUSE_TOLERANCE = 1e-5
+"""Largest motion (m) of the surface of a geom in view, and of the camera (its position, m, plus its
+rotation matrix entries, per metre of depth), for which :meth:`Simulator.render` reuses the
+camera's last image: under 0.03 px in the foveal cameras at half a metre."""
 _VISIBILITY_OFFSETS = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, -1.0, 0.0]])
 """Camera-frame offsets (in units of 0.6 fingertip radius) of the visibility rays' targets."""
+
+
+@dataclass(frozen=True)
+class _View:
+    """What a camera image depends on: the camera pose (world), which geoms are in view, and their
+    poses, sizes and colours (and bounding radii, to bound how far a rotation moves their surface)."""
+
+    camera_pose: np.ndarray
+    visible: np.ndarray
+    xpos: np.ndarray
+    xmat: np.ndarray
+    size: np.ndarray
+    rgba: np.ndarray
+    rbound: np.ndarray
+
+    def same_image(self, other: "_View") -> bool:
+        """True when ``other`` would render as this view: the same geoms, sizes and colours, and
+        neither the camera (per metre of depth) nor any geom's surface moved by more than
+        REUSE_TOLERANCE."""
+        if not (np.array_equal(self.visible, other.visible) and np.array_equal(self.size, other.size)
+                and np.array_equal(self.rgba, other.rgba)):
+            return False
+        camera = np.abs(self.camera_pose[:3] - other.camera_pose[:3]).max()
+        geoms = np.abs(self.xpos - other.xpos).max(axis=1, initial=0.0) \
+            + np.abs(self.xmat - other.xmat).max(axis=1, initial=0.0) * self.rbound
+        return bool(camera <= REUSE_TOLERANCE and geoms.max(initial=0.0) <= REUSE_TOLERANCE)
 
 
 class SimInputError(ValueError):
@@ -209,6 +239,9 @@ class Simulator:
             aliases=self.layout.command_aliases,
         )
         self._renderer: mujoco.Renderer | None = None
+        self._last_image: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+        self.render_stats = {"drawn": 0, "reused": 0}
+        """Camera images drawn by the renderer and reused unchanged (:meth:`render`)."""
         self._set_cameras: tuple[str, ...] = self.config.cameras
         self.instabilities = 0
         self._belief = mujoco.MjData(self.model)
@@ -427,17 +460,36 @@ class Simulator:
 
         Geoms whose bounding sphere lies wholly outside the camera's view are left out of the
         scene (MuJoCo draws every geom otherwise): the image is the same, about 7 % faster.
+        An image depends on nothing but the camera pose and the poses, sizes and colours of the
+        geoms in view (no shadows, reflections or textures), so when none of these moved by more
+        than REUSE_TOLERANCE since the camera's last drawn image (a still head looking at a still
+        scene; the servoed joints and resting objects still tremble by micrometres) that image is
+        used again instead of drawn anew (``render_stats``); the image noise is always fresh.
         """
         with self.lock:
-            renderer = self.renderer()
-            alpha = self.model.geom_rgba[:, 3].copy()
-            self.model.geom_rgba[~self._in_view(camera), 3] = 0.0
-            try:
-                renderer.update_scene(self.data, camera=camera)
-            finally:
-                self.model.geom_rgba[:, 3] = alpha
-            image = renderer.render()
+            visible = self._in_view(camera)
+            view = _View(self.true_camera_pose(camera), visible, self.data.geom_xpos[visible].copy(),
+                         self.data.geom_xmat[visible].copy(), self.model.geom_size[visible].copy(),
+                         self.model.geom_rgba[visible].copy(), self.model.geom_rbound[visible].copy())
+            last = self._last_image.get(camera)
+            if last is not None and last[0].same_image(view):
+                self.render_stats["reused"] += 1
+                image = last[1].copy()
+            else:
+                image = self._draw(camera, visible)
+                self._last_image[camera] = (view, image.copy())
+                self.render_stats["drawn"] += 1
             return self.errors.noisy_image(image) if noise else image
+
+    def _draw(self, camera: str, visible: np.ndarray) -> np.ndarray:
+        renderer = self.renderer()
+        alpha = self.model.geom_rgba[:, 3].copy()
+        self.model.geom_rgba[~visible, 3] = 0.0
+        try:
+            renderer.update_scene(self.data, camera=camera)
+        finally:
+            self.model.geom_rgba[:, 3] = alpha
+        return renderer.render()
 
     def _in_view(self, camera: str) -> np.ndarray:
         """Per geom: may it be seen by ``camera`` (bounding sphere not outside a frustum side)?"""
