@@ -3,7 +3,9 @@
 Measures, over catalog objects × grasp types × hand sizes × seeds: generation time per
 demonstration, how closely the involved fingertips touch the object at t_end, the deepest fingertip
 penetration during the reach, the timing of the maximum grip aperture and its growth with object
-size, the shape of the hand speed profile, and the FK/IK round-trip error of the hand.
+size, the shape of the hand speed profile, and the FK/IK round-trip error of the hand; and
+(``demonstrator_scene``) the contact and penetration figures of the simulator's demonstrations
+(its scene, open-hand start, grasp turned to the robot's eyes).
 
     python -m bench.synth --seed 0 [--quick]
 
@@ -23,6 +25,7 @@ import numpy as np
 from grasp.humanhand import N_JOINTS, HumanHand
 from grasp.objects import catalog
 from grasp.synth import generate_demonstration, grip_aperture
+from services.robot_sim import scene
 
 RESULTS = Path(__file__).resolve().parent / "results" / "synth.json"
 
@@ -38,6 +41,37 @@ def single_peaked(speed: np.ndarray) -> bool:
     peak = int(np.argmax(speed))
     tol = 1e-3 * speed.max()
     return bool(np.all(np.diff(speed[: peak + 1]) > -tol) and np.all(np.diff(speed[peak:]) < tol))
+
+
+def viewed_demonstrations(models: dict, object_ids: tuple, seeds: tuple, hand_scales: tuple) -> dict:
+    """The simulator's demonstrations: the scene's start pose (palm to the robot's eyes), the
+    open-hand start and the grasp turned to the robot's eyes (``viewpoint``); the same contact and
+    penetration figures as the main sweep."""
+    gaps, penetrations, cases = [], [], []
+    start = scene.demonstrator_start_pose()
+    for object_id in object_ids:
+        obj = models[object_id]
+        pose = np.eye(4)
+        pose[:3, 3] = scene.OBJECT_PLACE + (0.0, 0.0, obj.rest_height)
+        for grasp_type in obj.grasp_types:
+            for hand_scale in hand_scales:
+                for s in seeds:
+                    m = generate_demonstration(grasp_type, obj, pose, start, hand_scale=hand_scale, seed=s,
+                                               viewpoint=scene.ROBOT_EYES, open_hand_start=True)
+                    end = m.index_at(m.phases.t_end)
+                    tip_gaps = obj.signed_distance(m.fingertips_world[: end + 1] - pose[:3, 3]) \
+                        - HumanHand(hand_scale).tip_radii
+                    gaps.extend(np.abs(tip_gaps[-1, m.involved]).tolist())
+                    penetrations.append(float(tip_gaps.min()))
+                    cases.append((float(tip_gaps.min()), f"{object_id}/{grasp_type}/hand {hand_scale}/seed {s}"))
+    gaps_mm = np.array(gaps) * 1000
+    return {"demonstrations": len(penetrations),
+            "contact_gap_at_t_end_mm": {"median": float(np.median(gaps_mm)), "max": float(gaps_mm.max()),
+                                        "goal_max": 2.0},
+            "deepest_penetration_during_reach_mm": {
+                "median": float(np.median(penetrations) * -1000), "max": float(-1000 * np.min(penetrations)),
+                "share_within_goal": float(np.mean(np.array(penetrations) > -0.002)),
+                "worst": [{"case": name, "mm": round(-1000 * g, 1)} for g, name in sorted(cases)[:3]]}}
 
 
 def run(seed: int, quick: bool) -> dict:
@@ -87,6 +121,8 @@ def run(seed: int, quick: bool) -> dict:
         r2 = 1.0 - np.sum((peaks - fit) ** 2) / max(np.sum((peaks - peaks.mean()) ** 2), 1e-12)
         slopes[f"{shape}/{grasp_type}"] = {"mm_per_unit_scale": round(slope * 1000, 1), "r2": round(float(r2), 3)}
 
+    viewed = viewed_demonstrations(models, object_ids, seeds[:1], hand_scales)
+
     hand = HumanHand()
     q = hand.couple(rng.uniform(hand.joint_limits[:, 0], hand.joint_limits[:, 1], (20000, N_JOINTS)))
     targets = hand.fingertips(q)
@@ -119,6 +155,7 @@ def run(seed: int, quick: bool) -> dict:
                                                             for t, v in sorted(fractions_by_type.items())}},
         "mga_growth_with_object_scale": slopes,
         "speed_profile_single_peaked_share": float(np.mean(bells)),
+        "demonstrator_scene": viewed,
         "ik_round_trip_mm": {"max": float(ik_error.max() * 1000), "p99": float(np.percentile(ik_error, 99) * 1000),
                              "goal_max": 1.0, "us_per_hand_posture": ik_time / len(q) * 1e6},
     }

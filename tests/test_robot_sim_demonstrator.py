@@ -174,5 +174,5 @@ def test_the_robot_sees_the_palm_side_and_the_fingertips(sim, grasp_type):
     assert visibility["open_all_visible_frac"] == 1.0
     assert visibility["visible_frac"] >= 0.75, visibility
     palm_normal = sim.playback.motion.hand_pose[0][:3, 0]
-    to_eyes = sim._eyes() - sim.playback.motion.hand_pose[0][:3, 3]
+    to_eyes = sim.eye_midpoint() - sim.playback.motion.hand_pose[0][:3, 3]
     assert np.dot(palm_normal, to_eyes) / np.linalg.norm(to_eyes) > 0.95

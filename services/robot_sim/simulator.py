@@ -720,7 +720,7 @@ class Simulator:
         return worst
 
     # ------------------------------------------------------------------ demonstrations
-    def _eyes(self) -> np.ndarray:
+    def eye_midpoint(self) -> np.ndarray:
         """World midpoint of the two foveal cameras now."""
         return np.mean([self.true_camera_pose(c)[:3, 3] for c in GAZE_CAMERAS], axis=0)
 
@@ -749,7 +749,7 @@ class Simulator:
             motion = generate_demonstration(
                 grasp_type, obj, self.object_pose(object_id), scene.demonstrator_start_pose(),
                 hand_scale=hand_scale, speed=speed, seed=seed, rate_hz=self.config.control_hz,
-                viewpoint=self._eyes(), open_hand_start=True,
+                viewpoint=self.eye_midpoint(), open_hand_start=True,
             )
             self.playback = build_playback(motion, self.time_s, self.tick_ns * 1e-9)
             self.hand.set_scale(self.model, hand_scale)
