@@ -5,7 +5,10 @@ service's full load: physics at 500 Hz, control and sensors at 100 Hz, all four 
 25 Hz with image noise, ground truth, the demonstrator running (a new demonstration starts
 whenever one ends) and every message encoded as it would be published (msgpack; the zenoh put
 itself is left out). Goal: ``rtf`` ≥ 1.0 on 2 cores with software EGL rendering.
-``render_ms_per_camera`` times one noise-free render (scene update, draw, read-back);
+``render_ms_per_camera`` times one noise-free render drawn anew (scene update, draw, read-back);
+``camera_set_ms`` is one camera set of the still scene (so with its images reused);
+``images_reused_frac`` is the share of the rtf runs' images whose view had not changed, so the
+last image was used again (:meth:`Simulator.render`);
 ``physics_us_per_step`` one ``mj_step`` of the whole scene. ``fingertip_visible_frac``: the
 demonstrator's fingertips seen (ray-cast ground truth) in both foveal views with the gaze on the
 hand, from the demonstration's start to Tend, mean over the twelve grasp types
@@ -124,13 +127,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     sim.step(40)  # the hand is in view
     sim.camera_set()  # create the renderer outside the timings
 
+    before = dict(sim.render_stats)
     runs = [real_time_factor(sim, sim_seconds, counter) for _ in range(repeats)]
     rtf, rtf_cpu = [r[0] for r in runs], [r[1] for r in runs]
+    reused = sim.render_stats["reused"] - before["reused"]
+    images = reused + sim.render_stats["drawn"] - before["drawn"]
     render_ms = {
-        name: 1e3 * median_time(lambda name=name: sim.render(name, noise=False), repeats=repeats, inner=10)
+        name: 1e3 * median_time(lambda name=name: sim.render(name, noise=False, reuse=False), repeats=repeats,
+                                inner=10)
         for name in sim.config.cameras
     }
-    render_cpu_ms = 1e3 * median_cpu_time(lambda: sim.render("left_wide", noise=False), repeats, inner=10)
+    render_cpu_ms = 1e3 * median_cpu_time(lambda: sim.render("left_wide", noise=False, reuse=False), repeats,
+                                          inner=10)
     image = sim.render("left_wide", noise=False)
     noise_ms = 1e3 * median_time(lambda: sim.errors.noisy_image(image), repeats=repeats, inner=10)
     physics_s = median_time(lambda: mujoco.mj_step(sim.model, sim.data), repeats=repeats, inner=200)
@@ -155,6 +163,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "load_average_1min": round(os.getloadavg()[0], 2),
         "rtf_idle_wide_only": round(statistics.median(r[0] for r in idle_runs), 3),
         "rtf_cpu_idle_wide_only": round(statistics.median(r[1] for r in idle_runs), 3),
+        "images_reused_frac": round(reused / max(images, 1), 3),
         "render_ms_per_camera": round(statistics.median(render_ms.values()), 2),
         "render_ms_by_camera": {k: round(v, 2) for k, v in render_ms.items()},
         "render_cpu_ms_per_camera": round(render_cpu_ms, 2),

@@ -7,28 +7,24 @@ size, the shape of the hand speed profile, and the FK/IK round-trip error of the
 (``demonstrator_scene``) the contact and penetration figures of the simulator's demonstrations
 (its scene, open-hand start, grasp turned to the robot's eyes).
 
-    python -m bench.synth --seed 0 [--quick]
+    graspcycle bench synth [--seed 0] [--quick]
 
 writes bench/results/synth.json.
 """
 
 from __future__ import annotations
 
-import argparse
 import json
-import platform
 import time
-from pathlib import Path
+from collections.abc import Sequence
 
 import numpy as np
 
+from bench.common import parse_args, write_result
 from grasp.humanhand import N_JOINTS, HumanHand
 from grasp.objects import catalog
 from grasp.synth import generate_demonstration, grip_aperture
 from services.robot_sim import scene
-
-RESULTS = Path(__file__).resolve().parent / "results" / "synth.json"
-
 
 def start_pose(rng: np.random.Generator) -> np.ndarray:
     pose = np.eye(4)
@@ -137,7 +133,6 @@ def run(seed: int, quick: bool) -> dict:
         "benchmark": "synth",
         "seed": seed,
         "quick": quick,
-        "machine": {"python": platform.python_version(), "processor": platform.processor() or platform.machine()},
         "demonstrations": len(timings),
         "generation_time_s": {"median": float(np.median(timings)), "p95": float(np.percentile(timings, 95))},
         "contact_gap_at_t_end_mm": {"median": float(np.median(contact_mm)), "p95": float(np.percentile(contact_mm, 95)),
@@ -161,16 +156,14 @@ def run(seed: int, quick: bool) -> dict:
     }
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--quick", action="store_true", help="a few demonstrations only (CI smoke test)")
-    args = parser.parse_args()
+def main(argv: Sequence[str] | None = None) -> int:
+    args = parse_args("synth", argv, __doc__.splitlines()[0])
     result = run(args.seed, args.quick)
-    RESULTS.parent.mkdir(parents=True, exist_ok=True)
-    RESULTS.write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
+    path = write_result(args, "synth", {k: v for k, v in result.items() if k not in ("benchmark", "seed", "quick")})
     print(json.dumps(result, indent=2))
+    print(f"→ {path}")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

@@ -170,8 +170,9 @@ def test_an_unchanged_view_reuses_its_image_and_a_change_draws_anew(sim):
     again = sim.render("left_foveal", noise=False)
     assert sim.render_stats["reused"] == reused + 1 and sim.render_stats["drawn"] == drawn
     np.testing.assert_array_equal(again, first)
-    sim._last_image.clear()
-    np.testing.assert_array_equal(sim.render("left_foveal", noise=False), first)  # what a fresh draw gives
+    drawn = sim.render_stats["drawn"]
+    np.testing.assert_array_equal(sim.render("left_foveal", noise=False, reuse=False), first)  # a fresh draw
+    assert sim.render_stats["drawn"] == drawn + 1
     assert not np.shares_memory(again, sim.render("left_foveal", noise=False))
     moved = sim.object_pose("cylinder_medium")
     moved[0, 3] += 0.03

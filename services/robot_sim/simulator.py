@@ -455,7 +455,7 @@ class Simulator:
                 flags[flag] = 0
         return self._renderer
 
-    def render(self, camera: str, noise: bool = True) -> np.ndarray:
+    def render(self, camera: str, noise: bool = True, reuse: bool = True) -> np.ndarray:
         """One RGB image (height, width, 3) uint8 from ``camera`` of the current state.
 
         Geoms whose bounding sphere lies wholly outside the camera's view are left out of the
@@ -464,7 +464,8 @@ class Simulator:
         geoms in view (no shadows, reflections or textures), so when none of these moved by more
         than REUSE_TOLERANCE since the camera's last drawn image (a still head looking at a still
         scene; the servoed joints and resting objects still tremble by micrometres) that image is
-        used again instead of drawn anew (``render_stats``); the image noise is always fresh.
+        used again instead of drawn anew (``render_stats``; ``reuse=False`` always draws); the
+        image noise is always fresh.
         """
         with self.lock:
             visible = self._in_view(camera)
@@ -472,7 +473,7 @@ class Simulator:
                          self.data.geom_xmat[visible].copy(), self.model.geom_size[visible].copy(),
                          self.model.geom_rgba[visible].copy(), self.model.geom_rbound[visible].copy())
             last = self._last_image.get(camera)
-            if last is not None and last[0].same_image(view):
+            if reuse and last is not None and last[0].same_image(view):
                 self.render_stats["reused"] += 1
                 image = last[1].copy()
             else:
