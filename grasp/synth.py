@@ -279,7 +279,8 @@ def _viewed_yaw(hand: HumanHand, obj: ObjectModel, annotation: GraspAnnotation, 
     else:
         candidates = facing + np.deg2rad(np.arange(-100.0, 101.0, 10.0))
     deviation = np.abs((candidates - facing + np.pi) % (2.0 * np.pi) - np.pi)
-    candidates, deviation = candidates[deviation <= FACING_YAW_LIMIT + 1e-9], deviation[deviation <= FACING_YAW_LIMIT + 1e-9]
+    keep = deviation <= FACING_YAW_LIMIT + 1e-9
+    candidates, deviation = candidates[keep], deviation[keep]
     to_object = np.linalg.inv(object_pose)
     view = to_object[:3, :3] @ np.asarray(viewpoint, float) + to_object[:3, 3]
     start = to_object @ hand_start

@@ -239,7 +239,7 @@ class Simulator:
             aliases=self.layout.command_aliases,
         )
         self._renderer: mujoco.Renderer | None = None
-        self._last_image: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+        self._last_image: dict[str, tuple[_View, np.ndarray]] = {}
         self.render_stats = {"drawn": 0, "reused": 0}
         """Camera images drawn by the renderer and reused unchanged (:meth:`render`)."""
         self._set_cameras: tuple[str, ...] = self.config.cameras
@@ -475,12 +475,13 @@ class Simulator:
             last = self._last_image.get(camera)
             if reuse and last is not None and last[0].same_image(view):
                 self.render_stats["reused"] += 1
-                image = last[1].copy()
+                image = last[1]
             else:
                 image = self._draw(camera, visible)
-                self._last_image[camera] = (view, image.copy())
+                self._last_image[camera] = (view, image)
                 self.render_stats["drawn"] += 1
-            return self.errors.noisy_image(image) if noise else image
+            out = self.errors.noisy_image(image) if noise else image
+            return out.copy() if out is image else out  # never hand out the kept image itself
 
     def _draw(self, camera: str, visible: np.ndarray) -> np.ndarray:
         renderer = self.renderer()
