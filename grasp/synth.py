@@ -261,16 +261,21 @@ def _tips_in_sight(hand: HumanHand, obj: ObjectModel, hand_in_object: np.ndarray
 
 
 VIEW_SAMPLES = (0.5, 0.7, 0.85, 1.0)
-"""Fractions of the reach at which :func:`_viewed_yaw` counts the fingertips in sight."""
+"""Fractions of the reach at which :func:`_viewed_yaws` counts the fingertips in sight."""
+VIEWED_TRIES = 3
+"""How many of the best viewed turns :func:`generate_demonstration` tries before it falls back to
+facing the start."""
+REACH_PENETRATION_LIMIT = 0.002
+"""Deepest a fingertip may pass into the object during a viewed demonstration's reach, metres."""
 
 
-def _viewed_yaw(hand: HumanHand, obj: ObjectModel, annotation: GraspAnnotation, object_pose: np.ndarray,
-                hand_start: np.ndarray, viewpoint: np.ndarray) -> float:
-    """Rotation about the object's z axis (a symmetry of the object) that turns the annotated grasp so
-    the camera at ``viewpoint`` (world) sees most fingertips (:func:`_tips_in_sight`) in the second
-    half of the reach (at VIEW_SAMPLES; hand pose and digits interpolated from the start to the grasp),
-    among the turns whose fingers point at most FACING_YAW_LIMIT away from the start → object direction
-    (the hand comes from the demonstrator's side); ties go to the turn nearest to facing the start."""
+def _viewed_yaws(hand: HumanHand, obj: ObjectModel, annotation: GraspAnnotation, object_pose: np.ndarray,
+                 hand_start: np.ndarray, viewpoint: np.ndarray) -> np.ndarray:
+    """Rotations about the object's z axis (symmetries of the object) that turn the annotated grasp
+    so the hand still comes from the demonstrator's side (fingers at most FACING_YAW_LIMIT away from
+    the start → object direction), best first: most fingertips seen by a camera at ``viewpoint``
+    (world; :func:`_tips_in_sight`) in the second half of the reach (at VIEW_SAMPLES, hand pose and
+    digits interpolated from the start to the grasp), ties by nearness to facing the start."""
     facing = _symmetric_yaw(obj, annotation, object_pose, hand_start, snap=False)
     if obj.shape == "box":
         half = obj.dimensions["half_extents"]
@@ -300,8 +305,7 @@ def _viewed_yaw(hand: HumanHand, obj: ObjectModel, annotation: GraspAnnotation, 
             q = rest + minimum_jerk(np.array(tau)) * (final_q - rest)
             score += int(_tips_in_sight(hand, obj, pose, q, view).sum())
         scores.append(score)
-    best = np.lexsort((deviation, -np.asarray(scores)))[0]
-    return float(candidates[best])
+    return candidates[np.lexsort((deviation, -np.asarray(scores)))]
 
 
 def _rotate_annotation(a: GraspAnnotation, yaw: float) -> GraspAnnotation:
@@ -476,7 +480,8 @@ def generate_demonstration(grasp_type: str, obj: ObjectModel, object_pose: np.nd
     ``obj.rest_height`` below its centre), which the digits keep clear of; the annotated grasp is
     turned about the object's z axis (a symmetry of every catalog shape) to face the start pose,
     or, with a ``viewpoint`` (world point, e.g. the robot's eyes), to the turn from the
-    demonstrator's side that shows the camera there most fingertips (:func:`_viewed_yaw`).
+    demonstrator's side that shows the camera there most fingertips (:func:`_viewed_yaws`) and
+    whose reach keeps the fingertips out of the object (REACH_PENETRATION_LIMIT; else facing).
     With ``open_hand_start`` the demonstration starts with the open hand (``HumanHand.open_posture``)
     held still for OPEN_HOLD_S, as a markerless tracker needs to initialise (§8.2; the start pose
     should show the camera the palm), then the fingers relax for RELAX_S and, after
@@ -494,19 +499,40 @@ def generate_demonstration(grasp_type: str, obj: ObjectModel, object_pose: np.nd
         raise ValueError(f"speed must be in {SPEED_RANGE}, got {speed!r}")
     if not 10.0 <= rate_hz <= 2000.0:
         raise ValueError(f"rate_hz must be in [10, 2000], got {rate_hz!r}")
+    base = obj.grasps[grasp_type]
+    facing = _symmetric_yaw(obj, base, object_pose, hand_start_pose)
+    args = (grasp_type, obj, object_pose, hand_start_pose, hand_scale, speed, seed, rate_hz, open_hand_start)
+    if viewpoint is None:
+        return _synthesise(*args, facing)
+    viewpoint = np.asarray(viewpoint, float)
+    if viewpoint.shape != (3,) or not np.all(np.isfinite(viewpoint)):
+        raise ValueError(f"viewpoint must be three finite coordinates, got {viewpoint!r}")
+    for yaw in _viewed_yaws(HumanHand(hand_scale), obj, base, object_pose, hand_start_pose, viewpoint)[:VIEWED_TRIES]:
+        motion = _synthesise(*args, yaw)
+        if reach_penetration(obj, motion) <= REACH_PENETRATION_LIMIT:
+            return motion
+    return _synthesise(*args, facing)
+
+
+def reach_penetration(obj: ObjectModel, motion: HumanGraspMotion) -> float:
+    """Deepest penetration (metres, ≥ 0) of a fingertip sphere into the object from the start to Tend."""
+    end = motion.index_at(motion.phases.t_end)
+    to_object = np.linalg.inv(motion.object_pose[0])
+    tips = motion.fingertips_world[: end + 1] @ to_object[:3, :3].T + to_object[:3, 3]
+    gaps = obj.signed_distance(tips) - HumanHand(motion.hand_scale).tip_radii
+    return float(max(0.0, -gaps.min()))
+
+
+def _synthesise(grasp_type: str, obj: ObjectModel, object_pose: np.ndarray, hand_start_pose: np.ndarray,
+                hand_scale: float, speed: float, seed: int, rate_hz: float, open_hand_start: bool,
+                yaw: float) -> HumanGraspMotion:
+    """The demonstration of :func:`generate_demonstration` (checked arguments) with the annotated grasp
+    turned by ``yaw`` about the object's z axis."""
     rng = np.random.default_rng(seed)
     hand = HumanHand(hand_scale)
 
     # -- where the hand and the digits go (object frame, then world)
-    base = obj.grasps[grasp_type]
-    if viewpoint is None:
-        yaw = _symmetric_yaw(obj, base, object_pose, hand_start_pose)
-    else:
-        viewpoint = np.asarray(viewpoint, float)
-        if viewpoint.shape != (3,) or not np.all(np.isfinite(viewpoint)):
-            raise ValueError(f"viewpoint must be three finite coordinates, got {viewpoint!r}")
-        yaw = _viewed_yaw(hand, obj, base, object_pose, hand_start_pose, viewpoint)
-    annotation = _rotate_annotation(base, yaw)
+    annotation = _rotate_annotation(obj.grasps[grasp_type], yaw)
     contacts = _jitter_contacts(obj, annotation, rng, sigma_m=0.0015 * obj.scale)
     contacts = _contacts_above_table(obj, annotation.involved, contacts, HumanHand(hand_scale).tip_radii)
     involved = annotation.involved

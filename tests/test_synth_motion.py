@@ -6,8 +6,8 @@ import pytest
 from grasp.humanhand import N_JOINTS, HumanHand
 from grasp.objects import catalog, get_object
 from grasp.synth import (
-    FACING_YAW_LIMIT, LIFT_HEIGHT, OPEN_HOLD_S, RELAX_S, _tips_in_sight, generate_demonstration, grip_aperture,
-    minimum_jerk, palm_gap, sample_mocap, sample_stereo,
+    FACING_YAW_LIMIT, LIFT_HEIGHT, OPEN_HOLD_S, REACH_PENETRATION_LIMIT, RELAX_S, _tips_in_sight,
+    generate_demonstration, grip_aperture, minimum_jerk, palm_gap, reach_penetration, sample_mocap, sample_stereo,
 )
 
 
@@ -240,6 +240,7 @@ def test_a_viewpoint_turns_the_grasp_to_show_it_more_fingertips(object_id, grasp
     cosine = np.dot(fingers, to_object) / np.linalg.norm(fingers) / np.linalg.norm(to_object)
     assert cosine >= np.cos(FACING_YAW_LIMIT + np.deg2rad(5.0))  # the hand placement may tilt it a little
     assert np.all(np.abs(tip_gaps(obj, viewed, viewed.index_at(viewed.phases.t_end))[viewed.involved]) < 0.0015)
+    assert reach_penetration(obj, viewed) <= REACH_PENETRATION_LIMIT
 
 
 def test_speed_scales_the_duration():
