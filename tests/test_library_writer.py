@@ -2,8 +2,7 @@
 
 from __future__ import annotations
 
-import threading
-from concurrent.futures import Future
+import asyncio
 from pathlib import Path
 from typing import Any
 
@@ -45,52 +44,54 @@ def audit(action: str) -> Any:
 def failing(session: Session) -> tuple[None, list[dict[str, Any]]]:
     session.add(AuditEntry(actor="test", action="doomed", target="t"))
     session.flush()
+    session.add(AuditEntry(actor="test", action="doomed-unflushed", target="t"))  # pending when it fails
     raise ValueError("this unit fails")
 
 
 def test_units_in_one_batch_fail_alone_and_commit_together(db: Database) -> None:
     recorder = Recorder()
     writer = WriteQueue(db, recorder)
-    gate, started = threading.Event(), threading.Event()
 
-    def blocker(session: Session) -> tuple[None, list[dict[str, Any]]]:
-        started.set()
-        gate.wait(5)
-        return None, []
+    async def scenario() -> list[Any]:
+        # Queued in one loop iteration, before the first transaction starts: one batch.
+        return await asyncio.gather(
+            writer.run(audit("a")), writer.run(failing), writer.run(audit("b")), return_exceptions=True
+        )
 
-    first = writer.submit(blocker)  # holds the writer so the next three queue up into one batch
-    assert started.wait(5)
-    futures = [writer.submit(audit("a")), writer.submit(failing), writer.submit(audit("b"))]
-    gate.set()
-    first.result(5)
-    assert futures[0].result(5) == "a" and futures[2].result(5) == "b"
-    with pytest.raises(ValueError, match="this unit fails"):
-        futures[1].result(5)
+    first, doomed, last = asyncio.run(scenario())
+    assert (first, last) == ("a", "b")
+    assert isinstance(doomed, ValueError) and "this unit fails" in str(doomed)
     with db.read() as session:
         actions = list(session.scalars(select(AuditEntry.action).order_by(AuditEntry.id)))
     assert actions == ["a", "b"]
     assert [e["action"] for e in recorder.events] == ["a", "b"]
-    assert writer.batches == 2 and writer.units == 4
+    assert writer.batches == 1 and writer.units == 3
     writer.close()
 
 
 def test_a_cancelled_unit_never_runs(db: Database) -> None:
     writer = WriteQueue(db, Recorder())
-    gate = threading.Event()
-    started = threading.Event()
 
-    def blocker(session: Session) -> tuple[None, list[dict[str, Any]]]:
-        started.set()
-        gate.wait(5)
-        return None, []
+    async def scenario() -> str:
+        cancelled = asyncio.ensure_future(writer.run(audit("never")))
+        after = asyncio.ensure_future(writer.run(audit("after")))
+        await asyncio.sleep(0)  # both units are queued; the transaction is being started
+        cancelled.cancel()
+        return await after
 
-    held: Future[Any] = writer.submit(blocker)
-    assert started.wait(5)
-    cancelled = writer.submit(audit("never"))
-    assert cancelled.cancel()
-    gate.set()
-    held.result(5)
-    assert writer.submit(audit("after")).result(5) == "after"
+    assert asyncio.run(scenario()) == "after"
     with db.read() as session:
         assert session.scalar(select(func.count()).select_from(AuditEntry).where(AuditEntry.action == "never")) == 0
+        assert session.scalar(select(func.count()).select_from(AuditEntry).where(AuditEntry.action == "after")) == 1
+    writer.close()
+
+
+def test_a_batch_takes_at_most_max_batch_units(db: Database) -> None:
+    writer = WriteQueue(db, Recorder(), max_batch=4)
+
+    async def scenario() -> list[str]:
+        return await asyncio.gather(*(writer.run(audit(f"u{i}")) for i in range(9)))
+
+    assert asyncio.run(scenario()) == [f"u{i}" for i in range(9)]
+    assert (writer.batches, writer.units) == (3, 9)
     writer.close()

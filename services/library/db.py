@@ -91,9 +91,20 @@ class Database:
     def write(self) -> Iterator[Session]:
         """A write transaction; it commits when the block ends without an exception."""
         with self._writer() as session, session.begin():
-            if self.is_postgres:
-                session.execute(text("SELECT pg_advisory_xact_lock(:k)"), {"k": WRITE_LOCK_KEY})
+            self.lock_for_write(session)
             yield session
+
+    def write_session(self) -> Session:
+        """A session for write transactions driven by hand (``begin``, ``lock_for_write``, ``commit``)."""
+        return self._writer()
+
+    def lock_for_write(self, session: Session) -> None:
+        """Start the write transaction: ``BEGIN IMMEDIATE`` on SQLite, the advisory lock on PostgreSQL.
+
+        Either may wait for another process's write transaction (up to the busy timeout)."""
+        session.connection()
+        if self.is_postgres:
+            session.execute(text("SELECT pg_advisory_xact_lock(:k)"), {"k": WRITE_LOCK_KEY})
 
     def close(self) -> None:
         self.engine.dispose()

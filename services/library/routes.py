@@ -91,6 +91,9 @@ async def _mutate(
 ) -> Response:
     """Run ``work`` through the write queue, keeping the Idempotency-Key promise.
 
+    ``work`` returns status, body (a JSON value, or JSON already rendered as bytes), headers
+    and the audit entries to publish.
+
     With a key: a first short transaction claims it (``in_flight``); the work's own
     transaction stores the answer with it (``done``); a failed request releases it.
     """
@@ -107,7 +110,8 @@ async def _mutate(
 
     def unit(session: Session) -> tuple[tuple[int, Any, dict[str, str]], list[dict[str, Any]]]:
         status, body, headers, entries = work(session)
-        body = json.loads(dumps(body)) if key_id is not None else body  # stored as plain JSON for replay
+        if key_id is not None:  # stored as plain JSON for replay
+            body = json.loads(body if isinstance(body, bytes) else dumps(body))
         if key_id is not None:
             session.execute(
                 update(IdempotencyKey)
@@ -126,6 +130,8 @@ async def _mutate(
         raise
     if status == 204:
         return Response(status_code=204, headers=headers)
+    if isinstance(body, bytes):  # rendered by the unit already
+        return Response(body, status_code=status, headers=headers, media_type="application/json")
     return LibraryJSONResponse(body, status_code=status, headers=headers)
 
 
@@ -329,10 +335,12 @@ async def create_version(
 ) -> JSONResponse:
     """Add the next numbered version and move `latest` to it; identical content returns the existing version (200)."""
 
+    prepared = store.prepare_payload(body.payload)  # serialising and hashing stay out of the write transaction
+
     def work(session: Session) -> tuple[int, Any, dict[str, str], list[dict[str, Any]]]:
-        out, created, entries = store.create_version(session, principal.name, name, body)
+        out, stored, created, entries = store.create_version(session, principal.name, name, body, prepared)
         headers = {"ETag": f'"{out["content_sha256"]}"', "Location": f"/v1/primitives/{name}/versions/{out['number']}"}
-        return (201 if created else 200), out, headers, entries
+        return (201 if created else 200), store.render_version(out, stored.canonical), headers, entries
 
     return await _mutate(
         request, principal, work, idempotency_key=idempotency_key, request_body=body.model_dump(mode="json")

@@ -13,12 +13,15 @@ import hashlib
 import json
 import threading
 from collections import OrderedDict
+from dataclasses import dataclass
 from typing import Any
 
-from sqlalchemy import Connection, bindparam, select
+from sqlalchemy import Connection, Dialect, Text, bindparam, cast, select
+from sqlalchemy.dialects.postgresql import JSONB
 from sqlalchemy.orm import Session, selectinload
 
 from services.library import schemas
+from services.library.jsonio import dumps
 from services.library.models import (
     Alias,
     AliasChange,
@@ -30,6 +33,7 @@ from services.library.models import (
     VersionDemonstration,
     utc_now,
 )
+from services.library.prepared import Prepared, PreparedSet
 from services.library.problems import ProblemError
 
 LATEST = "latest"
@@ -316,9 +320,11 @@ def version_out(v: PrimitiveVersion, primitive: str, *, with_payload: bool) -> d
     return out
 
 
-# The hot write path (create_version) runs prebuilt Core statements: SQLAlchemy compiles
-# each once, and no ORM unit of work runs per request.
+# The hot write path (create_version) runs Core statements compiled once per dialect on the
+# DBAPI cursor (``prepared.Prepared``): no ORM unit of work and no per-statement execution
+# machinery of SQLAlchemy runs per request.
 _P, _V, _A = Primitive.__table__, PrimitiveVersion.__table__, Alias.__table__
+_AUDIT_COLUMNS = ("at", "actor", "action", "target", "primitive", "version", "before_sha256", "after_sha256")
 _SELECT_PARENT = (
     select(
         _P.c.id,
@@ -340,48 +346,106 @@ _SELECT_PARENT = (
     .with_for_update(of=_P)
 )
 """The parent row (locked), its ``latest`` alias and a version with the same content, in one statement."""
-_INSERT_VERSION = _V.insert().returning(_V.c.id)
-_INSERT_VERSION_DEMOS = VersionDemonstration.__table__.insert()
-_BUMP_PARENT = (
-    _P.update()
-    .where(_P.c.id == bindparam("b_pid"))
-    .values(latest_version=bindparam("b_number"), row_version=_P.c.row_version + 1, updated_at=bindparam("b_now"))
-)
-_INSERT_ALIAS = _A.insert().returning(_A.c.id)
-_MOVE_ALIAS = (
-    _A.update()
-    .where(_A.c.id == bindparam("b_id"))
-    .values(version_number=bindparam("b_number"), row_version=_A.c.row_version + 1, updated_at=bindparam("b_now"))
-)
-_INSERT_ALIAS_CHANGE = AliasChange.__table__.insert()
 _INSERT_AUDIT = AuditEntry.__table__.insert().returning(AuditEntry.__table__.c.id)
 
 
+def _version_statements(dialect: Dialect) -> dict[str, Prepared]:
+    payload = bindparam("b_payload", type_=Text())  # the canonical JSON text, serialised once
+    if dialect.name == "postgresql":
+        payload = cast(payload, JSONB)
+    return {
+        "select_parent": Prepared(_SELECT_PARENT, dialect),
+        "insert_version": Prepared(
+            _V.insert().values(payload=payload).returning(_V.c.id),
+            dialect,
+            ("primitive_id", "number", "content_sha256", "parent_number", "producer", "metrics", "status")
+            + ("created_by", "created_at"),
+        ),
+        "insert_version_demo": Prepared(
+            VersionDemonstration.__table__.insert(), dialect, ("version_id", "demonstration_id")
+        ),
+        "bump_parent": Prepared(
+            _P.update()
+            .where(_P.c.id == bindparam("b_pid"))
+            .values(
+                latest_version=bindparam("b_number"), row_version=_P.c.row_version + 1, updated_at=bindparam("b_now")
+            ),
+            dialect,
+        ),
+        "insert_alias": Prepared(
+            _A.insert().returning(_A.c.id), dialect, ("primitive_id", "name", "version_number", "row_version")
+            + ("updated_at",)
+        ),
+        "move_alias": Prepared(
+            _A.update()
+            .where(_A.c.id == bindparam("b_id"))
+            .values(
+                version_number=bindparam("b_number"), row_version=_A.c.row_version + 1, updated_at=bindparam("b_now")
+            ),
+            dialect,
+        ),
+        "insert_alias_change": Prepared(
+            AliasChange.__table__.insert(),
+            dialect,
+            ("alias_id", "previous_number", "version_number", "actor", "changed_at"),
+        ),
+        "insert_audit": Prepared(_INSERT_AUDIT, dialect, _AUDIT_COLUMNS),
+    }
+
+
+_VERSION_SQL = PreparedSet(_version_statements)
+
+
+@dataclass(frozen=True)
+class PreparedPayload:
+    """A version payload in its stored form, made before the write: document, canonical JSON, hash."""
+
+    document: dict[str, Any]
+    canonical: str
+    sha256: str
+
+
+def prepare_payload(payload: schemas.PrimitivePayload) -> PreparedPayload:
+    """Serialise once (outside the write transaction): the canonical text is hashed, stored and answered."""
+    document = payload.model_dump(mode="json", exclude_unset=True)
+    canonical = canonical_json(document)
+    return PreparedPayload(document, canonical.decode(), hashlib.sha256(canonical).hexdigest())
+
+
+def render_version(out: dict[str, Any], canonical_payload: str) -> bytes:
+    """The JSON of ``version_out(..., with_payload=True)`` from a version without its payload and the
+    payload's canonical text, which is spliced in rather than encoded again."""
+    head = dumps(out)
+    return f'{head[:-1]},"payload":{canonical_payload}}}'.encode()
+
+
 def create_version(
-    session: Session, actor: str, name: str, body: schemas.VersionCreate
-) -> tuple[dict[str, Any], bool, list[dict[str, Any]]]:
+    session: Session, actor: str, name: str, body: schemas.VersionCreate, prepared: PreparedPayload
+) -> tuple[dict[str, Any], PreparedPayload, bool, list[dict[str, Any]]]:
     """Add the next numbered version, or return the existing one with identical content.
 
-    The parent primitive row is locked (``FOR UPDATE``; SQLite holds the database write
-    lock already) so concurrent writers get consecutive numbers with no gaps. Returns the
-    version as ``version_out`` gives it (with payload), whether it is new, and the audit.
+    ``prepared`` is ``prepare_payload(body.payload)``. The parent primitive row is locked
+    (``FOR UPDATE``; SQLite holds the database write lock already) so concurrent writers get
+    consecutive numbers with no gaps. Returns the version as ``version_out`` gives it but
+    without its payload, the payload (the existing version's when the content exists), whether
+    it is new, and the audit entries.
     """
     conn = session.connection()
-    payload = body.payload
-    document = payload.model_dump(mode="json", exclude_unset=True)
-    digest = content_sha256(document)
-    row = conn.execute(_SELECT_PARENT, {"b_name": name, "b_sha": digest, "b_alias": LATEST}).one_or_none()
+    sql = _VERSION_SQL.for_connection(conn)
+    payload, digest = body.payload, prepared.sha256
+    row = sql["select_parent"].one_or_none(conn, {"b_name": name, "b_sha": digest, "b_alias": LATEST})
     if row is None:
         raise ProblemError(404, "Not Found", f"No primitive named {name!r}.", kind="no-such-primitive")
-    if row.deleted_at is not None:
+    (pid, grasp_type, mask, volar, hand_model, latest, deleted_at, alias_id, alias_number, same_id) = row
+    if deleted_at is not None:
         raise ProblemError(410, "Gone", f"Primitive {name!r} was deleted.", kind="primitive-deleted")
     mismatched = [
         field
         for field, theirs, ours in (
-            ("grasp_type", payload.grasp_type, row.grasp_type),
-            ("fingers", fingers_mask(payload.fingers), row.fingers_mask),
-            ("volar", payload.volar, row.volar),
-            ("hand_model", payload.hand_model, row.hand_model),
+            ("grasp_type", payload.grasp_type, grasp_type),
+            ("fingers", fingers_mask(payload.fingers), mask),
+            ("volar", payload.volar, bool(volar)),
+            ("hand_model", payload.hand_model, hand_model),
         )
         if theirs != ours
     ]
@@ -392,21 +456,23 @@ def create_version(
             f"payload {', '.join(mismatched)} differ from primitive {name!r}.",
             kind="payload-mismatch",
         )
-    if row.same_content_id is not None:
-        return version_out(load_version(session, row.same_content_id), name, with_payload=True), False, []
-    parent = body.parent if body.parent is not None else (row.latest_version or None)
-    if parent is not None and parent > row.latest_version:
+    if same_id is not None:
+        existing = version_out(load_version(session, same_id), name, with_payload=True)
+        document = existing.pop("payload")
+        return existing, PreparedPayload(document, canonical_json(document).decode(), digest), False, []
+    parent = body.parent if body.parent is not None else (latest or None)
+    if parent is not None and parent > latest:
         raise ProblemError(
             422, "Unprocessable Content", f"parent version {parent} does not exist.", kind="no-such-parent"
         )
     demo_ids = [d.id for d in _load_demonstrations(session, body.demonstrations)]
-    number, now = row.latest_version + 1, utc_now()
-    version_id = conn.execute(
-        _INSERT_VERSION,
+    number, now = latest + 1, utc_now()
+    version_id = sql["insert_version"].scalar(
+        conn,
         {
-            "primitive_id": row.id,
+            "primitive_id": pid,
             "number": number,
-            "payload": document,
+            "b_payload": prepared.canonical,
             "content_sha256": digest,
             "parent_number": parent,
             "producer": body.producer,
@@ -415,36 +481,24 @@ def create_version(
             "created_by": actor,
             "created_at": now,
         },
-    ).scalar_one()
-    if demo_ids:
-        conn.execute(_INSERT_VERSION_DEMOS, [{"version_id": version_id, "demonstration_id": d} for d in demo_ids])
-    conn.execute(_BUMP_PARENT, {"b_pid": row.id, "b_number": number, "b_now": now})
-    if row.latest_alias_id is None:
+    )
+    for demo_id in demo_ids:
+        sql["insert_version_demo"].run(conn, {"version_id": version_id, "demonstration_id": demo_id})
+    sql["bump_parent"].run(conn, {"b_pid": pid, "b_number": number, "b_now": now})
+    if alias_id is None:
         alias_id, previous = (
-            conn.execute(
-                _INSERT_ALIAS,
-                {
-                    "primitive_id": row.id,
-                    "name": LATEST,
-                    "version_number": number,
-                    "row_version": 1,
-                    "updated_at": now,
-                },
-            ).scalar_one(),
+            sql["insert_alias"].scalar(
+                conn,
+                {"primitive_id": pid, "name": LATEST, "version_number": number, "row_version": 1, "updated_at": now},
+            ),
             None,
         )
     else:
-        alias_id, previous = row.latest_alias_id, row.latest_alias_number
-        conn.execute(_MOVE_ALIAS, {"b_id": alias_id, "b_number": number, "b_now": now})
-    conn.execute(
-        _INSERT_ALIAS_CHANGE,
-        {
-            "alias_id": alias_id,
-            "previous_number": previous,
-            "version_number": number,
-            "actor": actor,
-            "changed_at": now,
-        },
+        previous = alias_number
+        sql["move_alias"].run(conn, {"b_id": alias_id, "b_number": number, "b_now": now})
+    sql["insert_alias_change"].run(
+        conn,
+        {"alias_id": alias_id, "previous_number": previous, "version_number": number, "actor": actor, "changed_at": now},
     )
     entry = {
         "at": now,
@@ -456,7 +510,7 @@ def create_version(
         "before_sha256": None,
         "after_sha256": digest,
     }
-    entry = {"id": conn.execute(_INSERT_AUDIT, entry).scalar_one()} | entry
+    entry = {"id": sql["insert_audit"].scalar(conn, entry)} | entry
     out = {
         "primitive": name,
         "number": number,
@@ -468,9 +522,8 @@ def create_version(
         "demonstrations": demo_ids,
         "created_at": now,
         "created_by": actor,
-        "payload": document,
     }
-    return out, True, [entry]
+    return out, prepared, True, [entry]
 
 
 def _load_demonstrations(session: Session, ids: list[int]) -> list[Demonstration]:
