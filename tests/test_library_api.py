@@ -514,7 +514,7 @@ def test_token_cli_create_list_revoke(database_url: str, lib: Library) -> None:
     listed = runner.invoke(cli.app, ["token", "list"], env=env)
     assert name in listed.output and token.split("_", 2)[2] not in listed.output
     assert runner.invoke(cli.app, ["token", "revoke", name], env=env).exit_code == 0
-    lib.app.state.verifier._cache.clear()
+    # revocation holds from the next request on (no cache), though the CLI wrote from outside the app
     assert lib.client.get("/v1/primitives", headers={"Authorization": f"Bearer {token}"}).status_code == 401
     assert runner.invoke(cli.app, ["token", "create", "x", "--scope", "root"], env=env).exit_code == 2
 

@@ -17,6 +17,7 @@ from services.library.settings import LibrarySettings
 from services.library.testing import new_token
 
 PUBLIC = {"/healthz", "/readyz", "/openapi.json", "/docs", "/docs/oauth2-redirect"}
+"""Open on purpose: health checks, and the API description (see services/library/README.md, Tokens)."""
 SCOPE_OF = {"GET": "read", "POST": "write", "PUT": "write", "PATCH": "write", "DELETE": "admin"}
 ORDER = ("read", "write", "admin")
 
@@ -74,3 +75,20 @@ def test_every_route_checks_its_scope(client_and_tokens: tuple[TestClient, dict[
                 assert f'scope="{needed}"' in response.headers["www-authenticate"]
             else:
                 assert response.status_code not in (401, 403), (method, path, scope, response.text)
+
+
+def test_the_public_api_description_carries_no_stored_data(
+    client_and_tokens: tuple[TestClient, dict[str, str]],
+) -> None:
+    client, tokens = client_and_tokens
+    name = f"private-{uuid.uuid4().hex[:8]}"
+    created = client.post(
+        "/v1/primitives",
+        json={"name": name, "grasp_type": "tripod", "fingers": [0, 1, 2], "volar": False, "hand_model": "h"},
+        headers={"Authorization": f"Bearer {tokens['write']}"},
+    )
+    assert created.status_code == 201
+    for path in ("/openapi.json", "/docs"):
+        response = client.get(path)
+        assert response.status_code == 200
+        assert name not in response.text and tokens["admin"].split("_")[1] not in response.text

@@ -8,9 +8,11 @@ needs migrating fails at once, with the command that migrates it, and exit statu
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import sys
 import threading
+from collections.abc import Iterator
 
 import uvicorn
 from fastapi import FastAPI
@@ -25,16 +27,28 @@ from services.library.settings import LibrarySettings, add_arguments, from_confi
 log = logging.getLogger("services.library")
 
 
+class _Server(uvicorn.Server):
+    """uvicorn without signal handlers of its own: ``services.base`` owns SIGINT and SIGTERM.
+
+    uvicorn's handlers would treat a second SIGINT (Ctrl-C reaches the library both from the
+    terminal and from ``graspcycle up`` forwarding it) as "force exit" and cancel the lifespan
+    in the middle of the shutdown, which prints a CancelledError traceback; here the service's
+    ``stopping`` event alone ends the server, gracefully, however many signals arrive.
+    """
+
+    @contextlib.contextmanager
+    def capture_signals(self) -> Iterator[None]:
+        yield
+
+
 def serve(app: FastAPI, settings: LibrarySettings, service: base.Service) -> None:
     """Publish the app's events through ``service`` and serve HTTP until the service stops."""
     writer = app.state.writer
     writer.events = ZenohEvents(service.publisher(keys.library_events()))
-    server = uvicorn.Server(
-        uvicorn.Config(app, host=settings.host, port=settings.port, log_level="warning", access_log=False)
-    )
+    server = _Server(uvicorn.Config(app, host=settings.host, port=settings.port, log_level="warning", access_log=False))
 
     def watch() -> None:
-        while not service.stopping.wait(1.0):
+        while not service.stopping.wait(0.2):
             service.detail.update(write_batches=writer.batches, writes=writer.units)
         server.should_exit = True
 

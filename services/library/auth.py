@@ -11,22 +11,20 @@ import hashlib
 import hmac
 import re
 import secrets
-import threading
-import time
 from dataclasses import dataclass
 
-from sqlalchemy import select
+from sqlalchemy import bindparam, or_, select
 from sqlalchemy.orm import Session
 from starlette.requests import HTTPConnection
 
-from services.library.models import ApiToken, AuditEntry, utc_now
+from services.library.db import Database
+from services.library.models import ApiToken, AuditEntry, UTCDateTime, utc_now
+from services.library.prepared import Prepared, PreparedSet
 from services.library.problems import ProblemError
 
 SCOPES = ("read", "write", "admin")
 TOKEN_PATTERN = re.compile(r"^gc_([a-z0-9]{4,32})_([A-Za-z0-9_-]{16,128})$")
 REALM = 'Bearer realm="graspcycle-library"'
-CACHE_SECONDS = 2.0
-"""How long a verified token is trusted before the database is asked again (revocation delay)."""
 
 
 class TokenFormatError(ValueError):
@@ -112,36 +110,38 @@ def revoke_token(session: Session, name: str, actor: str = "cli") -> bool:
     return True
 
 
+_T = ApiToken.__table__
+_SELECT_VALID_TOKEN = select(_T.c.id, _T.c.name, _T.c.scopes, _T.c.secret_sha256).where(
+    _T.c.prefix == bindparam("b_prefix"),
+    _T.c.revoked_at.is_(None),
+    or_(_T.c.expires_at.is_(None), _T.c.expires_at > bindparam("b_now", type_=UTCDateTime())),
+)
+_TOKEN_SQL = PreparedSet(lambda dialect: {"select_valid": Prepared(_SELECT_VALID_TOKEN, dialect)})
+
+
 class TokenVerifier:
-    """Checks bearer tokens against the database, trusting a hit for CACHE_SECONDS."""
+    """Checks every bearer token against the database: revocation and expiry apply to the next request.
 
-    def __init__(self) -> None:
-        self._cache: dict[str, tuple[float, Principal]] = {}
-        self._lock = threading.Lock()
+    There is no cache: a revoked token (``graspcycle library token revoke``, which may run in
+    another process) is refused from the request after the revoking commit. The check is one
+    indexed row read on a prepared statement (tens of microseconds).
+    """
 
-    def verify(self, session_factory, token: str) -> Principal | None:  # noqa: ANN001
-        digest = secret_digest(token)
-        now = time.monotonic()
-        with self._lock:
-            hit = self._cache.get(digest)
-        if hit is not None and now - hit[0] < CACHE_SECONDS:
-            return hit[1]
+    def verify(self, db: Database, token: str) -> Principal | None:
         try:
             prefix, secret = split_token(token)
         except TokenFormatError:
             return None
-        with session_factory() as session:
-            row = session.scalar(select(ApiToken).where(ApiToken.prefix == prefix))
-        if row is None or not hmac.compare_digest(row.secret_sha256, secret_digest(secret)):
+        with db.connect() as conn:
+            row = _TOKEN_SQL.for_connection(conn)["select_valid"].one_or_none(
+                conn, {"b_prefix": prefix, "b_now": utc_now()}
+            )
+        if row is None:
             return None
-        if row.revoked_at is not None or (row.expires_at is not None and row.expires_at <= utc_now()):
+        token_id, name, scopes, digest = row
+        if not hmac.compare_digest(digest, secret_digest(secret)):
             return None
-        principal = Principal(row.id, row.name, highest_scope(row.scopes.split()))
-        with self._lock:
-            if len(self._cache) > 10_000:
-                self._cache.clear()
-            self._cache[digest] = (now, principal)
-        return principal
+        return Principal(token_id, name, highest_scope(scopes.split()))
 
 
 def authenticate(request: HTTPConnection, scope: str) -> Principal:
@@ -158,7 +158,7 @@ def authenticate(request: HTTPConnection, scope: str) -> Principal:
                 headers={"WWW-Authenticate": REALM},
             )
         state = request.app.state
-        principal = state.verifier.verify(state.db.read, token.strip())
+        principal = state.verifier.verify(state.db, token.strip())
         if principal is None:
             raise ProblemError(
                 401,

@@ -94,6 +94,7 @@ class LibraryServer:
         extra_env: dict[str, str] | None = None,
         token: str | None = None,
         router: str | None = None,
+        log_path: Path | None = None,
     ) -> None:
         self.router_endpoint = router or f"tcp/127.0.0.1:{free_port()}"
         self._router = None if router else bus.Router([self.router_endpoint])
@@ -103,6 +104,8 @@ class LibraryServer:
         self.port = free_port()
         self.url = f"http://127.0.0.1:{self.port}"
         self.extra_env = extra_env or {}
+        self.log_path = log_path
+        """The child's stderr goes here when given (else it is inherited)."""
         self.process: subprocess.Popen[bytes] | None = None
 
     @property
@@ -131,7 +134,14 @@ class LibraryServer:
         )
         if self.database_url:
             env["GC_LIBRARY_DATABASE_URL"] = self.database_url
-        self.process = subprocess.Popen([sys.executable, "-m", "services.library"], cwd=REPO_ROOT, env=env)
+        stderr = self.log_path.open("ab") if self.log_path else None
+        try:
+            self.process = subprocess.Popen(
+                [sys.executable, "-m", "services.library"], cwd=REPO_ROOT, env=env, stderr=stderr
+            )
+        finally:
+            if stderr is not None:
+                stderr.close()
 
     def wait_ready(self, timeout_s: float = 60.0) -> None:
         """Poll /readyz until it answers 200; RuntimeError if the child dies or time runs out."""
