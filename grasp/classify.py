@@ -7,14 +7,18 @@ A demonstration becomes a fixed-length feature: its latent trajectory from Tstar
 resampled at :data:`N_FEATURE_POINTS` equally spaced instants of normalised time.
 
 Per known primitive one binary ``sklearn.svm.SVC`` is trained, with that primitive's
-demonstrations as positives and all others as negatives; while only one primitive exists,
-a ``OneClassSVM`` takes its place. A new demonstration is put to every model. A model
-*reacts* when its decision value is positive and the demonstration lies within the support
-of that primitive's own demonstrations (a ``OneClassSVM`` on its positives; a binary SVM
-alone also reacts far away from all training data, which would hide new grasp types). The
-decisions are fused by taking the reacting model with the largest decision value; if no model
-reacts, the demonstration shows a new grasp (§7.4.1: "if no model reacts, a new grasp
-primitive is created").
+demonstrations as positives and all others as negatives. A model *reacts* when the
+demonstration lies within the support of that primitive's own demonstrations and, while
+there are two or more primitives, its binary decision value is positive. The support is
+a one-class model that works from a single demonstration on (the learner's regime, where
+a primitive has one or two demonstrations; a ``OneClassSVM`` fitted on one or two points
+rejects every other demonstration of the same grasp): the latent distance
+(:func:`latent_distance`, metres) to the nearest of the primitive's demonstrations is at most
+``ClassifierConfig.support_radius``. While only one primitive exists, the support alone is
+its model. A binary SVM alone would react far away from all training data too, which would
+hide new grasp types. The decisions are fused by taking the reacting model with the largest
+decision value; if no model reacts, the demonstration shows a new grasp (§7.4.1: "if no model
+reacts, a new grasp primitive is created").
 
 The classifier state (stored features, labels, meta parameters) serialises to plain JSON
 (:meth:`GraspClassifier.to_dict`); models are refitted deterministically on load.
@@ -26,11 +30,21 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from sklearn.decomposition import PCA
-from sklearn.svm import SVC, OneClassSVM
+from sklearn.svm import SVC
 
 N_FEATURE_POINTS = 16
 """Samples of the latent trajectory in the fixed-length feature."""
-STATE_VERSION = 1
+STATE_VERSION = 2
+
+
+def latent_distance(a: np.ndarray, b: np.ndarray) -> float:
+    """Distance (m) between two resampled latent trajectories (n, 2): the root mean square of
+    the point distances, weighted by normalised time s ∈ [0, 1]. Every demonstration starts
+    from a relaxed open hand; the grasp type shows as the fingers enclose the object, so the
+    late part counts most (on the classification benchmark's data this weighting separates
+    new grasp types from known ones better than equal weights)."""
+    w = np.linspace(0.0, 1.0, len(a))
+    return float(np.sqrt(np.sum(w * np.sum((a - b) ** 2, axis=-1)) / np.sum(w)))
 
 
 def resample_trajectory(G: np.ndarray, n_points: int = N_FEATURE_POINTS) -> np.ndarray:
@@ -67,13 +81,13 @@ class ClassifierConfig:
     n_points: int = N_FEATURE_POINTS
     C: float = 100.0
     """SVC soft-margin constant."""
-    gamma: float = 4.0
-    """RBF width on standardised latent features (1 / feature dimension scale)."""
-    nu: float = 0.05
-    """OneClassSVM nu: fraction of a primitive's own demonstrations allowed outside."""
-    support_margin: float = 0.1
-    """A model reacts only if its one-class support value exceeds the lowest value among the
-    primitive's own demonstrations minus ``support_margin`` times the model's offset rho."""
+    gamma: float = 1.0
+    """RBF width on standardised latent features (divided by the feature dimension)."""
+    support_radius: float = 0.012
+    """Largest latent distance (m, :func:`latent_distance`) from a primitive's nearest
+    demonstration at which its model still reacts. Chosen on the classification benchmark's
+    mocap-like data (bench/classification.py): 8 / 10 / 12 / 15 mm gave accuracy 0.69 / 0.78 /
+    0.83 / 0.87 and novelty recall 0.93 / 0.89 / 0.83 / 0.68; 12 mm balances the two."""
 
     def to_dict(self) -> dict:
         return dict(vars(self))
@@ -88,9 +102,8 @@ class GraspClassifier:
         self._labels: list[str] = []
         self._pca: PCA | None = None
         self._scale: np.ndarray | None = None
-        self._binary: dict[str, SVC | OneClassSVM] = {}
-        self._support: dict[str, OneClassSVM] = {}
-        self._floor: dict[str, float] = {}
+        self._binary: dict[str, SVC] = {}
+        self._latent_trajectories: np.ndarray | None = None
 
     @property
     def primitives(self) -> list[str]:
@@ -132,41 +145,44 @@ class GraspClassifier:
         frames = np.concatenate(self._trajectories, axis=0)
         self._pca = PCA(n_components=2, svd_solver="full").fit(frames)
         self._scale = np.maximum(np.sqrt(self._pca.explained_variance_), 1e-9)
+        self._latent_trajectories = np.stack([self.latent(tr) for tr in self._trajectories])
         X = np.stack([self._feature_of(tr) for tr in self._trajectories])
         y = np.array(self._labels)
         cfg = self.config
-        gamma = cfg.gamma / X.shape[1]
-        self._binary, self._support, self._floor = {}, {}, {}
         prims = self.primitives
-        for p in prims:
-            pos = X[y == p]
-            support = OneClassSVM(nu=cfg.nu, gamma=gamma).fit(pos)
-            self._support[p] = support
-            own = support.decision_function(pos)
-            self._floor[p] = float(own.min() - cfg.support_margin * abs(float(support.offset_[0])))
-            if len(prims) == 1:
-                self._binary[p] = support
-            else:
-                self._binary[p] = SVC(C=cfg.C, gamma=gamma, kernel="rbf",
+        self._binary = {}
+        if len(prims) > 1:
+            for p in prims:
+                self._binary[p] = SVC(C=cfg.C, gamma=cfg.gamma / X.shape[1], kernel="rbf",
                                       class_weight="balanced").fit(X, (y == p).astype(int))
 
-    def decisions(self, G: np.ndarray) -> tuple[dict[str, float], dict[str, float]]:
-        """Binary decision values and one-class support values of every model for ``G``."""
-        if not self._binary:
+    def support_distances(self, G: np.ndarray) -> dict[str, float]:
+        """Latent distance (m) of ``G`` to each primitive's nearest stored demonstration."""
+        if self._latent_trajectories is None:
             raise RuntimeError("classifier has no demonstrations yet")
+        z = self.latent(resample_trajectory(G, self.config.n_points))
+        labels = np.array(self._labels)
+        return {p: min(latent_distance(z, other) for other in self._latent_trajectories[labels == p])
+                for p in self.primitives}
+
+    def decisions(self, G: np.ndarray) -> dict[str, float]:
+        """Decision value of every model for ``G``: the binary SVM's, or, while only one
+        primitive exists, the support margin ``support_radius`` − distance (m)."""
+        if self._latent_trajectories is None:
+            raise RuntimeError("classifier has no demonstrations yet")
+        if not self._binary:
+            return {p: self.config.support_radius - d for p, d in self.support_distances(G).items()}
         f = self.feature(G)[None]
-        dec = {p: float(m.decision_function(f)[0]) for p, m in self._binary.items()}
-        sup = {p: float(m.decision_function(f)[0]) for p, m in self._support.items()}
-        return dec, sup
+        return {p: float(m.decision_function(f)[0]) for p, m in self._binary.items()}
 
     def classify(self, G: np.ndarray) -> Classification:
         """Put a segmented, normalised (T, 5, 3) trajectory to every model and fuse."""
-        if not self._binary:
+        if self._latent_trajectories is None:
             return Classification(primitive_id=None, decisions={})
-        dec, sup = self.decisions(G)
-        one_class = len(self._binary) == 1  # the binary model is the one-class model itself
-        reacting = [p for p in dec
-                    if (one_class or dec[p] > 0.0) and sup[p] >= self._floor[p]]
+        dec = self.decisions(G)
+        dist = self.support_distances(G)
+        reacting = [p for p in dec if dist[p] <= self.config.support_radius
+                    and (not self._binary or dec[p] > 0.0)]
         best = max(reacting, key=lambda p: dec[p]) if reacting else None
         return Classification(primitive_id=best, decisions=dec, reacting=sorted(reacting))
 

@@ -8,11 +8,12 @@ import pytest
 from grasp.classify import GraspClassifier, merge_parameters, resample_trajectory
 
 
-def _family(kind: int, rng: np.random.Generator, n: int = 40) -> np.ndarray:
+def _family(kind: int, rng: np.random.Generator, n: int = 40, variation: float = 0.15) -> np.ndarray:
     """A synthetic closing movement: fingertips move from a common start to a layout that
-    depends on ``kind``; small random variation between demonstrations."""
+    depends on ``kind``; random variation between demonstrations (``variation``: relative
+    spread of the closing movement, as object and hand sizes differ)."""
     start = np.tile(np.array([0.05, 0.0, 0.10]), (5, 1)) + rng.normal(0, 0.001, (5, 3))
-    size = rng.uniform(0.85, 1.15)  # object size / hand size variation between demonstrations
+    size = rng.uniform(1.0 - variation, 1.0 + variation)
     end = start + size * np.array([[0.04 * np.cos(kind), 0.04 * np.sin(kind), -0.02 * kind]] * 5)
     end[0] *= -1.0
     s = np.linspace(0, 1, n)[:, None, None]
@@ -75,3 +76,23 @@ def test_update_is_mean_of_stored_and_new():
     np.testing.assert_allclose(merge_parameters([1.0, 3.0], [3.0, 5.0]), [2.0, 4.0])
     with pytest.raises(ValueError):
         merge_parameters([1.0], [1.0, 2.0])
+
+
+@pytest.mark.parametrize("n_demos", [1, 2])
+def test_few_demonstrations_per_primitive_are_recognised(n_demos):
+    """The learner's online regime: each primitive has one or two demonstrations. A further
+    demonstration of a known grasp updates it; one of a grasp never shown is new. The
+    variation between demonstrations of a type (5 % of the closing movement, a few mm)
+    is that of the mocap-like benchmark data, below the support radius."""
+    rng = np.random.default_rng(3)
+    kinds = (0, 2, 4)
+    for known in (kinds[:1], kinds):  # one primitive (one-class) and several (binary SVMs)
+        clf = GraspClassifier()
+        for kind in known:
+            for _ in range(n_demos):
+                clf.add(f"type{kind}", _family(kind, rng, variation=0.05), refit=False)
+        clf.fit()
+        hits = [clf.classify(_family(kind, rng, variation=0.05)).primitive_id == f"type{kind}"
+                for kind in known for _ in range(10)]
+        assert np.mean(hits) >= 0.9
+        assert all(clf.classify(_family(kind, rng, variation=0.05)).is_new for kind in (1, 3, 6) for _ in range(3))
