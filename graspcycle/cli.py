@@ -9,7 +9,7 @@ from typing import Annotated
 
 import typer
 
-from graspcycle.launcher import stack_token
+from graspcycle.launcher import RERUN_GRPC_PORT, VIEWER_MODES, Viewer, stack_token
 from proto import keys
 from services.library.cli import app as library_app
 
@@ -31,6 +31,22 @@ def benchmarks() -> list[str]:
     return sorted(m.name for m in pkgutil.iter_modules(bench.__path__) if m.name not in BENCH_HELPERS and not m.ispkg)
 
 
+ViewerMode = Annotated[
+    str, typer.Option("--viewer", help=f"Rerun viewer: {', '.join(VIEWER_MODES)} (save writes --save FILE.rrd)")
+]
+SavePath = Annotated[Path | None, typer.Option("--save", help="the .rrd file of --viewer save", dir_okay=False)]
+ViewerPort = Annotated[int, typer.Option("--viewer-port", help="gRPC port of the Rerun viewer")]
+"""The viewer options of every command that runs the stack (``up``, ``demo``): use these three."""
+
+
+def viewer_options(mode: str, save: Path | None, port: int) -> Viewer:
+    """The launcher's Viewer for the options above (a usage error if they do not fit together)."""
+    try:
+        return Viewer(mode, save, grpc_port=port)
+    except ValueError as exc:
+        raise typer.BadParameter(str(exc), param_hint="--viewer") from None
+
+
 @app.command()
 def up(
     services: Annotated[
@@ -43,8 +59,9 @@ def up(
         str | None, typer.Option(help="use the zenoh router at this endpoint instead of starting one")
     ] = None,
     listen: Annotated[str, typer.Option(help="endpoint of the router that up starts")] = "tcp/127.0.0.1:7447",
-    viewer: Annotated[str, typer.Option(help="Rerun viewer: spawn, web, save or none")] = "none",
-    save: Annotated[Path | None, typer.Option(help="the .rrd file for --viewer save")] = None,
+    viewer: ViewerMode = "none",
+    save: SavePath = None,
+    viewer_port: ViewerPort = RERUN_GRPC_PORT,
     restart: Annotated[bool, typer.Option(help="restart a service that dies, with backoff")] = True,
     zenoh_credentials: Annotated[
         Path | None,
@@ -56,17 +73,13 @@ def up(
     ] = None,
 ) -> None:
     """Start the stack locally: a zenoh router and every service as a child process. Ctrl-C stops it."""
-    from graspcycle.launcher import VIEWER_MODES, Stack, run_stack
+    from graspcycle.launcher import Stack, run_stack
 
-    if viewer not in VIEWER_MODES:
-        raise typer.BadParameter(f"must be one of {', '.join(VIEWER_MODES)}", param_hint="--viewer")
-    if viewer == "save" and save is None:
-        raise typer.BadParameter("--viewer save needs --save FILE.rrd", param_hint="--save")
     names = [s.strip() for s in services.split(",") if s.strip()]
     try:
         stack = Stack(
-            names, robot=robot, data_dir=data_dir, router=router, listen=listen, viewer=viewer, save_path=save,
-            restart=restart,
+            names, robot=robot, data_dir=data_dir, router=router, listen=listen,
+            viewer=viewer_options(viewer, save, viewer_port), restart=restart,
             zenoh_credentials=zenoh_credentials,
         )
     except ValueError as exc:

@@ -9,11 +9,13 @@ restarted with exponential backoff unless restarts are off.
 
 from __future__ import annotations
 
+import contextlib
 import importlib.util
 import os
 import secrets
 import shutil
 import signal
+import socket
 import subprocess
 import sys
 import threading
@@ -31,6 +33,7 @@ LOG_TAIL_LINES = 20
 VIEWER_MODES = ("spawn", "web", "save", "none")
 RERUN_GRPC_PORT = 9876
 RERUN_WEB_PORT = 9090
+VIEWER_START_S = 15.0
 RESTART_BACKOFF_S = 1.0
 RESTART_BACKOFF_MAX_S = 30.0
 RESTART_RESET_S = 60.0
@@ -106,21 +109,60 @@ class Child:
     restart_at: float | None = None
 
 
-def rerun_viewer_command(mode: str, save_path: Path | None) -> list[str] | None:
-    """The ``rerun`` process for a viewer mode; ``None`` for ``none``."""
-    rerun = shutil.which("rerun") or str(Path(sys.executable).with_name("rerun"))
-    port = str(RERUN_GRPC_PORT)
-    if mode == "none":
-        return None
-    if mode == "spawn":
-        return [rerun, "--port", port]
-    if mode == "web":
-        return [rerun, "--serve-web", "--port", port, "--web-viewer-port", str(RERUN_WEB_PORT)]
-    if mode == "save":
-        if save_path is None:
-            raise ValueError("--viewer save needs --save FILE")
-        return [rerun, "--serve-grpc", "--port", port, "--save", str(save_path)]
-    raise ValueError(f"viewer must be one of {list(VIEWER_MODES)}, got {mode!r}")
+@dataclass(frozen=True)
+class Viewer:
+    """The stack's Rerun viewer (``--viewer``, ``--save``, ``--viewer-port``): the one place for its options.
+
+    ``spawn`` opens a native viewer, ``web`` serves the web viewer on ``web_port``, ``save``
+    runs a headless gRPC server that writes everything the services log (and the blueprint) to
+    ``save_path``, ``none`` turns dashboards off. The services reach the viewer at :attr:`url`.
+    """
+
+    mode: str = "none"
+    save_path: Path | None = None
+    grpc_port: int = RERUN_GRPC_PORT
+    web_port: int = RERUN_WEB_PORT
+
+    def __post_init__(self) -> None:
+        if self.mode not in VIEWER_MODES:
+            raise ValueError(f"viewer must be one of {', '.join(VIEWER_MODES)}, got {self.mode!r}")
+        if self.mode == "save" and self.save_path is None:
+            raise ValueError("--viewer save needs --save FILE.rrd")
+
+    @property
+    def url(self) -> str:
+        """What the services get as ``GC_RERUN``: the viewer's gRPC URL, or ``none``."""
+        return "none" if self.mode == "none" else f"rerun+http://127.0.0.1:{self.grpc_port}/proxy"
+
+    def command(self) -> list[str] | None:
+        """The ``rerun`` process of this mode; ``None`` for ``none``."""
+        if self.mode == "none":
+            return None
+        rerun = shutil.which("rerun") or str(Path(sys.executable).with_name("rerun"))
+        local = [rerun, "--bind", "127.0.0.1", "--port", str(self.grpc_port)]  # the stack is local
+        return {
+            "spawn": local,
+            "web": [*local, "--serve-web", "--web-viewer-port", str(self.web_port)],
+            "save": [*local, "--serve-grpc", "--save", str(self.save_path)],
+        }[self.mode]
+
+    def where(self) -> str:
+        return {
+            "web": f"http://127.0.0.1:{self.web_port}",
+            "save": str(self.save_path),
+            "spawn": "a native viewer window",
+            "none": "off",
+        }[self.mode]
+
+
+def wait_for_port(port: int, timeout_s: float) -> bool:
+    """True once something accepts TCP connections on 127.0.0.1:``port``."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        with contextlib.suppress(OSError), socket.create_connection(("127.0.0.1", port), timeout=0.5):
+            return True
+        time.sleep(0.1)
+    return False
 
 
 class Stack:
@@ -133,8 +175,7 @@ class Stack:
         data_dir: Path = Path("data"),
         router: str | None = None,
         listen: str = bus.DEFAULT_ENDPOINT,
-        viewer: str = "none",
-        save_path: Path | None = None,
+        viewer: Viewer = Viewer(),
         restart: bool = True,
         zenoh_credentials: Path | None = None,
         env: dict[str, str] | None = None,
@@ -147,7 +188,6 @@ class Stack:
         self.external_router = router
         self.endpoint = router or listen
         self.viewer = viewer
-        self.save_path = save_path
         self.restart = restart
         self.zenoh_credentials = zenoh_credentials
         self.credentials = read_credentials(zenoh_credentials) if zenoh_credentials else None
@@ -166,7 +206,7 @@ class Stack:
             GC_ROUTER=self.endpoint,
             GC_DATA_DIR=str(self.data_dir),
             GC_RECORDING_ID=self.recording_id,
-            GC_RERUN="none" if self.viewer == "none" else f"rerun+http://127.0.0.1:{RERUN_GRPC_PORT}/proxy",
+            GC_RERUN=self.viewer.url,
             PYTHONUNBUFFERED="1",
         )
         env.setdefault("MUJOCO_GL", "egl")
@@ -197,15 +237,17 @@ class Stack:
                 f"[graspcycle] library at {LIBRARY_URL}/v1, token in {self.data_dir / STACK_TOKEN_FILE} "
                 f"(curl -H \"Authorization: Bearer $(cat {self.data_dir / STACK_TOKEN_FILE})\" ...)"
             )
-        command = rerun_viewer_command(self.viewer, self.save_path)
+        command = self.viewer.command()
         if command is not None:
             self.viewer_process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-            where = {
-                "web": f"http://127.0.0.1:{RERUN_WEB_PORT}",
-                "save": str(self.save_path),
-                "spawn": "a native viewer window",
-            }[self.viewer]
-            self._say(f"[graspcycle] Rerun viewer ({self.viewer}): {where}")
+            if wait_for_port(self.viewer.grpc_port, VIEWER_START_S):
+                from services.dashboard import send_blueprint  # rerun only loads when a viewer runs
+
+                send_blueprint(self.viewer.url, self.recording_id)
+                self._say(f"[graspcycle] Rerun viewer ({self.viewer.mode}): {self.viewer.where()}, blueprint sent")
+            else:
+                self._say(f"[graspcycle] Rerun viewer ({self.viewer.mode}) did not listen on port "
+                          f"{self.viewer.grpc_port} within {VIEWER_START_S:.0f} s: dashboards may be lost")
         started = []
         for name in self.services:
             if not service_exists(name):
@@ -287,7 +329,7 @@ class Stack:
                 child.process.kill()
                 child.process.wait()
         if self.viewer_process is not None and self.viewer_process.poll() is None:
-            self.viewer_process.terminate()
+            self.viewer_process.send_signal(signal.SIGINT)  # after the services: all they logged is in
             try:
                 self.viewer_process.wait(timeout=STOP_GRACE_S)
             except subprocess.TimeoutExpired:

@@ -27,7 +27,7 @@ def test_learning_logs_events_paths_and_latent_points(tmp_path):
     recording.disconnect()
     data = path.read_bytes()
     assert len(data) > 10_000
-    for entity in (b"learner/events", b"hand_frame/estimated", b"hand_frame/observed", b"learner/latent/tripod",
+    for entity in (b"logs/learner", b"plots/estimator_residual", b"hand_frame/estimated", b"hand_frame/observed", b"learner/latent/tripod",
                    b"observed/0"):
         assert entity in data, entity
     assert [e.kind for e in events] == ["segmented", "classified"] * 2

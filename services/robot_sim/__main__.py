@@ -30,6 +30,8 @@ from proto import (
 )
 from proto.messages import CLOCK_MODES
 from services import base
+from services.dashboard import open_recording
+from services.robot_sim.dashboard import SceneLogger
 from services.robot_sim.injection import ErrorLevels
 from services.robot_sim.layout import CAMERA_NAMES
 from services.robot_sim.lockstep import LockstepBarrier
@@ -120,8 +122,12 @@ class SimService:
         self.sim = sim
         self.barrier = barrier
         self._publishers: dict[tuple, bus.Publisher] = {}
+        recording = open_recording(service.config)
+        self.scene = None if recording is None else SceneLogger(recording, sim)
 
     def publish(self, channel: tuple, message: Message) -> None:
+        if self.scene is not None and channel[0] == "camera":
+            self.scene.log(message.stamp_ns, message.set_seq)
         publisher = self._publishers.get(channel)
         if publisher is None:
             publisher = self.service.publisher(channel_key(channel, self.service.robot))
