@@ -25,6 +25,7 @@ import json
 import statistics
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -83,12 +84,20 @@ def simulate_vsg_grasp(type_id: str, t_end: float = 2.0, rate_hz: float = 40.0,
     return p, np.array(ts), np.array(xs), np.array(fe)
 
 
-def recovery(types: list[str], cfg: EstimationConfig) -> dict:
-    """Relative parameter errors on VSG-simulated, noise-free grasps (positions only)."""
+def recovery(types: list[str], cfg: EstimationConfig, noise_m: float = 0.0, seed: int = 0) -> dict:
+    """Relative parameter errors on VSG-simulated grasps (positions only). ``noise_m``: the
+    standard deviation of Gaussian noise added to the positions (mocap-like 0.5 mm); noisy
+    positions are differentiated with the learner's Savitzky-Golay filters, noise-free ones
+    without smoothing."""
     per_type = {}
+    rng = np.random.default_rng(seed)
     for tid in types:
         p, t, x, fe = simulate_vsg_grasp(tid)
-        xs, v, a, kappa = fingertip_derivatives(t, x, breaks=(p.t_pre,), window_s=0.0)
+        if noise_m > 0.0:
+            x = x + rng.normal(0.0, noise_m, x.shape)
+            xs, v, a, kappa = fingertip_derivatives(t, x, breaks=(p.t_pre,))
+        else:
+            xs, v, a, kappa = fingertip_derivatives(t, x, breaks=(p.t_pre,), window_s=0.0)
         obs = build_observations(t, xs, v, a, p, external=fe, kappa=kappa)
         res = estimate_parameters(obs, cfg)
         rel = np.abs(res.k - p.stiffness) / p.stiffness
@@ -98,15 +107,21 @@ def recovery(types: list[str], cfg: EstimationConfig) -> dict:
             "recovery": per_type}
 
 
-def choose_gamma(types: list[str], grid: list[float]) -> dict:
-    """The Tikhonov gamma (Eq 6.38) chosen on simulated data: the grid value with the smallest
-    worst relative recovery error (module docstring of grasp.estimate)."""
-    out = {}
-    for g in grid:
-        cfg = EstimationConfig(interleaved=False, gamma=g)
-        out[str(g)] = recovery(types, cfg)["recovery_rel_error_max"]
-    best = min(out, key=out.get)
-    return {"gamma_grid": out, "gamma_best": float(best)}
+def choose_gamma(types: list[str], grid: list[float], noise_levels: tuple[float, ...] = (0.0, 0.0005)
+                 ) -> dict:
+    """The Tikhonov gamma (Eq 6.38) chosen on simulated data: for every grid value, the worst
+    relative recovery error over ``types`` on noise-free and on noisy (mocap-like) VSG-simulated
+    grasps, with the recovery benchmark's settings; the best gamma has the smallest worst error
+    on the noisy data (noise is what a regulariser is for; noise-free data need none)."""
+    out: dict[str, dict[str, float]] = {}
+    for noise in noise_levels:
+        key = f"noise_{1000 * noise:g}mm"
+        out[key] = {}
+        for g in grid:
+            cfg = replace(RECOVERY_CONFIG, gamma=g)
+            out[key][str(g)] = recovery(types, cfg, noise_m=noise)["recovery_rel_error_max"]
+    noisy = out[f"noise_{1000 * max(noise_levels):g}mm"]
+    return {"gamma_grid": out, "gamma_best": float(min(noisy, key=noisy.get))}
 
 
 # ----------------------------------------------------------------------------- Table 8.1
@@ -178,17 +193,26 @@ def table_8_1(n_demos: int, seed: int, quick: bool) -> dict:
                             subset_indices(prep.observations.n_frames, cfg.subset_size,
                                            cfg.interleaved)))
             cfgs.append(cfg)
-        # proposed: the whole scheme per demonstration; its subset solutions are counted
-        t0 = time.perf_counter()
-        feas, iters, n_sub = [], 0, 0
-        for (obs, _), cfg in zip(subsets, cfgs):
-            res = estimate_parameters(obs, cfg)
-            feas += [s.feasible for s in res.subsets]
-            iters += res.lm_iterations
-            n_sub += len(res.subsets)
-        methods["proposed"][key] = {"iterations": iters / max(n_sub, 1),
-                                    "runtime_s": time.perf_counter() - t0,
-                                    "feasible_frac": float(np.mean(feas)), "n_subsets": n_sub}
+        # proposed: the whole scheme per demonstration (all outer iterations); its last pass's
+        # subset solutions are counted. ``one_pass``: the scheme stopped after its first pass
+        # over the subsets (max_outer = 1), the same amount of work as one NLopt solve per
+        # subset from the same start, for a like-for-like runtime.
+        for name, outer in (("proposed", None), ("one_pass", 1)):
+            t0 = time.perf_counter()
+            feas, iters, n_sub, sweeps = [], 0, 0, 0
+            for (obs, _), cfg in zip(subsets, cfgs):
+                res = estimate_parameters(obs, cfg if outer is None else replace(cfg, max_outer=outer))
+                feas += [s.feasible for s in res.subsets]
+                iters += res.lm_iterations
+                n_sub += len(res.subsets)
+                sweeps += sum(s.sweeps for s in res.subsets)
+            figures = {"iterations": iters / max(n_sub, 1), "runtime_s": time.perf_counter() - t0,
+                       "feasible_frac": float(np.mean(feas)), "n_subsets": n_sub,
+                       "sweeps_per_subset": sweeps / max(n_sub, 1)}
+            if name == "proposed":
+                methods["proposed"][key] = figures
+            else:
+                methods["proposed"][key]["one_pass"] = figures
         for m in NLOPT_METHODS:
             t0 = time.perf_counter()
             feas, iters, n_sub = [], 0, 0
@@ -204,7 +228,24 @@ def table_8_1(n_demos: int, seed: int, quick: bool) -> dict:
             methods[m][key] = {"iterations": iters / max(n_sub, 1),
                                "runtime_s": time.perf_counter() - t0,
                                "feasible_frac": float(np.mean(feas)), "n_subsets": n_sub}
-    return {"methods": methods}
+    return {"methods": methods, "runtime_vs_nlopt": runtime_vs_nlopt(methods)}
+
+
+def runtime_vs_nlopt(methods: dict) -> dict:
+    """Per data kind: the fastest NLopt method whose feasible fraction reaches ours, and its
+    runtime divided by ours (goal >= 10), for the whole scheme and for its first pass."""
+    out = {}
+    for key, ours in methods["proposed"].items():
+        reaching = {m: methods[m][key]["runtime_s"] for m in NLOPT_METHODS
+                    if methods[m][key]["feasible_frac"] >= ours["feasible_frac"]}
+        if not reaching:
+            out[key] = {"fastest_reaching": None}
+            continue
+        best = min(reaching, key=reaching.get)
+        out[key] = {"fastest_reaching": best, "nlopt_runtime_s": reaching[best],
+                    "factor": reaching[best] / ours["runtime_s"],
+                    "factor_one_pass": reaching[best] / ours["one_pass"]["runtime_s"]}
+    return out
 
 
 # ----------------------------------------------------------------------------- learning
@@ -254,7 +295,7 @@ def main(argv: list[str] | None = None) -> int:
     out.update(learning_figures(types[:1] if args.quick else types, args.seed,
                                 1 if args.quick else 4))
     if args.choose_gamma:
-        out.update(choose_gamma(types, [0.0, 1e-10, 1e-9, 1e-8, 1e-7, 1e-6]))
+        out.update(choose_gamma(types, [0.0, 1e-9, 1e-7, 1e-5, 1e-3]))
     out["goals"] = {"recovery_rel_error_max": 0.01, "feasible_frac_marker": 0.90,
                     "feasible_frac_markerless": 0.80, "runtime_factor_vs_nlopt": 10.0,
                     "reproduction_mm_five_finger_marker": 5.0,
