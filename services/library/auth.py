@@ -6,6 +6,7 @@ the row; the secret's hash is compared in constant time (``hmac.compare_digest``
 
 from __future__ import annotations
 
+import contextlib
 import datetime as dt
 import hashlib
 import hmac
@@ -132,10 +133,10 @@ class TokenVerifier:
             prefix, secret = split_token(token)
         except TokenFormatError:
             return None
-        with db.connect() as conn:
-            row = _TOKEN_SQL.for_connection(conn)["select_valid"].one_or_none(
-                conn, {"b_prefix": prefix, "b_now": utc_now()}
-            )
+        statement = _TOKEN_SQL.for_dialect(db.engine.dialect)["select_valid"]
+        # A pooled DBAPI connection; the pool rolls it back on return, which ends the read on PostgreSQL.
+        with contextlib.closing(db.engine.raw_connection()) as pooled:
+            row = statement.one_or_none(pooled.dbapi_connection, {"b_prefix": prefix, "b_now": utc_now()})
         if row is None:
             return None
         token_id, name, scopes, digest = row

@@ -18,6 +18,9 @@ from sqlalchemy import Connection, Dialect
 from sqlalchemy.sql import ClauseElement
 
 
+_REQUIRED = object()
+
+
 class Prepared:
     """``statement`` compiled for ``dialect``; ``keys`` are the columns an INSERT sets."""
 
@@ -25,37 +28,42 @@ class Prepared:
         compiled = statement.compile(dialect=dialect, column_keys=list(keys) if keys is not None else None)
         self.sql = compiled.string
         self._positional = compiled.positional
-        self._order = list(compiled.positiontup or ()) if compiled.positional else list(compiled.binds)
-        self._defaults = {name: bp.effective_value for name, bp in compiled.binds.items() if not bp.required}
-        self._processors: dict[str, Callable[[Any], Any]] = {}
-        for name, bp in compiled.binds.items():
+        order = list(compiled.positiontup or ()) if compiled.positional else list(compiled.binds)
+        self._binds: list[tuple[str, Callable[[Any], Any] | None, Any]] = []
+        """Per parameter, in the driver's order: bind name, type processor, default (literals of the statement)."""
+        for name in order:
+            bp = compiled.binds[name]
             processor = bp.type.dialect_impl(dialect).bind_processor(dialect)
-            if processor is not None:
-                self._processors[name] = processor
+            self._binds.append((name, processor, _REQUIRED if bp.required else bp.effective_value))
 
     def parameters(self, values: dict[str, Any]) -> tuple[Any, ...] | dict[str, Any]:
         """The driver's parameters for ``values`` (bind name → Python value), processed by type."""
-        processed = {}
-        for name in self._order:
-            value = values[name] if name in values else self._defaults[name]
-            processor = self._processors.get(name)
-            processed[name] = value if processor is None or value is None else processor(value)
-        return tuple(processed[name] for name in self._order) if self._positional else processed
+        processed = []
+        for name, processor, default in self._binds:
+            value = values.get(name, default)
+            if value is _REQUIRED:
+                raise KeyError(f"no value for bind parameter {name!r} of {self.sql!r}")
+            processed.append(value if processor is None or value is None else processor(value))
+        if self._positional:
+            return tuple(processed)
+        return {name: value for (name, _, _), value in zip(self._binds, processed)}
 
-    def execute(self, conn: Connection, values: dict[str, Any]) -> Any:
-        """Run on ``conn``'s DBAPI connection (in its transaction); returns the DBAPI cursor."""
-        cursor = conn.connection.dbapi_connection.cursor()  # type: ignore[union-attr]
+    def execute(self, conn: Connection | Any, values: dict[str, Any]) -> Any:
+        """Run on the DBAPI connection of ``conn`` (a Connection, in its transaction, or a pooled
+        DBAPI connection); returns the DBAPI cursor."""
+        dbapi = conn.connection.dbapi_connection if isinstance(conn, Connection) else conn
+        cursor = dbapi.cursor()
         cursor.execute(self.sql, self.parameters(values))
         return cursor
 
-    def one_or_none(self, conn: Connection, values: dict[str, Any]) -> tuple[Any, ...] | None:
+    def one_or_none(self, conn: Connection | Any, values: dict[str, Any]) -> tuple[Any, ...] | None:
         cursor = self.execute(conn, values)
         try:
             return cursor.fetchone()
         finally:
             cursor.close()
 
-    def scalar(self, conn: Connection, values: dict[str, Any]) -> Any:
+    def scalar(self, conn: Connection | Any, values: dict[str, Any]) -> Any:
         """The first column of the first row (an INSERT's ``RETURNING id``)."""
         row = self.one_or_none(conn, values)
         if row is None:
@@ -73,8 +81,7 @@ class PreparedSet:
         self._build = build
         self._by_dialect: dict[str, dict[str, Prepared]] = {}
 
-    def for_connection(self, conn: Connection) -> dict[str, Prepared]:
-        dialect = conn.dialect
+    def for_dialect(self, dialect: Dialect) -> dict[str, Prepared]:
         key = f"{dialect.name}+{dialect.driver}"
         statements = self._by_dialect.get(key)
         if statements is None:

@@ -431,7 +431,7 @@ def create_version(
     it is new, and the audit entries.
     """
     conn = session.connection()
-    sql = _VERSION_SQL.for_connection(conn)
+    sql = _VERSION_SQL.for_dialect(conn.dialect)
     payload, digest = body.payload, prepared.sha256
     row = sql["select_parent"].one_or_none(conn, {"b_name": name, "b_sha": digest, "b_alias": LATEST})
     if row is None:
