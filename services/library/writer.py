@@ -85,14 +85,16 @@ class WriteQueue:
                 return
             # Units that arrived while the lock was being taken join this batch.
             batch, self._pending = self._pending[: self.max_batch], self._pending[self.max_batch :]
-            outcomes, events = self._run_units(session, batch)
+            outcomes: list[tuple[asyncio.Future[Any], bool, Any]] = []
             try:
+                events = self._run_units(session, batch, outcomes)
                 await loop.run_in_executor(self._commit_thread, session.commit)
-            except BaseException as exc:  # noqa: BLE001 - the commit failed: nothing of the batch is stored
+            except BaseException as exc:  # noqa: BLE001 - the transaction failed: nothing of the batch is stored
                 log.exception("write batch of %d failed to commit", len(batch))
-                for future, ok, value in outcomes:
+                own_errors = {id(future): value for future, ok, value in outcomes if not ok}
+                for _unit, future in batch:
                     if not future.done():
-                        future.set_exception(exc if ok else value)
+                        future.set_exception(own_errors.get(id(future), exc))
                 if not isinstance(exc, Exception):
                     raise
                 return
@@ -113,10 +115,14 @@ class WriteQueue:
             except Exception:  # noqa: BLE001 - a lost event is recovered from /v1/events
                 log.exception("publishing %d library events failed", len(events))
 
+    @staticmethod
     def _run_units(
-        self, session: Session, batch: list[tuple[Unit, asyncio.Future[Any]]]
-    ) -> tuple[list[tuple[asyncio.Future[Any], bool, Any]], list[dict[str, Any]]]:
-        outcomes: list[tuple[asyncio.Future[Any], bool, Any]] = []
+        session: Session,
+        batch: list[tuple[Unit, asyncio.Future[Any]]],
+        outcomes: list[tuple[asyncio.Future[Any], bool, Any]],
+    ) -> list[dict[str, Any]]:
+        """Run each unit in its savepoint, appending (future, ok, result or error) to ``outcomes``;
+        returns the audit entries of the units that succeeded."""
         events: list[dict[str, Any]] = []
         cursor = session.connection().connection.dbapi_connection.cursor()  # type: ignore[union-attr]
         for unit, future in batch:
@@ -136,4 +142,4 @@ class WriteQueue:
                 events += unit_events
             cursor.execute(f"RELEASE SAVEPOINT {SAVEPOINT}")
         cursor.close()
-        return outcomes, events
+        return events
