@@ -8,7 +8,9 @@ then drives, for a fixed time each and repeated:
 * ``post_version``: ``POST /v1/primitives/{name}/versions`` with new content each time
   (every request a durable, numbered version: the learner's write).
 
-Figures are medians over the repeats; every response must be 2xx. ``*_server_cpu_ms`` is the
+Figures are medians over the repeats (``*_p99_ms_spread``: lowest and highest p99 of the
+repeats); every response must be 2xx. ``setup.load_average_1min`` is the machine's load before
+and after (2 cores: above 2, other work competed for the CPU). ``*_server_cpu_ms`` is the
 server process's CPU time per request, a figure that shared, noisy machines disturb less than
 throughput; ``*_rps_per_free_core`` = 1000 / that is the rate one otherwise idle core would
 sustain. Goals (2 cores): ``get_rps`` >= 1000, ``post_version_rps`` >= 300, both p99 <= 50 ms.
@@ -84,6 +86,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     repeats, duration_s, connections = (1, 2, 8) if args.quick else (5, 8, 8)
     runs: dict[str, list[dict[str, Any]]] = {"get": [], "post_version": []}
+    load_before = os.getloadavg()
     with tempfile.TemporaryDirectory(prefix="gc-bench-library-") as tmp, LibraryServer(Path(tmp)) as server:
         base = f"{server.url}/v1/primitives/{PRIMITIVE['name']}"
         with httpx.Client(headers=server.headers) as client:
@@ -111,6 +114,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         figures[f"{name}_rps"] = round(statistics.median(s["rps"] for s in samples), 1)
         figures[f"{name}_p50_ms"] = round(statistics.median(s["p50_ms"] for s in samples), 2)
         figures[f"{name}_p99_ms"] = round(statistics.median(s["p99_ms"] for s in samples), 2)
+        figures[f"{name}_p99_ms_spread"] = [round(min(s["p99_ms"] for s in samples), 2),
+                                            round(max(s["p99_ms"] for s in samples), 2)]
         figures[f"{name}_server_cpu_ms"] = round(statistics.median(s["server_cpu_ms_per_request"] for s in samples), 3)
         figures[f"{name}_rps_per_free_core"] = round(1000 / figures[f"{name}_server_cpu_ms"], 1)
     figures["goals"] = GOALS
@@ -123,6 +128,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "database": "sqlite (WAL, synchronous=FULL)",
         "uvicorn_workers": 1,
         "versions_written": versions,
+        "load_average_1min": [round(load_before[0], 2), round(os.getloadavg()[0], 2)],
     }
     figures["runs"] = runs
     path = write_result(args, "library", figures)

@@ -1,8 +1,9 @@
 """Rerun dashboards shared by every service (DESIGN §6): one recording, its entity paths, its blueprint.
 
 All services log into ONE recording: ``graspcycle up`` hands each the same
-``GC_RECORDING_ID`` and the gRPC URL of its viewer (``GC_RERUN``), and sends the
-:func:`blueprint` that lays the recording out. A service calls :func:`open_recording`
+``GC_RECORDING_ID`` and the gRPC URL of its viewer (``GC_RERUN``), and makes the
+:func:`blueprint` that lays the recording out the active one; every service's stream also
+carries it as the default. A service calls :func:`open_recording`
 once; it returns ``None`` when dashboards are off, so logging code reads
 ``if rec is not None: rec.log(...)`` and costs nothing otherwise. Timestamps are
 simulation time on the ``sim_time`` timeline (:func:`set_sim_time`).
@@ -175,10 +176,12 @@ def open_recording(config: ServiceConfig) -> rr.RecordingStream | None:
         make_default=False,
         make_thread_default=False,
     )
+    # Every stream carries the blueprint as the application's default, so a viewer fed by services
+    # started without `graspcycle up` (docker compose, by hand) lays the recording out the same way.
     if is_grpc_url(target):
-        recording.connect_grpc(target)
+        recording.connect_grpc(target, default_blueprint=blueprint())
     else:
-        recording.save(target)
+        recording.save(target, default_blueprint=blueprint())
     log.info("logging dashboards to %s (recording %s)", target, config.recording_id or "new")
     return recording
 
