@@ -16,6 +16,10 @@ hand whose palm was elsewhere; a third step therefore searches the palm angle (n
 of palm angles, pass 2 vectorised over each grid) for the smallest summed tip error of the
 grasping fingers, so that reachable targets are reproduced exactly.
 
+Every pass is closed form or a table look-up: the two-link chains by the law of cosines, the
+one-parameter chains (equal angles in pass 1, the coupled ring/pinkie) from tip tables made
+once per hand, refined by a parabola; a solve costs well under a millisecond.
+
 The ring and pinkie share one actuator that drives all four of their joints one to one
 (the model's coupling), so their common angle minimises the summed distance of both tips
 to their targets. Targets are projected onto each finger's plane (the hand has no
@@ -37,6 +41,11 @@ from services.robot_sim import model as robot_model
 DIGITS = robot_model.DIGITS
 REACHED_M2 = (0.2e-3) ** 2
 """Summed squared tip error (m²) below which the palm angle of pass 1 is kept as it is."""
+TABLE_POINTS = 257
+"""Tabulated angles of the one-parameter chains (equal angles, coupled ring/pinkie): about
+0.006 rad apart over their range, refined between samples by a parabola."""
+PALM_GRIDS = (25, 9, 9)
+"""Palm angles of the nested grids of step 3 (the first over the range, then around the best)."""
 
 
 @dataclass(frozen=True)
@@ -71,6 +80,22 @@ class PlanarChain:
     def equal_angle_tip(self, theta: np.ndarray) -> np.ndarray:
         """Tips (N, 2) with every joint of the chain at the same angle, for angles ``theta`` (N,)."""
         return self.tip(np.repeat(np.asarray(theta, dtype=float)[:, None], len(self.lengths), axis=1))
+
+
+def _equal_angle_table(chain: PlanarChain) -> tuple[np.ndarray, np.ndarray]:
+    """(θ (G,), tips (G, 2)): the chain's tip with all joints at θ, over the common range."""
+    thetas = np.linspace(float(np.max(chain.lower)), float(np.min(chain.upper)), TABLE_POINTS)
+    return thetas, chain.equal_angle_tip(thetas)
+
+
+def _coupled_table(ring: PlanarChain, pinkie: PlanarChain) -> tuple[np.ndarray, ...]:
+    """(θ, ring tips, pinkie tips, summed squared tip norms) with J0 = J1 = θ for both digits."""
+    lo = max(float(np.max(c.lower)) for c in (ring, pinkie))
+    hi = min(float(np.min(c.upper)) for c in (ring, pinkie))
+    thetas = np.linspace(lo, hi, TABLE_POINTS)
+    both = np.stack([thetas, thetas], axis=-1)
+    ring_tips, pinkie_tips = ring.tip(both), pinkie.tip(both)
+    return thetas, ring_tips, pinkie_tips, np.sum(ring_tips ** 2, axis=1) + np.sum(pinkie_tips ** 2, axis=1)
 
 
 def two_link(targets: np.ndarray, l1: float, l2: float, offset1: float, offset2: float,
@@ -118,6 +143,8 @@ class HandIK:
         code = "R" if side == "right" else "L"
         palm = model.joint(f"Hand_Palm_2_{code}")
         self.palm_anchor = in_hand(data.xanchor[palm.id])
+        self.palm_axis = R.T @ data.xaxis[palm.id]
+        self.palm_axis /= np.linalg.norm(self.palm_axis)
         self.palm_range = model.jnt_range[palm.id].copy()
         if palm_range is not None:
             self.palm_range = np.clip(np.asarray(palm_range, float), *self.palm_range)
@@ -133,6 +160,11 @@ class HandIK:
             if digit != "thumb":
                 palm_ranges = np.vstack([self.palm_range, ranges])
                 self.palm_chains[digit] = self._chain([self.palm_anchor] + anchors + [self.tips[i]], axis, palm_ranges)
+        self._equal_tables = {d: _equal_angle_table(c) for d, c in self.palm_chains.items()}
+        self._coupled_table = _coupled_table(self.chains["ring"], self.chains["pinkie"])
+        pair = [self.chains["index"], self.chains["middle"]]
+        self._index_middle = (np.array([c.lengths for c in pair]), np.array([c.offsets for c in pair]),
+                              np.array([c.lower for c in pair]), np.array([c.upper for c in pair]))
 
     def fingertips(self, actuators: dict[str, float]) -> np.ndarray:
         """Forward kinematics: the fingertip sites (5×3, hand frame, m) for actuator targets."""
@@ -162,13 +194,12 @@ class HandIK:
             lower=ranges[:, 0].copy(), upper=ranges[:, 1].copy(),
         )
 
-    def _equal_angle(self, chain: PlanarChain, target: np.ndarray) -> float:
-        """Pass 1: the one angle θ for all joints of the chain that brings the tip closest."""
-        goal = chain.to_plane(target)
-        return grid_minimize(
-            lambda theta: np.sum((chain.equal_angle_tip(theta) - goal) ** 2, axis=-1),
-            float(np.max(chain.lower)), float(np.min(chain.upper)),
-        )
+    def _equal_angle(self, digit: str, target: np.ndarray) -> float:
+        """Pass 1: the one angle θ for the palm joint and both finger joints that brings the tip
+        closest to ``target``: the nearest tabulated equal-angle tip, refined by a parabola."""
+        thetas, tips = self._equal_tables[digit]
+        cost = np.sum((tips - self.palm_chains[digit].to_plane(target)) ** 2, axis=-1)
+        return float(_parabolic_argmin(thetas, cost[None])[0])
 
     def solve(
         self, fingertips: np.ndarray, involved: np.ndarray | None = None, palm_hint: float | None = None
@@ -184,53 +215,62 @@ class HandIK:
             raise ValueError("fingertips must be a finite 5×3 array (thumb … pinkie, hand frame, m)")
         mask = np.ones(5, bool) if involved is None else np.asarray(involved, bool)
         fingers = [d for i, d in enumerate(DIGITS) if d != "thumb" and mask[i]] or list(DIGITS[1:])
-        mean_palm = np.mean([self._equal_angle(self.palm_chains[d], fingertips[DIGITS.index(d)]) for d in fingers])
+        mean_palm = np.mean([self._equal_angle(d, fingertips[DIGITS.index(d)]) for d in fingers])
         palm = self._refine_palm(fingertips, float(np.clip(mean_palm, *self.palm_range)), fingers, palm_hint)
-        palms = np.array([palm])
-        angles = {d: self._fingers(d, fingertips[i], palms)[0] for i, d in enumerate(DIGITS[:3])}
+        goals = self._plane_goals(fingertips, np.array([palm]))
+        angles = {d: self._two_link(d, goals[d])[0] for d in ("index", "middle")}
+        angles["thumb"] = self._two_link("thumb", self.chains["thumb"].to_plane(fingertips[0])[None])[0]
+        ring_pinkie = float(self._coupled(goals["ring"], goals["pinkie"])[0])
         code = "R" if self.side == "right" else "L"
-        ring_pinkie = float(self._coupled(fingertips[3:5], palms)[0])
         return {
-            f"Thumb_{code}_J0": angles["thumb"][0], f"Thumb_{code}_J1": angles["thumb"][1],
-            f"Index_{code}_J0": angles["index"][0], f"Index_{code}_J1": angles["index"][1],
-            f"Middle_{code}_J0": angles["middle"][0], f"Middle_{code}_J1": angles["middle"][1],
+            f"Thumb_{code}_J0": float(angles["thumb"][0]), f"Thumb_{code}_J1": float(angles["thumb"][1]),
+            f"Index_{code}_J0": float(angles["index"][0]), f"Index_{code}_J1": float(angles["index"][1]),
+            f"Middle_{code}_J0": float(angles["middle"][0]), f"Middle_{code}_J1": float(angles["middle"][1]),
             f"Ring_Pinkie_{code}": ring_pinkie,
             f"Hand_Palm_2_{code}": palm,
         }
 
-    def _fingers(self, digit: str, target: np.ndarray, palms: np.ndarray) -> np.ndarray:
-        """Pass 2 for many palm angles at once: the two-link IK of one digit, (M, 2) angles."""
+    def _two_link(self, digit: str, goals: np.ndarray) -> np.ndarray:
+        """Pass 2 (closed form): the two-link IK of one digit for plane goals (M, 2) → angles (M, 2)."""
         chain = self.chains[digit]
-        goals = self._plane_targets(digit, target, palms)
         return two_link(goals, *chain.lengths, *chain.offsets, chain.lower, chain.upper)
 
+    def _plane_goals(self, fingertips: np.ndarray, palms: np.ndarray) -> dict[str, np.ndarray]:
+        """The four fingers' targets in their planes (M, 2) for each palm angle (M,): the palm
+        rotation undone (Rodrigues for R(−θ) about the palm axis), then projected."""
+        v = fingertips[1:] - self.palm_anchor
+        k = self.palm_axis
+        c, s = np.cos(palms)[:, None, None], np.sin(palms)[:, None, None]
+        local = v * c - np.cross(k, v) * s + np.outer(v @ k, k) * (1 - c) + self.palm_anchor
+        return {d: self.chains[d].to_plane(local[:, i]) for i, d in enumerate(DIGITS[1:])}
+
     def _tip_errors(self, fingertips: np.ndarray, palms: np.ndarray, fingers: list[str]) -> np.ndarray:
-        """Summed squared tip error (m², shape (M,)) of ``fingers`` after pass 2, per palm angle."""
-        error = np.zeros(len(palms))
-        for digit in ("index", "middle"):
-            if digit in fingers:
-                i = DIGITS.index(digit)
-                angles = self._fingers(digit, fingertips[i], palms)
-                goals = self._plane_targets(digit, fingertips[i], palms)
-                error += np.sum((self.chains[digit].tip(angles) - goals) ** 2, axis=-1)
+        """Summed squared tip error (m², shape (M,)) of ``fingers`` after pass 2, per palm angle
+        (index and middle solved in one broadcast two-link call, ring/pinkie from its table)."""
+        goals = self._plane_goals(fingertips, palms)
+        pair = np.stack([goals["index"], goals["middle"]], axis=1)
+        lengths, offsets, lower, upper = self._index_middle
+        angles = two_link(pair, lengths[:, 0], lengths[:, 1], offsets[:, 0], offsets[:, 1], lower, upper)
+        cumulative = np.cumsum(angles, axis=-1) + offsets
+        tips = np.stack([np.sum(lengths * np.cos(cumulative), axis=-1), np.sum(lengths * np.sin(cumulative), axis=-1)],
+                        axis=-1)
+        weights = np.array([digit in fingers for digit in ("index", "middle")], float)
+        error = np.sum((tips - pair) ** 2, axis=-1) @ weights
         if "ring" in fingers or "pinkie" in fingers:
-            theta = self._coupled(fingertips[3:5], palms)
-            for digit in ("ring", "pinkie"):
-                goals = self._plane_targets(digit, fingertips[DIGITS.index(digit)], palms)
-                tips = self.chains[digit].tip(np.stack([theta, theta], axis=-1))
-                error += np.sum((tips - goals) ** 2, axis=-1)
+            error += self._coupled(goals["ring"], goals["pinkie"], cost=True)
         return error
 
     def _refine_palm(self, fingertips: np.ndarray, start: float, fingers: list[str], hint: float | None) -> float:
         """Step 3: the palm angle with the smallest tip error, by nested grids over the palm range
         (or ±0.1 rad around ``hint``), every grid evaluated at once."""
-        if self._tip_errors(fingertips, np.array([start]), fingers)[0] < REACHED_M2:
+        best_cost = float(self._tip_errors(fingertips, np.array([start]), fingers)[0])
+        if best_cost < REACHED_M2:
             return start
         lo, hi = self.palm_range
         if hint is not None:
             lo, hi = max(lo, hint - 0.1), min(hi, hint + 0.1)
-        best_palm, best_cost = start, float(self._tip_errors(fingertips, np.array([start]), fingers)[0])
-        for points in (17, 9, 9, 9):
+        best_palm = start
+        for points in PALM_GRIDS:
             grid = np.linspace(lo, hi, points)
             costs = self._tip_errors(fingertips, grid, fingers)
             k = int(np.argmin(costs))
@@ -239,60 +279,27 @@ class HandIK:
             lo, hi = grid[max(k - 1, 0)], grid[min(k + 1, len(grid) - 1)]
         return best_palm
 
-    def _plane_targets(self, digit: str, target: np.ndarray, palms: np.ndarray) -> np.ndarray:
-        """A fingertip target in the digit's plane for each palm angle (M, 2), undoing the palm
-        rotation for the fingers."""
-        chain = self.chains[digit]
-        if digit == "thumb":
-            return np.broadcast_to(chain.to_plane(target), (len(palms), 2))
-        rotations = _rotations(self.palm_chains[digit].axis, palms)
-        local = np.einsum("mji,j->mi", rotations, target - self.palm_anchor) + self.palm_anchor
-        return chain.to_plane(local)
-
-    def _coupled(self, targets: np.ndarray, palms: np.ndarray) -> np.ndarray:
-        """The common angle of ring and pinkie J0 = J1 (one actuator) closest to both targets,
-        one per palm angle (M,)."""
-        chains = [self.chains["ring"], self.chains["pinkie"]]
-        goals = [self._plane_targets(d, t, palms) for d, t in zip(("ring", "pinkie"), targets)]
-        lo = max(float(np.max(c.lower)) for c in chains)
-        hi = min(float(np.min(c.upper)) for c in chains)
-
-        def cost(theta: np.ndarray) -> np.ndarray:  # theta (M, G)
-            return sum(
-                np.sum((c.tip(np.stack([theta, theta], axis=-1)) - g[:, None, :]) ** 2, axis=-1)
-                for c, g in zip(chains, goals)
-            )
-
-        return grid_minimize_rows(cost, np.full(len(palms), lo), np.full(len(palms), hi), points=13, levels=5)
+    def _coupled(self, ring: np.ndarray, pinkie: np.ndarray, cost: bool = False) -> np.ndarray:
+        """The common angle of ring and pinkie J0 = J1 (one actuator) closest to both plane goals
+        (M, 2), one per palm angle (M,): the tabulated coupled tips, refined by a parabola.
+        With ``cost``, the summed squared tip error (m²) of the best tabulated angle instead."""
+        thetas, ring_tips, pinkie_tips, norms = self._coupled_table
+        costs = norms - 2 * (ring @ ring_tips.T + pinkie @ pinkie_tips.T) + (
+            np.sum(ring * ring, axis=1) + np.sum(pinkie * pinkie, axis=1))[:, None]
+        if cost:
+            return np.maximum(costs.min(axis=1), 0.0)
+        return _parabolic_argmin(thetas, costs)
 
 
-def grid_minimize(cost, lo: float, hi: float, points: int = 33, levels: int = 4) -> float:
-    """Minimise a vectorised scalar ``cost(theta_array)`` on [lo, hi] by nested grids.
-
-    Each level evaluates ``points`` angles at once and zooms into the two cells around the
-    best one; four levels of 33 points resolve a 1.6 rad range to about 1e-5 rad.
-    """
-    for _ in range(levels):
-        grid = np.linspace(lo, hi, points)
-        best = int(np.argmin(cost(grid)))
-        lo, hi = grid[max(best - 1, 0)], grid[min(best + 1, points - 1)]
-    return float(0.5 * (lo + hi))
-
-
-def grid_minimize_rows(cost, lo: np.ndarray, hi: np.ndarray, points: int = 33, levels: int = 4) -> np.ndarray:
-    """Row-wise :func:`grid_minimize`: ``cost(theta (M, points)) -> (M, points)``, bounds (M,)."""
-    lo, hi = np.array(lo, dtype=float), np.array(hi, dtype=float)
-    rows = np.arange(len(lo))
-    fractions = np.linspace(0.0, 1.0, points)
-    for _ in range(levels):
-        grid = lo[:, None] + (hi - lo)[:, None] * fractions
-        best = np.argmin(cost(grid), axis=1)
-        lo, hi = grid[rows, np.maximum(best - 1, 0)], grid[rows, np.minimum(best + 1, points - 1)]
-    return 0.5 * (lo + hi)
-
-
-def _rotations(axis: np.ndarray, angles: np.ndarray) -> np.ndarray:
-    """Rotation matrices (M, 3, 3) about the unit ``axis`` by ``angles`` (M,) (Rodrigues)."""
-    k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
-    s, c = np.sin(angles)[:, None, None], np.cos(angles)[:, None, None]
-    return np.eye(3) + s * k + (1 - c) * (k @ k)
+def _parabolic_argmin(thetas: np.ndarray, costs: np.ndarray) -> np.ndarray:
+    """Row-wise minimiser of ``costs`` (M, G) sampled at the evenly spaced ``thetas`` (G,): the
+    best sample moved to the vertex of the parabola through it and its neighbours (M,)."""
+    rows = np.arange(len(costs))
+    k = np.argmin(costs, axis=1)
+    inner = np.clip(k, 1, len(thetas) - 2)
+    left, mid, right = costs[rows, inner - 1], costs[rows, inner], costs[rows, inner + 1]
+    curvature = left - 2 * mid + right
+    step = thetas[1] - thetas[0]
+    shift = np.where(curvature > 0, 0.5 * (left - right) / np.where(curvature > 0, curvature, 1.0), 0.0)
+    vertex = thetas[inner] + np.clip(shift, -1.0, 1.0) * step
+    return np.where(k == inner, vertex, thetas[k])
