@@ -21,7 +21,7 @@ from __future__ import annotations
 import os
 import statistics
 import time
-from collections import defaultdict
+from collections import Counter, defaultdict
 from collections.abc import Sequence
 
 os.environ.setdefault("MUJOCO_GL", "egl")
@@ -53,6 +53,35 @@ def camera_error(rng: np.random.Generator, translation_m: float = 0.005, rotatio
     return T
 
 
+KNOCK_M = 0.01
+"""An object moved more than this (m) by the time the hand starts closing was knocked by the hand."""
+
+
+def classify_failure(run: dict) -> str:
+    """The failure class of an unsuccessful run, from its phase, reason and the ground truth:
+    ``ik_unreachable``, ``perception_lost``, ``knocked_on_approach`` (the object moved before the
+    hand closed: a collision, or fingers closing too early), ``no_contact_on_close`` (the close
+    ended without the thumb or without an opposing digit touching), ``slipped_on_lift`` (the object
+    left the table with the hand but did not stay), ``judged_wrong`` (the robot's own senses and the
+    ground truth disagree) or ``other``."""
+    if run["success"]:
+        return ""
+    reason = run["reason"]
+    if "out of reach" in reason:
+        return "ik_unreachable"
+    if "lost" in reason or "does not see" in reason:
+        return "perception_lost"
+    if run["moved_before_close_mm"] is not None and run["moved_before_close_mm"] > KNOCK_M * 1e3:
+        return "knocked_on_approach"
+    if run["judged_success"]:
+        return "judged_wrong"
+    if run["phase"] in ("hold", "lift") and run["max_rise_m"] >= 0.03:
+        return "slipped_on_lift"
+    if run["phase"] in ("close", "lift", "hold"):
+        return "no_contact_on_close"
+    return "other"
+
+
 def trial(sim: Simulator, robot: RobotModel, object_id: str, grasp_type: str, pose: np.ndarray,
           mode: str, seed: int) -> dict:
     sim.reset(seed=seed)
@@ -64,11 +93,14 @@ def trial(sim: Simulator, robot: RobotModel, object_id: str, grasp_type: str, po
     controller = GraspController(robot, primitive, obj, reference, grasp_type, ExecutorOptions(**MODES[mode]))
     rng = np.random.default_rng(seed)
     cameras = EmulatedCameras(camera_error=camera_error(rng), seed=seed)
-    z0 = sim.object_pose(object_id)[2, 3]
-    measured: dict[str, float] = {}
+    start = sim.object_pose(object_id)[:3, 3].copy()
+    measured: dict[str, float] = {"max_rise_m": 0.0}
 
     def on_tick(sim: Simulator, out) -> None:
+        position = sim.object_pose(object_id)[:3, 3]
+        measured["max_rise_m"] = max(measured["max_rise_m"], float(position[2] - start[2]))
         if out.phase == "close" and "hand_error_mm" not in measured:
+            measured["moved_before_close_mm"] = float(np.linalg.norm(position - start) * 1e3)
             annotation = scaled_annotation(reference, grasp_type, controller.scale)
             T_obj = sim.object_pose(object_id)
             yaw_obj = np.eye(4)
@@ -78,6 +110,8 @@ def trial(sim: Simulator, robot: RobotModel, object_id: str, grasp_type: str, po
             goal = controller.grasp_hand_pose(yaw_obj @ annotation.hand_pose)[:3, 3]
             hand = sim.data.site_xpos[sim.model.site("right_hand_frame").id]
             measured["hand_error_mm"] = float(np.linalg.norm(hand - goal) * 1e3)
+        if out.phase == "lift" and "touching_at_lift" not in measured:
+            measured["touching_at_lift"] = sorted({c.split(":")[0] for c in sim.contacts("right")})
 
     t0, tick0 = time.perf_counter(), sim.tick
     try:
@@ -86,35 +120,41 @@ def trial(sim: Simulator, robot: RobotModel, object_id: str, grasp_type: str, po
     except TimeoutError as exc:
         success, reason, phase = False, str(exc), controller.phase
     wall = time.perf_counter() - t0
-    lifted = sim.object_pose(object_id)[2, 3] - z0
-    return {"object": object_id, "grasp_type": grasp_type, "mode": mode, "judged_success": bool(success),
-            "lifted_m": round(float(lifted), 4), "success": bool(success and lifted >= 0.05), "reason": reason,
-            "phase": phase, "hand_error_mm": measured.get("hand_error_mm"),
-            "loop_hz": (sim.tick - tick0) / wall}
+    lifted = sim.object_pose(object_id)[2, 3] - start[2]
+    run = {"object": object_id, "grasp_type": grasp_type, "mode": mode, "judged_success": bool(success),
+           "lifted_m": round(float(lifted), 4), "success": bool(success and lifted >= 0.05), "reason": reason,
+           "phase": phase, "hand_error_mm": measured.get("hand_error_mm"),
+           "moved_before_close_mm": measured.get("moved_before_close_mm"),
+           "max_rise_m": round(measured["max_rise_m"], 4), "touching_at_lift": measured.get("touching_at_lift"),
+           "ticks": sim.tick - tick0, "wall_s": round(wall, 2), "loop_hz": (sim.tick - tick0) / wall}
+    run["failure"] = classify_failure(run)
+    return run
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = parse_args("executor", argv, __doc__)
     rng = np.random.default_rng(args.seed)
-    n_trials = 1 if args.quick else int(os.environ.get("GC_BENCH_EXECUTOR_TRIALS", "50"))
+    n_trials = int(os.environ.get("GC_BENCH_EXECUTOR_TRIALS", "3" if args.quick else "50"))
     levels = ErrorLevels(encoder_offset_std_rad=np.radians(1.0), joint_noise_std_rad=np.radians(0.05),
                          ft_noise_std=0.05, seed=args.seed)
     sim = Simulator(SimConfig(cameras=(), objects=("cylinder_medium",), errors=levels))
     robot = RobotModel("right")
     ids = sorted(catalog.catalog())
     runs = []
+    load_at_start = os.getloadavg()[0]
     for k in range(n_trials):
-        object_id = "cylinder_medium" if args.quick else ids[int(rng.integers(len(ids)))]
+        object_id = ids[int(rng.integers(len(ids)))]
         types = catalog.applicable_grasp_types(object_id)
-        grasp_type = "medium_precision_wrap" if args.quick else types[int(rng.integers(len(types)))]
+        grasp_type = types[int(rng.integers(len(types)))]
         obj = catalog.get_object(object_id)
         pose = np.eye(4)
         pose[:3, 3] = scene.OBJECT_PLACE + [rng.uniform(-0.06, 0.06), rng.uniform(-0.05, 0.05), obj.rest_height]
-        for mode in (("full",) if args.quick else MODES):
+        for mode in MODES:
             result = trial(sim, robot, object_id, grasp_type, pose, mode, seed=args.seed * 1000 + k)
             runs.append(result)
             print(f"trial {k} {object_id} {grasp_type} {mode}: success={result['success']} "
-                  f"lifted={result['lifted_m']} err={result['hand_error_mm']} {result['reason']}", flush=True)
+                  f"lifted={result['lifted_m']} err={result['hand_error_mm']} {result['failure']} {result['reason']}",
+                  flush=True)
 
     def rate(mode: str) -> float | None:
         chosen = [r["success"] for r in runs if r["mode"] == mode]
@@ -136,9 +176,19 @@ def main(argv: Sequence[str] | None = None) -> int:
                              for t, sizes in sorted(per_type.items())},
         "types_succeeding_on_all_sizes": sorted(
             t for t, sizes in per_type.items() if len(sizes) == 3 and all(all(v) for v in sizes.values())),
-        "loop_hz": round(statistics.median(r["loop_hz"] for r in runs), 1),
+        "loop_hz": round(sum(r["ticks"] for r in runs) / sum(r["wall_s"] for r in runs), 1),
+        "loop_hz_definition": ("control ticks per wall-clock second over all runs, each tick = one controller "
+                               "tick (perception bookkeeping, DMP+VSG RK4 step, arm IK, finger IK) plus one "
+                               "10 ms simulator step (5 physics steps at 500 Hz); single process, "
+                               f"load average at start {load_at_start:.1f}"),
+        "command_rate_hz_sim": 100.0,
+        "command_rate_definition": "joint commands per simulated second: one per 10 ms control tick, every tick",
+        "failures": {m: dict(sorted(Counter(r["failure"] for r in runs if r["mode"] == m and r["failure"]).items()))
+                     for m in MODES},
         "library": "table-8.2-reference-sets",
-        "mode": "simulator core (services.executor.simdrive), emulated object/marker tracks; not the lockstep service stack",
+        "mode": ("emulated tracks: the controller driven against the simulator core (services.executor.simdrive), "
+                 "object and marker tracks made from the ground truth moved by one rigid camera error about the "
+                 "head; not the lockstep service stack with the perception service"),
         "errors": {"encoder_offset_deg": 1.0, "camera_translation_mm": 5.0, "camera_rotation_deg": 1.0,
                    "track_noise_mm": 0.5, "ft_noise_n": 0.05},
         "runs": runs,

@@ -50,7 +50,8 @@ from services.robot_sim import model as robot_model
 
 TOUCH_DIGITS = ("thumb", "index", "middle", "ring", "pinkie", "palm")
 PLAN_REACH_SCREEN_M = 0.05
-"""Grasp yaws whose quick IK misses by more than this (m, cost units) are not tried further."""
+"""Grasp yaws whose quick IK misses by more than this (position error + 0.05 m/rad × orientation
+error, m) are not tried further; among the others the most natural arm posture goes first."""
 GRASP_PALM_RANGE = (0.0, 1.2)
 """Palm joint range the finger IK may use when grasping (rad): cupping only, never bent back."""
 
@@ -73,7 +74,7 @@ class ExecutorOptions:
     servo_timeout_s: float = 4.0
     servo_tolerance_m: float = 0.003
     servo_gain: float = 0.3
-    hold_back_distance_m: float = 0.05
+    hold_back_distance_m: float = 0.02
     pregrasp_backoff_m: float = 0.10
     pregrasp_lift_m: float = 0.04
     close_rate_rad_s: float = 1.2
@@ -229,6 +230,7 @@ class GraspController:
         self._last_marker_ns = 0
         self._marker_seen_ns = -1
         self._cancel = ""
+        self._new_marker = False
         self._palm_hint: float | None = None
         self._hand_targets = np.zeros(len(robot.hand_actuators))
         self._arm_target: np.ndarray | None = None
@@ -389,15 +391,16 @@ class GraspController:
             T_human = T_obj @ annotation.hand_pose
             T_robot = self.grasp_hand_pose(T_human)
             result = self.robot.arm.solve(q, T_robot, restarts=0, max_iterations=40)
-            cost = result.position_error_m + 0.05 * result.orientation_error_rad + 0.02 * float(
-                np.linalg.norm(result.joints - self.robot.arm.posture))
-            candidates.append((cost, yaw, T_obj, T_human, T_robot))
-        candidates.sort(key=lambda c: c[0])
-        if candidates[0][0] > PLAN_REACH_SCREEN_M:
+            miss = result.position_error_m + 0.05 * result.orientation_error_rad
+            posture = 0.02 * float(np.linalg.norm(result.joints - self.robot.arm.posture))
+            candidates.append((miss, miss + posture, yaw, T_obj, T_human, T_robot))
+        closest = min(c[0] for c in candidates)
+        if closest > PLAN_REACH_SCREEN_M:
             raise GraspAbort(f"the grasp pose is out of reach (IK misses it by at least "
-                             f"{candidates[0][0] * 1e3:.0f} mm at every yaw)")
+                             f"{closest * 1e3:.0f} mm at every yaw)")
+        candidates = sorted((c for c in candidates if c[0] <= PLAN_REACH_SCREEN_M), key=lambda c: c[1])
         last_error = ""
-        for _, yaw, T_obj, T_human, T_robot in candidates[:4]:
+        for *_, yaw, T_obj, T_human, T_robot in candidates[:4]:
             try:
                 back = T_robot.copy()
                 back[:3, 3] += options.pregrasp_backoff_m * T_robot[:3, 0] + [0.0, 0.0, options.pregrasp_lift_m]
@@ -453,7 +456,7 @@ class GraspController:
                                           orientation=orientation, dt=options.dt,
                                           coupling_gain="default" if options.coupling else None)
         self.servo_offset = np.zeros(3)
-        self._servo_command: np.ndarray | None = None
+        self.visual_offset = np.zeros(3)
         self._servo_started = False
         self._enter("approach", obs)
 
@@ -468,20 +471,20 @@ class GraspController:
         if servoing and not self._servo_started:
             self._servo_started, self._servo_start_ns = True, obs.stamp_ns
             self.phase = "servo"
-        self._require_perception(obs, marker=servoing)
+        self._require_perception(obs, marker=options.servo)
         q = self.robot.configuration(obs.joints)
         planned = self._hand_target_from_integrator()
-        if servoing:
-            planned = self._servo_step(obs, q, planned)
-        elif options.coupling:
-            self.integrator.set_hand_object_distance(None)
+        if options.servo:
+            planned = self._servo_step(obs, q, planned, integrate=servoing)
+        distance = self._hand_goal_distance(q)
+        if options.coupling:
+            self.integrator.set_hand_object_distance(distance)
+            self.coupling_force = float(self.vsg.contact_constants[0] * distance)
         fingertips = self.integrator.step()
         self._fingertip_targets = fingertips
         self._arm_target = self._solve_arm(q, planned, "the hand approach")
         self._hand_targets = self._hand_from_fingertips(fingertips)
         if options.coupling:
-            distance = self.hand_error_m if servoing else float(
-                np.linalg.norm(self.integrator.hand_position - self.goal_human[:3, 3]))
             self._hand_targets = self._hold_back(self._hand_targets, distance)
         self._log(obs, planned, q)
         progress = elapsed / options.approach_s
@@ -493,6 +496,13 @@ class GraspController:
                 self._finish_approach(obs, q)
         return self._output(obs, progress)
 
+    def _hand_goal_distance(self, q: np.ndarray) -> float:
+        """d_g of Eq 7.10: the hand's distance from its grasp pose, as the robot knows it — the
+        kinematic hand moved by the visual offset (servoing) or the kinematic hand alone (m)."""
+        goal = self._visual_target()
+        hand = self.robot.arm.hand_pose(q)[:3, 3] + self.visual_offset
+        return float(np.linalg.norm(goal - hand))
+
     def _hold_back(self, targets: np.ndarray, distance: float) -> np.ndarray:
         """The joint-level side of the distance coupling for ARMAR-IIIb's hand: no digit flexes
         beyond (1 − d_g / d_0) of its range while the hand is d_g from its grasp pose.
@@ -503,42 +513,50 @@ class GraspController:
         is within ``hold_back_distance_m`` of the grasp pose.
         """
         cap = (np.pi / 2) * (1.0 - min(max(distance / self.options.hold_back_distance_m, 0.0), 1.0))
-        held = targets.copy()
-        held = np.minimum(held, cap)
-        return held
+        return np.minimum(targets, cap)
 
     _servo = _approach  # the servo phase is the last part of the approach, ticked the same way
+
+    def _visual_target(self) -> np.ndarray:
+        """The grasp position of the hand frame from the perceived object (base frame, m)."""
+        T_obj = object_pose_from_track(self._object_centre, self.yaw)
+        annotation = scaled_annotation(self.reference, self.grasp_type, self.scale)
+        return self.grasp_hand_pose(T_obj @ annotation.hand_pose)[:3, 3]
 
     def _visual(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(target, hand) as the cameras see them: the grasp pose from the perceived object, the
         hand frame from the perceived marker (base frame, m)."""
-        T_obj = object_pose_from_track(self._object_centre, self.yaw)
-        annotation = scaled_annotation(self.reference, self.grasp_type, self.scale)
-        target = self.grasp_hand_pose(T_obj @ annotation.hand_pose)[:3, 3]
         R_hand = self.robot.arm.hand_pose(q)[:3, :3]
         hand = hand_from_marker(self._marker, R_hand, self.robot.embodiment.marker_in_hand)
-        return target, hand
+        return self._visual_target(), hand
 
-    def _servo_step(self, obs: Observation, q: np.ndarray, planned: np.ndarray) -> np.ndarray:
-        """Correct the hand target by the visual error (PBVS); feed d_g to Eq 7.10.
+    def _servo_step(self, obs: Observation, q: np.ndarray, planned: np.ndarray, integrate: bool) -> np.ndarray:
+        """Correct the hand target by what the cameras see (PBVS after Vahrenkamp et al. 2008).
 
-        Each new marker sighting moves the commanded hand position by clip(λ e): the correction
-        accumulates, so it also absorbs the arm's own steady tracking error (integral action).
+        Each new marker sighting updates the offset between the visual and the kinematic hand
+        (``visual_offset``, low-passed with the servo gain): encoder offsets and the camera
+        calibration error both show in it, so the planned path, which lives in the frame of the
+        perceived object, is commanded as ``planned − visual_offset`` from the start of the
+        approach and the hand does not arrive beside the object. In the servo phase (the last part
+        of the approach) the remaining visual error e = target − hand is integrated as well
+        (``servo_offset`` += clip(λ e)), which absorbs the arm's own steady tracking error.
         """
         target_visual, hand_visual = self._visual(q)
         error = self.servo.error(target_visual, hand_visual)
         self.hand_error_m = float(np.linalg.norm(error))
-        if getattr(self, "_new_marker", False):
+        if self._new_marker:
             self._new_marker = False
-            commanded = planned[:3, 3] + self.servo_offset
-            self.servo_offset = self.servo.command(target_visual, hand_visual, commanded) - planned[:3, 3]
-        if self.options.coupling:
-            self.integrator.set_hand_object_distance(self.hand_error_m)
-            kc = self.vsg.contact_constants
-            self.coupling_force = float(kc[0] * self.hand_error_m)
+            kinematic = self.robot.arm.hand_pose(q)[:3, 3]
+            self.visual_offset += self.servo.gain * (hand_visual - kinematic - self.visual_offset)
+            if integrate:
+                self.servo_offset = self.servo.command(target_visual, hand_visual, self.servo_offset)
         corrected = planned.copy()
-        corrected[:3, 3] += self.servo_offset
+        corrected[:3, 3] += self.servo_offset - self.visual_offset
         return corrected
+
+    def _correction(self) -> np.ndarray:
+        """The visual correction of the kinematic hand target at the end of the approach (m)."""
+        return self.servo_offset - self.visual_offset
 
     def _log(self, obs: Observation, planned: np.ndarray, q: np.ndarray) -> None:
         self.log["t"].append(obs.stamp_ns * 1e-9)
@@ -598,7 +616,7 @@ class GraspController:
         squeezed = len(self._touched_at) == units and elapsed - max(self._touched_at.values()) >= options.squeeze_rad / rate
         if squeezed or elapsed >= options.close_timeout_s:
             self._lift_from = self.goal_robot.copy()
-            self._lift_from[:3, 3] += self.servo_offset
+            self._lift_from[:3, 3] += self._correction()
             self._enter("lift", obs)
         return self._output(obs, elapsed / options.close_timeout_s)
 
