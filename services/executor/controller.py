@@ -89,6 +89,12 @@ class ExecutorOptions:
     acquire_timeout_s: float = 3.0
     """How long the plan waits for the first sighting of the object (s)."""
     reach_tolerance_m: float = 0.005
+    track_tolerance_m: float = 0.015
+    """While the hand moves (approach, servoing, lift) the arm may miss a target by this much (m):
+    it does its best and the servo loop sees the rest; only a larger miss aborts."""
+    servo_max_offset_m: float = 0.03
+    """The integrated servo correction is bounded by this (m): a hand held up by contact does
+    not wind the correction up."""
     dt: float = 0.01
 
 
@@ -307,16 +313,21 @@ class GraspController:
         return np.clip([measured.get(n, 0.0) for n in self.robot.hand_actuators],
                        [0.0] * 7 + [GRASP_PALM_RANGE[0]], [np.pi / 2] * 7 + [GRASP_PALM_RANGE[1]])
 
-    def _solve_arm(self, q: np.ndarray, T_base_robot_hand: np.ndarray, what: str) -> np.ndarray:
+    def _solve_arm(self, q: np.ndarray, T_base_robot_hand: np.ndarray, what: str, tolerance_m: float | None = None
+                   ) -> np.ndarray:
+        """Arm joints for a hand pose: a warm-started tracking step, then full IK if that misses
+        by more than the reach tolerance; aborts if the best solution misses by more than
+        ``tolerance_m`` (default: the reach tolerance)."""
         seed = q.copy()
         if self._arm_target is not None:
             seed[self.robot.arm.q_index] = self._arm_target
+        tolerance = self.options.reach_tolerance_m
         result = self.robot.arm.track(seed, T_base_robot_hand)
-        if not result.reached(self.options.reach_tolerance_m, 0.05):
+        if not result.reached(tolerance, 0.05):
             result = self.robot.arm.solve(seed, T_base_robot_hand, restarts=0, max_iterations=30)
-        if not result.reached(self.options.reach_tolerance_m, 0.05):
+        if not result.reached(tolerance, 0.05):
             result = self.robot.arm.solve(seed, T_base_robot_hand, restarts=4)
-        if not result.reached(self.options.reach_tolerance_m, 0.05):
+        if not result.reached(tolerance if tolerance_m is None else tolerance_m, 0.05):
             raise GraspAbort(f"{what} is out of reach (IK misses it by {result.position_error_m * 1e3:.0f} mm, "
                              f"{math.degrees(result.orientation_error_rad):.0f}°)")
         return result.joints
@@ -482,7 +493,7 @@ class GraspController:
             self.coupling_force = float(self.vsg.contact_constants[0] * distance)
         fingertips = self.integrator.step()
         self._fingertip_targets = fingertips
-        self._arm_target = self._solve_arm(q, planned, "the hand approach")
+        self._arm_target = self._solve_arm(q, planned, "the hand approach", self.options.track_tolerance_m)
         self._hand_targets = self._hand_from_fingertips(fingertips)
         if options.coupling:
             self._hand_targets = self._hold_back(self._hand_targets, distance)
@@ -549,7 +560,10 @@ class GraspController:
             kinematic = self.robot.arm.hand_pose(q)[:3, 3]
             self.visual_offset += self.servo.gain * (hand_visual - kinematic - self.visual_offset)
             if integrate:
-                self.servo_offset = self.servo.command(target_visual, hand_visual, self.servo_offset)
+                offset = self.servo.command(target_visual, hand_visual, self.servo_offset)
+                norm = float(np.linalg.norm(offset))
+                bound = self.options.servo_max_offset_m
+                self.servo_offset = offset if norm <= bound else offset * (bound / norm)
         corrected = planned.copy()
         corrected[:3, 3] += self.servo_offset - self.visual_offset
         return corrected
@@ -626,7 +640,7 @@ class GraspController:
         target = self._lift_from.copy()
         target[2, 3] += u * options.lift_m
         q = self.robot.configuration(obs.joints)
-        self._arm_target = self._solve_arm(q, target, "the lift")
+        self._arm_target = self._solve_arm(q, target, "the lift", self.options.track_tolerance_m)
         if u >= 1.0:
             self._enter("hold", obs)
         return self._output(obs, u)

@@ -14,7 +14,9 @@ the palm's centre, while ARMAR-IIIb's thumb sits on the proximal palm part (palm
 from pointing out of the palm towards the fingertips, so the robot holds an object against the
 distal palm plate and the proximal finger links, opposite its thumb. The robot's grasping
 centre is therefore taken on the palm pad's surface, between the outer fingers, ``GRASP_CENTRE_DISTAL_M``
-distal of the knuckle line (where the robot model's own holding test places a cylinder).
+distal of the knuckle line: far enough from the open thumb (which points out of the proximal palm,
+about 4 cm proximal of the knuckles) that an object of the large size (scale 1.25) arriving along
+the palm normal passes it, and near enough that the fingers wrap it with their proximal links.
 
 The hand-size ratio of §8.5.2 is r = l_robot / l_reference with both lengths measured from the
 hand's base to the tip of the straight middle finger: the flange to the middle fingertip site
@@ -33,7 +35,7 @@ from grasp.humanhand import PALM_HALF_THICKNESS, REFERENCE_HAND_LENGTH
 from services.robot_sim import model as robot_model
 
 HALF_TURN_Z = np.diag([-1.0, -1.0, 1.0])
-GRASP_CENTRE_DISTAL_M = 0.02
+GRASP_CENTRE_DISTAL_M = 0.035
 """The robot's grasping centre lies this far distal of its knuckle line (m), see the module docstring."""
 GRASP_STANDOFF_M = 0.008
 """... and this far in front of the palm pad (m): the proximal finger links stand slightly proud of
