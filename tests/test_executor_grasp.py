@@ -10,7 +10,8 @@ import pytest
 
 from grasp import objects as catalog
 from grasp.reproduce import reference_primitive_payload
-from services.executor.controller import ExecutorOptions, GraspAbort, GraspController, Primitive, RobotModel
+from services.executor.controller import (ExecutorOptions, GraspAbort, GraspController, Primitive, RobotModel,
+                                          flex_within_limits)
 from services.executor.simdrive import EmulatedCameras, run_grasp
 from services.robot_sim.injection import ErrorLevels
 from services.robot_sim.simulator import SimConfig, Simulator
@@ -112,3 +113,22 @@ def test_a_grasp_type_not_annotated_for_the_object_is_refused(robot):
     with pytest.raises(GraspAbort, match="not annotated"):
         GraspController(robot, Primitive.from_payload("tripod", reference_primitive_payload("tripod")), obj, obj,
                         "circular_disk")
+
+
+def test_a_reachable_grasp_in_an_unnatural_arm_posture_is_not_refused(sim, robot):
+    """The yaw screen judges reach only: the disc's power grasp is reachable, though not in the
+    arm's reference posture, and the grasp goes on to the pre-grasp move."""
+    sim.reset()
+    disc = catalog.get_object("disc_medium")
+    sim.spawn(["disc_medium"], sim.default_object_pose("disc_medium")[None])
+    controller = GraspController(robot, Primitive.from_payload("circular_power", reference_primitive_payload("circular_power")),
+                                 disc, disc, "circular_power")
+    with pytest.raises(TimeoutError):
+        run_grasp(sim, controller, EmulatedCameras(), "disc_medium", max_s=0.5)
+    assert controller.phase == "ready", controller.abort_reason
+
+
+def test_a_saturated_joint_passes_its_flexion_to_the_others_of_its_digit():
+    assert np.allclose(flex_within_limits(np.array([0.4, 1.9]), np.pi / 2), [0.4 + 1.9 - np.pi / 2, np.pi / 2])
+    assert np.allclose(flex_within_limits(np.array([0.2, 0.3]), np.pi / 2), [0.2, 0.3])
+    assert np.allclose(flex_within_limits(np.array([-0.1, 2.0]), 1.0), [1.0, 1.0])

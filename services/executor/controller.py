@@ -160,6 +160,19 @@ def _pose(R: np.ndarray, p: np.ndarray) -> np.ndarray:
     return T
 
 
+def flex_within_limits(desired: np.ndarray, upper: float) -> np.ndarray:
+    """A unit's joint targets clipped to [0, upper], the flexion a saturated joint cannot take
+    passed on to the unit's other joints (proximal first), so a digit whose distal joint is at
+    its stop still squeezes."""
+    out = np.clip(desired, 0.0, upper)
+    spare = float(np.sum(np.maximum(desired - upper, 0.0)))
+    for i in range(len(out)):
+        add = min(spare, upper - out[i])
+        out[i] += add
+        spare -= add
+    return out
+
+
 def _min_jerk(u: float) -> float:
     u = min(max(u, 0.0), 1.0)
     return u ** 3 * (10 - 15 * u + 6 * u * u)
@@ -620,12 +633,11 @@ class GraspController:
                 self._touched_at[k] = elapsed
             if k in self._touched_at:
                 squeeze = min(options.squeeze_rad, rate * (elapsed - self._touched_at[k]))
-                self._hand_targets[actuators] = self._close_base[actuators] + self._close_extra[actuators] + squeeze
+                desired = self._close_base[actuators] + self._close_extra[actuators] + squeeze
             else:
                 self._close_extra[actuators] += rate * options.dt
-                self._hand_targets[actuators] = self._close_base[actuators] + self._close_extra[actuators]
-        palm = len(self._hand_targets) - 1
-        self._hand_targets[:palm] = np.clip(self._hand_targets[:palm], 0.0, np.pi / 2)
+                desired = self._close_base[actuators] + self._close_extra[actuators]
+            self._hand_targets[actuators] = flex_within_limits(desired, np.pi / 2)
         units = len(self._closing_units())
         squeezed = len(self._touched_at) == units and elapsed - max(self._touched_at.values()) >= options.squeeze_rad / rate
         if squeezed or elapsed >= options.close_timeout_s:
