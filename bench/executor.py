@@ -18,6 +18,7 @@ payload format (``grasp.reproduce.reference_primitive_payload``).
 
 from __future__ import annotations
 
+import multiprocessing
 import os
 import statistics
 import time
@@ -131,17 +132,33 @@ def trial(sim: Simulator, robot: RobotModel, object_id: str, grasp_type: str, po
     return run
 
 
+_WORKER: dict = {}
+
+
+def _trial_modes(spec: tuple) -> list[dict]:
+    """One trial (object, type, pose) run the three ways, in a worker process with its own simulator."""
+    k, object_id, grasp_type, pose, seed = spec
+    if not _WORKER:
+        levels = ErrorLevels(encoder_offset_std_rad=np.radians(1.0), joint_noise_std_rad=np.radians(0.05),
+                             ft_noise_std=0.05, seed=seed)
+        _WORKER["sim"] = Simulator(SimConfig(cameras=(), objects=("cylinder_medium",), errors=levels))
+        _WORKER["robot"] = RobotModel("right")
+    runs = []
+    for mode in MODES:
+        result = trial(_WORKER["sim"], _WORKER["robot"], object_id, grasp_type, pose, mode, seed=seed * 1000 + k)
+        runs.append(result)
+        print(f"trial {k} {object_id} {grasp_type} {mode}: success={result['success']} "
+              f"lifted={result['lifted_m']} err={result['hand_error_mm']} {result['failure']} {result['reason']}",
+              flush=True)
+    return runs
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args = parse_args("executor", argv, __doc__)
     rng = np.random.default_rng(args.seed)
     n_trials = int(os.environ.get("GC_BENCH_EXECUTOR_TRIALS", "3" if args.quick else "50"))
-    levels = ErrorLevels(encoder_offset_std_rad=np.radians(1.0), joint_noise_std_rad=np.radians(0.05),
-                         ft_noise_std=0.05, seed=args.seed)
-    sim = Simulator(SimConfig(cameras=(), objects=("cylinder_medium",), errors=levels))
-    robot = RobotModel("right")
     ids = sorted(catalog.catalog())
-    runs = []
-    load_at_start = os.getloadavg()[0]
+    specs = []
     for k in range(n_trials):
         object_id = ids[int(rng.integers(len(ids)))]
         types = catalog.applicable_grasp_types(object_id)
@@ -149,12 +166,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         obj = catalog.get_object(object_id)
         pose = np.eye(4)
         pose[:3, 3] = scene.OBJECT_PLACE + [rng.uniform(-0.06, 0.06), rng.uniform(-0.05, 0.05), obj.rest_height]
-        for mode in MODES:
-            result = trial(sim, robot, object_id, grasp_type, pose, mode, seed=args.seed * 1000 + k)
-            runs.append(result)
-            print(f"trial {k} {object_id} {grasp_type} {mode}: success={result['success']} "
-                  f"lifted={result['lifted_m']} err={result['hand_error_mm']} {result['failure']} {result['reason']}",
-                  flush=True)
+        specs.append((k, object_id, grasp_type, pose, args.seed))
+    workers = max(1, int(os.environ.get("GC_BENCH_EXECUTOR_WORKERS", "2")))
+    load_at_start = os.getloadavg()[0]
+    with multiprocessing.get_context("spawn").Pool(workers) as pool:
+        runs = [run for trial_runs in pool.imap(_trial_modes, specs) for run in trial_runs]
 
     def rate(mode: str) -> float | None:
         chosen = [r["success"] for r in runs if r["mode"] == mode]
@@ -177,10 +193,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         "types_succeeding_on_all_sizes": sorted(
             t for t, sizes in per_type.items() if len(sizes) == 3 and all(all(v) for v in sizes.values())),
         "loop_hz": round(sum(r["ticks"] for r in runs) / sum(r["wall_s"] for r in runs), 1),
-        "loop_hz_definition": ("control ticks per wall-clock second over all runs, each tick = one controller "
-                               "tick (perception bookkeeping, DMP+VSG RK4 step, arm IK, finger IK) plus one "
-                               "10 ms simulator step (5 physics steps at 500 Hz); single process, "
-                               f"load average at start {load_at_start:.1f}"),
+        "loop_hz_definition": ("control ticks per wall-clock second of one process over all runs, each tick = "
+                               "one controller tick (perception bookkeeping, DMP+VSG RK4 step, arm IK, finger IK) "
+                               "plus one 10 ms simulator step (5 physics steps at 500 Hz); plan ticks included; "
+                               f"{workers} worker processes on 2 shared cores, load average at start "
+                               f"{load_at_start:.1f}"),
         "command_rate_hz_sim": 100.0,
         "command_rate_definition": "joint commands per simulated second: one per 10 ms control tick, every tick",
         "failures": {m: dict(sorted(Counter(r["failure"] for r in runs if r["mode"] == m and r["failure"]).items()))
