@@ -93,6 +93,22 @@ def test_out_of_order_samples_are_dropped_and_counted():
     assert isinstance(events[0], Started) and isinstance(events[1], Ended) and not isinstance(events[1], Failed)
 
 
+def test_a_simulator_reset_restarts_the_clock_and_the_next_demonstration_works():
+    """Simulation time jumps back to 0 on a reset (robot_sim ``sim/reset``): a demonstration cut
+    short by it fails with code ``reset``, and the one after the reset is detected (its stamps
+    lie before those already seen, so plain out-of-order dropping would ignore it)."""
+    detector = DemonstrationDetector()
+    demo = stereo()
+    k = int(1.0 / 0.04)
+    half = replace(demo, t=demo.t[:k], hand_position=demo.hand_position[:k], fingertips=demo.fingertips[:k])
+    events = feed(detector, track_stream(demo, t0_ns=20_000_000_000) + track_stream(half, t0_ns=40_000_000_000)
+                  + track_stream(stereo(1), t0_ns=0))
+    assert kinds(events) == ["Started", "Ended", "Started", "Failed", "Started", "Ended"]
+    assert events[3].code == "reset" and "reset" in events[3].reason
+    assert detector.resets == 1 and detector.out_of_order == 0
+    assert events[5].t0_ns < 2_000_000_000, "the demonstration after the reset is cut on the new clock"
+
+
 def test_a_whole_synthetic_demonstration_is_one_window():
     """grasp.synth's full cycle (reach, grasp, lift, place, release, return) twice in a row, as
     perception would track it with the object moving with the hand: one window per grasp (a

@@ -25,7 +25,9 @@ the batch import of long mocap recordings use the same logic.
   start): the hand track lost longer than ``max_gap_s``; no end within ``max_duration_s``;
   the hand withdrawing from the object before grasping it (an aborted demonstration); a
   stop away from any object; fingers that never closed; data the demonstration type
-  refuses. Samples with a time stamp not after the previous one are dropped and counted.
+  refuses. Samples with a time stamp not after the previous one are dropped and counted,
+  except a jump back by more than ``reset_jump_s``: that is a simulator reset (the clock
+  restarts), so the detector starts afresh (a running demonstration fails with code ``reset``).
 
 Detection works on generous windows; the precise cut (Tstart, Tpre, Tend) is
 :func:`grasp.segment.segment`'s job (Eq 5.25–5.27).
@@ -68,6 +70,8 @@ class DetectorConfig:
     min_closure_m: float = 0.005
     """Grip aperture must close by at least this much after its maximum."""
     history_s: float = 2.5
+    reset_jump_s: float = 1.0
+    """A hand stamp this far before the previous one is a clock restart (simulator reset)."""
 
 
 @dataclass(frozen=True)
@@ -129,6 +133,21 @@ class DemonstrationDetector:
         self._last_window_end_ns = -1
         self._departure_pending = False
         self._last_ns = -1
+        self.resets = 0
+
+    def _restart_clock(self, stamp_ns: int) -> list[Event]:
+        """The stream's clock went back to ``stamp_ns`` (simulator reset): forget the old timeline
+        (fingertip samples of the new one, which may have arrived first, are kept)."""
+        failed = self.abort("the simulation was reset during the demonstration", "reset")
+        self.resets += 1
+        self._history.clear()
+        for key in [k for k in self._fingertips if k > stamp_ns]:
+            del self._fingertips[key]
+        self._fast_since = self._rest_since = self._lost_since = None
+        self._last_window_end_ns = -1
+        self._departure_pending = False
+        self._last_ns = -1
+        return failed
 
     @property
     def active(self) -> bool:
@@ -156,7 +175,10 @@ class DemonstrationDetector:
     def on_hand(self, stamp_ns: int, position: np.ndarray, lost: bool) -> list[Event]:
         """One hand sample; returns what it decided (possibly nothing)."""
         stamp_ns = int(stamp_ns)
-        if stamp_ns <= self._last_ns:
+        decided: list[Event] = []
+        if stamp_ns < self._last_ns - int(self.config.reset_jump_s * 1e9):
+            decided = self._restart_clock(stamp_ns)
+        elif stamp_ns <= self._last_ns:
             self.out_of_order += 1
             return []
         self._last_ns = stamp_ns
@@ -167,9 +189,9 @@ class DemonstrationDetector:
         while self._history and self._history[0].stamp_ns < horizon:
             self._history.popleft()
         if self._active is None:
-            return self._idle(sample)
+            return decided + self._idle(sample)
         self._active.append(sample)
-        return self._running(sample)
+        return decided + self._running(sample)
 
     def abort(self, reason: str, code: str = "bad_data") -> list[Event]:
         """Give up the running demonstration (e.g. the service is stopping)."""
