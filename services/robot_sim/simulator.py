@@ -44,7 +44,7 @@ from services.robot_sim import c3d, scene
 from services.robot_sim import model as robot
 from services.robot_sim.actuation import CommandOutcome, CommandTable
 from services.robot_sim.demonstrator import DemonstratorHand, Playback, add_demonstrator, build_playback
-from services.robot_sim.gaze import look_at
+from services.robot_sim.gaze import GAZE_CAMERAS, look_at
 from services.robot_sim.injection import ErrorLevels, ErrorModel
 from services.robot_sim.layout import CAMERA_NAMES, RobotLayout
 
@@ -400,7 +400,8 @@ class Simulator:
 
     def believed_camera_poses(self) -> dict[str, np.ndarray]:
         """Camera → robot base (OpenCV axes) as the robot computes it: encoder readings through
-        head kinematics, composed with the injected extrinsic error."""
+        head kinematics, with the injected extrinsic error (a rigid error of the head shared by the
+        cameras plus a small per-camera part, :meth:`ErrorModel.believed_camera_poses`)."""
         with self.lock:
             belief = self._belief
             belief.qpos[:] = self.data.qpos
@@ -408,10 +409,8 @@ class Simulator:
             mujoco.mj_kinematics(self.model, belief)
             mujoco.mj_camlight(self.model, belief)
             base_world = np.linalg.inv(robot.base_pose(belief))
-            return {
-                name: self.errors.believed_camera_pose(name, base_world @ robot.camera_pose_opencv(belief, name))
-                for name in self.config.cameras
-            }
+            return self.errors.believed_camera_poses(
+                {name: base_world @ robot.camera_pose_opencv(belief, name) for name in self.config.cameras})
 
     def renderer(self) -> mujoco.Renderer:
         """The one Renderer all cameras share (created on first use; shadows, reflections, skybox off)."""
@@ -662,9 +661,14 @@ class Simulator:
         return worst
 
     # ------------------------------------------------------------------ demonstrations
+    def _eyes(self) -> np.ndarray:
+        """World midpoint of the two foveal cameras now."""
+        return np.mean([self.true_camera_pose(c)[:3, 3] for c in GAZE_CAMERAS], axis=0)
+
     def demonstrate(self, grasp_type: str, object_id: str, speed: float = 1.0, hand_scale: float = 1.0,
                     seed: int = 0) -> dict:
-        """Start a demonstration on an object in the scene; refused while one runs."""
+        """Start a demonstration on an object in the scene; refused while one runs. The grasp is
+        turned to show the robot's eyes most fingertips (``generate_demonstration``'s viewpoint)."""
         with self.lock:
             if self.playback is not None:
                 raise SimInputError(f"a demonstration ({self.playback.grasp_type} on {self.playback.object_id}) "
@@ -684,6 +688,7 @@ class Simulator:
             motion = generate_demonstration(
                 grasp_type, obj, self.object_pose(object_id), scene.demonstrator_start_pose(),
                 hand_scale=hand_scale, speed=speed, seed=seed, rate_hz=self.config.control_hz,
+                viewpoint=self._eyes(),
             )
             self.playback = build_playback(motion, self.time_s, self.tick_ns * 1e-9)
             self.hand.set_scale(self.model, hand_scale)
