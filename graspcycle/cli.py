@@ -75,6 +75,44 @@ def up(
 
 
 @app.command()
+def demo(
+    viewer: Annotated[str, typer.Option(help="Rerun viewer: web, save, spawn or none")] = "none",
+    save: Annotated[Path | None, typer.Option(help="the .rrd file for --viewer save")] = None,
+    data_dir: Annotated[
+        Path | None, typer.Option(help="data folder (library, outbox, log); default: a fresh temporary folder")
+    ] = None,
+    seed: Annotated[int, typer.Option(help="seed of the demonstrations and the simulator")] = 0,
+    report: Annotated[Path | None, typer.Option("--json", help="also write the report as JSON here")] = None,
+    verbose: Annotated[bool, typer.Option("--verbose", help="print the services' log lines too")] = False,
+) -> None:
+    """Run the whole cycle headless: demonstrate, learn, store, grasp three objects, learn a second type,
+    update the first. Prints a report; exit code 0 only if every step succeeded."""
+    from rich.console import Console
+
+    from graspcycle.demo import DemoConfig, render, run_demo, write_json
+    from graspcycle.launcher import VIEWER_MODES
+
+    if viewer not in VIEWER_MODES:
+        raise typer.BadParameter(f"must be one of {', '.join(VIEWER_MODES)}", param_hint="--viewer")
+    if viewer == "save" and save is None:
+        raise typer.BadParameter("--viewer save needs --save FILE.rrd", param_hint="--save")
+    console = Console()
+    config = DemoConfig(data_dir=data_dir, viewer=viewer, save_path=save, seed=seed, verbose=verbose)
+    with console.status("graspcycle demo") as status:
+        def say(line: str) -> None:
+            if line.startswith("▶"):
+                status.update(f"graspcycle demo: {line[2:]} …")
+            else:
+                console.print(line, highlight=False)
+
+        result = run_demo(config, say)
+    render(result, console)
+    if report is not None:
+        write_json(result, report)
+    raise typer.Exit(0 if result.ok else 1)
+
+
+@app.command()
 def bench(
     name: Annotated[str, typer.Argument(help="benchmark name (a script in bench/); 'list' lists them")],
     seed: Annotated[int, typer.Option(help="random seed")] = 0,

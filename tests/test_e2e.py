@@ -1,0 +1,95 @@
+"""End to end: ``graspcycle demo`` on the whole stack (launcher, router, five services, SQLite,
+robot_sim in lockstep with perception, headless), one run shared by the tests below.
+
+The stack's own machinery must work, always: every service comes up, every step runs, every
+request is answered, nothing crashes, what the learner announces is in the library. Whether a
+step reaches its goal also depends on the science (perception tracking the demonstrator's
+fingertips, the classifier, the executor's grasp): a step that fails there is an expected failure
+(xfail) naming its cause and what was seen; a failure of the machinery fails the test.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from graspcycle.demo import (GRASP_OBJECTS, LEARN_SECOND, LEARN_TRIPOD, SCIENCE_CAUSES, UPDATE_TRIPOD, DemoConfig,
+                             DemoReport, Step, run_demo)
+
+pytestmark = pytest.mark.slow
+
+STEPS = ["start stack", LEARN_TRIPOD, *(f"grasp {o}" for o in GRASP_OBJECTS), LEARN_SECOND, UPDATE_TRIPOD]
+
+
+@pytest.fixture(scope="module")
+def report(tmp_path_factory) -> DemoReport:
+    lines: list[str] = []
+    result = run_demo(DemoConfig(data_dir=tmp_path_factory.mktemp("demo"), seed=0), lines.append)
+    assert lines, "the demo reports its progress"
+    return result
+
+
+def reached(step: Step) -> None:
+    """The step succeeded, or failed in the science with its reason (xfail); never in the machinery."""
+    if step.ok:
+        return
+    assert step.cause in SCIENCE_CAUSES, f"{step.name} failed in the stack itself: {step.error}"
+    pytest.xfail(f"{step.name}: {step.cause}: {step.error}")
+
+
+def test_the_stack_starts_runs_every_step_and_nothing_crashes(report):
+    assert [s.name for s in report.steps] == STEPS
+    assert report.steps[0].ok, report.steps[0].error
+    assert report.restarts == {}, "no service died during the demo"
+    assert all(s.ok or s.cause for s in report.steps), "every failed step names its cause"
+    assert report.ok == all(s.ok for s in report.steps)
+    for s in report.steps:
+        assert s.ok or s.cause in SCIENCE_CAUSES, f"{s.name} failed in the stack itself: {s.error}"
+
+
+def test_every_demonstration_reaches_the_learner_through_perception(report):
+    """robot_sim's demonstrator → cameras → perception's tracks → the learner sees a demonstration start."""
+    for name in (LEARN_TRIPOD, LEARN_SECOND):
+        step = report.step(name)
+        events = step.detail.get("learner_events", [])
+        assert any("demonstration_started" in e for e in events), f"{name}: the learner saw nothing ({step.error})"
+        assert step.detail.get("seen_m"), f"{name}: perception reported the object before the demonstration"
+
+
+def test_the_first_demonstration_is_learned_and_stored(report):
+    step = report.step(LEARN_TRIPOD)
+    reached(step)
+    assert step.detail["outcome"] == "primitive_created" and step.detail["version"] == 1
+    assert step.detail["library_primitives"] == [step.detail["primitive"]]
+    assert step.detail["library_versions"] == 1 and step.detail["provenance"]
+    assert step.detail["learn_latency_s"] <= 3.0
+
+
+@pytest.mark.parametrize("object_id", GRASP_OBJECTS)
+def test_the_learned_primitive_grasps(report, object_id):
+    step = report.step(f"grasp {object_id}")
+    reached(step)
+    assert step.detail["primitive"] == report.step(LEARN_TRIPOD).detail["primitive"]
+
+
+def test_a_second_type_creates_a_second_primitive(report):
+    step = report.step(LEARN_SECOND)
+    reached(step)
+    assert step.detail["outcome"] == "primitive_created"
+    assert step.detail["primitive"] != report.step(LEARN_TRIPOD).detail.get("primitive")
+
+
+def test_a_third_tripod_updates_the_first(report):
+    step = report.step(UPDATE_TRIPOD)
+    reached(step)
+    first = report.step(LEARN_TRIPOD).detail["primitive"]
+    assert step.detail["outcome"] == "primitive_updated" and step.detail["primitive"] == first
+    assert step.detail["version"] == 2 and step.detail["library_versions"] == 2
+
+
+def test_the_library_holds_exactly_what_the_learner_announced(report):
+    """No lost and no duplicate versions: the library at the end holds one version per stored step."""
+    expected: dict[str, list[int]] = {}
+    for s in report.steps:
+        if s.ok and "outcome" in s.detail:
+            expected.setdefault(s.detail["primitive"], []).append(s.detail["version"])
+    assert report.library == expected
