@@ -1,10 +1,10 @@
-# graspcycle: `make up` sets everything up and starts the stack; `make test` sets everything up and runs the tests.
+# graspcycle: `make demo` sets everything up and runs the whole cycle; `make up` starts the stack; `make test` runs the tests.
 PYTHON ?= python3.11
 VENV ?= .venv
 PY := $(VENV)/bin/python
 export MUJOCO_GL ?= egl
 
-.PHONY: install up test bench compose-env clean
+.PHONY: install demo up test bench compose-env clean
 
 $(VENV)/.installed: pyproject.toml
 	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "graspcycle needs Python 3.11 ($(PYTHON) not found; set PYTHON=...)"; exit 1; }
@@ -14,6 +14,9 @@ $(VENV)/.installed: pyproject.toml
 	@touch $@
 
 install: $(VENV)/.installed
+
+demo: install
+	$(VENV)/bin/graspcycle demo
 
 up: install
 	$(VENV)/bin/graspcycle up

@@ -194,7 +194,7 @@ class Stack:
             self._say(f"[graspcycle] using the zenoh router at {self.endpoint}")
         if "library" in self.services:
             self._say(
-                f"[graspcycle] library at {LIBRARY_URL}/v1, token in {self.data_dir / STACK_TOKEN_FILE} "
+                f"[graspcycle] library at {self.child_env()['GC_LIBRARY_URL']}/v1, token in {self.data_dir / STACK_TOKEN_FILE} "
                 f"(curl -H \"Authorization: Bearer $(cat {self.data_dir / STACK_TOKEN_FILE})\" ...)"
             )
         command = rerun_viewer_command(self.viewer, self.save_path)

@@ -93,3 +93,38 @@ def test_the_library_holds_exactly_what_the_learner_announced(report):
         if s.ok and "outcome" in s.detail:
             expected.setdefault(s.detail["primitive"], []).append(s.detail["version"])
     assert report.library == expected
+
+
+@pytest.fixture(scope="module")
+def reference_grasp(tmp_path_factory) -> Step:
+    """The demo's grasp step on its own stack with a Table 8.2 reference primitive stored over REST
+    (so the executor path is exercised even when nothing could be learned)."""
+    import uuid
+
+    from grasp.reproduce import reference_primitive_payload
+    from graspcycle.demo import DemoRun, StepFailed
+    from services.learner.knowledge import HAND_MODEL
+
+    run = DemoRun(DemoConfig(data_dir=tmp_path_factory.mktemp("grasp"), seed=0), lambda _line: None)
+    try:
+        run.start(Step("start stack"))
+        payload = reference_primitive_payload("tripod", HAND_MODEL)
+        run.client.create_primitive({"name": "tripod-reference", "grasp_type": "tripod", "fingers": payload["fingers"],
+                                     "volar": payload["volar"], "hand_model": HAND_MODEL}, uuid.uuid4().hex)
+        run.client.create_version("tripod-reference", {"payload": payload, "producer": "test", "status": "candidate"},
+                                  uuid.uuid4().hex)
+        step = Step("grasp cylinder_small")
+        try:
+            run.grasp(step, "cylinder_small", "tripod-reference")
+            step.ok = True
+        except StepFailed as exc:
+            step.error, step.cause = str(exc), exc.cause
+        return step
+    finally:
+        run.stop()
+
+
+def test_the_executor_grasps_over_the_stack_with_a_stored_primitive(reference_grasp):
+    assert reference_grasp.detail.get("phase"), f"the executor did not answer: {reference_grasp.error}"
+    assert reference_grasp.detail["result"]["primitive"] == "tripod-reference@1"
+    reached(reference_grasp)
