@@ -103,7 +103,7 @@ def demo(
             if line.startswith("▶"):
                 status.update(f"graspcycle demo: {line[2:]} …")
             else:
-                console.print(line, highlight=False)
+                console.print(line, highlight=False, markup=False)
 
         result = run_demo(config, say)
     render(result, console)

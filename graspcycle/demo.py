@@ -63,6 +63,8 @@ class DemoConfig:
     see_timeout_s: float = 120.0
     """Wall time until perception reports a freshly placed object."""
     services: tuple[str, ...] = keys.SERVICES
+    lockstep_participants: str = "perception"
+    """Services robot_sim waits for at each camera set (GC_LOCKSTEP_PARTICIPANTS)."""
 
 
 @dataclass
@@ -169,7 +171,7 @@ class DemoRun:
         endpoint = f"tcp/127.0.0.1:{free_port()}"
         library_port = free_port()
         library_url = f"http://127.0.0.1:{library_port}"
-        env = {"GC_SIM_MODE": "lockstep", "GC_LOCKSTEP_PARTICIPANTS": "perception",
+        env = {"GC_SIM_MODE": "lockstep", "GC_LOCKSTEP_PARTICIPANTS": self.config.lockstep_participants,
                "GC_SIM_OBJECTS": ",".join(SCENE_OBJECTS), "GC_SEED": str(self.config.seed),
                "GC_LIBRARY_PORT": str(library_port), "GC_LIBRARY_URL": library_url}
         self.stack = Stack(self.config.services, data_dir=self.data_dir, listen=endpoint, viewer=self.config.viewer,
@@ -248,13 +250,20 @@ class DemoRun:
         raise StepFailed(f"perception did not report {object_id} within {self.config.see_timeout_s:.0f} s "
                          f"(last object track: {last})", "perception")
 
-    def wait_demonstrator(self) -> None:
+    def wait_demonstrator(self) -> dict:
+        """Until the demonstrator has finished; returns the simulator's state then."""
         deadline = time.monotonic() + self.config.learn_timeout_s
         while time.monotonic() < deadline:
-            if not self.sim("state", SimReset()).detail.get("demonstration"):
-                return
+            state = self.sim("state", SimReset()).detail
+            if not state.get("demonstration"):
+                return state
             time.sleep(0.5)
         raise StepFailed("the demonstrator did not finish its demonstration")
+
+    def lockstep_timeouts(self) -> int | None:
+        """Camera sets robot_sim went on with without perception's ack (it slows the stack down,
+        and perception skips frames: its tracks get gaps)."""
+        return self.sim("state", SimReset()).detail.get("lockstep", {}).get("timeouts")
 
     # ------------------------------------------------------------------ steps
 
@@ -288,6 +297,7 @@ class DemoRun:
         """The stored outcome of the demonstration started after event ``seen``, checked in the
         library; the demonstrator has finished when this returns."""
         outcome = self._outcome(seen, t0 + self.config.learn_timeout_s)
+        step.detail["lockstep_timeouts_total"] = self.lockstep_timeouts()
         with self._lock:
             step.detail["learner_events"] = [f"{e.demonstration_id} {e.kind}{': ' + e.reason if e.reason else ''}"
                                              for e in self.events[seen:]]
@@ -420,7 +430,7 @@ class DemoRun:
                 step.seconds = time.monotonic() - step_t0
                 report.steps.append(step)
                 self.say(f"{'✔' if step.ok else '✘'} {name} ({step.seconds:.1f} s)"
-                         f"{'' if step.ok else f' [{step.cause}]: ' + step.error}")
+                         f"{'' if step.ok else f' ({step.cause}): ' + step.error}")
         finally:
             report.library = self.library_snapshot()
             self.stop()
