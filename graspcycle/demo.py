@@ -35,8 +35,8 @@ from pathlib import Path
 import numpy as np
 
 from graspcycle.launcher import Stack, stack_token
-from proto import (GraspRequest, GraspResult, LearnerEvent, ObjectTrack, SimDemonstrate, SimReply, SimReset,
-                   SimSpawn, bus, keys)
+from proto import (GraspRequest, GraspResult, LearnerEvent, ObjectTrack, ServiceStatus, SimDemonstrate, SimReply,
+                   SimReset, SimSpawn, bus, keys)
 
 LEARN_TRIPOD = "learn tripod"
 LEARN_SECOND = "learn second type"
@@ -146,6 +146,8 @@ class DemoRun:
         self.log_path = self.data_dir / "demo.log"
         self.events: list[LearnerEvent] = []
         self.objects: ObjectTrack | None = None
+        self.status: dict[str, dict] = {}
+        """Latest health detail of each service (``status/{service}``)."""
         self.restarts: dict[str, int] = {}
         self._lock = threading.Lock()
         self._stop = threading.Event()
@@ -181,6 +183,7 @@ class DemoRun:
         self.session = bus.open_session([endpoint])
         bus.subscribe(self.session, keys.learner_events(), LearnerEvent, self._on_event)
         bus.subscribe(self.session, keys.perception("objects"), ObjectTrack, self._on_objects)
+        bus.subscribe(self.session, keys.status("perception"), ServiceStatus, self._on_status)
         self.client = LibraryClient(library_url, stack_token(self.data_dir))
         step.detail |= {"router": endpoint, "library": f"{library_url}/v1", "data_dir": str(self.data_dir)}
         wanted = set(self.config.services)
@@ -220,6 +223,9 @@ class DemoRun:
 
     def _on_objects(self, track: ObjectTrack, _key: str) -> None:
         self.objects = track
+
+    def _on_status(self, status: ServiceStatus, _key: str) -> None:
+        self.status[status.service] = dict(status.detail)
 
     # ------------------------------------------------------------------ sim helpers
 
@@ -298,6 +304,8 @@ class DemoRun:
         library; the demonstrator has finished when this returns."""
         outcome = self._outcome(seen, t0 + self.config.learn_timeout_s)
         step.detail["lockstep_timeouts_total"] = self.lockstep_timeouts()
+        step.detail["perception_status"] = {k: v for k, v in self.status.get("perception", {}).items()
+                                            if isinstance(v, (int, float, str))}
         with self._lock:
             step.detail["learner_events"] = [f"{e.demonstration_id} {e.kind}{': ' + e.reason if e.reason else ''}"
                                              for e in self.events[seen:]]
