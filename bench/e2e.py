@@ -10,7 +10,9 @@ writes ``bench/results/e2e.json``:
   demonstration (as the learner detects it) to its version stored in the library;
 * ``grasp_success``: share of the demo's three grasps that succeeded;
 * ``recovered_faults``: how many fault scenarios (:mod:`graspcycle.faults`) passed, of
-  ``fault_scenarios`` run (``--quick`` skips them);
+  ``fault_scenarios`` run (``--quick`` skips them): the stack recovered, the demonstration after
+  the fault was learned and stored, and the library is consistent; ``stack_recovered_faults``
+  counts only the stack's part (recovered and consistent, whether or not the learning succeeded);
 
 with every step of the report (``steps``) and every fault scenario's verdict (``faults``).
 """
@@ -44,6 +46,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "learn_latency_s": round(statistics.median(latencies), 3) if latencies else None,
         "grasp_success": sum(s.ok for s in grasps) / len(grasps) if grasps else None,
         "recovered_faults": sum(f["ok"] for f in faults),
+        "stack_recovered_faults": sum(f["recovered"] and f["consistent"] for f in faults),
         "fault_scenarios": len(faults),
         "load_average_before": load_before,
         "load_average_after": load_average(),
