@@ -104,8 +104,9 @@ class DemoReport:
 CAUSES = ("machinery", "perception", "learning", "classification", "execution", "skipped")
 """Why a step failed. ``machinery``: the stack itself (a service not alive or not answering, a
 refusal, stored data missing or inconsistent); the others are the science not (yet) reaching its
-goal: ``perception`` (the robot did not see the object or the demonstration), ``learning`` (the
-learner failed on the demonstration, with its reason), ``classification`` (created where it should
+goal: ``perception`` (the robot did not see the object, or its tracks showed no demonstration the
+learner's detector could cut out: hand or fingertips lost, ...), ``learning`` (the learner failed on
+a cut-out demonstration, with its reason), ``classification`` (created where it should
 have updated, or the other way round, or a wrong primitive), ``execution`` (the executor tried
 and judged its grasp failed); ``skipped``: an earlier step did not produce this step's input."""
 SCIENCE_CAUSES = frozenset(CAUSES[1:])
@@ -151,6 +152,7 @@ class DemoRun:
         self.restarts: dict[str, int] = {}
         self._lock = threading.Lock()
         self._stop = threading.Event()
+        self._log = None
         self.stack: Stack | None = None
         self.session = None
         self.client = None
@@ -162,10 +164,12 @@ class DemoRun:
 
         t0 = time.monotonic()
         self.data_dir.mkdir(parents=True, exist_ok=True)
-        log = self.log_path.open("a", buffering=1)
+        self._log = log = self.log_path.open("a", buffering=1)
         verbose = self.config.verbose
 
         def echo(line: str) -> None:
+            if log.closed:  # a child's last lines after the stack stopped
+                return
             log.write(line + "\n")
             if verbose:
                 self.say(line)
@@ -216,6 +220,8 @@ class DemoRun:
             self.session.close()
         if self.stack is not None:
             self.stack.stop()
+        if self._log is not None:
+            self._log.close()
 
     def _on_event(self, event: LearnerEvent, _key: str) -> None:
         with self._lock:
@@ -245,6 +251,7 @@ class DemoRun:
         pose = objects.pose_matrix(scene.OBJECT_PLACE + [0.0, 0.0, obj.rest_height], np.array([1.0, 0, 0, 0]))
         spawned = self.sim("spawn", SimSpawn(object_ids=[object_id], poses=pose[None]))
         since = spawned.stamp_ns
+        self.objects = None  # only a track of the new scene counts
         deadline = time.monotonic() + self.config.see_timeout_s
         while time.monotonic() < deadline:
             track = self.objects
@@ -315,7 +322,10 @@ class DemoRun:
                              "machinery" if step.detail["learner_events"] else "perception")
         step.detail["wall_to_outcome_s"] = round(time.monotonic() - t0, 2)
         if outcome.kind == "failed":
-            raise StepFailed(f"the learner failed: {outcome.reason}", "learning")
+            # the detector's failures carry a code: the tracks showed no demonstration it could cut out
+            code = outcome.detail.get("code")
+            raise StepFailed(f"the learner failed{f' ({code})' if code else ''}: {outcome.reason}",
+                             "perception" if code else "learning")
         step.detail |= {"outcome": outcome.kind, "primitive": outcome.primitive, "version": outcome.version,
                         "learn_latency_s": round(float(outcome.detail.get("latency_s", 0.0)), 3)}
         classified = next((e for e in self.events[seen:] if e.kind == "classified"
