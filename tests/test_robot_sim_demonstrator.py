@@ -6,6 +6,8 @@ the hand scales; the ground truth exports to C3D with the §5.4 marker names."""
 
 from __future__ import annotations
 
+import threading
+
 import services.robot_sim  # noqa: F401  (EGL before mujoco)
 
 import numpy as np
@@ -176,3 +178,18 @@ def test_the_robot_sees_the_palm_side_and_the_fingertips(sim, grasp_type):
     palm_normal = sim.playback.motion.hand_pose[0][:3, 0]
     to_eyes = sim.eye_midpoint() - sim.playback.motion.hand_pose[0][:3, 3]
     assert np.dot(palm_normal, to_eyes) / np.linalg.norm(to_eyes) > 0.95
+
+
+def test_the_simulation_runs_on_while_a_demonstration_is_planned(sim):
+    sim.reset()
+    sim.spawn(["box_medium"], sim.default_object_pose("box_medium")[None])
+    planned = threading.Event()
+    planner = threading.Thread(target=lambda: (sim.demonstrate("tripod", "box_medium", seed=3), planned.set()))
+    planner.start()
+    steps = 0
+    while not planned.is_set() and planner.is_alive():
+        sim.step()
+        steps += 1
+    planner.join()
+    assert planned.is_set() and sim.playback is not None and sim.playback.object_id == "box_medium"
+    assert steps > 0

@@ -74,6 +74,8 @@ _DIVERGENCE_WARNINGS = [int(mujoco.mjtWarning.mjWARN_BADQPOS), int(mujoco.mjtWar
 
 
 FOVEAL_MODES = ("always", "demonstrating")
+MAX_PLANNING_MOTION_M = 0.005
+"""How far the object may move while a demonstration is planned (it settles; a spawn moves it more)."""
 REUSE_TOLERANCE = 1e-5
 """Largest motion (m) of the surface of a geom in view, and of the camera (its position, m, plus its
 rotation matrix entries, per metre of depth), for which :meth:`Simulator.render` reuses the
@@ -722,6 +724,11 @@ class Simulator:
         return worst
 
     # ------------------------------------------------------------------ demonstrations
+    def _refuse_while_demonstrating(self) -> None:
+        if self.playback is not None:
+            raise SimInputError(f"a demonstration ({self.playback.grasp_type} on {self.playback.object_id}) "
+                                "is running; wait until it ends")
+
     def eye_midpoint(self) -> np.ndarray:
         """World midpoint of the two foveal cameras now."""
         return np.mean([self.true_camera_pose(c)[:3, 3] for c in GAZE_CAMERAS], axis=0)
@@ -731,11 +738,10 @@ class Simulator:
         """Start a demonstration on an object in the scene; refused while one runs. The hand first
         shows the robot's eyes its open palm (the tracker's initialisation, thesis §8.2), and the
         grasp is turned to show them most fingertips (``generate_demonstration``'s
-        ``open_hand_start`` and ``viewpoint``)."""
+        ``open_hand_start`` and ``viewpoint``). The motion is planned outside the simulator's lock
+        (it may take a second), so the simulation runs on meanwhile."""
         with self.lock:
-            if self.playback is not None:
-                raise SimInputError(f"a demonstration ({self.playback.grasp_type} on {self.playback.object_id}) "
-                                    "is running; wait until it ends")
+            self._refuse_while_demonstrating()
             if object_id not in self.catalog:
                 raise SimInputError(f"unknown object id {object_id!r}; known: {sorted(self.catalog)}")
             if object_id not in self.in_scene:
@@ -748,11 +754,16 @@ class Simulator:
                 raise SimInputError("speed must lie in [0.25, 4]")
             if not (np.isfinite(hand_scale) and 0.85 <= hand_scale <= 1.15):
                 raise SimInputError("hand_scale must lie in [0.85, 1.15]")
-            motion = generate_demonstration(
-                grasp_type, obj, self.object_pose(object_id), scene.demonstrator_start_pose(),
-                hand_scale=hand_scale, speed=speed, seed=seed, rate_hz=self.config.control_hz,
-                viewpoint=self.eye_midpoint(), open_hand_start=True,
-            )
+            object_pose, eyes = self.object_pose(object_id), self.eye_midpoint()
+        motion = generate_demonstration(
+            grasp_type, obj, object_pose, scene.demonstrator_start_pose(), hand_scale=hand_scale, speed=speed,
+            seed=seed, rate_hz=self.config.control_hz, viewpoint=eyes, open_hand_start=True,
+        )
+        with self.lock:
+            self._refuse_while_demonstrating()
+            if object_id not in self.in_scene or \
+                    np.linalg.norm(self.object_pose(object_id)[:3, 3] - object_pose[:3, 3]) > MAX_PLANNING_MOTION_M:
+                raise SimInputError(f"{object_id} was moved or removed while the demonstration was planned; ask again")
             self.playback = build_playback(motion, self.time_s, self.tick_ns * 1e-9)
             self.hand.set_scale(self.model, hand_scale)
             self._drive_demonstrator(self.time_s)
