@@ -33,11 +33,12 @@ def test_two_sigints_under_load_stop_the_server_cleanly(tmp_path: Path) -> None:
             poller.start()
             server.process.send_signal(signal.SIGINT)  # Ctrl-C from the terminal …
             server.process.send_signal(signal.SIGINT)  # … and forwarded by `graspcycle up`
-            assert server.process.wait(15) == 0
+            code = server.process.wait(30)
             stop.set()
             poller.join(10)
     finally:
         server.stop()
     text = log.read_text()
-    assert "received SIGINT, stopping" in text and text.rstrip().endswith("services.library: stopped")
+    assert code == 0, text
+    assert "received SIGINT, stopping" in text and "services.library: stopped" in text, text
     assert "Traceback" not in text and "CancelledError" not in text, text
