@@ -89,8 +89,9 @@ def up(
 
 @app.command()
 def demo(
-    viewer: Annotated[str, typer.Option(help="Rerun viewer: web, save, spawn or none")] = "none",
-    save: Annotated[Path | None, typer.Option(help="the .rrd file for --viewer save")] = None,
+    viewer: ViewerMode = "none",
+    save: SavePath = None,
+    viewer_port: ViewerPort = RERUN_GRPC_PORT,
     data_dir: Annotated[
         Path | None, typer.Option(help="data folder (library, outbox, log); default: a fresh temporary folder")
     ] = None,
@@ -103,14 +104,10 @@ def demo(
     from rich.console import Console
 
     from graspcycle.demo import DemoConfig, render, run_demo, write_json
-    from graspcycle.launcher import VIEWER_MODES
 
-    if viewer not in VIEWER_MODES:
-        raise typer.BadParameter(f"must be one of {', '.join(VIEWER_MODES)}", param_hint="--viewer")
-    if viewer == "save" and save is None:
-        raise typer.BadParameter("--viewer save needs --save FILE.rrd", param_hint="--save")
     console = Console()
-    config = DemoConfig(data_dir=data_dir, viewer=viewer, save_path=save, seed=seed, verbose=verbose)
+    config = DemoConfig(data_dir=data_dir, viewer=viewer_options(viewer, save, viewer_port), seed=seed,
+                        verbose=verbose)
     with console.status("graspcycle demo") as status:
         def say(line: str) -> None:
             if line.startswith("▶"):

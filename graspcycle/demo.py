@@ -34,7 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
-from graspcycle.launcher import Stack, stack_token
+from graspcycle.launcher import Stack, Viewer, stack_token
 from proto import (GraspRequest, GraspResult, LearnerEvent, ObjectTrack, ServiceStatus, SimDemonstrate, SimReply,
                    SimReset, SimSpawn, bus, keys)
 
@@ -52,8 +52,8 @@ OUTCOMES = ("primitive_created", "primitive_updated", "failed")
 class DemoConfig:
     data_dir: Path | None = None
     """Data folder (library database, learner outbox, log); None: a fresh temporary folder."""
-    viewer: str = "none"
-    save_path: Path | None = None
+    viewer: Viewer = field(default_factory=Viewer)
+    """The stack's Rerun viewer (the launcher's ``--viewer``, ``--save``, ``--viewer-port``)."""
     seed: int = 0
     verbose: bool = False
     startup_timeout_s: float = 180.0
@@ -129,14 +129,6 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-def recording_place(viewer: str, save_path: Path | None) -> str:
-    """Where the run's Rerun recording is (the launcher's viewer modes)."""
-    from graspcycle.launcher import RERUN_WEB_PORT
-
-    return {"none": "none (--viewer none)", "save": str(save_path), "web": f"http://127.0.0.1:{RERUN_WEB_PORT}",
-            "spawn": "the native Rerun viewer"}.get(viewer, viewer)
-
-
 class DemoRun:
     """One run of the script against a stack it starts and stops."""
 
@@ -181,7 +173,7 @@ class DemoRun:
                "GC_SIM_OBJECTS": ",".join(SCENE_OBJECTS), "GC_SEED": str(self.config.seed),
                "GC_LIBRARY_PORT": str(library_port), "GC_LIBRARY_URL": library_url}
         self.stack = Stack(self.config.services, data_dir=self.data_dir, listen=endpoint, viewer=self.config.viewer,
-                           save_path=self.config.save_path, restart=True, env=env, echo=echo)
+                           restart=True, env=env, echo=echo)
         self.stack.start()
         threading.Thread(target=self._supervise, name="supervise", daemon=True).start()
         self.session = bus.open_session([endpoint])
@@ -403,7 +395,7 @@ class DemoRun:
     def run(self) -> DemoReport:
         t0 = time.monotonic()
         report = DemoReport(data_dir=str(self.data_dir), log_file=str(self.log_path),
-                            recording=recording_place(self.config.viewer, self.config.save_path))
+                            recording=self.config.viewer.where())
         seed = self.config.seed * 100
         first: dict[str, str] = {}
 

@@ -147,11 +147,12 @@ class Viewer:
         }[self.mode]
 
     def where(self) -> str:
+        """Where the recording can be seen, for reports."""
         return {
             "web": f"http://127.0.0.1:{self.web_port}",
             "save": str(self.save_path),
-            "spawn": "a native viewer window",
-            "none": "off",
+            "spawn": "the native Rerun viewer",
+            "none": "none (--viewer none)",
         }[self.mode]
 
 

@@ -10,7 +10,8 @@ from rich.console import Console
 from typer.testing import CliRunner
 
 from graspcycle.cli import app
-from graspcycle.demo import CAUSES, DemoReport, Step, StepFailed, recording_place, render, write_json
+from graspcycle.demo import CAUSES, DemoReport, Step, StepFailed, render, write_json
+from graspcycle.launcher import Viewer
 
 
 def test_the_command_refuses_a_bad_viewer_before_starting_anything(tmp_path):
@@ -37,7 +38,7 @@ def test_the_report_succeeds_only_if_every_step_did(tmp_path):
                           "stored_grasp_type": "tripod", "learn_latency_s": 0.8}),
              Step("grasp cylinder_small", ok=False, seconds=50.0, error="the grasp failed in servo: lost the marker",
                   cause="execution")]
-    report = DemoReport(steps=steps[:2], recording=recording_place("save", tmp_path / "run.rrd"))
+    report = DemoReport(steps=steps[:2], recording=Viewer("save", tmp_path / "run.rrd").where())
     assert report.ok and report.recording == str(tmp_path / "run.rrd")
     report.steps.append(steps[2])
     assert not report.ok and not DemoReport().ok
@@ -49,4 +50,4 @@ def test_the_report_succeeds_only_if_every_step_did(tmp_path):
     write_json(report, tmp_path / "report.json")
     data = json.loads((tmp_path / "report.json").read_text())
     assert data["ok"] is False and [s["name"] for s in data["steps"]] == [s.name for s in steps]
-    assert recording_place("none", None).startswith("none")
+    assert Viewer().where().startswith("none")
