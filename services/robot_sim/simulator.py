@@ -44,7 +44,7 @@ from services.robot_sim import c3d, scene
 from services.robot_sim import model as robot
 from services.robot_sim.actuation import CommandOutcome, CommandTable
 from services.robot_sim.demonstrator import DemonstratorHand, Playback, add_demonstrator, build_playback
-from services.robot_sim.gaze import look_at
+from services.robot_sim.gaze import GAZE_CAMERAS, look_at
 from services.robot_sim.injection import ErrorLevels, ErrorModel
 from services.robot_sim.layout import CAMERA_NAMES, RobotLayout
 
@@ -74,8 +74,38 @@ _DIVERGENCE_WARNINGS = [int(mujoco.mjtWarning.mjWARN_BADQPOS), int(mujoco.mjtWar
 
 
 FOVEAL_MODES = ("always", "demonstrating")
+REUSE_TOLERANCE = 1e-5
+"""Largest motion (m) of the surface of a geom in view, and of the camera (its position, m, plus its
+rotation matrix entries, per metre of depth), for which :meth:`Simulator.render` reuses the
+camera's last image: under 0.03 px in the foveal cameras at half a metre."""
 _VISIBILITY_OFFSETS = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, -1.0, 0.0]])
 """Camera-frame offsets (in units of 0.6 fingertip radius) of the visibility rays' targets."""
+
+
+@dataclass(frozen=True)
+class _View:
+    """What a camera image depends on: the camera pose (world), which geoms are in view, and their
+    poses, sizes and colours (and bounding radii, to bound how far a rotation moves their surface)."""
+
+    camera_pose: np.ndarray
+    visible: np.ndarray
+    xpos: np.ndarray
+    xmat: np.ndarray
+    size: np.ndarray
+    rgba: np.ndarray
+    rbound: np.ndarray
+
+    def same_image(self, other: "_View") -> bool:
+        """True when ``other`` would render as this view: the same geoms, sizes and colours, and
+        neither the camera (per metre of depth) nor any geom's surface moved by more than
+        REUSE_TOLERANCE."""
+        if not (np.array_equal(self.visible, other.visible) and np.array_equal(self.size, other.size)
+                and np.array_equal(self.rgba, other.rgba)):
+            return False
+        camera = np.abs(self.camera_pose[:3] - other.camera_pose[:3]).max()
+        geoms = np.abs(self.xpos - other.xpos).max(axis=1, initial=0.0) \
+            + np.abs(self.xmat - other.xmat).max(axis=1, initial=0.0) * self.rbound
+        return bool(camera <= REUSE_TOLERANCE and geoms.max(initial=0.0) <= REUSE_TOLERANCE)
 
 
 class SimInputError(ValueError):
@@ -209,6 +239,9 @@ class Simulator:
             aliases=self.layout.command_aliases,
         )
         self._renderer: mujoco.Renderer | None = None
+        self._last_image: dict[str, tuple[_View, np.ndarray]] = {}
+        self.render_stats = {"drawn": 0, "reused": 0}
+        """Camera images drawn by the renderer and reused unchanged (:meth:`render`)."""
         self._set_cameras: tuple[str, ...] = self.config.cameras
         self.instabilities = 0
         self._belief = mujoco.MjData(self.model)
@@ -400,7 +433,8 @@ class Simulator:
 
     def believed_camera_poses(self) -> dict[str, np.ndarray]:
         """Camera → robot base (OpenCV axes) as the robot computes it: encoder readings through
-        head kinematics, composed with the injected extrinsic error."""
+        head kinematics, with the injected extrinsic error (a rigid error of the head shared by the
+        cameras plus a small per-camera part, :meth:`ErrorModel.believed_camera_poses`)."""
         with self.lock:
             belief = self._belief
             belief.qpos[:] = self.data.qpos
@@ -408,10 +442,8 @@ class Simulator:
             mujoco.mj_kinematics(self.model, belief)
             mujoco.mj_camlight(self.model, belief)
             base_world = np.linalg.inv(robot.base_pose(belief))
-            return {
-                name: self.errors.believed_camera_pose(name, base_world @ robot.camera_pose_opencv(belief, name))
-                for name in self.config.cameras
-            }
+            return self.errors.believed_camera_poses(
+                {name: base_world @ robot.camera_pose_opencv(belief, name) for name in self.config.cameras})
 
     def renderer(self) -> mujoco.Renderer:
         """The one Renderer all cameras share (created on first use; shadows, reflections, skybox off)."""
@@ -423,22 +455,43 @@ class Simulator:
                 flags[flag] = 0
         return self._renderer
 
-    def render(self, camera: str, noise: bool = True) -> np.ndarray:
+    def render(self, camera: str, noise: bool = True, reuse: bool = True) -> np.ndarray:
         """One RGB image (height, width, 3) uint8 from ``camera`` of the current state.
 
         Geoms whose bounding sphere lies wholly outside the camera's view are left out of the
         scene (MuJoCo draws every geom otherwise): the image is the same, about 7 % faster.
+        An image depends on nothing but the camera pose and the poses, sizes and colours of the
+        geoms in view (no shadows, reflections or textures), so when none of these moved by more
+        than REUSE_TOLERANCE since the camera's last drawn image (a still head looking at a still
+        scene; the servoed joints and resting objects still tremble by micrometres) that image is
+        used again instead of drawn anew (``render_stats``; ``reuse=False`` always draws); the
+        image noise is always fresh.
         """
         with self.lock:
-            renderer = self.renderer()
-            alpha = self.model.geom_rgba[:, 3].copy()
-            self.model.geom_rgba[~self._in_view(camera), 3] = 0.0
-            try:
-                renderer.update_scene(self.data, camera=camera)
-            finally:
-                self.model.geom_rgba[:, 3] = alpha
-            image = renderer.render()
-            return self.errors.noisy_image(image) if noise else image
+            visible = self._in_view(camera)
+            view = _View(self.true_camera_pose(camera), visible, self.data.geom_xpos[visible].copy(),
+                         self.data.geom_xmat[visible].copy(), self.model.geom_size[visible].copy(),
+                         self.model.geom_rgba[visible].copy(), self.model.geom_rbound[visible].copy())
+            last = self._last_image.get(camera)
+            if reuse and last is not None and last[0].same_image(view):
+                self.render_stats["reused"] += 1
+                image = last[1]
+            else:
+                image = self._draw(camera, visible)
+                self._last_image[camera] = (view, image)
+                self.render_stats["drawn"] += 1
+            out = self.errors.noisy_image(image) if noise else image
+            return out.copy() if out is image else out  # never hand out the kept image itself
+
+    def _draw(self, camera: str, visible: np.ndarray) -> np.ndarray:
+        renderer = self.renderer()
+        alpha = self.model.geom_rgba[:, 3].copy()
+        self.model.geom_rgba[~visible, 3] = 0.0
+        try:
+            renderer.update_scene(self.data, camera=camera)
+        finally:
+            self.model.geom_rgba[:, 3] = alpha
+        return renderer.render()
 
     def _in_view(self, camera: str) -> np.ndarray:
         """Per geom: may it be seen by ``camera`` (bounding sphere not outside a frustum side)?"""
@@ -487,29 +540,36 @@ class Simulator:
         return uv, depth
 
     def _visible(self, camera: str, points: np.ndarray, uv: np.ndarray, depth: np.ndarray,
-                 own_geoms: list[set[int]], radius: np.ndarray) -> np.ndarray:
+                 own_geoms: np.ndarray, radius: np.ndarray) -> np.ndarray:
         """In the image, in front of the camera and not occluded.
 
         A fingertip sphere counts as seen when most of five rays from the camera centre, to its
         centre and to four points at 0.6 radius around it across the view, reach the
-        fingertip itself (its sphere or distal phalanx) or nothing closer than its surface.
+        fingertip itself (one of its ``own_geoms`` (N, k): its sphere or distal phalanx) or
+        nothing closer than its surface. All rays of a camera go in one ``mj_multiRay``.
         """
         w, h = self.config.width, self.config.height
         inside = (depth > 0) & np.isfinite(uv).all(axis=1)
         inside &= (uv[:, 0] >= -0.5) & (uv[:, 0] < w - 0.5) & (uv[:, 1] >= -0.5) & (uv[:, 1] < h - 0.5)
+        visible = np.zeros(len(points), bool)
+        index = np.flatnonzero(inside)
+        if not len(index):
+            return visible
         pose = self.true_camera_pose(camera)
         origin = pose[:3, 3]
-        visible = np.zeros(len(points), bool)
-        for i in np.flatnonzero(inside):
-            targets = points[i] + 0.6 * radius[i] * (_VISIBILITY_OFFSETS @ pose[:3, :3].T)
-            directions = targets - origin
-            distances = np.linalg.norm(directions, axis=1)
-            geoms = np.zeros(len(targets), np.int32)
-            hits = np.zeros(len(targets))
-            mujoco.mj_multiRay(self.model, self.data, origin, (directions / distances[:, None]).ravel(), None,
-                               True, -1, geoms, hits, None, len(targets), float(distances.max() + 1.0))
-            seen = (hits < 0) | np.isin(geoms, list(own_geoms[i])) | (hits >= distances - radius[i] - 1e-4)
-            visible[i] = seen.sum() * 2 > len(targets)
+        offsets = _VISIBILITY_OFFSETS @ pose[:3, :3].T
+        targets = points[index, None] + 0.6 * radius[index, None, None] * offsets          # (n, 5, 3)
+        directions = (targets - origin).reshape(-1, 3)
+        distances = np.linalg.norm(directions, axis=1)
+        geoms = np.zeros(len(directions), np.int32)
+        hits = np.zeros(len(directions))
+        mujoco.mj_multiRay(self.model, self.data, origin, (directions / distances[:, None]).ravel(), None,
+                           True, -1, geoms, hits, None, len(directions), float(distances.max() + 1.0))
+        shape = targets.shape[:2]
+        geoms, hits, distances = geoms.reshape(shape), hits.reshape(shape), distances.reshape(shape)
+        own = (geoms[:, :, None] == own_geoms[index, None, :]).any(axis=2)
+        seen = (hits < 0) | own | (hits >= distances - radius[index, None] - 1e-4)
+        visible[index] = seen.sum(axis=1) * 2 > shape[1]
         return visible
 
     def image_points(self) -> list[GtImagePoints]:
@@ -519,7 +579,7 @@ class Simulator:
             fingertips, hand_pose = self._demonstrator_truth()
             marker = self.data.site_xpos[self.layout.hands["right"].marker_site]
             out = []
-            tip_geoms = [{int(g), int(d)} for g, d in zip(self.hand.tip_geom_ids, self.hand.distal_geom_ids)]
+            tip_geoms = np.column_stack([self.hand.tip_geom_ids, self.hand.distal_geom_ids])
             for name in self._set_cameras:
                 eye, kind = name.split("_")
                 uv, depth = self.project(name, np.vstack([fingertips, hand_pose[:3, 3], marker]))
@@ -662,9 +722,16 @@ class Simulator:
         return worst
 
     # ------------------------------------------------------------------ demonstrations
+    def eye_midpoint(self) -> np.ndarray:
+        """World midpoint of the two foveal cameras now."""
+        return np.mean([self.true_camera_pose(c)[:3, 3] for c in GAZE_CAMERAS], axis=0)
+
     def demonstrate(self, grasp_type: str, object_id: str, speed: float = 1.0, hand_scale: float = 1.0,
                     seed: int = 0) -> dict:
-        """Start a demonstration on an object in the scene; refused while one runs."""
+        """Start a demonstration on an object in the scene; refused while one runs. The hand first
+        shows the robot's eyes its open palm (the tracker's initialisation, thesis §8.2), and the
+        grasp is turned to show them most fingertips (``generate_demonstration``'s
+        ``open_hand_start`` and ``viewpoint``)."""
         with self.lock:
             if self.playback is not None:
                 raise SimInputError(f"a demonstration ({self.playback.grasp_type} on {self.playback.object_id}) "
@@ -684,6 +751,7 @@ class Simulator:
             motion = generate_demonstration(
                 grasp_type, obj, self.object_pose(object_id), scene.demonstrator_start_pose(),
                 hand_scale=hand_scale, speed=speed, seed=seed, rate_hz=self.config.control_hz,
+                viewpoint=self.eye_midpoint(), open_hand_start=True,
             )
             self.playback = build_playback(motion, self.time_s, self.tick_ns * 1e-9)
             self.hand.set_scale(self.model, hand_scale)
