@@ -14,7 +14,7 @@ from scipy.spatial.transform import Rotation
 
 from proto import JointCommand
 from services.robot_sim import model as robot
-from services.robot_sim.injection import ErrorLevels
+from services.robot_sim.injection import CAMERA_OWN_FRACTION, ErrorLevels
 from services.robot_sim.simulator import SimConfig, SimInputError, Simulator
 
 
@@ -162,6 +162,28 @@ def test_objects_are_rendered_where_projected(sim):
     assert np.linalg.norm(pixel / max(pixel.max(), 1) - np.array(obj.rgb) / max(obj.rgb)) < 0.35
 
 
+def test_an_unchanged_view_reuses_its_image_and_a_change_draws_anew(sim):
+    sim.step(30)  # the objects have settled
+    first = sim.render("left_foveal", noise=False)
+    drawn = sim.render_stats["drawn"]
+    reused = sim.render_stats["reused"]
+    again = sim.render("left_foveal", noise=False)
+    assert sim.render_stats["reused"] == reused + 1 and sim.render_stats["drawn"] == drawn
+    np.testing.assert_array_equal(again, first)
+    drawn = sim.render_stats["drawn"]
+    np.testing.assert_array_equal(sim.render("left_foveal", noise=False, reuse=False), first)  # a fresh draw
+    assert sim.render_stats["drawn"] == drawn + 1
+    assert not np.shares_memory(again, sim.render("left_foveal", noise=False))
+    moved = sim.object_pose("cylinder_medium")
+    moved[0, 3] += 0.03
+    sim.spawn(["cylinder_medium"], moved[None], replace_others=False)
+    drawn = sim.render_stats["drawn"]
+    assert not np.array_equal(sim.render("left_foveal", noise=False), first)
+    assert sim.render_stats["drawn"] == drawn + 1
+    noisy = [sim.render("left_foveal") for _ in range(2)]
+    assert not np.array_equal(noisy[0], noisy[1])  # a reused image still gets fresh noise
+
+
 def test_spawn_moves_places_and_parks_objects(sim):
     sim.spawn(["sphere_large"], _pose(0.4, 0.65, 1.0)[None], replace_others=False)
     assert set(sim.gt_objects().object_ids) == {"cylinder_medium", "box_medium", "sphere_large"}
@@ -211,13 +233,26 @@ def test_encoder_offsets_shift_readings_and_camera_belief(sim):
     np.testing.assert_array_equal(sim.errors.encoder_offsets, offsets)  # seeded
 
 
-def test_camera_extrinsic_error_has_the_injected_size(sim):
+def test_camera_extrinsic_error_is_one_head_error_shared_by_the_cameras(sim):
+    """5 mm / 1° of head calibration error move every camera by about that much, but the cameras
+    move together: their relative poses (the stereo geometry) stay within the small per-camera part."""
     true_poses = sim.believed_camera_poses()
-    sim.inject_errors(ErrorLevels(camera_translation_m=0.01, camera_rotation_rad=0.02, seed=1))
-    for name, pose in sim.believed_camera_poses().items():
+    translation, rotation = 0.005, np.deg2rad(1.0)
+    sim.inject_errors(ErrorLevels(camera_translation_m=translation, camera_rotation_rad=rotation, seed=1))
+    believed = sim.believed_camera_poses()
+    own = CAMERA_OWN_FRACTION
+    for name, pose in believed.items():
         delta = np.linalg.inv(true_poses[name]) @ pose
-        assert np.linalg.norm(delta[:3, 3]) == pytest.approx(0.01)
-        assert Rotation.from_matrix(delta[:3, :3]).magnitude() == pytest.approx(0.02)
+        assert Rotation.from_matrix(delta[:3, :3]).magnitude() == pytest.approx(rotation, abs=own * rotation * 1.01)
+        # the head rotates about the cameras' centre, the cameras lie within 7 cm of it
+        assert abs(np.linalg.norm(delta[:3, 3]) - translation) < own * translation + rotation * 0.07
+    for a, b in (("left_foveal", "right_foveal"), ("left_wide", "right_wide"), ("left_wide", "left_foveal")):
+        true_relative = np.linalg.inv(true_poses[a]) @ true_poses[b]
+        relative_error = np.linalg.inv(true_relative) @ np.linalg.inv(believed[a]) @ believed[b]
+        assert Rotation.from_matrix(relative_error[:3, :3]).magnitude() <= 2 * own * rotation * 1.01
+        assert np.linalg.norm(relative_error[:3, 3]) <= 2 * own * (translation + rotation * 0.1)
+        shared = np.linalg.inv(true_poses[a]) @ believed[a]
+        assert Rotation.from_matrix(shared[:3, :3]).magnitude() > 5 * 2 * own * rotation
 
 
 def test_ft_and_joint_noise(sim):
