@@ -110,9 +110,9 @@ def recovery(types: list[str], cfg: EstimationConfig, noise_m: float = 0.0, seed
 def choose_gamma(types: list[str], grid: list[float], noise_levels: tuple[float, ...] = (0.0, 0.0005)
                  ) -> dict:
     """The Tikhonov gamma (Eq 6.38) chosen on simulated data: for every grid value, the worst
-    relative recovery error over ``types`` on noise-free and on noisy (mocap-like) VSG-simulated
-    grasps, with the recovery benchmark's settings; the best gamma has the smallest worst error
-    on the noisy data (noise is what a regulariser is for; noise-free data need none)."""
+    relative recovery error over ``types`` on noise-free and on noisy (mocap-like, 0.5 mm)
+    VSG-simulated grasps, with the recovery benchmark's settings; the choice by
+    :func:`pick_gamma`."""
     out: dict[str, dict[str, float]] = {}
     for noise in noise_levels:
         key = f"noise_{1000 * noise:g}mm"
@@ -120,8 +120,17 @@ def choose_gamma(types: list[str], grid: list[float], noise_levels: tuple[float,
         for g in grid:
             cfg = replace(RECOVERY_CONFIG, gamma=g)
             out[key][str(g)] = recovery(types, cfg, noise_m=noise)["recovery_rel_error_max"]
-    noisy = out[f"noise_{1000 * max(noise_levels):g}mm"]
-    return {"gamma_grid": out, "gamma_best": float(min(noisy, key=noisy.get))}
+    return {"gamma_grid": out, "gamma_best": pick_gamma(out)}
+
+
+def pick_gamma(grid: dict[str, dict[str, float]], goal: float = 0.01) -> float:
+    """Among the gammas that still recover noise-free grasps to the recovery goal, the one with
+    the smallest worst error on the noisy ones. (The smallest noisy error alone would pick a
+    gamma so large that every constant is 0, whose relative error is exactly 1.)"""
+    clean = grid["noise_0mm"]
+    noisy = grid[max((k for k in grid if k != "noise_0mm"), default="noise_0mm")]
+    candidates = [g for g in clean if clean[g] <= goal] or [min(clean, key=clean.get)]
+    return float(min(candidates, key=lambda g: noisy[g]))
 
 
 # ----------------------------------------------------------------------------- Table 8.1

@@ -36,11 +36,17 @@ Readings of the thesis made here (the text leaves them open):
 * Eq 6.38 writes ``gamma |k|``; we use ``gamma |k|^2`` (the Tikhonov form, and a least-squares
   residual for LM) on the error averaged over the subset's rows, so one gamma serves any subset
   size. gamma is chosen on VSG-simulated grasps with known constants, as the thesis says:
-  ``python -m bench.estimation --choose-gamma`` reports the worst relative recovery error over
-  the twelve Table 8.2 types for gamma in {0, 1e-10, ..., 1e-6} m^2. A first comparison on two
-  types gave 1.6–2.6 % at gamma = 0 against 8–11 % at 1e-9 (the small constants, 1.0 in
-  Table 8.2, are pulled towards zero), so :data:`DEFAULT_GAMMA` is 0: on simulated data the
-  subsets, the active set and the fusion already make the problem well posed.
+  ``python -m bench.estimation --choose-gamma`` runs the recovery benchmark (all twelve
+  Table 8.2 types, 2 s at 40 Hz, its settings) for gamma in {0, 1e-9, 1e-7, 1e-5, 1e-3} m^2,
+  on noise-free positions and with 0.5 mm Gaussian noise, and keeps the gamma with the smallest
+  worst relative error on the noisy grasps among those that still recover the noise-free ones
+  within 1 % (``bench.estimation.pick_gamma``; bench/results/estimation_gamma.json). Worst
+  relative errors, noise-free: 0.004 / 0.25 / 1.0 / 2.8 / 1.0; noisy: 1.48 / 1.50 / 4.4 /
+  2.3 / 1.0 (1.0 = every constant pulled to 0). Only gamma = 0 recovers the noise-free grasps,
+  and no gamma makes the noisy recovery usable (a penalty large enough to matter pulls the
+  small constants, 1.0 in Table 8.2, to zero first), so
+  :data:`DEFAULT_GAMMA` is 0; the subsets, the active set and the fusion keep the problem well
+  posed on simulated data.
 * Eq 6.41's data correction is taken as the minimum-norm (orthogonal) correction of each data
   point's velocities: for a row with residual r and damping coefficients b = 2 sqrt(k),
   ``delta_v = -r b / (kappa + |b|^2)``, where ``kappa = var(accel noise) / var(velocity noise)``
