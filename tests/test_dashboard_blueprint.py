@@ -24,7 +24,8 @@ def entities_in(path: Path) -> dict[str, int]:
     stats = subprocess.run([str(RERUN), "rrd", "stats", str(path)], capture_output=True, text=True, timeout=60)
     assert stats.returncode == 0, stats.stderr
     section = stats.stdout.partition("Num chunks per entity")[2]
-    return {m.group(1).lstrip("/"): int(m.group(2)) for m in re.finditer(r"^(/\S*): (\d+)$", section, re.M)}
+    counts = re.finditer(r"^(/\S*): (\d[\d \u2009\u202f]*)$", section, re.M)  # thousands come as "1 001"
+    return {m.group(1).lstrip("/"): int(re.sub(r"\D", "", m.group(2))) for m in counts}
 
 
 def test_the_blueprint_covers_the_cycle() -> None:
