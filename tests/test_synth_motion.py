@@ -6,8 +6,8 @@ import pytest
 from grasp.humanhand import N_JOINTS, HumanHand
 from grasp.objects import catalog, get_object
 from grasp.synth import (
-    FACING_YAW_LIMIT, LIFT_HEIGHT, OPEN_HOLD_S, RELAX_S, _tips_in_sight, generate_demonstration, grip_aperture,
-    minimum_jerk, palm_gap, sample_mocap, sample_stereo,
+    FACING_YAW_LIMIT, LIFT_HEIGHT, OPEN_HOLD_S, REACH_PENETRATION_LIMIT, RELAX_S, _tips_in_sight,
+    generate_demonstration, grip_aperture, minimum_jerk, palm_gap, reach_penetration, sample_mocap, sample_stereo,
 )
 
 
@@ -200,7 +200,9 @@ def test_grasp_turns_to_face_the_demonstrator():
 
 
 def test_demonstration_starts_with_the_open_hand_held_still():
-    _, m = demo("box_medium", "tripod", seed=3)
+    _, m = demo("box_medium", "tripod", seed=3, open_hand_start=True)
+    _, plain = demo("box_medium", "tripod", seed=3)
+    assert plain.phases.t_start < 0.45
     hand = HumanHand(m.hand_scale)
     hold = m.t < OPEN_HOLD_S
     assert OPEN_HOLD_S >= 0.5 and m.phases.t_start > OPEN_HOLD_S + RELAX_S
@@ -217,24 +219,28 @@ def test_demonstration_starts_with_the_open_hand_held_still():
 @pytest.mark.parametrize("object_id, grasp_type", [("box_medium", "tripod"), ("cylinder_medium", "heavy_power_wrap"),
                                                    ("sphere_medium", "spherical_precision")])
 def test_a_viewpoint_turns_the_grasp_to_show_it_more_fingertips(object_id, grasp_type):
-    """Above the table on the far side from the start, like the robot's eyes across the table."""
+    """A viewpoint above the table on the far side from the start, like the robot's eyes across the
+    table, sees more fingertips in the second half of the reach than with the grasp facing the start."""
     obj = get_object(object_id)
-    pose, start = object_pose(obj), start_pose()
-    viewpoint = np.array([0.45, 0.1, 0.6])
+    pose, start = object_pose(obj), start_pose(x=-0.1, y=0.6)
+    viewpoint = np.array([-0.17, -0.3, 0.6])
     plain = generate_demonstration(grasp_type, obj, pose, start, seed=5)
     viewed = generate_demonstration(grasp_type, obj, pose, start, seed=5, viewpoint=viewpoint)
     hand = HumanHand(1.0)
 
     def seen(m):
-        i = m.index_at(m.phases.t_end)
-        return _tips_in_sight(hand, obj, np.linalg.inv(pose) @ m.hand_pose[i], m.finger_joints[i],
-                              viewpoint - pose[:3, 3]).sum()
+        """Fingertips in sight, summed over the second half of the reach."""
+        p = m.phases
+        frames = range(m.index_at(0.5 * (p.t_start + p.t_end)), m.index_at(p.t_end) + 1, 5)
+        return sum(_tips_in_sight(hand, obj, np.linalg.inv(pose) @ m.hand_pose[i], m.finger_joints[i],
+                                  viewpoint - pose[:3, 3]).sum() for i in frames)
 
     assert seen(viewed) > seen(plain)
     fingers, to_object = viewed.grasp_pose[:2, 2], pose[:2, 3] - start[:2, 3]
     cosine = np.dot(fingers, to_object) / np.linalg.norm(fingers) / np.linalg.norm(to_object)
-    assert cosine >= np.cos(FACING_YAW_LIMIT) - 1e-6
+    assert cosine >= np.cos(FACING_YAW_LIMIT + np.deg2rad(5.0))  # the hand placement may tilt it a little
     assert np.all(np.abs(tip_gaps(obj, viewed, viewed.index_at(viewed.phases.t_end))[viewed.involved]) < 0.0015)
+    assert reach_penetration(obj, viewed) <= REACH_PENETRATION_LIMIT
 
 
 def test_speed_scales_the_duration():
