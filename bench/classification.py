@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -135,7 +136,7 @@ def main(argv: list[str] | None = None) -> int:
            "novelty_recall": novel_flagged / novel_total, "novelty_rotations": rotations,
            "confusion": confusion, "classifier_config": state["config"],
            "latent_png": png.name, "goals": {"accuracy": 0.95, "novelty_recall": 0.9},
-           "wall_time_s": time.perf_counter() - t0}
+           "wall_time_s": time.perf_counter() - t0, "load_avg_1_5_15": list(os.getloadavg())}
     args.out.write_text(json.dumps(out, indent=2))
     print(json.dumps({k: out[k] for k in ("accuracy", "novelty_recall", "wall_time_s")}))
     return 0

@@ -15,13 +15,15 @@ Writes ``bench/results/estimation.json``:
   and reproduction under the demonstrated conditions.
 * ``consistency_cv.<type>``: mean coefficient of variation of the parameters learned from four
   demonstrations of the type (Table 8.3).
-* ``learn_one_s_p50``: median wall time of ``learn_primitive`` (segmentation to parameters).
+* ``learn_one_s_p50``: median wall time of ``learn_primitive`` (segmentation to parameters);
+  ``learn_one_cpu_s_p50`` its CPU time (one core; on a loaded machine the wall time is longer).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import sys
 import time
@@ -265,14 +267,16 @@ def learning_figures(types: list[str], seed: int, n_consistency: int) -> dict:
     ``n_consistency`` mocap-like demonstrations, and the learning time."""
     repro: dict[str, dict[str, float]] = {"marker": {}, "markerless": {}}
     times: list[float] = []
+    cpu: list[float] = []
     consistency: dict[str, float] = {}
     for tid in types:
         ks = []
         for j in range(n_consistency):
             sd = synthetic_demo(tid, seed * 1000 + 100 + j, "mocap")
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             lp = learn_primitive(sd.demo, grasp_type=tid, seed=seed)
             times.append(time.perf_counter() - t0)
+            cpu.append(time.process_time() - c0)
             ks.append(lp.vsg.stiffness)
             if j == 0:
                 repro["marker"][tid] = 1000.0 * reproduction_error_m(lp)
@@ -284,7 +288,8 @@ def learning_figures(types: list[str], seed: int, n_consistency: int) -> dict:
         lp = learn_primitive(sd.demo, grasp_type=tid, seed=seed)
         repro["markerless"][tid] = 1000.0 * reproduction_error_m(lp)
     return {"reproduction_mm": repro, "consistency_cv": consistency,
-            "learn_one_s_p50": statistics.median(times), "learn_one_s_all": times}
+            "learn_one_s_p50": statistics.median(times), "learn_one_s_all": times,
+            "learn_one_cpu_s_p50": statistics.median(cpu)}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -312,6 +317,7 @@ def main(argv: list[str] | None = None) -> int:
                     "learn_one_s_p50": 1.0}
     out["five_finger_types"] = sorted(FIVE_FINGER)
     out["wall_time_s"] = time.perf_counter() - t0
+    out["load_avg_1_5_15"] = list(os.getloadavg())
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(out, indent=2))
     print(json.dumps({k: out[k] for k in ("recovery_rel_error_max", "learn_one_s_p50")}))
