@@ -240,7 +240,11 @@ class Stack:
             )
         command = self.viewer.command()
         if command is not None:
-            self.viewer_process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            # Its own session: Ctrl-C in the terminal reaches the services, and `stop` ends the viewer
+            # only after them, so everything they logged on the way out is in (and in the .rrd).
+            self.viewer_process = subprocess.Popen(
+                command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True
+            )
             if wait_for_port(self.viewer.grpc_port, VIEWER_START_S):
                 from services.dashboard import send_blueprint  # rerun only loads when a viewer runs
 
