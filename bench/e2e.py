@@ -50,7 +50,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         "fault_scenarios": len(faults),
         "load_average_before": load_before,
         "load_average_after": load_average(),
-        "steps": [{"name": s.name, "ok": s.ok, "seconds": round(s.seconds, 1), "error": s.error, "detail": s.detail}
+        "steps": [{"name": s.name, "ok": s.ok, "seconds": round(s.seconds, 1), "cause": s.cause, "error": s.error,
+                   "detail": s.detail}
                   for s in report.steps],
         "faults": faults,
         "mode": "graspcycle demo: launcher stack, robot_sim lockstep with perception, SQLite library, headless",
