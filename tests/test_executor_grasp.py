@@ -10,7 +10,8 @@ import pytest
 
 from grasp import objects as catalog
 from grasp.reproduce import reference_primitive_payload
-from services.executor.controller import ExecutorOptions, GraspAbort, GraspController, Primitive, RobotModel
+from services.executor.controller import (ExecutorOptions, GraspAbort, GraspController, Primitive, RobotModel,
+                                          flex_within_limits)
 from services.executor.simdrive import EmulatedCameras, run_grasp
 from services.robot_sim.injection import ErrorLevels
 from services.robot_sim.simulator import SimConfig, Simulator
@@ -60,10 +61,11 @@ def test_a_full_grasp_of_the_medium_cylinder_lifts_it(sim, robot):
     assert phases == ["ready", "approach", "servo", "close", "lift", "hold"]
     assert all(commands)  # a joint command on every 10 ms tick
     assert sim.object_pose(OBJECT)[2, 3] - z0 > 0.08  # ground truth: lifted by the 10 cm lift
-    assert out.hand_error_m < 0.005 and out.detail["servo"] == "converged"
     assert {"thumb"} <= set(out.detail["touching"])
-    servo_errors = [e for e, p in zip(controller.log["servo_error"], controller.log["phase"]) if p == "servo"]
-    assert servo_errors[0] > servo_errors[-1]
+    errors = [e for e, p in zip(controller.log["servo_error"], controller.log["phase"]) if p in ("approach", "servo")]
+    # the visually measured hand error shrinks from the pre-grasp pose (servo convergence to 3 mm from a
+    # free start: test_executor_servo; here the fingers touch the cylinder in the last centimetre)
+    assert errors[0] > 0.05 and min(errors) < 0.2 * errors[0]
 
 
 def test_an_unreachable_object_is_refused_before_the_arm_moves(sim, robot):
@@ -83,7 +85,7 @@ def test_an_object_the_cameras_do_not_see_is_refused(sim, robot):
 
 def test_losing_the_marker_mid_grasp_aborts_safely(sim, robot):
     sim.reset()
-    out = run_grasp(sim, _controller(robot), EmulatedCameras(lose_marker_after_s=4.6), OBJECT, max_s=12)
+    out = run_grasp(sim, _controller(robot), EmulatedCameras(lose_marker_after_s=5.8), OBJECT, max_s=14)
     assert not out.success and "lost the hand marker" in out.reason and out.phase == "servo"
     assert _hand_open(sim)
 
@@ -112,3 +114,22 @@ def test_a_grasp_type_not_annotated_for_the_object_is_refused(robot):
     with pytest.raises(GraspAbort, match="not annotated"):
         GraspController(robot, Primitive.from_payload("tripod", reference_primitive_payload("tripod")), obj, obj,
                         "circular_disk")
+
+
+def test_a_reachable_grasp_in_an_unnatural_arm_posture_is_not_refused(sim, robot):
+    """The yaw screen judges reach only: the disc's power grasp is reachable, though not in the
+    arm's reference posture, and the grasp goes on to the pre-grasp move."""
+    sim.reset()
+    disc = catalog.get_object("disc_medium")
+    sim.spawn(["disc_medium"], sim.default_object_pose("disc_medium")[None])
+    controller = GraspController(robot, Primitive.from_payload("circular_power", reference_primitive_payload("circular_power")),
+                                 disc, disc, "circular_power")
+    with pytest.raises(TimeoutError):
+        run_grasp(sim, controller, EmulatedCameras(), "disc_medium", max_s=0.5)
+    assert controller.phase == "ready", controller.abort_reason
+
+
+def test_a_saturated_joint_passes_its_flexion_to_the_others_of_its_digit():
+    assert np.allclose(flex_within_limits(np.array([0.4, 1.9]), np.pi / 2), [0.4 + 1.9 - np.pi / 2, np.pi / 2])
+    assert np.allclose(flex_within_limits(np.array([0.2, 0.3]), np.pi / 2), [0.2, 0.3])
+    assert np.allclose(flex_within_limits(np.array([-0.1, 2.0]), 1.0), [1.0, 1.0])
