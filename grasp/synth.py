@@ -263,8 +263,9 @@ def _tips_in_sight(hand: HumanHand, obj: ObjectModel, hand_in_object: np.ndarray
 VIEW_SAMPLES = (0.5, 0.7, 0.85, 1.0)
 """Fractions of the reach at which :func:`_viewed_yaws` counts the fingertips in sight."""
 VIEWED_TRIES = 3
-"""How many of the best viewed turns :func:`generate_demonstration` tries before it falls back to
-facing the start."""
+"""How many of the best viewed turns :func:`generate_demonstration` synthesises; it keeps the one
+whose reach shows the viewpoint most fingertips (else, if every one passes into the object, it
+faces the start)."""
 REACH_PENETRATION_LIMIT = 0.002
 """Deepest a fingertip may pass into the object during a viewed demonstration's reach, metres."""
 
@@ -507,11 +508,26 @@ def generate_demonstration(grasp_type: str, obj: ObjectModel, object_pose: np.nd
     viewpoint = np.asarray(viewpoint, float)
     if viewpoint.shape != (3,) or not np.all(np.isfinite(viewpoint)):
         raise ValueError(f"viewpoint must be three finite coordinates, got {viewpoint!r}")
-    for yaw in _viewed_yaws(HumanHand(hand_scale), obj, base, object_pose, hand_start_pose, viewpoint)[:VIEWED_TRIES]:
+    hand = HumanHand(hand_scale)
+    view = np.linalg.inv(object_pose) @ np.append(viewpoint, 1.0)
+    best, best_seen = None, -1
+    for yaw in _viewed_yaws(hand, obj, base, object_pose, hand_start_pose, viewpoint)[:VIEWED_TRIES]:
         motion = _synthesise(*args, yaw)
-        if reach_penetration(obj, motion) <= REACH_PENETRATION_LIMIT:
-            return motion
-    return _synthesise(*args, facing)
+        if reach_penetration(obj, motion) > REACH_PENETRATION_LIMIT:
+            continue
+        seen = _reach_tips_in_sight(hand, obj, motion, view[:3])
+        if seen > best_seen:
+            best, best_seen = motion, seen
+    return best if best is not None else _synthesise(*args, facing)
+
+
+def _reach_tips_in_sight(hand: HumanHand, obj: ObjectModel, motion: HumanGraspMotion, view: np.ndarray) -> int:
+    """Fingertips in sight (:func:`_tips_in_sight`) of a camera at ``view`` (object frame), summed
+    over every fifth sample from Tstart to Tend."""
+    to_object = np.linalg.inv(motion.object_pose[0])
+    frames = range(motion.index_at(motion.phases.t_start), motion.index_at(motion.phases.t_end) + 1, 5)
+    return sum(int(_tips_in_sight(hand, obj, to_object @ motion.hand_pose[i], motion.finger_joints[i], view).sum())
+               for i in frames)
 
 
 def reach_penetration(obj: ObjectModel, motion: HumanGraspMotion) -> float:

@@ -15,6 +15,7 @@ import pytest
 
 from bench.sim import fingertip_visibility
 from grasp.humanhand import MARKER_NAMES
+from grasp.synth import OPEN_HOLD_S
 from grasp.objects import GRASP_TYPES
 from services.robot_sim.c3d import read_markers_c3d
 from services.robot_sim.simulator import SimConfig, SimInputError, Simulator, export_c3d
@@ -112,20 +113,28 @@ def test_hand_scale_and_speed_shape_the_demonstration(sim):
 
 
 def test_demonstrator_is_visible_and_skin_coloured_in_the_wide_views(sim):
+    """The open hand's palm at the start, once the robot looks at it; then, at Tend (the palm may
+    be behind the object), every fingertip the ground truth calls visible."""
     _start(sim, "heavy_power_wrap", seed=1)
-    sim.step(int(sim.playback.motion.phases.t_end * 100))
-    sim.camera_set()
-    for points in sim.image_points():
-        if points.kind != "wide":
-            continue
-        image = sim.render(f"{points.eye}_{points.kind}", noise=False)
-        u, v = np.rint(points.hand_uv).astype(int)
-        r, g, b = image[v, u].astype(int)
-        assert r > g > b, (points.eye, image[v, u])  # skin: red > green > blue
-        for (u, v), visible in zip(np.rint(points.fingertips_uv).astype(int), points.fingertips_visible):
-            if visible:
+    motion = sim.playback.motion
+    for t_s, look_at, palm in ((0.6 * OPEN_HOLD_S, motion.hand_pose[0], True),
+                               (motion.phases.t_end, motion.grasp_pose, False)):
+        sim.command(sim.gaze_command(look_at[:3, 3]))
+        sim.step(int(round(t_s * 100)) - sim.tick)
+        sim.camera_set()
+        for points in sim.image_points():
+            if points.kind != "wide":
+                continue
+            image = sim.render(f"{points.eye}_{points.kind}", noise=False)
+            if palm:
+                u, v = np.rint(points.hand_uv).astype(int)
                 r, g, b = image[v, u].astype(int)
-                assert r > g > b
+                assert r > g > b, (points.eye, image[v, u])  # skin: red > green > blue
+            assert points.fingertips_visible.any()
+            for (u, v), visible in zip(np.rint(points.fingertips_uv).astype(int), points.fingertips_visible):
+                if visible:
+                    r, g, b = image[v, u].astype(int)
+                    assert r > g > b
 
 
 def test_export_c3d_writes_the_motion_markers(sim, tmp_path):
