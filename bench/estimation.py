@@ -15,13 +15,15 @@ Writes ``bench/results/estimation.json``:
   and reproduction under the demonstrated conditions.
 * ``consistency_cv.<type>``: mean coefficient of variation of the parameters learned from four
   demonstrations of the type (Table 8.3).
-* ``learn_one_s_p50``: median wall time of ``learn_primitive`` (segmentation to parameters).
+* ``learn_one_s_p50``: median wall time of ``learn_primitive`` (segmentation to parameters);
+  ``learn_one_cpu_s_p50`` its CPU time (one core; on a loaded machine the wall time is longer).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import sys
 import time
@@ -110,9 +112,9 @@ def recovery(types: list[str], cfg: EstimationConfig, noise_m: float = 0.0, seed
 def choose_gamma(types: list[str], grid: list[float], noise_levels: tuple[float, ...] = (0.0, 0.0005)
                  ) -> dict:
     """The Tikhonov gamma (Eq 6.38) chosen on simulated data: for every grid value, the worst
-    relative recovery error over ``types`` on noise-free and on noisy (mocap-like) VSG-simulated
-    grasps, with the recovery benchmark's settings; the best gamma has the smallest worst error
-    on the noisy data (noise is what a regulariser is for; noise-free data need none)."""
+    relative recovery error over ``types`` on noise-free and on noisy (mocap-like, 0.5 mm)
+    VSG-simulated grasps, with the recovery benchmark's settings; the choice by
+    :func:`pick_gamma`."""
     out: dict[str, dict[str, float]] = {}
     for noise in noise_levels:
         key = f"noise_{1000 * noise:g}mm"
@@ -120,8 +122,17 @@ def choose_gamma(types: list[str], grid: list[float], noise_levels: tuple[float,
         for g in grid:
             cfg = replace(RECOVERY_CONFIG, gamma=g)
             out[key][str(g)] = recovery(types, cfg, noise_m=noise)["recovery_rel_error_max"]
-    noisy = out[f"noise_{1000 * max(noise_levels):g}mm"]
-    return {"gamma_grid": out, "gamma_best": float(min(noisy, key=noisy.get))}
+    return {"gamma_grid": out, "gamma_best": pick_gamma(out)}
+
+
+def pick_gamma(grid: dict[str, dict[str, float]], goal: float = 0.01) -> float:
+    """Among the gammas that still recover noise-free grasps to the recovery goal, the one with
+    the smallest worst error on the noisy ones. (The smallest noisy error alone would pick a
+    gamma so large that every constant is 0, whose relative error is exactly 1.)"""
+    clean = grid["noise_0mm"]
+    noisy = grid[max((k for k in grid if k != "noise_0mm"), default="noise_0mm")]
+    candidates = [g for g in clean if clean[g] <= goal] or [min(clean, key=clean.get)]
+    return float(min(candidates, key=lambda g: noisy[g]))
 
 
 # ----------------------------------------------------------------------------- Table 8.1
@@ -256,14 +267,16 @@ def learning_figures(types: list[str], seed: int, n_consistency: int) -> dict:
     ``n_consistency`` mocap-like demonstrations, and the learning time."""
     repro: dict[str, dict[str, float]] = {"marker": {}, "markerless": {}}
     times: list[float] = []
+    cpu: list[float] = []
     consistency: dict[str, float] = {}
     for tid in types:
         ks = []
         for j in range(n_consistency):
             sd = synthetic_demo(tid, seed * 1000 + 100 + j, "mocap")
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             lp = learn_primitive(sd.demo, grasp_type=tid, seed=seed)
             times.append(time.perf_counter() - t0)
+            cpu.append(time.process_time() - c0)
             ks.append(lp.vsg.stiffness)
             if j == 0:
                 repro["marker"][tid] = 1000.0 * reproduction_error_m(lp)
@@ -275,7 +288,8 @@ def learning_figures(types: list[str], seed: int, n_consistency: int) -> dict:
         lp = learn_primitive(sd.demo, grasp_type=tid, seed=seed)
         repro["markerless"][tid] = 1000.0 * reproduction_error_m(lp)
     return {"reproduction_mm": repro, "consistency_cv": consistency,
-            "learn_one_s_p50": statistics.median(times), "learn_one_s_all": times}
+            "learn_one_s_p50": statistics.median(times), "learn_one_s_all": times,
+            "learn_one_cpu_s_p50": statistics.median(cpu)}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -303,6 +317,7 @@ def main(argv: list[str] | None = None) -> int:
                     "learn_one_s_p50": 1.0}
     out["five_finger_types"] = sorted(FIVE_FINGER)
     out["wall_time_s"] = time.perf_counter() - t0
+    out["load_avg_1_5_15"] = list(os.getloadavg())
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(out, indent=2))
     print(json.dumps({k: out[k] for k in ("recovery_rel_error_max", "learn_one_s_p50")}))

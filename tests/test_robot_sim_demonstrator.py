@@ -6,6 +6,8 @@ the hand scales; the ground truth exports to C3D with the §5.4 marker names."""
 
 from __future__ import annotations
 
+import threading
+
 import services.robot_sim  # noqa: F401  (EGL before mujoco)
 
 import numpy as np
@@ -13,6 +15,7 @@ import pytest
 
 from bench.sim import fingertip_visibility
 from grasp.humanhand import MARKER_NAMES
+from grasp.synth import OPEN_HOLD_S
 from grasp.objects import GRASP_TYPES
 from services.robot_sim.c3d import read_markers_c3d
 from services.robot_sim.simulator import SimConfig, SimInputError, Simulator, export_c3d
@@ -110,20 +113,28 @@ def test_hand_scale_and_speed_shape_the_demonstration(sim):
 
 
 def test_demonstrator_is_visible_and_skin_coloured_in_the_wide_views(sim):
+    """The open hand's palm at the start, once the robot looks at it; then, at Tend (the palm may
+    be behind the object), every fingertip the ground truth calls visible."""
     _start(sim, "heavy_power_wrap", seed=1)
-    sim.step(int(sim.playback.motion.phases.t_end * 100))
-    sim.camera_set()
-    for points in sim.image_points():
-        if points.kind != "wide":
-            continue
-        image = sim.render(f"{points.eye}_{points.kind}", noise=False)
-        u, v = np.rint(points.hand_uv).astype(int)
-        r, g, b = image[v, u].astype(int)
-        assert r > g > b, (points.eye, image[v, u])  # skin: red > green > blue
-        for (u, v), visible in zip(np.rint(points.fingertips_uv).astype(int), points.fingertips_visible):
-            if visible:
+    motion = sim.playback.motion
+    for t_s, look_at, palm in ((0.6 * OPEN_HOLD_S, motion.hand_pose[0], True),
+                               (motion.phases.t_end, motion.grasp_pose, False)):
+        sim.command(sim.gaze_command(look_at[:3, 3]))
+        sim.step(int(round(t_s * 100)) - sim.tick)
+        sim.camera_set()
+        for points in sim.image_points():
+            if points.kind != "wide":
+                continue
+            image = sim.render(f"{points.eye}_{points.kind}", noise=False)
+            if palm:
+                u, v = np.rint(points.hand_uv).astype(int)
                 r, g, b = image[v, u].astype(int)
-                assert r > g > b
+                assert r > g > b, (points.eye, image[v, u])  # skin: red > green > blue
+            assert points.fingertips_visible.any()
+            for (u, v), visible in zip(np.rint(points.fingertips_uv).astype(int), points.fingertips_visible):
+                if visible:
+                    r, g, b = image[v, u].astype(int)
+                    assert r > g > b
 
 
 def test_export_c3d_writes_the_motion_markers(sim, tmp_path):
@@ -176,3 +187,18 @@ def test_the_robot_sees_the_palm_side_and_the_fingertips(sim, grasp_type):
     palm_normal = sim.playback.motion.hand_pose[0][:3, 0]
     to_eyes = sim.eye_midpoint() - sim.playback.motion.hand_pose[0][:3, 3]
     assert np.dot(palm_normal, to_eyes) / np.linalg.norm(to_eyes) > 0.95
+
+
+def test_the_simulation_runs_on_while_a_demonstration_is_planned(sim):
+    sim.reset()
+    sim.spawn(["box_medium"], sim.default_object_pose("box_medium")[None])
+    planned = threading.Event()
+    planner = threading.Thread(target=lambda: (sim.demonstrate("tripod", "box_medium", seed=3), planned.set()))
+    planner.start()
+    steps = 0
+    while not planned.is_set() and planner.is_alive():
+        sim.step()
+        steps += 1
+    planner.join()
+    assert planned.is_set() and sim.playback is not None and sim.playback.object_id == "box_medium"
+    assert steps > 0
