@@ -33,19 +33,35 @@ class HandObservation:
         return float(self.ellipse[3] / max(self.ellipse[2], 1e-9))
 
 
-def observe_hand(rgb: np.ndarray, skin: SkinModel = SkinModel(), min_area: float = 150.0, reach: float = 2.5) -> HandObservation | None:
-    """The hand in one view, or None when there is no skin blob of ``min_area`` px."""
+def observe_hand(rgb: np.ndarray, skin: SkinModel = SkinModel(), min_area: float = 150.0, reach: float = 2.5,
+                 near: np.ndarray | None = None, gate_px: float = 80.0) -> HandObservation | None:
+    """The hand in one view, or None when there is no skin blob of ``min_area`` px.
+
+    The palm is the maximum of the skin's distance transform, taken with the image border as
+    background (a forearm cut by the border is not thicker there) and, given the filter's
+    prediction ``near``, within ``gate_px`` of it (seen from the side the forearm is as thick as
+    the palm, and its distance ridge runs to the border otherwise).
+    """
     mask = skin_mask(rgb, skin)
-    found = blobs(mask, min_area=min_area, max_blobs=1)
+    found = blobs(mask, min_area=min_area, max_blobs=4)
     if not found:
         return None
-    blob = found[0].mask.astype(np.uint8)
-    dist = cv2.distanceTransform(blob, cv2.DIST_L2, 5)
+    skin_px = np.zeros(mask.shape, np.uint8)
+    for b in found:
+        skin_px[b.mask] = 1
+    dist = cv2.distanceTransform(cv2.copyMakeBorder(skin_px, 1, 1, 1, 1, cv2.BORDER_CONSTANT, value=0), cv2.DIST_L2, 5)[1:-1, 1:-1]
+    if near is not None:
+        h, w = dist.shape
+        yy, xx = np.ogrid[:h, :w]
+        gated = np.where((xx - near[0]) ** 2 + (yy - near[1]) ** 2 <= gate_px**2, dist, 0)
+        if gated.max() > 0:
+            dist = gated
     _, palm_r, _, loc = cv2.minMaxLoc(dist)
+    blob = next(b for b in found if b.mask[loc[1], loc[0]]).mask
     # sub-pixel palm centre: centroid of the distance-transform plateau near its maximum
     ys, xs = np.nonzero(dist >= 0.9 * palm_r)
-    near = np.hypot(xs - loc[0], ys - loc[1]) < 0.5 * palm_r + 1
-    centre = np.array([xs[near].mean(), ys[near].mean()])
+    near_max = np.hypot(xs - loc[0], ys - loc[1]) < 0.5 * palm_r + 1
+    centre = np.array([xs[near_max].mean(), ys[near_max].mean()])
     ys, xs = np.nonzero(blob)
     keep = np.hypot(xs - centre[0], ys - centre[1]) <= reach * palm_r
     ellipse = moment_ellipse(xs[keep], ys[keep])

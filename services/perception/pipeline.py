@@ -30,6 +30,8 @@ log = logging.getLogger("services.perception")
 EYES = ("left", "right")
 LABEL_MISMATCH_PX = 25.0
 """Extra cost (px) of pairing fingertips with different labels in the two views."""
+MAX_GAZE_OFFSET_M = 0.2
+"""The fingertips' mean lies within a hand length (0.16–0.21 m) of the palm centre."""
 
 
 @dataclass
@@ -127,7 +129,9 @@ class Perception:
         if hand.lost:
             return fingertips.position[~fingertips.lost].mean(axis=0) if tracked else None
         if tracked:
-            self.gaze_offset = fingertips.position[~fingertips.lost].mean(axis=0) - hand.position
+            offset = fingertips.position[~fingertips.lost].mean(axis=0) - hand.position
+            if np.linalg.norm(offset) <= MAX_GAZE_OFFSET_M:  # farther, some fingertip is on something else
+                self.gaze_offset = offset
         return hand.position + self.gaze_offset
 
     def fingertip_step(self, frames: dict[str, CameraFrame]) -> FingertipTrack:
@@ -152,11 +156,12 @@ class Perception:
         seen = []
         for i, eye in enumerate(EYES):
             frame = frames.get(f"{eye}_wide")
-            obs = observe_hand(frame.image) if frame is not None else None
             pf = self.hand_filters[eye]
             H = self.ego.get(f"{eye}_wide")
             if H is not None and pf.initialised:
                 pf.particles[:, :2] = apply_homography(H, pf.particles[:, :2])
+            near = pf.estimate()[:2] + pf.velocity if pf.initialised else None
+            obs = observe_hand(frame.image, near=near) if frame is not None else None
             if obs is None:
                 self.hand_missing[eye] += 1
                 if self.hand_missing[eye] > 10:
