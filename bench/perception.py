@@ -222,10 +222,11 @@ def marker_sequence(sim: Simulator, run: Run, priors, seed: int, sets: int = 12)
             run.add("marker", "marker_mm", 1000 * np.linalg.norm(m.position - gt))
 
 
-def stereo_rate(sim: Simulator, priors, seed: int) -> float:
+def stereo_rate(sim: Simulator, priors, seed: int) -> tuple[float, float]:
     """Camera sets per second of the fingertip pipeline (both foveal views, triangulation) while
     the hand is tracked: sets of a thesis translation sequence recorded with active gaze, timed
-    once both views track, median over repeats."""
+    once both views track; by wall time (median over repeats) and by the process's CPU time (what
+    one core of its own gives, whatever else runs on the machine)."""
     trial = Trial("translation", "tripod", "cylinder_medium", 1.0, seed)
     sim.reset(seed=seed)
     sim.spawn([trial.object_id], sim.default_object_pose(trial.object_id)[None])
@@ -256,7 +257,10 @@ def stereo_rate(sim: Simulator, priors, seed: int) -> float:
         timing.fingertip_step(frames)
     it = iter(tracked_sets[3:] * 20)
     per_set = median_time(lambda: timing.fingertip_step(next(it)), repeats=30)
-    return 1.0 / per_set
+    cpu_start = time.process_time()
+    for _ in range(30):
+        timing.fingertip_step(next(it))
+    return 1.0 / per_set, 30 / max(time.process_time() - cpu_start, 1e-9)
 
 
 def summarise(values: list[float]) -> dict:
@@ -308,7 +312,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         for kind, records in per_sequence.items():
             run.sequences[kind].extend(records)
     marker_sequence(sim, run, priors, args.seed, sets=4 if args.quick else 12)
-    rate = stereo_rate(sim, priors, args.seed)
+    rate, rate_cpu = stereo_rate(sim, priors, args.seed)
     all_kinds = [k for k in run.samples if k != "marker"]
     pooled = defaultdict(list)
     for kind in all_kinds:
@@ -326,6 +330,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "marker_mm_mean": summarise(run.samples["marker"]["marker_mm"])["mean"],
         "tracked_without_reinit_frac": round(len(clean) / max(len(seq_list), 1), 3),
         "stereo_hz": round(rate, 1),
+        "stereo_hz_cpu": round(rate_cpu, 1),
         "fingertip_lost_frac": summarise(pooled["fingertip_lost_frac"])["mean"],
         "by_motion": {kind: {name: summarise(v) for name, v in run.samples[kind].items()} for kind in all_kinds},
         "goals": {"fingertip_px_mean": 3, "fingertip_px_p95": 8, "fingertip_mm_mean": 5, "hand_mm_mean": 10,

@@ -152,8 +152,8 @@ def test_lockstep_hand_is_tracked_in_3d(demonstration):
     assert len(errors) > 0.8 * len(d["hands"]) and np.median(errors) < 0.03
 
 
-@pytest.mark.xfail(strict=True, reason="fingertips of the back-of-hand demonstrations are not yet tracked to 10 mm "
-                                       "(see bench/results/perception.json)")
+@pytest.mark.xfail(strict=True, reason="fingertips are tracked to ~4 mm on the open hand, but not yet through the "
+                                       "closing and enclosing of a grasp (see bench/results/perception.json)")
 def test_lockstep_fingertips_within_10_mm(demonstration):
     d = demonstration
     errors = []
