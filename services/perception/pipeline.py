@@ -30,6 +30,9 @@ log = logging.getLogger("services.perception")
 EYES = ("left", "right")
 LABEL_MISMATCH_PX = 25.0
 """Extra cost (px) of pairing fingertips with different labels in the two views."""
+HAND_DEPTH_RANGE_M = (0.1, 2.5)
+"""A triangulated hand outside this depth range of both wide cameras comes from nearly parallel rays
+through two different image points (a few such points, metres off, made the mean hand error)."""
 MAX_GAZE_OFFSET_M = 0.2
 """The fingertips' mean lies within a hand length (0.16–0.21 m) of the palm centre."""
 
@@ -184,7 +187,9 @@ class Perception:
         F = stereo.fundamental_matrix(fl.K, fl.T_base_cam, fr.K, fr.T_base_cam)
         epi = float(stereo.epipolar_distance(uv[0], uv[1], F))
         confidence = float(np.exp(-epi / (2 * self.config.epipolar_tol_px)))
-        lost = epi > 4 * self.config.epipolar_tol_px
+        depths = [float((position - f.T_base_cam[:3, 3]) @ f.T_base_cam[:3, 2]) for f in (fl, fr)]
+        in_range = all(HAND_DEPTH_RANGE_M[0] < z < HAND_DEPTH_RANGE_M[1] for z in depths)
+        lost = epi > 4 * self.config.epipolar_tol_px or not in_range
         if not lost:
             self.last_hand = position
         return HandTrack(position=position, uv=uv, ellipse=ellipses, confidence=confidence, lost=bool(lost))
