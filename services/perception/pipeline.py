@@ -30,6 +30,11 @@ log = logging.getLogger("services.perception")
 EYES = ("left", "right")
 LABEL_MISMATCH_PX = 25.0
 """Extra cost (px) of pairing fingertips with different labels in the two views."""
+HAND_DEPTH_RANGE_M = (0.1, 2.5)
+"""A triangulated hand outside this depth range of both wide cameras comes from nearly parallel rays
+through two different image points (a few such points, metres off, made the mean hand error)."""
+MAX_GAZE_OFFSET_M = 0.2
+"""The fingertips' mean lies within a hand length (0.16–0.21 m) of the palm centre."""
 
 
 @dataclass
@@ -127,7 +132,9 @@ class Perception:
         if hand.lost:
             return fingertips.position[~fingertips.lost].mean(axis=0) if tracked else None
         if tracked:
-            self.gaze_offset = fingertips.position[~fingertips.lost].mean(axis=0) - hand.position
+            offset = fingertips.position[~fingertips.lost].mean(axis=0) - hand.position
+            if np.linalg.norm(offset) <= MAX_GAZE_OFFSET_M:  # farther, some fingertip is on something else
+                self.gaze_offset = offset
         return hand.position + self.gaze_offset
 
     def fingertip_step(self, frames: dict[str, CameraFrame]) -> FingertipTrack:
@@ -152,11 +159,12 @@ class Perception:
         seen = []
         for i, eye in enumerate(EYES):
             frame = frames.get(f"{eye}_wide")
-            obs = observe_hand(frame.image) if frame is not None else None
             pf = self.hand_filters[eye]
             H = self.ego.get(f"{eye}_wide")
             if H is not None and pf.initialised:
                 pf.particles[:, :2] = apply_homography(H, pf.particles[:, :2])
+            near = pf.estimate()[:2] + pf.velocity if pf.initialised else None
+            obs = observe_hand(frame.image, near=near) if frame is not None else None
             if obs is None:
                 self.hand_missing[eye] += 1
                 if self.hand_missing[eye] > 10:
@@ -179,7 +187,9 @@ class Perception:
         F = stereo.fundamental_matrix(fl.K, fl.T_base_cam, fr.K, fr.T_base_cam)
         epi = float(stereo.epipolar_distance(uv[0], uv[1], F))
         confidence = float(np.exp(-epi / (2 * self.config.epipolar_tol_px)))
-        lost = epi > 4 * self.config.epipolar_tol_px
+        depths = [float((position - f.T_base_cam[:3, 3]) @ f.T_base_cam[:3, 2]) for f in (fl, fr)]
+        in_range = all(HAND_DEPTH_RANGE_M[0] < z < HAND_DEPTH_RANGE_M[1] for z in depths)
+        lost = epi > 4 * self.config.epipolar_tol_px or not in_range
         if not lost:
             self.last_hand = position
         return HandTrack(position=position, uv=uv, ellipse=ellipses, confidence=confidence, lost=bool(lost))
