@@ -6,7 +6,11 @@ then drives, for a fixed time each and repeated:
 
 * ``get``: ``GET /v1/primitives/{name}/versions/latest``, the executor's read;
 * ``post_version``: ``POST /v1/primitives/{name}/versions`` with new content each time
-  (every request a durable, numbered version: the learner's write).
+  (every request a durable, numbered version: the learner's write), as fast as the server answers;
+* ``post_version_paced``: the same at about the goal's rate: each connection pauses after every
+  response so that the connections together send about ``PACED_RATE`` requests a second (the
+  pause is fixed from the saturated run's median latency; the rate reached is measured). The p99
+  goal holds "at those rates", so it is judged here; the saturated run shows the ceiling.
 
 Figures are medians over the repeats (``*_p99_ms_spread``: lowest and highest p99 of the
 repeats); every response must be 2xx. ``setup.load_average_1min`` is the machine's load before
@@ -45,7 +49,10 @@ PRIMITIVE = {
 }
 VSG = reference_parameters("tripod").to_dict()
 """The VSG part of every benchmark version: the tripod reference set of grasp.taxonomy (about 1 kB)."""
-GOALS = {"get_rps": 1000, "post_version_rps": 300, "get_p99_ms": 50, "post_version_p99_ms": 50}
+GOALS = {"get_rps": 1000, "post_version_rps": 300, "get_p99_ms": 50, "post_version_paced_rps": 300,
+         "post_version_paced_p99_ms": 50}
+PACED_RATE = 330.0
+"""Requests a second the paced POST run aims at (the goal's 300 and a 10 % margin)."""
 
 
 def cpu_seconds(pid: int) -> float:
@@ -54,9 +61,12 @@ def cpu_seconds(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
-def wrk(url: str, script: str, token: str, seed: int, duration_s: int, connections: int, pid: int) -> dict[str, Any]:
-    """One wrk run: its summary (printed by the Lua ``done`` hook) and the server's CPU per request."""
-    env = dict(os.environ, GC_BENCH_TOKEN=token, GC_BENCH_SEED=str(seed), GC_BENCH_VSG=json.dumps(VSG))
+def wrk(url: str, script: str, token: str, seed: int, duration_s: int, connections: int, pid: int,
+        think_ms: float = 0.0) -> dict[str, Any]:
+    """One wrk run (``think_ms``: pause after each response, POST only): its summary (printed by
+    the Lua ``done`` hook) and the server's CPU per request."""
+    env = dict(os.environ, GC_BENCH_TOKEN=token, GC_BENCH_SEED=str(seed), GC_BENCH_VSG=json.dumps(VSG),
+               GC_BENCH_THINK_MS=f"{think_ms:.3f}")
     cpu_before = cpu_seconds(pid)
     result = subprocess.run(
         ["wrk", "-t1", f"-c{connections}", f"-d{duration_s}s", "--timeout", "5s", "-s", str(SCRIPTS / script), url],
@@ -85,7 +95,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print("bench library needs the wrk load generator: apt-get install -y wrk (Debian)", file=sys.stderr)
         return 2
     repeats, duration_s, connections = (1, 2, 8) if args.quick else (5, 8, 8)
-    runs: dict[str, list[dict[str, Any]]] = {"get": [], "post_version": []}
+    runs: dict[str, list[dict[str, Any]]] = {"get": [], "post_version": [], "post_version_paced": []}
     load_before = os.getloadavg()
     with tempfile.TemporaryDirectory(prefix="gc-bench-library-") as tmp, LibraryServer(Path(tmp)) as server:
         base = f"{server.url}/v1/primitives/{PRIMITIVE['name']}"
@@ -107,6 +117,13 @@ def main(argv: Sequence[str] | None = None) -> int:
             runs["post_version"].append(
                 wrk(f"{base}/versions", "post_version.lua", server.token, args.seed + r, duration_s, connections, pid)
             )
+        saturated_p50_s = statistics.median(s["p50_ms"] for s in runs["post_version"]) / 1000
+        think_ms = 1000 * max(0.0, connections / PACED_RATE - saturated_p50_s)
+        for r in range(repeats):
+            runs["post_version_paced"].append(
+                wrk(f"{base}/versions", "post_version.lua", server.token, args.seed + repeats + r, duration_s,
+                    connections, pid, think_ms)
+            )
         with httpx.Client(headers=server.headers) as client:
             versions = client.get(base).json()["latest_version"]
     figures: dict[str, Any] = {}
@@ -123,6 +140,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     figures["setup"] = {
         "load_generator": "wrk -t1",
         "connections": connections,
+        "paced_think_ms": round(think_ms, 2),
         "duration_s": duration_s,
         "repeats": repeats,
         "database": "sqlite (WAL, synchronous=FULL)",

@@ -2,6 +2,7 @@
 local token = os.getenv("GC_BENCH_TOKEN")
 local seed = tonumber(os.getenv("GC_BENCH_SEED") or "0")
 local vsg = os.getenv("GC_BENCH_VSG")  -- a grasp.vsg.VSGParameters JSON document
+local think_ms = tonumber(os.getenv("GC_BENCH_THINK_MS") or "0")  -- pause after each response (paced runs)
 wrk.method = "POST"
 wrk.headers["Authorization"] = "Bearer " .. token
 wrk.headers["Content-Type"] = "application/json"
@@ -24,6 +25,10 @@ request = function()
     '"vsg":%s,"dmp":{"weights":[%.6f,%.6f,%.6f],"run":"%d-%d-%d"}},"producer":"bench"}',
     vsg, math.random(), math.random(), math.random(), seed, thread_id or 0, n)
   return wrk.format(nil, nil, nil, body)
+end
+
+delay = function()
+  return think_ms
 end
 
 done = function(summary, latency, requests)
