@@ -11,10 +11,14 @@ generator, segmented and normalised by the learner's pipeline, no labels used). 
 * ``novelty_recall``: with a third of the types left out of training (three rotations, so
   every type is once novel), held-out demonstrations of the left-out types flagged as new;
 * ``confusion``: rows true type, columns predicted primitive (last column ``new``);
+* ``selection``: the meta parameters (latent dimension, phase weighting, C, kernel width,
+  support factor) chosen by cross-validation on the training demonstrations only
+  (``grasp.classify.select_config``), with every grid point's cross-validated scores;
 
 and ``bench/results/classification_latent.png``: the 2-D PCA latent space with every training
 trajectory and, as background, the regions of an SVC on the trajectories' end points (the
-classifier itself works on whole latent trajectories, which a plane cannot show).
+classifier itself works on whole latent trajectories in the chosen number of latent
+dimensions, which a plane cannot show; the plot shows the first two).
 """
 
 from __future__ import annotations
@@ -29,7 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from bench.demos import synthetic_demo
-from grasp.classify import GraspClassifier
+from grasp.classify import ClassifierConfig, GraspClassifier, select_config
 from grasp.learn import prepare_demonstration
 from grasp.taxonomy import TABLE_8_2_TYPES
 
@@ -49,8 +53,8 @@ def demo_trajectories(types: list[str], seeds: list[int], hand_scales: tuple[flo
 
 
 def evaluate(train: dict[str, list[np.ndarray]], test: dict[str, list[np.ndarray]],
-             known: list[str]) -> tuple[GraspClassifier, dict[str, list[str | None]]]:
-    clf = GraspClassifier()
+             known: list[str], config: ClassifierConfig) -> tuple[GraspClassifier, dict[str, list[str | None]]]:
+    clf = GraspClassifier(config)
     for tid in known:
         for G in train[tid]:
             clf.add(tid, G, refit=False)
@@ -66,7 +70,7 @@ def plot_latent(clf: GraspClassifier, train: dict[str, list[np.ndarray]], path: 
     from sklearn.svm import SVC
 
     types = sorted(train)
-    lat = {t: [clf.latent(G.reshape(len(G), 15)) for G in train[t]] for t in types}
+    lat = {t: [clf.latent(G.reshape(len(G), 15))[:, :2] for G in train[t]] for t in types}
     ends = np.array([tr[-1] for t in types for tr in lat[t]])
     labels = np.array([i for i, t in enumerate(types) for _ in lat[t]])
     svc = SVC(kernel="rbf", gamma="scale", C=10.0).fit(ends, labels)
@@ -85,7 +89,8 @@ def plot_latent(clf: GraspClassifier, train: dict[str, list[np.ndarray]], path: 
             ax.plot(tr[-1, 0], tr[-1, 1], "o", color=cmap(i), ms=3)
     ax.set_xlabel("latent 1 (m)")
     ax.set_ylabel("latent 2 (m)")
-    ax.set_title("PCA latent space of fingertip configurations (§7.4.1)\n"
+    ax.set_title(f"PCA latent space of fingertip configurations (§7.4.1), first 2 of "
+                 f"{clf.config.n_components} dimensions\n"
                  "lines: training trajectories Tstart→Tend; background: end-point regions")
     ax.legend(fontsize=7, loc="best")
     fig.tight_layout()
@@ -106,7 +111,12 @@ def main(argv: list[str] | None = None) -> int:
     train = demo_trajectories(types, [base + i for i in range(n_train)], (0.85, 1.15))
     test = demo_trajectories(types, [base + 500 + i for i in range(n_test)], (0.85, 1.15))
 
-    clf, pred = evaluate(train, test, types)
+    t_sel = time.perf_counter()
+    selection = select_config([G for t in types for G in train[t]], [t for t in types for _ in train[t]],
+                              n_folds=3 if args.quick else 5, n_novel_groups=2 if args.quick else 3)
+    t_sel = time.perf_counter() - t_sel
+    config = selection.config
+    clf, pred = evaluate(train, test, types, config)
     correct = sum(p == t for t in types for p in pred[t])
     total = sum(len(pred[t]) for t in types)
     columns = types + ["new"]
@@ -120,7 +130,7 @@ def main(argv: list[str] | None = None) -> int:
     for r in range(n_rot):
         novel = types[r::n_rot]
         known = [t for t in types if t not in novel]
-        _, pr = evaluate(train, {t: test[t] for t in novel}, known)
+        _, pr = evaluate(train, {t: test[t] for t in novel}, known, config)
         flagged = sum(p is None for t in novel for p in pr[t])
         count = sum(len(pr[t]) for t in novel)
         novel_flagged += flagged
@@ -135,6 +145,9 @@ def main(argv: list[str] | None = None) -> int:
            "n_test": n_test, "accuracy": correct / total,
            "novelty_recall": novel_flagged / novel_total, "novelty_rotations": rotations,
            "confusion": confusion, "classifier_config": state["config"],
+           "spread_m": clf.spread, "support_radius_m": clf.support_radius,
+           "selection": {"on": "training demonstrations only", "chosen": state["config"],
+                         "wall_time_s": t_sel, "grid": selection.scores},
            "latent_png": png.name, "goals": {"accuracy": 0.95, "novelty_recall": 0.9},
            "wall_time_s": time.perf_counter() - t0, "load_avg_1_5_15": list(os.getloadavg())}
     args.out.write_text(json.dumps(out, indent=2))

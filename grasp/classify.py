@@ -2,24 +2,36 @@
 Fischer et al. 2011).
 
 Fingertip configurations (15-D: five in-hand fingertips, normalised to the reference hand)
-are projected onto a 2-D latent space found by PCA over the stored demonstrations (§4.1.1;
-fitted on their enclosing phase, :data:`LATENT_FIT_FRACTION`).
-A demonstration becomes a fixed-length feature: its latent trajectory from Tstart to Tend
-resampled at :data:`N_FEATURE_POINTS` equally spaced instants of normalised time.
+are projected onto a low-dimensional latent space found by PCA over the stored
+demonstrations (§4.1.1; fitted on their enclosing phase, :data:`LATENT_FIT_FRACTION`). The
+thesis uses two principal components; ``ClassifierConfig.n_components`` is a meta parameter
+(§4.1.1 reports 5–7 mm back-projection error with two components and about 4 mm with three).
 
-Per known primitive one binary ``sklearn.svm.SVC`` is trained, with that primitive's
-demonstrations as positives and all others as negatives. A model *reacts* when the
-demonstration lies within the support of that primitive's own demonstrations and, while
-there are two or more primitives, its binary decision value is positive. The support is
-a one-class model that works from a single demonstration on (the learner's regime, where
-a primitive has one or two demonstrations; a ``OneClassSVM`` fitted on one or two points
-rejects every other demonstration of the same grasp): the latent distance
-(:func:`latent_distance`, metres) to the nearest of the primitive's demonstrations is at most
-``ClassifierConfig.support_radius``. While only one primitive exists, the support alone is
-its model. A binary SVM alone would react far away from all training data too, which would
-hide new grasp types. The decisions are fused by taking the reacting model with the largest
-decision value; if no model reacts, the demonstration shows a new grasp (§7.4.1: "if no model
-reacts, a new grasp primitive is created").
+A demonstration becomes a fixed-length feature (:meth:`GraspClassifier.feature`): its
+latent trajectory from Tstart to Tend, time-normalised and resampled at
+:data:`N_FEATURE_POINTS` fixed phases s ∈ [0, 1], each phase weighted by
+w(s) ∝ s^``weight_power`` (every demonstration starts from a relaxed open hand; the grasp
+type shows as the fingers enclose the object). The feature's Euclidean distance is the
+weighted RMS latent distance (:func:`latent_distance`, metres).
+
+Per known primitive one binary ``sklearn.svm.SVC`` (RBF) is trained with that primitive's
+demonstrations as positives and all others as negatives. A binary SVM alone also reacts far
+away from all training data, which would hide new grasp types; so every primitive also has a
+one-class model, its *support*: a demonstration lies in it when its distance to the nearest of
+the primitive's demonstrations is at most ``support_factor`` × the *spread*, the median
+distance of a stored demonstration to the nearest other demonstration of its own primitive
+(pooled over the primitives with two or more; ``spread_prior`` while none has). The spread
+follows the data: stereo-tracked demonstrations (several mm of noise) scatter more than
+mocap ones and get a wider support, and a primitive seen only twice gets a wider one than a
+primitive seen ten times. The RBF width is tied to it too (γ = 1 / (2 (``kernel_width`` ×
+spread)²)). A model *reacts* when the demonstration lies in its support and, while there are
+two or more primitives, its binary decision value is positive; while only one primitive
+exists, the support is its model. The decisions are fused by taking the reacting model with
+the largest decision value; if no model reacts, the demonstration shows a new grasp (§7.4.1:
+"if no model reacts, a new grasp primitive is created").
+
+The meta parameters (latent dimension, phase weighting, C, kernel width, support factor) are
+chosen by cross-validation on training demonstrations only (:func:`select_config`).
 
 The classifier state (stored features, labels, meta parameters) serialises to plain JSON
 (:meth:`GraspClassifier.to_dict`); models are refitted deterministically on load.
@@ -27,30 +39,35 @@ The classifier state (stored features, labels, meta parameters) serialises to pl
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import itertools
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from sklearn.decomposition import PCA
 from sklearn.svm import SVC
 
 N_FEATURE_POINTS = 16
-"""Samples of the latent trajectory in the fixed-length feature."""
-STATE_VERSION = 2
+"""Phases at which the latent trajectory is sampled in the fixed-length feature."""
+STATE_VERSION = 3
 LATENT_FIT_FRACTION = 0.25
 """The PCA is fitted on the configurations of the last quarter of normalised time of every
 stored demonstration (the enclosing hand, where the grasp types differ; all start from a
-relaxed open hand). On the benchmark's data this raised novelty recall from 0.83 to 0.91 at
-the same accuracy as fitting on whole trajectories."""
+relaxed open hand)."""
 
 
-def latent_distance(a: np.ndarray, b: np.ndarray) -> float:
-    """Distance (m) between two resampled latent trajectories (n, 2): the root mean square of
-    the point distances, weighted by normalised time s ∈ [0, 1]. Every demonstration starts
-    from a relaxed open hand; the grasp type shows as the fingers enclose the object, so the
-    late part counts most (on the classification benchmark's data this weighting separates
-    new grasp types from known ones better than equal weights)."""
-    w = np.linspace(0.0, 1.0, len(a))
-    return float(np.sqrt(np.sum(w * np.sum((a - b) ** 2, axis=-1)) / np.sum(w)))
+def phase_weights(n_points: int, power: float) -> np.ndarray:
+    """Weights w(s) ∝ s^power of the feature's phases s = 0 … 1, summing to one."""
+    if n_points < 2 or not np.isfinite(power) or power < 0:
+        raise ValueError(f"need n_points >= 2 and power >= 0, got {n_points}, {power}")
+    w = np.linspace(0.0, 1.0, n_points) ** power
+    return w / w.sum()
+
+
+def latent_distance(a: np.ndarray, b: np.ndarray, power: float = 1.0) -> float:
+    """Distance (m) between two resampled latent trajectories (n, d): the root mean square of
+    the point distances weighted by :func:`phase_weights`."""
+    w = phase_weights(len(a), power)
+    return float(np.sqrt(np.sum(w * np.sum((np.asarray(a) - np.asarray(b)) ** 2, axis=-1))))
 
 
 def resample_trajectory(G: np.ndarray, n_points: int = N_FEATURE_POINTS) -> np.ndarray:
@@ -84,18 +101,25 @@ class Classification:
 
 @dataclass
 class ClassifierConfig:
+    """Meta parameters. The defaults were chosen by :func:`select_config` on the training
+    demonstrations of the classification benchmark (bench/classification.py, seed 0; the
+    grid and every score are in bench/results/classification.json)."""
+
     n_points: int = N_FEATURE_POINTS
-    C: float = 100.0
+    n_components: int = 2
+    """Latent dimensions (principal components); 2 in the thesis."""
+    weight_power: float = 1.0
+    """Phase weighting w(s) ∝ s^weight_power of the feature."""
+    C: float = 10.0
     """SVC soft-margin constant."""
-    gamma: float = 1.0
-    """RBF width on standardised latent features (divided by the feature dimension)."""
-    support_radius: float = 0.010
-    """Largest latent distance (m, :func:`latent_distance`) from a primitive's nearest
-    demonstration at which its model still reacts. Chosen on the classification benchmark's
-    mocap-like data (bench/classification.py, seed 0): 9 / 10 / 11 / 12 / 14 mm gave accuracy
-    0.78 / 0.81 / 0.83 / 0.84 / 0.84 and novelty recall 0.92 / 0.91 / 0.86 / 0.81 / 0.68;
-    10 mm is the largest radius that keeps novelty recall at its goal (0.9). Stereo-like data
-    (25 Hz, 4 mm) spread a type over about 20 mm and need a larger radius."""
+    kernel_width: float = 1.0
+    """RBF width in units of the spread."""
+    support_factor: float = 2.0
+    """Support radius in units of the spread."""
+    spread_prior: float = 0.008
+    """Spread (m) while no primitive has two demonstrations (the learner's first
+    demonstrations): the median distance between two stereo-tracked demonstrations (25 Hz,
+    4 mm) of the same type and object size, measured on generated data."""
 
     def to_dict(self) -> dict:
         return dict(vars(self))
@@ -109,9 +133,9 @@ class GraspClassifier:
         self._trajectories: list[np.ndarray] = []
         self._labels: list[str] = []
         self._pca: PCA | None = None
-        self._scale: np.ndarray | None = None
         self._binary: dict[str, SVC] = {}
-        self._latent_trajectories: np.ndarray | None = None
+        self._features: np.ndarray | None = None
+        self._spread = self.config.spread_prior
 
     @property
     def primitives(self) -> list[str]:
@@ -121,76 +145,99 @@ class GraspClassifier:
     def n_demonstrations(self) -> int:
         return len(self._labels)
 
+    @property
+    def spread(self) -> float:
+        """Median distance (m) of a stored demonstration to its primitive's nearest other one."""
+        return self._spread
+
+    @property
+    def support_radius(self) -> float:
+        return self.config.support_factor * self._spread
+
     def add(self, primitive_id: str, G: np.ndarray, refit: bool = True) -> None:
         """Store a segmented, normalised (T, 5, 3) in-hand fingertip trajectory as a
         demonstration of ``primitive_id`` and retrain."""
-        if not isinstance(primitive_id, str) or not primitive_id:
-            raise ValueError("primitive_id must be a non-empty string")
-        self._trajectories.append(resample_trajectory(G, self.config.n_points))
-        self._labels.append(primitive_id)
+        self._store(primitive_id, resample_trajectory(G, self.config.n_points))
         if refit:
             self.fit()
 
+    def _store(self, primitive_id: str, configurations: np.ndarray) -> None:
+        if not isinstance(primitive_id, str) or not primitive_id:
+            raise ValueError("primitive_id must be a non-empty string")
+        self._trajectories.append(configurations)
+        self._labels.append(primitive_id)
+
     def latent(self, configurations: np.ndarray) -> np.ndarray:
-        """Project (..., 15) fingertip configurations onto the 2-D latent space."""
+        """Project (..., 15) fingertip configurations onto the latent space (..., d)."""
         if self._pca is None:
             raise RuntimeError("classifier has no demonstrations yet")
         c = np.asarray(configurations, dtype=float)
-        return self._pca.transform(c.reshape(-1, 15)).reshape(c.shape[:-1] + (2,))
+        d = self._pca.n_components_
+        return self._pca.transform(c.reshape(-1, 15)).reshape(c.shape[:-1] + (d,))
 
     def feature(self, G: np.ndarray) -> np.ndarray:
-        """Fixed-length feature of a (T, 5, 3) trajectory: its resampled latent trajectory,
-        flattened and scaled by the latent space's per-axis spread."""
+        """Fixed-length feature of a (T, 5, 3) trajectory: its latent trajectory at the fixed
+        phases, each point scaled by the square root of its phase weight (flattened, m)."""
         return self._feature_of(resample_trajectory(G, self.config.n_points))
 
     def _feature_of(self, configs: np.ndarray) -> np.ndarray:
-        return (self.latent(configs) / self._scale).ravel()
+        w = phase_weights(self.config.n_points, self.config.weight_power)
+        return (self.latent(configs) * np.sqrt(w)[:, None]).ravel()
 
     def fit(self) -> None:
-        """(Re)fit the PCA latent space and one model per primitive on the stored data."""
+        """(Re)fit the PCA latent space, the spread and one model per primitive."""
         if not self._labels:
             raise RuntimeError("classifier has no demonstrations yet")
-        late = int(np.floor((1.0 - LATENT_FIT_FRACTION) * (self.config.n_points - 1))) + 1
+        cfg = self.config
+        late = int(np.floor((1.0 - LATENT_FIT_FRACTION) * (cfg.n_points - 1))) + 1
         frames = np.concatenate([tr[late:] for tr in self._trajectories], axis=0)
-        self._pca = PCA(n_components=2, svd_solver="full").fit(frames)
-        self._scale = np.maximum(np.sqrt(self._pca.explained_variance_), 1e-9)
-        self._latent_trajectories = np.stack([self.latent(tr) for tr in self._trajectories])
+        n_components = min(cfg.n_components, len(frames), 15)
+        self._pca = PCA(n_components=n_components, svd_solver="full").fit(frames)
         X = np.stack([self._feature_of(tr) for tr in self._trajectories])
         y = np.array(self._labels)
-        cfg = self.config
-        prims = self.primitives
+        self._features = X
+        self._spread = _pooled_spread(X, y, cfg.spread_prior)
         self._binary = {}
+        prims = self.primitives
         if len(prims) > 1:
+            gamma = 1.0 / (2.0 * (cfg.kernel_width * self._spread) ** 2)
             for p in prims:
-                self._binary[p] = SVC(C=cfg.C, gamma=cfg.gamma / X.shape[1], kernel="rbf",
+                self._binary[p] = SVC(C=cfg.C, gamma=gamma, kernel="rbf",
                                       class_weight="balanced").fit(X, (y == p).astype(int))
 
-    def support_distances(self, G: np.ndarray) -> dict[str, float]:
-        """Latent distance (m) of ``G`` to each primitive's nearest stored demonstration."""
-        if self._latent_trajectories is None:
-            raise RuntimeError("classifier has no demonstrations yet")
-        z = self.latent(resample_trajectory(G, self.config.n_points))
+    def _support_distances_of(self, f: np.ndarray) -> dict[str, float]:
         labels = np.array(self._labels)
-        return {p: min(latent_distance(z, other) for other in self._latent_trajectories[labels == p])
-                for p in self.primitives}
+        d = np.linalg.norm(self._features - f, axis=1)
+        return {p: float(d[labels == p].min()) for p in self.primitives}
+
+    def support_distances(self, G: np.ndarray) -> dict[str, float]:
+        """Distance (m) of ``G``'s feature to each primitive's nearest stored demonstration."""
+        if self._features is None:
+            raise RuntimeError("classifier has no demonstrations yet")
+        return self._support_distances_of(self.feature(G))
 
     def decisions(self, G: np.ndarray) -> dict[str, float]:
         """Decision value of every model for ``G``: the binary SVM's, or, while only one
-        primitive exists, the support margin ``support_radius`` − distance (m)."""
-        if self._latent_trajectories is None:
+        primitive exists, the support margin (support radius − distance, m)."""
+        if self._features is None:
             raise RuntimeError("classifier has no demonstrations yet")
+        return self._decide(self.feature(G))[0]
+
+    def _decide(self, f: np.ndarray) -> tuple[dict[str, float], dict[str, float]]:
+        dist = self._support_distances_of(f)
         if not self._binary:
-            return {p: self.config.support_radius - d for p, d in self.support_distances(G).items()}
-        f = self.feature(G)[None]
-        return {p: float(m.decision_function(f)[0]) for p, m in self._binary.items()}
+            return {p: self.support_radius - d for p, d in dist.items()}, dist
+        return {p: float(m.decision_function(f[None])[0]) for p, m in self._binary.items()}, dist
 
     def classify(self, G: np.ndarray) -> Classification:
         """Put a segmented, normalised (T, 5, 3) trajectory to every model and fuse."""
-        if self._latent_trajectories is None:
+        if self._features is None:
             return Classification(primitive_id=None, decisions={})
-        dec = self.decisions(G)
-        dist = self.support_distances(G)
-        reacting = [p for p in dec if dist[p] <= self.config.support_radius
+        return self._classify_configurations(resample_trajectory(G, self.config.n_points))
+
+    def _classify_configurations(self, configs: np.ndarray) -> Classification:
+        dec, dist = self._decide(self._feature_of(configs))
+        reacting = [p for p in dec if dist[p] <= self.support_radius
                     and (not self._binary or dec[p] > 0.0)]
         best = max(reacting, key=lambda p: dec[p]) if reacting else None
         return Classification(primitive_id=best, decisions=dec, reacting=sorted(reacting))
@@ -205,7 +252,8 @@ class GraspClassifier:
     def from_dict(cls, data: dict) -> GraspClassifier:
         """Rebuild from :meth:`to_dict` output (refits the models deterministically)."""
         if not isinstance(data, dict) or data.get("version") != STATE_VERSION:
-            raise ValueError(f"unsupported classifier state (version {data.get('version')!r}, "
+            version = data.get("version") if isinstance(data, dict) else None
+            raise ValueError(f"unsupported classifier state (version {version!r}, "
                              f"expected {STATE_VERSION})")
         clf = cls(ClassifierConfig(**data["config"]))
         labels, trajs = data["labels"], data["trajectories"]
@@ -215,11 +263,105 @@ class GraspClassifier:
             arr = np.asarray(tr, dtype=float)
             if arr.shape != (clf.config.n_points, 15) or not np.isfinite(arr).all():
                 raise ValueError(f"classifier state: bad trajectory of shape {arr.shape}")
-            clf._trajectories.append(arr)
-            clf._labels.append(str(label))
+            clf._store(str(label), arr)
         if clf._labels:
             clf.fit()
         return clf
+
+
+def _pooled_spread(X: np.ndarray, y: np.ndarray, prior: float) -> float:
+    """Median distance of a demonstration to the nearest other one of its primitive, over the
+    primitives with two or more demonstrations; ``prior`` if there are none."""
+    nearest = []
+    for p in np.unique(y):
+        own = X[y == p]
+        if len(own) < 2:
+            continue
+        D = np.linalg.norm(own[:, None] - own[None], axis=2)
+        np.fill_diagonal(D, np.inf)
+        nearest.extend(D.min(axis=1))
+    return float(np.median(nearest)) if nearest else float(prior)
+
+
+@dataclass
+class Selection:
+    """Outcome of :func:`select_config`."""
+
+    config: ClassifierConfig
+    scores: list[dict]
+    """Every grid point with its cross-validated accuracy, novelty recall and score."""
+
+
+DEFAULT_GRID: dict[str, tuple] = {
+    "n_components": (2, 3, 4),
+    "weight_power": (1.0, 4.0),
+    "C": (10.0,),
+    "kernel_width": (1.0, 2.0),
+    "support_factor": (1.5, 2.0, 2.5),
+}
+"""The grid :func:`select_config` searches by default (36 points)."""
+
+
+def select_config(trajectories: list[np.ndarray], labels: list[str], *,
+                  grid: dict[str, tuple] | None = None, base: ClassifierConfig | None = None,
+                  n_folds: int = 5, n_novel_groups: int = 3, seed: int = 0) -> Selection:
+    """Meta parameters by cross-validation on training demonstrations only.
+
+    For every grid point: *accuracy*, the share of demonstrations assigned to their own
+    primitive by a classifier trained on the other folds (stratified ``n_folds``-fold); *novelty
+    recall*, with the primitives split into ``n_novel_groups`` groups and each group left out of
+    training in turn, the share of its demonstrations flagged as new. The score is their mean
+    (the balanced accuracy of "known and right" against "new"); the best grid point wins, ties
+    going to the earlier one in grid order (the grid lists the thesis's values first).
+
+    Args:
+        trajectories: (T, 5, 3) segmented, normalised in-hand fingertip trajectories.
+        labels: their primitives (at least ``n_novel_groups`` + 1 distinct, two or more
+            demonstrations each).
+    """
+    base = base or ClassifierConfig()
+    grid = DEFAULT_GRID if grid is None else grid
+    configs = [resample_trajectory(G, base.n_points) for G in trajectories]
+    y = np.array(labels)
+    prims = sorted(set(labels))
+    if len(prims) <= n_novel_groups or min(np.sum(y == p) for p in prims) < 2:
+        raise ValueError("select_config needs more primitives than novelty groups and two or "
+                         "more demonstrations of each")
+    rng = np.random.default_rng(seed)
+    fold = np.empty(len(y), dtype=int)
+    for p in prims:
+        idx = np.flatnonzero(y == p)
+        fold[idx] = rng.permutation(np.arange(len(idx)) % n_folds)
+    groups = [prims[g::n_novel_groups] for g in range(n_novel_groups)]
+    names = list(grid)
+    scores = []
+    for values in itertools.product(*(grid[k] for k in names)):
+        cfg = replace(base, **dict(zip(names, values)))
+        right = 0
+        for k in range(n_folds):
+            clf = _trained(cfg, [c for c, f in zip(configs, fold) if f != k], y[fold != k])
+            right += sum(clf._classify_configurations(c).primitive_id == y[i]
+                         for i, c in enumerate(configs) if fold[i] == k)
+        flagged, total = 0, 0
+        for novel in groups:
+            keep = ~np.isin(y, novel)
+            clf = _trained(cfg, [c for c, m in zip(configs, keep) if m], y[keep])
+            flagged += sum(clf._classify_configurations(c).is_new
+                           for c, m in zip(configs, keep) if not m)
+            total += int((~keep).sum())
+        accuracy, novelty = right / len(y), flagged / total
+        scores.append({**dict(zip(names, values)), "accuracy": accuracy,
+                       "novelty_recall": novelty, "score": 0.5 * (accuracy + novelty)})
+    best = max(range(len(scores)), key=lambda i: (scores[i]["score"], -i))
+    return Selection(config=replace(base, **{k: scores[best][k] for k in names}), scores=scores)
+
+
+def _trained(config: ClassifierConfig, configs: list[np.ndarray], labels: np.ndarray) -> GraspClassifier:
+    clf = GraspClassifier(config)
+    for c, p in zip(configs, labels):
+        clf._store(str(p), c)
+    clf.fit()
+    return clf
 
 
 def merge_parameters(stored: np.ndarray, new: np.ndarray) -> np.ndarray:

@@ -26,7 +26,7 @@ from grasp.dmp import DMP, QuaternionDMP, basis_features
 from grasp.estimate import (EstimationConfig, EstimationResult, Observations,
                             build_observations, estimate_parameters, fingertip_derivatives)
 from grasp.handframe import fingertips_in_hand_frame, hand_frames, rotation_to_quaternion
-from grasp.normalize import hand_length_ratio, to_reference_hand
+from grasp.normalize import estimate_hand_length, hand_length_ratio, to_reference_hand
 from grasp.rfwr import RFWR
 from grasp.segment import Segmentation, segment, smooth, smooth_tracks
 from grasp.vsg import VSGParameters
@@ -138,6 +138,32 @@ def fit_forcing_rfwr(dmp: DMP, times: np.ndarray, x: np.ndarray, v: np.ndarray, 
             "rfwr_rms": float(np.sqrt(np.mean((rfwr_pred - targets) ** 2))),
             "dmp_rms": float(np.sqrt(np.mean((fitted - targets) ** 2))),
             "target_rms": float(np.sqrt(np.mean(targets ** 2)))}
+
+
+RELAXED_WINDOW_S = 0.3
+"""The hand length is estimated from the frames this long before Tstart (the relaxed hand held
+still before the reach; earlier frames may show the open hand of the tracker's start)."""
+
+
+def demonstrated_hand_length(demo: Demonstration, object_position: np.ndarray | None = None) -> float:
+    """The demonstrator's hand length (m) estimated from the demonstration itself (§7.3.2,
+    ``grasp.normalize.estimate_hand_length``): the palm-to-fingertip distances of the frames in
+    the :data:`RELAXED_WINDOW_S` before Tstart (Eq 5.25/5.26 segmentation of the smoothed,
+    gap-filled tracks). For demonstrators whose hand was not measured (markerless observation).
+
+    Raises:
+        DemonstrationError: no grasping movement found, or an implausible estimate.
+    """
+    demo.validate()
+    smoothed = smooth_tracks(fill_gaps(demo))
+    obj = demo.object_position if object_position is None else np.asarray(object_position, float)
+    try:
+        seg = segment(smoothed.t, smoothed.fingertips, smoothed.hand_position,
+                      obj if demo.source != "mocap" else None, fingers_for(demo.label))
+    except ValueError as exc:
+        raise DemonstrationError(str(exc)) from None
+    rest = (smoothed.t >= seg.t_start - RELAXED_WINDOW_S) & (smoothed.t <= seg.t_start)
+    return estimate_hand_length(smoothed.fingertips[rest] - smoothed.hand_position[rest][:, None])
 
 
 @dataclass

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from grasp.demo import HAND_LENGTH_RANGE_M, DemonstrationError
-from grasp.humanhand import REFERENCE_HAND_LENGTH
+from grasp.humanhand import REFERENCE_HAND_LENGTH, HumanHand
 
 
 def hand_length_ratio(hand_length_m: float) -> float:
@@ -30,3 +30,38 @@ def to_reference_hand(G: np.ndarray, hand_length_m: float) -> np.ndarray:
 def from_reference_hand(G_ref: np.ndarray, hand_length_m: float) -> np.ndarray:
     """Inverse of :func:`to_reference_hand`: reference-hand positions scaled to a subject hand."""
     return np.asarray(G_ref, dtype=float) * hand_length_ratio(hand_length_m)
+
+
+def reference_relaxed_fingertips() -> np.ndarray:
+    """(5, 3) fingertip positions of the reference hand's relaxed posture in its hand frame
+    (origin at the palm centre, where the markerless hand track is), metres."""
+    hand = HumanHand(1.0)
+    return hand.fingertips(hand.rest_posture())
+
+
+def estimate_hand_length(G_relaxed: np.ndarray) -> float:
+    """Hand length l_H,h (§7.3.2, m) of an observed subject from the palm-relative fingertip
+    positions (n, 5, 3) of the relaxed hand held still before the reach.
+
+    The palm-to-fingertip distances (independent of the hand frame's orientation) of every
+    frame are compared with those of the reference hand's relaxed posture
+    (:func:`reference_relaxed_fingertips`): the least-squares scale per frame, its median over
+    the frames (robust to tracking outliers), times the reference length.
+
+    Raises:
+        DemonstrationError: no finite frame, or an estimate outside the plausible range.
+    """
+    G = np.asarray(G_relaxed, dtype=float)
+    if G.ndim != 3 or G.shape[1:] != (5, 3):
+        raise ValueError(f"expected (n, 5, 3) fingertip positions, got {G.shape}")
+    d = np.linalg.norm(G, axis=2)
+    d = d[np.isfinite(d).all(axis=1)]
+    if not len(d):
+        raise DemonstrationError("no frame of the relaxed hand to estimate the hand length from")
+    ref = np.linalg.norm(reference_relaxed_fingertips(), axis=1)
+    length = float(np.median(d @ ref / (ref @ ref))) * REFERENCE_HAND_LENGTH
+    lo, hi = HAND_LENGTH_RANGE_M
+    if not lo <= length <= hi:
+        raise DemonstrationError(f"estimated hand length {length:.3f} m outside [{lo}, {hi}] m: "
+                                 "the hand was not relaxed and open before the reach")
+    return length

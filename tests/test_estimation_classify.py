@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from grasp.classify import GraspClassifier, merge_parameters, resample_trajectory
+from grasp.classify import GraspClassifier, merge_parameters, resample_trajectory, select_config
 
 
 def _family(kind: int, rng: np.random.Generator, n: int = 40, variation: float = 0.15) -> np.ndarray:
@@ -96,3 +96,37 @@ def test_few_demonstrations_per_primitive_are_recognised(n_demos):
                 for kind in known for _ in range(10)]
         assert np.mean(hits) >= 0.9
         assert all(clf.classify(_family(kind, rng, variation=0.05)).is_new for kind in (1, 3, 6) for _ in range(3))
+
+
+def test_support_follows_the_spread_of_the_demonstrations():
+    """Noisier demonstrations of the same types (as from stereo tracking) get a wider support."""
+    radii = []
+    for variation in (0.02, 0.15):
+        rng = np.random.default_rng(4)
+        clf = GraspClassifier()
+        for kind in range(3):
+            for _ in range(6):
+                clf.add(f"type{kind}", _family(kind, rng, variation=variation), refit=False)
+        clf.fit()
+        radii.append(clf.support_radius)
+    assert radii[1] > 2.0 * radii[0]
+    single = GraspClassifier()
+    single.add("one", _family(0, np.random.default_rng(5)))
+    assert single.spread == single.config.spread_prior
+
+
+def test_select_config_cross_validates_on_training_data():
+    rng = np.random.default_rng(6)
+    trajectories = [_family(kind, rng, variation=0.05) for kind in range(5) for _ in range(4)]
+    labels = [f"type{kind}" for kind in range(5) for _ in range(4)]
+    grid = {"n_components": (2, 3), "support_factor": (0.01, 2.0)}
+    selection = select_config(trajectories, labels, grid=grid, n_folds=2, n_novel_groups=2)
+    assert len(selection.scores) == 4
+    # a support 100× tighter than the spread flags every held-out demonstration as new
+    tight = [s for s in selection.scores if s["support_factor"] == 0.01]
+    assert all(s["accuracy"] == 0.0 and s["novelty_recall"] == 1.0 for s in tight)
+    assert selection.config.support_factor == 2.0
+    best = max(s["score"] for s in selection.scores)
+    assert best >= 0.8
+    with pytest.raises(ValueError):
+        select_config(trajectories[:4], labels[:4], grid=grid)

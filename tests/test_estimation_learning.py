@@ -43,3 +43,21 @@ def test_learn_primitive_rejects_a_demo_without_grasp():
     still = d.slice(0, 20)
     with pytest.raises(DemonstrationError):
         learn_primitive(still)
+
+
+def test_hand_length_is_estimated_from_the_relaxed_hand():
+    """§7.3.2 without a measured hand: the relaxed hand before the reach gives the length."""
+    from grasp.humanhand import HumanHand
+    from grasp.learn import demonstrated_hand_length
+    from grasp.normalize import estimate_hand_length
+
+    rng = np.random.default_rng(0)
+    for scale in (0.85, 1.0, 1.15):
+        hand = HumanHand(scale)
+        relaxed = hand.fingertips(hand.rest_posture()) + rng.normal(0.0, 0.004, (25, 5, 3))
+        assert estimate_hand_length(relaxed) == pytest.approx(hand.length, rel=0.02)
+    with pytest.raises(DemonstrationError):
+        estimate_hand_length(np.full((5, 5, 3), 0.01))  # millimetre-sized: not a hand
+    for grasp_type, seed, scale in (("tripod", 3, 0.87), ("prismatic_wrap", 4, 1.13)):
+        sample = synthetic_demo(grasp_type, seed, "stereo", hand_scale=scale)
+        assert demonstrated_hand_length(sample.demo) == pytest.approx(sample.motion.hand_length, rel=0.03)

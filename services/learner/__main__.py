@@ -18,6 +18,7 @@ import queue
 import threading
 import time
 
+from grasp.humanhand import REFERENCE_HAND_LENGTH
 from proto import DemonstrationLabel, FingertipTrack, HandTrack, LibraryEvent, ObjectTrack, keys
 from services.base import Service, main
 from services.dashboard import open_recording
@@ -35,8 +36,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="library base URL [GC_LIBRARY_URL]")
     parser.add_argument("--library-token", default=os.environ.get("GC_LIBRARY_TOKEN", ""),
                         help="library bearer token with write scope [GC_LIBRARY_TOKEN]")
-    parser.add_argument("--hand-length", type=float, default=float(os.environ.get("GC_LEARNER_HAND_LENGTH", "0.19")),
-                        help="demonstrator hand length in metres, for normalisation [GC_LEARNER_HAND_LENGTH]")
+    parser.add_argument("--hand-length", type=float,
+                        default=float(os.environ["GC_LEARNER_HAND_LENGTH"]) if os.environ.get("GC_LEARNER_HAND_LENGTH")
+                        else None,
+                        help="demonstrator hand length in metres, for normalisation; default: estimated from "
+                             "each demonstration's relaxed hand before the reach [GC_LEARNER_HAND_LENGTH]")
     parser.add_argument("--max-duration", type=float, default=DetectorConfig.max_duration_s,
                         help="longest demonstration in seconds before it counts as aborted")
     parser.add_argument("--sync-period", type=float, default=5.0,
@@ -73,9 +77,10 @@ def run(service: Service) -> None:
     knowledge = Knowledge()
     outbox = Outbox(service.config.data_dir / OUTBOX_FILE)
     client = LibraryClient(extra.library_url, extra.library_token)
-    learner = Learner(knowledge, outbox, events.put, service.robot, recording)
+    learner = Learner(knowledge, outbox, events.put, service.robot, recording,
+                      estimate_hand_length=extra.hand_length is None)
     detector = DemonstrationDetector(DetectorConfig(max_duration_s=extra.max_duration),
-                                     source="stereo", hand_length_m=extra.hand_length,
+                                     source="stereo", hand_length_m=extra.hand_length or REFERENCE_HAND_LENGTH,
                                      id_prefix=f"{service.robot}-{int(time.time())}")
     labels = LabelBook()
     work: queue.Queue[Ended | None] = queue.Queue()

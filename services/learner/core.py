@@ -17,13 +17,13 @@ from __future__ import annotations
 import logging
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from grasp.classify import resample_trajectory
 from grasp.demo import Demonstration, DemonstrationError
-from grasp.learn import LearnedPrimitive, learn_primitive
+from grasp.learn import LearnedPrimitive, demonstrated_hand_length, learn_primitive
 from grasp.vsg import VSGParameters
 from proto import LearnerEvent
 from services.learner import dashboard
@@ -50,8 +50,13 @@ class Outcome:
 
 
 class Learner:
+    """``estimate_hand_length``: the demonstrator's hand was not measured (online, markerless),
+    so every demonstration's hand length is estimated from its relaxed hand before the reach
+    (``grasp.learn.demonstrated_hand_length``, §7.3.2) instead of the one it carries."""
+
     def __init__(self, knowledge: Knowledge, outbox: Outbox, publish: Callable[[LearnerEvent], None],
-                 robot: str = "armar3b", recording=None):
+                 robot: str = "armar3b", recording=None, estimate_hand_length: bool = False):
+        self.estimate_hand_length = estimate_hand_length
         self.knowledge = knowledge
         self.outbox = outbox
         self.publish = publish
@@ -88,6 +93,8 @@ class Learner:
                source: str, provenance: dict, stamp_ns: int, ended_wall: float) -> None:
         did = outcome.demonstration_id
         t0 = time.perf_counter()
+        if self.estimate_hand_length:
+            demo = replace(demo, hand_length_m=demonstrated_hand_length(demo))
         label_type = (label or {}).get("grasp_type") or demo.label or None
         if label_type and not label:
             label = {"grasp_type": label_type}
