@@ -101,25 +101,35 @@ class Classification:
 
 @dataclass
 class ClassifierConfig:
-    """Meta parameters. The defaults were chosen by :func:`select_config` on the training
-    demonstrations of the classification benchmark (bench/classification.py, seed 0; the
-    grid and every score are in bench/results/classification.json)."""
+    """Meta parameters. The defaults are what :func:`select_config` chose on the training
+    demonstrations of the classification benchmark (bench/classification.py, seed 0, mocap-like;
+    the grid and every score are in bench/results/classification.json), except
+    ``spread_prior``, which only the learner's regime uses."""
 
     n_points: int = N_FEATURE_POINTS
-    n_components: int = 2
-    """Latent dimensions (principal components); 2 in the thesis."""
-    weight_power: float = 1.0
-    """Phase weighting w(s) ∝ s^weight_power of the feature."""
+    n_components: int = 6
+    """Latent dimensions (principal components); 2 in the thesis. On the benchmark's training
+    data the best cross-validated score with 2 / 3 / 4 / 6 components was 0.78 / 0.84 / 0.89 /
+    0.90 (mean of accuracy and novelty recall)."""
+    weight_power: float = 12.0
+    """Phase weighting w(s) ∝ s^weight_power of the feature (12: the last third of the
+    enclosing movement carries nearly all the weight)."""
     C: float = 10.0
     """SVC soft-margin constant."""
-    kernel_width: float = 1.0
+    kernel_width: float = 4.0
     """RBF width in units of the spread."""
-    support_factor: float = 2.0
+    support_factor: float = 1.75
     """Support radius in units of the spread."""
-    spread_prior: float = 0.008
+    spread_prior: float = 0.025
     """Spread (m) while no primitive has two demonstrations (the learner's first
-    demonstrations): the median distance between two stereo-tracked demonstrations (25 Hz,
-    4 mm) of the same type and object size, measured on generated data."""
+    demonstrations, stereo-tracked). Chosen by replaying the learner's protocol (24 + 24
+    unlabelled demonstrations, two per type and round, classify then store) on generated
+    stereo demonstrations (25 Hz, 4 mm; seeds 10000+, not the learner benchmark's) with the
+    other defaults: 0.020 / 0.025 / 0.030 / 0.035 / 0.047 m gave second-round own-type updates
+    of 0.61 / 0.60 / 0.54 / 0.31 / 0.25 and 21 / 18 / 17 / 10 / 7 primitives created (mean of
+    three orders); 0.025 m creates fewer duplicates at the same accuracy. (0.047 m is the median
+    distance between two such demonstrations of one type: a support that wide swallows the
+    neighbouring types.)"""
 
     def to_dict(self) -> dict:
         return dict(vars(self))
@@ -205,42 +215,49 @@ class GraspClassifier:
                 self._binary[p] = SVC(C=cfg.C, gamma=gamma, kernel="rbf",
                                       class_weight="balanced").fit(X, (y == p).astype(int))
 
-    def _support_distances_of(self, f: np.ndarray) -> dict[str, float]:
+    def _support_distances_of(self, F: np.ndarray) -> dict[str, np.ndarray]:
+        """(n,) distances of n features (n, k) to each primitive's nearest demonstration."""
         labels = np.array(self._labels)
-        d = np.linalg.norm(self._features - f, axis=1)
-        return {p: float(d[labels == p].min()) for p in self.primitives}
+        D = np.linalg.norm(F[:, None, :] - self._features[None], axis=2)
+        return {p: D[:, labels == p].min(axis=1) for p in self.primitives}
 
     def support_distances(self, G: np.ndarray) -> dict[str, float]:
         """Distance (m) of ``G``'s feature to each primitive's nearest stored demonstration."""
         if self._features is None:
             raise RuntimeError("classifier has no demonstrations yet")
-        return self._support_distances_of(self.feature(G))
+        return {p: float(d[0]) for p, d in self._support_distances_of(self.feature(G)[None]).items()}
 
     def decisions(self, G: np.ndarray) -> dict[str, float]:
         """Decision value of every model for ``G``: the binary SVM's, or, while only one
         primitive exists, the support margin (support radius − distance, m)."""
         if self._features is None:
             raise RuntimeError("classifier has no demonstrations yet")
-        return self._decide(self.feature(G))[0]
+        dec, _ = self._decide(self.feature(G)[None])
+        return {p: float(v[0]) for p, v in dec.items()}
 
-    def _decide(self, f: np.ndarray) -> tuple[dict[str, float], dict[str, float]]:
-        dist = self._support_distances_of(f)
+    def _decide(self, F: np.ndarray) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+        dist = self._support_distances_of(F)
         if not self._binary:
             return {p: self.support_radius - d for p, d in dist.items()}, dist
-        return {p: float(m.decision_function(f[None])[0]) for p, m in self._binary.items()}, dist
+        return {p: m.decision_function(F) for p, m in self._binary.items()}, dist
 
     def classify(self, G: np.ndarray) -> Classification:
         """Put a segmented, normalised (T, 5, 3) trajectory to every model and fuse."""
         if self._features is None:
             return Classification(primitive_id=None, decisions={})
-        return self._classify_configurations(resample_trajectory(G, self.config.n_points))
+        return self._classify_configurations([resample_trajectory(G, self.config.n_points)])[0]
 
-    def _classify_configurations(self, configs: np.ndarray) -> Classification:
-        dec, dist = self._decide(self._feature_of(configs))
-        reacting = [p for p in dec if dist[p] <= self.support_radius
-                    and (not self._binary or dec[p] > 0.0)]
-        best = max(reacting, key=lambda p: dec[p]) if reacting else None
-        return Classification(primitive_id=best, decisions=dec, reacting=sorted(reacting))
+    def _classify_configurations(self, configs: list[np.ndarray]) -> list[Classification]:
+        F = np.stack([self._feature_of(c) for c in configs])
+        dec, dist = self._decide(F)
+        out = []
+        for i in range(len(F)):
+            d = {p: float(v[i]) for p, v in dec.items()}
+            reacting = [p for p in d if dist[p][i] <= self.support_radius
+                        and (not self._binary or d[p] > 0.0)]
+            best = max(reacting, key=lambda p: d[p]) if reacting else None
+            out.append(Classification(primitive_id=best, decisions=d, reacting=sorted(reacting)))
+        return out
 
     def to_dict(self) -> dict:
         """Plain-JSON state: stored resampled trajectories, labels and meta parameters."""
@@ -293,13 +310,13 @@ class Selection:
 
 
 DEFAULT_GRID: dict[str, tuple] = {
-    "n_components": (2, 3, 4),
-    "weight_power": (1.0, 4.0),
+    "n_components": (2, 3, 4, 6),
+    "weight_power": (1.0, 4.0, 12.0),
     "C": (10.0,),
-    "kernel_width": (1.0, 2.0),
-    "support_factor": (1.5, 2.0, 2.5),
+    "kernel_width": (2.0, 4.0, 8.0),
+    "support_factor": (1.5, 1.75, 2.0, 2.25, 2.5),
 }
-"""The grid :func:`select_config` searches by default (36 points)."""
+"""The grid :func:`select_config` searches by default (180 points)."""
 
 
 def select_config(trajectories: list[np.ndarray], labels: list[str], *,
@@ -340,15 +357,16 @@ def select_config(trajectories: list[np.ndarray], labels: list[str], *,
         right = 0
         for k in range(n_folds):
             clf = _trained(cfg, [c for c, f in zip(configs, fold) if f != k], y[fold != k])
-            right += sum(clf._classify_configurations(c).primitive_id == y[i]
-                         for i, c in enumerate(configs) if fold[i] == k)
+            held = np.flatnonzero(fold == k)
+            results = clf._classify_configurations([configs[i] for i in held])
+            right += sum(r.primitive_id == y[i] for r, i in zip(results, held))
         flagged, total = 0, 0
         for novel in groups:
             keep = ~np.isin(y, novel)
             clf = _trained(cfg, [c for c, m in zip(configs, keep) if m], y[keep])
-            flagged += sum(clf._classify_configurations(c).is_new
-                           for c, m in zip(configs, keep) if not m)
-            total += int((~keep).sum())
+            results = clf._classify_configurations([c for c, m in zip(configs, keep) if not m])
+            flagged += sum(r.is_new for r in results)
+            total += len(results)
         accuracy, novelty = right / len(y), flagged / total
         scores.append({**dict(zip(names, values)), "accuracy": accuracy,
                        "novelty_recall": novelty, "score": 0.5 * (accuracy + novelty)})

@@ -101,12 +101,13 @@ def test_few_demonstrations_per_primitive_are_recognised(n_demos):
 def test_support_follows_the_spread_of_the_demonstrations():
     """Noisier demonstrations of the same types (as from stereo tracking) get a wider support."""
     radii = []
-    for variation in (0.02, 0.15):
+    for noise in (0.0005, 0.004):
         rng = np.random.default_rng(4)
         clf = GraspClassifier()
         for kind in range(3):
             for _ in range(6):
-                clf.add(f"type{kind}", _family(kind, rng, variation=variation), refit=False)
+                G = _family(kind, rng, variation=0.05)
+                clf.add(f"type{kind}", G + rng.normal(0.0, noise, G.shape), refit=False)
         clf.fit()
         radii.append(clf.support_radius)
     assert radii[1] > 2.0 * radii[0]

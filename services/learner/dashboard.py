@@ -56,8 +56,8 @@ def log_learning(rec: rr.RecordingStream, demo_id: str, demo: Demonstration, lea
         estimated = reproduce_fingertips(learned)
         rec.log(paths.hand_frame(demo_id, "estimated"),
                 rr.LineStrips3D([estimated[:, i] for i in range(5)], colors=FINGER_COLOURS // 2 + 100, radii=0.0012))
-    if latent is not None:
+    if latent is not None:  # the first two latent dimensions (the plane of the thesis's latent space)
         own, known = latent
         for name, points in known.items():
-            rec.log(paths.latent(name), rr.Points2D(points, radii=0.02))
-        rec.log(paths.latent(demo_id), rr.Points2D(own, radii=0.04, colors=[255, 200, 0]))
+            rec.log(paths.latent(name), rr.Points2D(points[:, :2], radii=0.02))
+        rec.log(paths.latent(demo_id), rr.Points2D(own[:, :2], radii=0.04, colors=[255, 200, 0]))
