@@ -11,6 +11,7 @@ variable), opens the zenoh session, declares the liveliness token
 from __future__ import annotations
 
 import argparse
+import gc
 import logging
 import os
 import signal
@@ -156,6 +157,18 @@ class Service:
         self.session.close()
 
 
+def freeze_startup_objects() -> None:
+    """Move every object alive after start-up (modules, zenoh, SQLAlchemy's and pydantic's
+    machinery, the library's app: over 100,000) to the collector's permanent generation.
+
+    A full collection otherwise walks them all, 25–50 ms with the process's threads stopped,
+    several times a second under load (the library's POST p99 tail came from it). Frozen, a full
+    collection walks only what the service created since (Python's ``gc.freeze`` documentation).
+    """
+    gc.collect()
+    gc.freeze()
+
+
 def main(
     name: str,
     run: Callable[[Service], None],
@@ -180,6 +193,7 @@ def main(
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
     service.log.info("started (robot %s, router %s)", config.robot, ",".join(config.router))
+    freeze_startup_objects()
     try:
         run(service)
     finally:

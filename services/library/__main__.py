@@ -9,7 +9,6 @@ needs migrating fails at once, with the command that migrates it, and exit statu
 from __future__ import annotations
 
 import contextlib
-import gc
 import logging
 import sys
 import threading
@@ -42,18 +41,6 @@ class _Server(uvicorn.Server):
         yield
 
 
-def freeze_startup_objects() -> None:
-    """Move every object alive after start-up (modules, the app, SQLAlchemy's and pydantic's
-    machinery: about 120,000) to the collector's permanent generation.
-
-    A full collection otherwise walks them all, 25–50 ms with the event loop stopped, several
-    times a second under a write burst: the tail of the POST latency. Frozen, a full collection
-    walks only what requests created since (Python's ``gc.freeze`` documentation).
-    """
-    gc.collect()
-    gc.freeze()
-
-
 def serve(app: FastAPI, settings: LibrarySettings, service: base.Service) -> None:
     """Publish the app's events through ``service`` and serve HTTP until the service stops."""
     writer = app.state.writer
@@ -67,7 +54,6 @@ def serve(app: FastAPI, settings: LibrarySettings, service: base.Service) -> Non
 
     threading.Thread(target=watch, name="stop-watch", daemon=True).start()
     service.log.info("serving on http://%s:%d (%s)", settings.host, settings.port, app.state.db.engine.dialect.name)
-    freeze_startup_objects()
     try:
         server.run()
     finally:
