@@ -15,10 +15,10 @@ generator, segmented and normalised by the learner's pipeline, no labels used). 
   support factor) chosen by cross-validation on the training demonstrations only
   (``grasp.classify.select_config``), with every grid point's cross-validated scores;
 
-and ``bench/results/classification_latent.png``: the 2-D PCA latent space with every training
-trajectory and, as background, the regions of an SVC on the trajectories' end points (the
-classifier itself works on whole latent trajectories in the chosen number of latent
-dimensions, which a plane cannot show; the plot shows the first two).
+and ``bench/results/classification_latent.png`` (``<out>_latent.png``): the PCA latent space
+with every training trajectory and, as background, the regions of an SVC on the trajectories'
+end points (the classifier itself works on whole latent trajectories in the chosen number of
+latent dimensions, which a plane cannot show; the plot shows the first two).
 """
 
 from __future__ import annotations
@@ -138,7 +138,7 @@ def main(argv: list[str] | None = None) -> int:
         rotations.append({"novel": novel, "flagged_frac": flagged / count,
                           "claimed_by": {t: sorted({p for p in pr[t] if p}) for t in novel}})
     RESULTS.mkdir(parents=True, exist_ok=True)
-    png = args.out.with_name("classification_latent.png")
+    png = args.out.with_name(f"{args.out.stem}_latent.png")
     plot_latent(clf, train, png)
     state = clf.to_dict()
     out = {"seed": args.seed, "quick": args.quick, "types": types, "n_train": n_train,
