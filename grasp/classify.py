@@ -11,8 +11,8 @@ A demonstration becomes a fixed-length feature (:meth:`GraspClassifier.feature`)
 latent trajectory from Tstart to Tend, time-normalised and resampled at
 :data:`N_FEATURE_POINTS` fixed phases s ∈ [0, 1], each phase weighted by
 w(s) ∝ s^``weight_power`` (every demonstration starts from a relaxed open hand; the grasp
-type shows as the fingers enclose the object). The feature's Euclidean distance is the
-weighted RMS latent distance (:func:`latent_distance`, metres).
+type shows as the fingers enclose the object), each point scaled by √w(s), so that the
+feature's Euclidean distance is the w-weighted RMS distance of the latent points (metres).
 
 Per known primitive one binary ``sklearn.svm.SVC`` (RBF) is trained with that primitive's
 demonstrations as positives and all others as negatives. A binary SVM alone also reacts far
@@ -61,13 +61,6 @@ def phase_weights(n_points: int, power: float) -> np.ndarray:
         raise ValueError(f"need n_points >= 2 and power >= 0, got {n_points}, {power}")
     w = np.linspace(0.0, 1.0, n_points) ** power
     return w / w.sum()
-
-
-def latent_distance(a: np.ndarray, b: np.ndarray, power: float = 1.0) -> float:
-    """Distance (m) between two resampled latent trajectories (n, d): the root mean square of
-    the point distances weighted by :func:`phase_weights`."""
-    w = phase_weights(len(a), power)
-    return float(np.sqrt(np.sum(w * np.sum((np.asarray(a) - np.asarray(b)) ** 2, axis=-1))))
 
 
 def resample_trajectory(G: np.ndarray, n_points: int = N_FEATURE_POINTS) -> np.ndarray:
