@@ -65,6 +65,7 @@ from scipy.linalg import solve_triangular
 from scipy.interpolate import make_interp_spline
 from scipy.optimize import least_squares
 from scipy.signal import savgol_coeffs
+from threadpoolctl import threadpool_limits
 
 from grasp import vsg
 from grasp.segment import SAVGOL_POLYORDER, savgol_window, smooth
@@ -495,9 +496,22 @@ class EstimationResult:
                              "feasible": s.feasible} for s in self.subsets]}
 
 
+SINGLE_THREAD = threadpool_limits
+"""The scheme's linear algebra is on matrices of a few hundred entries, where a multi-threaded
+BLAS spends its time waking threads: on a machine loaded by other processes a 1665 x 11 SVD
+took 100 ms with OpenBLAS's threads and 0.7 ms with one. Estimation therefore runs with one BLAS
+thread (``threadpoolctl``), on one core as the thesis measures it."""
+
+
 def estimate_parameters(obs: Observations, cfg: EstimationConfig | None = None,
                         k_init: np.ndarray | None = None) -> EstimationResult:
-    """Run the estimation scheme of Ch 6 on a demonstration's observations."""
+    """Run the estimation scheme of Ch 6 on a demonstration's observations (one BLAS thread)."""
+    with SINGLE_THREAD(limits=1):
+        return _estimate_parameters(obs, cfg, k_init)
+
+
+def _estimate_parameters(obs: Observations, cfg: EstimationConfig | None,
+                         k_init: np.ndarray | None) -> EstimationResult:
     cfg = cfg or EstimationConfig()
     t0 = time.perf_counter()
     rng = np.random.default_rng(cfg.seed)
@@ -586,3 +600,88 @@ def fingertip_derivatives(t: np.ndarray, x: np.ndarray, breaks: tuple[float, ...
     c2 = savgol_coeffs(w, order, deriv=2, delta=dt)
     kappa = float(np.sum(c2 ** 2) / np.sum(c1 ** 2))
     return out[0], out[1], out[2], kappa
+
+
+# --------------------------------------------------------------------------- output-error refinement
+
+REPRODUCTION_DT = 0.005
+"""Control tick (s) of the reproduction that the refinement fits and the benchmark measures."""
+
+
+def reproduce(geometry: vsg.VSGParameters, start: np.ndarray, t: np.ndarray,
+              dt: float = REPRODUCTION_DT) -> np.ndarray:
+    """The VSG's fingertip movement under the demonstrated conditions: from the demonstrated
+    start configuration ``start`` (5, 3) at rest, over ``geometry.t_end``, with the
+    demonstrated contacts (grasp-core's integrator, ``grasp.integrate.integrate_grasp``),
+    sampled at the VSG times ``t`` (T,); (T, 5, 3) in the hand frame (m)."""
+    from grasp.integrate import integrate_grasp
+
+    traj = integrate_grasp(geometry, start, duration=geometry.t_end, dt=dt)
+    flat = traj.fingertips.reshape(len(traj.times), 15)
+    out = np.stack([np.interp(t, traj.times, flat[:, j]) for j in range(15)], axis=1)
+    return out.reshape(len(t), 5, 3)
+
+
+REFINEMENT_K_MAX = 1000.0
+"""Upper bound of a refined spring constant (1/s^2): ten times the stiffest Table 8.2 value,
+so a constant the motion does not determine cannot run off (and the integrator's step count,
+which grows with the stiffness, stays small)."""
+
+
+@dataclass
+class RefinementResult:
+    k: np.ndarray
+    rms_before_m: float
+    """RMS fingertip deviation (m) of the reproduction with the scheme's estimate."""
+    rms_after_m: float
+    evaluations: int
+    runtime_s: float
+
+    def diagnostics(self) -> dict:
+        return {"rms_before_m": self.rms_before_m, "rms_after_m": self.rms_after_m,
+                "evaluations": self.evaluations, "runtime_s": self.runtime_s}
+
+
+def refine_by_reproduction(geometry: vsg.VSGParameters, x: np.ndarray, t: np.ndarray,
+                           k0: np.ndarray, k_max: float = REFINEMENT_K_MAX,
+                           max_iterations: int = 12, tolerance: float = 1e-3
+                           ) -> RefinementResult:
+    """Output-error refinement of the scheme's estimate ``k0``: the spring constants that
+    minimise the deviation between the demonstrated in-hand fingertips ``x`` (T, 5, 3) at the
+    VSG times ``t`` and the VSG's reproduction of them (:func:`reproduce`).
+
+    The scheme of Ch 6 fits the accelerations of the model to the observed ones (an
+    equation-error fit). Human fingertips do not move as the VSG does (§8.3.1: "the modelling
+    error due to the simplification of the hand structure"), and with a model-structure error
+    the equation-error optimum is biased: on the synthetic human demonstrations its constants
+    reproduce the demonstration 12–31 mm off, while constants exist that do it within a few
+    millimetres (whose acceleration error is 10–1000x larger). So the estimate is refined on
+    what the primitive is for, the reproduced motion (the prediction-error step that follows
+    an equation-error initialisation in system identification): a trust-region least-squares
+    fit (``scipy.optimize.least_squares``, forward-difference Jacobian) on theta = sqrt(k)
+    within 0 <= k <= ``k_max``, which makes the damping 2 sqrt(k) linear in the unknowns. The
+    residual covers the involved fingertips (the deviation §8.3.1 reports; an uninvolved
+    finger has no contact and follows the others). The scheme's estimate is the start, and it
+    is kept if the fit does not improve on it."""
+    t0 = time.perf_counter()
+    x = np.asarray(x, dtype=float)
+    fingers = geometry.fingers_involved
+    count = [0]
+
+    def residual(theta: np.ndarray) -> np.ndarray:
+        count[0] += 1
+        rep = reproduce(geometry.replace(stiffness=theta ** 2), x[0], t)
+        return (rep - x)[:, fingers].ravel() / np.sqrt(len(t) * fingers.sum())
+
+    upper = np.sqrt(k_max)
+    theta0 = np.clip(np.sqrt(np.maximum(np.asarray(k0, dtype=float), 0.0)), 0.0, upper)
+    with SINGLE_THREAD(limits=1):
+        r0 = residual(theta0)
+        sol = least_squares(residual, theta0, bounds=(0.0, upper), method="trf",
+                            diff_step=1e-3, xtol=tolerance, ftol=tolerance,
+                            max_nfev=max_iterations)
+    better = float(sol.fun @ sol.fun) < float(r0 @ r0)
+    k = sol.x ** 2 if better else theta0 ** 2
+    rms_after = float(np.sqrt(sol.fun @ sol.fun)) if better else float(np.sqrt(r0 @ r0))
+    return RefinementResult(k=k, rms_before_m=float(np.sqrt(r0 @ r0)), rms_after_m=rms_after,
+                            evaluations=count[0], runtime_s=time.perf_counter() - t0)

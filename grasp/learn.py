@@ -19,17 +19,19 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
+from scipy.optimize import least_squares
 
 from grasp import taxonomy
 from grasp.demo import Demonstration, DemonstrationError, fill_gaps
 from grasp.dmp import DMP, QuaternionDMP, basis_features
 from grasp.estimate import (EstimationConfig, EstimationResult, Observations,
-                            build_observations, estimate_parameters, fingertip_derivatives)
+                            build_observations, estimate_parameters, fingertip_derivatives,
+                            refine_by_reproduction, reproduce)
 from grasp.handframe import fingertips_in_hand_frame, hand_frames, rotation_to_quaternion
 from grasp.normalize import hand_length_ratio, to_reference_hand
 from grasp.rfwr import RFWR
 from grasp.segment import Segmentation, segment, smooth, smooth_tracks
-from grasp.vsg import VSGParameters
+from grasp.vsg import VSGParameters, grip_centre
 
 N_DMP_BASIS = 15
 """Basis functions of the hand approach DMP (§8.3: 10–20 are needed)."""
@@ -91,22 +93,57 @@ def fingers_for(grasp_type: str | None) -> np.ndarray:
     return np.array(taxonomy.grasp_type(grasp_type).fingers_involved, dtype=bool)
 
 
+PRESHAPE_CENTRE_RANGE_M = 0.1
+"""How far (per axis, m) the preshape centre may lie from the grip centre (:func:`preshape_centre`)."""
+
+
+def preshape_centre(contacts: np.ndarray, preshape: np.ndarray, fingers: np.ndarray,
+                    start: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The centre the preshape repels from and the preshape lengths (§4.3.5) that put the VSG's
+    preshape equilibria, ``contact + l_i n_i`` with n_i the unit vector from the centre through
+    contact i, nearest the demonstrated preshape configuration ``preshape`` (the fingertips at
+    Tpre), least squares over the involved fingers with l_i >= 0 (its best value for a centre
+    is the projection of ``preshape_i - contact_i`` on n_i).
+
+    The thesis's preshape springs emanate from the object (l = r_max - r along the radius of a
+    sphere). A human hand does not open radially about one point: on the synthetic
+    demonstrations the preshape points about the grip centre lie 14–48 mm from where the
+    fingertips are at Tpre, and no spring constants make up for a wrong equilibrium (the
+    reproduction of the volar wraps stays 20–25 mm off). The centre is searched within
+    ``PRESHAPE_CENTRE_RANGE_M`` of the grip centre ``start``."""
+    x, P = np.asarray(contacts, float), np.asarray(preshape, float)
+
+    def directions(c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        d = x - c
+        u = d / np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-9)
+        return u, np.where(fingers, np.maximum(np.sum(u * (P - x), axis=1), 0.0), 0.0)
+
+    def residual(c: np.ndarray) -> np.ndarray:
+        u, l = directions(c)
+        return (x + l[:, None] * u - P)[fingers].ravel()
+
+    sol = least_squares(residual, start, bounds=(start - PRESHAPE_CENTRE_RANGE_M,
+                                                 start + PRESHAPE_CENTRE_RANGE_M))
+    return sol.x, directions(sol.x)[1]
+
+
 def vsg_geometry(G: np.ndarray, seg_pre: int, fingers: np.ndarray, t_pre: float, t_end: float,
                  grasp_type: str | None = None) -> VSGParameters:
     """The VSG instance (stiffness still unknown) that a segmented, normalised in-hand
     trajectory G (frames Tstart..Tend) defines: contacts and spring lengths from the final
-    configuration (Eq 4.18, §4.3.1), preshape contact lengths from the fingertip distances to
-    their contacts at Tpre (the preshape equilibrium, §4.3.5), stabilisation limits of the
-    reference hand widened to contain the demonstration."""
+    configuration (Eq 4.18, §4.3.1), the preshape equilibria nearest the fingertips at Tpre
+    (:func:`preshape_centre`, §4.3.5), stabilisation limits of the reference hand widened to
+    contain the demonstration."""
     final = G[-1]
-    pre_len = np.where(fingers, np.linalg.norm(G[seg_pre] - final, axis=1), 0.0)
     d = np.linalg.norm(G, axis=2)
     lo = np.minimum(taxonomy.REFERENCE_STABILISATION_MIN, (1.0 - LIMIT_MARGIN) * d.min(axis=0))
     hi = np.maximum(taxonomy.REFERENCE_STABILISATION_MAX, (1.0 + LIMIT_MARGIN) * d.max(axis=0))
     volar = bool(taxonomy.grasp_type(grasp_type).volar) if grasp_type else False
+    centre, pre_len = preshape_centre(final, G[seg_pre], fingers, grip_centre(final, fingers))
     return VSGParameters.from_final_configuration(
         np.ones(11), final, fingers, stabilisation_min=lo, stabilisation_max=hi,
-        preshape_lengths=pre_len, t_pre=t_pre, t_end=t_end, volar=volar, grasp_type=grasp_type)
+        preshape_lengths=pre_len, object_centre=centre, t_pre=t_pre, t_end=t_end, volar=volar,
+        grasp_type=grasp_type)
 
 
 def fit_forcing_rfwr(dmp: DMP, times: np.ndarray, x: np.ndarray, v: np.ndarray, a: np.ndarray,
@@ -227,7 +264,8 @@ def learn_primitive(demo: Demonstration, object_position: np.ndarray | None = No
                                  fingers_involved=fingers_involved)
     cfg = estimation or estimation_config_for(demo.dt, seed=seed)
     result: EstimationResult = estimate_parameters(prep.observations, cfg)
-    vsg = prep.geometry.replace(stiffness=result.k)
+    refined = refine_by_reproduction(prep.geometry, prep.fingertips, prep.t_vsg, result.k)
+    vsg = prep.geometry.replace(stiffness=refined.k)
 
     seg = prep.segmentation
     frames = slice(seg.start, seg.end + 1)
@@ -243,7 +281,8 @@ def learn_primitive(demo: Demonstration, object_position: np.ndarray | None = No
     orientation_dmp = QuaternionDMP(N_DMP_BASIS).fit(
         prep.t_vsg, rotation_to_quaternion(prep.frames[frames]))
 
-    diagnostics = {"estimation": result.diagnostics(), "dmp": {"method": dmp_method, **dmp_diag},
+    diagnostics = {"estimation": result.diagnostics(), "refinement": refined.diagnostics(),
+                   "dmp": {"method": dmp_method, **dmp_diag},
                    "hand_frame": "markers (Eq 5.23)" if "RPM" in demo.markers else
                    "fingertips (Eq 5.24)",
                    "tend_rule": prep.tend_rule,
@@ -254,22 +293,16 @@ def learn_primitive(demo: Demonstration, object_position: np.ndarray | None = No
                             diagnostics=diagnostics, fingertips_reference=prep.fingertips)
 
 
-def reproduce_fingertips(primitive: LearnedPrimitive, dt: float = 0.005) -> np.ndarray:
-    """The learned VSG's fingertip movement under the demonstrated conditions: from the
-    demonstrated start configuration at rest, over the demonstrated Tend, with the demonstrated
-    contacts (grasp-core's integrator, ``grasp.integrate.integrate_grasp``), sampled at the
-    demonstration's frames; (T, 5, 3) in the reference hand's frame (m)."""
-    from grasp.integrate import integrate_grasp
-
+def reproduce_fingertips(primitive: LearnedPrimitive) -> np.ndarray:
+    """The learned VSG's fingertip movement under the demonstrated conditions
+    (``grasp.estimate.reproduce``: from the demonstrated start configuration at rest, over the
+    demonstrated Tend, with the demonstrated contacts), sampled at the demonstration's frames;
+    (T, 5, 3) in the reference hand's frame (m)."""
     G = primitive.fingertips_reference
     if G is None:
         raise ValueError("primitive carries no demonstration trajectory")
     seg = primitive.segmentation
-    t_frames = np.linspace(0.0, seg.t_end - seg.t_start, len(G))
-    traj = integrate_grasp(primitive.vsg, G[0], duration=primitive.vsg.t_end, dt=dt)
-    flat = traj.fingertips.reshape(len(traj.times), 15)
-    out = np.stack([np.interp(t_frames, traj.times, flat[:, j]) for j in range(15)], axis=1)
-    return out.reshape(len(G), 5, 3)
+    return reproduce(primitive.vsg, G[0], np.linspace(0.0, seg.t_end - seg.t_start, len(G)))
 
 
 def reproduction_error_m(primitive: LearnedPrimitive) -> float:

@@ -43,3 +43,28 @@ def test_learn_primitive_rejects_a_demo_without_grasp():
     still = d.slice(0, 20)
     with pytest.raises(DemonstrationError):
         learn_primitive(still)
+
+
+def test_preshape_centre_recovers_a_radial_preshape():
+    from grasp.learn import preshape_centre
+    rng = np.random.default_rng(1)
+    centre = np.array([0.01, -0.03, -0.09])
+    n = rng.normal(size=(5, 3))
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    contacts = centre + 0.04 * n
+    lengths = np.array([0.03, 0.02, 0.015, 0.02, 0.0])
+    fingers = np.array([True, True, True, True, False])
+    found, l = preshape_centre(contacts, contacts + lengths[:, None] * n, fingers,
+                               centre + np.array([0.02, -0.01, 0.015]))
+    assert np.linalg.norm(found - centre) < 1e-4
+    assert np.allclose(l[fingers], lengths[fingers], atol=1e-4) and l[4] == 0.0
+
+
+def test_refinement_fits_the_reproduction_and_keeps_stiffness_bounded():
+    from grasp.estimate import REFINEMENT_K_MAX
+    sd = synthetic_demo("tripod", 100, "mocap")
+    lp = learn_primitive(sd.demo, grasp_type="tripod")
+    ref = lp.diagnostics["refinement"]
+    assert ref["rms_after_m"] < 0.7 * ref["rms_before_m"]
+    assert reproduction_error_m(lp) < 0.01
+    assert np.all((lp.vsg.stiffness >= 0) & (lp.vsg.stiffness <= REFINEMENT_K_MAX))
