@@ -207,6 +207,10 @@ def c2_whitening(residual: np.ndarray) -> np.ndarray:
 # --------------------------------------------------------------------------- one group's solver
 
 
+TYPICAL_K: tuple[float, ...] = (10.0,) * 7 + (40.0, 30.0, 10.0, 5.0)
+"""Typical sizes of the eleven constants in Table 8.2 (1/s^2)."""
+
+
 @dataclass
 class EstimationConfig:
     """Meta parameters of the scheme (§8.3.1 values where the thesis gives them)."""
@@ -234,7 +238,7 @@ class EstimationConfig:
     feasible_tolerance: float = 0.2
     null_fraction: float = 0.05
     weighted: bool = True
-    initial: tuple[float, ...] = (10.0,) * 7 + (40.0, 30.0, 10.0, 5.0)
+    initial: tuple[float, ...] = TYPICAL_K
     """Centre of the first proximity sampling (no previous estimate yet), typical Table 8.2 sizes."""
     seed: int = 0
 
@@ -628,6 +632,17 @@ so a constant the motion does not determine cannot run off (and the integrator's
 which grows with the stiffness, stays small)."""
 
 
+REFINEMENT_PRIOR_WEIGHT = 1e-5
+"""Weight (m^2) of the Tikhonov term that pulls sqrt(k) towards sqrt(:data:`TYPICAL_K`) (the
+same for every grasp type) in the refinement. The reproduced motion determines only some
+combinations of the eleven constants (the others change the deviation by micrometres), so
+without it four demonstrations of one type give constants that differ by their own size. Chosen by a sweep over 1e-7 ... 1e-4 on
+four demonstrations each of tripod, thumb_4_finger, spherical_power and prismatic_wrap
+(mocap-like): mean coefficient of variation 1.02 / 0.99 / 0.88 / 0.67 / 0.33 / 0.12 at
+0 / 1e-7 / 1e-6 / 1e-5 / 3e-5 / 1e-4, mean reproduction error 10.0 / 9.9 / 9.9 / 10.9 / 12.2 /
+15.0 mm: 1e-5 is the largest weight that costs the reproduction at most 10 %."""
+
+
 @dataclass
 class RefinementResult:
     k: np.ndarray
@@ -644,6 +659,8 @@ class RefinementResult:
 
 def refine_by_reproduction(geometry: vsg.VSGParameters, x: np.ndarray, t: np.ndarray,
                            k0: np.ndarray, k_max: float = REFINEMENT_K_MAX,
+                           prior: np.ndarray | None = None,
+                           prior_weight: float = REFINEMENT_PRIOR_WEIGHT,
                            max_iterations: int = 12, tolerance: float = 1e-3
                            ) -> RefinementResult:
     """Output-error refinement of the scheme's estimate ``k0``: the spring constants that
@@ -661,17 +678,23 @@ def refine_by_reproduction(geometry: vsg.VSGParameters, x: np.ndarray, t: np.nda
     fit (``scipy.optimize.least_squares``, forward-difference Jacobian) on theta = sqrt(k)
     within 0 <= k <= ``k_max``, which makes the damping 2 sqrt(k) linear in the unknowns. The
     residual covers the involved fingertips (the deviation §8.3.1 reports; an uninvolved
-    finger has no contact and follows the others). The scheme's estimate is the start, and it
-    is kept if the fit does not improve on it."""
+    finger has no contact and follows the others), plus the Tikhonov term
+    ``prior_weight |sqrt(k) - sqrt(prior)|^2 / 11`` (:data:`REFINEMENT_PRIOR_WEIGHT`; the
+    thesis's Eq 6.38 regularises the scheme the same way). The scheme's estimate is the start,
+    and it is kept if the fit does not improve on it."""
     t0 = time.perf_counter()
     x = np.asarray(x, dtype=float)
     fingers = geometry.fingers_involved
     count = [0]
 
+    theta_p = np.sqrt(np.asarray(TYPICAL_K if prior is None else prior, dtype=float))
+    w = np.sqrt(prior_weight / len(theta_p))
+
     def residual(theta: np.ndarray) -> np.ndarray:
         count[0] += 1
         rep = reproduce(geometry.replace(stiffness=theta ** 2), x[0], t)
-        return (rep - x)[:, fingers].ravel() / np.sqrt(len(t) * fingers.sum())
+        return np.concatenate([(rep - x)[:, fingers].ravel() / np.sqrt(len(t) * fingers.sum()),
+                               w * (theta - theta_p)])
 
     upper = np.sqrt(k_max)
     theta0 = np.clip(np.sqrt(np.maximum(np.asarray(k0, dtype=float), 0.0)), 0.0, upper)
@@ -681,7 +704,9 @@ def refine_by_reproduction(geometry: vsg.VSGParameters, x: np.ndarray, t: np.nda
                             diff_step=1e-3, xtol=tolerance, ftol=tolerance,
                             max_nfev=max_iterations)
     better = float(sol.fun @ sol.fun) < float(r0 @ r0)
-    k = sol.x ** 2 if better else theta0 ** 2
-    rms_after = float(np.sqrt(sol.fun @ sol.fun)) if better else float(np.sqrt(r0 @ r0))
-    return RefinementResult(k=k, rms_before_m=float(np.sqrt(r0 @ r0)), rms_after_m=rms_after,
+    r = sol.fun if better else r0
+    n_dev = len(r) - len(theta_p)
+    return RefinementResult(k=(sol.x if better else theta0) ** 2,
+                            rms_before_m=float(np.linalg.norm(r0[:n_dev])),
+                            rms_after_m=float(np.linalg.norm(r[:n_dev])),
                             evaluations=count[0], runtime_s=time.perf_counter() - t0)
