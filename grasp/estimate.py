@@ -255,14 +255,20 @@ class GroupSolve:
     cost: float
 
 
+def _whiten(A: np.ndarray, M: np.ndarray) -> np.ndarray:
+    """A applied along the frame axis of M (T, ...): one matrix product."""
+    return (A @ M.reshape(len(A), -1)).reshape(M.shape)
+
+
 def _group_cost(obs_X: np.ndarray, obs_V: np.ndarray, y: np.ndarray, A: np.ndarray,
                 gamma: float, K: np.ndarray) -> np.ndarray:
     """g_E (Eq 6.22 + 6.38, weighted) for a batch of candidate vectors K (n, p)."""
+    p = K.shape[1]
     sq = np.sqrt(np.maximum(K, 0.0))
-    resp = np.einsum("trp,np->ntr", obs_X, K) - 2.0 * np.einsum("trp,np->ntr", obs_V, sq)
-    r = np.einsum("uv,nvr->nur", A, y[None] - resp)
-    n_rows = y.size
-    return np.sum(r ** 2, axis=(1, 2)) / n_rows + gamma * np.sum(K ** 2, axis=1)
+    Xw = _whiten(A, obs_X).reshape(-1, p)
+    Vw = _whiten(A, obs_V).reshape(-1, p)
+    r = _whiten(A, y).reshape(-1, 1) - Xw @ K.T + 2.0 * (Vw @ sq.T)
+    return np.sum(r ** 2, axis=0) / y.size + gamma * np.sum(K ** 2, axis=1)
 
 
 def _lm_active_set(Xg: np.ndarray, Vg: np.ndarray, y: np.ndarray, A: np.ndarray, gamma: float,
@@ -274,8 +280,8 @@ def _lm_active_set(Xg: np.ndarray, Vg: np.ndarray, y: np.ndarray, A: np.ndarray,
     n_rows = y.size
     scale = 1.0 / np.sqrt(n_rows)
     sqrt_gamma = np.sqrt(gamma)
-    Xw = np.einsum("uv,vrp->urp", A, Xg).reshape(-1, p) * scale
-    Vw = np.einsum("uv,vrp->urp", A, Vg).reshape(-1, p) * scale
+    Xw = _whiten(A, Xg).reshape(-1, p) * scale
+    Vw = _whiten(A, Vg).reshape(-1, p) * scale
     yw = (A @ y).ravel() * scale
     # The residual is linear in (k, sqrt k): replacing the rows by the triangular factor of
     # [X V y] changes |r|^2 only by a constant, so LM takes the same steps on 2p+1 rows.

@@ -94,7 +94,8 @@ def fingers_for(grasp_type: str | None) -> np.ndarray:
 
 
 PRESHAPE_CENTRE_RANGE_M = 0.1
-"""How far (per axis, m) the preshape centre may lie from the grip centre (:func:`preshape_centre`)."""
+"""How far (per axis, m) the preshape centre may lie from the grip centre
+(:func:`preshape_centre`)."""
 
 
 def preshape_centre(contacts: np.ndarray, preshape: np.ndarray, fingers: np.ndarray,
@@ -131,19 +132,34 @@ def vsg_geometry(G: np.ndarray, seg_pre: int, fingers: np.ndarray, t_pre: float,
                  grasp_type: str | None = None) -> VSGParameters:
     """The VSG instance (stiffness still unknown) that a segmented, normalised in-hand
     trajectory G (frames Tstart..Tend) defines: contacts and spring lengths from the final
-    configuration (Eq 4.18, §4.3.1), the preshape equilibria nearest the fingertips at Tpre
-    (:func:`preshape_centre`, §4.3.5), stabilisation limits of the reference hand widened to
-    contain the demonstration."""
+    configuration (Eq 4.18, §4.3.1), preshape contact lengths from the fingertip distances to
+    their contacts at Tpre (the preshape equilibrium, §4.3.5), stabilisation limits of the
+    reference hand widened to contain the demonstration. The Ch 6 scheme estimates the
+    constants on it; :func:`with_demonstrated_preshape` moves its preshape equilibria for
+    the refinement."""
     final = G[-1]
+    pre_len = np.where(fingers, np.linalg.norm(G[seg_pre] - final, axis=1), 0.0)
     d = np.linalg.norm(G, axis=2)
     lo = np.minimum(taxonomy.REFERENCE_STABILISATION_MIN, (1.0 - LIMIT_MARGIN) * d.min(axis=0))
     hi = np.maximum(taxonomy.REFERENCE_STABILISATION_MAX, (1.0 + LIMIT_MARGIN) * d.max(axis=0))
     volar = bool(taxonomy.grasp_type(grasp_type).volar) if grasp_type else False
-    centre, pre_len = preshape_centre(final, G[seg_pre], fingers, grip_centre(final, fingers))
     return VSGParameters.from_final_configuration(
         np.ones(11), final, fingers, stabilisation_min=lo, stabilisation_max=hi,
-        preshape_lengths=pre_len, object_centre=centre, t_pre=t_pre, t_end=t_end, volar=volar,
-        grasp_type=grasp_type)
+        preshape_lengths=pre_len, t_pre=t_pre, t_end=t_end, volar=volar, grasp_type=grasp_type)
+
+
+def with_demonstrated_preshape(geometry: VSGParameters, preshape: np.ndarray) -> VSGParameters:
+    """``geometry`` with the centre and lengths of :func:`preshape_centre`: its preshape
+    equilibria nearest the demonstrated fingertips at Tpre, ``preshape`` (5, 3).
+
+    Not used by the Ch 6 scheme, whose subset solutions agree less on it (feasible fraction
+    on the eight mocap-like Table 8.1 demonstrations 0.80 instead of 0.925): the scheme
+    estimates on :func:`vsg_geometry`'s instance and the refinement
+    (``grasp.estimate.refine_by_reproduction``) fits the constants on this one."""
+    fingers = geometry.fingers_involved
+    centre, lengths = preshape_centre(geometry.contacts, preshape, fingers,
+                                      grip_centre(geometry.contacts, fingers))
+    return geometry.replace(object_centre=centre, preshape_lengths=lengths)
 
 
 def fit_forcing_rfwr(dmp: DMP, times: np.ndarray, x: np.ndarray, v: np.ndarray, a: np.ndarray,
@@ -264,10 +280,11 @@ def learn_primitive(demo: Demonstration, object_position: np.ndarray | None = No
                                  fingers_involved=fingers_involved)
     cfg = estimation or estimation_config_for(demo.dt, seed=seed)
     result: EstimationResult = estimate_parameters(prep.observations, cfg)
-    refined = refine_by_reproduction(prep.geometry, prep.fingertips, prep.t_vsg, result.k)
-    vsg = prep.geometry.replace(stiffness=refined.k)
-
     seg = prep.segmentation
+    geometry = with_demonstrated_preshape(prep.geometry, prep.fingertips[seg.pre - seg.start])
+    refined = refine_by_reproduction(geometry, prep.fingertips, prep.t_vsg, result.k)
+    vsg = geometry.replace(stiffness=refined.k)
+
     frames = slice(seg.start, seg.end + 1)
     hand = prep.smoothed.hand_position[frames]
     hand_dmp = DMP(3, N_DMP_BASIS)
