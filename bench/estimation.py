@@ -12,7 +12,10 @@ Writes ``bench/results/estimation.json``:
   of 8 mocap-like and 8 stereo-like demonstrations solved by the proposed scheme and by NLopt's
   MMA, TNEWTON_PRECOND, LBFGS, SLSQP and VAR2 on the same objective (Table 8.1).
 * ``reproduction_mm.<marker|markerless>.<type>``: mean fingertip deviation between demonstration
-  and reproduction under the demonstrated conditions.
+  and reproduction under the demonstrated conditions (the primitive ``learn_primitive`` returns:
+  the scheme's estimate refined on the reproduced motion, ``grasp.estimate.refine_by_reproduction``);
+  ``reproduction_scheme_mm`` the same with the scheme's estimate alone (on the thesis's VSG
+  instance, before the refinement).
 * ``consistency_cv.<type>``: mean coefficient of variation of the parameters learned from four
   demonstrations of the type (Table 8.3).
 * ``learn_one_s_p50``: median wall time of ``learn_primitive`` (segmentation to parameters);
@@ -31,15 +34,17 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from bench.demos import synthetic_demo
 from grasp import taxonomy, vsg
 from grasp.estimate import (DEFAULT_GAMMA, EstimationConfig, build_observations,
-                            estimate_parameters, fingertip_derivatives, fuse, solve_subset,
-                            subset_indices)
+                            estimate_parameters, fingertip_derivatives, fuse, reproduce,
+                            solve_subset, subset_indices)
 from grasp.integrate import rk4_step
 from grasp.learn import (estimation_config_for, learn_primitive, prepare_demonstration,
                          reproduction_error_m)
+from grasp.normalize import hand_length_ratio
 
 RESULTS = Path(__file__).resolve().parent / "results"
 NLOPT_METHODS = ("MMA", "TNEWTON_PRECOND", "LBFGS", "SLSQP", "VAR2")
@@ -262,10 +267,21 @@ def runtime_vs_nlopt(methods: dict) -> dict:
 # ----------------------------------------------------------------------------- learning
 
 
+def scheme_reproduction_mm(demo, grasp_type: str, primitive) -> float:
+    """Mean fingertip deviation (mm) of the reproduction with the scheme's estimate alone (the
+    fused constants of its last pass), on the VSG instance it estimated them for."""
+    prep = prepare_demonstration(demo, grasp_type=grasp_type)
+    k = np.array(primitive.diagnostics["estimation"]["history"][-1])
+    rep = reproduce(prep.geometry.replace(stiffness=k), prep.fingertips[0], prep.t_vsg)
+    dev = np.linalg.norm(rep - prep.fingertips, axis=2)[:, prep.geometry.fingers_involved]
+    return float(1000.0 * dev.mean() * hand_length_ratio(demo.hand_length_m))
+
+
 def learning_figures(types: list[str], seed: int, n_consistency: int) -> dict:
     """Reproduction error per type (mocap-like and stereo-like), consistency over
     ``n_consistency`` mocap-like demonstrations, and the learning time."""
     repro: dict[str, dict[str, float]] = {"marker": {}, "markerless": {}}
+    scheme: dict[str, dict[str, float]] = {"marker": {}, "markerless": {}}
     times: list[float] = []
     cpu: list[float] = []
     consistency: dict[str, float] = {}
@@ -280,6 +296,7 @@ def learning_figures(types: list[str], seed: int, n_consistency: int) -> dict:
             ks.append(lp.vsg.stiffness)
             if j == 0:
                 repro["marker"][tid] = 1000.0 * reproduction_error_m(lp)
+                scheme["marker"][tid] = scheme_reproduction_mm(sd.demo, tid, lp)
         K = np.stack(ks)
         mean = K.mean(axis=0)
         used = mean > 1e-3 * max(mean.max(), 1e-12)
@@ -287,7 +304,9 @@ def learning_figures(types: list[str], seed: int, n_consistency: int) -> dict:
         sd = synthetic_demo(tid, seed * 1000 + 200, "stereo")
         lp = learn_primitive(sd.demo, grasp_type=tid, seed=seed)
         repro["markerless"][tid] = 1000.0 * reproduction_error_m(lp)
-    return {"reproduction_mm": repro, "consistency_cv": consistency,
+        scheme["markerless"][tid] = scheme_reproduction_mm(sd.demo, tid, lp)
+    return {"reproduction_mm": repro, "reproduction_scheme_mm": scheme,
+            "consistency_cv": consistency,
             "learn_one_s_p50": statistics.median(times), "learn_one_s_all": times,
             "learn_one_cpu_s_p50": statistics.median(cpu)}
 
@@ -302,14 +321,18 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     types = list(taxonomy.TABLE_8_2_TYPES)
     t0 = time.perf_counter()
-    out: dict = {"seed": args.seed, "quick": args.quick, "gamma": DEFAULT_GAMMA}
-    out.update(recovery(["tripod"], EstimationConfig(interleaved=False)) if args.quick
-               else recovery(types, RECOVERY_CONFIG))
-    out.update(table_8_1(1 if args.quick else 8, args.seed, args.quick))
-    out.update(learning_figures(types[:1] if args.quick else types, args.seed,
-                                1 if args.quick else 4))
-    if args.choose_gamma:
-        out.update(choose_gamma(types, [0.0, 1e-9, 1e-7, 1e-5, 1e-3]))
+    out: dict = {"seed": args.seed, "quick": args.quick, "gamma": DEFAULT_GAMMA,
+                 "blas_threads": 1}
+    # One BLAS thread for every method (the scheme uses one anyway, grasp.estimate), so that
+    # NLopt's objective is not slowed by thread wake-ups either: the comparison is on one core.
+    with threadpool_limits(limits=1):
+        out.update(recovery(["tripod"], EstimationConfig(interleaved=False)) if args.quick
+                   else recovery(types, RECOVERY_CONFIG))
+        out.update(table_8_1(1 if args.quick else 8, args.seed, args.quick))
+        out.update(learning_figures(types[:1] if args.quick else types, args.seed,
+                                    1 if args.quick else 4))
+        if args.choose_gamma:
+            out.update(choose_gamma(types, [0.0, 1e-9, 1e-7, 1e-5, 1e-3]))
     out["goals"] = {"recovery_rel_error_max": 0.01, "feasible_frac_marker": 0.90,
                     "feasible_frac_markerless": 0.80, "runtime_factor_vs_nlopt": 10.0,
                     "reproduction_mm_five_finger_marker": 5.0,

@@ -614,7 +614,7 @@ def fingertip_derivatives(t: np.ndarray, x: np.ndarray, breaks: tuple[float, ...
 
 # --------------------------------------------------------------------------- output-error refinement
 
-REPRODUCTION_DT = 0.005
+REPRODUCTION_DT = 0.01
 """Control tick (s) of the reproduction that the refinement fits and the benchmark measures."""
 
 
@@ -649,9 +649,15 @@ four demonstrations each of tripod, thumb_4_finger, spherical_power and prismati
 15.0 mm: 1e-5 is the largest weight that costs the reproduction at most 10 %."""
 
 
+REFINEMENT_RAMP_RATES = (2.0, 60.0)
+"""Bounds (1/s) of the refined stiffness ramp rates of Eq 4.13/4.25 (preshape and enclose)."""
+
+
 @dataclass
 class RefinementResult:
     k: np.ndarray
+    ramp_rates: tuple[float, float]
+    """(preshape, enclose) ramp rates alpha of Eq 4.25 (1/s)."""
     rms_before_m: float
     """RMS fingertip deviation (m) of the reproduction with the scheme's estimate."""
     rms_after_m: float
@@ -659,7 +665,8 @@ class RefinementResult:
     runtime_s: float
 
     def diagnostics(self) -> dict:
-        return {"rms_before_m": self.rms_before_m, "rms_after_m": self.rms_after_m,
+        return {"ramp_rates": list(self.ramp_rates),
+                "rms_before_m": self.rms_before_m, "rms_after_m": self.rms_after_m,
                 "evaluations": self.evaluations, "runtime_s": self.runtime_s}
 
 
@@ -692,27 +699,35 @@ def refine_by_reproduction(geometry: vsg.VSGParameters, x: np.ndarray, t: np.nda
     x = np.asarray(x, dtype=float)
     fingers = geometry.fingers_involved
     count = [0]
-
+    n_k = vsg.N_PARAMETERS
     theta_p = np.sqrt(np.asarray(TYPICAL_K if prior is None else prior, dtype=float))
-    w = np.sqrt(prior_weight / len(theta_p))
+    w = np.sqrt(prior_weight / n_k)
 
-    def residual(theta: np.ndarray) -> np.ndarray:
+    def instance(z: np.ndarray) -> vsg.VSGParameters:
+        return geometry.replace(stiffness=z[:n_k] ** 2, preshape_ramp_rate=float(z[n_k]),
+                                ramp_rate=float(z[n_k + 1]))
+
+    def residual(z: np.ndarray) -> np.ndarray:
         count[0] += 1
-        rep = reproduce(geometry.replace(stiffness=theta ** 2), x[0], t)
+        rep = reproduce(instance(z), x[0], t)
         return np.concatenate([(rep - x)[:, fingers].ravel() / np.sqrt(len(t) * fingers.sum()),
-                               w * (theta - theta_p)])
+                               w * (z[:n_k] - theta_p)])
 
     upper = np.sqrt(k_max)
-    theta0 = np.clip(np.sqrt(np.maximum(np.asarray(k0, dtype=float), 0.0)), 0.0, upper)
+    lo_rate, hi_rate = REFINEMENT_RAMP_RATES
+    z0 = np.concatenate([np.clip(np.sqrt(np.maximum(np.asarray(k0, dtype=float), 0.0)), 0.0, upper),
+                         np.clip([geometry.preshape_ramp_rate, geometry.ramp_rate], lo_rate, hi_rate)])
+    lower = np.concatenate([np.zeros(n_k), [lo_rate, lo_rate]])
+    upper_z = np.concatenate([np.full(n_k, upper), [hi_rate, hi_rate]])
     with SINGLE_THREAD(limits=1):
-        r0 = residual(theta0)
-        sol = least_squares(residual, theta0, bounds=(0.0, upper), method="trf",
+        r0 = residual(z0)
+        sol = least_squares(residual, z0, bounds=(lower, upper_z), method="trf",
                             diff_step=1e-3, xtol=tolerance, ftol=tolerance,
                             max_nfev=max_iterations)
     better = float(sol.fun @ sol.fun) < float(r0 @ r0)
-    r = sol.fun if better else r0
-    n_dev = len(r) - len(theta_p)
-    return RefinementResult(k=(sol.x if better else theta0) ** 2,
+    z, r = (sol.x, sol.fun) if better else (z0, r0)
+    n_dev = len(r) - n_k
+    return RefinementResult(k=z[:n_k] ** 2, ramp_rates=(float(z[n_k]), float(z[n_k + 1])),
                             rms_before_m=float(np.linalg.norm(r0[:n_dev])),
                             rms_after_m=float(np.linalg.norm(r[:n_dev])),
                             evaluations=count[0], runtime_s=time.perf_counter() - t0)

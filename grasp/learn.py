@@ -283,7 +283,8 @@ def learn_primitive(demo: Demonstration, object_position: np.ndarray | None = No
     seg = prep.segmentation
     geometry = with_demonstrated_preshape(prep.geometry, prep.fingertips[seg.pre - seg.start])
     refined = refine_by_reproduction(geometry, prep.fingertips, prep.t_vsg, result.k)
-    vsg = geometry.replace(stiffness=refined.k)
+    vsg = geometry.replace(stiffness=refined.k, preshape_ramp_rate=refined.ramp_rates[0],
+                           ramp_rate=refined.ramp_rates[1])
 
     frames = slice(seg.start, seg.end + 1)
     hand = prep.smoothed.hand_position[frames]
