@@ -31,6 +31,13 @@ The scheme (Fig. 6.1):
    feasible ones are fused by their mean; outer iterations repeat 2–7 around the fused estimate
    until Eq 6.10 holds.
 
+After the scheme (not in the thesis): :func:`refine_by_reproduction` refines its estimate on
+the reproduced motion (an output-error fit, started at the scheme's estimate). The scheme fits
+accelerations (equation error); on human-like, non-VSG motion that optimum reproduces the
+demonstration 12–31 mm off (mocap-like) while constants reproducing it within 5–18 mm exist.
+The learner (``grasp.learn``) runs both; the scheme stays the thesis's and its diagnostics
+(subsets, feasible fraction, iterations) are those of the scheme alone.
+
 Readings of the thesis made here (the text leaves them open):
 
 * Eq 6.38 writes ``gamma |k|``; we use ``gamma |k|^2`` (the Tikhonov form, and a least-squares
@@ -642,15 +649,21 @@ REFINEMENT_PRIOR_WEIGHT = 1e-5
 """Weight (m^2) of the Tikhonov term that pulls sqrt(k) towards sqrt(:data:`TYPICAL_K`) (the
 same for every grasp type) in the refinement. The reproduced motion determines only some
 combinations of the eleven constants (the others change the deviation by micrometres), so
-without it four demonstrations of one type give constants that differ by their own size. Chosen by a sweep over 1e-7 ... 1e-4 on
-four demonstrations each of tripod, thumb_4_finger, spherical_power and prismatic_wrap
-(mocap-like): mean coefficient of variation 1.02 / 0.99 / 0.88 / 0.67 / 0.33 / 0.12 at
-0 / 1e-7 / 1e-6 / 1e-5 / 3e-5 / 1e-4, mean reproduction error 10.0 / 9.9 / 9.9 / 10.9 / 12.2 /
-15.0 mm: 1e-5 is the largest weight that costs the reproduction at most 10 %."""
+without it four demonstrations of one type give constants that differ by their own size.
+Chosen by a sweep over 0, 1e-7 ... 1e-4 on four mocap-like demonstrations each of tripod,
+thumb_4_finger, spherical_power and prismatic_wrap (run while the refinement fitted the
+constants alone, on the grip-centre preshape): mean coefficient of variation 1.02 / 0.99 /
+0.88 / 0.67 / 0.33 / 0.12 at 0 / 1e-7 / 1e-6 / 1e-5 / 3e-5 / 1e-4, mean reproduction error
+10.0 / 9.9 / 9.9 / 10.9 / 12.2 / 15.0 mm: 1e-5 is the largest weight that costs the
+reproduction at most 10 %."""
 
 
 REFINEMENT_RAMP_RATES = (2.0, 60.0)
-"""Bounds (1/s) of the refined stiffness ramp rates of Eq 4.13/4.25 (preshape and enclose)."""
+"""Bounds (1/s) of the refined stiffness ramp rates alpha of Eq 4.13/4.25, preshape and enclose
+(``VSGParameters.preshape_ramp_rate``, ``ramp_rate``; 12/s before the refinement). §4.3.5 ends a
+stage when its ramp has converged, so the rate belongs to the demonstrated stage: human fingers
+close in the last third of the reach, faster than a ramp of 12/s restarted at Tpre lets a
+contact spring pull (mocap-like, the refined enclose rates reach the upper bound on the wraps)."""
 
 
 @dataclass
@@ -676,16 +689,17 @@ def refine_by_reproduction(geometry: vsg.VSGParameters, x: np.ndarray, t: np.nda
                            prior_weight: float = REFINEMENT_PRIOR_WEIGHT,
                            max_iterations: int = 12, tolerance: float = 1e-3
                            ) -> RefinementResult:
-    """Output-error refinement of the scheme's estimate ``k0``: the spring constants that
-    minimise the deviation between the demonstrated in-hand fingertips ``x`` (T, 5, 3) at the
-    VSG times ``t`` and the VSG's reproduction of them (:func:`reproduce`).
+    """Output-error refinement of the scheme's estimate ``k0``: the spring constants, and the
+    two stiffness ramp rates of Eq 4.25 (:data:`REFINEMENT_RAMP_RATES`), that minimise the
+    deviation between the demonstrated in-hand fingertips ``x`` (T, 5, 3) at the VSG times
+    ``t`` and the VSG's reproduction of them (:func:`reproduce`) on ``geometry``.
 
     The scheme of Ch 6 fits the accelerations of the model to the observed ones (an
     equation-error fit). Human fingertips do not move as the VSG does (§8.3.1: "the modelling
     error due to the simplification of the hand structure"), and with a model-structure error
     the equation-error optimum is biased: on the synthetic human demonstrations its constants
-    reproduce the demonstration 12–31 mm off, while constants exist that do it within a few
-    millimetres (whose acceleration error is 10–1000x larger). So the estimate is refined on
+    reproduce the demonstration 12–31 mm off, while constants exist that do it far better
+    (tripod 19 -> 7 mm; their acceleration error is 10–1000x larger). So the estimate is refined on
     what the primitive is for, the reproduced motion (the prediction-error step that follows
     an equation-error initialisation in system identification): a trust-region least-squares
     fit (``scipy.optimize.least_squares``, forward-difference Jacobian) on theta = sqrt(k)
@@ -694,7 +708,9 @@ def refine_by_reproduction(geometry: vsg.VSGParameters, x: np.ndarray, t: np.nda
     finger has no contact and follows the others), plus the Tikhonov term
     ``prior_weight |sqrt(k) - sqrt(prior)|^2 / 11`` (:data:`REFINEMENT_PRIOR_WEIGHT`; the
     thesis's Eq 6.38 regularises the scheme the same way). The scheme's estimate is the start,
-    and it is kept if the fit does not improve on it."""
+    and it is kept if the fit does not improve on it. ``max_iterations`` bounds the
+    trust-region iterations (each costs one reproduction per unknown for the Jacobian; about
+    0.15 s in all on a mocap-like grasp)."""
     t0 = time.perf_counter()
     x = np.asarray(x, dtype=float)
     fingers = geometry.fingers_involved
@@ -715,8 +731,9 @@ def refine_by_reproduction(geometry: vsg.VSGParameters, x: np.ndarray, t: np.nda
 
     upper = np.sqrt(k_max)
     lo_rate, hi_rate = REFINEMENT_RAMP_RATES
-    z0 = np.concatenate([np.clip(np.sqrt(np.maximum(np.asarray(k0, dtype=float), 0.0)), 0.0, upper),
-                         np.clip([geometry.preshape_ramp_rate, geometry.ramp_rate], lo_rate, hi_rate)])
+    theta0 = np.clip(np.sqrt(np.maximum(np.asarray(k0, dtype=float), 0.0)), 0.0, upper)
+    rates0 = np.clip([geometry.preshape_ramp_rate, geometry.ramp_rate], lo_rate, hi_rate)
+    z0 = np.concatenate([theta0, rates0])
     lower = np.concatenate([np.zeros(n_k), [lo_rate, lo_rate]])
     upper_z = np.concatenate([np.full(n_k, upper), [hi_rate, hi_rate]])
     with SINGLE_THREAD(limits=1):

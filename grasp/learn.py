@@ -6,8 +6,10 @@ demonstration → validation and gap filling (``grasp.demo``) → smoothing and 
 (Eq 5.23 with the hand markers, Eq 5.24 otherwise; ``grasp.handframe``) → segmentation
 (Tstart, Tpre, Tend by Eq 5.25/5.26/5.27; ``grasp.segment``) → normalisation to the reference
 hand (§7.3.2; ``grasp.normalize``) → VSG spring constants by the scheme of Ch 6
-(``grasp.estimate``) → DMP of the hand approach: position by RFWR (or LWR), orientation as a
-quaternion DMP (§6.5; ``grasp.dmp``).
+(``grasp.estimate``), refined on the reproduced motion with the preshape equilibria moved to the
+demonstrated preshape (:func:`with_demonstrated_preshape`,
+``grasp.estimate.refine_by_reproduction``) → DMP of the hand approach: position by RFWR (or
+LWR), orientation as a quaternion DMP (§6.5; ``grasp.dmp``).
 
 The result, :class:`LearnedPrimitive`, is plain JSON via :meth:`LearnedPrimitive.to_dict`.
 """
