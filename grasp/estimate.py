@@ -20,7 +20,7 @@ The scheme (Fig. 6.1):
 3. For each group solve, ``n_samples`` candidates around the previous estimate (Eq 6.19) are
    scored by the regularised error g_E (Eq 6.22 + 6.38) and the best starts the solver (Eq 6.20).
 4. The solver is Total Least Squares by alternating steps: a parameter step, Levenberg–Marquardt
-   (``scipy.optimize.least_squares(method="lm")``) on the data-corrected velocities (Eq 6.17), and
+   (MINPACK's lmder via ``scipy.optimize.leastsq``) on the data-corrected velocities (Eq 6.17), and
    a data-correction step on the velocities (Eq 6.18, 6.39–6.41).
 5. Non-negativity: the parameter step runs inside the active-set loop of Lawson & Hanson
    (Eq 6.34–6.37).
@@ -70,7 +70,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 from scipy.linalg import solve_triangular
 from scipy.interpolate import make_interp_spline
-from scipy.optimize import least_squares
+from scipy.optimize import least_squares, leastsq
 from scipy.signal import savgol_coeffs
 from threadpoolctl import threadpool_limits
 
@@ -311,19 +311,30 @@ def _lm_active_set(Xg: np.ndarray, Vg: np.ndarray, y: np.ndarray, A: np.ndarray,
         if idx.size:
             Xf, Vf = Xw[:, idx], Vw[:, idx]
 
-            def fun(kf: np.ndarray) -> np.ndarray:
-                s = np.sign(kf) * np.sqrt(np.abs(kf))
-                return np.concatenate([Xf @ kf - 2.0 * Vf @ s - yw, sqrt_gamma * kf])
+            if gamma > 0.0:
+                def fun(kf: np.ndarray) -> np.ndarray:
+                    s = np.sign(kf) * np.sqrt(np.abs(kf))
+                    return np.concatenate([Xf @ kf - 2.0 * Vf @ s - yw, sqrt_gamma * kf])
 
-            def jac(kf: np.ndarray) -> np.ndarray:
-                ds = 0.5 / np.sqrt(np.maximum(np.abs(kf), 1e-8))
-                return np.vstack([Xf - 2.0 * Vf * ds[None, :], sqrt_gamma * np.eye(idx.size)])
+                def jac(kf: np.ndarray) -> np.ndarray:
+                    ds = 0.5 / np.sqrt(np.maximum(np.abs(kf), 1e-8))
+                    return np.vstack([Xf - 2.0 * Vf * ds[None, :],
+                                      sqrt_gamma * np.eye(idx.size)])
+            else:
+                def fun(kf: np.ndarray) -> np.ndarray:
+                    return Xf @ kf - 2.0 * Vf @ (np.sign(kf) * np.sqrt(np.abs(kf))) - yw
 
-            sol = least_squares(fun, k[idx], jac=jac, method="lm", xtol=tol, ftol=1e-2 * tol,
-                                max_nfev=200 * (idx.size + 1))
-            iterations += int(sol.nfev)
+                def jac(kf: np.ndarray) -> np.ndarray:
+                    return Xf - Vf / np.sqrt(np.maximum(np.abs(kf), 1e-8))
+
+            # MINPACK's lmder through scipy's thin wrapper (least_squares(method="lm") calls
+            # the same routine with the same settings, at 4x the overhead per call)
+            x_free, _, info, _, _ = leastsq(fun, k[idx], Dfun=jac, full_output=True, xtol=tol,
+                                            ftol=1e-2 * tol, gtol=1e-8,
+                                            maxfev=200 * (idx.size + 1))
+            iterations += int(info["nfev"])
             k_new = k.copy()
-            k_new[idx] = sol.x
+            k_new[idx] = x_free
             negative = k_new < 0.0
             if negative.any():
                 # Lawson–Hanson step back to the feasible boundary (Eq 6.37)
