@@ -278,6 +278,10 @@ def _group_cost(obs_X: np.ndarray, obs_V: np.ndarray, y: np.ndarray, A: np.ndarr
     return np.sum(r ** 2, axis=0) / y.size + gamma * np.sum(K ** 2, axis=1)
 
 
+KKT_PROBES = np.array([0.01, 0.1, 1.0])
+"""Magnitudes (fractions of a constant's typical size) at which the KKT check probes a zero."""
+
+
 def _lm_active_set(Xg: np.ndarray, Vg: np.ndarray, y: np.ndarray, A: np.ndarray, gamma: float,
                    k0: np.ndarray, typical: np.ndarray, tol: float = 1e-8
                    ) -> tuple[np.ndarray, int]:
@@ -302,9 +306,10 @@ def _lm_active_set(Xg: np.ndarray, Vg: np.ndarray, y: np.ndarray, A: np.ndarray,
     iterations = 0
     released_once = np.zeros(p, dtype=bool)
 
-    def cost(kv: np.ndarray) -> float:
-        r = Xw @ kv - 2.0 * Vw @ np.sqrt(np.maximum(kv, 0.0)) - yw
-        return float(r @ r + gamma * kv @ kv)
+    def cost(K: np.ndarray) -> np.ndarray:
+        """g_E of candidate vectors K (n, p) on the reduced rows."""
+        r = K @ Xw.T - 2.0 * np.sqrt(np.maximum(K, 0.0)) @ Vw.T - yw
+        return np.sum(r * r, axis=1) + gamma * np.sum(K * K, axis=1)
 
     for _ in range(2 * p + 2):
         idx = np.flatnonzero(free)
@@ -352,22 +357,21 @@ def _lm_active_set(Xg: np.ndarray, Vg: np.ndarray, y: np.ndarray, A: np.ndarray,
         # g_E is not convex in k (the damping grows with sqrt(k), infinitely steep at 0), so
         # the one-sided derivative at 0 can point up while a larger k lies lower: probe a few
         # magnitudes up to the typical size of the constant instead of an infinitesimal step.
-        base = cost(k)
-        released = False
-        for m in np.flatnonzero(~free & ~released_once):  # no cycling (Lawson–Hanson)
-            for probe in (0.01, 0.1, 1.0):
-                trial = k.copy()
-                trial[m] = probe * typical[m]
-                if cost(trial) < base:
-                    free[m] = True
-                    released_once[m] = True
-                    k = trial
-                    released = True
-                    break
-            if released:
-                break
-        if not released:
+        # All probes are scored at once; the first (by constant, then magnitude) that lowers
+        # g_E is taken.
+        candidates = np.flatnonzero(~free & ~released_once)  # no cycling (Lawson–Hanson)
+        if not candidates.size:
             break
+        which = np.repeat(candidates, len(KKT_PROBES))
+        trials = np.repeat(k[None], len(which), axis=0)
+        trials[np.arange(len(which)), which] = np.tile(KKT_PROBES, candidates.size) * typical[which]
+        lower = np.flatnonzero(cost(trials) < cost(k[None])[0])
+        if not lower.size:
+            break
+        m = which[lower[0]]
+        free[m] = True
+        released_once[m] = True
+        k = trials[lower[0]]
     return np.maximum(k, 0.0), iterations
 
 
