@@ -49,6 +49,17 @@ the size "to maximize the number of feasible local solutions ... experimentally"
 feasible subset solutions over eight demonstrations, so 15 frames (0.6 s)."""
 
 
+IN_HAND_WINDOW_STEREO_S = 0.5
+"""At stereo rates (20–25 Hz) the in-hand fingertips are smoothed once more (Savitzky–Golay,
+s) after the hand frame: Eq 5.24 builds the frame from three noisy fingertips, whose noise its
+rotation carries to every in-hand fingertip. Measured on the twelve Table 8.2 types (25 Hz,
+4 mm noise, two seeds) against the same demonstrations sampled without noise and not
+smoothed: the involved in-hand fingertips lie 7.2–7.5 mm from them without this step and
+6.6 / 4.8–5.6 / 5.8 mm with windows of 0.3 / 0.5 / 0.7 s. (Smoothing the base-frame tracks
+more instead moves Tend by up to 5 frames.) Mocap rates need no second pass (the frame comes
+from markers)."""
+
+
 DEMO_CONVERGENCE = {"epsilon": 1e-3, "max_sweeps": 5, "max_outer": 2, "lm_tolerance": 1e-5}
 """Convergence settings for measured demonstrations: their model error (§8.3.1) is far above
 what a tighter Eq 6.10 threshold would resolve (the 1e-4 default serves simulated data)."""
@@ -242,6 +253,8 @@ def prepare_demonstration(demo: Demonstration, object_position: np.ndarray | Non
     frames = slice(seg.start, seg.end + 1)
     t_vsg = smoothed.t[frames] - seg.t_start
     G_ref = to_reference_hand(G, demo.hand_length_m)
+    if demo.dt > 0.02:
+        G_ref = smooth(G_ref, demo.dt, window_s=IN_HAND_WINDOW_STEREO_S)
     Gn = G_ref[frames]
     t_pre, t_end = seg.t_pre - seg.t_start, seg.t_end - seg.t_start
     geometry = vsg_geometry(Gn, seg.pre - seg.start, fingers, t_pre, t_end, grasp_type)
