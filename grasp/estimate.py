@@ -316,21 +316,13 @@ def _lm_active_set(Xg: np.ndarray, Vg: np.ndarray, y: np.ndarray, A: np.ndarray,
         if idx.size:
             Xf, Vf = Xw[:, idx], Vw[:, idx]
 
-            if gamma > 0.0:
-                def fun(kf: np.ndarray) -> np.ndarray:
-                    s = np.sign(kf) * np.sqrt(np.abs(kf))
-                    return np.concatenate([Xf @ kf - 2.0 * Vf @ s - yw, sqrt_gamma * kf])
+            def fun(kf: np.ndarray) -> np.ndarray:
+                r = Xf @ kf - 2.0 * Vf @ (np.sign(kf) * np.sqrt(np.abs(kf))) - yw
+                return np.concatenate([r, sqrt_gamma * kf]) if gamma > 0.0 else r
 
-                def jac(kf: np.ndarray) -> np.ndarray:
-                    ds = 0.5 / np.sqrt(np.maximum(np.abs(kf), 1e-8))
-                    return np.vstack([Xf - 2.0 * Vf * ds[None, :],
-                                      sqrt_gamma * np.eye(idx.size)])
-            else:
-                def fun(kf: np.ndarray) -> np.ndarray:
-                    return Xf @ kf - 2.0 * Vf @ (np.sign(kf) * np.sqrt(np.abs(kf))) - yw
-
-                def jac(kf: np.ndarray) -> np.ndarray:
-                    return Xf - Vf / np.sqrt(np.maximum(np.abs(kf), 1e-8))
+            def jac(kf: np.ndarray) -> np.ndarray:
+                J = Xf - Vf / np.sqrt(np.maximum(np.abs(kf), 1e-8))
+                return np.vstack([J, sqrt_gamma * np.eye(idx.size)]) if gamma > 0.0 else J
 
             # MINPACK's lmder through scipy's thin wrapper (least_squares(method="lm") calls
             # the same routine with the same settings, at 4x the overhead per call)
