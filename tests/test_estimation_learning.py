@@ -68,3 +68,26 @@ def test_refinement_fits_the_reproduction_and_keeps_stiffness_bounded():
     assert ref["rms_after_m"] < 0.7 * ref["rms_before_m"]
     assert reproduction_error_m(lp) < 0.01
     assert np.all((lp.vsg.stiffness >= 0) & (lp.vsg.stiffness <= REFINEMENT_K_MAX))
+
+
+def test_stereo_in_hand_fingertips_lie_near_the_noise_free_ones():
+    """The second smoothing pass at stereo rates (grasp.learn.IN_HAND_WINDOW_STEREO_S): the
+    in-hand fingertips of a 4 mm stereo-like sample lie within 6 mm (mean) of those of the
+    same sample without noise (about 6.9 mm without the pass)."""
+    from grasp import synth
+    from grasp.demo import Demonstration
+    from grasp.learn import prepare_demonstration
+    errors = []
+    for tid in ("tripod", "spherical_power", "pinch"):
+        sd = synthetic_demo(tid, 300, "stereo")
+        clean = synth.sample_stereo(sd.motion, 25.0, 0.0, seed=300)
+        d0 = Demonstration(t=clean.t, hand_position=clean.hand_position, fingertips=clean.fingertips,
+                           source="stereo", hand_length_m=sd.motion.hand_length,
+                           object_position=sd.demo.object_position)
+        p, p0 = prepare_demonstration(sd.demo, grasp_type=tid), prepare_demonstration(d0, grasp_type=tid)
+        a = max(p.segmentation.start, p0.segmentation.start)
+        b = min(p.segmentation.end, p0.segmentation.end)
+        G = p.fingertips[a - p.segmentation.start:b - p.segmentation.start + 1]
+        G0 = p0.fingertips[a - p0.segmentation.start:b - p0.segmentation.start + 1]
+        errors.append(np.linalg.norm(G - G0, axis=2).mean())
+    assert np.mean(errors) < 0.006, errors
