@@ -113,16 +113,15 @@ class ClassifierConfig:
     """RBF width in units of the spread."""
     support_factor: float = 1.75
     """Support radius in units of the spread."""
-    spread_prior: float = 0.025
+    spread_prior: float = 0.020
     """Spread (m) while no primitive has two demonstrations (the learner's first
     demonstrations, stereo-tracked). Chosen by replaying the learner's protocol (24 + 24
     unlabelled demonstrations, two per type and round, classify then store) on generated
     stereo demonstrations (25 Hz, 4 mm; seeds 10000+, not the learner benchmark's) with the
-    other defaults: 0.020 / 0.025 / 0.030 / 0.035 / 0.047 m gave second-round own-type updates
-    of 0.61 / 0.60 / 0.54 / 0.31 / 0.25 and 21 / 18 / 17 / 10 / 7 primitives created (mean of
-    three orders); 0.025 m creates fewer duplicates at the same accuracy. (0.047 m is the median
-    distance between two such demonstrations of one type: a support that wide swallows the
-    neighbouring types.)"""
+    other defaults: 0.015 / 0.020 / 0.025 / 0.030 / 0.035 m gave second-round own-type updates
+    of 0.64 / 0.64 / 0.47 / 0.47 / 0.19 and 20 / 20 / 14 / 14 / 7 primitives created (mean of
+    three orders). (The median distance between two such demonstrations of one type is 0.043 m:
+    a support that wide swallows the neighbouring types.)"""
 
     def to_dict(self) -> dict:
         return dict(vars(self))
