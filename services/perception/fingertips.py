@@ -62,6 +62,9 @@ class TrackerConfig:
     radius_band: float = 0.1
     """With the hand's depth known, the radius stays within this fraction of f·r/Z."""
     max_working_radius: float = 16.0
+    reacquire_every: int = 2
+    """While fingers are lost (or the views disagree), every this many frames the tracker looks
+    for the whole open hand and restarts on it where it disagrees with the track."""
     skin: SkinModel = field(default_factory=SkinModel)
 
 
@@ -108,6 +111,16 @@ class _Region:
 
     def to_full(self, p: np.ndarray) -> np.ndarray:
         return self.origin + np.asarray(p) / self.scale
+
+
+@dataclass(frozen=True)
+class _OpenHand:
+    """A detected open hand: labelled fingertips (5, 2) and radii (5,) full px, density · r (5,), palm centre (2,)."""
+
+    tips: np.ndarray
+    radii: np.ndarray
+    strength: np.ndarray
+    palm: np.ndarray
 
 
 def rotation_homography(K_prev: np.ndarray, T_prev: np.ndarray, K: np.ndarray, T: np.ndarray) -> np.ndarray:
@@ -158,16 +171,22 @@ class FingertipTracker:
         self.initial_depth: float | None = None
         self.frames_without_hand = 0
         self.frames_doubtful = 0
+        self.frames_incomplete = 0
+        self.suspect = False
 
     # -- the processing line ---------------------------------------------------------------
 
-    def process(self, rgb: np.ndarray, ego_motion: np.ndarray | None = None, depth_m: float | None = None) -> ViewEstimate:
+    def process(self, rgb: np.ndarray, ego_motion: np.ndarray | None = None, depth_m: float | None = None,
+                suspect: bool = False) -> ViewEstimate:
         """Track one frame; never raises on image content (black, saturated, no hand).
 
         ``ego_motion`` is the homography (3×3) that maps the previous frame's pixels to this
         frame's for the camera's own rotation (the active head), see :func:`rotation_homography`;
-        ``depth_m`` the hand's depth in this camera when known (it scales the fingertip radius).
+        ``depth_m`` the hand's depth in this camera when known (it scales the fingertip radius);
+        ``suspect`` says the other view disagreed with this one's fingertips (they did not match
+        on the epipolar lines), which, like a lost finger, makes the tracker look for the open hand.
         """
+        self.suspect = suspect
         self.depth = depth_m if depth_m is not None and np.isfinite(depth_m) and depth_m > 0.05 else None
         if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.shape[0] < 16 or rgb.shape[1] < 16:
             raise ValueError(f"expected an RGB image, got shape {rgb.shape}")
@@ -175,7 +194,10 @@ class FingertipTracker:
             return self._initialise(rgb)
         if ego_motion is not None:
             self._compensate(np.asarray(ego_motion, float))
-        return self._track(rgb)
+        tracked = self._track(rgb)
+        if not self.initialised:
+            return tracked
+        return self._reacquire(rgb, tracked)
 
     def _compensate(self, H: np.ndarray) -> None:
         """Move every image-space state by the camera's own motion."""
@@ -226,50 +248,80 @@ class FingertipTracker:
                            hough=density, bins=region.to_full(bins))
         return points, theta, density, bins, values
 
-    def _initialise(self, rgb: np.ndarray) -> ViewEstimate:
+    def _detect_open_hand(self, rgb: np.ndarray) -> "_OpenHand | str":
+        """The five labelled fingertips of the whole open hand in view (thesis §5.3.5,
+        Initialization), or why there are none: ``"no hand"`` (no skin blob) or ``"not open"``."""
         found = blobs(skin_mask(rgb, self.config.skin), min_area=self.config.min_blob_px, max_blobs=1)
         if not found:
-            return self._no_hand()
+            return "no hand"
         hand_mask = found[0].mask.astype(np.uint8) * 255
         if not whole_hand_in_view(hand_mask):
-            self.lost[:] = True
-            return self._estimate(reinitialised=False)
+            return "not open"
         centre, palm_r, dist = palm_centre(hand_mask)
         radius_full = finger_radius(dist, centre, palm_r)
         ys, xs = np.nonzero(hand_mask)
         region = self._region(rgb, np.column_stack([xs, ys]).astype(float), 2 * radius_full, radius_full)
         if region is None:
-            return self._no_hand()
+            return "no hand"
         radius = radius_full * region.scale
         points, theta, density, bins, values = self._observe(region, radius)
         chosen = select_candidates(region.to_full(bins), values, centre, palm_r, dist, tip_radius=radius_full)
         full_bins = region.to_full(bins[chosen]) if len(chosen) else np.zeros((0, 2))
         h, w = rgb.shape[:2]
-        margin = 2 * radius_full
+        margin = 1.2 * radius_full  # each fingertip's circle wholly in the image
         inside = np.all((full_bins > margin) & (full_bins < [w - margin, h - margin]))
         apart = len(full_bins) < 2 or np.min(np.linalg.norm(full_bins[:, None] - full_bins[None], axis=-1)
                                              + 1e9 * np.eye(len(full_bins))) > 1.5 * radius_full
         if len(chosen) < N_FINGERS or not inside or not apart or radius_full < 3.0:
-            self.lost[:] = True
-            return self._estimate(reinitialised=False)
+            return "not open"
         tips = region.to_local(label_fingertips(region.to_full(bins[chosen]), centre, self.config.handedness))
         refined = mean_shift(density, tips, np.full(N_FINGERS, 0.3 * radius), sigma_bounds=(0.2 * radius, 0.4 * radius))
         radii, _ = voter_radius(refined.centres, points, theta, np.full(N_FINGERS, radius))
-        self.tips = region.to_full(refined.centres)
+        return _OpenHand(region.to_full(refined.centres), radii / region.scale, refined.density * radius, centre)
+
+    def _initialise(self, rgb: np.ndarray) -> ViewEstimate:
+        found = self._detect_open_hand(rgb)
+        if found == "no hand":
+            return self._no_hand()
+        if isinstance(found, str):
+            self.lost[:] = True
+            return self._estimate(reinitialised=False)
+        return self._adopt(found)
+
+    def _adopt(self, hand: "_OpenHand") -> ViewEstimate:
+        """Start the track on a detected open hand."""
+        self.tips = hand.tips.copy()
         self.previous = self.tips.copy()
-        self.radii = radii / region.scale
+        self.radii = hand.radii.copy()
         self.initial_radii = self.radii.copy()
-        self.reference = np.maximum(refined.density * radius, 1e-6)  # density · r is scale-free
+        self.reference = np.maximum(hand.strength, 1e-6)  # density · r is scale-free
         self.link_mean = link_lengths(self.tips)
         self.lost[:] = False
-        self.palm = centre
+        self.palm = hand.palm.copy()
         self.initial_depth = self.depth
         self.frames_doubtful = 0
+        self.frames_incomplete = 0
         self.initialised = True
         self.frames_without_hand = 0
         self.pf.initialise(self.tips)
         self.debug.particles = self.pf.particles.copy()
-        return self._estimate(reinitialised=True, density=refined.density * radius)
+        return self._estimate(reinitialised=True, density=hand.strength)
+
+    def _reacquire(self, rgb: np.ndarray, tracked: ViewEstimate) -> ViewEstimate:
+        """While the track is incomplete or in doubt, look for the whole open hand every
+        ``reacquire_every`` frames and restart on it where it disagrees with the track (a finger
+        lost, or one farther than a fingertip radius from its detection): the open hand's
+        labelling is the reliable one, a track that lost or swapped fingers is not."""
+        self.frames_incomplete = self.frames_incomplete + 1 if (tracked.lost.any() or self.suspect) else 0
+        if self.frames_incomplete == 0 or self.frames_incomplete % self.config.reacquire_every:
+            return tracked
+        found = self._detect_open_hand(rgb)
+        if isinstance(found, str):
+            return tracked
+        off = np.linalg.norm(found.tips - tracked.uv, axis=1)
+        if not tracked.lost.any() and np.all(off < np.maximum(found.radii, 1.0)):
+            return tracked
+        return self._adopt(found)
 
     def _track(self, rgb: np.ndarray) -> ViewEstimate:
         cfg = self.config

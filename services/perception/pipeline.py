@@ -88,6 +88,8 @@ class Perception:
         self.trackers = {eye: FingertipTracker(tracker_config, motion, seed=seed + i) for i, eye in enumerate(EYES)}
         self.hand_filters = {eye: HandParticleFilter(seed=seed + 10 + i) for i, eye in enumerate(EYES)}
         self.hand_missing = {eye: 0 for eye in EYES}
+        self.unmatched = {eye: False for eye in EYES}
+        """Per view: a fingertip it tracked found no partner in the other view on the last set."""
         self.sets = 0
         self.last_fingertips = np.zeros((5, 3))
         self.last_hand = np.zeros(3)
@@ -100,6 +102,7 @@ class Perception:
         self.last_camera = {}
         self.object_memory = ObjectMemory()
         self.gaze_offset = np.array([0.0, 0.0, self.config.initial_gaze_lift_m])
+        self.unmatched = {eye: False for eye in EYES}
         for tracker in self.trackers.values():
             tracker.reset()
         for f in self.hand_filters.values():
@@ -129,6 +132,8 @@ class Perception:
         hand with the fingertips' last offset from it (at first :attr:`PerceptionConfig.initial_gaze_lift_m`
         up), so the target does not jump when the fingertips' confidence dips."""
         tracked = (~fingertips.lost).sum() >= 4 and fingertips.confidence[~fingertips.lost].mean() > 0.5
+        if not any(t.initialised for t in self.trackers.values()):  # waiting for the open hand: look at all of it
+            self.gaze_offset = np.array([0.0, 0.0, self.config.initial_gaze_lift_m])
         if hand.lost:
             return fingertips.position[~fingertips.lost].mean(axis=0) if tracked else None
         if tracked:
@@ -205,7 +210,8 @@ class Perception:
                 views[eye] = ViewEstimate.nothing()
                 continue
             depth = None if hand is None else float((hand - frame.T_base_cam[:3, 3]) @ frame.T_base_cam[:3, 2])
-            views[eye] = self.trackers[eye].process(frame.image, self.ego.get(f"{eye}_foveal"), depth)
+            views[eye] = self.trackers[eye].process(frame.image, self.ego.get(f"{eye}_foveal"), depth,
+                                                    suspect=self.unmatched[eye])
         uv = np.stack([views[e].uv for e in EYES])
         radius = np.stack([views[e].radius for e in EYES])
         lost = np.ones(5, bool)
@@ -235,6 +241,8 @@ class Perception:
                 agree = 1.0 if j == k else 0.5
                 confidence[j] = agree * min(left.confidence[j], right.confidence[k]) * np.exp(-epi / self.config.epipolar_tol_px)
         self.last_fingertips = position.copy()
+        both = fl is not None and fr is not None
+        self.unmatched = {eye: both and bool((lost & ~views[eye].lost).any()) for eye in EYES}
         track = FingertipTrack(
             position=position, uv=uv, radius_px=radius, confidence=confidence, lost=lost,
             reinitialised=bool(views["left"].reinitialised or views["right"].reinitialised),
