@@ -8,9 +8,10 @@ mean-shift correction with radius re-estimation (Eq 5.15–5.18) → loss detect
 re-initialisation of lost fingers near their last estimate.
 
 A fingertip is a sphere, which projects to a circle of radius f·r/Z whatever the hand's
-orientation, so its image radius changes only with its depth. Given the hand's depth in the
-camera (from the wide-view stereo track), the radius is kept within ``radius_band`` of the
-initial radius scaled by the depth change; voting alone lets it creep (a centre that slips
+orientation, so its image radius changes only with its depth. Given each fingertip's depth in
+the camera (its last triangulated position, else the hand's depth from the wide-view stereo
+track), the radius is kept within ``radius_band`` of the initial radius scaled by the depth
+change (a hand reaching out tilts its fingertips up to 30 % nearer the camera than its palm); voting alone lets it creep (a centre that slips
 down the finger sees the tip's arc farther away, votes a larger radius, slips further: 10–15 px
 in 2 s of a translation).
 
@@ -168,7 +169,7 @@ class FingertipTracker:
         self.link_mean = np.zeros(N_FINGERS)
         self.lost = np.ones(N_FINGERS, bool)
         self.palm = np.zeros(2)
-        self.initial_depth: float | None = None
+        self.initial_depth: np.ndarray | None = None
         self.frames_without_hand = 0
         self.frames_doubtful = 0
         self.frames_incomplete = 0
@@ -176,18 +177,20 @@ class FingertipTracker:
 
     # -- the processing line ---------------------------------------------------------------
 
-    def process(self, rgb: np.ndarray, ego_motion: np.ndarray | None = None, depth_m: float | None = None,
+    def process(self, rgb: np.ndarray, ego_motion: np.ndarray | None = None, depth_m: float | np.ndarray | None = None,
                 suspect: bool = False) -> ViewEstimate:
         """Track one frame; never raises on image content (black, saturated, no hand).
 
         ``ego_motion`` is the homography (3×3) that maps the previous frame's pixels to this
         frame's for the camera's own rotation (the active head), see :func:`rotation_homography`;
-        ``depth_m`` the hand's depth in this camera when known (it scales the fingertip radius);
+        ``depth_m`` the fingertips' depths (5,) or the hand's depth in this camera when known (it
+        scales the fingertip radii);
         ``suspect`` says the other view disagreed with this one's fingertips (they did not match
         on the epipolar lines), which, like a lost finger, makes the tracker look for the open hand.
         """
         self.suspect = suspect
-        self.depth = depth_m if depth_m is not None and np.isfinite(depth_m) and depth_m > 0.05 else None
+        depth = None if depth_m is None else np.broadcast_to(np.asarray(depth_m, float), (N_FINGERS,))
+        self.depth = depth if depth is not None and np.all(np.isfinite(depth) & (depth > 0.05)) else None
         if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.shape[0] < 16 or rgb.shape[1] < 16:
             raise ValueError(f"expected an RGB image, got shape {rgb.shape}")
         if not self.initialised:
@@ -318,6 +321,9 @@ class FingertipTracker:
         found = self._detect_open_hand(rgb)
         if isinstance(found, str):
             return tracked
+        lo, hi = self._radius_bounds()
+        if not 0.8 * np.median(lo) <= np.median(found.radii) <= 1.2 * np.median(hi):
+            return tracked  # not the fingertips of this hand at this depth (a knuckle row, the palm's edge)
         off = np.linalg.norm(found.tips - tracked.uv, axis=1)
         if not tracked.lost.any() and np.all(off < np.maximum(found.radii, 1.0)):
             return tracked
@@ -351,8 +357,7 @@ class FingertipTracker:
         # coarse to fine: a wide kernel reaches a fingertip that moved, a narrow one then keeps off the finger's ridge
         coarse = mean_shift(density, estimate, 0.6 * radii_local, sigma_bounds=(0.5 * radii_local, 0.8 * radii_local), max_iterations=8)
         refined = mean_shift(density, coarse.centres, 0.3 * radii_local, sigma_bounds=(0.2 * radii_local, 0.4 * radii_local))
-        self.pf.shift(refined.centres - estimate)
-        centres_local = refined.centres
+        centres_local = refined.centres.copy()
         # loss detection: weak density, off the skin, or two fingers on one bin
         strength = refined.density * radius  # scale-free, like the reference
         lost = strength < cfg.loss_ratio * self.reference
@@ -365,6 +370,11 @@ class FingertipTracker:
             for k in range(j + 1, N_FINGERS):
                 if np.linalg.norm(centres_local[j] - centres_local[k]) < 0.8 * radius:
                     lost[j if refined.density[j] < refined.density[k] else k] = True
+        if lost.any():  # a lost finger is not seen: it moves as predicted, with the seen ones' correction
+            predicted_local = region.to_local(predicted)
+            residual = (centres_local - predicted_local)[~lost].mean(axis=0) if (~lost).any() else np.zeros(2)
+            centres_local[lost] = predicted_local[lost] + residual
+        self.pf.shift(centres_local - estimate)
         reinitialised = False
         if lost.any():
             reinitialised = self._reinitialise(lost, centres_local, bins, values, radius, region)
@@ -396,8 +406,9 @@ class FingertipTracker:
 
     def _reinitialise(self, lost: np.ndarray, centres: np.ndarray, bins: np.ndarray, values: np.ndarray,
                       radius: float, region: _Region) -> bool:
-        """Put each lost finger on the strongest free bin near its last estimate (thesis §8.2); local px."""
-        last = region.to_local(self.tips)
+        """Put each lost finger on the strongest free bin near its predicted position ``centres`` (thesis
+        §8.2); local px."""
+        last = centres.copy()
         taken = centres[~lost]
         found = False
         tip_like = ring_skin_fraction(region.skin, bins, np.full(len(bins), 1.8 * radius)) <= self.config.max_ring_skin

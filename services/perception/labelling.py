@@ -94,7 +94,8 @@ def select_candidates(
     ``max_thickness`` palm radii (a finger, not the forearm: about 0.23 against 0.65). With
     ``tip_radius`` it must also end its finger: two radii further out, away from the palm
     centre, there is no skin (a peak at a knuckle, where a finger meets the palm, has its
-    finger there).
+    finger there), and the peaks are taken strongest first, at least two radii apart (one arc can
+    leave two peaks, as the thumb's does where it lies folded over the index).
     """
     d = np.hypot(positions[:, 0] - centre[0], positions[:, 1] - centre[1])
     ok = d > min_factor * palm_radius
@@ -111,7 +112,16 @@ def select_candidates(
             inside = (bx >= 0) & (bx < dist.shape[1]) & (by >= 0) & (by < dist.shape[0])
             ok &= inside & (dist[np.clip(by, 0, dist.shape[0] - 1), np.clip(bx, 0, dist.shape[1] - 1)] == 0)
     idx = np.nonzero(ok)[0]
-    return idx[np.argsort(-values[idx])][:n]
+    idx = idx[np.argsort(-values[idx])]
+    if tip_radius is None:
+        return idx[:n]
+    chosen: list[int] = []  # one peak per fingertip: a tip's arc can leave two peaks a radius or so apart
+    for i in idx:
+        if all(np.hypot(*(positions[i] - positions[j])) > 2.0 * tip_radius for j in chosen):
+            chosen.append(int(i))
+        if len(chosen) == n:
+            break
+    return np.array(chosen, dtype=int)
 
 
 def label_fingertips(positions: np.ndarray, centre: np.ndarray, handedness: str) -> np.ndarray:

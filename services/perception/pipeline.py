@@ -33,6 +33,9 @@ LABEL_MISMATCH_PX = 25.0
 HAND_DEPTH_RANGE_M = (0.1, 2.5)
 """A triangulated hand outside this depth range of both wide cameras comes from nearly parallel rays
 through two different image points (a few such points, metres off, made the mean hand error)."""
+MAX_FINGERTIP_TO_HAND_M = 0.25
+"""A fingertip lies within a hand length (0.16–0.21 m) of the palm centre: a triangulated point
+farther from the tracked hand pairs two image points that are not this fingertip."""
 MAX_GAZE_OFFSET_M = 0.2
 """The fingertips' mean lies within a hand length (0.16–0.21 m) of the palm centre."""
 
@@ -92,6 +95,7 @@ class Perception:
         """Per view: a fingertip it tracked found no partner in the other view on the last set."""
         self.sets = 0
         self.last_fingertips = np.zeros((5, 3))
+        self.last_fingertips_ok = np.zeros(5, bool)
         self.last_hand = np.zeros(3)
         self.object_memory = ObjectMemory()
         self.gaze_offset = np.array([0.0, 0.0, self.config.initial_gaze_lift_m])
@@ -103,6 +107,7 @@ class Perception:
         self.object_memory = ObjectMemory()
         self.gaze_offset = np.array([0.0, 0.0, self.config.initial_gaze_lift_m])
         self.unmatched = {eye: False for eye in EYES}
+        self.last_fingertips_ok = np.zeros(5, bool)
         for tracker in self.trackers.values():
             tracker.reset()
         for f in self.hand_filters.values():
@@ -209,7 +214,7 @@ class Perception:
             if frame is None:
                 views[eye] = ViewEstimate.nothing()
                 continue
-            depth = None if hand is None else float((hand - frame.T_base_cam[:3, 3]) @ frame.T_base_cam[:3, 2])
+            depth = self._fingertip_depths(frame, hand)
             views[eye] = self.trackers[eye].process(frame.image, self.ego.get(f"{eye}_foveal"), depth,
                                                     suspect=self.unmatched[eye])
         uv = np.stack([views[e].uv for e in EYES])
@@ -234,13 +239,14 @@ class Perception:
                     continue
                 point = stereo.triangulate(left.uv[j], right.uv[k], P_l, P_r)[0]
                 in_front = all(((point - f.T_base_cam[:3, 3]) @ f.T_base_cam[:3, :3])[2] > 0.05 for f in (fl, fr))
-                if not in_front:
+                if not in_front or (hand is not None and np.linalg.norm(point - hand) > MAX_FINGERTIP_TO_HAND_M):
                     continue
                 position[j] = point
                 lost[j] = False
                 agree = 1.0 if j == k else 0.5
                 confidence[j] = agree * min(left.confidence[j], right.confidence[k]) * np.exp(-epi / self.config.epipolar_tol_px)
         self.last_fingertips = position.copy()
+        self.last_fingertips_ok = ~lost
         both = fl is not None and fr is not None
         self.unmatched = {eye: both and bool((lost & ~views[eye].lost).any()) for eye in EYES}
         track = FingertipTrack(
@@ -250,6 +256,16 @@ class Perception:
         return track, views
 
     # -- objects and markers (wide, and foveal for markers) ---------------------------------
+
+    def _fingertip_depths(self, frame: CameraFrame, hand: np.ndarray | None) -> np.ndarray | None:
+        """Depths (5,) m of the fingertips in a camera: each one's last triangulated position, a finger
+        lost there at the tracked ones' mean depth, else all at the hand's; None without either."""
+        origin, axis = frame.T_base_cam[:3, 3], frame.T_base_cam[:3, 2]
+        if self.last_fingertips_ok.any():
+            depths = (self.last_fingertips - origin) @ axis
+            depths[~self.last_fingertips_ok] = depths[self.last_fingertips_ok].mean()
+            return depths
+        return None if hand is None else np.full(5, float((hand - origin) @ axis))
 
     def _objects(self, frames: dict[str, CameraFrame]) -> ObjectTrack:
         """Objects in the wide views, and the remembered ones the views do not contradict (:class:`ObjectMemory`)."""
