@@ -6,7 +6,9 @@ from dataclasses import replace
 
 import numpy as np
 
-from services.learner.detect import DemonstrationDetector, DetectorConfig, Ended, Failed, Started
+from grasp.learn import learn_primitive
+from proto import FingertipTrack
+from services.learner.detect import DemonstrationDetector, DetectorConfig, Ended, Failed, Started, bridgeable_stretch
 from tests.learner_fixtures import concatenate, feed, grasp_demo, reversed_demo, track_stream
 
 
@@ -71,6 +73,55 @@ def test_no_fingertips_at_all_fails_with_the_reason():
     events = feed(DemonstrationDetector(), track_stream(stereo(), lost_fingers=slice(0, 10_000)))
     assert kinds(events) == ["Started", "Failed"]
     assert "fingertip" in events[1].reason
+
+
+def _lose(messages: list, finger: int, frames: range) -> list:
+    """The stream with one fingertip lost in the given frames (counted in FingertipTracks)."""
+    tracks = [m for m in messages if isinstance(m, FingertipTrack)]
+    for k in frames:
+        tracks[k].lost = tracks[k].lost.copy()
+        tracks[k].lost[finger] = True
+    return messages
+
+
+def test_fingertips_never_all_tracked_at_once_still_make_a_demonstration():
+    demo = stereo()
+    n = demo.n_frames
+    messages = _lose(_lose(track_stream(demo), 0, range(0, n // 2)), 4, range(n // 2, n))
+    events = feed(DemonstrationDetector(), messages)
+    assert kinds(events) == ["Started", "Ended"]
+    tips = events[1].demonstration.fingertips
+    assert not np.isfinite(tips).all(axis=(1, 2)).any(), "no frame has all five"
+    assert (np.isfinite(tips).all(axis=2).sum(axis=0) >= 2).all()
+
+
+def test_a_fingertip_glimpsed_after_a_long_gap_or_far_from_the_hand_is_dropped():
+    demo = stereo()
+    n = demo.n_frames
+    glimpse = range(40, 42)  # the index seen again after more than MAX_GAP_S lost
+    messages = _lose(track_stream(demo), 1, [k for k in range(n // 3, n) if k not in glimpse])
+    tracks = [m for m in messages if isinstance(m, FingertipTrack)]
+    tracks[5].position = tracks[5].position.copy()
+    tracks[5].position[2] += 1.0  # the middle fingertip a metre off: a mismatch, not a finger
+    events = feed(DemonstrationDetector(), messages)
+    assert kinds(events) == ["Started", "Ended"]
+    ended = events[1]
+    first = int(round(ended.t0_ns / 4e7))
+    index = np.isfinite(ended.demonstration.fingertips[:, 1]).all(axis=1)
+    assert first == 0 and ended.demonstration.n_frames > glimpse.stop
+    assert index[:n // 3].all() and not index[n // 3:].any()
+    assert not np.isfinite(ended.demonstration.fingertips[5, 2]).any()
+    assert np.nanmax(np.linalg.norm(ended.demonstration.fingertips - ended.demonstration.hand_position[:, None], axis=2)) < 0.4
+    learn_primitive(ended.demonstration)  # the gaps left are ones gap filling bridges
+
+
+def test_bridgeable_stretch_keeps_the_longest_run_gap_filling_can_bridge():
+    t = np.arange(20) * 0.1
+    valid = np.zeros(20, bool)
+    valid[[0, 1, 2, 3, 10, 11, 12, 13, 14, 19]] = True
+    assert np.flatnonzero(bridgeable_stretch(t, valid, 0.45)).tolist() == [10, 11, 12, 13, 14]
+    assert np.flatnonzero(bridgeable_stretch(t, valid, 0.7)).tolist() == [0, 1, 2, 3, 10, 11, 12, 13, 14, 19]
+    assert not bridgeable_stretch(t, np.zeros(20, bool), 0.5).any()
 
 
 def test_never_ending_motion_times_out():

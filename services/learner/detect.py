@@ -24,8 +24,13 @@ the batch import of long mocap recordings use the same logic.
 * **Failure** (each a :class:`Failed` with a reason, the detector then waits for the next
   start): the hand track lost longer than ``max_gap_s``; no end within ``max_duration_s``;
   the hand withdrawing from the object before grasping it (an aborted demonstration); a
-  stop away from any object; fingers that never closed; data the demonstration type
-  refuses. Samples with a time stamp not after the previous one are dropped and counted,
+  stop away from any object; fingers that never closed; a fingertip tracked in fewer than two
+  frames; data the demonstration type refuses.
+* **Fingertips a markerless tracker lost**: the fingers need not be tracked all in one frame.
+  Per fingertip the window keeps the longest stretch of its track whose gaps gap filling can
+  bridge (:data:`grasp.demo.MAX_GAP_S`); samples beyond a longer gap (a finger hidden by the
+  object for most of the closing, glimpsed again) are dropped, as are samples farther from the
+  hand than any fingertip can be (:data:`grasp.demo.MAX_FINGERTIP_TO_HAND_M`). Samples with a time stamp not after the previous one are dropped and counted,
   except a jump back by more than ``reset_jump_s``: that is a simulator reset (the clock
   restarts), so the detector starts afresh (a running demonstration fails with code ``reset``).
 
@@ -41,7 +46,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from grasp.demo import Demonstration, DemonstrationError, Source
+from grasp.demo import FINGER_NAMES, MAX_FINGERTIP_TO_HAND_M, MAX_GAP_S, Demonstration, DemonstrationError, Source
 from grasp.segment import grip_aperture
 
 
@@ -108,6 +113,21 @@ Event = Started | Ended | Failed
 class _Sample:
     stamp_ns: int
     hand: np.ndarray  # (3,), NaN when lost
+
+
+def bridgeable_stretch(t: np.ndarray, valid: np.ndarray, max_gap_s: float) -> np.ndarray:
+    """The valid frames (mask) of the longest stretch of a track whose gaps between valid frames are
+    at most ``max_gap_s`` (the stretch with the most valid frames; of equal ones the later, nearer
+    the grasp); an empty mask without valid frames."""
+    idx = np.flatnonzero(valid)
+    keep = np.zeros(len(valid), bool)
+    if not len(idx):
+        return keep
+    breaks = np.flatnonzero(np.diff(t[idx]) > max_gap_s)
+    runs = np.split(idx, breaks + 1)
+    best = max(range(len(runs)), key=lambda k: (len(runs[k]), k))
+    keep[runs[best]] = True
+    return keep
 
 
 class DemonstrationDetector:
@@ -333,8 +353,15 @@ class DemonstrationDetector:
         t = (stamps - stamps[0]) * 1e-9
         gaps = {"hand": int((~np.isfinite(hand).all(axis=1)).sum()),
                 "fingertips": int((~np.isfinite(tips).all(axis=2)).any(axis=1).sum())}
-        if not np.isfinite(tips).all(axis=2).all(axis=1).any():
-            return self._fail("no complete fingertip sample during the demonstration", "bad_data")
+        with np.errstate(invalid="ignore"):
+            tips[np.linalg.norm(tips - hand[:, None, :], axis=2) > MAX_FINGERTIP_TO_HAND_M] = np.nan
+        for j in range(5):
+            tips[~bridgeable_stretch(t, np.isfinite(tips[:, j]).all(axis=1), MAX_GAP_S), j] = np.nan
+        seen = np.isfinite(tips).all(axis=2).sum(axis=0)
+        if (seen < 2).any():
+            missing = ", ".join(FINGER_NAMES[j] for j in np.flatnonzero(seen < 2))
+            return self._fail(f"fingertips tracked in fewer than two frames of the demonstration: {missing}",
+                              "bad_data")
         if near is None:  # without objects only the grip pattern tells a grasp from a lift or a return
             closed, why = self._closed(t, hand, tips)
             if not closed:
