@@ -4,6 +4,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from services.perception import stereo
+from services.perception.fingertips import CameraMotion
 
 
 def eye_cameras(vergence: float = 0.05):
@@ -50,3 +51,21 @@ def test_reprojection_error_is_zero_for_exact_points():
     p = np.array([0.01, 0.74, 1.22])
     uvs = [stereo.project(p[None], K, T)[0][0] for K, T in ((Ka, Ta), (Kb, Tb))]
     assert stereo.reprojection_error(p, uvs, [Ka, Kb], [Ta, Tb]) < 1e-6
+
+
+def test_camera_motion_maps_previous_pixels_of_points_at_their_depth_to_the_current_ones():
+    rng = np.random.default_rng(3)
+    K = np.array([[900.0, 0, 320], [0, 900.0, 240], [0, 0, 1]])
+    before = np.eye(4)
+    before[:3, 3] = [0.1, 0.0, 1.2]
+    after = before.copy()
+    after[:3, :3] = Rotation.from_rotvec([0.03, -0.05, 0.01]).as_matrix()
+    after[:3, 3] += [0.01, -0.008, 0.004]  # the neck moves the eye's centre
+    in_camera = np.column_stack([rng.uniform(-0.1, 0.1, (6, 2)), rng.uniform(0.6, 1.1, 6)])
+    points = before[:3, 3] + in_camera @ before[:3, :3].T
+    uv0, z0 = stereo.project(points, K, before)
+    uv1, _ = stereo.project(points, K, after)
+    motion = CameraMotion(K, before, K, after)
+    assert np.abs(motion.map(uv0, z0) - uv1).max() < 1e-6
+    assert np.abs(motion.map(uv0) - uv1).max() > 5.0, "at infinity only the rotation is compensated"
+    assert np.allclose(CameraMotion(K, before, K, before).map(uv0, z0), uv0)

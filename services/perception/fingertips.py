@@ -124,15 +124,30 @@ class _OpenHand:
     palm: np.ndarray
 
 
-def rotation_homography(K_prev: np.ndarray, T_prev: np.ndarray, K: np.ndarray, T: np.ndarray) -> np.ndarray:
-    """H = K Rᵀ R_prev K_prev⁻¹: previous pixels → current pixels for a rotating camera (translation neglected)."""
-    return K @ T[:3, :3].T @ T_prev[:3, :3] @ np.linalg.inv(K_prev)
+@dataclass(frozen=True)
+class CameraMotion:
+    """A camera's own motion between its previous frame and this one (the active head and eyes):
+    intrinsics and poses (camera → base) then and now."""
 
+    K_prev: np.ndarray
+    T_prev: np.ndarray
+    K: np.ndarray
+    T: np.ndarray
 
-def apply_homography(H: np.ndarray, points: np.ndarray) -> np.ndarray:
-    """Map pixels (N, 2) through the homography H."""
-    p = np.asarray(points, float) @ H[:, :2].T + H[:, 2]
-    return p[:, :2] / p[:, 2:]
+    def map(self, points: np.ndarray, depth: np.ndarray | float | None = None) -> np.ndarray:
+        """Previous pixels (..., 2) of points at ``depth`` (m along the previous optical axis,
+        broadcast over ``points[..., 0]``) → their pixels now. The eyes turn about centres that the
+        neck moves: a centimetre of camera translation shifts a point a metre away by f·t/Z, 10 px
+        in a foveal view. Without a depth the points are taken at infinity (rotation only, the
+        homography K Rᵀ R_prev K_prev⁻¹)."""
+        p = np.asarray(points, float)
+        ray = np.concatenate([(p - self.K_prev[:2, 2]) / np.diag(self.K_prev)[:2], np.ones(p.shape[:-1] + (1,))], -1)
+        R = self.T[:3, :3].T @ self.T_prev[:3, :3]  # previous camera axes in the current camera
+        cam = ray @ R.T
+        if depth is not None:
+            z = np.broadcast_to(np.asarray(depth, float), p.shape[:-1])[..., None]
+            cam = cam * z + self.T[:3, :3].T @ (self.T_prev[:3, 3] - self.T[:3, 3])
+        return cam[..., :2] / cam[..., 2:] * np.diag(self.K)[:2] + self.K[:2, 2]
 
 
 def ring_skin_fraction(skin: np.ndarray, centres: np.ndarray, radii: np.ndarray, samples: int = 16) -> np.ndarray:
@@ -177,12 +192,11 @@ class FingertipTracker:
 
     # -- the processing line ---------------------------------------------------------------
 
-    def process(self, rgb: np.ndarray, ego_motion: np.ndarray | None = None, depth_m: float | np.ndarray | None = None,
+    def process(self, rgb: np.ndarray, ego_motion: CameraMotion | None = None, depth_m: float | np.ndarray | None = None,
                 suspect: bool = False) -> ViewEstimate:
         """Track one frame; never raises on image content (black, saturated, no hand).
 
-        ``ego_motion`` is the homography (3×3) that maps the previous frame's pixels to this
-        frame's for the camera's own rotation (the active head), see :func:`rotation_homography`;
+        ``ego_motion`` is the camera's own motion since the previous frame (the active head);
         ``depth_m`` the fingertips' depths (5,) or the hand's depth in this camera when known (it
         scales the fingertip radii);
         ``suspect`` says the other view disagreed with this one's fingertips (they did not match
@@ -196,18 +210,19 @@ class FingertipTracker:
         if not self.initialised:
             return self._initialise(rgb)
         if ego_motion is not None:
-            self._compensate(np.asarray(ego_motion, float))
+            self._compensate(ego_motion)
         tracked = self._track(rgb)
         if not self.initialised:
             return tracked
         return self._reacquire(rgb, tracked)
 
-    def _compensate(self, H: np.ndarray) -> None:
+    def _compensate(self, motion: CameraMotion) -> None:
         """Move every image-space state by the camera's own motion."""
-        self.tips = apply_homography(H, self.tips)
-        self.previous = apply_homography(H, self.previous)
-        self.palm = apply_homography(H, self.palm[None])[0]
-        self.pf.particles = apply_homography(H, self.pf.particles.reshape(-1, 2)).reshape(self.pf.particles.shape)
+        depth = self.depth
+        self.tips = motion.map(self.tips, depth)
+        self.previous = motion.map(self.previous, depth)
+        self.palm = motion.map(self.palm, None if depth is None else float(depth.mean()))
+        self.pf.particles = motion.map(self.pf.particles, depth)
 
     def _no_hand(self) -> ViewEstimate:
         self.frames_without_hand += 1

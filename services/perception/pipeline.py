@@ -20,7 +20,7 @@ from scipy.optimize import linear_sum_assignment
 from proto import CameraFrame, FingertipTrack, HandTrack, MarkerTrack, ObjectTrack
 from services.perception import stereo
 from services.perception.ar2 import FingertipMotionModel
-from services.perception.fingertips import FingertipTracker, TrackerConfig, ViewEstimate, apply_homography, rotation_homography
+from services.perception.fingertips import CameraMotion, FingertipTracker, TrackerConfig, ViewEstimate
 from services.perception.hand import HandParticleFilter, observe_hand
 from services.perception.marker import locate_markers
 from services.perception.objects import ObjectMemory, ObjectPrior, segment_objects, triangulate_objects
@@ -100,7 +100,7 @@ class Perception:
         self.object_memory = ObjectMemory()
         self.gaze_offset = np.array([0.0, 0.0, self.config.initial_gaze_lift_m])
         self.last_camera: dict[str, tuple[np.ndarray, np.ndarray]] = {}
-        self.ego: dict[str, np.ndarray] = {}
+        self.ego: dict[str, CameraMotion] = {}
 
     def reset(self) -> None:
         self.last_camera = {}
@@ -154,11 +154,11 @@ class Perception:
         return self._fingertips(good)[0]
 
     def _ego_motion(self, frames: dict[str, CameraFrame]) -> None:
-        """Per view, the homography of the camera's rotation since its previous frame."""
+        """Per view, the camera's own motion since its previous frame."""
         self.ego = {}
         for name, f in frames.items():
             if name in self.last_camera:
-                self.ego[name] = rotation_homography(*self.last_camera[name], f.K, f.T_base_cam)
+                self.ego[name] = CameraMotion(*self.last_camera[name], f.K, f.T_base_cam)
             self.last_camera[name] = (f.K, f.T_base_cam)
 
     # -- hand (wide views) ---------------------------------------------------------------
@@ -170,9 +170,10 @@ class Perception:
         for i, eye in enumerate(EYES):
             frame = frames.get(f"{eye}_wide")
             pf = self.hand_filters[eye]
-            H = self.ego.get(f"{eye}_wide")
-            if H is not None and pf.initialised:
-                pf.particles[:, :2] = apply_homography(H, pf.particles[:, :2])
+            motion = self.ego.get(f"{eye}_wide")
+            if motion is not None and pf.initialised:
+                depth = float((self.last_hand - motion.T_prev[:3, 3]) @ motion.T_prev[:3, 2])
+                pf.particles[:, :2] = motion.map(pf.particles[:, :2], depth if depth > HAND_DEPTH_RANGE_M[0] else None)
             near = pf.estimate()[:2] + pf.velocity if pf.initialised else None
             obs = observe_hand(frame.image, near=near) if frame is not None else None
             if obs is None:

@@ -261,6 +261,8 @@ class Simulator:
         self.camera_set_seq = 0
         self.in_scene: set[str] = set()
         self.playback: Playback | None = None
+        self._shown_tick = 0
+        """The playback sample last applied to the demonstrator: what the scene shows."""
         self.last_demonstration: Playback | None = None
         self._readings: np.ndarray | None = None
         self.commands.reset()
@@ -332,6 +334,7 @@ class Simulator:
         if playback is None:
             return
         k = playback.tick_at(now)
+        self._shown_tick = k
         self.hand.pose(self.data, playback.segment_pos[k], playback.segment_quat[k])
         body = self._object_body[playback.object_id]
         if playback.carried[k]:
@@ -603,7 +606,7 @@ class Simulator:
         if self.playback is None:
             parked = _body_pose(self.data, self.hand.hand_body_id)
             return np.tile(parked[:3, 3], (5, 1)), parked
-        k = self.playback.tick_at(self.time_s)
+        k = self._shown_tick  # the sample the scene shows (driven before the last step), not the next one
         return self.playback.fingertips[k], self.playback.hand_pose[k]
 
     def gt_demonstrator(self) -> GtDemonstrator:
@@ -612,7 +615,7 @@ class Simulator:
             playback = self.playback
             return GtDemonstrator(
                 stamp_ns=self.stamp_ns, frame="world", active=playback is not None,
-                phase=playback.phase[playback.tick_at(self.time_s)] if playback else "idle",
+                phase=playback.phase[self._shown_tick] if playback else "idle",
                 grasp_type=playback.grasp_type if playback else "",
                 object_id=playback.object_id if playback else "",
                 hand_pose=hand_pose, fingertips=fingertips,
@@ -799,7 +802,7 @@ class Simulator:
                 "cameras": list(self.config.cameras),
                 "demonstration": None if playback is None else {
                     "grasp_type": playback.grasp_type, "object_id": playback.object_id,
-                    "phase": playback.phase[playback.tick_at(self.time_s)],
+                    "phase": playback.phase[self._shown_tick],
                     "remaining_s": max(0.0, playback.end_s - self.time_s),
                 },
                 "errors": self.errors.levels.as_dict(),
