@@ -134,12 +134,13 @@ class Perception:
 
     def _gaze_target(self, hand: HandTrack, fingertips: FingertipTrack) -> np.ndarray | None:
         """Where the foveal views should look: at the tracked fingertips (their mean), else at the
-        hand with the fingertips' last offset from it (at first :attr:`PerceptionConfig.initial_gaze_lift_m`
-        up), so the target does not jump when the fingertips' confidence dips."""
+        hand with the fingertips' last offset from it (at first, and again once hand and fingertips
+        were lost, :attr:`PerceptionConfig.initial_gaze_lift_m` up), so the target does not jump when
+        the fingertips' confidence dips."""
         tracked = (~fingertips.lost).sum() >= 4 and fingertips.confidence[~fingertips.lost].mean() > 0.5
-        if not any(t.initialised for t in self.trackers.values()):  # waiting for the open hand: look at all of it
-            self.gaze_offset = np.array([0.0, 0.0, self.config.initial_gaze_lift_m])
         if hand.lost:
+            if not tracked:  # the hand has left: the next one is first seen open, look at all of it
+                self.gaze_offset = np.array([0.0, 0.0, self.config.initial_gaze_lift_m])
             return fingertips.position[~fingertips.lost].mean(axis=0) if tracked else None
         if tracked:
             offset = fingertips.position[~fingertips.lost].mean(axis=0) - hand.position
