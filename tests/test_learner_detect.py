@@ -7,7 +7,7 @@ from dataclasses import replace
 import numpy as np
 
 from grasp.learn import learn_primitive
-from proto import FingertipTrack
+from proto import FingertipTrack, HandTrack
 from services.learner.detect import DemonstrationDetector, DetectorConfig, Ended, Failed, Started, bridgeable_stretch
 from tests.learner_fixtures import concatenate, feed, grasp_demo, reversed_demo, track_stream
 
@@ -177,3 +177,12 @@ def test_a_whole_synthetic_demonstration_is_one_window():
         events = feed(detector, first + second)
         assert kinds(events).count("Ended") == 2, (grasp_type, kinds(events))
         assert all(e.code == "far_from_object" for e in events if isinstance(e, Failed)), grasp_type
+
+
+def test_one_stray_hand_sample_is_no_withdrawal():
+    demo = stereo()
+    messages = track_stream(demo)
+    hands = [m for m in messages if isinstance(m, HandTrack)]
+    hands[30].position = hands[30].position + np.array([0.0, 0.0, 0.9])  # a mismatched triangulation
+    events = feed(DemonstrationDetector(), messages)
+    assert kinds(events) == ["Started", "Ended"]

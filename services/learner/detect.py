@@ -23,7 +23,8 @@ the batch import of long mocap recordings use the same logic.
   maximum aperture before the speed peak).
 * **Failure** (each a :class:`Failed` with a reason, the detector then waits for the next
   start): the hand track lost longer than ``max_gap_s``; no end within ``max_duration_s``;
-  the hand withdrawing from the object before grasping it (an aborted demonstration); a
+  the hand withdrawing from the object before grasping it (an aborted demonstration: its
+  distance to the object, the median over the speed window, grows by ``withdraw_m``); a
   stop away from any object; fingers that never closed; a fingertip tracked in fewer than two
   frames; data the demonstration type refuses.
 * **Fingertips a markerless tracker lost**: the fingers need not be tracked all in one frame.
@@ -149,6 +150,8 @@ class DemonstrationDetector:
         self._rest_since: int | None = None
         self._lost_since: int | None = None
         self._closest_m = np.inf
+        self._distances: deque[tuple[int, float]] = deque()
+        """(stamp, hand–object distance) over the last speed window: the withdrawal test uses their median."""
         self._settled = False
         self._last_window_end_ns = -1
         self._departure_pending = False
@@ -274,6 +277,7 @@ class DemonstrationDetector:
         self._id = next(self._ids)
         self._rest_since = self._lost_since = None
         self._closest_m = np.inf
+        self._distances: deque[tuple[int, float]] = deque()
         self._fast_since = None
         self._settled = False
         return [Started(self._id, self._active[0].stamp_ns)]
@@ -293,10 +297,14 @@ class DemonstrationDetector:
             return [self._fail(f"no end of the demonstration within {cfg.max_duration_s} s", "timeout")]
         near = self._nearest_object(sample.hand)
         if near is not None:
-            self._closest_m = min(self._closest_m, near[2])
-            if near[2] - self._closest_m > cfg.withdraw_m:
+            self._distances.append((sample.stamp_ns, near[2]))
+            while sample.stamp_ns - self._distances[0][0] > cfg.speed_window_s * 1e9:
+                self._distances.popleft()
+            distance = float(np.median([d for _, d in self._distances]))  # one stray hand sample is no withdrawal
+            self._closest_m = min(self._closest_m, distance)
+            if distance - self._closest_m > cfg.withdraw_m:
                 return [self._fail(
-                    f"demonstration aborted: the hand withdrew {near[2] - self._closest_m:.2f} m from the object "
+                    f"demonstration aborted: the hand withdrew {distance - self._closest_m:.2f} m from the object "
                     "before grasping it", "withdrew")]
         v = self._velocity(active)
         if v is None:
