@@ -6,7 +6,7 @@ import pytest
 from services.perception.ar2 import AR2, FingertipMotionModel, fit_ar2, link_lengths
 from services.perception.fingertip_pf import FingertipParticleFilter, contour_distance_map
 from services.perception.fingertips import FingertipTracker, TrackerConfig
-from services.perception.labelling import label_fingertips, sweep_order
+from services.perception.labelling import label_fingertips, select_candidates, sweep_order
 from services.perception.meanshift import mean_shift
 from tests.test_perception_scenes import HandScene
 
@@ -155,3 +155,28 @@ def test_with_the_hands_depth_the_fingertip_radius_follows_f_r_over_z(scene):
         estimate = tracker.process(view.image, depth_m=0.4)
     band = tracker.config.radius_band
     assert 2 * start * (1 - band) - 0.1 <= np.median(estimate.radius) <= 2 * start * (1 + band) + 0.1
+
+
+def test_a_track_with_swapped_fingers_is_reacquired_on_the_open_hand(scene):
+    view = scene.render(cameras=("left",))[0]
+    tracker = FingertipTracker(TrackerConfig(handedness=scene.handedness))
+    assert tracker.process(view.image).initialised
+    tracker.tips = tracker.tips[[0, 2, 1, 4, 3]].copy()  # index/middle and ring/pinkie swapped
+    tracker.previous = tracker.tips.copy()
+    tracker.pf.initialise(tracker.tips)
+    for _ in range(tracker.config.reacquire_every):
+        estimate = tracker.process(view.image, suspect=True)  # the other view found no partners
+    error = np.linalg.norm(estimate.uv - view.tips_uv, axis=1)
+    assert estimate.reinitialised and error.max() < 5.0, error.round(1)
+    again = tracker.process(view.image)
+    assert not again.reinitialised and np.linalg.norm(again.uv - view.tips_uv, axis=1).max() < 5.0
+
+
+def test_one_fingertip_arc_gives_one_candidate():
+    centre = np.array([100.0, 200.0])
+    tips = np.array([[190.0, 170.0], [140.0, 80.0], [100.0, 70.0], [70.0, 80.0], [40.0, 110.0]])
+    peaks = np.vstack([tips, tips[0] + [0.0, 14.0]])  # the thumb's arc leaves a second peak a radius below
+    values = np.array([5.0, 4.0, 4.0, 4.0, 1.0, 4.5])
+    chosen = select_candidates(peaks, values, centre, palm_radius=40.0, tip_radius=8.0)
+    assert sorted(chosen.tolist()) == [0, 1, 2, 3, 4]
+    assert 5 in select_candidates(peaks, values, centre, palm_radius=40.0).tolist(), "without a radius: the strongest"

@@ -26,14 +26,15 @@ the batch import of long mocap recordings use the same logic.
   the hand withdrawing from the object before grasping it (an aborted demonstration: its
   distance to the object, the median over the speed window, grows by ``withdraw_m``); a
   stop away from any object; fingers that never closed; a fingertip tracked in fewer than two
-  frames; data the demonstration type refuses.
+  frames; data the demonstration type refuses. Samples with a time stamp not after the
+  previous one are dropped and counted, except a jump back by more than ``reset_jump_s``: that
+  is a simulator reset (the clock restarts), so the detector starts afresh (a running
+  demonstration fails with code ``reset``).
 * **Fingertips a markerless tracker lost**: the fingers need not be tracked all in one frame.
   Per fingertip the window keeps the longest stretch of its track whose gaps gap filling can
   bridge (:data:`grasp.demo.MAX_GAP_S`); samples beyond a longer gap (a finger hidden by the
   object for most of the closing, glimpsed again) are dropped, as are samples farther from the
-  hand than any fingertip can be (:data:`grasp.demo.MAX_FINGERTIP_TO_HAND_M`). Samples with a time stamp not after the previous one are dropped and counted,
-  except a jump back by more than ``reset_jump_s``: that is a simulator reset (the clock
-  restarts), so the detector starts afresh (a running demonstration fails with code ``reset``).
+  hand than any fingertip can be (:data:`grasp.demo.MAX_FINGERTIP_TO_HAND_M`).
 
 Detection works on generous windows; the precise cut (Tstart, Tpre, Tend) is
 :func:`grasp.segment.segment`'s job (Eq 5.25–5.27).

@@ -4,16 +4,17 @@ Per frame: skin segmentation and morphology → multi-scale edges in a region of
 around the hand (Eq 5.7–5.9) → Hough density for the current fingertip radius
 (Eq 5.10–5.11) → maximum bins → (first frame) thumb-first labelling on the open hand, or
 (later frames) AR(2) prediction (Eq 5.19–5.22), particle filter (Eq 5.12–5.14) and
-mean-shift correction with radius re-estimation (Eq 5.15–5.18) → loss detection and
-re-initialisation of lost fingers near their last estimate.
+mean-shift correction with radius re-estimation (Eq 5.15–5.18) → loss detection (a lost finger
+follows the prediction) and re-initialisation of lost fingers near their predicted position, or,
+while fingers stay lost, re-acquisition of the whole open hand.
 
 A fingertip is a sphere, which projects to a circle of radius f·r/Z whatever the hand's
 orientation, so its image radius changes only with its depth. Given each fingertip's depth in
 the camera (its last triangulated position, else the hand's depth from the wide-view stereo
 track), the radius is kept within ``radius_band`` of the initial radius scaled by the depth
-change (a hand reaching out tilts its fingertips up to 30 % nearer the camera than its palm); voting alone lets it creep (a centre that slips
-down the finger sees the tip's arc farther away, votes a larger radius, slips further: 10–15 px
-in 2 s of a translation).
+change (a hand reaching out tilts its fingertips up to 30 % nearer the camera than its palm);
+voting alone lets it creep (a centre that slips down the finger sees the tip's arc farther away,
+votes a larger radius, slips further: 10–15 px in 2 s of a translation).
 
 For speed the region of interest follows the predicted fingertips, and a region whose
 fingertips are larger than ``max_working_radius`` px is processed at half resolution
