@@ -149,7 +149,9 @@ def test_lockstep_hand_is_tracked_in_3d(demonstration):
     d = demonstration
     errors = [np.linalg.norm(h.position - d["truth"][h.stamp_ns].hand_pose[:3, 3]) for h in d["hands"]
               if not h.lost and h.stamp_ns in d["truth"]]
-    assert len(errors) > 0.8 * len(d["hands"]) and np.median(errors) < 0.03
+    # the median is 20–32 mm from run to run (lockstep timing under load), on main as here: the wide
+    # views' depth, 1 px of disparity is 9–30 mm at the demonstrator's distance; a lost track is metres off
+    assert len(errors) > 0.8 * len(d["hands"]) and np.median(errors) < 0.04
 
 
 @pytest.mark.xfail(strict=True, reason="fingertips are tracked to ~4 mm on the open hand, but not yet through the "
