@@ -4,15 +4,17 @@ Per frame: skin segmentation and morphology → multi-scale edges in a region of
 around the hand (Eq 5.7–5.9) → Hough density for the current fingertip radius
 (Eq 5.10–5.11) → maximum bins → (first frame) thumb-first labelling on the open hand, or
 (later frames) AR(2) prediction (Eq 5.19–5.22), particle filter (Eq 5.12–5.14) and
-mean-shift correction with radius re-estimation (Eq 5.15–5.18) → loss detection and
-re-initialisation of lost fingers near their last estimate.
+mean-shift correction with radius re-estimation (Eq 5.15–5.18) → loss detection (a lost finger
+follows the prediction) and re-initialisation of lost fingers near their predicted position, or,
+while fingers stay lost, re-acquisition of the whole open hand.
 
 A fingertip is a sphere, which projects to a circle of radius f·r/Z whatever the hand's
-orientation, so its image radius changes only with its depth. Given the hand's depth in the
-camera (from the wide-view stereo track), the radius is kept within ``radius_band`` of the
-initial radius scaled by the depth change; voting alone lets it creep (a centre that slips
-down the finger sees the tip's arc farther away, votes a larger radius, slips further: 10–15 px
-in 2 s of a translation).
+orientation, so its image radius changes only with its depth. Given each fingertip's depth in
+the camera (its last triangulated position, else the hand's depth from the wide-view stereo
+track), the radius is kept within ``radius_band`` of the initial radius scaled by the depth
+change (a hand reaching out tilts its fingertips up to 30 % nearer the camera than its palm);
+voting alone lets it creep (a centre that slips down the finger sees the tip's arc farther away,
+votes a larger radius, slips further: 10–15 px in 2 s of a translation).
 
 For speed the region of interest follows the predicted fingertips, and a region whose
 fingertips are larger than ``max_working_radius`` px is processed at half resolution
@@ -62,6 +64,9 @@ class TrackerConfig:
     radius_band: float = 0.1
     """With the hand's depth known, the radius stays within this fraction of f·r/Z."""
     max_working_radius: float = 16.0
+    reacquire_every: int = 2
+    """While fingers are lost (or the views disagree), every this many frames the tracker looks
+    for the whole open hand and restarts on it where it disagrees with the track."""
     skin: SkinModel = field(default_factory=SkinModel)
 
 
@@ -110,15 +115,40 @@ class _Region:
         return self.origin + np.asarray(p) / self.scale
 
 
-def rotation_homography(K_prev: np.ndarray, T_prev: np.ndarray, K: np.ndarray, T: np.ndarray) -> np.ndarray:
-    """H = K Rᵀ R_prev K_prev⁻¹: previous pixels → current pixels for a rotating camera (translation neglected)."""
-    return K @ T[:3, :3].T @ T_prev[:3, :3] @ np.linalg.inv(K_prev)
+@dataclass(frozen=True)
+class _OpenHand:
+    """A detected open hand: labelled fingertips (5, 2) and radii (5,) full px, density · r (5,), palm centre (2,)."""
+
+    tips: np.ndarray
+    radii: np.ndarray
+    strength: np.ndarray
+    palm: np.ndarray
 
 
-def apply_homography(H: np.ndarray, points: np.ndarray) -> np.ndarray:
-    """Map pixels (N, 2) through the homography H."""
-    p = np.asarray(points, float) @ H[:, :2].T + H[:, 2]
-    return p[:, :2] / p[:, 2:]
+@dataclass(frozen=True)
+class CameraMotion:
+    """A camera's own motion between its previous frame and this one (the active head and eyes):
+    intrinsics and poses (camera → base) then and now."""
+
+    K_prev: np.ndarray
+    T_prev: np.ndarray
+    K: np.ndarray
+    T: np.ndarray
+
+    def map(self, points: np.ndarray, depth: np.ndarray | float | None = None) -> np.ndarray:
+        """Previous pixels (..., 2) of points at ``depth`` (m along the previous optical axis,
+        broadcast over ``points[..., 0]``) → their pixels now. The eyes turn about centres that the
+        neck moves: a centimetre of camera translation shifts a point a metre away by f·t/Z, 10 px
+        in a foveal view. Without a depth the points are taken at infinity (rotation only, the
+        homography K Rᵀ R_prev K_prev⁻¹)."""
+        p = np.asarray(points, float)
+        ray = np.concatenate([(p - self.K_prev[:2, 2]) / np.diag(self.K_prev)[:2], np.ones(p.shape[:-1] + (1,))], -1)
+        R = self.T[:3, :3].T @ self.T_prev[:3, :3]  # previous camera axes in the current camera
+        cam = ray @ R.T
+        if depth is not None:
+            z = np.broadcast_to(np.asarray(depth, float), p.shape[:-1])[..., None]
+            cam = cam * z + self.T[:3, :3].T @ (self.T_prev[:3, 3] - self.T[:3, 3])
+        return cam[..., :2] / cam[..., 2:] * np.diag(self.K)[:2] + self.K[:2, 2]
 
 
 def ring_skin_fraction(skin: np.ndarray, centres: np.ndarray, radii: np.ndarray, samples: int = 16) -> np.ndarray:
@@ -155,34 +185,45 @@ class FingertipTracker:
         self.link_mean = np.zeros(N_FINGERS)
         self.lost = np.ones(N_FINGERS, bool)
         self.palm = np.zeros(2)
-        self.initial_depth: float | None = None
+        self.initial_depth: np.ndarray | None = None
         self.frames_without_hand = 0
         self.frames_doubtful = 0
+        self.frames_incomplete = 0
+        self.suspect = False
 
     # -- the processing line ---------------------------------------------------------------
 
-    def process(self, rgb: np.ndarray, ego_motion: np.ndarray | None = None, depth_m: float | None = None) -> ViewEstimate:
+    def process(self, rgb: np.ndarray, ego_motion: CameraMotion | None = None, depth_m: float | np.ndarray | None = None,
+                suspect: bool = False) -> ViewEstimate:
         """Track one frame; never raises on image content (black, saturated, no hand).
 
-        ``ego_motion`` is the homography (3×3) that maps the previous frame's pixels to this
-        frame's for the camera's own rotation (the active head), see :func:`rotation_homography`;
-        ``depth_m`` the hand's depth in this camera when known (it scales the fingertip radius).
+        ``ego_motion`` is the camera's own motion since the previous frame (the active head);
+        ``depth_m`` the fingertips' depths (5,) or the hand's depth in this camera when known (it
+        scales the fingertip radii);
+        ``suspect`` says the other view disagreed with this one's fingertips (they did not match
+        on the epipolar lines), which, like a lost finger, makes the tracker look for the open hand.
         """
-        self.depth = depth_m if depth_m is not None and np.isfinite(depth_m) and depth_m > 0.05 else None
+        self.suspect = suspect
+        depth = None if depth_m is None else np.broadcast_to(np.asarray(depth_m, float), (N_FINGERS,))
+        self.depth = depth if depth is not None and np.all(np.isfinite(depth) & (depth > 0.05)) else None
         if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.shape[0] < 16 or rgb.shape[1] < 16:
             raise ValueError(f"expected an RGB image, got shape {rgb.shape}")
         if not self.initialised:
             return self._initialise(rgb)
         if ego_motion is not None:
-            self._compensate(np.asarray(ego_motion, float))
-        return self._track(rgb)
+            self._compensate(ego_motion)
+        tracked = self._track(rgb)
+        if not self.initialised:
+            return tracked
+        return self._reacquire(rgb, tracked)
 
-    def _compensate(self, H: np.ndarray) -> None:
+    def _compensate(self, motion: CameraMotion) -> None:
         """Move every image-space state by the camera's own motion."""
-        self.tips = apply_homography(H, self.tips)
-        self.previous = apply_homography(H, self.previous)
-        self.palm = apply_homography(H, self.palm[None])[0]
-        self.pf.particles = apply_homography(H, self.pf.particles.reshape(-1, 2)).reshape(self.pf.particles.shape)
+        depth = self.depth
+        self.tips = motion.map(self.tips, depth)
+        self.previous = motion.map(self.previous, depth)
+        self.palm = motion.map(self.palm, None if depth is None else float(depth.mean()))
+        self.pf.particles = motion.map(self.pf.particles, depth)
 
     def _no_hand(self) -> ViewEstimate:
         self.frames_without_hand += 1
@@ -226,50 +267,83 @@ class FingertipTracker:
                            hough=density, bins=region.to_full(bins))
         return points, theta, density, bins, values
 
-    def _initialise(self, rgb: np.ndarray) -> ViewEstimate:
+    def _detect_open_hand(self, rgb: np.ndarray) -> "_OpenHand | str":
+        """The five labelled fingertips of the whole open hand in view (thesis §5.3.5,
+        Initialization), or why there are none: ``"no hand"`` (no skin blob) or ``"not open"``."""
         found = blobs(skin_mask(rgb, self.config.skin), min_area=self.config.min_blob_px, max_blobs=1)
         if not found:
-            return self._no_hand()
+            return "no hand"
         hand_mask = found[0].mask.astype(np.uint8) * 255
         if not whole_hand_in_view(hand_mask):
-            self.lost[:] = True
-            return self._estimate(reinitialised=False)
+            return "not open"
         centre, palm_r, dist = palm_centre(hand_mask)
         radius_full = finger_radius(dist, centre, palm_r)
         ys, xs = np.nonzero(hand_mask)
         region = self._region(rgb, np.column_stack([xs, ys]).astype(float), 2 * radius_full, radius_full)
         if region is None:
-            return self._no_hand()
+            return "no hand"
         radius = radius_full * region.scale
         points, theta, density, bins, values = self._observe(region, radius)
         chosen = select_candidates(region.to_full(bins), values, centre, palm_r, dist, tip_radius=radius_full)
         full_bins = region.to_full(bins[chosen]) if len(chosen) else np.zeros((0, 2))
         h, w = rgb.shape[:2]
-        margin = 2 * radius_full
+        margin = 1.2 * radius_full  # each fingertip's circle wholly in the image
         inside = np.all((full_bins > margin) & (full_bins < [w - margin, h - margin]))
         apart = len(full_bins) < 2 or np.min(np.linalg.norm(full_bins[:, None] - full_bins[None], axis=-1)
                                              + 1e9 * np.eye(len(full_bins))) > 1.5 * radius_full
         if len(chosen) < N_FINGERS or not inside or not apart or radius_full < 3.0:
-            self.lost[:] = True
-            return self._estimate(reinitialised=False)
+            return "not open"
         tips = region.to_local(label_fingertips(region.to_full(bins[chosen]), centre, self.config.handedness))
         refined = mean_shift(density, tips, np.full(N_FINGERS, 0.3 * radius), sigma_bounds=(0.2 * radius, 0.4 * radius))
         radii, _ = voter_radius(refined.centres, points, theta, np.full(N_FINGERS, radius))
-        self.tips = region.to_full(refined.centres)
+        return _OpenHand(region.to_full(refined.centres), radii / region.scale, refined.density * radius, centre)
+
+    def _initialise(self, rgb: np.ndarray) -> ViewEstimate:
+        found = self._detect_open_hand(rgb)
+        if found == "no hand":
+            return self._no_hand()
+        if isinstance(found, str):
+            self.lost[:] = True
+            return self._estimate(reinitialised=False)
+        return self._adopt(found)
+
+    def _adopt(self, hand: "_OpenHand") -> ViewEstimate:
+        """Start the track on a detected open hand."""
+        self.tips = hand.tips.copy()
         self.previous = self.tips.copy()
-        self.radii = radii / region.scale
+        self.radii = hand.radii.copy()
         self.initial_radii = self.radii.copy()
-        self.reference = np.maximum(refined.density * radius, 1e-6)  # density · r is scale-free
+        self.reference = np.maximum(hand.strength, 1e-6)  # density · r is scale-free
         self.link_mean = link_lengths(self.tips)
         self.lost[:] = False
-        self.palm = centre
+        self.palm = hand.palm.copy()
         self.initial_depth = self.depth
         self.frames_doubtful = 0
+        self.frames_incomplete = 0
         self.initialised = True
         self.frames_without_hand = 0
         self.pf.initialise(self.tips)
         self.debug.particles = self.pf.particles.copy()
-        return self._estimate(reinitialised=True, density=refined.density * radius)
+        return self._estimate(reinitialised=True, density=hand.strength)
+
+    def _reacquire(self, rgb: np.ndarray, tracked: ViewEstimate) -> ViewEstimate:
+        """While the track is incomplete or in doubt, look for the whole open hand every
+        ``reacquire_every`` frames and restart on it where it disagrees with the track (a finger
+        lost, or one farther than a fingertip radius from its detection): the open hand's
+        labelling is the reliable one, a track that lost or swapped fingers is not."""
+        self.frames_incomplete = self.frames_incomplete + 1 if (tracked.lost.any() or self.suspect) else 0
+        if self.frames_incomplete == 0 or self.frames_incomplete % self.config.reacquire_every:
+            return tracked
+        found = self._detect_open_hand(rgb)
+        if isinstance(found, str):
+            return tracked
+        lo, hi = self._radius_bounds()
+        if not 0.8 * np.median(lo) <= np.median(found.radii) <= 1.2 * np.median(hi):
+            return tracked  # not the fingertips of this hand at this depth (a knuckle row, the palm's edge)
+        off = np.linalg.norm(found.tips - tracked.uv, axis=1)
+        if not tracked.lost.any() and np.all(off < np.maximum(found.radii, 1.0)):
+            return tracked
+        return self._adopt(found)
 
     def _track(self, rgb: np.ndarray) -> ViewEstimate:
         cfg = self.config
@@ -299,8 +373,7 @@ class FingertipTracker:
         # coarse to fine: a wide kernel reaches a fingertip that moved, a narrow one then keeps off the finger's ridge
         coarse = mean_shift(density, estimate, 0.6 * radii_local, sigma_bounds=(0.5 * radii_local, 0.8 * radii_local), max_iterations=8)
         refined = mean_shift(density, coarse.centres, 0.3 * radii_local, sigma_bounds=(0.2 * radii_local, 0.4 * radii_local))
-        self.pf.shift(refined.centres - estimate)
-        centres_local = refined.centres
+        centres_local = refined.centres.copy()
         # loss detection: weak density, off the skin, or two fingers on one bin
         strength = refined.density * radius  # scale-free, like the reference
         lost = strength < cfg.loss_ratio * self.reference
@@ -313,6 +386,11 @@ class FingertipTracker:
             for k in range(j + 1, N_FINGERS):
                 if np.linalg.norm(centres_local[j] - centres_local[k]) < 0.8 * radius:
                     lost[j if refined.density[j] < refined.density[k] else k] = True
+        if lost.any():  # a lost finger is not seen: it moves as predicted, with the seen ones' correction
+            predicted_local = region.to_local(predicted)
+            residual = (centres_local - predicted_local)[~lost].mean(axis=0) if (~lost).any() else np.zeros(2)
+            centres_local[lost] = predicted_local[lost] + residual
+        self.pf.shift(centres_local - estimate)
         reinitialised = False
         if lost.any():
             reinitialised = self._reinitialise(lost, centres_local, bins, values, radius, region)
@@ -344,8 +422,9 @@ class FingertipTracker:
 
     def _reinitialise(self, lost: np.ndarray, centres: np.ndarray, bins: np.ndarray, values: np.ndarray,
                       radius: float, region: _Region) -> bool:
-        """Put each lost finger on the strongest free bin near its last estimate (thesis §8.2); local px."""
-        last = region.to_local(self.tips)
+        """Put each lost finger on the strongest free bin near its predicted position ``centres`` (thesis
+        §8.2); local px."""
+        last = centres.copy()
         taken = centres[~lost]
         found = False
         tip_like = ring_skin_fraction(region.skin, bins, np.full(len(bins), 1.8 * radius)) <= self.config.max_ring_skin

@@ -20,7 +20,7 @@ from scipy.optimize import linear_sum_assignment
 from proto import CameraFrame, FingertipTrack, HandTrack, MarkerTrack, ObjectTrack
 from services.perception import stereo
 from services.perception.ar2 import FingertipMotionModel
-from services.perception.fingertips import FingertipTracker, TrackerConfig, ViewEstimate, apply_homography, rotation_homography
+from services.perception.fingertips import CameraMotion, FingertipTracker, TrackerConfig, ViewEstimate
 from services.perception.hand import HandParticleFilter, observe_hand
 from services.perception.marker import locate_markers
 from services.perception.objects import ObjectMemory, ObjectPrior, segment_objects, triangulate_objects
@@ -33,6 +33,9 @@ LABEL_MISMATCH_PX = 25.0
 HAND_DEPTH_RANGE_M = (0.1, 2.5)
 """A triangulated hand outside this depth range of both wide cameras comes from nearly parallel rays
 through two different image points (a few such points, metres off, made the mean hand error)."""
+MAX_FINGERTIP_TO_HAND_M = 0.25
+"""A fingertip lies within a hand length (0.16–0.21 m) of the palm centre: a triangulated point
+farther from the tracked hand pairs two image points that are not this fingertip."""
 MAX_GAZE_OFFSET_M = 0.2
 """The fingertips' mean lies within a hand length (0.16–0.21 m) of the palm centre."""
 
@@ -88,18 +91,23 @@ class Perception:
         self.trackers = {eye: FingertipTracker(tracker_config, motion, seed=seed + i) for i, eye in enumerate(EYES)}
         self.hand_filters = {eye: HandParticleFilter(seed=seed + 10 + i) for i, eye in enumerate(EYES)}
         self.hand_missing = {eye: 0 for eye in EYES}
+        self.unmatched = {eye: False for eye in EYES}
+        """Per view: a fingertip it tracked found no partner in the other view on the last set."""
         self.sets = 0
         self.last_fingertips = np.zeros((5, 3))
+        self.last_fingertips_ok = np.zeros(5, bool)
         self.last_hand = np.zeros(3)
         self.object_memory = ObjectMemory()
         self.gaze_offset = np.array([0.0, 0.0, self.config.initial_gaze_lift_m])
         self.last_camera: dict[str, tuple[np.ndarray, np.ndarray]] = {}
-        self.ego: dict[str, np.ndarray] = {}
+        self.ego: dict[str, CameraMotion] = {}
 
     def reset(self) -> None:
         self.last_camera = {}
         self.object_memory = ObjectMemory()
         self.gaze_offset = np.array([0.0, 0.0, self.config.initial_gaze_lift_m])
+        self.unmatched = {eye: False for eye in EYES}
+        self.last_fingertips_ok = np.zeros(5, bool)
         for tracker in self.trackers.values():
             tracker.reset()
         for f in self.hand_filters.values():
@@ -126,10 +134,13 @@ class Perception:
 
     def _gaze_target(self, hand: HandTrack, fingertips: FingertipTrack) -> np.ndarray | None:
         """Where the foveal views should look: at the tracked fingertips (their mean), else at the
-        hand with the fingertips' last offset from it (at first :attr:`PerceptionConfig.initial_gaze_lift_m`
-        up), so the target does not jump when the fingertips' confidence dips."""
+        hand with the fingertips' last offset from it (at first, and again once hand and fingertips
+        were lost, :attr:`PerceptionConfig.initial_gaze_lift_m` up), so the target does not jump when
+        the fingertips' confidence dips."""
         tracked = (~fingertips.lost).sum() >= 4 and fingertips.confidence[~fingertips.lost].mean() > 0.5
         if hand.lost:
+            if not tracked:  # the hand has left: the next one is first seen open, look at all of it
+                self.gaze_offset = np.array([0.0, 0.0, self.config.initial_gaze_lift_m])
             return fingertips.position[~fingertips.lost].mean(axis=0) if tracked else None
         if tracked:
             offset = fingertips.position[~fingertips.lost].mean(axis=0) - hand.position
@@ -144,11 +155,11 @@ class Perception:
         return self._fingertips(good)[0]
 
     def _ego_motion(self, frames: dict[str, CameraFrame]) -> None:
-        """Per view, the homography of the camera's rotation since its previous frame."""
+        """Per view, the camera's own motion since its previous frame."""
         self.ego = {}
         for name, f in frames.items():
             if name in self.last_camera:
-                self.ego[name] = rotation_homography(*self.last_camera[name], f.K, f.T_base_cam)
+                self.ego[name] = CameraMotion(*self.last_camera[name], f.K, f.T_base_cam)
             self.last_camera[name] = (f.K, f.T_base_cam)
 
     # -- hand (wide views) ---------------------------------------------------------------
@@ -160,9 +171,10 @@ class Perception:
         for i, eye in enumerate(EYES):
             frame = frames.get(f"{eye}_wide")
             pf = self.hand_filters[eye]
-            H = self.ego.get(f"{eye}_wide")
-            if H is not None and pf.initialised:
-                pf.particles[:, :2] = apply_homography(H, pf.particles[:, :2])
+            motion = self.ego.get(f"{eye}_wide")
+            if motion is not None and pf.initialised:
+                depth = float((self.last_hand - motion.T_prev[:3, 3]) @ motion.T_prev[:3, 2])
+                pf.particles[:, :2] = motion.map(pf.particles[:, :2], depth if depth > HAND_DEPTH_RANGE_M[0] else None)
             near = pf.estimate()[:2] + pf.velocity if pf.initialised else None
             obs = observe_hand(frame.image, near=near) if frame is not None else None
             if obs is None:
@@ -204,8 +216,9 @@ class Perception:
             if frame is None:
                 views[eye] = ViewEstimate.nothing()
                 continue
-            depth = None if hand is None else float((hand - frame.T_base_cam[:3, 3]) @ frame.T_base_cam[:3, 2])
-            views[eye] = self.trackers[eye].process(frame.image, self.ego.get(f"{eye}_foveal"), depth)
+            depth = self._fingertip_depths(frame, hand)
+            views[eye] = self.trackers[eye].process(frame.image, self.ego.get(f"{eye}_foveal"), depth,
+                                                    suspect=self.unmatched[eye])
         uv = np.stack([views[e].uv for e in EYES])
         radius = np.stack([views[e].radius for e in EYES])
         lost = np.ones(5, bool)
@@ -228,13 +241,16 @@ class Perception:
                     continue
                 point = stereo.triangulate(left.uv[j], right.uv[k], P_l, P_r)[0]
                 in_front = all(((point - f.T_base_cam[:3, 3]) @ f.T_base_cam[:3, :3])[2] > 0.05 for f in (fl, fr))
-                if not in_front:
+                if not in_front or (hand is not None and np.linalg.norm(point - hand) > MAX_FINGERTIP_TO_HAND_M):
                     continue
                 position[j] = point
                 lost[j] = False
                 agree = 1.0 if j == k else 0.5
                 confidence[j] = agree * min(left.confidence[j], right.confidence[k]) * np.exp(-epi / self.config.epipolar_tol_px)
         self.last_fingertips = position.copy()
+        self.last_fingertips_ok = ~lost
+        both = fl is not None and fr is not None
+        self.unmatched = {eye: both and bool((lost & ~views[eye].lost).any()) for eye in EYES}
         track = FingertipTrack(
             position=position, uv=uv, radius_px=radius, confidence=confidence, lost=lost,
             reinitialised=bool(views["left"].reinitialised or views["right"].reinitialised),
@@ -242,6 +258,16 @@ class Perception:
         return track, views
 
     # -- objects and markers (wide, and foveal for markers) ---------------------------------
+
+    def _fingertip_depths(self, frame: CameraFrame, hand: np.ndarray | None) -> np.ndarray | None:
+        """Depths (5,) m of the fingertips in a camera: each one's last triangulated position, a finger
+        lost there at the tracked ones' mean depth, else all at the hand's; None without either."""
+        origin, axis = frame.T_base_cam[:3, 3], frame.T_base_cam[:3, 2]
+        if self.last_fingertips_ok.any():
+            depths = (self.last_fingertips - origin) @ axis
+            depths[~self.last_fingertips_ok] = depths[self.last_fingertips_ok].mean()
+            return depths
+        return None if hand is None else np.full(5, float((hand - origin) @ axis))
 
     def _objects(self, frames: dict[str, CameraFrame]) -> ObjectTrack:
         """Objects in the wide views, and the remembered ones the views do not contradict (:class:`ObjectMemory`)."""
