@@ -85,7 +85,7 @@ def test_an_object_the_cameras_do_not_see_is_refused(sim, robot):
 
 def test_losing_the_marker_mid_grasp_aborts_safely(sim, robot):
     sim.reset()
-    out = run_grasp(sim, _controller(robot), EmulatedCameras(lose_marker_after_s=5.8), OBJECT, max_s=14)
+    out = run_grasp(sim, _controller(robot), EmulatedCameras(lose_marker_after_s=4.7), OBJECT, max_s=14)
     assert not out.success and "lost the hand marker" in out.reason and out.phase == "servo"
     assert _hand_open(sim)
 

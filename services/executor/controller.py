@@ -74,7 +74,7 @@ class ExecutorOptions:
     servo_timeout_s: float = 4.0
     servo_tolerance_m: float = 0.003
     servo_gain: float = 0.3
-    hold_back_distance_m: float = 0.02
+    hold_back_distance_m: float = 0.005
     pregrasp_backoff_m: float = 0.10
     pregrasp_lift_m: float = 0.04
     close_rate_rad_s: float = 1.2
@@ -482,6 +482,7 @@ class GraspController:
         self.servo_offset = np.zeros(3)
         self.visual_offset = np.zeros(3)
         self._servo_started = False
+        self.detail_servo = "converged"
         self._enter("approach", obs)
 
     def _hand_target_from_integrator(self) -> np.ndarray:
@@ -512,7 +513,11 @@ class GraspController:
             self._hand_targets = self._hold_back(self._hand_targets, distance)
         self._log(obs, planned, q)
         progress = elapsed / options.approach_s
-        if elapsed >= options.approach_s:
+        touched = [d for d, f in self._touch(obs).items() if f >= options.touch_threshold_n]
+        if touched:
+            self.detail_servo = f"touched ({', '.join(touched)}) during {self.phase}"
+            self._finish_approach(obs, q)
+        elif elapsed >= options.approach_s:
             if not options.servo:
                 self._finish_approach(obs, q)
             elif self.servo.converged(*self._visual(q)) or (
@@ -596,7 +601,7 @@ class GraspController:
         self.log["fingertips"].append(tips @ planned[:3, :3].T + planned[:3, 3])
 
     def _finish_approach(self, obs: Observation, q: np.ndarray) -> None:
-        if self.options.servo and not self.servo.converged(*self._visual(q)):
+        if self.options.servo and self.detail_servo == "converged" and not self.servo.converged(*self._visual(q)):
             self.detail_servo = "timeout"
         self._wrench_before = None if obs.wrench is None else np.asarray(obs.wrench.force, float).copy()
         self._close_base = self._hand_targets.copy()
@@ -670,7 +675,7 @@ class GraspController:
         out = self._output(obs, 1.0)
         out.done, out.success, out.reason = True, judgement.success, judgement.reason
         out.detail = {"touching": list(judgement.touching), "load_n": judgement.load_n, "scale": self.scale,
-                      "yaw": float(self.yaw), "servo": getattr(self, "detail_servo", "converged")}
+                      "yaw": float(self.yaw), "servo": self.detail_servo}
         self.phase = "done"
         return out
 
