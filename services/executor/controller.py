@@ -35,6 +35,7 @@ import numpy as np
 import pinocchio as pin
 from scipy.spatial.transform import Rotation, Slerp
 
+from grasp.adapt import adapt_contacts
 from grasp.dmp import DMP, QuaternionDMP
 from grasp.integrate import GraspIntegrator
 from grasp.objects import ObjectModel
@@ -45,6 +46,7 @@ from proto import JointCommand, JointState, MarkerTrack, ObjectTrack, Tactile, W
 from services.executor.arm_ik import ArmIK
 from services.executor.embodiment import HandEmbodiment, hand_embodiment
 from services.executor.finger_ik import HandIK
+from services.executor.placement import disc_pinch
 from services.executor.servo import PositionServo, hand_from_marker
 from services.robot_sim import model as robot_model
 
@@ -346,13 +348,35 @@ class GraspController:
         return result.joints
 
     def grasp_hand_pose(self, T_base_human: np.ndarray) -> np.ndarray:
-        """The robot hand pose for a human hand pose, moved by this grasp's ``hand_offset``."""
-        T = self.robot.embodiment.robot_hand_pose(T_base_human)
-        T[:3, 3] += T[:3, :3] @ self.hand_offset
-        return T
+        """The robot hand pose for a human hand pose, moved by this grasp's ``hand_correction``."""
+        return self.robot.embodiment.robot_hand_pose(T_base_human) @ self.hand_correction
 
     def _to_robot(self, points_human: np.ndarray) -> np.ndarray:
-        return self.robot.embodiment.to_robot(points_human) - self.hand_offset
+        C = self.hand_correction
+        return (self.robot.embodiment.to_robot(points_human) - C[:3, 3]) @ C[:3, :3]
+
+    def _place_hand(self, annotation) -> None:
+        """Where the robot hand sits relative to the human hand's annotated pose
+        (``hand_correction``, 4×4 in the robot hand frame), and the contacts of a disc grasp.
+
+        A disc is pinched across its rim (``placement.disc_pinch``): the hand pose and the rim
+        contacts replace the annotated ones, the VSG takes the rim contacts (finger-spring and
+        stabilisation lengths follow them, the latter × r_R as in §8.5.2). Other fingertip grasps
+        keep their contacts and move the hand (``_fit_hand_offset``); volar grasps keep the
+        annotated placement.
+        """
+        if self.reference.shape != "disc":
+            self.hand_correction = _pose(np.eye(3), self._fit_hand_offset(self.vsg.contacts))
+            return
+        dims = self.reference.dimensions
+        pinch = disc_pinch(self.robot.hand, self.robot.embodiment, dims["radius"] * self.scale,
+                           dims["thickness"] * self.scale)
+        T_object_human = annotation.hand_pose
+        self.hand_correction = np.linalg.inv(self.robot.embodiment.robot_hand_pose(T_object_human)) @ pinch.T_object_hand
+        to_hand = np.linalg.inv(T_object_human)
+        moved = adapt_contacts(self.vsg, pinch.contacts @ to_hand[:3, :3].T + to_hand[:3, 3])
+        self.vsg = moved.replace(stabilisation_lengths=self.robot.embodiment.hand_length_ratio
+                                 * moved.stabilisation_lengths)
 
     def _fit_hand_offset(self, contacts_human: np.ndarray) -> np.ndarray:
         """Where the robot hand should sit, relative to the human hand's annotated pose, so that
@@ -405,7 +429,7 @@ class GraspController:
         annotation = scaled_annotation(self.reference, self.grasp_type, self.scale)
         self.vsg = adapt_primitive_vsg(self.primitive.vsg, self.reference, self.grasp_type, self.scale,
                                        embodiment.hand_length_ratio)
-        self.hand_offset = self._fit_hand_offset(self.vsg.contacts)
+        self._place_hand(annotation)
         q = self.robot.configuration(obs.joints)
         self._arm_target = np.clip(q[self.robot.arm.q_index], self.robot.arm.lower, self.robot.arm.upper)
         half = self.reference.bounding_half_extents * self.scale
@@ -470,12 +494,13 @@ class GraspController:
 
     def _begin_approach(self, obs: Observation) -> None:
         options, embodiment = self.options, self.robot.embodiment
-        start_human = self.pregrasp_robot @ _pose(np.eye(3), -self.hand_offset) @ embodiment.T_robot_human
+        C = self.hand_correction
+        start_human = self.pregrasp_robot @ np.linalg.inv(C) @ embodiment.T_robot_human
         position = _dmp_from(self.primitive.position_dmp, DMP, start_human[:3, 3], self.goal_human[:3, 3],
                              options.approach_s)
         orientation = _dmp_from(self.primitive.orientation_dmp, QuaternionDMP, _quat_wxyz(start_human[:3, :3]),
                                 _quat_wxyz(self.goal_human[:3, :3]), options.approach_s)
-        fingertips = embodiment.to_human(embodiment.fingertips_open + self.hand_offset)
+        fingertips = embodiment.to_human(embodiment.fingertips_open @ C[:3, :3].T + C[:3, 3])
         self.integrator = GraspIntegrator(self.vsg, fingertips, duration=options.approach_s, hand=position,
                                           orientation=orientation, dt=options.dt,
                                           coupling_gain="default" if options.coupling else None)
