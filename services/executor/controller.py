@@ -16,7 +16,8 @@ Phases (``GraspResult.phase`` is the last one reached):
 ``servo``     in the last part of the approach, position-based visual servoing (Vahrenkamp et al.
               2008; ``servo.PositionServo``) corrects the hand target from the perceived marker and
               object until the hand is within tolerance or a timeout, while the distance coupling of
-              Eq 7.10 holds the fingers back by the visual hand-object distance;
+              Eq 7.10 holds the fingers back by the visual hand-object distance; a tactile contact
+              on any digit or the palm ends the approach where it happens (no pushing the object);
 ``close``     the involved digits close further until their tactile sensors report contact, then
               squeeze by a margin;
 ``lift``      the hand rises 10 cm (minimum jerk); ``hold`` 2 s, then the grasp is judged from
