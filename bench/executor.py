@@ -14,23 +14,29 @@ Scope, stated in the JSON: the controller is driven against the zenoh-free simul
 (``services.executor.simdrive``), with the object and marker tracks emulated from the truth plus
 the calibration error, and primitives built from the Table 8.2 reference sets in the library's
 payload format (``grasp.reproduce.reference_primitive_payload``).
+
+``--lockstep`` runs the same trials, the full way only so far, over the service stack instead
+(:func:`run_lockstep`: robot_sim in lockstep with rendering and error injection, the perception
+service, the library and the executor service), written to ``executor_lockstep.json``.
 """
 
 from __future__ import annotations
 
+import argparse
 import multiprocessing
 import os
 import statistics
 import time
 from collections import Counter, defaultdict
 from collections.abc import Sequence
+from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 import numpy as np  # noqa: E402
 from scipy.spatial.transform import Rotation  # noqa: E402
 
-from bench.common import parse_args, write_result  # noqa: E402
+from bench.common import RESULTS_DIR, write_result  # noqa: E402
 from grasp import objects as catalog  # noqa: E402
 from grasp.reproduce import reference_primitive_payload, scaled_annotation  # noqa: E402
 from services.executor.controller import ExecutorOptions, GraspController, Primitive, RobotModel  # noqa: E402
@@ -153,8 +159,94 @@ def _trial_modes(spec: tuple) -> list[dict]:
     return runs
 
 
+LOCKSTEP_MODES = ("full",)
+"""The lockstep run's ways: so far the full one only (every grasp renders and runs perception)."""
+
+
+def run_lockstep(specs: list[tuple], seed: int) -> list[dict]:
+    """The trials over the service stack: robot_sim in lockstep (rendering, error injection on),
+    perception, library (the Table 8.2 reference primitives stored over REST) and the executor
+    service, started by the demo's launcher; each grasp is a ``GraspRequest`` on
+    ``executor/grasp``, its success the result AND the object lifted ≥ 5 cm (``gt/objects``); the
+    hand error is the executor's own (visual) estimate when the close starts, for grasps that got there."""
+    import tempfile
+    import uuid
+
+    from graspcycle.demo import DemoConfig, DemoRun, Step, StepFailed
+    from proto import GraspRequest, GraspResult, GtObjects, SimInjectErrors, SimReset, SimSpawn, bus, keys
+    from services.learner.knowledge import HAND_MODEL
+
+    run = DemoRun(DemoConfig(data_dir=Path(tempfile.mkdtemp(prefix="bench-executor-lockstep-")), seed=seed),
+                  lambda _line: None)
+    truth: dict[str, tuple[int, np.ndarray]] = {}
+    """Object id → (stamp, true position) of the latest ``gt/objects``."""
+
+    def true_position(object_id: str, since_ns: int) -> np.ndarray | None:
+        deadline = time.monotonic() + 60.0
+        while time.monotonic() < deadline:
+            stamp, position = truth.get(object_id, (-1, None))
+            if stamp >= since_ns:
+                return position
+            time.sleep(0.05)
+        return None
+
+    runs = []
+    try:
+        run.start(Step("start stack"))
+        bus.subscribe(run.session, keys.gt("objects"), GtObjects,
+                      lambda m, _k: truth.update({o: (m.stamp_ns, p[:3, 3].copy())
+                                                  for o, p in zip(m.object_ids, m.poses)}))
+        for grasp_type in sorted({spec[2] for spec in specs}):
+            payload = reference_primitive_payload(grasp_type, HAND_MODEL)
+            run.client.create_primitive({"name": f"{grasp_type}-reference", "grasp_type": grasp_type,
+                                         "fingers": payload["fingers"], "volar": payload["volar"],
+                                         "hand_model": HAND_MODEL}, uuid.uuid4().hex)
+            run.client.create_version(f"{grasp_type}-reference",
+                                      {"payload": payload, "producer": "bench", "status": "candidate"},
+                                      uuid.uuid4().hex)
+        for k, object_id, grasp_type, pose, _ in specs:
+            for mode in LOCKSTEP_MODES:
+                run.sim("reset", SimReset(seed=seed * 1000 + k))
+                run.sim("inject_errors", SimInjectErrors(
+                    encoder_offset_std_rad=np.radians(1.0), camera_translation_m=0.005,
+                    camera_rotation_rad=np.radians(1.0), image_noise_std=2.0, joint_noise_std_rad=np.radians(0.05),
+                    ft_noise_std=0.05, seed=seed * 1000 + k))
+                spawned = run.sim("spawn", SimSpawn(object_ids=[object_id], poses=pose[None]))
+                start = true_position(object_id, spawned.stamp_ns)
+                t0 = time.perf_counter()
+                request = GraspRequest(request_id=uuid.uuid4().hex[:12], object_id=object_id,
+                                       primitive=f"{grasp_type}-reference", **MODES[mode])
+                try:
+                    result = bus.request(run.session, keys.executor_grasp(), request, GraspResult,
+                                         timeout_s=run.config.grasp_timeout_s)
+                    success, reason, phase = result.success, result.reason, result.phase
+                    closed = phase in ("close", "lift", "hold")
+                    error_mm = result.final_hand_error_m * 1e3 if closed else None
+                except (TimeoutError, StepFailed) as exc:
+                    success, reason, phase, error_mm = False, str(exc), "", None
+                end = true_position(object_id, 0)
+                lifted = float(end[2] - start[2]) if start is not None and end is not None else float("nan")
+                runs.append({"object": object_id, "grasp_type": grasp_type, "mode": mode,
+                             "judged_success": bool(success), "lifted_m": round(lifted, 4),
+                             "success": bool(success and lifted >= 0.05), "reason": reason, "phase": phase,
+                             "hand_error_mm": error_mm, "wall_s": round(time.perf_counter() - t0, 1)})
+                print(f"lockstep trial {k} {object_id} {grasp_type} {mode}: {runs[-1]}", flush=True)
+    finally:
+        run.stop()
+    return runs
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    args = parse_args("executor", argv, __doc__)
+    parser = argparse.ArgumentParser(prog="graspcycle bench executor", description=__doc__)
+    parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    parser.add_argument("--quick", action="store_true", help="a small smoke run for CI")
+    parser.add_argument("--lockstep", action="store_true",
+                        help="over the service stack (robot_sim lockstep, perception, library, executor), full way only")
+    parser.add_argument("--out", type=Path, default=None, help="where to write the JSON")
+    args = parser.parse_args(argv)
+    if args.out is None:
+        args.out = RESULTS_DIR / ("executor" + ("_lockstep" if args.lockstep else "")
+                                  + ("_quick" if args.quick and args.lockstep else "") + ".json")
     rng = np.random.default_rng(args.seed)
     n_trials = int(os.environ.get("GC_BENCH_EXECUTOR_TRIALS", "3" if args.quick else "50"))
     ids = sorted(catalog.catalog())
@@ -167,6 +259,19 @@ def main(argv: Sequence[str] | None = None) -> int:
         pose = np.eye(4)
         pose[:3, 3] = scene.OBJECT_PLACE + [rng.uniform(-0.06, 0.06), rng.uniform(-0.05, 0.05), obj.rest_height]
         specs.append((k, object_id, grasp_type, pose, args.seed))
+    if args.lockstep:
+        load_at_start = os.getloadavg()[0]
+        runs = run_lockstep(specs, args.seed)
+        successes = [r["success"] for r in runs]
+        errors = [r["hand_error_mm"] for r in runs if r["hand_error_mm"] is not None]
+        figures = {"trials": n_trials, "success": {"full": round(sum(successes) / len(successes), 3)},
+                   "final_hand_error_mm_median": {"full": round(statistics.median(errors), 2) if errors else None},
+                   "mode": ("lockstep: robot_sim (lockstep, rendering, error injection) → perception → executor "
+                            "service, primitives from the library"),
+                   "load_average_at_start": round(load_at_start, 1), "runs": runs}
+        path = write_result(args, "executor", figures)
+        print(f"wrote {path}: { {k: v for k, v in figures.items() if k != 'runs'} }")
+        return 0
     workers = max(1, int(os.environ.get("GC_BENCH_EXECUTOR_WORKERS", "2")))
     load_at_start = os.getloadavg()[0]
     with multiprocessing.get_context("spawn").Pool(workers) as pool:
