@@ -20,7 +20,7 @@ The scheme (Fig. 6.1):
 3. For each group solve, ``n_samples`` candidates around the previous estimate (Eq 6.19) are
    scored by the regularised error g_E (Eq 6.22 + 6.38) and the best starts the solver (Eq 6.20).
 4. The solver is Total Least Squares by alternating steps: a parameter step, Levenberg–Marquardt
-   (``scipy.optimize.least_squares(method="lm")``) on the data-corrected velocities (Eq 6.17), and
+   (MINPACK's lmder via ``scipy.optimize.leastsq``) on the data-corrected velocities (Eq 6.17), and
    a data-correction step on the velocities (Eq 6.18, 6.39–6.41).
 5. Non-negativity: the parameter step runs inside the active-set loop of Lawson & Hanson
    (Eq 6.34–6.37).
@@ -30,6 +30,13 @@ The scheme (Fig. 6.1):
 7. Subset solutions near zero or more than 20 % from the mean are infeasible and discarded; the
    feasible ones are fused by their mean; outer iterations repeat 2–7 around the fused estimate
    until Eq 6.10 holds.
+
+After the scheme (not in the thesis): :func:`refine_by_reproduction` refines its estimate on
+the reproduced motion (an output-error fit, started at the scheme's estimate). The scheme fits
+accelerations (equation error); on human-like, non-VSG motion that optimum reproduces the
+demonstration 12–31 mm off (mocap-like) while constants reproducing it within 5–18 mm exist.
+The learner (``grasp.learn``) runs both; the scheme stays the thesis's and its diagnostics
+(subsets, feasible fraction, iterations) are those of the scheme alone.
 
 Readings of the thesis made here (the text leaves them open):
 
@@ -63,8 +70,9 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 from scipy.linalg import solve_triangular
 from scipy.interpolate import make_interp_spline
-from scipy.optimize import least_squares
+from scipy.optimize import least_squares, leastsq
 from scipy.signal import savgol_coeffs
+from threadpoolctl import threadpool_limits
 
 from grasp import vsg
 from grasp.segment import SAVGOL_POLYORDER, savgol_window, smooth
@@ -206,6 +214,10 @@ def c2_whitening(residual: np.ndarray) -> np.ndarray:
 # --------------------------------------------------------------------------- one group's solver
 
 
+TYPICAL_K: tuple[float, ...] = (10.0,) * 7 + (40.0, 30.0, 10.0, 5.0)
+"""Typical sizes of the eleven constants in Table 8.2 (1/s^2)."""
+
+
 @dataclass
 class EstimationConfig:
     """Meta parameters of the scheme (§8.3.1 values where the thesis gives them)."""
@@ -233,7 +245,7 @@ class EstimationConfig:
     feasible_tolerance: float = 0.2
     null_fraction: float = 0.05
     weighted: bool = True
-    initial: tuple[float, ...] = (10.0,) * 7 + (40.0, 30.0, 10.0, 5.0)
+    initial: tuple[float, ...] = TYPICAL_K
     """Centre of the first proximity sampling (no previous estimate yet), typical Table 8.2 sizes."""
     seed: int = 0
 
@@ -250,14 +262,24 @@ class GroupSolve:
     cost: float
 
 
+def _whiten(A: np.ndarray, M: np.ndarray) -> np.ndarray:
+    """A applied along the frame axis of M (T, ...): one matrix product."""
+    return (A @ M.reshape(len(A), -1)).reshape(M.shape)
+
+
 def _group_cost(obs_X: np.ndarray, obs_V: np.ndarray, y: np.ndarray, A: np.ndarray,
                 gamma: float, K: np.ndarray) -> np.ndarray:
     """g_E (Eq 6.22 + 6.38, weighted) for a batch of candidate vectors K (n, p)."""
+    p = K.shape[1]
     sq = np.sqrt(np.maximum(K, 0.0))
-    resp = np.einsum("trp,np->ntr", obs_X, K) - 2.0 * np.einsum("trp,np->ntr", obs_V, sq)
-    r = np.einsum("uv,nvr->nur", A, y[None] - resp)
-    n_rows = y.size
-    return np.sum(r ** 2, axis=(1, 2)) / n_rows + gamma * np.sum(K ** 2, axis=1)
+    Xw = _whiten(A, obs_X).reshape(-1, p)
+    Vw = _whiten(A, obs_V).reshape(-1, p)
+    r = _whiten(A, y).reshape(-1, 1) - Xw @ K.T + 2.0 * (Vw @ sq.T)
+    return np.sum(r ** 2, axis=0) / y.size + gamma * np.sum(K ** 2, axis=1)
+
+
+KKT_PROBES = np.array([0.01, 0.1, 1.0])
+"""Magnitudes (fractions of a constant's typical size) at which the KKT check probes a zero."""
 
 
 def _lm_active_set(Xg: np.ndarray, Vg: np.ndarray, y: np.ndarray, A: np.ndarray, gamma: float,
@@ -269,8 +291,8 @@ def _lm_active_set(Xg: np.ndarray, Vg: np.ndarray, y: np.ndarray, A: np.ndarray,
     n_rows = y.size
     scale = 1.0 / np.sqrt(n_rows)
     sqrt_gamma = np.sqrt(gamma)
-    Xw = np.einsum("uv,vrp->urp", A, Xg).reshape(-1, p) * scale
-    Vw = np.einsum("uv,vrp->urp", A, Vg).reshape(-1, p) * scale
+    Xw = _whiten(A, Xg).reshape(-1, p) * scale
+    Vw = _whiten(A, Vg).reshape(-1, p) * scale
     yw = (A @ y).ravel() * scale
     # The residual is linear in (k, sqrt k): replacing the rows by the triangular factor of
     # [X V y] changes |r|^2 only by a constant, so LM takes the same steps on 2p+1 rows.
@@ -284,9 +306,10 @@ def _lm_active_set(Xg: np.ndarray, Vg: np.ndarray, y: np.ndarray, A: np.ndarray,
     iterations = 0
     released_once = np.zeros(p, dtype=bool)
 
-    def cost(kv: np.ndarray) -> float:
-        r = Xw @ kv - 2.0 * Vw @ np.sqrt(np.maximum(kv, 0.0)) - yw
-        return float(r @ r + gamma * kv @ kv)
+    def cost(K: np.ndarray) -> np.ndarray:
+        """g_E of candidate vectors K (n, p) on the reduced rows."""
+        r = K @ Xw.T - 2.0 * np.sqrt(np.maximum(K, 0.0)) @ Vw.T - yw
+        return np.sum(r * r, axis=1) + gamma * np.sum(K * K, axis=1)
 
     for _ in range(2 * p + 2):
         idx = np.flatnonzero(free)
@@ -294,18 +317,21 @@ def _lm_active_set(Xg: np.ndarray, Vg: np.ndarray, y: np.ndarray, A: np.ndarray,
             Xf, Vf = Xw[:, idx], Vw[:, idx]
 
             def fun(kf: np.ndarray) -> np.ndarray:
-                s = np.sign(kf) * np.sqrt(np.abs(kf))
-                return np.concatenate([Xf @ kf - 2.0 * Vf @ s - yw, sqrt_gamma * kf])
+                r = Xf @ kf - 2.0 * Vf @ (np.sign(kf) * np.sqrt(np.abs(kf))) - yw
+                return np.concatenate([r, sqrt_gamma * kf]) if gamma > 0.0 else r
 
             def jac(kf: np.ndarray) -> np.ndarray:
-                ds = 0.5 / np.sqrt(np.maximum(np.abs(kf), 1e-8))
-                return np.vstack([Xf - 2.0 * Vf * ds[None, :], sqrt_gamma * np.eye(idx.size)])
+                J = Xf - Vf / np.sqrt(np.maximum(np.abs(kf), 1e-8))
+                return np.vstack([J, sqrt_gamma * np.eye(idx.size)]) if gamma > 0.0 else J
 
-            sol = least_squares(fun, k[idx], jac=jac, method="lm", xtol=tol, ftol=1e-2 * tol,
-                                max_nfev=200 * (idx.size + 1))
-            iterations += int(sol.nfev)
+            # MINPACK's lmder through scipy's thin wrapper (least_squares(method="lm") calls
+            # the same routine with the same settings, at 4x the overhead per call)
+            x_free, _, info, _, _ = leastsq(fun, k[idx], Dfun=jac, full_output=True, xtol=tol,
+                                            ftol=1e-2 * tol, gtol=1e-8,
+                                            maxfev=200 * (idx.size + 1))
+            iterations += int(info["nfev"])
             k_new = k.copy()
-            k_new[idx] = sol.x
+            k_new[idx] = x_free
             negative = k_new < 0.0
             if negative.any():
                 # Lawson–Hanson step back to the feasible boundary (Eq 6.37)
@@ -323,22 +349,21 @@ def _lm_active_set(Xg: np.ndarray, Vg: np.ndarray, y: np.ndarray, A: np.ndarray,
         # g_E is not convex in k (the damping grows with sqrt(k), infinitely steep at 0), so
         # the one-sided derivative at 0 can point up while a larger k lies lower: probe a few
         # magnitudes up to the typical size of the constant instead of an infinitesimal step.
-        base = cost(k)
-        released = False
-        for m in np.flatnonzero(~free & ~released_once):  # no cycling (Lawson–Hanson)
-            for probe in (0.01, 0.1, 1.0):
-                trial = k.copy()
-                trial[m] = probe * typical[m]
-                if cost(trial) < base:
-                    free[m] = True
-                    released_once[m] = True
-                    k = trial
-                    released = True
-                    break
-            if released:
-                break
-        if not released:
+        # All probes are scored at once; the first (by constant, then magnitude) that lowers
+        # g_E is taken.
+        candidates = np.flatnonzero(~free & ~released_once)  # no cycling (Lawson–Hanson)
+        if not candidates.size:
             break
+        which = np.repeat(candidates, len(KKT_PROBES))
+        trials = np.repeat(k[None], len(which), axis=0)
+        trials[np.arange(len(which)), which] = np.tile(KKT_PROBES, candidates.size) * typical[which]
+        lower = np.flatnonzero(cost(trials) < cost(k[None])[0])
+        if not lower.size:
+            break
+        m = which[lower[0]]
+        free[m] = True
+        released_once[m] = True
+        k = trials[lower[0]]
     return np.maximum(k, 0.0), iterations
 
 
@@ -495,9 +520,22 @@ class EstimationResult:
                              "feasible": s.feasible} for s in self.subsets]}
 
 
+SINGLE_THREAD = threadpool_limits
+"""The scheme's linear algebra is on matrices of a few hundred entries, where a multi-threaded
+BLAS spends its time waking threads: on a machine loaded by other processes a 1665 x 11 SVD
+took 100 ms with OpenBLAS's threads and 0.7 ms with one. Estimation therefore runs with one BLAS
+thread (``threadpoolctl``), on one core as the thesis measures it."""
+
+
 def estimate_parameters(obs: Observations, cfg: EstimationConfig | None = None,
                         k_init: np.ndarray | None = None) -> EstimationResult:
-    """Run the estimation scheme of Ch 6 on a demonstration's observations."""
+    """Run the estimation scheme of Ch 6 on a demonstration's observations (one BLAS thread)."""
+    with SINGLE_THREAD(limits=1):
+        return _estimate_parameters(obs, cfg, k_init)
+
+
+def _estimate_parameters(obs: Observations, cfg: EstimationConfig | None,
+                         k_init: np.ndarray | None) -> EstimationResult:
     cfg = cfg or EstimationConfig()
     t0 = time.perf_counter()
     rng = np.random.default_rng(cfg.seed)
@@ -586,3 +624,134 @@ def fingertip_derivatives(t: np.ndarray, x: np.ndarray, breaks: tuple[float, ...
     c2 = savgol_coeffs(w, order, deriv=2, delta=dt)
     kappa = float(np.sum(c2 ** 2) / np.sum(c1 ** 2))
     return out[0], out[1], out[2], kappa
+
+
+# --------------------------------------------------------------------------- output-error refinement
+
+REPRODUCTION_DT = 0.01
+"""Control tick (s) of the reproduction that the refinement fits and the benchmark measures."""
+
+
+def reproduce(geometry: vsg.VSGParameters, start: np.ndarray, t: np.ndarray,
+              dt: float = REPRODUCTION_DT) -> np.ndarray:
+    """The VSG's fingertip movement under the demonstrated conditions: from the demonstrated
+    start configuration ``start`` (5, 3) at rest, over ``geometry.t_end``, with the
+    demonstrated contacts (grasp-core's integrator, ``grasp.integrate.integrate_grasp``),
+    sampled at the VSG times ``t`` (T,); (T, 5, 3) in the hand frame (m)."""
+    from grasp.integrate import integrate_grasp
+
+    traj = integrate_grasp(geometry, start, duration=geometry.t_end, dt=dt)
+    flat = traj.fingertips.reshape(len(traj.times), 15)
+    out = np.stack([np.interp(t, traj.times, flat[:, j]) for j in range(15)], axis=1)
+    return out.reshape(len(t), 5, 3)
+
+
+REFINEMENT_K_MAX = 1000.0
+"""Upper bound of a refined spring constant (1/s^2): ten times the stiffest Table 8.2 value,
+so a constant the motion does not determine cannot run off (and the integrator's step count,
+which grows with the stiffness, stays small)."""
+
+
+REFINEMENT_PRIOR_WEIGHT = 1e-5
+"""Weight (m^2) of the Tikhonov term that pulls sqrt(k) towards sqrt(:data:`TYPICAL_K`) (the
+same for every grasp type) in the refinement. The reproduced motion determines only some
+combinations of the eleven constants (the others change the deviation by micrometres), so
+without it four demonstrations of one type give constants that differ by their own size.
+Chosen by a sweep over 0, 1e-7 ... 1e-4 on four mocap-like demonstrations each of tripod,
+thumb_4_finger, spherical_power and prismatic_wrap (run while the refinement fitted the
+constants alone, on the grip-centre preshape): mean coefficient of variation 1.02 / 0.99 /
+0.88 / 0.67 / 0.33 / 0.12 at 0 / 1e-7 / 1e-6 / 1e-5 / 3e-5 / 1e-4, mean reproduction error
+10.0 / 9.9 / 9.9 / 10.9 / 12.2 / 15.0 mm: 1e-5 is the largest weight that costs the
+reproduction at most 10 %."""
+
+
+REFINEMENT_RAMP_RATES = (2.0, 60.0)
+"""Bounds (1/s) of the refined stiffness ramp rates alpha of Eq 4.13/4.25, preshape and enclose
+(``VSGParameters.preshape_ramp_rate``, ``ramp_rate``; 12/s before the refinement). §4.3.5 ends a
+stage when its ramp has converged, so the rate belongs to the demonstrated stage: human fingers
+close in the last third of the reach, faster than a ramp of 12/s restarted at Tpre lets a
+contact spring pull (mocap-like, the refined enclose rates reach the upper bound on the wraps)."""
+
+
+@dataclass
+class RefinementResult:
+    k: np.ndarray
+    ramp_rates: tuple[float, float]
+    """(preshape, enclose) ramp rates alpha of Eq 4.25 (1/s)."""
+    rms_before_m: float
+    """RMS fingertip deviation (m) of the reproduction with the scheme's estimate."""
+    rms_after_m: float
+    evaluations: int
+    runtime_s: float
+
+    def diagnostics(self) -> dict:
+        return {"ramp_rates": list(self.ramp_rates),
+                "rms_before_m": self.rms_before_m, "rms_after_m": self.rms_after_m,
+                "evaluations": self.evaluations, "runtime_s": self.runtime_s}
+
+
+def refine_by_reproduction(geometry: vsg.VSGParameters, x: np.ndarray, t: np.ndarray,
+                           k0: np.ndarray, k_max: float = REFINEMENT_K_MAX,
+                           prior: np.ndarray | None = None,
+                           prior_weight: float = REFINEMENT_PRIOR_WEIGHT,
+                           max_iterations: int = 12, tolerance: float = 1e-3
+                           ) -> RefinementResult:
+    """Output-error refinement of the scheme's estimate ``k0``: the spring constants, and the
+    two stiffness ramp rates of Eq 4.25 (:data:`REFINEMENT_RAMP_RATES`), that minimise the
+    deviation between the demonstrated in-hand fingertips ``x`` (T, 5, 3) at the VSG times
+    ``t`` and the VSG's reproduction of them (:func:`reproduce`) on ``geometry``.
+
+    The scheme of Ch 6 fits the accelerations of the model to the observed ones (an
+    equation-error fit). Human fingertips do not move as the VSG does (§8.3.1: "the modelling
+    error due to the simplification of the hand structure"), and with a model-structure error
+    the equation-error optimum is biased: on the synthetic human demonstrations its constants
+    reproduce the demonstration 12–31 mm off, while constants exist that do it far better
+    (tripod 19 -> 7 mm; their acceleration error is 10–1000x larger). So the estimate is refined on
+    what the primitive is for, the reproduced motion (the prediction-error step that follows
+    an equation-error initialisation in system identification): a trust-region least-squares
+    fit (``scipy.optimize.least_squares``, forward-difference Jacobian) on theta = sqrt(k)
+    within 0 <= k <= ``k_max``, which makes the damping 2 sqrt(k) linear in the unknowns. The
+    residual covers the involved fingertips (the deviation §8.3.1 reports; an uninvolved
+    finger has no contact and follows the others), plus the Tikhonov term
+    ``prior_weight |sqrt(k) - sqrt(prior)|^2 / 11`` (:data:`REFINEMENT_PRIOR_WEIGHT`; the
+    thesis's Eq 6.38 regularises the scheme the same way). The scheme's estimate is the start,
+    and it is kept if the fit does not improve on it. ``max_iterations`` bounds the
+    trust-region iterations (each costs one reproduction per unknown for the Jacobian; about
+    0.15 s in all on a mocap-like grasp)."""
+    t0 = time.perf_counter()
+    x = np.asarray(x, dtype=float)
+    fingers = geometry.fingers_involved
+    count = [0]
+    n_k = vsg.N_PARAMETERS
+    theta_p = np.sqrt(np.asarray(TYPICAL_K if prior is None else prior, dtype=float))
+    w = np.sqrt(prior_weight / n_k)
+
+    def instance(z: np.ndarray) -> vsg.VSGParameters:
+        return geometry.replace(stiffness=z[:n_k] ** 2, preshape_ramp_rate=float(z[n_k]),
+                                ramp_rate=float(z[n_k + 1]))
+
+    def residual(z: np.ndarray) -> np.ndarray:
+        count[0] += 1
+        rep = reproduce(instance(z), x[0], t)
+        return np.concatenate([(rep - x)[:, fingers].ravel() / np.sqrt(len(t) * fingers.sum()),
+                               w * (z[:n_k] - theta_p)])
+
+    upper = np.sqrt(k_max)
+    lo_rate, hi_rate = REFINEMENT_RAMP_RATES
+    theta0 = np.clip(np.sqrt(np.maximum(np.asarray(k0, dtype=float), 0.0)), 0.0, upper)
+    rates0 = np.clip([geometry.preshape_ramp_rate, geometry.ramp_rate], lo_rate, hi_rate)
+    z0 = np.concatenate([theta0, rates0])
+    lower = np.concatenate([np.zeros(n_k), [lo_rate, lo_rate]])
+    upper_z = np.concatenate([np.full(n_k, upper), [hi_rate, hi_rate]])
+    with SINGLE_THREAD(limits=1):
+        r0 = residual(z0)
+        sol = least_squares(residual, z0, bounds=(lower, upper_z), method="trf",
+                            diff_step=1e-3, xtol=tolerance, ftol=tolerance,
+                            max_nfev=max_iterations)
+    better = float(sol.fun @ sol.fun) < float(r0 @ r0)
+    z, r = (sol.x, sol.fun) if better else (z0, r0)
+    n_dev = len(r) - n_k
+    return RefinementResult(k=z[:n_k] ** 2, ramp_rates=(float(z[n_k]), float(z[n_k + 1])),
+                            rms_before_m=float(np.linalg.norm(r0[:n_dev])),
+                            rms_after_m=float(np.linalg.norm(r[:n_dev])),
+                            evaluations=count[0], runtime_s=time.perf_counter() - t0)
