@@ -70,6 +70,35 @@ def test_wrist_marker_is_triangulated_in_the_base_frame(sim):
     assert np.linalg.norm(markers["right"].position - truth) < 0.004
 
 
+def test_an_object_gone_from_both_views_is_forgotten_but_one_out_of_view_is_remembered(sim):
+    from services.perception.objects import ObjectMemory, triangulate_objects
+
+    priors = priors_from_catalog()
+    object_id = "cylinder_medium"
+    sim.reset()
+    sim.spawn([object_id], sim.default_object_pose(object_id)[None])
+    v = views(sim)
+    whole = [(segment_objects(v[name][0], priors), v[name][1], v[name][2]) for name in ("left_wide", "right_wide")]
+    memory = ObjectMemory()
+    assert [o.object_id for o in memory.update(triangulate_objects(*whole, priors), priors, whole)] == [object_id]
+
+    looking_away = []
+    for _, K, T in whole:
+        turned = T.copy()
+        turned[:3, :3] = T[:3, :3] @ np.array([[-1.0, 0, 0], [0, 1, 0], [0, 0, -1]])  # half a turn about its y axis
+        looking_away.append(({}, K, turned))
+    for _ in range(2 * memory.forget_after_unseen):
+        assert [o.object_id for o in memory.update([], priors, looking_away)] == [object_id], "out of view: remembered"
+
+    empty = [({}, K, T) for _, K, T in whole]
+    for _ in range(2 * memory.forget_after_unseen):
+        assert [o.object_id for o in memory.update([], priors, empty, hand_in_view=True)] == [object_id], \
+            "hidden by a human hand (enclosed in a grasp): remembered"
+    for _ in range(memory.forget_after_unseen - 1):
+        assert [o.object_id for o in memory.update([], priors, empty)] == [object_id], "hidden for a moment: remembered"
+    assert memory.update([], priors, empty) == [], "in full view of both eyes and not seen: taken away, forgotten"
+
+
 def test_a_partly_hidden_object_is_incomplete_and_the_memory_keeps_its_whole_estimate(sim):
     from services.perception.objects import ObjectMemory, triangulate_objects
 
@@ -112,3 +141,27 @@ def test_a_partly_hidden_object_is_incomplete_and_the_memory_keeps_its_whole_est
     sim.spawn([object_id], moved[None])
     part = seen(True)
     assert memory.update(triangulate_objects(*part, priors), priors, part) == [], "seen in part elsewhere: moved, forgotten"
+
+
+def test_without_a_human_hand_the_gaze_turns_to_the_robot_hand_and_the_object_it_reaches_for(sim):
+    from services.perception.pipeline import MARKER_PULL_MAX_M, WORKSPACE_GAZE_AFTER_SETS, Perception
+
+    object_id = "cylinder_medium"
+    sim.reset()
+    sim.spawn([object_id], sim.default_object_pose(object_id)[None])
+    perception = Perception(priors_from_catalog(), seed=0)
+    frames = {f"{f.eye}_{f.kind}": f for f in sim.camera_set()}
+    targets = [perception.process(frames).gaze_target for _ in range(2 * WORKSPACE_GAZE_AFTER_SETS)]
+    assert all(t is None for t in targets), "no hand and no robot hand: the head stays where it looks"
+    centre = (np.linalg.inv(base_pose(sim.data)) @ sim.object_pose(object_id))[:3, 3]
+    grasping = perception.process(frames, robot_grasping=True).gaze_target
+    assert np.linalg.norm(grasping - centre) < 0.005, "the robot grasps, its hand not yet in view: the objects"
+
+    raise_right_hand(sim)
+    frames = {f"{f.eye}_{f.kind}": f for f in sim.camera_set()}
+    result = perception.process(frames)
+    marker = {m.side: m for m in result.markers}["right"].position
+    remembered = perception.object_memory.known[object_id].centre
+    pull = result.gaze_target - remembered
+    assert np.linalg.norm(pull) == pytest.approx(min(MARKER_PULL_MAX_M, 0.5 * np.linalg.norm(marker - remembered)))
+    assert np.dot(pull, marker - remembered) > 0, "moved from the object towards the robot's hand"

@@ -1,6 +1,7 @@
 """``python -m services.perception``: the robot's eyes as a service (DESIGN §5 perception).
 
-Subscribes to the four cameras (``camera/*/*``) and the joint state; assembles camera sets
+Subscribes to the four cameras (``camera/*/*``), the joint state and the executor's status
+(while a grasp runs the gaze attends to the robot's own hand and objects); assembles camera sets
 by ``set_seq``; runs :class:`services.perception.pipeline.Perception` on each set in a
 worker thread; publishes ``perception/{hand,fingertips,objects,marker}`` and, with active
 gaze, a JointCommand for the head and eyes on ``joints/command``; then acknowledges the set
@@ -20,7 +21,7 @@ import time
 
 import numpy as np
 
-from proto import CameraFrame, JointCommand, JointState, MarkerTrack, StepAck, keys
+from proto import CameraFrame, ExecutorStatus, JointCommand, JointState, MarkerTrack, StepAck, keys
 from services.base import Service, main
 from services.dashboard import open_recording
 from services.perception.dashboard import log_set
@@ -101,6 +102,8 @@ def run(service: Service) -> None:
     assembler = SetAssembler(extra.set_timeout_ms / 1000.0)
     joints: dict[str, float] = {}
     joints_lock = threading.Lock()
+    robot_grasping = threading.Event()
+    """Set while the executor reports a grasp in progress: the gaze then attends to the robot's workspace."""
 
     pub_hand = service.publisher(keys.perception("hand", robot))
     pub_tips = service.publisher(keys.perception("fingertips", robot))
@@ -118,7 +121,14 @@ def run(service: Service) -> None:
                 if name in GAZE_JOINTS:
                     joints[name] = float(value)
 
+    def on_executor(status: ExecutorStatus, _key: str) -> None:
+        if status.busy:
+            robot_grasping.set()
+        else:
+            robot_grasping.clear()
+
     service.subscribe(keys.cameras(robot), CameraFrame, on_frame)
+    service.subscribe(keys.executor_status(robot), ExecutorStatus, on_executor)
     service.subscribe(keys.joints_state(robot), JointState, on_joints)
     last_stamp = None
     while not service.stopping.is_set():
@@ -134,7 +144,7 @@ def run(service: Service) -> None:
                 gaze.targets = {}
             last_stamp = None
         try:
-            result = perception.process(frames)
+            result = perception.process(frames, robot_grasping.is_set())
             pub_hand.put(result.hand)
             pub_tips.put(result.fingertips)
             if result.objects is not None:

@@ -233,34 +233,61 @@ class ObjectMemory:
     object (confidence scaled by ``remembered_confidence``) when it is seen only in part, in one
     view or in none, as long as every silhouette seen of it lies inside the remembered object's
     predicted silhouette; an object whose partial silhouette lies elsewhere has moved and is
-    forgotten (and not reported) until seen whole again.
+    forgotten (and not reported) until seen whole again, and so is one that neither view shows for
+    ``forget_after_unseen`` updates in a row, with no human hand in view, although it would lie
+    wholly inside both images (it was taken away, or the scene was reset without it).
     """
 
     remembered_confidence: float = 0.5
+    forget_after_unseen: int = 5
+    """About a second at the service's rate (objects every 5th set at 25 Hz); an arm passing in
+    front hides an object from both eyes only for a moment."""
 
     def __post_init__(self) -> None:
         self.known: dict[str, ObjectEstimate] = {}
+        self.unseen: dict[str, int] = {}
 
     def update(self, found: list[ObjectEstimate], priors: list[ObjectPrior],
-               views: list[tuple[dict[str, Silhouette], np.ndarray, np.ndarray]]) -> list[ObjectEstimate]:
-        """``views``: per wide view (its silhouettes by object id, K, T_base_cam)."""
+               views: list[tuple[dict[str, Silhouette], np.ndarray, np.ndarray]],
+               hand_in_view: bool = False) -> list[ObjectEstimate]:
+        """``views``: per wide view (its silhouettes by object id, K, T_base_cam). While a human
+        hand is in view (``hand_in_view``) an object seen by neither eye is in it, not gone."""
         by_id = {o.object_id: o for o in found}
         out = []
         for prior in priors:
             estimate = by_id.get(prior.object_id)
             if estimate is not None and estimate.complete:
                 self.known[prior.object_id] = estimate
+                self.unseen.pop(prior.object_id, None)
                 out.append(estimate)
                 continue
             known = self.known.get(prior.object_id)
             if known is None:
                 continue
-            if self._contradicted(known, prior, views):
+            if not hand_in_view and self._missing(known, prior, views):
+                self.unseen[prior.object_id] = self.unseen.get(prior.object_id, 0) + 1
+            else:
+                self.unseen.pop(prior.object_id, None)
+            if self._contradicted(known, prior, views) or self.unseen.get(prior.object_id, 0) >= self.forget_after_unseen:
                 del self.known[prior.object_id]
+                self.unseen.pop(prior.object_id, None)
                 continue
             out.append(ObjectEstimate(known.object_id, known.shape, known.centre, known.size,
                                       known.confidence * self.remembered_confidence, complete=False))
         return out
+
+    @staticmethod
+    def _missing(known: ObjectEstimate, prior: ObjectPrior,
+                 views: list[tuple[dict[str, Silhouette], np.ndarray, np.ndarray]]) -> bool:
+        """No view shows any of the object, and each would show all of it (its predicted silhouette
+        inside the image, whose size the principal point at its centre gives)."""
+        for seen, K, T in views:
+            if known.object_id in seen:
+                return False
+            hull = predicted_silhouette(known.centre, prior, K, T)
+            if hull is None or hull.min() < 0 or (hull.max(axis=0) >= 2 * K[:2, 2]).any():
+                return False
+        return len(views) == 2
 
     @staticmethod
     def _contradicted(known: ObjectEstimate, prior: ObjectPrior,

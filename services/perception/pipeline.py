@@ -38,6 +38,13 @@ MAX_FINGERTIP_TO_HAND_M = 0.25
 farther from the tracked hand pairs two image points that are not this fingertip."""
 MAX_GAZE_OFFSET_M = 0.2
 """The fingertips' mean lies within a hand length (0.16–0.21 m) of the palm centre."""
+WORKSPACE_GAZE_AFTER_SETS = 25
+"""Camera sets (1 s at 25 Hz) without a human hand before the gaze turns to the robot's own
+workspace (:meth:`Perception._workspace_target`); a hand lost for a moment keeps the gaze."""
+MARKER_PULL_MAX_M = 0.1
+"""The robot's workspace gaze looks at the object nearest its wrist marker, moved towards the
+marker by half their distance, at most this far: the object stays in view while the hand is far,
+and both are in view as it arrives."""
 
 
 @dataclass
@@ -99,6 +106,7 @@ class Perception:
         self.last_hand = np.zeros(3)
         self.object_memory = ObjectMemory()
         self.gaze_offset = np.array([0.0, 0.0, self.config.initial_gaze_lift_m])
+        self.sets_without_hand = 0
         self.last_camera: dict[str, tuple[np.ndarray, np.ndarray]] = {}
         self.ego: dict[str, CameraMotion] = {}
 
@@ -113,8 +121,10 @@ class Perception:
         for f in self.hand_filters.values():
             f.initialised = False
 
-    def process(self, frames: dict[str, CameraFrame]) -> PerceptionResult:
-        """One camera set: ``frames`` maps ``{eye}_{kind}`` to its CameraFrame (missing views allowed)."""
+    def process(self, frames: dict[str, CameraFrame], robot_grasping: bool = False) -> PerceptionResult:
+        """One camera set: ``frames`` maps ``{eye}_{kind}`` to its CameraFrame (missing views allowed);
+        ``robot_grasping``: the robot is reproducing a grasp (the executor is busy), see
+        :meth:`_workspace_target`."""
         good = {name: f for name, f in frames.items() if usable(f)}
         stamp = max((f.stamp_ns for f in frames.values()), default=0)
         self._ego_motion(good)
@@ -122,31 +132,56 @@ class Perception:
         fingertips, views = self._fingertips(good, None if hand.lost else hand.position)
         objects = None
         if self.sets % max(self.config.objects_every, 1) == 0:
-            objects = self._objects(good)
+            objects = self._objects(good, hand_in_view=not hand.lost)
         markers = self._markers(good)
         for message in (hand, fingertips, objects, *markers):
             if message is not None:
                 message.stamp_ns = stamp
                 message.frame = "base"
-        target = self._gaze_target(hand, fingertips)
+        target = self._gaze_target(hand, fingertips, markers, robot_grasping)
         self.sets += 1
         return PerceptionResult(hand, fingertips, objects, markers, target, views)
 
-    def _gaze_target(self, hand: HandTrack, fingertips: FingertipTrack) -> np.ndarray | None:
+    def _gaze_target(self, hand: HandTrack, fingertips: FingertipTrack, markers: list[MarkerTrack],
+                     robot_grasping: bool) -> np.ndarray | None:
         """Where the foveal views should look: at the tracked fingertips (their mean), else at the
         hand with the fingertips' last offset from it (at first, and again once hand and fingertips
         were lost, :attr:`PerceptionConfig.initial_gaze_lift_m` up), so the target does not jump when
-        the fingertips' confidence dips."""
+        the fingertips' confidence dips. Without a human hand for
+        :data:`WORKSPACE_GAZE_AFTER_SETS` sets, at the robot's own workspace."""
         tracked = (~fingertips.lost).sum() >= 4 and fingertips.confidence[~fingertips.lost].mean() > 0.5
+        self.sets_without_hand = self.sets_without_hand + 1 if hand.lost and not tracked else 0
         if hand.lost:
-            if not tracked:  # the hand has left: the next one is first seen open, look at all of it
-                self.gaze_offset = np.array([0.0, 0.0, self.config.initial_gaze_lift_m])
-            return fingertips.position[~fingertips.lost].mean(axis=0) if tracked else None
+            if tracked:
+                return fingertips.position[~fingertips.lost].mean(axis=0)
+            # the hand has left: the next one is first seen open, look at all of it
+            self.gaze_offset = np.array([0.0, 0.0, self.config.initial_gaze_lift_m])
+            if self.sets_without_hand < WORKSPACE_GAZE_AFTER_SETS:
+                return None
+            return self._workspace_target(markers, robot_grasping)
         if tracked:
             offset = fingertips.position[~fingertips.lost].mean(axis=0) - hand.position
             if np.linalg.norm(offset) <= MAX_GAZE_OFFSET_M:  # farther, some fingertip is on something else
                 self.gaze_offset = offset
         return hand.position + self.gaze_offset
+
+    def _workspace_target(self, markers: list[MarkerTrack], robot_grasping: bool) -> np.ndarray | None:
+        """With no human hand in view, the robot's own hand and the object it reaches for (the
+        position-based visual servo of §7.5 needs both in view): the known object nearest a seen
+        wrist marker, moved towards it (:data:`MARKER_PULL_MAX_M`), or the marker when no object is
+        known; with no marker seen, while the robot grasps, the middle of the known objects, where
+        its hand will come; else None (the head stays): the next demonstration starts where the
+        robot looks."""
+        objects = np.array([o.centre for o in self.object_memory.known.values()]).reshape(-1, 3)
+        seen = [m.position for m in markers if not m.lost]
+        if not seen:
+            return objects.mean(axis=0) if robot_grasping and len(objects) else None
+        if not len(objects):
+            return seen[0]
+        distances = np.linalg.norm(objects[None] - np.array(seen)[:, None], axis=2)  # marker × object
+        m, o = np.unravel_index(distances.argmin(), distances.shape)
+        towards_marker = 0.5 * (seen[m] - objects[o])
+        return objects[o] + towards_marker * min(1.0, MARKER_PULL_MAX_M / max(float(np.linalg.norm(towards_marker)), 1e-9))
 
     def fingertip_step(self, frames: dict[str, CameraFrame]) -> FingertipTrack:
         """Only the fingertip pipeline (both foveal views, triangulation) on a camera set."""
@@ -269,14 +304,14 @@ class Perception:
             return depths
         return None if hand is None else np.full(5, float((hand - origin) @ axis))
 
-    def _objects(self, frames: dict[str, CameraFrame]) -> ObjectTrack:
+    def _objects(self, frames: dict[str, CameraFrame], hand_in_view: bool) -> ObjectTrack:
         """Objects in the wide views, and the remembered ones the views do not contradict (:class:`ObjectMemory`)."""
         wide = [frames[f"{eye}_wide"] for eye in EYES if f"{eye}_wide" in frames]
         if not self.priors:
             return ObjectTrack()
         views = [(segment_objects(f.image, self.priors), f.K, f.T_base_cam) for f in wide]
         estimates = triangulate_objects(views[0], views[1], self.priors) if len(views) == 2 else []
-        found = self.object_memory.update(estimates, self.priors, views)
+        found = self.object_memory.update(estimates, self.priors, views, hand_in_view)
         track = ObjectTrack(
             labels=[o.object_id for o in found], shapes=[o.shape for o in found],
             center=np.array([o.centre for o in found]).reshape(-1, 3),
