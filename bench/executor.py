@@ -173,7 +173,8 @@ def run_lockstep(specs: list[tuple], seed: int) -> list[dict]:
     import uuid
 
     from graspcycle.demo import DemoConfig, DemoRun, Step, StepFailed
-    from proto import GraspRequest, GraspResult, GtObjects, SimInjectErrors, SimReset, SimSpawn, bus, keys
+    from proto import (GraspRequest, GraspResult, GtObjects, MarkerTrack, ObjectTrack, SimInjectErrors, SimReset,
+                       SimSpawn, bus, keys)
     from services.learner.knowledge import HAND_MODEL
 
     run = DemoRun(DemoConfig(data_dir=Path(tempfile.mkdtemp(prefix="bench-executor-lockstep-")), seed=seed),
@@ -190,9 +191,23 @@ def run_lockstep(specs: list[tuple], seed: int) -> list[dict]:
             time.sleep(0.05)
         return None
 
+    seen: Counter = Counter()
+    """Perception's messages during the current grasp: marker tracks of the right hand seen / lost,
+    object tracks with / without the grasped object (why a grasp aborts on lost perception)."""
+    current = {"object": ""}
+
+    def on_marker(m: MarkerTrack, _k: str) -> None:
+        if m.side == "right":
+            seen["marker_lost" if m.lost else "marker_seen"] += 1
+
+    def on_objects(m: ObjectTrack, _k: str) -> None:
+        seen["object_seen" if current["object"] in m.labels else "object_missing"] += 1
+
     runs = []
     try:
         run.start(Step("start stack"))
+        bus.subscribe(run.session, keys.perception("marker"), MarkerTrack, on_marker)
+        bus.subscribe(run.session, keys.perception("objects"), ObjectTrack, on_objects)
         bus.subscribe(run.session, keys.gt("objects"), GtObjects,
                       lambda m, _k: truth.update({o: (m.stamp_ns, p[:3, 3].copy())
                                                   for o, p in zip(m.object_ids, m.poses)}))
@@ -213,6 +228,8 @@ def run_lockstep(specs: list[tuple], seed: int) -> list[dict]:
                     ft_noise_std=0.05, seed=seed * 1000 + k))
                 spawned = run.sim("spawn", SimSpawn(object_ids=[object_id], poses=pose[None]))
                 start = true_position(object_id, spawned.stamp_ns)
+                current["object"] = object_id
+                seen.clear()
                 t0 = time.perf_counter()
                 request = GraspRequest(request_id=uuid.uuid4().hex[:12], object_id=object_id,
                                        primitive=f"{grasp_type}-reference", **MODES[mode])
@@ -229,7 +246,8 @@ def run_lockstep(specs: list[tuple], seed: int) -> list[dict]:
                 runs.append({"object": object_id, "grasp_type": grasp_type, "mode": mode,
                              "judged_success": bool(success), "lifted_m": round(lifted, 4),
                              "success": bool(success and lifted >= 0.05), "reason": reason, "phase": phase,
-                             "hand_error_mm": error_mm, "wall_s": round(time.perf_counter() - t0, 1)})
+                             "hand_error_mm": error_mm, "wall_s": round(time.perf_counter() - t0, 1),
+                             "perception_messages": dict(seen)})
                 print(f"lockstep trial {k} {object_id} {grasp_type} {mode}: {runs[-1]}", flush=True)
     finally:
         run.stop()
