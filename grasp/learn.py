@@ -6,8 +6,10 @@ demonstration → validation and gap filling (``grasp.demo``) → smoothing and 
 (Eq 5.23 with the hand markers, Eq 5.24 otherwise; ``grasp.handframe``) → segmentation
 (Tstart, Tpre, Tend by Eq 5.25/5.26/5.27; ``grasp.segment``) → normalisation to the reference
 hand (§7.3.2; ``grasp.normalize``) → VSG spring constants by the scheme of Ch 6
-(``grasp.estimate``) → DMP of the hand approach: position by RFWR (or LWR), orientation as a
-quaternion DMP (§6.5; ``grasp.dmp``).
+(``grasp.estimate``), refined on the reproduced motion with the preshape equilibria moved to the
+demonstrated preshape (:func:`with_demonstrated_preshape`,
+``grasp.estimate.refine_by_reproduction``) → DMP of the hand approach: position by RFWR (or
+LWR), orientation as a quaternion DMP (§6.5; ``grasp.dmp``).
 
 The result, :class:`LearnedPrimitive`, is plain JSON via :meth:`LearnedPrimitive.to_dict`.
 """
@@ -19,17 +21,19 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
+from scipy.optimize import least_squares
 
 from grasp import taxonomy
 from grasp.demo import Demonstration, DemonstrationError, fill_gaps
 from grasp.dmp import DMP, QuaternionDMP, basis_features
 from grasp.estimate import (EstimationConfig, EstimationResult, Observations,
-                            build_observations, estimate_parameters, fingertip_derivatives)
+                            build_observations, estimate_parameters, fingertip_derivatives,
+                            refine_by_reproduction, reproduce)
 from grasp.handframe import fingertips_in_hand_frame, hand_frames, rotation_to_quaternion
-from grasp.normalize import hand_length_ratio, to_reference_hand
+from grasp.normalize import estimate_hand_length, hand_length_ratio, to_reference_hand
 from grasp.rfwr import RFWR
 from grasp.segment import Segmentation, segment, smooth, smooth_tracks
-from grasp.vsg import VSGParameters
+from grasp.vsg import VSGParameters, grip_centre
 
 N_DMP_BASIS = 15
 """Basis functions of the hand approach DMP (§8.3: 10–20 are needed)."""
@@ -43,6 +47,17 @@ SUBSET_SIZE_STEREO_S = 0.6
 the size "to maximize the number of feasible local solutions ... experimentally" (§8.3.1,
 8–10 frames at 20 Hz); on our 25 Hz, 4 mm data 8, 10 and 15 frames gave 30 %, 16 % and 64 %
 feasible subset solutions over eight demonstrations, so 15 frames (0.6 s)."""
+
+
+IN_HAND_WINDOW_STEREO_S = 0.5
+"""At stereo rates (20–25 Hz) the in-hand fingertips are smoothed once more (Savitzky–Golay,
+s) after the hand frame: Eq 5.24 builds the frame from three noisy fingertips, whose noise its
+rotation carries to every in-hand fingertip. Measured on the twelve Table 8.2 types (25 Hz,
+4 mm noise, two seeds) against the same demonstrations sampled without noise and not
+smoothed: the involved in-hand fingertips lie 7.2–7.5 mm from them without this step and
+6.6 / 4.8–5.6 / 5.8 mm with windows of 0.3 / 0.5 / 0.7 s. (Smoothing the base-frame tracks
+more instead moves Tend by up to 5 frames.) Mocap rates need no second pass (the frame comes
+from markers)."""
 
 
 DEMO_CONVERGENCE = {"epsilon": 1e-3, "max_sweeps": 5, "max_outer": 2, "lm_tolerance": 1e-5}
@@ -91,13 +106,50 @@ def fingers_for(grasp_type: str | None) -> np.ndarray:
     return np.array(taxonomy.grasp_type(grasp_type).fingers_involved, dtype=bool)
 
 
+PRESHAPE_CENTRE_RANGE_M = 0.1
+"""How far (per axis, m) the preshape centre may lie from the grip centre
+(:func:`preshape_centre`)."""
+
+
+def preshape_centre(contacts: np.ndarray, preshape: np.ndarray, fingers: np.ndarray,
+                    start: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The centre the preshape repels from and the preshape lengths (§4.3.5) that put the VSG's
+    preshape equilibria, ``contact + l_i n_i`` with n_i the unit vector from the centre through
+    contact i, nearest the demonstrated preshape configuration ``preshape`` (the fingertips at
+    Tpre), least squares over the involved fingers with l_i >= 0 (its best value for a centre
+    is the projection of ``preshape_i - contact_i`` on n_i).
+
+    The thesis's preshape springs emanate from the object (l = r_max - r along the radius of a
+    sphere). A human hand does not open radially about one point: on the synthetic
+    demonstrations the preshape points about the grip centre lie 14–48 mm from where the
+    fingertips are at Tpre, and no spring constants make up for a wrong equilibrium (the
+    reproduction of the volar wraps stays 20–25 mm off). The centre is searched within
+    ``PRESHAPE_CENTRE_RANGE_M`` of the grip centre ``start``."""
+    x, P = np.asarray(contacts, float), np.asarray(preshape, float)
+
+    def directions(c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        d = x - c
+        u = d / np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-9)
+        return u, np.where(fingers, np.maximum(np.sum(u * (P - x), axis=1), 0.0), 0.0)
+
+    def residual(c: np.ndarray) -> np.ndarray:
+        u, l = directions(c)
+        return (x + l[:, None] * u - P)[fingers].ravel()
+
+    sol = least_squares(residual, start, bounds=(start - PRESHAPE_CENTRE_RANGE_M,
+                                                 start + PRESHAPE_CENTRE_RANGE_M))
+    return sol.x, directions(sol.x)[1]
+
+
 def vsg_geometry(G: np.ndarray, seg_pre: int, fingers: np.ndarray, t_pre: float, t_end: float,
                  grasp_type: str | None = None) -> VSGParameters:
     """The VSG instance (stiffness still unknown) that a segmented, normalised in-hand
     trajectory G (frames Tstart..Tend) defines: contacts and spring lengths from the final
     configuration (Eq 4.18, §4.3.1), preshape contact lengths from the fingertip distances to
     their contacts at Tpre (the preshape equilibrium, §4.3.5), stabilisation limits of the
-    reference hand widened to contain the demonstration."""
+    reference hand widened to contain the demonstration. The Ch 6 scheme estimates the
+    constants on it; :func:`with_demonstrated_preshape` moves its preshape equilibria for
+    the refinement."""
     final = G[-1]
     pre_len = np.where(fingers, np.linalg.norm(G[seg_pre] - final, axis=1), 0.0)
     d = np.linalg.norm(G, axis=2)
@@ -107,6 +159,20 @@ def vsg_geometry(G: np.ndarray, seg_pre: int, fingers: np.ndarray, t_pre: float,
     return VSGParameters.from_final_configuration(
         np.ones(11), final, fingers, stabilisation_min=lo, stabilisation_max=hi,
         preshape_lengths=pre_len, t_pre=t_pre, t_end=t_end, volar=volar, grasp_type=grasp_type)
+
+
+def with_demonstrated_preshape(geometry: VSGParameters, preshape: np.ndarray) -> VSGParameters:
+    """``geometry`` with the centre and lengths of :func:`preshape_centre`: its preshape
+    equilibria nearest the demonstrated fingertips at Tpre, ``preshape`` (5, 3).
+
+    Not used by the Ch 6 scheme, whose subset solutions agree less on it (feasible fraction
+    on the eight mocap-like Table 8.1 demonstrations 0.80 instead of 0.925): the scheme
+    estimates on :func:`vsg_geometry`'s instance and the refinement
+    (``grasp.estimate.refine_by_reproduction``) fits the constants on this one."""
+    fingers = geometry.fingers_involved
+    centre, lengths = preshape_centre(geometry.contacts, preshape, fingers,
+                                      grip_centre(geometry.contacts, fingers))
+    return geometry.replace(object_centre=centre, preshape_lengths=lengths)
 
 
 def fit_forcing_rfwr(dmp: DMP, times: np.ndarray, x: np.ndarray, v: np.ndarray, a: np.ndarray,
@@ -138,6 +204,32 @@ def fit_forcing_rfwr(dmp: DMP, times: np.ndarray, x: np.ndarray, v: np.ndarray, 
             "rfwr_rms": float(np.sqrt(np.mean((rfwr_pred - targets) ** 2))),
             "dmp_rms": float(np.sqrt(np.mean((fitted - targets) ** 2))),
             "target_rms": float(np.sqrt(np.mean(targets ** 2)))}
+
+
+RELAXED_WINDOW_S = 0.3
+"""The hand length is estimated from the frames this long before Tstart (the relaxed hand held
+still before the reach; earlier frames may show the open hand of the tracker's start)."""
+
+
+def demonstrated_hand_length(demo: Demonstration, object_position: np.ndarray | None = None) -> float:
+    """The demonstrator's hand length (m) estimated from the demonstration itself (§7.3.2,
+    ``grasp.normalize.estimate_hand_length``): the palm-to-fingertip distances of the frames in
+    the :data:`RELAXED_WINDOW_S` before Tstart (Eq 5.25/5.26 segmentation of the smoothed,
+    gap-filled tracks). For demonstrators whose hand was not measured (markerless observation).
+
+    Raises:
+        DemonstrationError: no grasping movement found, or an implausible estimate.
+    """
+    demo.validate()
+    smoothed = smooth_tracks(fill_gaps(demo))
+    obj = demo.object_position if object_position is None else np.asarray(object_position, float)
+    try:
+        seg = segment(smoothed.t, smoothed.fingertips, smoothed.hand_position,
+                      obj if demo.source != "mocap" else None, fingers_for(demo.label))
+    except ValueError as exc:
+        raise DemonstrationError(str(exc)) from None
+    rest = (smoothed.t >= seg.t_start - RELAXED_WINDOW_S) & (smoothed.t <= seg.t_start)
+    return estimate_hand_length(smoothed.fingertips[rest] - smoothed.hand_position[rest][:, None])
 
 
 @dataclass
@@ -187,6 +279,8 @@ def prepare_demonstration(demo: Demonstration, object_position: np.ndarray | Non
     frames = slice(seg.start, seg.end + 1)
     t_vsg = smoothed.t[frames] - seg.t_start
     G_ref = to_reference_hand(G, demo.hand_length_m)
+    if demo.dt > 0.02:
+        G_ref = smooth(G_ref, demo.dt, window_s=IN_HAND_WINDOW_STEREO_S)
     Gn = G_ref[frames]
     t_pre, t_end = seg.t_pre - seg.t_start, seg.t_end - seg.t_start
     geometry = vsg_geometry(Gn, seg.pre - seg.start, fingers, t_pre, t_end, grasp_type)
@@ -227,9 +321,12 @@ def learn_primitive(demo: Demonstration, object_position: np.ndarray | None = No
                                  fingers_involved=fingers_involved)
     cfg = estimation or estimation_config_for(demo.dt, seed=seed)
     result: EstimationResult = estimate_parameters(prep.observations, cfg)
-    vsg = prep.geometry.replace(stiffness=result.k)
-
     seg = prep.segmentation
+    geometry = with_demonstrated_preshape(prep.geometry, prep.fingertips[seg.pre - seg.start])
+    refined = refine_by_reproduction(geometry, prep.fingertips, prep.t_vsg, result.k)
+    vsg = geometry.replace(stiffness=refined.k, preshape_ramp_rate=refined.ramp_rates[0],
+                           ramp_rate=refined.ramp_rates[1])
+
     frames = slice(seg.start, seg.end + 1)
     hand = prep.smoothed.hand_position[frames]
     hand_dmp = DMP(3, N_DMP_BASIS)
@@ -243,7 +340,8 @@ def learn_primitive(demo: Demonstration, object_position: np.ndarray | None = No
     orientation_dmp = QuaternionDMP(N_DMP_BASIS).fit(
         prep.t_vsg, rotation_to_quaternion(prep.frames[frames]))
 
-    diagnostics = {"estimation": result.diagnostics(), "dmp": {"method": dmp_method, **dmp_diag},
+    diagnostics = {"estimation": result.diagnostics(), "refinement": refined.diagnostics(),
+                   "dmp": {"method": dmp_method, **dmp_diag},
                    "hand_frame": "markers (Eq 5.23)" if "RPM" in demo.markers else
                    "fingertips (Eq 5.24)",
                    "tend_rule": prep.tend_rule,
@@ -254,22 +352,16 @@ def learn_primitive(demo: Demonstration, object_position: np.ndarray | None = No
                             diagnostics=diagnostics, fingertips_reference=prep.fingertips)
 
 
-def reproduce_fingertips(primitive: LearnedPrimitive, dt: float = 0.005) -> np.ndarray:
-    """The learned VSG's fingertip movement under the demonstrated conditions: from the
-    demonstrated start configuration at rest, over the demonstrated Tend, with the demonstrated
-    contacts (grasp-core's integrator, ``grasp.integrate.integrate_grasp``), sampled at the
-    demonstration's frames; (T, 5, 3) in the reference hand's frame (m)."""
-    from grasp.integrate import integrate_grasp
-
+def reproduce_fingertips(primitive: LearnedPrimitive) -> np.ndarray:
+    """The learned VSG's fingertip movement under the demonstrated conditions
+    (``grasp.estimate.reproduce``: from the demonstrated start configuration at rest, over the
+    demonstrated Tend, with the demonstrated contacts), sampled at the demonstration's frames;
+    (T, 5, 3) in the reference hand's frame (m)."""
     G = primitive.fingertips_reference
     if G is None:
         raise ValueError("primitive carries no demonstration trajectory")
     seg = primitive.segmentation
-    t_frames = np.linspace(0.0, seg.t_end - seg.t_start, len(G))
-    traj = integrate_grasp(primitive.vsg, G[0], duration=primitive.vsg.t_end, dt=dt)
-    flat = traj.fingertips.reshape(len(traj.times), 15)
-    out = np.stack([np.interp(t_frames, traj.times, flat[:, j]) for j in range(15)], axis=1)
-    return out.reshape(len(G), 5, 3)
+    return reproduce(primitive.vsg, G[0], np.linspace(0.0, seg.t_end - seg.t_start, len(G)))
 
 
 def reproduction_error_m(primitive: LearnedPrimitive) -> float:

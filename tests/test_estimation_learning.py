@@ -43,3 +43,69 @@ def test_learn_primitive_rejects_a_demo_without_grasp():
     still = d.slice(0, 20)
     with pytest.raises(DemonstrationError):
         learn_primitive(still)
+
+
+def test_preshape_centre_recovers_a_radial_preshape():
+    from grasp.learn import preshape_centre
+    rng = np.random.default_rng(1)
+    centre = np.array([0.01, -0.03, -0.09])
+    n = rng.normal(size=(5, 3))
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    contacts = centre + 0.04 * n
+    lengths = np.array([0.03, 0.02, 0.015, 0.02, 0.0])
+    fingers = np.array([True, True, True, True, False])
+    found, l = preshape_centre(contacts, contacts + lengths[:, None] * n, fingers,
+                               centre + np.array([0.02, -0.01, 0.015]))
+    assert np.linalg.norm(found - centre) < 1e-4
+    assert np.allclose(l[fingers], lengths[fingers], atol=1e-4) and l[4] == 0.0
+
+
+def test_refinement_fits_the_reproduction_and_keeps_stiffness_bounded():
+    from grasp.estimate import REFINEMENT_K_MAX
+    sd = synthetic_demo("tripod", 100, "mocap")
+    lp = learn_primitive(sd.demo, grasp_type="tripod")
+    ref = lp.diagnostics["refinement"]
+    assert ref["rms_after_m"] < 0.7 * ref["rms_before_m"]
+    assert reproduction_error_m(lp) < 0.01
+    assert np.all((lp.vsg.stiffness >= 0) & (lp.vsg.stiffness <= REFINEMENT_K_MAX))
+
+
+def test_stereo_in_hand_fingertips_lie_near_the_noise_free_ones():
+    """The second smoothing pass at stereo rates (grasp.learn.IN_HAND_WINDOW_STEREO_S): the
+    in-hand fingertips of a 4 mm stereo-like sample lie within 6 mm (mean) of those of the
+    same sample without noise (about 6.9 mm without the pass)."""
+    from grasp import synth
+    from grasp.demo import Demonstration
+    from grasp.learn import prepare_demonstration
+    errors = []
+    for tid in ("tripod", "spherical_power", "pinch"):
+        sd = synthetic_demo(tid, 300, "stereo")
+        clean = synth.sample_stereo(sd.motion, 25.0, 0.0, seed=300)
+        d0 = Demonstration(t=clean.t, hand_position=clean.hand_position, fingertips=clean.fingertips,
+                           source="stereo", hand_length_m=sd.motion.hand_length,
+                           object_position=sd.demo.object_position)
+        p, p0 = prepare_demonstration(sd.demo, grasp_type=tid), prepare_demonstration(d0, grasp_type=tid)
+        a = max(p.segmentation.start, p0.segmentation.start)
+        b = min(p.segmentation.end, p0.segmentation.end)
+        G = p.fingertips[a - p.segmentation.start:b - p.segmentation.start + 1]
+        G0 = p0.fingertips[a - p0.segmentation.start:b - p0.segmentation.start + 1]
+        errors.append(np.linalg.norm(G - G0, axis=2).mean())
+    assert np.mean(errors) < 0.006, errors
+
+
+def test_hand_length_is_estimated_from_the_relaxed_hand():
+    """§7.3.2 without a measured hand: the relaxed hand before the reach gives the length."""
+    from grasp.humanhand import HumanHand
+    from grasp.learn import demonstrated_hand_length
+    from grasp.normalize import estimate_hand_length
+
+    rng = np.random.default_rng(0)
+    for scale in (0.85, 1.0, 1.15):
+        hand = HumanHand(scale)
+        relaxed = hand.fingertips(hand.rest_posture()) + rng.normal(0.0, 0.004, (25, 5, 3))
+        assert estimate_hand_length(relaxed) == pytest.approx(hand.length, rel=0.02)
+    with pytest.raises(DemonstrationError):
+        estimate_hand_length(np.full((5, 5, 3), 0.01))  # millimetre-sized: not a hand
+    for grasp_type, seed, scale in (("tripod", 3, 0.87), ("prismatic_wrap", 4, 1.13)):
+        sample = synthetic_demo(grasp_type, seed, "stereo", hand_scale=scale)
+        assert demonstrated_hand_length(sample.demo) == pytest.approx(sample.motion.hand_length, rel=0.03)

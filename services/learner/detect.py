@@ -23,11 +23,18 @@ the batch import of long mocap recordings use the same logic.
   maximum aperture before the speed peak).
 * **Failure** (each a :class:`Failed` with a reason, the detector then waits for the next
   start): the hand track lost longer than ``max_gap_s``; no end within ``max_duration_s``;
-  the hand withdrawing from the object before grasping it (an aborted demonstration); a
-  stop away from any object; fingers that never closed; data the demonstration type
-  refuses. Samples with a time stamp not after the previous one are dropped and counted,
-  except a jump back by more than ``reset_jump_s``: that is a simulator reset (the clock
-  restarts), so the detector starts afresh (a running demonstration fails with code ``reset``).
+  the hand withdrawing from the object before grasping it (an aborted demonstration: its
+  distance to the object, the median over the speed window, grows by ``withdraw_m``); a
+  stop away from any object; fingers that never closed; a fingertip tracked in fewer than two
+  frames; data the demonstration type refuses. Samples with a time stamp not after the
+  previous one are dropped and counted, except a jump back by more than ``reset_jump_s``: that
+  is a simulator reset (the clock restarts), so the detector starts afresh (a running
+  demonstration fails with code ``reset``).
+* **Fingertips a markerless tracker lost**: the fingers need not be tracked all in one frame.
+  Per fingertip the window keeps the longest stretch of its track whose gaps gap filling can
+  bridge (:data:`grasp.demo.MAX_GAP_S`); samples beyond a longer gap (a finger hidden by the
+  object for most of the closing, glimpsed again) are dropped, as are samples farther from the
+  hand than any fingertip can be (:data:`grasp.demo.MAX_FINGERTIP_TO_HAND_M`).
 
 Detection works on generous windows; the precise cut (Tstart, Tpre, Tend) is
 :func:`grasp.segment.segment`'s job (Eq 5.25–5.27).
@@ -41,7 +48,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from grasp.demo import Demonstration, DemonstrationError, Source
+from grasp.demo import FINGER_NAMES, MAX_FINGERTIP_TO_HAND_M, MAX_GAP_S, Demonstration, DemonstrationError, Source
 from grasp.segment import grip_aperture
 
 
@@ -110,6 +117,21 @@ class _Sample:
     hand: np.ndarray  # (3,), NaN when lost
 
 
+def bridgeable_stretch(t: np.ndarray, valid: np.ndarray, max_gap_s: float) -> np.ndarray:
+    """The valid frames (mask) of the longest stretch of a track whose gaps between valid frames are
+    at most ``max_gap_s`` (the stretch with the most valid frames; of equal ones the later, nearer
+    the grasp); an empty mask without valid frames."""
+    idx = np.flatnonzero(valid)
+    keep = np.zeros(len(valid), bool)
+    if not len(idx):
+        return keep
+    breaks = np.flatnonzero(np.diff(t[idx]) > max_gap_s)
+    runs = np.split(idx, breaks + 1)
+    best = max(range(len(runs)), key=lambda k: (len(runs[k]), k))
+    keep[runs[best]] = True
+    return keep
+
+
 class DemonstrationDetector:
     """The start/end state machine over one robot's hand, fingertip and object tracks."""
 
@@ -129,6 +151,8 @@ class DemonstrationDetector:
         self._rest_since: int | None = None
         self._lost_since: int | None = None
         self._closest_m = np.inf
+        self._distances: deque[tuple[int, float]] = deque()
+        """(stamp, hand–object distance) over the last speed window: the withdrawal test uses their median."""
         self._settled = False
         self._last_window_end_ns = -1
         self._departure_pending = False
@@ -254,6 +278,7 @@ class DemonstrationDetector:
         self._id = next(self._ids)
         self._rest_since = self._lost_since = None
         self._closest_m = np.inf
+        self._distances: deque[tuple[int, float]] = deque()
         self._fast_since = None
         self._settled = False
         return [Started(self._id, self._active[0].stamp_ns)]
@@ -273,10 +298,14 @@ class DemonstrationDetector:
             return [self._fail(f"no end of the demonstration within {cfg.max_duration_s} s", "timeout")]
         near = self._nearest_object(sample.hand)
         if near is not None:
-            self._closest_m = min(self._closest_m, near[2])
-            if near[2] - self._closest_m > cfg.withdraw_m:
+            self._distances.append((sample.stamp_ns, near[2]))
+            while sample.stamp_ns - self._distances[0][0] > cfg.speed_window_s * 1e9:
+                self._distances.popleft()
+            distance = float(np.median([d for _, d in self._distances]))  # one stray hand sample is no withdrawal
+            self._closest_m = min(self._closest_m, distance)
+            if distance - self._closest_m > cfg.withdraw_m:
                 return [self._fail(
-                    f"demonstration aborted: the hand withdrew {near[2] - self._closest_m:.2f} m from the object "
+                    f"demonstration aborted: the hand withdrew {distance - self._closest_m:.2f} m from the object "
                     "before grasping it", "withdrew")]
         v = self._velocity(active)
         if v is None:
@@ -333,8 +362,15 @@ class DemonstrationDetector:
         t = (stamps - stamps[0]) * 1e-9
         gaps = {"hand": int((~np.isfinite(hand).all(axis=1)).sum()),
                 "fingertips": int((~np.isfinite(tips).all(axis=2)).any(axis=1).sum())}
-        if not np.isfinite(tips).all(axis=2).all(axis=1).any():
-            return self._fail("no complete fingertip sample during the demonstration", "bad_data")
+        with np.errstate(invalid="ignore"):
+            tips[np.linalg.norm(tips - hand[:, None, :], axis=2) > MAX_FINGERTIP_TO_HAND_M] = np.nan
+        for j in range(5):
+            tips[~bridgeable_stretch(t, np.isfinite(tips[:, j]).all(axis=1), MAX_GAP_S), j] = np.nan
+        seen = np.isfinite(tips).all(axis=2).sum(axis=0)
+        if (seen < 2).any():
+            missing = ", ".join(FINGER_NAMES[j] for j in np.flatnonzero(seen < 2))
+            return self._fail(f"fingertips tracked in fewer than two frames of the demonstration: {missing}",
+                              "bad_data")
         if near is None:  # without objects only the grip pattern tells a grasp from a lift or a return
             closed, why = self._closed(t, hand, tips)
             if not closed:
