@@ -194,14 +194,25 @@ def run_lockstep(specs: list[tuple], seed: int) -> list[dict]:
     seen: Counter = Counter()
     """Perception's messages during the current grasp: marker tracks of the right hand seen / lost,
     object tracks with / without the grasped object (why a grasp aborts on lost perception)."""
-    current = {"object": ""}
+    current = {"object": "", "seen_ns": -1}
 
     def on_marker(m: MarkerTrack, _k: str) -> None:
         if m.side == "right":
             seen["marker_lost" if m.lost else "marker_seen"] += 1
 
     def on_objects(m: ObjectTrack, _k: str) -> None:
+        if current["object"] in m.labels:
+            current["seen_ns"] = m.stamp_ns
         seen["object_seen" if current["object"] in m.labels else "object_missing"] += 1
+
+    def wait_seen(since_ns: int) -> bool:
+        """Until perception reports the freshly placed object (as the demo waits before its grasps)."""
+        deadline = time.monotonic() + run.config.see_timeout_s
+        while time.monotonic() < deadline:
+            if current["seen_ns"] >= since_ns:
+                return True
+            time.sleep(0.05)
+        return False
 
     runs = []
     try:
@@ -229,6 +240,7 @@ def run_lockstep(specs: list[tuple], seed: int) -> list[dict]:
                 spawned = run.sim("spawn", SimSpawn(object_ids=[object_id], poses=pose[None]))
                 start = true_position(object_id, spawned.stamp_ns)
                 current["object"] = object_id
+                visible = wait_seen(spawned.stamp_ns)
                 seen.clear()
                 t0 = time.perf_counter()
                 request = GraspRequest(request_id=uuid.uuid4().hex[:12], object_id=object_id,
@@ -247,7 +259,7 @@ def run_lockstep(specs: list[tuple], seed: int) -> list[dict]:
                              "judged_success": bool(success), "lifted_m": round(lifted, 4),
                              "success": bool(success and lifted >= 0.05), "reason": reason, "phase": phase,
                              "hand_error_mm": error_mm, "wall_s": round(time.perf_counter() - t0, 1),
-                             "perception_messages": dict(seen)})
+                             "perception_messages": dict(seen), "seen_before_request": visible})
                 print(f"lockstep trial {k} {object_id} {grasp_type} {mode}: {runs[-1]}", flush=True)
     finally:
         run.stop()
