@@ -16,7 +16,8 @@ Phases (``GraspResult.phase`` is the last one reached):
 ``servo``     in the last part of the approach, position-based visual servoing (Vahrenkamp et al.
               2008; ``servo.PositionServo``) corrects the hand target from the perceived marker and
               object until the hand is within tolerance or a timeout, while the distance coupling of
-              Eq 7.10 holds the fingers back by the visual hand-object distance;
+              Eq 7.10 holds the fingers back by the visual hand-object distance; a tactile contact
+              on any digit or the palm ends the approach where it happens (no pushing the object);
 ``close``     the involved digits close further until their tactile sensors report contact, then
               squeeze by a margin;
 ``lift``      the hand rises 10 cm (minimum jerk); ``hold`` 2 s, then the grasp is judged from
@@ -35,6 +36,7 @@ import numpy as np
 import pinocchio as pin
 from scipy.spatial.transform import Rotation, Slerp
 
+from grasp.adapt import adapt_contacts
 from grasp.dmp import DMP, QuaternionDMP
 from grasp.integrate import GraspIntegrator
 from grasp.objects import ObjectModel
@@ -45,6 +47,7 @@ from proto import JointCommand, JointState, MarkerTrack, ObjectTrack, Tactile, W
 from services.executor.arm_ik import ArmIK
 from services.executor.embodiment import HandEmbodiment, hand_embodiment
 from services.executor.finger_ik import HandIK
+from services.executor.placement import disc_pinch
 from services.executor.servo import PositionServo, hand_from_marker
 from services.robot_sim import model as robot_model
 
@@ -74,7 +77,7 @@ class ExecutorOptions:
     servo_timeout_s: float = 4.0
     servo_tolerance_m: float = 0.003
     servo_gain: float = 0.3
-    hold_back_distance_m: float = 0.02
+    hold_back_distance_m: float = 0.005
     pregrasp_backoff_m: float = 0.10
     pregrasp_lift_m: float = 0.04
     close_rate_rad_s: float = 1.2
@@ -346,13 +349,35 @@ class GraspController:
         return result.joints
 
     def grasp_hand_pose(self, T_base_human: np.ndarray) -> np.ndarray:
-        """The robot hand pose for a human hand pose, moved by this grasp's ``hand_offset``."""
-        T = self.robot.embodiment.robot_hand_pose(T_base_human)
-        T[:3, 3] += T[:3, :3] @ self.hand_offset
-        return T
+        """The robot hand pose for a human hand pose, moved by this grasp's ``hand_correction``."""
+        return self.robot.embodiment.robot_hand_pose(T_base_human) @ self.hand_correction
 
     def _to_robot(self, points_human: np.ndarray) -> np.ndarray:
-        return self.robot.embodiment.to_robot(points_human) - self.hand_offset
+        C = self.hand_correction
+        return (self.robot.embodiment.to_robot(points_human) - C[:3, 3]) @ C[:3, :3]
+
+    def _place_hand(self, annotation) -> None:
+        """Where the robot hand sits relative to the human hand's annotated pose
+        (``hand_correction``, 4×4 in the robot hand frame), and the contacts of a disc grasp.
+
+        A disc is pinched across its rim (``placement.disc_pinch``): the hand pose and the rim
+        contacts replace the annotated ones, the VSG takes the rim contacts (finger-spring and
+        stabilisation lengths follow them, the latter × r_R as in §8.5.2). Other fingertip grasps
+        keep their contacts and move the hand (``_fit_hand_offset``); volar grasps keep the
+        annotated placement.
+        """
+        if self.reference.shape != "disc":
+            self.hand_correction = _pose(np.eye(3), self._fit_hand_offset(self.vsg.contacts))
+            return
+        dims = self.reference.dimensions
+        pinch = disc_pinch(self.robot.hand, self.robot.embodiment, dims["radius"] * self.scale,
+                           dims["thickness"] * self.scale)
+        T_object_human = annotation.hand_pose
+        self.hand_correction = np.linalg.inv(self.robot.embodiment.robot_hand_pose(T_object_human)) @ pinch.T_object_hand
+        to_hand = np.linalg.inv(T_object_human)
+        moved = adapt_contacts(self.vsg, pinch.contacts @ to_hand[:3, :3].T + to_hand[:3, 3])
+        self.vsg = moved.replace(stabilisation_lengths=self.robot.embodiment.hand_length_ratio
+                                 * moved.stabilisation_lengths)
 
     def _fit_hand_offset(self, contacts_human: np.ndarray) -> np.ndarray:
         """Where the robot hand should sit, relative to the human hand's annotated pose, so that
@@ -405,7 +430,7 @@ class GraspController:
         annotation = scaled_annotation(self.reference, self.grasp_type, self.scale)
         self.vsg = adapt_primitive_vsg(self.primitive.vsg, self.reference, self.grasp_type, self.scale,
                                        embodiment.hand_length_ratio)
-        self.hand_offset = self._fit_hand_offset(self.vsg.contacts)
+        self._place_hand(annotation)
         q = self.robot.configuration(obs.joints)
         self._arm_target = np.clip(q[self.robot.arm.q_index], self.robot.arm.lower, self.robot.arm.upper)
         half = self.reference.bounding_half_extents * self.scale
@@ -470,18 +495,20 @@ class GraspController:
 
     def _begin_approach(self, obs: Observation) -> None:
         options, embodiment = self.options, self.robot.embodiment
-        start_human = self.pregrasp_robot @ _pose(np.eye(3), -self.hand_offset) @ embodiment.T_robot_human
+        C = self.hand_correction
+        start_human = self.pregrasp_robot @ np.linalg.inv(C) @ embodiment.T_robot_human
         position = _dmp_from(self.primitive.position_dmp, DMP, start_human[:3, 3], self.goal_human[:3, 3],
                              options.approach_s)
         orientation = _dmp_from(self.primitive.orientation_dmp, QuaternionDMP, _quat_wxyz(start_human[:3, :3]),
                                 _quat_wxyz(self.goal_human[:3, :3]), options.approach_s)
-        fingertips = embodiment.to_human(embodiment.fingertips_open + self.hand_offset)
+        fingertips = embodiment.to_human(embodiment.fingertips_open @ C[:3, :3].T + C[:3, 3])
         self.integrator = GraspIntegrator(self.vsg, fingertips, duration=options.approach_s, hand=position,
                                           orientation=orientation, dt=options.dt,
                                           coupling_gain="default" if options.coupling else None)
         self.servo_offset = np.zeros(3)
         self.visual_offset = np.zeros(3)
         self._servo_started = False
+        self.detail_servo = "converged"
         self._enter("approach", obs)
 
     def _hand_target_from_integrator(self) -> np.ndarray:
@@ -512,7 +539,11 @@ class GraspController:
             self._hand_targets = self._hold_back(self._hand_targets, distance)
         self._log(obs, planned, q)
         progress = elapsed / options.approach_s
-        if elapsed >= options.approach_s:
+        touched = [d for d, f in self._touch(obs).items() if f >= options.touch_threshold_n]
+        if touched:
+            self.detail_servo = f"touched ({', '.join(touched)}) during {self.phase}"
+            self._finish_approach(obs, q)
+        elif elapsed >= options.approach_s:
             if not options.servo:
                 self._finish_approach(obs, q)
             elif self.servo.converged(*self._visual(q)) or (
@@ -596,7 +627,7 @@ class GraspController:
         self.log["fingertips"].append(tips @ planned[:3, :3].T + planned[:3, 3])
 
     def _finish_approach(self, obs: Observation, q: np.ndarray) -> None:
-        if self.options.servo and not self.servo.converged(*self._visual(q)):
+        if self.options.servo and self.detail_servo == "converged" and not self.servo.converged(*self._visual(q)):
             self.detail_servo = "timeout"
         self._wrench_before = None if obs.wrench is None else np.asarray(obs.wrench.force, float).copy()
         self._close_base = self._hand_targets.copy()
@@ -670,7 +701,7 @@ class GraspController:
         out = self._output(obs, 1.0)
         out.done, out.success, out.reason = True, judgement.success, judgement.reason
         out.detail = {"touching": list(judgement.touching), "load_n": judgement.load_n, "scale": self.scale,
-                      "yaw": float(self.yaw), "servo": getattr(self, "detail_servo", "converged")}
+                      "yaw": float(self.yaw), "servo": self.detail_servo}
         self.phase = "done"
         return out
 

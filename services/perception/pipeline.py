@@ -20,7 +20,7 @@ from scipy.optimize import linear_sum_assignment
 from proto import CameraFrame, FingertipTrack, HandTrack, MarkerTrack, ObjectTrack
 from services.perception import stereo
 from services.perception.ar2 import FingertipMotionModel
-from services.perception.fingertips import FingertipTracker, TrackerConfig, ViewEstimate, apply_homography, rotation_homography
+from services.perception.fingertips import CameraMotion, FingertipTracker, TrackerConfig, ViewEstimate
 from services.perception.hand import HandParticleFilter, observe_hand
 from services.perception.marker import locate_markers
 from services.perception.objects import ObjectMemory, ObjectPrior, segment_objects, triangulate_objects
@@ -33,8 +33,18 @@ LABEL_MISMATCH_PX = 25.0
 HAND_DEPTH_RANGE_M = (0.1, 2.5)
 """A triangulated hand outside this depth range of both wide cameras comes from nearly parallel rays
 through two different image points (a few such points, metres off, made the mean hand error)."""
+MAX_FINGERTIP_TO_HAND_M = 0.25
+"""A fingertip lies within a hand length (0.16–0.21 m) of the palm centre: a triangulated point
+farther from the tracked hand pairs two image points that are not this fingertip."""
 MAX_GAZE_OFFSET_M = 0.2
 """The fingertips' mean lies within a hand length (0.16–0.21 m) of the palm centre."""
+WORKSPACE_GAZE_AFTER_SETS = 25
+"""Camera sets (1 s at 25 Hz) without a human hand before the gaze turns to the robot's own
+workspace (:meth:`Perception._workspace_target`); a hand lost for a moment keeps the gaze."""
+MARKER_PULL_MAX_M = 0.1
+"""The robot's workspace gaze looks at the object nearest its wrist marker, moved towards the
+marker by half their distance, at most this far: the object stays in view while the hand is far,
+and both are in view as it arrives."""
 
 
 @dataclass
@@ -88,25 +98,33 @@ class Perception:
         self.trackers = {eye: FingertipTracker(tracker_config, motion, seed=seed + i) for i, eye in enumerate(EYES)}
         self.hand_filters = {eye: HandParticleFilter(seed=seed + 10 + i) for i, eye in enumerate(EYES)}
         self.hand_missing = {eye: 0 for eye in EYES}
+        self.unmatched = {eye: False for eye in EYES}
+        """Per view: a fingertip it tracked found no partner in the other view on the last set."""
         self.sets = 0
         self.last_fingertips = np.zeros((5, 3))
+        self.last_fingertips_ok = np.zeros(5, bool)
         self.last_hand = np.zeros(3)
         self.object_memory = ObjectMemory()
         self.gaze_offset = np.array([0.0, 0.0, self.config.initial_gaze_lift_m])
+        self.sets_without_hand = 0
         self.last_camera: dict[str, tuple[np.ndarray, np.ndarray]] = {}
-        self.ego: dict[str, np.ndarray] = {}
+        self.ego: dict[str, CameraMotion] = {}
 
     def reset(self) -> None:
         self.last_camera = {}
         self.object_memory = ObjectMemory()
         self.gaze_offset = np.array([0.0, 0.0, self.config.initial_gaze_lift_m])
+        self.unmatched = {eye: False for eye in EYES}
+        self.last_fingertips_ok = np.zeros(5, bool)
         for tracker in self.trackers.values():
             tracker.reset()
         for f in self.hand_filters.values():
             f.initialised = False
 
-    def process(self, frames: dict[str, CameraFrame]) -> PerceptionResult:
-        """One camera set: ``frames`` maps ``{eye}_{kind}`` to its CameraFrame (missing views allowed)."""
+    def process(self, frames: dict[str, CameraFrame], robot_grasping: bool = False) -> PerceptionResult:
+        """One camera set: ``frames`` maps ``{eye}_{kind}`` to its CameraFrame (missing views allowed);
+        ``robot_grasping``: the robot is reproducing a grasp (the executor is busy), see
+        :meth:`_workspace_target`."""
         good = {name: f for name, f in frames.items() if usable(f)}
         stamp = max((f.stamp_ns for f in frames.values()), default=0)
         self._ego_motion(good)
@@ -114,28 +132,56 @@ class Perception:
         fingertips, views = self._fingertips(good, None if hand.lost else hand.position)
         objects = None
         if self.sets % max(self.config.objects_every, 1) == 0:
-            objects = self._objects(good)
+            objects = self._objects(good, hand_in_view=not hand.lost)
         markers = self._markers(good)
         for message in (hand, fingertips, objects, *markers):
             if message is not None:
                 message.stamp_ns = stamp
                 message.frame = "base"
-        target = self._gaze_target(hand, fingertips)
+        target = self._gaze_target(hand, fingertips, markers, robot_grasping)
         self.sets += 1
         return PerceptionResult(hand, fingertips, objects, markers, target, views)
 
-    def _gaze_target(self, hand: HandTrack, fingertips: FingertipTrack) -> np.ndarray | None:
+    def _gaze_target(self, hand: HandTrack, fingertips: FingertipTrack, markers: list[MarkerTrack],
+                     robot_grasping: bool) -> np.ndarray | None:
         """Where the foveal views should look: at the tracked fingertips (their mean), else at the
-        hand with the fingertips' last offset from it (at first :attr:`PerceptionConfig.initial_gaze_lift_m`
-        up), so the target does not jump when the fingertips' confidence dips."""
+        hand with the fingertips' last offset from it (at first, and again once hand and fingertips
+        were lost, :attr:`PerceptionConfig.initial_gaze_lift_m` up), so the target does not jump when
+        the fingertips' confidence dips. Without a human hand for
+        :data:`WORKSPACE_GAZE_AFTER_SETS` sets, at the robot's own workspace."""
         tracked = (~fingertips.lost).sum() >= 4 and fingertips.confidence[~fingertips.lost].mean() > 0.5
+        self.sets_without_hand = self.sets_without_hand + 1 if hand.lost and not tracked else 0
         if hand.lost:
-            return fingertips.position[~fingertips.lost].mean(axis=0) if tracked else None
+            if tracked:
+                return fingertips.position[~fingertips.lost].mean(axis=0)
+            # the hand has left: the next one is first seen open, look at all of it
+            self.gaze_offset = np.array([0.0, 0.0, self.config.initial_gaze_lift_m])
+            if self.sets_without_hand < WORKSPACE_GAZE_AFTER_SETS:
+                return None
+            return self._workspace_target(markers, robot_grasping)
         if tracked:
             offset = fingertips.position[~fingertips.lost].mean(axis=0) - hand.position
             if np.linalg.norm(offset) <= MAX_GAZE_OFFSET_M:  # farther, some fingertip is on something else
                 self.gaze_offset = offset
         return hand.position + self.gaze_offset
+
+    def _workspace_target(self, markers: list[MarkerTrack], robot_grasping: bool) -> np.ndarray | None:
+        """With no human hand in view, the robot's own hand and the object it reaches for (the
+        position-based visual servo of §7.5 needs both in view): the known object nearest a seen
+        wrist marker, moved towards it (:data:`MARKER_PULL_MAX_M`), or the marker when no object is
+        known; with no marker seen, while the robot grasps, the middle of the known objects, where
+        its hand will come; else None (the head stays): the next demonstration starts where the
+        robot looks."""
+        objects = np.array([o.centre for o in self.object_memory.known.values()]).reshape(-1, 3)
+        seen = [m.position for m in markers if not m.lost]
+        if not seen:
+            return objects.mean(axis=0) if robot_grasping and len(objects) else None
+        if not len(objects):
+            return seen[0]
+        distances = np.linalg.norm(objects[None] - np.array(seen)[:, None], axis=2)  # marker × object
+        m, o = np.unravel_index(distances.argmin(), distances.shape)
+        towards_marker = 0.5 * (seen[m] - objects[o])
+        return objects[o] + towards_marker * min(1.0, MARKER_PULL_MAX_M / max(float(np.linalg.norm(towards_marker)), 1e-9))
 
     def fingertip_step(self, frames: dict[str, CameraFrame]) -> FingertipTrack:
         """Only the fingertip pipeline (both foveal views, triangulation) on a camera set."""
@@ -144,11 +190,11 @@ class Perception:
         return self._fingertips(good)[0]
 
     def _ego_motion(self, frames: dict[str, CameraFrame]) -> None:
-        """Per view, the homography of the camera's rotation since its previous frame."""
+        """Per view, the camera's own motion since its previous frame."""
         self.ego = {}
         for name, f in frames.items():
             if name in self.last_camera:
-                self.ego[name] = rotation_homography(*self.last_camera[name], f.K, f.T_base_cam)
+                self.ego[name] = CameraMotion(*self.last_camera[name], f.K, f.T_base_cam)
             self.last_camera[name] = (f.K, f.T_base_cam)
 
     # -- hand (wide views) ---------------------------------------------------------------
@@ -160,9 +206,10 @@ class Perception:
         for i, eye in enumerate(EYES):
             frame = frames.get(f"{eye}_wide")
             pf = self.hand_filters[eye]
-            H = self.ego.get(f"{eye}_wide")
-            if H is not None and pf.initialised:
-                pf.particles[:, :2] = apply_homography(H, pf.particles[:, :2])
+            motion = self.ego.get(f"{eye}_wide")
+            if motion is not None and pf.initialised:
+                depth = float((self.last_hand - motion.T_prev[:3, 3]) @ motion.T_prev[:3, 2])
+                pf.particles[:, :2] = motion.map(pf.particles[:, :2], depth if depth > HAND_DEPTH_RANGE_M[0] else None)
             near = pf.estimate()[:2] + pf.velocity if pf.initialised else None
             obs = observe_hand(frame.image, near=near) if frame is not None else None
             if obs is None:
@@ -204,8 +251,9 @@ class Perception:
             if frame is None:
                 views[eye] = ViewEstimate.nothing()
                 continue
-            depth = None if hand is None else float((hand - frame.T_base_cam[:3, 3]) @ frame.T_base_cam[:3, 2])
-            views[eye] = self.trackers[eye].process(frame.image, self.ego.get(f"{eye}_foveal"), depth)
+            depth = self._fingertip_depths(frame, hand)
+            views[eye] = self.trackers[eye].process(frame.image, self.ego.get(f"{eye}_foveal"), depth,
+                                                    suspect=self.unmatched[eye])
         uv = np.stack([views[e].uv for e in EYES])
         radius = np.stack([views[e].radius for e in EYES])
         lost = np.ones(5, bool)
@@ -228,13 +276,16 @@ class Perception:
                     continue
                 point = stereo.triangulate(left.uv[j], right.uv[k], P_l, P_r)[0]
                 in_front = all(((point - f.T_base_cam[:3, 3]) @ f.T_base_cam[:3, :3])[2] > 0.05 for f in (fl, fr))
-                if not in_front:
+                if not in_front or (hand is not None and np.linalg.norm(point - hand) > MAX_FINGERTIP_TO_HAND_M):
                     continue
                 position[j] = point
                 lost[j] = False
                 agree = 1.0 if j == k else 0.5
                 confidence[j] = agree * min(left.confidence[j], right.confidence[k]) * np.exp(-epi / self.config.epipolar_tol_px)
         self.last_fingertips = position.copy()
+        self.last_fingertips_ok = ~lost
+        both = fl is not None and fr is not None
+        self.unmatched = {eye: both and bool((lost & ~views[eye].lost).any()) for eye in EYES}
         track = FingertipTrack(
             position=position, uv=uv, radius_px=radius, confidence=confidence, lost=lost,
             reinitialised=bool(views["left"].reinitialised or views["right"].reinitialised),
@@ -243,14 +294,24 @@ class Perception:
 
     # -- objects and markers (wide, and foveal for markers) ---------------------------------
 
-    def _objects(self, frames: dict[str, CameraFrame]) -> ObjectTrack:
+    def _fingertip_depths(self, frame: CameraFrame, hand: np.ndarray | None) -> np.ndarray | None:
+        """Depths (5,) m of the fingertips in a camera: each one's last triangulated position, a finger
+        lost there at the tracked ones' mean depth, else all at the hand's; None without either."""
+        origin, axis = frame.T_base_cam[:3, 3], frame.T_base_cam[:3, 2]
+        if self.last_fingertips_ok.any():
+            depths = (self.last_fingertips - origin) @ axis
+            depths[~self.last_fingertips_ok] = depths[self.last_fingertips_ok].mean()
+            return depths
+        return None if hand is None else np.full(5, float((hand - origin) @ axis))
+
+    def _objects(self, frames: dict[str, CameraFrame], hand_in_view: bool) -> ObjectTrack:
         """Objects in the wide views, and the remembered ones the views do not contradict (:class:`ObjectMemory`)."""
         wide = [frames[f"{eye}_wide"] for eye in EYES if f"{eye}_wide" in frames]
         if not self.priors:
             return ObjectTrack()
         views = [(segment_objects(f.image, self.priors), f.K, f.T_base_cam) for f in wide]
         estimates = triangulate_objects(views[0], views[1], self.priors) if len(views) == 2 else []
-        found = self.object_memory.update(estimates, self.priors, views)
+        found = self.object_memory.update(estimates, self.priors, views, hand_in_view)
         track = ObjectTrack(
             labels=[o.object_id for o in found], shapes=[o.shape for o in found],
             center=np.array([o.centre for o in found]).reshape(-1, 3),
