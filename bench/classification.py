@@ -32,6 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
+from bench.common import write_result
 from bench.demos import synthetic_demo
 from grasp.classify import ClassifierConfig, GraspClassifier, select_config
 from grasp.learn import prepare_demonstration
@@ -141,7 +142,7 @@ def main(argv: list[str] | None = None) -> int:
     png = args.out.with_name(f"{args.out.stem}_latent.png")
     plot_latent(clf, train, png)
     state = clf.to_dict()
-    out = {"seed": args.seed, "quick": args.quick, "types": types, "n_train": n_train,
+    out = {"types": types, "n_train": n_train,
            "n_test": n_test, "accuracy": correct / total,
            "novelty_recall": novel_flagged / novel_total, "novelty_rotations": rotations,
            "confusion": confusion, "classifier_config": state["config"],
@@ -150,7 +151,7 @@ def main(argv: list[str] | None = None) -> int:
                          "wall_time_s": t_sel, "grid": selection.scores},
            "latent_png": png.name, "goals": {"accuracy": 0.95, "novelty_recall": 0.9},
            "wall_time_s": time.perf_counter() - t0, "load_avg_1_5_15": list(os.getloadavg())}
-    args.out.write_text(json.dumps(out, indent=2))
+    write_result(args, "classification", out)
     print(json.dumps({k: out[k] for k in ("accuracy", "novelty_recall", "wall_time_s")}))
     return 0
 

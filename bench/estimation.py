@@ -36,6 +36,7 @@ from pathlib import Path
 import numpy as np
 from threadpoolctl import threadpool_limits
 
+from bench.common import write_result
 from bench.demos import synthetic_demo
 from grasp import taxonomy, vsg
 from grasp.estimate import (DEFAULT_GAMMA, EstimationConfig, build_observations,
@@ -321,7 +322,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     types = list(taxonomy.TABLE_8_2_TYPES)
     t0 = time.perf_counter()
-    out: dict = {"seed": args.seed, "quick": args.quick, "gamma": DEFAULT_GAMMA,
+    out: dict = {"gamma": DEFAULT_GAMMA,
                  "blas_threads": 1}
     # One BLAS thread for every method (the scheme uses one anyway, grasp.estimate), so that
     # NLopt's objective is not slowed by thread wake-ups either: the comparison is on one core.
@@ -341,8 +342,7 @@ def main(argv: list[str] | None = None) -> int:
     out["five_finger_types"] = sorted(FIVE_FINGER)
     out["wall_time_s"] = time.perf_counter() - t0
     out["load_avg_1_5_15"] = list(os.getloadavg())
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(out, indent=2))
+    write_result(args, "estimation", out)
     print(json.dumps({k: out[k] for k in ("recovery_rel_error_max", "learn_one_s_p50")}))
     return 0
 

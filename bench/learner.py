@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import tempfile
 import threading
@@ -36,6 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
+from bench.common import write_result
 from bench.demos import synthetic_demo
 from grasp.handframe import fingertips_in_hand_frame, hand_frame_from_fingertips
 from grasp.integrate import integrate_grasp
@@ -166,7 +168,7 @@ def run(seed: int, quick: bool) -> dict:
         library.stop()
         session.close()
         router.stop()
-    return summarise(rows, seed, quick)
+    return summarise(rows)
 
 
 def run_lockstep(seed: int, quick: bool) -> dict:
@@ -271,7 +273,7 @@ def run_lockstep(seed: int, quick: bool) -> dict:
             child.wait(30)
         session.close()
         router.stop()
-    result = summarise(rows, seed, quick)
+    result = summarise(rows)
     result.update(source="lockstep", lockstep="robot_sim (lockstep) → perception → learner")
     return result
 
@@ -295,7 +297,7 @@ def _wait(events: list[LearnerEvent], seen: int, timeout_s: float) -> LearnerEve
     return None
 
 
-def summarise(rows: list[dict], seed: int, quick: bool) -> dict:
+def summarise(rows: list[dict]) -> dict:
     stored = [r for r in rows if r["status"] in ("created", "updated")]
     latencies = [r["latency_s"] for r in stored]
     creator = {r["primitive"]: r["grasp_type"] for r in rows if r["round"] == 1 and r["status"] == "created"}
@@ -303,7 +305,7 @@ def summarise(rows: list[dict], seed: int, quick: bool) -> dict:
     correct = [r for r in second if r["status"] == "updated" and creator.get(r["primitive"]) == r["grasp_type"]]
     counts = {f"round{k}": Counter(r["status"] for r in rows if r["round"] == k) for k in (1, 2)}
     return {
-        "benchmark": "learner", "seed": seed, "quick": quick, "source": "synth-tracks",
+        "source": "synth-tracks",
         "lockstep": "pending: needs robot_sim and perception (tracks here come from grasp.synth)",
         "demonstrations": len(rows),
         "latency_s_p50": statistics.median(latencies) if latencies else None,
@@ -316,17 +318,9 @@ def summarise(rows: list[dict], seed: int, quick: bool) -> dict:
         "reproduction_mm_mean": float(np.mean([r["reproduction_mm"] for r in stored])) if stored else None,
         "goals": {"latency_s_p50": 1.0, "latency_s_max": 3.0, "classification_accuracy": 0.9,
                   "reproduction_mm_mean": 10.0},
-        "machine": _machine(),
+        "load_average": [round(v, 2) for v in os.getloadavg()],
         "rows": rows,
     }
-
-
-def _machine() -> dict:
-    import os
-    import platform
-
-    return {"cpus": os.cpu_count(), "python": platform.python_version(), "platform": platform.platform(),
-            "load_average": [round(v, 2) for v in os.getloadavg()]}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -338,8 +332,7 @@ def main(argv: list[str] | None = None) -> int:
                         help="tracks from robot_sim (lockstep) and perception instead of grasp.synth")
     args = parser.parse_args(argv)
     result = (run_lockstep if args.lockstep else run)(args.seed, args.quick)
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(result, indent=2) + "\n")
+    write_result(args, "learner", result)
     print(json.dumps({k: v for k, v in result.items() if k != "rows"}, indent=2))
     return 0
 
