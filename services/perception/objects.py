@@ -250,8 +250,9 @@ class ObjectMemory:
     def update(self, found: list[ObjectEstimate], priors: list[ObjectPrior],
                views: list[tuple[dict[str, Silhouette], np.ndarray, np.ndarray]],
                hand_in_view: bool = False) -> list[ObjectEstimate]:
-        """``views``: per wide view (its silhouettes by object id, K, T_base_cam). While a human
-        hand is in view (``hand_in_view``) an object seen by neither eye is in it, not gone."""
+        """``views``: per wide view (its silhouettes by object id, K, T_base_cam). While a hand
+        (the demonstrator's or the robot's) is in view (``hand_in_view``) an object seen by neither
+        eye is in it, not gone."""
         by_id = {o.object_id: o for o in found}
         out = []
         for prior in priors:

@@ -23,7 +23,8 @@ from services.perception.ar2 import FingertipMotionModel
 from services.perception.fingertips import CameraMotion, FingertipTracker, TrackerConfig, ViewEstimate
 from services.perception.hand import HandParticleFilter, observe_hand
 from services.perception.marker import locate_markers
-from services.perception.objects import ObjectMemory, ObjectPrior, segment_objects, triangulate_objects
+from services.perception.objects import ObjectMemory, ObjectPrior, Silhouette, segment_objects, triangulate_objects
+from services.perception.vergence import VergenceCalibration
 
 log = logging.getLogger("services.perception")
 
@@ -105,14 +106,18 @@ class Perception:
         self.last_fingertips_ok = np.zeros(5, bool)
         self.last_hand = np.zeros(3)
         self.object_memory = ObjectMemory()
+        self.vergence = VergenceCalibration()
         self.gaze_offset = np.array([0.0, 0.0, self.config.initial_gaze_lift_m])
         self.sets_without_hand = 0
+        self.robot_hand_seen = False
+        """A wrist marker was seen on the last set: the robot's arm may be in front of an object."""
         self.last_camera: dict[str, tuple[np.ndarray, np.ndarray]] = {}
         self.ego: dict[str, CameraMotion] = {}
 
     def reset(self) -> None:
         self.last_camera = {}
         self.object_memory = ObjectMemory()
+        self.vergence.reset()  # a new scene: the simulator draws new encoder offsets
         self.gaze_offset = np.array([0.0, 0.0, self.config.initial_gaze_lift_m])
         self.unmatched = {eye: False for eye in EYES}
         self.last_fingertips_ok = np.zeros(5, bool)
@@ -127,13 +132,21 @@ class Perception:
         :meth:`_workspace_target`."""
         good = {name: f for name, f in frames.items() if usable(f)}
         stamp = max((f.stamp_ns for f in frames.values()), default=0)
+        wide = [good.get(f"{eye}_wide") for eye in EYES]
+        silhouettes = None
+        if self.sets % max(self.config.objects_every, 1) == 0 and all(wide) and self.priors:
+            silhouettes = tuple(segment_objects(f.image, self.priors) for f in wide)
+            if self.sets_without_hand > 0 and not self.robot_hand_seen:  # nothing in front of the objects
+                self.vergence.observe(silhouettes, wide[0], wide[1], self.priors)
+        good = self.vergence.correct(good)
         self._ego_motion(good)
         hand = self._hand(good)
         fingertips, views = self._fingertips(good, None if hand.lost else hand.position)
         objects = None
         if self.sets % max(self.config.objects_every, 1) == 0:
-            objects = self._objects(good, hand_in_view=not hand.lost)
+            objects = self._objects(good, silhouettes, hand_in_view=not hand.lost or self.robot_hand_seen)
         markers = self._markers(good)
+        self.robot_hand_seen = any(not m.lost for m in markers)
         for message in (hand, fingertips, objects, *markers):
             if message is not None:
                 message.stamp_ns = stamp
@@ -304,12 +317,15 @@ class Perception:
             return depths
         return None if hand is None else np.full(5, float((hand - origin) @ axis))
 
-    def _objects(self, frames: dict[str, CameraFrame], hand_in_view: bool) -> ObjectTrack:
-        """Objects in the wide views, and the remembered ones the views do not contradict (:class:`ObjectMemory`)."""
+    def _objects(self, frames: dict[str, CameraFrame], silhouettes: tuple[dict[str, Silhouette], ...] | None,
+                 hand_in_view: bool) -> ObjectTrack:
+        """Objects in the wide views (``silhouettes``: theirs, when both were usable), and the
+        remembered ones the views do not contradict (:class:`ObjectMemory`)."""
         wide = [frames[f"{eye}_wide"] for eye in EYES if f"{eye}_wide" in frames]
         if not self.priors:
             return ObjectTrack()
-        views = [(segment_objects(f.image, self.priors), f.K, f.T_base_cam) for f in wide]
+        seen = silhouettes or tuple(segment_objects(f.image, self.priors) for f in wide)
+        views = [(s, f.K, f.T_base_cam) for s, f in zip(seen, wide)]
         estimates = triangulate_objects(views[0], views[1], self.priors) if len(views) == 2 else []
         found = self.object_memory.update(estimates, self.priors, views, hand_in_view)
         track = ObjectTrack(

@@ -1,0 +1,102 @@
+"""Online calibration of the stereo vergence from objects of known size.
+
+ARMAR-IIIb turns each eye on its own pan joint (reference §1.3), so the robot's belief of where
+its right camera looks against the left one comes from two encoders. An offset between them (the
+simulator's error injection draws σ = 1° for every joint) turns the believed right view by that
+angle about its vertical axis: the epipolar geometry hardly changes (the error runs along the
+horizontal epipolar lines), but the disparity does, and with a 9 cm baseline the disparity angle
+at 0.7 m is only 7.4°: a 1.4° vergence error moves every triangulated point by a fifth of its
+depth (measured: a sphere on the table 0.3 m off). Objects the robot knows tell the depth
+another way: a silhouette's area falls with the square of the distance. For each object seen whole
+in both wide views, :func:`vergence_error` finds the turn of the right eye's cameras that makes
+the triangulated object's predicted silhouettes as large as the seen ones; :class:`VergenceCalibration`
+keeps the median of the recent findings and turns the right eye's frames by it.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass, replace
+
+import numpy as np
+from scipy.optimize import brentq
+from scipy.spatial.transform import Rotation
+
+from proto import CameraFrame
+from services.perception import stereo
+from services.perception.objects import ObjectPrior, Silhouette, predicted_area
+
+SIZE_CUE_SHAPES = ("sphere", "cylinder", "disc")
+"""Shapes whose silhouette does not depend on the object's turn about the vertical (upright on the
+table); a box's area changes with its yaw, which the robot does not know."""
+AREA_FILL = 0.98
+"""A whole silhouette covers 0.97–0.99 of the model's predicted area (antialiasing at the outline)."""
+MAX_ERROR_RAD = np.radians(4.0)
+
+
+def turned(T_base_cam: np.ndarray, angle_rad: float) -> np.ndarray:
+    """The camera pose turned by ``angle_rad`` about its own vertical (OpenCV y) axis."""
+    T = np.array(T_base_cam, float)
+    T[:3, :3] = T[:3, :3] @ Rotation.from_rotvec([0.0, angle_rad, 0.0]).as_matrix()
+    return T
+
+
+def vergence_error(left: tuple[Silhouette, np.ndarray, np.ndarray], right: tuple[Silhouette, np.ndarray, np.ndarray],
+                   prior: ObjectPrior) -> float | None:
+    """The turn (rad) of the right camera about its vertical axis that makes the object triangulated
+    from the two silhouette centroids predict the seen silhouette areas (both views, in the
+    log-area sense); None when no turn within ±:data:`MAX_ERROR_RAD` does. Views are
+    (silhouette, K, T_base_cam)."""
+    (a, K_l, T_l), (b, K_r, T_r) = left, right
+    P_l = stereo.projection_matrix(K_l, T_l)
+
+    def log_area_excess(angle: float) -> float:
+        T = turned(T_r, angle)
+        centre = stereo.triangulate(a.centroid, b.centroid, P_l, stereo.projection_matrix(K_r, T))[0]
+        predicted = [predicted_area(centre, prior, K_l, T_l), predicted_area(centre, prior, K_r, T)]
+        if not all(np.isfinite(p) and p > 0 for p in predicted):
+            return np.inf
+        return float(np.log(a.area / (AREA_FILL * predicted[0])) + np.log(b.area / (AREA_FILL * predicted[1])))
+
+    lo, hi = log_area_excess(-MAX_ERROR_RAD), log_area_excess(MAX_ERROR_RAD)
+    if not (np.isfinite(lo) and np.isfinite(hi)) or np.sign(lo) == np.sign(hi):
+        return None
+    return float(brentq(log_area_excess, -MAX_ERROR_RAD, MAX_ERROR_RAD, xtol=1e-5))
+
+
+@dataclass
+class VergenceCalibration:
+    """The right eye's pan correction (rad): the median of the last ``window`` findings of
+    :func:`vergence_error` (0 before the first)."""
+
+    window: int = 40
+
+    def __post_init__(self) -> None:
+        self.findings: deque[float] = deque(maxlen=self.window)
+
+    @property
+    def correction_rad(self) -> float:
+        return float(np.median(self.findings)) if self.findings else 0.0
+
+    def reset(self) -> None:
+        self.findings.clear()
+
+    def observe(self, silhouettes: tuple[dict[str, Silhouette], dict[str, Silhouette]],
+                left: CameraFrame, right: CameraFrame, priors: list[ObjectPrior]) -> None:
+        """Add the findings of one pair of wide views (their silhouettes by object id; ``right`` as
+        the robot believes it, uncorrected): every object of a size-cue shape seen whole in both."""
+        for prior in priors:
+            a, b = silhouettes[0].get(prior.object_id), silhouettes[1].get(prior.object_id)
+            if prior.shape not in SIZE_CUE_SHAPES or a is None or b is None or a.truncated or b.truncated:
+                continue
+            error = vergence_error((a, left.K, left.T_base_cam), (b, right.K, right.T_base_cam), prior)
+            if error is not None:
+                self.findings.append(error)
+
+    def correct(self, frames: dict[str, CameraFrame]) -> dict[str, CameraFrame]:
+        """``frames`` with the right eye's cameras turned by :attr:`correction_rad`."""
+        angle = self.correction_rad
+        if angle == 0.0:
+            return frames
+        return {name: replace(f, T_base_cam=turned(f.T_base_cam, angle)) if name.startswith("right_") else f
+                for name, f in frames.items()}

@@ -1,0 +1,73 @@
+"""The stereo vergence calibration from known object sizes (services/perception/vergence.py)."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from services.perception.objects import locate_objects, priors_from_catalog, segment_objects
+from services.perception.vergence import VergenceCalibration, turned, vergence_error
+from services.robot_sim.model import base_pose
+from services.robot_sim.simulator import SimConfig, Simulator
+
+
+@pytest.fixture(scope="module")
+def sim():
+    s = Simulator(SimConfig(objects=("sphere_medium",)))
+    yield s
+    s.close()
+
+
+def wide_frames(sim, object_id: str):
+    sim.reset()
+    sim.spawn([object_id], sim.default_object_pose(object_id)[None])
+    frames = {f"{f.eye}_{f.kind}": f for f in sim.camera_set()}
+    return frames, (np.linalg.inv(base_pose(sim.data)) @ sim.object_pose(object_id))[:3, 3]
+
+
+def test_a_turned_camera_keeps_its_centre_and_turns_about_its_vertical_axis():
+    T = np.eye(4)
+    T[:3, 3] = [0.1, 0.2, 1.5]
+    R = turned(T, np.radians(2.0))
+    assert np.allclose(R[:3, 3], T[:3, 3]) and np.allclose(R[:3, :3] @ R[:3, :3].T, np.eye(3))
+    assert np.allclose(R[:3, 1], T[:3, 1]), "the vertical axis stays"
+    assert np.degrees(np.arccos(R[:3, 2] @ T[:3, 2])) == pytest.approx(2.0)
+
+
+@pytest.mark.parametrize("object_id", ["sphere_medium", "cylinder_large", "disc_medium"])
+@pytest.mark.parametrize("error_deg", [-1.5, 1.0])
+def test_the_turn_of_the_right_eye_is_found_from_the_object_size(sim, object_id, error_deg):
+    frames, truth = wide_frames(sim, object_id)
+    prior = next(p for p in priors_from_catalog() if p.object_id == object_id)
+    left, right = frames["left_wide"], frames["right_wide"]
+    believed = turned(right.T_base_cam, np.radians(error_deg))  # an eye encoder offset
+    a, b = segment_objects(left.image, [prior])[object_id], segment_objects(right.image, [prior])[object_id]
+    found = vergence_error((a, left.K, left.T_base_cam), (b, right.K, believed), prior)
+    assert found is not None and np.degrees(found) == pytest.approx(-error_deg, abs=0.15)
+
+    wrong = locate_objects((left.image, left.K, left.T_base_cam), (right.image, right.K, believed), [prior])
+    assert np.linalg.norm(wrong[0].centre - truth) > 0.05, "uncorrected, the depth is centimetres off"
+    calibration = VergenceCalibration()
+    calibration.findings.append(found)
+    corrected = calibration.correct({"left_wide": left, "right_wide": replace(right, T_base_cam=believed)})
+    fixed = locate_objects(*((f.image, f.K, f.T_base_cam) for f in (corrected["left_wide"], corrected["right_wide"])),
+                           [prior])
+    assert np.linalg.norm(fixed[0].centre - truth) < 0.01
+
+
+def test_a_box_gives_no_finding_and_the_calibration_turns_only_the_right_eye(sim):
+    frames, _ = wide_frames(sim, "box_large")
+    calibration = VergenceCalibration()
+    silhouettes = tuple(segment_objects(frames[f"{eye}_wide"].image, priors_from_catalog()) for eye in ("left", "right"))
+    calibration.observe(silhouettes, frames["left_wide"], frames["right_wide"], priors_from_catalog())
+    assert len(calibration.findings) == 0, "a box's silhouette depends on its unknown yaw"
+    assert calibration.correct(frames) is frames
+
+    calibration.findings.extend([0.01, 0.02, 0.5])
+    assert calibration.correction_rad == pytest.approx(0.02), "the median: one wild finding does not move it"
+    corrected = calibration.correct(frames)
+    for name, frame in frames.items():
+        expected = turned(frame.T_base_cam, 0.02) if name.startswith("right_") else frame.T_base_cam
+        assert np.allclose(corrected[name].T_base_cam, expected)
+    calibration.reset()
+    assert calibration.correction_rad == 0.0
