@@ -159,7 +159,8 @@ def test_without_a_human_hand_the_gaze_turns_to_the_robot_hand_and_the_object_it
 
     raise_right_hand(sim)
     frames = {f"{f.eye}_{f.kind}": f for f in sim.camera_set()}
-    result = perception.process(frames)
+    assert perception.process(frames).gaze_target is None, "the robot's hand in view, no grasp running: the head stays"
+    result = perception.process(frames, robot_grasping=True)
     marker = {m.side: m for m in result.markers}["right"].position
     remembered = perception.object_memory.known[object_id].centre
     pull = result.gaze_target - remembered

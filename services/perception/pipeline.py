@@ -161,7 +161,7 @@ class Perception:
         hand with the fingertips' last offset from it (at first, and again once hand and fingertips
         were lost, :attr:`PerceptionConfig.initial_gaze_lift_m` up), so the target does not jump when
         the fingertips' confidence dips. Without a human hand for
-        :data:`WORKSPACE_GAZE_AFTER_SETS` sets, at the robot's own workspace."""
+        :data:`WORKSPACE_GAZE_AFTER_SETS` sets, while the robot grasps, at its own workspace."""
         tracked = (~fingertips.lost).sum() >= 4 and fingertips.confidence[~fingertips.lost].mean() > 0.5
         self.sets_without_hand = self.sets_without_hand + 1 if hand.lost and not tracked else 0
         if hand.lost:
@@ -179,16 +179,17 @@ class Perception:
         return hand.position + self.gaze_offset
 
     def _workspace_target(self, markers: list[MarkerTrack], robot_grasping: bool) -> np.ndarray | None:
-        """With no human hand in view, the robot's own hand and the object it reaches for (the
-        position-based visual servo of §7.5 needs both in view): the known object nearest a seen
-        wrist marker, moved towards it (:data:`MARKER_PULL_MAX_M`), or the marker when no object is
-        known; with no marker seen, while the robot grasps, the middle of the known objects, where
-        its hand will come; else None (the head stays): the next demonstration starts where the
-        robot looks."""
+        """While the robot grasps, its own hand and the object it reaches for (the position-based
+        visual servo of §7.5 needs both in view): the known object nearest a seen wrist marker,
+        moved towards it (:data:`MARKER_PULL_MAX_M`), or the marker when no object is known; with no
+        marker seen, the middle of the known objects, where its hand will come. Otherwise None (the
+        head stays): the next demonstration starts where the robot looks."""
+        if not robot_grasping:
+            return None
         objects = np.array([o.centre for o in self.object_memory.known.values()]).reshape(-1, 3)
         seen = [m.position for m in markers if not m.lost]
         if not seen:
-            return objects.mean(axis=0) if robot_grasping and len(objects) else None
+            return objects.mean(axis=0) if len(objects) else None
         if not len(objects):
             return seen[0]
         distances = np.linalg.norm(objects[None] - np.array(seen)[:, None], axis=2)  # marker × object
