@@ -87,10 +87,12 @@ def test_a_third_tripod_updates_the_first(report):
 
 
 def test_the_library_holds_exactly_what_the_learner_announced(report):
-    """No lost and no duplicate versions: the library at the end holds one version per stored step."""
+    """No lost and no duplicate versions: the library at the end holds one version per version the
+    learner announced (a step that failed on the outcome's kind, a create where an update was
+    expected, still stored what it announced)."""
     expected: dict[str, list[int]] = {}
     for s in report.steps:
-        if s.ok and "outcome" in s.detail:
+        if "outcome" in s.detail:
             expected.setdefault(s.detail["primitive"], []).append(s.detail["version"])
     assert report.library == expected
 
