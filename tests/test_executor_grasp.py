@@ -51,15 +51,16 @@ def test_a_full_grasp_of_the_medium_cylinder_lifts_it(sim, robot):
     phases, commands = [], []
 
     def on_tick(sim, out):
-        commands.append(out.command is not None)
+        if out.phase != "plan":  # the plan waits for settled sightings, the robot standing still
+            commands.append(out.command is not None)
         if not phases or phases[-1] != out.phase:
             phases.append(out.phase)
 
     out = run_grasp(sim, controller, EmulatedCameras(camera_bias=[0.005, -0.004, 0.003], seed=1), OBJECT,
                     on_tick=on_tick)
     assert out.success, out.reason
-    assert phases == ["ready", "approach", "servo", "close", "lift", "hold"]
-    assert all(commands)  # a joint command on every 10 ms tick
+    assert phases == ["plan", "ready", "approach", "servo", "close", "lift", "hold"]  # plan: until the sightings settle
+    assert all(commands)  # a joint command on every 10 ms tick from the plan on
     assert sim.object_pose(OBJECT)[2, 3] - z0 > 0.08  # ground truth: lifted by the 10 cm lift
     assert {"thumb"} <= set(out.detail["touching"])
     errors = [e for e, p in zip(controller.log["servo_error"], controller.log["phase"]) if p in ("approach", "servo")]

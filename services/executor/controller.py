@@ -29,6 +29,7 @@ back off along the palm normal and up, then report the reason.
 
 from __future__ import annotations
 
+import collections
 import math
 from dataclasses import dataclass, field
 
@@ -90,14 +91,25 @@ class ExecutorOptions:
     retreat_s: float = 1.0
     perception_timeout_s: float = 0.5
     acquire_timeout_s: float = 3.0
-    """How long the plan waits for the first sighting of the object (s)."""
+    """How long the plan waits for a settled sighting of the object (s)."""
+    settle_sightings: int = 3
+    settle_m: float = 0.015
+    """The plan takes the object once its last ``settle_sightings`` sightings agree within
+    ``settle_m`` (m, each from the mean): perception's first sightings of a freshly placed object
+    come before its stereo calibration has settled (measured over the service stack: the first
+    three of a sphere 0.3, 0.14 and 0.07 m off, then within 2 cm)."""
     reach_tolerance_m: float = 0.005
     track_tolerance_m: float = 0.015
-    """While the hand moves (approach, servoing, lift) the arm may miss a target by this much (m):
-    it does its best and the servo loop sees the rest; only a larger miss aborts."""
+    """While the hand moves (to the pre-grasp pose, approach, servoing, lift) the arm may miss a
+    target by this much (m): it does its best and the servo loop sees the rest; only a larger miss
+    aborts."""
     servo_max_offset_m: float = 0.03
     """The integrated servo correction is bounded by this (m): a hand held up by contact does
     not wind the correction up."""
+    touch_accept_m: float = 0.01
+    """A touch ends the servoed approach only once the visual hand error is within this (m) or the
+    servo has timed out: a digit brushing the object on the way in, with the hand still beside its
+    grasp pose, is no reason to close there."""
     dt: float = 0.01
 
 
@@ -246,6 +258,9 @@ class GraspController:
         """Per approach tick: time (s), phase, planned and executed hand positions and the fingertip
         targets (base frame, m), servo error (m), coupling force: for dashboards and tests."""
         self._object_seen = False
+        self._object_stamp_ns = -1
+        self._new_object = False
+        self._sightings: collections.deque[np.ndarray] = collections.deque(maxlen=self.options.settle_sightings)
         self._last_object_ns = 0
         """Stamp of the latest sighting of the object; perception segments objects only
         every few camera sets, so the latest sighting, not the latest message, is what counts."""
@@ -289,6 +304,10 @@ class GraspController:
         if seen is not None:
             self._object_centre, self._object_size = seen
             self._object_seen, self._last_object_ns = True, obs.stamp_ns
+            self._new_object = obs.objects.stamp_ns != self._object_stamp_ns
+            self._object_stamp_ns = obs.objects.stamp_ns
+            if self._new_object:
+                self._sightings.append(self._object_centre.copy())
         if obs.marker is not None and not obs.marker.lost and obs.marker.side == self.robot.side:
             if obs.marker.stamp_ns != self._marker_seen_ns:
                 self._marker_seen_ns = obs.marker.stamp_ns
@@ -417,14 +436,14 @@ class GraspController:
     # ------------------------------------------------------------------ phases
     def _plan(self, obs: Observation) -> TickOutput:
         """Adapt the primitive to the perceived object and find a reachable grasp (§7.5)."""
-        seen = (self._object_centre, self._object_size) if self._object_seen else None
-        if seen is None:
+        if not self._settled():
             waited = (obs.stamp_ns - self.start_ns) * 1e-9
             if waited >= self.options.acquire_timeout_s:
-                raise GraspAbort(f"perception does not see the object {self.object.object_id} "
+                what = "a settled estimate of" if self._object_seen else "the object"
+                raise GraspAbort(f"perception does not see {what} {self.object.object_id} "
                                  f"(waited {waited:.1f} s)")
             return self._output(obs, 0.0)  # no command yet: the robot stays as it is
-        centre, size = seen
+        centre, size = self._object_centre, self._object_size
         options, embodiment = self.options, self.robot.embodiment
         self.scale = object_scale(size, self.reference)
         annotation = scaled_annotation(self.reference, self.grasp_type, self.scale)
@@ -471,8 +490,18 @@ class GraspController:
         self._waypoints = [start, above_start, above_pregrasp, self.pregrasp_robot]
         self._segment_s = options.ready_s / 3
         self._start_hand = self._measured_hand(obs)
+        self.visual_offset = np.zeros(3)
+        self.object_shift = np.zeros(3)
+        self.servo_offset = np.zeros(3)
         self._enter("ready", obs)
         return self._ready(obs)
+
+    def _settled(self) -> bool:
+        """Whether the last ``settle_sightings`` sightings of the object agree (see ExecutorOptions)."""
+        if len(self._sightings) < self.options.settle_sightings:
+            return False
+        sightings = np.array(self._sightings)
+        return bool(np.linalg.norm(sightings - sightings.mean(axis=0), axis=1).max() <= self.options.settle_m)
 
     def _ready(self, obs: Observation) -> TickOutput:
         """Task-space move to the pre-grasp pose over the table: up from where the hand is, across
@@ -486,7 +515,10 @@ class GraspController:
         rotation = Slerp([0.0, 1.0], Rotation.from_matrix([a[:3, :3], b[:3, :3]]))([u]).as_matrix()[0]
         target = _pose(rotation, a[:3, 3] + u * (b[:3, 3] - a[:3, 3]))
         q = self.robot.configuration(obs.joints)
-        self._arm_target = self._solve_arm(q, target, "the move to the pre-grasp pose")
+        if self.options.servo:
+            self._follow_views(q)
+            target[:3, 3] += self._correction()
+        self._arm_target = self._solve_arm(q, target, "the move to the pre-grasp pose", self.options.track_tolerance_m)
         overall = elapsed / (segments * self._segment_s)
         self._hand_targets = max(0.0, 1 - 2 * overall) * self._start_hand
         if overall >= 1.0:
@@ -505,8 +537,6 @@ class GraspController:
         self.integrator = GraspIntegrator(self.vsg, fingertips, duration=options.approach_s, hand=position,
                                           orientation=orientation, dt=options.dt,
                                           coupling_gain="default" if options.coupling else None)
-        self.servo_offset = np.zeros(3)
-        self.visual_offset = np.zeros(3)
         self._servo_started = False
         self.detail_servo = "converged"
         self._enter("approach", obs)
@@ -540,14 +570,14 @@ class GraspController:
         self._log(obs, planned, q)
         progress = elapsed / options.approach_s
         touched = [d for d, f in self._touch(obs).items() if f >= options.touch_threshold_n]
-        if touched:
+        timed_out = self._servo_started and (obs.stamp_ns - self._servo_start_ns) * 1e-9 >= options.servo_timeout_s
+        if touched and (not options.servo or timed_out or self.hand_error_m <= options.touch_accept_m):
             self.detail_servo = f"touched ({', '.join(touched)}) during {self.phase}"
             self._finish_approach(obs, q)
         elif elapsed >= options.approach_s:
             if not options.servo:
                 self._finish_approach(obs, q)
-            elif self.servo.converged(*self._visual(q)) or (
-                    obs.stamp_ns - self._servo_start_ns) * 1e-9 >= options.servo_timeout_s:
+            elif self.servo.converged(*self._visual(q)) or timed_out:
                 self._finish_approach(obs, q)
         return self._output(obs, progress)
 
@@ -585,36 +615,53 @@ class GraspController:
         hand = hand_from_marker(self._marker, R_hand, self.robot.embodiment.marker_in_hand)
         return self._visual_target(), hand
 
+    def _follow_views(self, q: np.ndarray) -> None:
+        """Keep the plan in the cameras' frame, where object and hand are seen alike.
+
+        The plan (pre-grasp pose, approach, grasp pose) was made from the object as perceived; the
+        head's calibration error and the arm's encoder offsets put the perceived object and the
+        kinematic hand in different frames. Each new marker sighting updates the offset of the
+        visual from the kinematic hand (``visual_offset``), each new sighting of the object its
+        shift since the plan (``object_shift``: the perceived object moves as the head turns), both
+        low-passed with the servo gain, so that the kinematic target ``planned + object_shift −
+        visual_offset`` puts the hand, as the cameras see it, where the plan wants it relative to
+        the object as the cameras see it (the common error cancels in the difference, §7.5.1).
+        """
+        gain = self.servo.gain
+        if self._new_marker:
+            self._new_marker = False
+            R_hand = self.robot.arm.hand_pose(q)
+            hand_visual = hand_from_marker(self._marker, R_hand[:3, :3], self.robot.embodiment.marker_in_hand)
+            self.visual_offset += gain * (hand_visual - R_hand[:3, 3] - self.visual_offset)
+        if self._new_object:
+            self._new_object = False
+            self.object_shift += gain * (self._visual_target() - self.goal_robot[:3, 3] - self.object_shift)
+
     def _servo_step(self, obs: Observation, q: np.ndarray, planned: np.ndarray, integrate: bool) -> np.ndarray:
         """Correct the hand target by what the cameras see (PBVS after Vahrenkamp et al. 2008).
 
-        Each new marker sighting updates the offset between the visual and the kinematic hand
-        (``visual_offset``, low-passed with the servo gain): encoder offsets and the camera
-        calibration error both show in it, so the planned path, which lives in the frame of the
-        perceived object, is commanded as ``planned − visual_offset`` from the start of the
-        approach and the hand does not arrive beside the object. In the servo phase (the last part
-        of the approach) the remaining visual error e = target − hand is integrated as well
-        (``servo_offset`` += clip(λ e)), which absorbs the arm's own steady tracking error.
+        The plan follows the views (:meth:`_follow_views`) from the move to the pre-grasp pose on,
+        so the hand does not arrive beside the object. In the servo phase (the last part of the
+        approach) the remaining visual error e = target − hand is integrated as well
+        (``servo_offset`` += clip(λ e) on each new marker sighting), which absorbs the arm's own
+        steady tracking error.
         """
         target_visual, hand_visual = self._visual(q)
         error = self.servo.error(target_visual, hand_visual)
         self.hand_error_m = float(np.linalg.norm(error))
-        if self._new_marker:
-            self._new_marker = False
-            kinematic = self.robot.arm.hand_pose(q)[:3, 3]
-            self.visual_offset += self.servo.gain * (hand_visual - kinematic - self.visual_offset)
-            if integrate:
-                offset = self.servo.command(target_visual, hand_visual, self.servo_offset)
-                norm = float(np.linalg.norm(offset))
-                bound = self.options.servo_max_offset_m
-                self.servo_offset = offset if norm <= bound else offset * (bound / norm)
+        if integrate and self._new_marker:
+            offset = self.servo.command(target_visual, hand_visual, self.servo_offset)
+            norm = float(np.linalg.norm(offset))
+            bound = self.options.servo_max_offset_m
+            self.servo_offset = offset if norm <= bound else offset * (bound / norm)
+        self._follow_views(q)
         corrected = planned.copy()
-        corrected[:3, 3] += self.servo_offset - self.visual_offset
+        corrected[:3, 3] += self._correction()
         return corrected
 
     def _correction(self) -> np.ndarray:
-        """The visual correction of the kinematic hand target at the end of the approach (m)."""
-        return self.servo_offset - self.visual_offset
+        """The visual correction of the kinematic hand target (m)."""
+        return self.object_shift + self.servo_offset - self.visual_offset
 
     def _log(self, obs: Observation, planned: np.ndarray, q: np.ndarray) -> None:
         self.log["t"].append(obs.stamp_ns * 1e-9)

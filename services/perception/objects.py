@@ -232,13 +232,26 @@ class ObjectMemory:
     views and returns what the robot believes: complete estimates as they are; a remembered
     object (confidence scaled by ``remembered_confidence``) when it is seen only in part, in one
     view or in none, as long as every silhouette seen of it lies inside the remembered object's
-    predicted silhouette; an object whose partial silhouette lies elsewhere has moved and is
-    forgotten (and not reported) until seen whole again, and so is one that neither view shows for
-    ``forget_after_unseen`` updates in a row, with no human hand in view, although it would lie
-    wholly inside both images (it was taken away, or the scene was reset without it).
+    predicted silhouette grown by ``moved_m``; an object whose partial silhouette lies elsewhere
+    has moved and is forgotten (and not reported) until seen whole again, and so is one that
+    neither view shows for ``forget_after_unseen`` updates in a row, with no human hand in view,
+    although it would lie wholly inside both images (it was taken away, or the scene was reset
+    without it).
+
+    While a hand is in view, a whole silhouette next to it is no better than the remembered one:
+    a hand that hides less than the area test notices still shifts the centroid (measured in the
+    lockstep grasps: 25 mm), so a complete estimate the remembered object explains (its
+    silhouettes inside the remembered prediction) leaves the memory as it is.
     """
 
     remembered_confidence: float = 0.5
+    moved_m: float = 0.02
+    """How far (m, at the object's depth) a silhouette may lie outside the remembered object's
+    predicted one before the object counts as moved. The remembered centre is only as good as
+    the camera poses it was triangulated with; the head's calibration error changes as the head
+    turns (measured during the lockstep grasps: a remembered sphere's predicted silhouette 12 px,
+    16 mm, beside the seen one after the workspace gaze had turned the head), and a hand grasping
+    the object moves it by more."""
     forget_after_unseen: int = 5
     """About a second at the service's rate (objects every 5th set at 25 Hz); an arm passing in
     front hides an object from both eyes only for a moment."""
@@ -257,19 +270,21 @@ class ObjectMemory:
         out = []
         for prior in priors:
             estimate = by_id.get(prior.object_id)
-            if estimate is not None and estimate.complete:
+            known = self.known.get(prior.object_id)
+            explained = known is not None and hand_in_view and not self._contradicted(known, prior, views, self.moved_m)
+            if estimate is not None and estimate.complete and not explained:
                 self.known[prior.object_id] = estimate
                 self.unseen.pop(prior.object_id, None)
                 out.append(estimate)
                 continue
-            known = self.known.get(prior.object_id)
             if known is None:
                 continue
             if not hand_in_view and self._missing(known, prior, views):
                 self.unseen[prior.object_id] = self.unseen.get(prior.object_id, 0) + 1
             else:
                 self.unseen.pop(prior.object_id, None)
-            if self._contradicted(known, prior, views) or self.unseen.get(prior.object_id, 0) >= self.forget_after_unseen:
+            gone = self.unseen.get(prior.object_id, 0) >= self.forget_after_unseen
+            if gone or self._contradicted(known, prior, views, self.moved_m):
                 del self.known[prior.object_id]
                 self.unseen.pop(prior.object_id, None)
                 continue
@@ -292,12 +307,17 @@ class ObjectMemory:
 
     @staticmethod
     def _contradicted(known: ObjectEstimate, prior: ObjectPrior,
-                      views: list[tuple[dict[str, Silhouette], np.ndarray, np.ndarray]]) -> bool:
+                      views: list[tuple[dict[str, Silhouette], np.ndarray, np.ndarray]], moved_m: float) -> bool:
+        """Whether a view shows the object outside its remembered place by more than ``moved_m``
+        (the margin in pixels: focal length × ``moved_m`` / depth)."""
         for seen, K, T in views:
             silhouette = seen.get(known.object_id)
             if silhouette is None:
                 continue
             hull = predicted_silhouette(known.centre, prior, K, T)
-            if hull is None or not within_silhouette(silhouette, hull):
+            if hull is None:
+                return True
+            depth = float((known.centre - T[:3, 3]) @ T[:3, 2])
+            if not within_silhouette(silhouette, hull, margin_px=float(K[0, 0]) * moved_m / max(depth, 0.05)):
                 return True
         return False

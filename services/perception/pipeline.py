@@ -136,7 +136,11 @@ class Perception:
         silhouettes = None
         if self.sets % max(self.config.objects_every, 1) == 0 and all(wide) and self.priors:
             silhouettes = tuple(segment_objects(f.image, self.priors) for f in wide)
-            if self.sets_without_hand > 0 and not self.robot_hand_seen:  # nothing in front of the objects
+            # nothing in front of the objects; and once settled, a calibration that holds still while
+            # the robot grasps: its servo compares the object and its hand in the same views, and a
+            # correction changing under it moves the object it reaches for
+            frozen = robot_grasping and self.vergence.settled
+            if self.sets_without_hand > 0 and not self.robot_hand_seen and not frozen:
                 self.vergence.observe(silhouettes, wide[0], wide[1], self.priors)
         good = self.vergence.correct(good)
         self._ego_motion(good)

@@ -70,9 +70,16 @@ class VergenceCalibration:
     :func:`vergence_error` (0 before the first)."""
 
     window: int = 40
+    settled_after: int = 10
+    """Findings after which the correction counts as settled (:attr:`settled`): the median of
+    fewer swings by a degree from one finding to the next (a sphere's first estimates 0.3 m off)."""
 
     def __post_init__(self) -> None:
         self.findings: deque[float] = deque(maxlen=self.window)
+
+    @property
+    def settled(self) -> bool:
+        return len(self.findings) >= self.settled_after
 
     @property
     def correction_rad(self) -> float:
