@@ -143,6 +143,48 @@ def test_a_partly_hidden_object_is_incomplete_and_the_memory_keeps_its_whole_est
     assert memory.update(triangulate_objects(*part, priors), priors, part) == [], "seen in part elsewhere: moved, forgotten"
 
 
+def test_the_memory_outlasts_a_turned_head_calibration_and_a_whole_silhouette_beside_a_hand(sim):
+    """The remembered centre is only as good as the camera poses it was triangulated with: views
+    whose believed poses turned by 0.8° (the head's calibration error changes as it turns) still
+    confirm it, partly seen; while a hand is in view, a whole silhouette the remembered object
+    explains does not replace it; views showing the object farther than ``moved_m`` away do."""
+    from dataclasses import replace
+
+    from scipy.spatial.transform import Rotation
+
+    from services.perception.objects import ObjectMemory, triangulate_objects
+
+    priors = priors_from_catalog()
+    object_id = "cylinder_medium"
+    sim.reset()
+    sim.spawn([object_id], sim.default_object_pose(object_id)[None])
+    v = views(sim)
+    whole = [(segment_objects(v[name][0], priors), v[name][1], v[name][2]) for name in ("left_wide", "right_wide")]
+    memory = ObjectMemory()
+    remembered = memory.update(triangulate_objects(*whole, priors), priors, whole)[0]
+
+    def drifted(angle_deg: float) -> list:
+        turn = np.eye(4)
+        turn[:3, :3] = Rotation.from_rotvec([0.0, 0.0, np.radians(angle_deg)]).as_matrix()
+        return [(seen, K, turn @ T) for seen, K, T in whole]
+
+    small = drifted(0.8)
+    partial = triangulate_objects(*small, priors)
+    shift = np.linalg.norm(partial[0].centre - remembered.centre)
+    assert 0.005 < shift < memory.moved_m, "the turned belief moves the triangulated object by millimetres"
+    incomplete = [replace(partial[0], complete=False)]
+    found = memory.update(incomplete, priors, small)
+    assert [o.object_id for o in found] == [object_id] and np.allclose(found[0].centre, remembered.centre), \
+        "seen in part through the turned belief: remembered, not taken for moved"
+    found = memory.update(partial, priors, small, hand_in_view=True)
+    assert np.allclose(found[0].centre, remembered.centre), "whole beside a hand, explained: the memory stays"
+    found = memory.update(partial, priors, small)
+    assert np.allclose(found[0].centre, partial[0].centre), "whole with no hand in view: the new estimate"
+
+    far = drifted(6.0)
+    assert memory.update([], priors, far, hand_in_view=True) == [], "seen well away from its place: moved, forgotten"
+
+
 def test_without_a_human_hand_the_gaze_turns_to_the_robot_hand_and_the_object_it_reaches_for(sim):
     from services.perception.pipeline import MARKER_PULL_MAX_M, WORKSPACE_GAZE_AFTER_SETS, Perception
 

@@ -148,7 +148,11 @@ class Perception:
         fingertips, views = self._fingertips(good, None if hand.lost else hand.position)
         objects = None
         if self.sets % max(self.config.objects_every, 1) == 0:
-            objects = self._objects(good, silhouettes, hand_in_view=not hand.lost or self.robot_hand_seen)
+            # while the robot grasps, its arm passes between the cameras and the objects, its wrist
+            # marker often out of view (measured: an object hidden for a second by the arm moving to
+            # its pre-grasp pose, with no marker seen, was forgotten and the grasp aborted)
+            in_view = not hand.lost or self.robot_hand_seen or robot_grasping
+            objects = self._objects(good, silhouettes, hand_in_view=in_view)
         markers = self._markers(good)
         self.robot_hand_seen = any(not m.lost for m in markers)
         for message in (hand, fingertips, objects, *markers):
