@@ -163,12 +163,13 @@ LOCKSTEP_MODES = ("full",)
 """The lockstep run's ways: so far the full one only (every grasp renders and runs perception)."""
 
 
-def run_lockstep(specs: list[tuple], seed: int) -> list[dict]:
+def run_lockstep(specs: list[tuple], seed: int, on_run=lambda runs: None) -> list[dict]:
     """The trials over the service stack: robot_sim in lockstep (rendering, error injection on),
     perception, library (the Table 8.2 reference primitives stored over REST) and the executor
     service, started by the demo's launcher; each grasp is a ``GraspRequest`` on
     ``executor/grasp``, its success the result AND the object lifted ≥ 5 cm (``gt/objects``); the
-    hand error is the executor's own (visual) estimate when the close starts, for grasps that got there."""
+    hand error is the executor's own (visual) estimate when the close starts, for grasps that got there.
+    ``on_run`` is given the runs so far after each grasp."""
     import tempfile
     import uuid
 
@@ -261,6 +262,7 @@ def run_lockstep(specs: list[tuple], seed: int) -> list[dict]:
                              "hand_error_mm": error_mm, "wall_s": round(time.perf_counter() - t0, 1),
                              "perception_messages": dict(seen), "seen_before_request": visible})
                 print(f"lockstep trial {k} {object_id} {grasp_type} {mode}: {runs[-1]}", flush=True)
+                on_run(runs)
     finally:
         run.stop()
     return runs
@@ -291,14 +293,22 @@ def main(argv: Sequence[str] | None = None) -> int:
         specs.append((k, object_id, grasp_type, pose, args.seed))
     if args.lockstep:
         load_at_start = os.getloadavg()[0]
-        runs = run_lockstep(specs, args.seed)
-        successes = [r["success"] for r in runs]
-        errors = [r["hand_error_mm"] for r in runs if r["hand_error_mm"] is not None]
-        figures = {"trials": n_trials, "success": {"full": round(sum(successes) / len(successes), 3)},
-                   "final_hand_error_mm_median": {"full": round(statistics.median(errors), 2) if errors else None},
-                   "mode": ("lockstep: robot_sim (lockstep, rendering, error injection) → perception → executor "
-                            "service, primitives from the library"),
-                   "load_average_at_start": round(load_at_start, 1), "runs": runs}
+
+        def lockstep_figures(runs: list[dict]) -> dict:
+            """The figures of the grasps so far (written after each one: a run cut short keeps its
+            figures, ``trials_done`` of ``trials``)."""
+            successes = [r["success"] for r in runs]
+            errors = [r["hand_error_mm"] for r in runs if r["hand_error_mm"] is not None]
+            return {"trials": n_trials, "trials_done": len(runs),
+                    "success": {"full": round(sum(successes) / len(successes), 3)},
+                    "final_hand_error_mm_median": {"full": round(statistics.median(errors), 2) if errors else None},
+                    "mode": ("lockstep: robot_sim (lockstep, rendering, error injection) → perception → executor "
+                             "service, primitives from the library"),
+                    "load_average_at_start": round(load_at_start, 1), "load_average_now": round(os.getloadavg()[0], 1),
+                    "runs": runs}
+
+        runs = run_lockstep(specs, args.seed, on_run=lambda runs: write_result(args, "executor", lockstep_figures(runs)))
+        figures = lockstep_figures(runs)
         path = write_result(args, "executor", figures)
         print(f"wrote {path}: { {k: v for k, v in figures.items() if k != 'runs'} }")
         return 0

@@ -516,8 +516,12 @@ class GraspController:
         target = _pose(rotation, a[:3, 3] + u * (b[:3, 3] - a[:3, 3]))
         q = self.robot.configuration(obs.joints)
         if self.options.servo:
+            # the views are followed from the first marker sighting on and the correction blended in
+            # on the way down onto the pre-grasp pose: applied at the waypoints above (the common
+            # camera error can be 6 cm) it put them out of the arm's reach
             self._follow_views(q)
-            target[:3, 3] += self._correction()
+            if k == segments - 1:
+                target[:3, 3] += u * self._correction()
         self._arm_target = self._solve_arm(q, target, "the move to the pre-grasp pose", self.options.track_tolerance_m)
         overall = elapsed / (segments * self._segment_s)
         self._hand_targets = max(0.0, 1 - 2 * overall) * self._start_hand
