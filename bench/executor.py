@@ -307,7 +307,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                     "load_average_at_start": round(load_at_start, 1), "load_average_now": round(os.getloadavg()[0], 1),
                     "runs": runs}
 
-        runs = run_lockstep(specs, args.seed, on_run=lambda runs: write_result(args, "executor", lockstep_figures(runs)))
+        runs = run_lockstep(specs, args.seed,
+                            on_run=lambda runs: write_result(args, "executor", lockstep_figures(runs)))
         figures = lockstep_figures(runs)
         path = write_result(args, "executor", figures)
         print(f"wrote {path}: { {k: v for k, v in figures.items() if k != 'runs'} }")
