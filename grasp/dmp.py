@@ -23,6 +23,7 @@ Quaternions are (w, x, y, z) arrays.  Time in seconds; ``duration`` is tau.
 from __future__ import annotations
 
 import math
+from abc import ABC, abstractmethod
 from dataclasses import dataclass
 
 import numpy as np
@@ -30,6 +31,8 @@ import numpy as np
 DEFAULT_STIFFNESS = 156.25
 #: alpha of the canonical system: the phase falls to exp(-alpha) ~ 0.01 at t = tau.
 DEFAULT_ALPHA = -math.log(0.01)
+#: Below this start-to-goal displacement (m, or rad for orientation) a movement has no direction.
+MIN_RETARGET_DISPLACEMENT = 1e-3
 
 
 # --------------------------------------------------------------------------- canonical system
@@ -111,7 +114,7 @@ def _check_trajectory(times: np.ndarray, values: np.ndarray, width: int, name: s
     return t - t[0], y
 
 
-class _ForcingTerm:
+class _ForcingTerm(ABC):
     """Shared parameters of the forcing term (Eq 4.29) and the transformation gains."""
 
     def __init__(
@@ -170,6 +173,42 @@ class _ForcingTerm:
     def forcing(self, s: np.ndarray | float) -> np.ndarray:
         """f(s) of Eq 4.29, shape (..., D)."""
         return basis_features(s, self.centres, self.widths) @ self.weights.T
+
+    @abstractmethod
+    def displacement(self) -> np.ndarray:
+        """The movement from start to goal: g - x0 (position), 2 log(g * conj(q0)) (orientation)."""
+
+    def retarget(self, start: np.ndarray, goal: np.ndarray) -> None:
+        """Move the learned movement to a new start and goal, keeping its shape about the line
+        from start to goal.
+
+        Eq 4.29 as printed has no amplitude factor, so a forcing term learned from a human's
+        0.3 m reach from one side replays the same absolute excursion (in base axes) on a robot
+        approach of a few centimetres from another side. Here the forcing term turns with the
+        movement and scales with it, f' = s R f (W' = s R W), R the smallest rotation taking the
+        learned displacement onto the new one and s the ratio of their lengths: the (g - x0)
+        scaling of Ijspeert et al. (2013) made rotation invariant. For a position DMP the new
+        movement is exactly the learned one moved by that similarity transform; for a quaternion
+        DMP it is so to first order in the rotation. A learned displacement under 1 mm (or
+        1 mrad) has no direction to turn with; its forcing term stays as learned. A new one under
+        that gives the plain point attractor (no forcing).
+        """
+        from scipy.spatial.transform import Rotation
+
+        learned = self.displacement()
+        self.set_start(start)
+        self.set_goal(goal)
+        if learned.shape != (3,):
+            raise ValueError(f"retarget needs a 3-D movement, this DMP has {learned.size} dimensions")
+        new = self.displacement()
+        learned_length, new_length = float(np.linalg.norm(learned)), float(np.linalg.norm(new))
+        if learned_length < MIN_RETARGET_DISPLACEMENT:
+            return
+        if new_length < MIN_RETARGET_DISPLACEMENT:
+            self.weights = np.zeros_like(self.weights)
+            return
+        rotation, _ = Rotation.align_vectors(new[None, :], learned[None, :])
+        self.weights = (new_length / learned_length) * rotation.as_matrix() @ self.weights
 
     def to_dict(self) -> dict:
         """Plain-JSON representation; ``from_dict`` of the same class rebuilds it."""
@@ -235,6 +274,10 @@ class DMP(_ForcingTerm):
 
     def set_start(self, start: np.ndarray) -> None:
         self.start = finite_array(start, (self.n_dims,), "start")
+
+    def displacement(self) -> np.ndarray:
+        """g - x0 (m)."""
+        return self.goal - self.start
 
     def acceleration(self, x: np.ndarray, v: np.ndarray, s: float) -> np.ndarray:
         """d v / dt = (K (g - x) - D v + f(s)) / tau with v = tau x' (Eq 4.27)."""
@@ -382,6 +425,10 @@ class QuaternionDMP(_ForcingTerm):
 
     def set_start(self, start: np.ndarray) -> None:
         self.start = _unit_quaternion(start, "start")
+
+    def displacement(self) -> np.ndarray:
+        """2 log(g * conj(q0)): the rotation vector from start to goal (rad)."""
+        return quat_error(self.goal, self.start)
 
     def angular_acceleration(self, q: np.ndarray, eta: np.ndarray, s: float) -> np.ndarray:
         """d eta / dt = (K 2 log(g * conj(q)) - D eta + f(s)) / tau."""

@@ -59,6 +59,52 @@ def test_temporal_scaling_traces_the_same_path_slower():
     assert np.allclose(fast, slow, atol=1e-6)
 
 
+def test_retarget_moves_the_learned_path_by_the_similarity_of_start_and_goal():
+    t, y = _demo()
+    dmp = DMP(3, 20).fit(t, y)
+    _, learned = dmp.rollout(0.01)
+    axis = np.cross(y[-1] - y[0], [0.0, 0.0, 1.0])  # a turn about an axis normal to the movement
+    turn = Rotation.from_rotvec(1.3 * axis / np.linalg.norm(axis)).as_matrix()
+    scale, start = 0.25, np.array([0.1, 0.6, 1.0])
+    goal = start + scale * turn @ (y[-1] - y[0])
+    dmp.retarget(start, goal)
+    _, moved = dmp.rollout(0.01)
+    expected = start + scale * (learned - y[0]) @ turn.T
+    assert np.abs(moved - expected).max() < 1e-9
+    # without retargeting the learned excursion stays at full size in base axes
+    plain = DMP(3, 20).fit(t, y)
+    plain.set_start(start)
+    plain.set_goal(goal)
+    _, unscaled = plain.rollout(0.01)
+    assert np.abs(unscaled - expected).max() > 0.02
+
+
+def test_retarget_onto_a_standstill_is_the_point_attractor_and_a_learned_standstill_keeps_its_forcing():
+    t, y = _demo()
+    dmp = DMP(3, 10).fit(t, y)
+    dmp.retarget([0.2, 0.4, 1.0], [0.2, 0.4, 1.0])
+    assert np.all(dmp.weights == 0.0)
+    w = np.ones((3, 10))
+    still = DMP(3, 10, weights=w, start=[0.1, 0.1, 0.1], goal=[0.1, 0.1, 0.1])
+    still.retarget([0.0, 0.0, 0.0], [0.1, 0.0, 0.0])
+    assert np.array_equal(still.weights, w) and np.allclose(still.goal, [0.1, 0.0, 0.0])
+    with pytest.raises(ValueError, match="3-D"):
+        DMP(2, 5, goal=[0.1, 0.0]).retarget([0.0, 0.0], [0.0, 0.2])
+
+
+def test_quaternion_retarget_shrinks_the_learned_excursion_with_the_rotation():
+    t = np.linspace(0.0, 1.0, 101)
+    mj = 10 * t**3 - 15 * t**4 + 6 * t**5
+    rv = np.stack([0.6 * np.sin(np.pi * mj), 0.0 * mj, 1.2 * mj], axis=1)
+    dmp = QuaternionDMP(20).fit(t, np.array([_quat(v) for v in rv]))
+    start, goal = _quat([0.0, 0.0, 0.5]), _quat([0.0, 0.0, 0.6])
+    dmp.retarget(start, goal)
+    _, q = dmp.rollout(0.01)
+    off_axis = np.abs(quat_error(q, np.repeat(start[None], len(q), axis=0))[:, :2]).max()
+    assert off_axis < 0.6 * 0.1 / 1.2 * 1.5  # the 0.6 rad swing scaled by 0.1 / 1.2, to first order
+    assert np.linalg.norm(quat_error(goal, q[-1])) < np.radians(1.0)
+
+
 def test_dmp_rejects_bad_input():
     with pytest.raises(ValueError):
         DMP(0)

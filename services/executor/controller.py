@@ -136,15 +136,19 @@ class Primitive:
 
 
 def _dmp_from(spec: dict, kind: type, start: np.ndarray, goal: np.ndarray, duration: float):
-    """A DMP with the primitive's forcing term (weights, basis) and the robot's start and goal."""
+    """The primitive's DMP (forcing term, basis, the demonstrated start and goal) retargeted to
+    the robot's start and goal (``retarget``: the demonstrated shape turned and scaled onto the
+    robot's approach)."""
     keys = ("alpha", "stiffness", "damping")
     kwargs = {k: float(spec[k]) for k in keys if k in spec}
     weights = np.asarray(spec.get("weights", np.zeros((3, 1))), float)
     centres = np.asarray(spec.get("centres", [1.0]), float)
     widths = np.asarray(spec.get("widths", [1.0]), float)
     args = (3,) if kind is DMP else ()
-    return kind(*args, n_basis=len(centres), weights=weights, centres=centres, widths=widths,
-                start=start, goal=goal, duration=duration, **kwargs)
+    dmp = kind(*args, n_basis=len(centres), weights=weights, centres=centres, widths=widths,
+               start=spec.get("start", start), goal=spec.get("goal", goal), duration=duration, **kwargs)
+    dmp.retarget(start, goal)
+    return dmp
 
 
 def _quat_wxyz(R: np.ndarray) -> np.ndarray:
