@@ -247,6 +247,36 @@ def _fill_track(t: np.ndarray, values: np.ndarray, name: str, max_gap_s: float) 
     return filled
 
 
+def implausible_jumps(positions: np.ndarray, half_window: int = 3, tolerance_m: float = 0.08) -> np.ndarray:
+    """(T,) True where a track sample lies more than ``tolerance_m`` from the median of its
+    ``half_window`` neighbours on either side (a Hampel filter with a fixed threshold), the worst
+    sample removed first and the rest judged again without it.
+
+    A tracker that jumps to another skin blob for a few frames moves the hand 0.3–0.7 m in 40 ms,
+    which no hand does; one speed or Tend from such a glitch cuts the demonstration in the wrong
+    place. The neighbours' median moves with the hand, a few millimetres off it at human
+    accelerations (25 Hz), so a true sample stays well within 8 cm; a glitch of up to
+    ``half_window`` consecutive samples is caught, and removing the worst first keeps it from
+    pulling its good neighbours' medians away. Marked samples become gaps (NaN) for
+    :func:`fill_gaps`; gaps already in the track are ignored.
+    """
+    x = np.array(positions, dtype=float)
+    n = len(x)
+    out = np.zeros(n, dtype=bool)
+    while True:
+        deviation = np.zeros(n)
+        for k in np.flatnonzero(np.isfinite(x).all(axis=1)):
+            around = np.r_[max(0, k - half_window):k, k + 1:min(n, k + half_window + 1)]
+            neighbours = x[around][np.isfinite(x[around]).all(axis=1)]
+            if len(neighbours) >= half_window:
+                deviation[k] = np.linalg.norm(x[k] - np.median(neighbours, axis=0))
+        worst = int(np.argmax(deviation))
+        if deviation[worst] <= tolerance_m:
+            return out
+        out[worst] = True
+        x[worst] = np.nan
+
+
 def fill_gaps(demo: Demonstration, max_gap_s: float = MAX_GAP_S) -> Demonstration:
     """Return a copy of ``demo`` with every gap filled (PCHIP over the valid frames).
 

@@ -5,7 +5,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from grasp.demo import Demonstration, DemonstrationError, fill_gaps
+from grasp.demo import Demonstration, DemonstrationError, fill_gaps, implausible_jumps
 from grasp.handframe import hand_frame_from_fingertips, hand_frame_from_markers, hand_frames
 from grasp.learn import learn_primitive
 from grasp.segment import segment, smooth_tracks
@@ -56,6 +56,18 @@ def test_gaps_are_marked_and_filled():
     tips[20:80, 1] = np.nan
     with pytest.raises(DemonstrationError, match="gap of"):
         fill_gaps(replace(d, fingertips=tips))
+
+
+def test_a_tracker_glitch_is_marked_and_its_good_neighbours_are_not():
+    t = np.arange(0.0, 2.0, 0.04)
+    tau = np.clip((t - 0.3) / 1.2, 0.0, 1.0)
+    reach = np.array([0.1, 1.2, 1.05]) + np.outer(10 * tau**3 - 15 * tau**4 + 6 * tau**5, [0.05, -0.6, 0.0])
+    noisy = reach + np.random.default_rng(0).normal(0.0, 0.004, reach.shape)
+    assert not implausible_jumps(noisy).any(), "a fast human reach with stereo noise is no glitch"
+    glitch = noisy.copy()
+    glitch[20:23] += [[0.1, 0.4, -0.3], [0.17, 0.6, -0.5], [0.09, 0.15, -0.2]]  # three frames on another blob
+    glitch[30] = np.nan
+    assert np.flatnonzero(implausible_jumps(glitch)).tolist() == [20, 21, 22]
 
 
 def test_demo_dict_round_trip():

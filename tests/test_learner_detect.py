@@ -7,7 +7,7 @@ from dataclasses import replace
 import numpy as np
 
 from grasp.learn import learn_primitive
-from proto import FingertipTrack, HandTrack
+from proto import FingertipTrack, HandTrack, ObjectTrack
 from services.learner.detect import DemonstrationDetector, DetectorConfig, Ended, Failed, Started, bridgeable_stretch
 from tests.learner_fixtures import concatenate, feed, grasp_demo, reversed_demo, track_stream
 
@@ -39,6 +39,25 @@ def test_back_to_back_demonstrations_with_a_return_between():
     events = feed(DemonstrationDetector(), track_stream(concatenate(demo, reversed_demo(demo), stereo(1))))
     assert kinds(events) == ["Started", "Ended", "Started", "Ended"]
     assert events[0].demonstration_id != events[2].demonstration_id
+
+
+def test_an_object_hidden_once_the_demonstration_runs_keeps_its_last_estimate():
+    demo = stereo()
+    messages = track_stream(demo)
+    hidden_from = next(m.stamp_ns for m in messages if isinstance(m, HandTrack) and m.stamp_ns > 1.0e9)
+    for m in messages:  # from 1 s on perception reports no object (the hand hides it)
+        if isinstance(m, ObjectTrack) and m.stamp_ns >= hidden_from:
+            m.labels, m.shapes, m.center = [], [], np.zeros((0, 3))
+            m.size, m.confidence = np.zeros((0, 3)), np.zeros(0)
+    events = feed(DemonstrationDetector(), messages)
+    assert kinds(events) == ["Started", "Ended"]
+    assert events[1].object_label == "cylinder_medium"
+    assert np.allclose(events[1].demonstration.object_position, demo.object_position)
+    # between demonstrations the stream is taken as it is: no object, none known
+    detector = DemonstrationDetector()
+    detector.on_objects(demo.object_position[None], ["cylinder_medium"])
+    detector.on_objects(np.zeros((0, 3)), [])
+    assert detector._nearest_object(demo.hand_position[0]) is None
 
 
 def test_hand_that_never_reaches_the_object_fails():
@@ -73,6 +92,18 @@ def test_no_fingertips_at_all_fails_with_the_reason():
     events = feed(DemonstrationDetector(), track_stream(stereo(), lost_fingers=slice(0, 10_000)))
     assert kinds(events) == ["Started", "Failed"]
     assert "fingertip" in events[1].reason
+
+
+def test_fingertips_lost_on_the_approach_fail_as_an_unseen_grasp():
+    demo = stereo()
+    hand = demo.hand_position
+    k = int(np.argmax(np.linalg.norm(hand - hand[-1], axis=1) < 0.2))  # 20 cm before the hand's rest
+    events = feed(DemonstrationDetector(), track_stream(demo, lost_fingers=slice(k, 10_000)))
+    assert kinds(events) == ["Started", "Failed"]
+    assert events[1].code == "lost" and "did not see the grasp" in events[1].reason
+    late = int(np.argmax(np.linalg.norm(hand - hand[-1], axis=1) < 0.03))  # lost only as the hand stops
+    assert kinds(feed(DemonstrationDetector(), track_stream(demo, lost_fingers=slice(late, late + 10)))) == [
+        "Started", "Ended"]
 
 
 def _lose(messages: list, finger: int, frames: range) -> list:

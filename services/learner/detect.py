@@ -26,7 +26,8 @@ the batch import of long mocap recordings use the same logic.
   the hand withdrawing from the object before grasping it (an aborted demonstration: its
   distance to the object, the median over the speed window, grows by ``withdraw_m``); a
   stop away from any object; fingers that never closed; a fingertip tracked in fewer than two
-  frames; data the demonstration type refuses. Samples with a time stamp not after the
+  frames; every fingertip lost while the hand still had more than ``max_unseen_approach_m`` to
+  go (the tracker never saw the grasp); data the demonstration type refuses. Samples with a time stamp not after the
   previous one are dropped and counted, except a jump back by more than ``reset_jump_s``: that
   is a simulator reset (the clock restarts), so the detector starts afresh (a running
   demonstration fails with code ``reset``).
@@ -34,7 +35,8 @@ the batch import of long mocap recordings use the same logic.
   Per fingertip the window keeps the longest stretch of its track whose gaps gap filling can
   bridge (:data:`grasp.demo.MAX_GAP_S`); samples beyond a longer gap (a finger hidden by the
   object for most of the closing, glimpsed again) are dropped, as are samples farther from the
-  hand than any fingertip can be (:data:`grasp.demo.MAX_FINGERTIP_TO_HAND_M`).
+  hand than any fingertip can be (:data:`grasp.demo.MAX_FINGERTIP_TO_HAND_M`). Hand samples a
+  tracker's glitch threw away from the track (:func:`grasp.demo.implausible_jumps`) are gaps.
 
 Detection works on generous windows; the precise cut (Tstart, Tpre, Tend) is
 :func:`grasp.segment.segment`'s job (Eq 5.25–5.27).
@@ -48,7 +50,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from grasp.demo import FINGER_NAMES, MAX_FINGERTIP_TO_HAND_M, MAX_GAP_S, Demonstration, DemonstrationError, Source
+from grasp.demo import (FINGER_NAMES, MAX_FINGERTIP_TO_HAND_M, MAX_GAP_S, Demonstration, DemonstrationError, Source,
+                        implausible_jumps)
 from grasp.segment import grip_aperture
 
 
@@ -74,6 +77,9 @@ class DetectorConfig:
     """With objects known: farthest hand–object distance at the end that still counts as a grasp."""
     withdraw_m: float = 0.12
     """With objects known: moving this far away from the closest approach aborts the demonstration."""
+    max_unseen_approach_m: float = 0.10
+    """The hand may come at most this far to rest after the last fingertip was tracked; farther,
+    the fingertips were lost on the approach and the grasp itself was never seen."""
     min_closure_m: float = 0.005
     """Grip aperture must close by at least this much after its maximum."""
     history_s: float = 2.5
@@ -184,8 +190,20 @@ class DemonstrationDetector:
     # ------------------------------------------------------------------ inputs
 
     def on_objects(self, centers: np.ndarray, labels: list[str]) -> None:
-        """The latest perceived objects (``centers`` (N, 3), metres)."""
-        self._objects = (np.asarray(centers, float).reshape(-1, 3), list(labels))
+        """The latest perceived objects (``centers`` (N, 3), metres; ``labels`` their ids).
+
+        During a demonstration a labelled object that drops out of the stream keeps its last
+        estimate: the demonstrator's hand hides the object it grasps from the cameras, and the
+        end of the grasp is judged by the distance to that object.
+        """
+        centers = np.asarray(centers, float).reshape(-1, 3)
+        labels = list(labels)
+        if self._active is not None:
+            kept = [(c, label) for c, label in zip(*self._objects) if label and label not in labels]
+            if kept:
+                centers = np.vstack([centers, [c for c, _ in kept]])
+                labels = labels + [""] * (len(centers) - len(kept) - len(labels)) + [label for _, label in kept]
+        self._objects = (centers, labels)
 
     def on_fingertips(self, stamp_ns: int, positions: np.ndarray, lost: np.ndarray) -> None:
         """Fingertips at ``stamp_ns`` ((5, 3) metres); a lost finger is a gap."""
@@ -358,6 +376,7 @@ class DemonstrationDetector:
                               f"(more than {cfg.reach_m} m): it never reached one", "far_from_object")
         stamps = np.array([s.stamp_ns for s in active], dtype=np.int64)
         hand = np.stack([s.hand for s in active])
+        hand[implausible_jumps(hand)] = np.nan  # a hand tracker's glitch to another blob is a gap
         tips = np.stack([self._fingertips.get(int(k), np.full((5, 3), np.nan)) for k in stamps])
         t = (stamps - stamps[0]) * 1e-9
         gaps = {"hand": int((~np.isfinite(hand).all(axis=1)).sum()),
@@ -371,6 +390,10 @@ class DemonstrationDetector:
             missing = ", ".join(FINGER_NAMES[j] for j in np.flatnonzero(seen < 2))
             return self._fail(f"fingertips tracked in fewer than two frames of the demonstration: {missing}",
                               "bad_data")
+        unseen = self._approach_unseen_m(hand, tips)
+        if unseen > cfg.max_unseen_approach_m:
+            return self._fail(f"the fingertips were lost {unseen:.2f} m before the hand came to rest: "
+                              "the tracker did not see the grasp", "lost")
         if near is None:  # without objects only the grip pattern tells a grasp from a lift or a return
             closed, why = self._closed(t, hand, tips)
             if not closed:
@@ -391,6 +414,17 @@ class DemonstrationDetector:
         """No later window reaches back into this one (its preroll starts after it)."""
         self._active = None
         self._last_window_end_ns = self._last_ns
+
+    @staticmethod
+    def _approach_unseen_m(hand: np.ndarray, tips: np.ndarray) -> float:
+        """How far (m) the hand still went after the last frame with any fingertip tracked: the
+        distance from the hand there to where it came to rest (0 when the fingertips were seen
+        to the end)."""
+        seen = np.flatnonzero(np.isfinite(tips).all(axis=2).any(axis=1) & np.isfinite(hand).all(axis=1))
+        rest = np.flatnonzero(np.isfinite(hand).all(axis=1))
+        if not len(seen) or not len(rest):
+            return 0.0
+        return float(np.linalg.norm(hand[rest[-1]] - hand[seen[-1]]))
 
     def _closed(self, t: np.ndarray, hand: np.ndarray, tips: np.ndarray) -> tuple[bool, str]:
         """The preshape–enclose test: aperture maximum after the hand's speed peak, then closing."""

@@ -15,9 +15,10 @@ first by name) or creates one named after it. Without a label the classifier dec
 reacting model names the primitive to update; if none reacts, a new primitive is created
 with a generated name (``learned-NNN``), tagged with the Table 8.2 type whose reference contact
 layout is nearest (pairwise fingertip distances, which need no common hand frame). Nothing
-tells which fingers took part or whether the palm did (thesis A.4 asks the demonstrator), so
-such a primitive keeps all five fingers, as learned, and is non-volar (§8.2: markerless
-observation cannot tell volar from non-volar). An
+else tells which fingers took part or whether the palm did (thesis A.4 asks the demonstrator),
+so such a primitive takes the fingers of that type (a tripod's ring and pinkie stay out of the
+grasp rather than being driven onto where the tracker last saw them) and is non-volar (§8.2:
+markerless observation cannot tell volar from non-volar). An
 update is the mean of the stored and the new parameter set (§7.4.1, ``merge_parameters``).
 """
 
@@ -175,7 +176,8 @@ class Knowledge:
                 return Decision(p.name, False, p.grasp_type, p.fingers, p.volar,
                                 f"classified as {p.name}", result, result.decisions)
             gt = nearest_reference_type(G[-1])
-            return Decision(self._free_name("learned"), True, gt, list(range(5)), False,
+            fingers, _ = _label_fingers({}, gt)
+            return Decision(self._free_name("learned"), True, gt, fingers, False,
                             f"no model reacted: new grasp (nearest reference type {gt})", result, result.decisions)
 
     def _free_name(self, stem: str) -> str:
