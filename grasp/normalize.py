@@ -40,13 +40,16 @@ def reference_relaxed_fingertips() -> np.ndarray:
 
 
 def estimate_hand_length(G_relaxed: np.ndarray) -> float:
-    """Hand length l_H,h (§7.3.2, m) of an observed subject from the palm-relative fingertip
-    positions (n, 5, 3) of the relaxed hand held still before the reach.
+    """Hand length l_H,h (§7.3.2, m) of an observed subject from the fingertip positions
+    (n, 5, 3) of the relaxed hand held still before the reach (palm-relative or in any frame).
 
-    The palm-to-fingertip distances (independent of the hand frame's orientation) of every
-    frame are compared with those of the reference hand's relaxed posture
-    (:func:`reference_relaxed_fingertips`): the least-squares scale per frame, its median over
-    the frames (robust to tracking outliers), times the reference length.
+    The fingertips' median positions over the frames (robust to tracking outliers; the noise
+    averages out, which matters: 4 mm of noise lengthens a 25 mm fingertip distance by 7 %) give
+    ten pairwise distances, compared with those of the reference hand's relaxed posture
+    (:func:`reference_relaxed_fingertips`): their least-squares scale times the reference
+    length. Only fingertips enter: the markerless palm centre (the skin blob's
+    distance-transform maximum, triangulated) sits about 3 cm off the palm of the hand model
+    toward the fingers, which made palm-to-fingertip distances 30 % short and the hand 30 % small.
 
     Raises:
         DemonstrationError: no finite frame, or an estimate outside the plausible range.
@@ -54,12 +57,15 @@ def estimate_hand_length(G_relaxed: np.ndarray) -> float:
     G = np.asarray(G_relaxed, dtype=float)
     if G.ndim != 3 or G.shape[1:] != (5, 3):
         raise ValueError(f"expected (n, 5, 3) fingertip positions, got {G.shape}")
-    d = np.linalg.norm(G, axis=2)
-    d = d[np.isfinite(d).all(axis=1)]
-    if not len(d):
+    G = G[np.isfinite(G).all(axis=(1, 2))]
+    if not len(G):
         raise DemonstrationError("no frame of the relaxed hand to estimate the hand length from")
-    ref = np.linalg.norm(reference_relaxed_fingertips(), axis=1)
-    length = float(np.median(d @ ref / (ref @ ref))) * REFERENCE_HAND_LENGTH
+    still = np.median(G, axis=0)
+    i, j = np.triu_indices(5, 1)
+    d = np.linalg.norm(still[i] - still[j], axis=1)
+    relaxed = reference_relaxed_fingertips()
+    ref = np.linalg.norm(relaxed[i] - relaxed[j], axis=1)
+    length = float(d @ ref / (ref @ ref)) * REFERENCE_HAND_LENGTH
     lo, hi = HAND_LENGTH_RANGE_M
     if not lo <= length <= hi:
         raise DemonstrationError(f"estimated hand length {length:.3f} m outside [{lo}, {hi}] m: "

@@ -103,9 +103,10 @@ def test_hand_length_is_estimated_from_the_relaxed_hand():
     for scale in (0.85, 1.0, 1.15):
         hand = HumanHand(scale)
         relaxed = hand.fingertips(hand.rest_posture()) + rng.normal(0.0, 0.004, (25, 5, 3))
-        assert estimate_hand_length(relaxed) == pytest.approx(hand.length, rel=0.02)
+        # fingertip distances only (the markerless palm is biased): 4 mm of noise leaves ~2 %
+        assert estimate_hand_length(relaxed) == pytest.approx(hand.length, rel=0.03)
     with pytest.raises(DemonstrationError):
         estimate_hand_length(np.full((5, 5, 3), 0.01))  # millimetre-sized: not a hand
     for grasp_type, seed, scale in (("tripod", 3, 0.87), ("prismatic_wrap", 4, 1.13)):
         sample = synthetic_demo(grasp_type, seed, "stereo", hand_scale=scale)
-        assert demonstrated_hand_length(sample.demo) == pytest.approx(sample.motion.hand_length, rel=0.03)
+        assert demonstrated_hand_length(sample.demo) == pytest.approx(sample.motion.hand_length, rel=0.04)

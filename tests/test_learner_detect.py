@@ -97,13 +97,15 @@ def test_no_fingertips_at_all_fails_with_the_reason():
 def test_fingertips_lost_on_the_approach_fail_as_an_unseen_grasp():
     demo = stereo()
     hand = demo.hand_position
-    k = int(np.argmax(np.linalg.norm(hand - hand[-1], axis=1) < 0.2))  # 20 cm before the hand's rest
+    to_go = np.linalg.norm(hand - hand[-1], axis=1)
+    k = int(np.argmax(to_go < 0.3))  # lost 30 cm before the hand's rest: before the preshape
     events = feed(DemonstrationDetector(), track_stream(demo, lost_fingers=slice(k, 10_000)))
     assert kinds(events) == ["Started", "Failed"]
     assert events[1].code == "lost" and "did not see the grasp" in events[1].reason
-    late = int(np.argmax(np.linalg.norm(hand - hand[-1], axis=1) < 0.03))  # lost only as the hand stops
-    assert kinds(feed(DemonstrationDetector(), track_stream(demo, lost_fingers=slice(late, late + 10)))) == [
-        "Started", "Ended"]
+    late = int(np.argmax(to_go < 0.1))  # lost 10 cm before: learned, with the unseen part recorded
+    events = feed(DemonstrationDetector(), track_stream(demo, lost_fingers=slice(late, 10_000)))
+    assert kinds(events) == ["Started", "Ended"]
+    assert 0.05 < events[1].gaps["unseen_approach_m"] < 0.15
 
 
 def _lose(messages: list, finger: int, frames: range) -> list:

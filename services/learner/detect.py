@@ -77,9 +77,12 @@ class DetectorConfig:
     """With objects known: farthest hand–object distance at the end that still counts as a grasp."""
     withdraw_m: float = 0.12
     """With objects known: moving this far away from the closest approach aborts the demonstration."""
-    max_unseen_approach_m: float = 0.10
+    max_unseen_approach_m: float = 0.20
     """The hand may come at most this far to rest after the last fingertip was tracked; farther,
-    the fingertips were lost on the approach and the grasp itself was never seen."""
+    the fingertips were lost on the reach before the preshape (the maximum grip aperture comes
+    about a third of a 0.4–0.6 m reach before its end) and nothing of the grasp was seen. Less
+    far, the demonstration is learned and the distance is recorded with its gaps
+    (``unseen_approach_m``): the closing was not seen."""
     min_closure_m: float = 0.005
     """Grip aperture must close by at least this much after its maximum."""
     history_s: float = 2.5
@@ -102,7 +105,8 @@ class Ended:
     """Simulation time of the demonstration's first frame (its ``t`` is relative to it)."""
     object_label: str = ""
     gaps: dict = field(default_factory=dict)
-    """Frames missing per track, before gap filling."""
+    """Frames missing per track (``hand``, ``fingertips``) before gap filling, and
+    ``unseen_approach_m``: how far the hand still went after the last fingertip was tracked."""
 
 
 @dataclass(frozen=True)
@@ -391,6 +395,7 @@ class DemonstrationDetector:
             return self._fail(f"fingertips tracked in fewer than two frames of the demonstration: {missing}",
                               "bad_data")
         unseen = self._approach_unseen_m(hand, tips)
+        gaps["unseen_approach_m"] = round(unseen, 3)
         if unseen > cfg.max_unseen_approach_m:
             return self._fail(f"the fingertips were lost {unseen:.2f} m before the hand came to rest: "
                               "the tracker did not see the grasp", "lost")
