@@ -8,9 +8,11 @@ Writes ``bench/results/estimation.json``:
   grasp-core's reference geometry, 2 s at 40 Hz, preshape ending at 0.66 Tend plus a Gaussian
   repelling perturbation centred there, known to the estimator as f_e), worst relative
   parameter error over types (goal <= 0.01).
-* ``methods.<name>.<marker|markerless>.{iterations,runtime_s,feasible_frac}``: the same subsets
-  of 8 mocap-like and 8 stereo-like demonstrations solved by the proposed scheme and by NLopt's
-  MMA, TNEWTON_PRECOND, LBFGS, SLSQP and VAR2 on the same objective (Table 8.1).
+* ``methods.<name>.<marker|markerless>.{iterations,runtime_s,cpu_s,feasible_frac}``: the same
+  subsets of 8 mocap-like and 8 stereo-like demonstrations solved by the proposed scheme and by
+  NLopt's MMA, TNEWTON_PRECOND, LBFGS, SLSQP and VAR2 on the same objective (Table 8.1), from
+  the same start (the typical Table 8.2 sizes), NLopt stopping at the scheme's LM tolerance
+  (relative step), everything on one BLAS thread; wall and CPU time (``cpu_s``).
 * ``reproduction_mm.<marker|markerless>.<type>``: mean fingertip deviation between demonstration
   and reproduction under the demonstrated conditions (the primitive ``learn_primitive`` returns:
   the scheme's estimate refined on the reproduced motion, ``grasp.estimate.refine_by_reproduction``);
@@ -163,7 +165,10 @@ def _objective(sub, gamma: float):
     return f
 
 
-def solve_nlopt(method: str, sub, k0: np.ndarray, gamma: float, maxeval: int) -> tuple[np.ndarray, int]:
+def solve_nlopt(method: str, sub, k0: np.ndarray, gamma: float, maxeval: int,
+                xtol_rel: float) -> tuple[np.ndarray, int]:
+    """One NLopt solve of all eleven constants on one subset from ``k0``, stopping at the
+    relative step ``xtol_rel`` (the scheme's LM tolerance, for a like-for-like comparison)."""
     import nlopt
 
     count = [0]
@@ -176,7 +181,7 @@ def solve_nlopt(method: str, sub, k0: np.ndarray, gamma: float, maxeval: int) ->
     opt.set_lower_bounds(np.zeros(11))
     opt.set_upper_bounds(np.full(11, 1e4))
     opt.set_min_objective(wrapped)
-    opt.set_xtol_rel(1e-8)
+    opt.set_xtol_rel(xtol_rel)
     opt.set_maxeval(maxeval)
     best = {"k": np.asarray(k0, float), "f": np.inf}
 
@@ -215,7 +220,7 @@ def table_8_1(n_demos: int, seed: int, quick: bool) -> dict:
         # over the subsets (max_outer = 1), the same amount of work as one NLopt solve per
         # subset from the same start, for a like-for-like runtime.
         for name, outer in (("proposed", None), ("one_pass", 1)):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             feas, iters, n_sub, sweeps = [], 0, 0, 0
             for (obs, _), cfg in zip(subsets, cfgs):
                 res = estimate_parameters(obs, cfg if outer is None else replace(cfg, max_outer=outer))
@@ -224,19 +229,20 @@ def table_8_1(n_demos: int, seed: int, quick: bool) -> dict:
                 n_sub += len(res.subsets)
                 sweeps += sum(s.sweeps for s in res.subsets)
             figures = {"iterations": iters / max(n_sub, 1), "runtime_s": time.perf_counter() - t0,
-                       "feasible_frac": float(np.mean(feas)), "n_subsets": n_sub,
+                       "cpu_s": time.process_time() - c0, "feasible_frac": float(np.mean(feas)), "n_subsets": n_sub,
                        "sweeps_per_subset": sweeps / max(n_sub, 1)}
             if name == "proposed":
                 methods["proposed"][key] = figures
             else:
                 methods["proposed"][key]["one_pass"] = figures
         for m in NLOPT_METHODS:
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             feas, iters, n_sub = [], 0, 0
             for (obs, idx_list), cfg in zip(subsets, cfgs):
                 sols = []
                 for idx in idx_list:
-                    k, it = solve_nlopt(m, obs.subset(idx), np.array(cfg.initial), cfg.gamma, maxeval)
+                    k, it = solve_nlopt(m, obs.subset(idx), np.array(cfg.initial), cfg.gamma,
+                                        maxeval, cfg.lm_tolerance)
                     sols.append(k)
                     iters += it
                     n_sub += 1
@@ -244,13 +250,15 @@ def table_8_1(n_demos: int, seed: int, quick: bool) -> dict:
                 feas += list(keep)
             methods[m][key] = {"iterations": iters / max(n_sub, 1),
                                "runtime_s": time.perf_counter() - t0,
+                               "cpu_s": time.process_time() - c0,
                                "feasible_frac": float(np.mean(feas)), "n_subsets": n_sub}
     return {"methods": methods, "runtime_vs_nlopt": runtime_vs_nlopt(methods)}
 
 
 def runtime_vs_nlopt(methods: dict) -> dict:
     """Per data kind: the fastest NLopt method whose feasible fraction reaches ours, and its
-    runtime divided by ours (goal >= 10), for the whole scheme and for its first pass."""
+    runtime divided by ours (goal >= 10), for the whole scheme and for its first pass; by wall
+    time and by CPU time (``_cpu``: on the shared machine the wall time depends on the load)."""
     out = {}
     for key, ours in methods["proposed"].items():
         reaching = {m: methods[m][key]["runtime_s"] for m in NLOPT_METHODS
@@ -261,7 +269,10 @@ def runtime_vs_nlopt(methods: dict) -> dict:
         best = min(reaching, key=reaching.get)
         out[key] = {"fastest_reaching": best, "nlopt_runtime_s": reaching[best],
                     "factor": reaching[best] / ours["runtime_s"],
-                    "factor_one_pass": reaching[best] / ours["one_pass"]["runtime_s"]}
+                    "factor_one_pass": reaching[best] / ours["one_pass"]["runtime_s"],
+                    "nlopt_cpu_s": methods[best][key]["cpu_s"],
+                    "factor_cpu": methods[best][key]["cpu_s"] / ours["cpu_s"],
+                    "factor_one_pass_cpu": methods[best][key]["cpu_s"] / ours["one_pass"]["cpu_s"]}
     return out
 
 

@@ -20,8 +20,10 @@ The scheme (Fig. 6.1):
 3. For each group solve, ``n_samples`` candidates around the previous estimate (Eq 6.19) are
    scored by the regularised error g_E (Eq 6.22 + 6.38) and the best starts the solver (Eq 6.20).
 4. The solver is Total Least Squares by alternating steps: a parameter step, Levenberg–Marquardt
-   (MINPACK's lmder via ``scipy.optimize.leastsq``) on the data-corrected velocities (Eq 6.17), and
-   a data-correction step on the velocities (Eq 6.18, 6.39–6.41).
+   on the data-corrected velocities (Eq 6.17; on sqrt(k) with the exact Hessian of that
+   quadratic residual, :func:`levenberg_marquardt`, and in closed form when one constant is
+   free, :func:`single_constant_minimum`), and a data-correction step on the velocities
+   (Eq 6.18, 6.39–6.41).
 5. Non-negativity: the parameter step runs inside the active-set loop of Lawson & Hanson
    (Eq 6.34–6.37).
 6. g_E carries the Tikhonov term ``gamma |k|^2`` (Eq 6.38); the frame residuals are weighted by
@@ -30,6 +32,10 @@ The scheme (Fig. 6.1):
 7. Subset solutions near zero or more than 20 % from the mean are infeasible and discarded; the
    feasible ones are fused by their mean; outer iterations repeat 2–7 around the fused estimate
    until Eq 6.10 holds.
+
+Every group solve works exactly on the 23 x 23 triangular factor of the subset's weighted data
+(:class:`ReducedSubset`), and runs compiled (numba, ``cache=True``: about 40 s CPU to compile once
+per installation, about 1 s to load in each new process).
 
 After the scheme (not in the thesis): :func:`refine_by_reproduction` refines its estimate on
 the reproduced motion (an output-error fit, started at the scheme's estimate). The scheme fits
@@ -67,10 +73,11 @@ from __future__ import annotations
 import time
 from dataclasses import asdict, dataclass, field
 
+import numba
 import numpy as np
 from scipy.linalg import solve_triangular
 from scipy.interpolate import make_interp_spline
-from scipy.optimize import least_squares, leastsq
+from scipy.optimize import least_squares
 from scipy.signal import savgol_coeffs
 from threadpoolctl import threadpool_limits
 
@@ -256,91 +263,192 @@ class EstimationConfig:
 
 
 @dataclass
-class GroupSolve:
-    k: np.ndarray
-    lm_iterations: int
-    cost: float
+class ReducedSubset:
+    """One subset reduced to the triangular factor of all its weighted columns (§6.3).
+
+    M = [X V y0] stacks the subset's displacement columns X (11), velocity columns V (11) and
+    y0 = accel - known, whitened along the frame axis by A (A^T A = C2^-1, Eq 6.47) and scaled
+    by 1/sqrt(rows) (g_E is the mean weighted squared error). Every quantity of a group solve is
+    a linear combination M c of these 23 columns: the target of Eq 6.9 (y0 minus the other
+    groups' responses), the group's residual, and its data-corrected velocities (the
+    correction of Eq 6.41 is the residual times a row vector, so it stays in the span). With
+    M = Q R, |M c| = |R c|, so g_E, the proximity sampling, LM and the data correction all run
+    exactly on the 23 rows of R; the weighted data are factored once per subset and outer
+    iteration instead of once per group solve."""
+
+    obs: Observations
+    R: np.ndarray
+    """(min(rows, 23), 23) triangular factor of the weighted [X V y0]."""
+
+    @classmethod
+    def of(cls, obs: Observations, A: np.ndarray) -> ReducedSubset:
+        n = vsg.N_PARAMETERS
+        X = np.concatenate([obs.X[g] for g in GROUPS], axis=2)
+        V = np.concatenate([obs.V[g] for g in GROUPS], axis=2)
+        M = np.concatenate([X, V, (obs.accel - obs.known)[..., None]], axis=2)
+        T = obs.n_frames
+        Mw = (A @ M.reshape(T, -1)).reshape(T * 15, 2 * n + 1) / np.sqrt(T * 15)
+        return cls(obs, np.linalg.qr(Mw, mode="r"))
 
 
-def _whiten(A: np.ndarray, M: np.ndarray) -> np.ndarray:
-    """A applied along the frame axis of M (T, ...): one matrix product."""
-    return (A @ M.reshape(len(A), -1)).reshape(M.shape)
+# The group solve below runs compiled (numba): on the 23 reduced rows a whole LM step is a few
+# hundred flops, and numpy's per-call overhead made the scheme spend nearly all its time in
+# Python (1.9 s CPU on the eight mocap-like benchmark demonstrations, 65 % of it in LM).
+_GROUP_LO = np.array([GROUP_SLICES[g].start for g in GROUPS])
+_GROUP_HI = np.array([GROUP_SLICES[g].stop for g in GROUPS])
+_N = vsg.N_PARAMETERS
 
 
-def _group_cost(obs_X: np.ndarray, obs_V: np.ndarray, y: np.ndarray, A: np.ndarray,
-                gamma: float, K: np.ndarray) -> np.ndarray:
-    """g_E (Eq 6.22 + 6.38, weighted) for a batch of candidate vectors K (n, p)."""
-    p = K.shape[1]
-    sq = np.sqrt(np.maximum(K, 0.0))
-    Xw = _whiten(A, obs_X).reshape(-1, p)
-    Vw = _whiten(A, obs_V).reshape(-1, p)
-    r = _whiten(A, y).reshape(-1, 1) - Xw @ K.T + 2.0 * (Vw @ sq.T)
-    return np.sum(r ** 2, axis=0) / y.size + gamma * np.sum(K ** 2, axis=1)
+@numba.njit(cache=True)
+def _reduced_cost(Xr: np.ndarray, Vr: np.ndarray, yr: np.ndarray, gamma: float,
+                  K: np.ndarray) -> np.ndarray:
+    """g_E (Eq 6.22 + 6.38, weighted) of candidate vectors K (m, p) on reduced rows."""
+    out = np.empty(K.shape[0])
+    for i in range(K.shape[0]):
+        r = Xr @ K[i] - 2.0 * (Vr @ np.sqrt(np.maximum(K[i], 0.0))) - yr
+        out[i] = r @ r + gamma * (K[i] @ K[i])
+    return out
+
+
+@numba.njit(cache=True)
+def _lm_cost(Xf: np.ndarray, Vf: np.ndarray, yf: np.ndarray, gamma: float, th: np.ndarray
+             ) -> tuple[float, np.ndarray]:
+    r = Xf @ (th * th) - 2.0 * (Vf @ th) - yf
+    return r @ r + gamma * np.sum(th ** 4), r
+
+
+@numba.njit(cache=True)
+def levenberg_marquardt(Xf: np.ndarray, Vf: np.ndarray, yf: np.ndarray, k0: np.ndarray,
+                        gamma: float, xtol: float, max_evaluations: int
+                        ) -> tuple[np.ndarray, int]:
+    """Levenberg–Marquardt (Eq 6.27–6.29) on the free constants of
+    ``r = Xf k - 2 Vf sqrt(k) - yf`` (plus ``gamma |k|^2``); returns (k, residual evaluations).
+
+    The iteration runs on theta = sqrt(k), in which the residual is a quadratic polynomial,
+    ``Xf theta^2 - 2 Vf theta - yf``: the same objective and the same minima, without the
+    infinite curvature of sqrt(k) at small k. Its second derivatives are known in closed form
+    (d^2 r / d theta_j^2 = 2 Xf[:, j], no mixed terms), so the LM step uses the exact Hessian
+    ``J^T J + 2 diag(Xf^T r)`` instead of Gauss–Newton's ``J^T J``: the residuals of human
+    demonstrations under the VSG are large (model error), where Gauss–Newton converges only
+    linearly (8.4 residual evaluations per call on the mocap-like benchmark, 4–5 with the exact
+    Hessian). Marquardt's damping ``lambda diag(J^T J)`` keeps the step a descent step where
+    that Hessian is indefinite; lambda is divided by 3 after a successful step and multiplied by
+    4 after a failed one. A theta < 0 is returned as k = -theta^2 < 0 (its damping would be
+    negative), which the active set (Eq 6.37) steps back from as from a negative k. Stops when
+    the step is below ``xtol`` relative to |theta|, or the cost falls by less than
+    ``1e-2 xtol`` relative, or after ``max_evaluations``. (It replaces MINPACK's lmder through
+    ``scipy.optimize.leastsq``, whose wrapper and callbacks cost more than the problem.)
+    """
+    p = k0.shape[0]
+    th = np.sqrt(np.maximum(k0, 0.0))
+    f, r = _lm_cost(Xf, Vf, yf, gamma, th)
+    evaluations = 1
+    lam = 1e-3
+    while evaluations < max_evaluations and f > 0.0:
+        J = 2.0 * (Xf * th - Vf)
+        H = J.T @ J
+        d_max = 0.0
+        for j in range(p):
+            d_max = max(d_max, H[j, j])
+        d = np.empty(p)
+        for j in range(p):
+            d[j] = max(H[j, j], 1e-12 * max(d_max, 1e-300))
+        curvature = 2.0 * (Xf.T @ r)
+        for j in range(p):
+            H[j, j] += curvature[j] + 6.0 * gamma * th[j] * th[j]
+        g = J.T @ r + 2.0 * gamma * th ** 3
+        while True:
+            A = H.copy()
+            for j in range(p):
+                A[j, j] += lam * d[j]
+            step = np.linalg.solve(A, -g)
+            th_try = th + step
+            f_try, r_try = _lm_cost(Xf, Vf, yf, gamma, th_try)
+            evaluations += 1
+            if f_try < f or evaluations >= max_evaluations or lam > 1e16:
+                break
+            lam *= 4.0
+        if f_try >= f:
+            break
+        small_step = step @ step <= xtol ** 2 * (th @ th + xtol ** 2)
+        small_gain = f - f_try <= 1e-2 * xtol * f
+        th, f, r = th_try, f_try, r_try
+        lam /= 3.0
+        if small_step or small_gain:
+            break
+    return np.sign(th) * th * th, evaluations
+
+
+@numba.njit(cache=True)
+def single_constant_minimum(x: np.ndarray, v: np.ndarray, y: np.ndarray, gamma: float) -> float:
+    """The exact minimiser k >= 0 of g_E for one free constant: with theta = sqrt(k) >= 0,
+    ``|x theta^2 - 2 v theta - y|^2 + gamma theta^4`` is a quartic whose stationary points are the
+    roots of the cubic ``(x.x + gamma) theta^3 - 3 x.v theta^2 + (2 v.v - x.y) theta + v.y``;
+    the smallest g_E among its real positive roots and theta = 0 is the minimum (the closed
+    form of the LM step when the active set leaves one constant free)."""
+    xx, xv, vv, xy, vy = x @ x, x @ v, v @ v, x @ y, v @ y
+    best_th, best_f = 0.0, y @ y
+    if xx + gamma > 0.0:
+        coefficients = np.array([xx + gamma, -3.0 * xv, 2.0 * vv - xy, vy], dtype=np.complex128)
+        roots = np.roots(coefficients)
+    else:  # the constant has no displacement column: a quadratic, one stationary point
+        roots = np.array([-vy / max(2.0 * vv, 1e-300) + 0j])
+    for root in roots:
+        th = root.real
+        if th > 0.0 and abs(root.imag) <= 1e-9 * (1.0 + abs(th)):
+            r = x * th * th - 2.0 * v * th - y
+            f = r @ r + gamma * th ** 4
+            if f < best_f:
+                best_th, best_f = th, f
+    return best_th * best_th
 
 
 KKT_PROBES = np.array([0.01, 0.1, 1.0])
 """Magnitudes (fractions of a constant's typical size) at which the KKT check probes a zero."""
 
 
-def _lm_active_set(Xg: np.ndarray, Vg: np.ndarray, y: np.ndarray, A: np.ndarray, gamma: float,
-                   k0: np.ndarray, typical: np.ndarray, tol: float = 1e-8
-                   ) -> tuple[np.ndarray, int]:
-    """Parameter step: min g_E(k) s.t. k >= 0 by the active set method (Eq 6.34–6.37) around
-    Levenberg–Marquardt (Eq 6.27–6.29) on the free parameters."""
-    p = len(k0)
-    n_rows = y.size
-    scale = 1.0 / np.sqrt(n_rows)
-    sqrt_gamma = np.sqrt(gamma)
-    Xw = _whiten(A, Xg).reshape(-1, p) * scale
-    Vw = _whiten(A, Vg).reshape(-1, p) * scale
-    yw = (A @ y).ravel() * scale
-    # The residual is linear in (k, sqrt k): replacing the rows by the triangular factor of
-    # [X V y] changes |r|^2 only by a constant, so LM takes the same steps on 2p+1 rows.
-    R = np.linalg.qr(np.hstack([Xw, Vw, yw[:, None]]), mode="r")
-    Xw, Vw, yw = R[:, :p], R[:, p:2 * p], R[:, 2 * p]
+@numba.njit(cache=True)
+def _lm_active_set(Xw: np.ndarray, Vw: np.ndarray, yw: np.ndarray, gamma: float,
+                   k0: np.ndarray, typical: np.ndarray, tol: float) -> tuple[np.ndarray, int]:
+    """Parameter step: min g_E(k) s.t. k >= 0 on reduced rows (:class:`ReducedSubset`) by
+    the active set method (Eq 6.34–6.37) around Levenberg–Marquardt (Eq 6.27–6.29) on the
+    free parameters (:func:`single_constant_minimum` when one is free)."""
+    p = k0.shape[0]
     k = np.maximum(k0, 0.0)
     free = k > 0.0
     if not free.any():
         free[:] = True
         k = 0.1 * typical
     iterations = 0
-    released_once = np.zeros(p, dtype=bool)
-
-    def cost(K: np.ndarray) -> np.ndarray:
-        """g_E of candidate vectors K (n, p) on the reduced rows."""
-        r = K @ Xw.T - 2.0 * np.sqrt(np.maximum(K, 0.0)) @ Vw.T - yw
-        return np.sum(r * r, axis=1) + gamma * np.sum(K * K, axis=1)
-
+    released_once = np.zeros(p, dtype=np.bool_)
+    n_probes = KKT_PROBES.shape[0]
     for _ in range(2 * p + 2):
         idx = np.flatnonzero(free)
         if idx.size:
-            Xf, Vf = Xw[:, idx], Vw[:, idx]
-
-            def fun(kf: np.ndarray) -> np.ndarray:
-                r = Xf @ kf - 2.0 * Vf @ (np.sign(kf) * np.sqrt(np.abs(kf))) - yw
-                return np.concatenate([r, sqrt_gamma * kf]) if gamma > 0.0 else r
-
-            def jac(kf: np.ndarray) -> np.ndarray:
-                J = Xf - Vf / np.sqrt(np.maximum(np.abs(kf), 1e-8))
-                return np.vstack([J, sqrt_gamma * np.eye(idx.size)]) if gamma > 0.0 else J
-
-            # MINPACK's lmder through scipy's thin wrapper (least_squares(method="lm") calls
-            # the same routine with the same settings, at 4x the overhead per call)
-            x_free, _, info, _, _ = leastsq(fun, k[idx], Dfun=jac, full_output=True, xtol=tol,
-                                            ftol=1e-2 * tol, gtol=1e-8,
-                                            maxfev=200 * (idx.size + 1))
-            iterations += int(info["nfev"])
+            if idx.size == 1:
+                j = idx[0]
+                x_free = np.array([single_constant_minimum(np.ascontiguousarray(Xw[:, j]),
+                                                           np.ascontiguousarray(Vw[:, j]),
+                                                           yw, gamma)])
+                it = 1
+            else:
+                x_free, it = levenberg_marquardt(np.ascontiguousarray(Xw[:, idx]),
+                                                 np.ascontiguousarray(Vw[:, idx]), yw,
+                                                 k[idx], gamma, tol, 200 * (idx.size + 1))
+            iterations += it
             k_new = k.copy()
             k_new[idx] = x_free
             negative = k_new < 0.0
             if negative.any():
                 # Lawson–Hanson step back to the feasible boundary (Eq 6.37)
-                with np.errstate(divide="ignore", invalid="ignore"):
-                    ratio = np.where(negative, k / (k - k_new), np.inf)
-                alpha = float(np.clip(ratio.min(), 0.0, 1.0))
+                ratio = np.full(p, np.inf)
+                for j in range(p):
+                    if negative[j]:
+                        ratio[j] = k[j] / (k[j] - k_new[j])
+                alpha = min(max(ratio.min(), 0.0), 1.0)
                 k = k + alpha * (k_new - k)
-                hit = negative & (k <= 1e-9 + 1e-6 * np.abs(k_new - k))
-                hit |= negative & (ratio <= alpha + 1e-12)
+                hit = negative & ((k <= 1e-9 + 1e-6 * np.abs(k_new - k))
+                                  | (ratio <= alpha + 1e-12))
                 k[hit] = 0.0
                 free &= ~hit
                 continue
@@ -349,58 +457,104 @@ def _lm_active_set(Xg: np.ndarray, Vg: np.ndarray, y: np.ndarray, A: np.ndarray,
         # g_E is not convex in k (the damping grows with sqrt(k), infinitely steep at 0), so
         # the one-sided derivative at 0 can point up while a larger k lies lower: probe a few
         # magnitudes up to the typical size of the constant instead of an infinitesimal step.
-        # All probes are scored at once; the first (by constant, then magnitude) that lowers
-        # g_E is taken.
-        candidates = np.flatnonzero(~free & ~released_once)  # no cycling (Lawson–Hanson)
+        # The first probe (by constant, then magnitude) that lowers g_E is taken; a constant
+        # is released once (no cycling, Lawson–Hanson).
+        candidates = np.flatnonzero(~free & ~released_once)
         if not candidates.size:
             break
-        which = np.repeat(candidates, len(KKT_PROBES))
-        trials = np.repeat(k[None], len(which), axis=0)
-        trials[np.arange(len(which)), which] = np.tile(KKT_PROBES, candidates.size) * typical[which]
-        lower = np.flatnonzero(cost(trials) < cost(k[None])[0])
+        trials = np.empty((candidates.size * n_probes, p))
+        for c in range(candidates.size):
+            for m in range(n_probes):
+                trials[c * n_probes + m] = k
+                trials[c * n_probes + m, candidates[c]] = KKT_PROBES[m] * typical[candidates[c]]
+        base = _reduced_cost(Xw, Vw, yw, gamma, k.reshape(1, p))[0]
+        lower = np.flatnonzero(_reduced_cost(Xw, Vw, yw, gamma, trials) < base)
         if not lower.size:
             break
-        m = which[lower[0]]
+        m = candidates[lower[0] // n_probes]
         free[m] = True
         released_once[m] = True
-        k = trials[lower[0]]
+        k = trials[lower[0]].copy()
     return np.maximum(k, 0.0), iterations
 
 
-def solve_group(obs: Observations, group: str, y: np.ndarray, k_prev: np.ndarray,
-                A: np.ndarray, cfg: EstimationConfig, n_samples: int,
-                rng: np.random.Generator) -> GroupSolve:
-    """Estimate one spring group on one subset with the others fixed (Eq 6.9):
-    proximity sampling (Eq 6.19–6.20), then TLS by alternating LM parameter steps (Eq 6.17)
-    and data-correction steps on the velocities (Eq 6.18, 6.39–6.41)."""
-    Xg, Vg = obs.X[group], obs.V[group]
-    a = cfg.sample_scale[GROUPS.index(group)]
-    typical = np.asarray(cfg.initial, dtype=float)[GROUP_SLICES[group]]
-    p = len(k_prev)
-    if n_samples > 0:
-        psi = rng.standard_normal((n_samples, p))
-        cand = np.abs(k_prev[None] + a * np.maximum(k_prev, typical)[None] * psi)
-        cand = np.vstack([k_prev[None], cand])
-        costs = _group_cost(Xg, Vg, y, A, cfg.gamma, cand)
-        k = cand[int(np.argmin(costs))]
+@numba.njit(cache=True)
+def _solve_group(R: np.ndarray, lo: int, hi: int, k_all: np.ndarray, kappa: float,
+                 gamma: float, typical: np.ndarray, psi: np.ndarray, a: float,
+                 tls_iterations: int, lm_tolerance: float, epsilon: float
+                 ) -> tuple[np.ndarray, int, float]:
+    """One spring group (constants lo:hi) on one subset with the others fixed at ``k_all``
+    (Eq 6.9): proximity sampling around the previous estimate with the normal draws ``psi``
+    (m, p) (Eq 6.19–6.20; m = 0: none), then TLS by alternating LM parameter steps (Eq 6.17)
+    and data-correction steps on the velocities (Eq 6.18, 6.39–6.41). Returns (k, LM
+    evaluations, g_E). Every vector is a combination of the columns of :class:`ReducedSubset`:
+    the target y (y0 minus the other groups' responses) and the residual."""
+    n = _N
+    p = hi - lo
+    Xr = np.ascontiguousarray(R[:, lo:hi])
+    Vr = np.ascontiguousarray(R[:, n + lo:n + hi])
+    c_y = np.zeros(2 * n + 1)
+    c_y[2 * n] = 1.0
+    c_y[:n] = -k_all
+    c_y[n:2 * n] = 2.0 * np.sqrt(np.maximum(k_all, 0.0))
+    c_y[lo:hi] = 0.0
+    c_y[n + lo:n + hi] = 0.0
+    yr = R @ c_y
+    k_prev = k_all[lo:hi].copy()
+    if psi.shape[0] > 0:
+        cand = np.empty((psi.shape[0] + 1, p))
+        cand[0] = k_prev
+        cand[1:] = np.abs(k_prev + a * np.maximum(k_prev, typical) * psi)
+        k = cand[np.argmin(_reduced_cost(Xr, Vr, yr, gamma, cand))].copy()
     else:
-        k = k_prev.copy()
+        k = k_prev
     iterations = 0
-    V_corr = Vg
-    for _ in range(cfg.tls_iterations):
-        k_new, it = _lm_active_set(Xg, V_corr, y, A, cfg.gamma, k, typical, cfg.lm_tolerance)
+    V_corr = Vr
+    for _ in range(tls_iterations):
+        k_new, it = _lm_active_set(Xr, V_corr, yr, gamma, k, typical, lm_tolerance)
         iterations += it
-        # data correction (M-step): orthogonal correction of each row's velocities
+        # data correction (M-step): the orthogonal correction of each row's velocities,
+        # delta = -r b^T / (kappa + |b|^2), r the residual of the uncorrected data (Eq 6.41)
         b = 2.0 * np.sqrt(k_new)
-        r = y - (Xg @ k_new - 2.0 * (Vg @ np.sqrt(k_new)))
-        delta = -r[..., None] * b / (obs.kappa + b @ b)
-        V_corr = Vg + delta
-        done = np.linalg.norm(k_new - k) <= cfg.epsilon * max(np.linalg.norm(k), 1e-9)
+        c_r = c_y.copy()
+        c_r[lo:hi] = -k_new
+        c_r[n + lo:n + hi] = b
+        V_corr = Vr - np.outer(R @ c_r, b / (kappa + b @ b))
+        done = np.linalg.norm(k_new - k) <= epsilon * max(np.linalg.norm(k), 1e-9)
         k = k_new
         if done:
             break
-    cost = float(_group_cost(Xg, V_corr, y, A, cfg.gamma, k[None])[0])
-    return GroupSolve(k=k, lm_iterations=iterations, cost=cost)
+    cost = _reduced_cost(Xr, V_corr, yr, gamma, k.reshape(1, p))[0]
+    return k, iterations, cost
+
+
+@numba.njit(cache=True)
+def _solve_subset(R: np.ndarray, k_prev: np.ndarray, kappa: float, gamma: float,
+                  typical: np.ndarray, scales: np.ndarray, psi_f: np.ndarray,
+                  psi_c: np.ndarray, psi_s: np.ndarray, tls_iterations: int,
+                  lm_tolerance: float, epsilon: float, max_sweeps: int, delta: np.ndarray
+                  ) -> tuple[np.ndarray, int, int]:
+    k = k_prev.copy()
+    lm_total = 0
+    sweeps = 0
+    for sweep in range(1, max_sweeps + 1):
+        sweeps = sweep
+        k_old = k.copy()
+        bounded = True
+        for g in range(3):
+            lo, hi = _GROUP_LO[g], _GROUP_HI[g]
+            psi = psi_f if g == 0 else (psi_c if g == 1 else psi_s)
+            if sweep > 1:
+                psi = psi[:0]
+            k_g, it, cost = _solve_group(R, lo, hi, k, kappa, gamma, typical[lo:hi].copy(), psi,
+                                         scales[g], tls_iterations, lm_tolerance, epsilon)
+            k[lo:hi] = k_g
+            lm_total += it
+            bounded = bounded and cost < delta[g]
+        change = np.linalg.norm(k - k_old) / max(np.linalg.norm(k_old), 1e-9)
+        if change < epsilon and bounded:
+            break
+    return k, sweeps, lm_total
 
 
 # --------------------------------------------------------------------------- subsets and fusion
@@ -417,28 +571,21 @@ class SubsetResult:
     feasible: bool = False
 
 
-def solve_subset(obs: Observations, k_prev: np.ndarray, A: np.ndarray, cfg: EstimationConfig,
+def solve_subset(sub: ReducedSubset, k_prev: np.ndarray, cfg: EstimationConfig,
                  n_samples: int, rng: np.random.Generator) -> tuple[np.ndarray, int, int]:
     """Block-coordinate solve of one subset: finger, contact, stabilisation springs in turn,
-    each with the others fixed, until Eq 6.10–6.13 hold or ``max_sweeps``."""
-    k = k_prev.copy()
-    lm_total = 0
-    sweeps = 0
-    for sweeps in range(1, cfg.max_sweeps + 1):
-        k_old = k.copy()
-        costs = []
-        for g in GROUPS:
-            sl = GROUP_SLICES[g]
-            others = obs.known + sum(obs.response(h, k[GROUP_SLICES[h]]) for h in GROUPS if h != g)
-            res = solve_group(obs, g, obs.accel - others, k[sl], A, cfg,
-                              n_samples if sweeps == 1 else 0, rng)
-            k[sl] = res.k
-            lm_total += res.lm_iterations
-            costs.append(res.cost)
-        change = np.linalg.norm(k - k_old) / max(np.linalg.norm(k_old), 1e-9)
-        if change < cfg.epsilon and all(c < d for c, d in zip(costs, cfg.delta)):
-            break
-    return k, sweeps, lm_total
+    each with the others fixed, until Eq 6.10–6.13 hold or ``max_sweeps``; the first sweep
+    starts each group from ``n_samples`` proximity samples (Eq 6.19, drawn from ``rng``).
+    Returns (k, sweeps, LM evaluations)."""
+    psi = [rng.standard_normal((n_samples, sl.stop - sl.start)) if n_samples > 0
+           else np.zeros((0, sl.stop - sl.start)) for sl in (GROUP_SLICES[g] for g in GROUPS)]
+    k, sweeps, lm_total = _solve_subset(
+        np.ascontiguousarray(sub.R), np.asarray(k_prev, dtype=float), float(sub.obs.kappa),
+        float(cfg.gamma), np.asarray(cfg.initial, dtype=float),
+        np.asarray(cfg.sample_scale, dtype=float), *psi, int(cfg.tls_iterations),
+        float(cfg.lm_tolerance), float(cfg.epsilon), int(cfg.max_sweeps),
+        np.asarray(cfg.delta, dtype=float))
+    return k, int(sweeps), int(lm_total)
 
 
 def subset_indices(n_frames: int, size: int, interleaved: bool = True) -> list[np.ndarray]:
@@ -551,7 +698,8 @@ def _estimate_parameters(obs: Observations, cfg: EstimationConfig | None,
         centre = k_global.copy()
         for j, (sub, rg) in enumerate(zip(subsets_obs, ranges)):
             n = cfg.n_samples_initial if (outer == 1 and j == 0) else cfg.n_samples
-            k_sub, sweeps, lm_it = solve_subset(sub, centre, whitening[j], cfg, n, rng)
+            k_sub, sweeps, lm_it = solve_subset(ReducedSubset.of(sub, whitening[j]), centre,
+                                                cfg, n, rng)
             res_ms = float(np.mean(sub.residual(k_sub) ** 2))
             results.append(SubsetResult((int(rg[0]), int(rg[-1])), k_sub, sweeps, lm_it, res_ms))
             if outer == 1:
