@@ -23,7 +23,7 @@ from typing import Literal
 import numpy as np
 from scipy.optimize import least_squares
 
-from grasp import taxonomy
+from grasp import objects, synth, taxonomy
 from grasp.demo import Demonstration, DemonstrationError, fill_gaps
 from grasp.dmp import DMP, QuaternionDMP, basis_features
 from grasp.estimate import (EstimationConfig, EstimationResult, Observations,
@@ -209,6 +209,28 @@ def fit_forcing_rfwr(dmp: DMP, times: np.ndarray, x: np.ndarray, v: np.ndarray, 
 RELAXED_WINDOW_S = 0.3
 """The hand length is estimated from the frames this long before Tstart (the relaxed hand held
 still before the reach; earlier frames may show the open hand of the tracker's start)."""
+
+
+def warm_up(seed: int = 0) -> float:
+    """Learn one synthetic stereo-like tripod demonstration (``grasp.synth``) and return the
+    wall time it took (s).
+
+    The estimator and the grasp integrator run compiled (numba, ``cache=True``): the first
+    learning in a process compiles them, 40–90 s on a fresh install, or loads them from
+    numba's on-disk cache, about a second. A service calls this at start, in the background,
+    so the first real demonstration does not wait for the compiler.
+    """
+    t0 = time.perf_counter()
+    obj = objects.get_object("cylinder_medium")
+    pose = objects.pose_matrix(np.array([0.55, 0.0, 0.75 + obj.rest_height]), np.array([1.0, 0.0, 0.0, 0.0]))
+    start = pose @ obj.grasps["tripod"].hand_pose
+    start[:3, 3] += [-0.25, -0.2, 0.1]
+    motion = synth.generate_demonstration("tripod", obj, pose, start, seed=seed, rate_hz=100.0)
+    sample = synth.sample_stereo(motion, 25.0, 0.004, seed=seed)
+    learn_primitive(Demonstration(t=sample.t, hand_position=sample.hand_position, fingertips=sample.fingertips,
+                                  source="stereo", hand_length_m=motion.hand_length,
+                                  object_position=pose[:3, 3]), grasp_type="tripod", seed=seed)
+    return time.perf_counter() - t0
 
 
 def demonstrated_hand_length(demo: Demonstration, object_position: np.ndarray | None = None) -> float:

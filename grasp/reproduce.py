@@ -20,11 +20,13 @@ Frames: poses are 4×4 homogeneous transforms, positions in metres; the hand fra
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 
 import numpy as np
 
 from grasp.adapt import CONTACT_SCALE_FACTOR, adapt_contacts, adapt_to_hand_size, adapt_to_scale
+from grasp.integrate import integrate_grasp
 from grasp.objects import GraspAnnotation, ObjectModel, _scaled_grasp
 from grasp.vsg import VSGParameters
 
@@ -150,6 +152,17 @@ def judge_grasp(
         return GraspJudgement(False, f"the wrist does not feel the object (load {load:.2f} N < {needed:.2f} N)",
                               touching, load)
     return GraspJudgement(True, "", touching, load)
+
+
+def warm_up() -> float:
+    """Integrate one reference tripod grasp (``grasp.integrate``, compiled with numba) and return
+    the wall time it took (s): about 10 s on a fresh install (the compiler), a fraction of a
+    second from numba's cache. The executor calls it at start so its first grasp's control loop
+    does not stall."""
+    t0 = time.perf_counter()
+    vsg = reference_vsg("tripod")
+    integrate_grasp(vsg, vsg.contacts + 0.02, duration=0.5)
+    return time.perf_counter() - t0
 
 
 def reference_vsg(type_id: str) -> VSGParameters:

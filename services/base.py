@@ -169,6 +169,23 @@ def freeze_startup_objects() -> None:
     gc.freeze()
 
 
+def warm_up_in_background(service: Service, what: str, warm_up: Callable[[], float]) -> threading.Thread:
+    """Run ``warm_up`` (it returns its wall time, s) in a daemon thread and log how long it
+    took. The compiled (numba) parts of ``grasp/`` compile at their first use, 5–90 s on a fresh
+    install, or load from numba's cache in about a second; warmed up at start, a service's first
+    request does not wait for the compiler. A failure is logged, never raised: the service works
+    without, only its first request is slow."""
+    def target() -> None:
+        try:
+            service.log.info("%s warmed up in %.1f s", what, warm_up())
+        except Exception:  # noqa: BLE001 - the warm-up must never stop the service
+            service.log.exception("warming up %s failed (its first use will compile it)", what)
+
+    thread = threading.Thread(target=target, name=f"warm-up {what}", daemon=True)
+    thread.start()
+    return thread
+
+
 def main(
     name: str,
     run: Callable[[Service], None],

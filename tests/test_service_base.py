@@ -7,7 +7,7 @@ import time
 import pytest
 
 from proto import ServiceStatus, bus, keys
-from services.base import Service, parse_config
+from services.base import Service, parse_config, warm_up_in_background
 from tests.support.net import free_endpoint
 
 
@@ -50,3 +50,30 @@ def test_service_publishes_liveliness_and_health_counters():
         finally:
             service.close()
             observer.close()
+
+
+def test_warm_up_runs_in_the_background_and_a_failure_is_only_logged(caplog):
+    endpoint = free_endpoint()
+    with bus.Router([endpoint]):
+        service = Service(parse_config("probe", ["--router", endpoint]))
+        try:
+            with caplog.at_level("INFO"):
+                warm_up_in_background(service, "the solver", lambda: 1.25).join(5.0)
+
+                def broken() -> float:
+                    raise RuntimeError("no compiler")
+
+                thread = warm_up_in_background(service, "the other solver", broken)
+                thread.join(5.0)
+            assert not thread.is_alive()
+            assert "the solver warmed up in 1.2 s" in caplog.text
+            assert "warming up the other solver failed" in caplog.text and "no compiler" in caplog.text
+        finally:
+            service.close()
+
+
+def test_the_warm_ups_learn_and_integrate_once():
+    from grasp import learn, reproduce
+
+    assert 0.0 < reproduce.warm_up() < 120.0
+    assert 0.0 < learn.warm_up() < 300.0

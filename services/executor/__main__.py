@@ -34,6 +34,7 @@ from dataclasses import dataclass
 import zenoh
 
 from grasp import objects as catalog
+from grasp import reproduce
 from proto import (DecodeError, ExecutorStatus, GraspCancel, GraspRequest, GraspResult, JointState, LibraryEvent,
                    MarkerTrack, ObjectTrack, StepAck, Tactile, Wrench, keys)
 from services import base
@@ -230,6 +231,7 @@ def run(service: base.Service) -> None:
                               servo_tolerance_m=extra.servo_tolerance_mm * 1e-3)
     primitives = PrimitiveSource(LibraryClient(extra.library_url, extra.library_token))
     executor = Executor(service, RobotModel(extra.side), primitives, options)
+    base.warm_up_in_background(service, "the grasp integrator", reproduce.warm_up)
     robot = service.robot
     handles = [
         service.subscribe(keys.joints_state(robot), JointState, executor.on_joints),

@@ -18,9 +18,10 @@ import queue
 import threading
 import time
 
+from grasp import learn as grasp_learning
 from grasp.humanhand import REFERENCE_HAND_LENGTH
 from proto import DemonstrationLabel, FingertipTrack, HandTrack, LibraryEvent, ObjectTrack, keys
-from services.base import Service, main
+from services.base import Service, main, warm_up_in_background
 from services.dashboard import open_recording
 from services.learner.core import Learner
 from services.learner.detect import DemonstrationDetector, DetectorConfig, Ended, Failed, Started
@@ -79,6 +80,7 @@ def run(service: Service) -> None:
     client = LibraryClient(extra.library_url, extra.library_token)
     learner = Learner(knowledge, outbox, events.put, service.robot, recording,
                       estimate_hand_length=extra.hand_length is None)
+    warm_up_in_background(service, "learning", grasp_learning.warm_up)
     detector = DemonstrationDetector(DetectorConfig(max_duration_s=extra.max_duration),
                                      source="stereo", hand_length_m=extra.hand_length or REFERENCE_HAND_LENGTH,
                                      id_prefix=f"{service.robot}-{int(time.time())}")
