@@ -107,6 +107,9 @@ DESIGNS = {
         on_cylinder(R_C, 170, 0.04), on_cylinder(R_C, 20, 0.012), on_cylinder(R_C, 20, -0.008),
         on_cylinder(R_C, 15, -0.02), on_cylinder(R_C, 10, -0.038)], True)},
     "thumb_4_finger": {
+        "sphere": (tilt(TOP, "y", 35), [-0.028, 0.0, 0.090], [
+            spherical(R_S, 175, 25), spherical(R_S, 50, 25), spherical(R_S, 15, 25), spherical(R_S, -20, 25),
+            spherical(R_S, -55, 25)], False),
         "box": (tilt(TOP, "y", 35), [-0.012, 0.0, 0.105], [
             [-0.03, 0.0, 0.03], [0.03, 0.024, 0.03], [0.03, 0.008, 0.03], [0.03, -0.008, 0.03],
             [0.03, -0.024, 0.03]], False),
@@ -115,6 +118,9 @@ DESIGNS = {
             on_cylinder(R_C, -16, 0.04), on_cylinder(R_C, -44, 0.04)], False),
     },
     "thumb_3_finger": {
+        "sphere": (tilt(TOP, "y", 35), [-0.028, 0.0, 0.090], [
+            spherical(R_S, 175, 25), spherical(R_S, 45, 25), spherical(R_S, 0, 25), spherical(R_S, -45, 25), N],
+            False),
         "box": (tilt(TOP, "y", 35), [-0.012, 0.0, 0.105], [
             [-0.03, 0.0, 0.03], [0.03, 0.02, 0.03], [0.03, 0.0, 0.03], [0.03, -0.02, 0.03], N], False),
         "cylinder": (tilt(TOP, "y", 35), [-0.014, 0.0, 0.112], [
