@@ -180,3 +180,39 @@ def test_one_fingertip_arc_gives_one_candidate():
     chosen = select_candidates(peaks, values, centre, palm_radius=40.0, tip_radius=8.0)
     assert sorted(chosen.tolist()) == [0, 1, 2, 3, 4]
     assert 5 in select_candidates(peaks, values, centre, palm_radius=40.0).tolist(), "without a radius: the strongest"
+
+
+def test_a_forearm_whose_palm_the_border_cuts_is_not_initialised(scene):
+    view = scene.render(cameras=("left",))[0]
+    tracker = FingertipTracker(TrackerConfig(handedness=scene.handedness))
+    assert tracker.process(view.image).initialised
+    palm_y = int(np.rint(tracker.palm[1]))
+    image = np.roll(view.image, -palm_y, axis=0)  # the top border now cuts through the palm centre
+    image[-palm_y:] = view.image[:1].mean(axis=(0, 1)).astype(np.uint8)  # background, no wrapped-round fingers
+    tracker = FingertipTracker(TrackerConfig(handedness=scene.handedness))
+    estimate = tracker.process(image)
+    assert not estimate.initialised and estimate.lost.all()
+
+
+def test_fan_angle_is_the_arc_the_points_cover_around_the_centre():
+    from services.perception.fingertips import fan_angle
+
+    centre = np.zeros(2)
+    fan = np.array([[np.cos(a), -np.sin(a)] for a in np.radians([0.0, 30.0, 60.0, 90.0, 120.0])])
+    assert fan_angle(fan, centre) == pytest.approx(np.radians(120.0))
+    assert fan_angle(fan[:2], centre) == pytest.approx(np.radians(30.0))
+    assert fan_angle(fan[:1], centre) == 0.0
+
+
+def test_a_hand_less_open_than_the_first_one_is_not_reacquired(scene):
+    view = scene.render(cameras=("left",))[0]
+    tracker = FingertipTracker(TrackerConfig(handedness=scene.handedness))
+    assert tracker.process(view.image).initialised
+    tracker.open_reach /= 0.8  # the first open hand reached farther: this one is closing, its tips may be knuckles
+    swapped = tracker.tips[[0, 2, 1, 4, 3]].copy()
+    tracker.tips, tracker.previous = swapped.copy(), swapped.copy()
+    tracker.pf.initialise(swapped)
+    for _ in range(tracker.config.reacquire_every):
+        estimate = tracker.process(view.image, suspect=True)
+    error = np.linalg.norm(estimate.uv - view.tips_uv, axis=1)
+    assert error.max() > 5.0, "the track stays swapped: the less open hand was not adopted"

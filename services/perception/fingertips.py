@@ -23,7 +23,7 @@ fingertips are larger than ``max_working_radius`` px is processed at half resolu
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import cv2
 import numpy as np
@@ -67,6 +67,16 @@ class TrackerConfig:
     reacquire_every: int = 2
     """While fingers are lost (or the views disagree), every this many frames the tracker looks
     for the whole open hand and restarts on it where it disagrees with the track."""
+    min_fan: float = np.radians(50.0)
+    """The fingertips of the open hand fan out around the palm centre over at least this angle (rad;
+    about 100° from thumb to pinkie): five peaks along the edge of a forearm whose hand is above the
+    image were taken for the open hand."""
+    min_openness: float = 0.85
+    """A hand re-acquired during the track is open: its fingertips reach from the palm centre at
+    least this fraction of the first open hand's reach (both in fingertip radii, so scale-free).
+    A closing hand's curled fingers leave knuckles that end their fingers too; labelled as the open
+    hand's fingertips they swapped the whole track for a second (§8.2: knuckles detected instead of
+    the fingertips during the closing movement)."""
     skin: SkinModel = field(default_factory=SkinModel)
 
 
@@ -124,6 +134,11 @@ class _OpenHand:
     strength: np.ndarray
     palm: np.ndarray
 
+    @property
+    def openness(self) -> float:
+        """Mean fingertip distance from the palm centre in fingertip radii."""
+        return float(np.linalg.norm(self.tips - self.palm, axis=1).mean() / max(float(np.median(self.radii)), 1e-9))
+
 
 @dataclass(frozen=True)
 class CameraMotion:
@@ -164,6 +179,15 @@ def ring_skin_fraction(skin: np.ndarray, centres: np.ndarray, radii: np.ndarray,
     return on.mean(axis=1)
 
 
+def fan_angle(points: np.ndarray, centre: np.ndarray) -> float:
+    """The angle (rad) that ``points`` (K, 2) cover around ``centre``: 2π less the largest gap between them."""
+    if len(points) < 2:
+        return 0.0
+    angle = np.sort(np.arctan2(points[:, 1] - centre[1], points[:, 0] - centre[0]))
+    gaps = np.diff(np.concatenate([angle, angle[:1] + 2 * np.pi]))
+    return float(2 * np.pi - gaps.max())
+
+
 class FingertipTracker:
     """Tracks the five fingertips of one hand in one view; :meth:`process` takes an RGB frame."""
 
@@ -186,6 +210,7 @@ class FingertipTracker:
         self.lost = np.ones(N_FINGERS, bool)
         self.palm = np.zeros(2)
         self.initial_depth: np.ndarray | None = None
+        self.open_reach = 0.0
         self.frames_without_hand = 0
         self.frames_doubtful = 0
         self.frames_incomplete = 0
@@ -277,6 +302,9 @@ class FingertipTracker:
         if not whole_hand_in_view(hand_mask):
             return "not open"
         centre, palm_r, dist = palm_centre(hand_mask)
+        h, w = hand_mask.shape
+        if min(centre[0], centre[1], w - 1 - centre[0], h - 1 - centre[1]) < palm_r:
+            return "not open"  # the palm is cut by the image border: not the visible palm of §5.3.5 (a forearm whose hand is above the view)
         radius_full = finger_radius(dist, centre, palm_r)
         ys, xs = np.nonzero(hand_mask)
         region = self._region(rgb, np.column_stack([xs, ys]).astype(float), 2 * radius_full, radius_full)
@@ -286,12 +314,11 @@ class FingertipTracker:
         points, theta, density, bins, values = self._observe(region, radius)
         chosen = select_candidates(region.to_full(bins), values, centre, palm_r, dist, tip_radius=radius_full)
         full_bins = region.to_full(bins[chosen]) if len(chosen) else np.zeros((0, 2))
-        h, w = rgb.shape[:2]
         margin = 1.2 * radius_full  # each fingertip's circle wholly in the image
         inside = np.all((full_bins > margin) & (full_bins < [w - margin, h - margin]))
         apart = len(full_bins) < 2 or np.min(np.linalg.norm(full_bins[:, None] - full_bins[None], axis=-1)
                                              + 1e9 * np.eye(len(full_bins))) > 1.5 * radius_full
-        if len(chosen) < N_FINGERS or not inside or not apart or radius_full < 3.0:
+        if len(chosen) < N_FINGERS or not inside or not apart or radius_full < 3.0 or fan_angle(full_bins, centre) < self.config.min_fan:
             return "not open"
         tips = region.to_local(label_fingertips(region.to_full(bins[chosen]), centre, self.config.handedness))
         refined = mean_shift(density, tips, np.full(N_FINGERS, 0.3 * radius), sigma_bounds=(0.2 * radius, 0.4 * radius))
@@ -302,9 +329,10 @@ class FingertipTracker:
         found = self._detect_open_hand(rgb)
         if found == "no hand":
             return self._no_hand()
-        if isinstance(found, str):
+        if isinstance(found, str) or found.openness < self.config.min_openness * self.open_reach:
             self.lost[:] = True
             return self._estimate(reinitialised=False)
+        self.open_reach = found.openness
         return self._adopt(found)
 
     def _adopt(self, hand: "_OpenHand") -> ViewEstimate:
@@ -340,6 +368,8 @@ class FingertipTracker:
         lo, hi = self._radius_bounds()
         if not 0.8 * np.median(lo) <= np.median(found.radii) <= 1.2 * np.median(hi):
             return tracked  # not the fingertips of this hand at this depth (a knuckle row, the palm's edge)
+        if found.openness < self.config.min_openness * self.open_reach:
+            return tracked  # a closing hand: some of its "fingertips" are knuckles
         off = np.linalg.norm(found.tips - tracked.uv, axis=1)
         if not tracked.lost.any() and np.all(off < np.maximum(found.radii, 1.0)):
             return tracked
@@ -373,6 +403,7 @@ class FingertipTracker:
         # coarse to fine: a wide kernel reaches a fingertip that moved, a narrow one then keeps off the finger's ridge
         coarse = mean_shift(density, estimate, 0.6 * radii_local, sigma_bounds=(0.5 * radii_local, 0.8 * radii_local), max_iterations=8)
         refined = mean_shift(density, coarse.centres, 0.3 * radii_local, sigma_bounds=(0.2 * radii_local, 0.4 * radii_local))
+        refined = self._separate(density, estimate, refined, radii_local)
         centres_local = refined.centres.copy()
         # loss detection: weak density, off the skin, or two fingers on one bin
         strength = refined.density * radius  # scale-free, like the reference
@@ -412,6 +443,22 @@ class FingertipTracker:
             self.initialised = False
         return self._estimate(reinitialised=reinitialised, density=strength)
 
+    @staticmethod
+    def _separate(density: np.ndarray, estimate: np.ndarray, refined, radii: np.ndarray):
+        """Two fingers whose mean shift ended on one peak (closer than 0.8 radii): the wide kernel of
+        the coarse pass reached the neighbour's stronger fingertip (adjacent fingers touch as the hand
+        closes). The weaker one is refined again from its particle estimate with the narrow kernel
+        only, which stays on its own peak; where they still meet, loss detection takes one."""
+        centres, dens = refined.centres.copy(), refined.density.copy()
+        for j in range(N_FINGERS):
+            for k in range(j + 1, N_FINGERS):
+                if np.linalg.norm(centres[j] - centres[k]) < 0.8 * min(radii[j], radii[k]):
+                    weak = j if dens[j] < dens[k] else k
+                    again = mean_shift(density, estimate[weak:weak + 1], 0.3 * radii[weak:weak + 1],
+                                       sigma_bounds=(0.2 * radii[weak], 0.4 * radii[weak]))
+                    centres[weak], dens[weak] = again.centres[0], again.density[0]
+        return replace(refined, centres=centres, density=dens)
+
     def _radius_bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """Allowed radii (px): f·r/Z from the initial radius and the depth change, ± ``radius_band``;
         without depths a wide band around the initial radius."""
@@ -422,22 +469,33 @@ class FingertipTracker:
 
     def _reinitialise(self, lost: np.ndarray, centres: np.ndarray, bins: np.ndarray, values: np.ndarray,
                       radius: float, region: _Region) -> bool:
-        """Put each lost finger on the strongest free bin near its predicted position ``centres`` (thesis
-        §8.2); local px."""
+        """Put each lost finger on the strongest free bin near its predicted position ``centres`` that
+        keeps the fingers' arrangement in polar space (thesis §8.2: a search for maximum bins in the
+        vicinity of the last estimate, the fingers arranged by their positions in polar space); local px.
+
+        A bin is free farther than 1.5 radii from every seen fingertip (the initialisation's spacing:
+        a bin nearer lies on a seen finger, below its tip), and taking it must keep the seen fingers
+        and this one in thumb-first sweep order around the palm (a lost ring finger put on the middle
+        finger's shaft, or the pinkie on the index's knuckle, leaves it).
+        """
         last = centres.copy()
-        taken = centres[~lost]
         found = False
+        palm = region.to_local(self.palm)
         tip_like = ring_skin_fraction(region.skin, bins, np.full(len(bins), 1.8 * radius)) <= self.config.max_ring_skin
         for j in np.nonzero(lost)[0]:
             near = tip_like & (np.linalg.norm(bins - last[j], axis=1) < self.config.reinit_radius_factor * radius)
-            if len(taken):
-                near &= np.linalg.norm(bins[:, None] - taken[None], axis=-1).min(axis=1) > radius
-            if near.any():
-                best = np.nonzero(near)[0][np.argmax(values[near])]
-                centres[j] = bins[best]
-                lost[j] = False
-                taken = np.vstack([taken, bins[best][None]])
-                found = True
+            if (~lost).any():
+                near &= np.linalg.norm(bins[:, None] - centres[~lost][None], axis=-1).min(axis=1) > 1.5 * radius
+            for best in np.nonzero(near)[0][np.argsort(-values[near])]:
+                seen = ~lost
+                seen[j] = True
+                trial = centres.copy()
+                trial[j] = bins[best]
+                if np.array_equal(sweep_order(trial[seen], palm, self.config.handedness), np.arange(seen.sum())):
+                    centres[j] = bins[best]
+                    lost[j] = False
+                    found = True
+                    break
         if found:
             self.pf.initialise(centres, spread_px=1.0)
         return found
