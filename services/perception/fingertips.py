@@ -303,8 +303,11 @@ class FingertipTracker:
             return "not open"
         centre, palm_r, dist = palm_centre(hand_mask)
         h, w = hand_mask.shape
-        if min(centre[0], centre[1], w - 1 - centre[0], h - 1 - centre[1]) < palm_r:
-            return "not open"  # the palm is cut by the image border: not the visible palm of §5.3.5 (a forearm whose hand is above the view)
+        if not self.open_reach and min(centre[0], centre[1], w - 1 - centre[0], h - 1 - centre[1]) < palm_r:
+            # the first open hand shows its palm (§5.3.5); a palm cut by the border was a forearm whose
+            # hand is above the view. Later, with the gaze on the fingertips, the palm is often cut, and
+            # the reach of the first open hand tells a forearm apart (min_openness)
+            return "not open"
         radius_full = finger_radius(dist, centre, palm_r)
         ys, xs = np.nonzero(hand_mask)
         region = self._region(rgb, np.column_stack([xs, ys]).astype(float), 2 * radius_full, radius_full)
