@@ -46,8 +46,8 @@ def estimate_hand_length(G_relaxed: np.ndarray) -> float:
     The fingertips' median positions over the frames (robust to tracking outliers; the noise
     averages out, which matters: 4 mm of noise lengthens a 25 mm fingertip distance by 7 %) give
     ten pairwise distances, compared with those of the reference hand's relaxed posture
-    (:func:`reference_relaxed_fingertips`): their least-squares scale times the reference
-    length. Only fingertips enter: the markerless palm centre (the skin blob's
+    (:func:`reference_relaxed_fingertips`): the median of their ten ratios (one mismatched
+    fingertip spoils four of them) times the reference length. Only fingertips enter: the markerless palm centre (the skin blob's
     distance-transform maximum, triangulated) sits about 3 cm off the palm of the hand model
     toward the fingers, which made palm-to-fingertip distances 30 % short and the hand 30 % small.
 
@@ -65,7 +65,7 @@ def estimate_hand_length(G_relaxed: np.ndarray) -> float:
     d = np.linalg.norm(still[i] - still[j], axis=1)
     relaxed = reference_relaxed_fingertips()
     ref = np.linalg.norm(relaxed[i] - relaxed[j], axis=1)
-    length = float(d @ ref / (ref @ ref)) * REFERENCE_HAND_LENGTH
+    length = float(np.median(d / ref)) * REFERENCE_HAND_LENGTH
     lo, hi = HAND_LENGTH_RANGE_M
     if not lo <= length <= hi:
         raise DemonstrationError(f"estimated hand length {length:.3f} m outside [{lo}, {hi}] m: "
