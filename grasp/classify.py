@@ -239,14 +239,17 @@ class GraspClassifier:
             return Classification(primitive_id=None, decisions={})
         return self._classify_configurations([resample_trajectory(G, self.config.n_points)])[0]
 
-    def _classify_configurations(self, configs: list[np.ndarray]) -> list[Classification]:
+    def _classify_configurations(self, configs: list[np.ndarray],
+                                 support_radius: float | None = None) -> list[Classification]:
+        """Classify resampled (n_points, 15) configurations; ``support_radius`` (m) overrides
+        the configured one (:func:`select_config` scores every support factor on one fit)."""
         F = np.stack([self._feature_of(c) for c in configs])
         dec, dist = self._decide(F)
+        radius = self.support_radius if support_radius is None else support_radius
         out = []
         for i in range(len(F)):
             d = {p: float(v[i]) for p, v in dec.items()}
-            reacting = [p for p in d if dist[p][i] <= self.support_radius
-                        and (not self._binary or d[p] > 0.0)]
+            reacting = [p for p in d if dist[p][i] <= radius and (not self._binary or d[p] > 0.0)]
             best = max(reacting, key=lambda p: d[p]) if reacting else None
             out.append(Classification(primitive_id=best, decisions=d, reacting=sorted(reacting)))
         return out
@@ -321,7 +324,9 @@ def select_config(trajectories: list[np.ndarray], labels: list[str], *,
     recall*, with the primitives split into ``n_novel_groups`` groups and each group left out of
     training in turn, the share of its demonstrations flagged as new. The score is their mean
     (the balanced accuracy of "known and right" against "new"); the best grid point wins, ties
-    going to the earlier one in grid order (the grid lists the thesis's values first).
+    going to the earlier one in grid order (the grid lists the thesis's values first; the
+    support factor counts as the last key: it only enters the fusion, so one fit per fold
+    scores all its values).
 
     Args:
         trajectories: (T, 5, 3) segmented, normalised in-hand fingertip trajectories.
@@ -342,28 +347,34 @@ def select_config(trajectories: list[np.ndarray], labels: list[str], *,
         idx = np.flatnonzero(y == p)
         fold[idx] = rng.permutation(np.arange(len(idx)) % n_folds)
     groups = [prims[g::n_novel_groups] for g in range(n_novel_groups)]
-    names = list(grid)
+    fitted = [k for k in grid if k != "support_factor"]
+    factors = grid.get("support_factor", (base.support_factor,))
     scores = []
-    for values in itertools.product(*(grid[k] for k in names)):
-        cfg = replace(base, **dict(zip(names, values)))
-        right = 0
+    for values in itertools.product(*(grid[k] for k in fitted)):
+        cfg = replace(base, **dict(zip(fitted, values)))
+        # the support factor only enters the fusion: one fit per fold serves all of them
+        right = np.zeros(len(factors))
         for k in range(n_folds):
             clf = _trained(cfg, [c for c, f in zip(configs, fold) if f != k], y[fold != k])
             held = np.flatnonzero(fold == k)
-            results = clf._classify_configurations([configs[i] for i in held])
-            right += sum(r.primitive_id == y[i] for r, i in zip(results, held))
-        flagged, total = 0, 0
+            for j, factor in enumerate(factors):
+                results = clf._classify_configurations([configs[i] for i in held], factor * clf.spread)
+                right[j] += sum(r.primitive_id == y[i] for r, i in zip(results, held))
+        flagged, total = np.zeros(len(factors)), 0
         for novel in groups:
             keep = ~np.isin(y, novel)
             clf = _trained(cfg, [c for c, m in zip(configs, keep) if m], y[keep])
-            results = clf._classify_configurations([c for c, m in zip(configs, keep) if not m])
-            flagged += sum(r.is_new for r in results)
-            total += len(results)
-        accuracy, novelty = right / len(y), flagged / total
-        scores.append({**dict(zip(names, values)), "accuracy": accuracy,
-                       "novelty_recall": novelty, "score": 0.5 * (accuracy + novelty)})
+            left_out = [c for c, m in zip(configs, keep) if not m]
+            for j, factor in enumerate(factors):
+                flagged[j] += sum(r.is_new for r in clf._classify_configurations(left_out, factor * clf.spread))
+            total += len(left_out)
+        for j, factor in enumerate(factors):
+            accuracy, novelty = float(right[j] / len(y)), float(flagged[j] / total)
+            scores.append({**dict(zip(fitted, values)), "support_factor": factor, "accuracy": accuracy,
+                           "novelty_recall": novelty, "score": 0.5 * (accuracy + novelty)})
     best = max(range(len(scores)), key=lambda i: (scores[i]["score"], -i))
-    return Selection(config=replace(base, **{k: scores[best][k] for k in names}), scores=scores)
+    chosen = {k: scores[best][k] for k in (*fitted, "support_factor")}
+    return Selection(config=replace(base, **chosen), scores=scores)
 
 
 def _trained(config: ClassifierConfig, configs: list[np.ndarray], labels: np.ndarray) -> GraspClassifier:
