@@ -43,6 +43,7 @@ import itertools
 from dataclasses import dataclass, field, replace
 
 import numpy as np
+import sklearn
 from sklearn.decomposition import PCA
 from sklearn.svm import SVC
 
@@ -180,11 +181,12 @@ class GraspClassifier:
     def feature(self, G: np.ndarray) -> np.ndarray:
         """Fixed-length feature of a (T, 5, 3) trajectory: its latent trajectory at the fixed
         phases, each point scaled by the square root of its phase weight (flattened, m)."""
-        return self._feature_of(resample_trajectory(G, self.config.n_points))
+        return self._features_of([resample_trajectory(G, self.config.n_points)])[0]
 
-    def _feature_of(self, configs: np.ndarray) -> np.ndarray:
+    def _features_of(self, configs: list[np.ndarray]) -> np.ndarray:
+        """(n, n_points · d) features of n resampled (n_points, 15) trajectories (one projection)."""
         w = phase_weights(self.config.n_points, self.config.weight_power)
-        return (self.latent(configs) * np.sqrt(w)[:, None]).ravel()
+        return (self.latent(np.stack(configs)) * np.sqrt(w)[:, None]).reshape(len(configs), -1)
 
     def fit(self) -> None:
         """(Re)fit the PCA latent space, the spread and one model per primitive."""
@@ -195,7 +197,7 @@ class GraspClassifier:
         frames = np.concatenate([tr[late:] for tr in self._trajectories], axis=0)
         n_components = min(cfg.n_components, len(frames), 15)
         self._pca = PCA(n_components=n_components, svd_solver="full").fit(frames)
-        X = np.stack([self._feature_of(tr) for tr in self._trajectories])
+        X = self._features_of(self._trajectories)
         y = np.array(self._labels)
         self._features = X
         self._spread = _pooled_spread(X, y, cfg.spread_prior)
@@ -237,21 +239,25 @@ class GraspClassifier:
         """Put a segmented, normalised (T, 5, 3) trajectory to every model and fuse."""
         if self._features is None:
             return Classification(primitive_id=None, decisions={})
-        return self._classify_configurations([resample_trajectory(G, self.config.n_points)])[0]
+        return self._classify_configurations([resample_trajectory(G, self.config.n_points)])[0][0]
 
     def _classify_configurations(self, configs: list[np.ndarray],
-                                 support_radius: float | None = None) -> list[Classification]:
-        """Classify resampled (n_points, 15) configurations; ``support_radius`` (m) overrides
-        the configured one (:func:`select_config` scores every support factor on one fit)."""
-        F = np.stack([self._feature_of(c) for c in configs])
+                                 support_radii: tuple[float, ...] | None = None) -> list[list[Classification]]:
+        """Classify resampled (n_points, 15) configurations, once per support radius (m;
+        default: the configured one). :func:`select_config` scores every support factor on
+        one fit and one set of decisions."""
+        F = self._features_of(configs)
         dec, dist = self._decide(F)
-        radius = self.support_radius if support_radius is None else support_radius
+        radii = (self.support_radius,) if support_radii is None else support_radii
         out = []
-        for i in range(len(F)):
-            d = {p: float(v[i]) for p, v in dec.items()}
-            reacting = [p for p in d if dist[p][i] <= radius and (not self._binary or d[p] > 0.0)]
-            best = max(reacting, key=lambda p: d[p]) if reacting else None
-            out.append(Classification(primitive_id=best, decisions=d, reacting=sorted(reacting)))
+        for radius in radii:
+            results = []
+            for i in range(len(F)):
+                d = {p: float(v[i]) for p, v in dec.items()}
+                reacting = [p for p in d if dist[p][i] <= radius and (not self._binary or d[p] > 0.0)]
+                best = max(reacting, key=lambda p: d[p]) if reacting else None
+                results.append(Classification(primitive_id=best, decisions=d, reacting=sorted(reacting)))
+            out.append(results)
         return out
 
     def to_dict(self) -> dict:
@@ -350,31 +356,40 @@ def select_config(trajectories: list[np.ndarray], labels: list[str], *,
     fitted = [k for k in grid if k != "support_factor"]
     factors = grid.get("support_factor", (base.support_factor,))
     scores = []
-    for values in itertools.product(*(grid[k] for k in fitted)):
-        cfg = replace(base, **dict(zip(fitted, values)))
-        # the support factor only enters the fusion: one fit per fold serves all of them
-        right = np.zeros(len(factors))
-        for k in range(n_folds):
-            clf = _trained(cfg, [c for c, f in zip(configs, fold) if f != k], y[fold != k])
-            held = np.flatnonzero(fold == k)
-            for j, factor in enumerate(factors):
-                results = clf._classify_configurations([configs[i] for i in held], factor * clf.spread)
-                right[j] += sum(r.primitive_id == y[i] for r, i in zip(results, held))
-        flagged, total = np.zeros(len(factors)), 0
-        for novel in groups:
-            keep = ~np.isin(y, novel)
-            clf = _trained(cfg, [c for c, m in zip(configs, keep) if m], y[keep])
-            left_out = [c for c, m in zip(configs, keep) if not m]
-            for j, factor in enumerate(factors):
-                flagged[j] += sum(r.is_new for r in clf._classify_configurations(left_out, factor * clf.spread))
-            total += len(left_out)
-        for j, factor in enumerate(factors):
-            accuracy, novelty = float(right[j] / len(y)), float(flagged[j] / total)
-            scores.append({**dict(zip(fitted, values)), "support_factor": factor, "accuracy": accuracy,
-                           "novelty_recall": novelty, "score": 0.5 * (accuracy + novelty)})
+    # inputs are checked by resample_trajectory; sklearn's per-call checks would double the time
+    with sklearn.config_context(assume_finite=True):
+        for values in itertools.product(*(grid[k] for k in fitted)):
+            cfg = replace(base, **dict(zip(fitted, values)))
+            for factor, (accuracy, novelty) in zip(factors, _cross_validated(cfg, configs, y, fold, groups,
+                                                                             factors)):
+                scores.append({**dict(zip(fitted, values)), "support_factor": factor, "accuracy": accuracy,
+                               "novelty_recall": novelty, "score": 0.5 * (accuracy + novelty)})
     best = max(range(len(scores)), key=lambda i: (scores[i]["score"], -i))
     chosen = {k: scores[best][k] for k in (*fitted, "support_factor")}
     return Selection(config=replace(base, **chosen), scores=scores)
+
+
+def _cross_validated(config: ClassifierConfig, configs: list[np.ndarray], y: np.ndarray, fold: np.ndarray,
+                     groups: list[list[str]], factors: tuple[float, ...]) -> list[tuple[float, float]]:
+    """(accuracy, novelty recall) of ``config`` for each support factor (:func:`select_config`);
+    the factor only enters the fusion, so one fit per fold serves all of them."""
+    right = np.zeros(len(factors))
+    for k in range(int(fold.max()) + 1):
+        clf = _trained(config, [c for c, f in zip(configs, fold) if f != k], y[fold != k])
+        held = np.flatnonzero(fold == k)
+        radii = tuple(factor * clf.spread for factor in factors)
+        for j, results in enumerate(clf._classify_configurations([configs[i] for i in held], radii)):
+            right[j] += sum(r.primitive_id == y[i] for r, i in zip(results, held))
+    flagged, total = np.zeros(len(factors)), 0
+    for novel in groups:
+        keep = ~np.isin(y, novel)
+        clf = _trained(config, [c for c, m in zip(configs, keep) if m], y[keep])
+        left_out = [c for c, m in zip(configs, keep) if not m]
+        radii = tuple(factor * clf.spread for factor in factors)
+        for j, results in enumerate(clf._classify_configurations(left_out, radii)):
+            flagged[j] += sum(r.is_new for r in results)
+        total += len(left_out)
+    return [(float(r / len(y)), float(f / total)) for r, f in zip(right, flagged)]
 
 
 def _trained(config: ClassifierConfig, configs: list[np.ndarray], labels: np.ndarray) -> GraspClassifier:

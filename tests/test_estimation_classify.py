@@ -131,3 +131,17 @@ def test_select_config_cross_validates_on_training_data():
     assert best >= 0.8
     with pytest.raises(ValueError):
         select_config(trajectories[:4], labels[:4], grid=grid)
+
+
+def test_select_config_scores_each_support_factor_as_its_own_fit_would():
+    """One fit per fold scores every support factor: the same figures as a grid point fitted on
+    its own."""
+    rng = np.random.default_rng(7)
+    trajectories = [_family(kind, rng, variation=0.1) for kind in range(4) for _ in range(4)]
+    labels = [f"type{kind}" for kind in range(4) for _ in range(4)]
+    shared = select_config(trajectories, labels, grid={"support_factor": (1.0, 1.75)}, n_folds=2,
+                           n_novel_groups=2)
+    for point in shared.scores:
+        alone = select_config(trajectories, labels, grid={"support_factor": (point["support_factor"],)},
+                              n_folds=2, n_novel_groups=2)
+        assert alone.scores[0] == point
