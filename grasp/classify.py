@@ -356,7 +356,7 @@ def select_config(trajectories: list[np.ndarray], labels: list[str], *,
     fitted = [k for k in grid if k != "support_factor"]
     factors = grid.get("support_factor", (base.support_factor,))
     scores = []
-    # inputs are checked by resample_trajectory; sklearn's per-call checks would double the time
+    # inputs are checked by resample_trajectory; sklearn's per-call checks cost a third of the time
     with sklearn.config_context(assume_finite=True):
         for values in itertools.product(*(grid[k] for k in fitted)):
             cfg = replace(base, **dict(zip(fitted, values)))
