@@ -108,6 +108,19 @@ def test_fingertips_lost_on_the_approach_fail_as_an_unseen_grasp():
     assert 0.05 < events[1].gaps["unseen_approach_m"] < 0.15
 
 
+def test_fingertip_messages_still_on_their_way_are_no_unseen_approach():
+    demo = stereo()
+    hand = demo.hand_position
+    late = int(np.argmax(np.linalg.norm(hand - hand[-1], axis=1) < 0.3))
+    stamps = {m.stamp_ns for m in track_stream(demo) if isinstance(m, HandTrack)}
+    cut = sorted(stamps)[late]
+    # the fingertip track's messages from 30 cm before the rest on have not arrived yet
+    messages = [m for m in track_stream(demo) if not (isinstance(m, FingertipTrack) and m.stamp_ns >= cut)]
+    events = feed(DemonstrationDetector(), messages)
+    assert events and isinstance(events[-1], (Ended, Failed))
+    assert not (isinstance(events[-1], Failed) and events[-1].code == "lost"), events[-1]
+
+
 def _lose(messages: list, finger: int, frames: range) -> list:
     """The stream with one fingertip lost in the given frames (counted in FingertipTracks)."""
     tracks = [m for m in messages if isinstance(m, FingertipTrack)]

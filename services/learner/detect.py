@@ -394,7 +394,8 @@ class DemonstrationDetector:
             missing = ", ".join(FINGER_NAMES[j] for j in np.flatnonzero(seen < 2))
             return self._fail(f"fingertips tracked in fewer than two frames of the demonstration: {missing}",
                               "bad_data")
-        unseen = self._approach_unseen_m(hand, tips)
+        received = np.array([int(k) in self._fingertips for k in stamps])
+        unseen = self._approach_unseen_m(hand, tips, received)
         gaps["unseen_approach_m"] = round(unseen, 3)
         if unseen > cfg.max_unseen_approach_m:
             return self._fail(f"the fingertips were lost {unseen:.2f} m before the hand came to rest: "
@@ -421,12 +422,14 @@ class DemonstrationDetector:
         self._last_window_end_ns = self._last_ns
 
     @staticmethod
-    def _approach_unseen_m(hand: np.ndarray, tips: np.ndarray) -> float:
+    def _approach_unseen_m(hand: np.ndarray, tips: np.ndarray, received: np.ndarray) -> float:
         """How far (m) the hand still went after the last frame with any fingertip tracked: the
         distance from the hand there to where it came to rest (0 when the fingertips were seen
-        to the end)."""
+        to the end). Only frames whose fingertip message has arrived count (``received``): the
+        hand and fingertip tracks come on separate keys, and the last fingertip messages may
+        still be on their way when the hand's ends the window."""
         seen = np.flatnonzero(np.isfinite(tips).all(axis=2).any(axis=1) & np.isfinite(hand).all(axis=1))
-        rest = np.flatnonzero(np.isfinite(hand).all(axis=1))
+        rest = np.flatnonzero(np.isfinite(hand).all(axis=1) & received)
         if not len(seen) or not len(rest):
             return 0.0
         return float(np.linalg.norm(hand[rest[-1]] - hand[seen[-1]]))
