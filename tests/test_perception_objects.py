@@ -70,7 +70,9 @@ def test_wrist_marker_is_triangulated_in_the_base_frame(sim):
     assert np.linalg.norm(markers["right"].position - truth) < 0.004
 
 
-def test_an_object_gone_from_both_views_is_forgotten_but_one_out_of_view_is_remembered(sim):
+def _remembered_cylinder(sim):
+    """The medium cylinder at its default place, seen by both wide views and put into a fresh
+    ObjectMemory: (priors, object id, the two views, the memory, what its first update found)."""
     from services.perception.objects import ObjectMemory, triangulate_objects
 
     priors = priors_from_catalog()
@@ -80,7 +82,12 @@ def test_an_object_gone_from_both_views_is_forgotten_but_one_out_of_view_is_reme
     v = views(sim)
     whole = [(segment_objects(v[name][0], priors), v[name][1], v[name][2]) for name in ("left_wide", "right_wide")]
     memory = ObjectMemory()
-    assert [o.object_id for o in memory.update(triangulate_objects(*whole, priors), priors, whole)] == [object_id]
+    return priors, object_id, whole, memory, memory.update(triangulate_objects(*whole, priors), priors, whole)
+
+
+def test_an_object_gone_from_both_views_is_forgotten_but_one_out_of_view_is_remembered(sim):
+    priors, object_id, whole, memory, first = _remembered_cylinder(sim)
+    assert [o.object_id for o in first] == [object_id]
 
     looking_away = []
     for _, K, T in whole:
@@ -152,16 +159,10 @@ def test_the_memory_outlasts_a_turned_head_calibration_and_a_whole_silhouette_be
 
     from scipy.spatial.transform import Rotation
 
-    from services.perception.objects import ObjectMemory, triangulate_objects
+    from services.perception.objects import triangulate_objects
 
-    priors = priors_from_catalog()
-    object_id = "cylinder_medium"
-    sim.reset()
-    sim.spawn([object_id], sim.default_object_pose(object_id)[None])
-    v = views(sim)
-    whole = [(segment_objects(v[name][0], priors), v[name][1], v[name][2]) for name in ("left_wide", "right_wide")]
-    memory = ObjectMemory()
-    remembered = memory.update(triangulate_objects(*whole, priors), priors, whole)[0]
+    priors, object_id, whole, memory, first = _remembered_cylinder(sim)
+    remembered = first[0]
 
     def drifted(angle_deg: float) -> list:
         turn = np.eye(4)
