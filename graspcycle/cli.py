@@ -127,8 +127,9 @@ def bench(
     name: Annotated[str, typer.Argument(help="benchmark name (a script in bench/); 'list' lists them")],
     seed: Annotated[int, typer.Option(help="random seed")] = 0,
     quick: Annotated[bool, typer.Option("--quick", help="a small smoke run (CI)")] = False,
+    out: Annotated[Path | None, typer.Option("--out", help="where to write the JSON instead", dir_okay=False)] = None,
 ) -> None:
-    """Run a benchmark; it writes bench/results/NAME.json."""
+    """Run a benchmark; it writes bench/results/NAME.json (or --out)."""
     available = benchmarks()
     if name == "list":
         typer.echo("\n".join(available))
@@ -136,7 +137,7 @@ def bench(
     if name not in available:
         raise typer.BadParameter(f"unknown benchmark {name!r}; available: {', '.join(available)}")
     module = importlib.import_module(f"bench.{name}")
-    argv = ["--seed", str(seed)] + (["--quick"] if quick else [])
+    argv = ["--seed", str(seed)] + (["--quick"] if quick else []) + (["--out", str(out)] if out else [])
     raise typer.Exit(module.main(argv))
 
 
