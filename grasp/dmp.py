@@ -27,6 +27,7 @@ from abc import ABC, abstractmethod
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 DEFAULT_STIFFNESS = 156.25
 #: alpha of the canonical system: the phase falls to exp(-alpha) ~ 0.01 at t = tau.
@@ -193,8 +194,6 @@ class _ForcingTerm(ABC):
         1 mrad) has no direction to turn with; its forcing term stays as learned. A new one under
         that gives the plain point attractor (no forcing).
         """
-        from scipy.spatial.transform import Rotation
-
         learned = self.displacement()
         self.set_start(start)
         self.set_goal(goal)

@@ -27,10 +27,10 @@ the batch import of long mocap recordings use the same logic.
   distance to the object, the median over the speed window, grows by ``withdraw_m``); a
   stop away from any object; fingers that never closed; a fingertip tracked in fewer than two
   frames; every fingertip lost while the hand still had more than ``max_unseen_approach_m`` to
-  go (the tracker never saw the grasp); data the demonstration type refuses. Samples with a time stamp not after the
-  previous one are dropped and counted, except a jump back by more than ``reset_jump_s``: that
-  is a simulator reset (the clock restarts), so the detector starts afresh (a running
-  demonstration fails with code ``reset``).
+  go (the tracker never saw the grasp); data the demonstration type refuses. Samples with a
+  time stamp not after the previous one are dropped and counted, except a jump back by more
+  than ``reset_jump_s``: that is a simulator reset (the clock restarts), so the detector
+  starts afresh (a running demonstration fails with code ``reset``).
 * **Fingertips a markerless tracker lost**: the fingers need not be tracked all in one frame.
   Per fingertip the window keeps the longest stretch of its track whose gaps gap filling can
   bridge (:data:`grasp.demo.MAX_GAP_S`); samples beyond a longer gap (a finger hidden by the
@@ -201,12 +201,12 @@ class DemonstrationDetector:
         end of the grasp is judged by the distance to that object.
         """
         centers = np.asarray(centers, float).reshape(-1, 3)
-        labels = list(labels)
+        labels = list(labels) + [""] * (len(centers) - len(labels))
         if self._active is not None:
             kept = [(c, label) for c, label in zip(*self._objects) if label and label not in labels]
             if kept:
                 centers = np.vstack([centers, [c for c, _ in kept]])
-                labels = labels + [""] * (len(centers) - len(kept) - len(labels)) + [label for _, label in kept]
+                labels += [label for _, label in kept]
         self._objects = (centers, labels)
 
     def on_fingertips(self, stamp_ns: int, positions: np.ndarray, lost: np.ndarray) -> None:
