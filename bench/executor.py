@@ -168,14 +168,16 @@ def run_lockstep(specs: list[tuple], seed: int, on_run=lambda runs: None) -> lis
     perception, library (the Table 8.2 reference primitives stored over REST) and the executor
     service, started by the demo's launcher; each grasp is a ``GraspRequest`` on
     ``executor/grasp``, its success the result AND the object lifted ≥ 5 cm (``gt/objects``); the
-    hand error is the executor's own (visual) estimate when the close starts, for grasps that got there.
-    ``on_run`` is given the runs so far after each grasp."""
+    hand error is the executor's own (visual) estimate when the close starts, for grasps that got there,
+    and ``perception_at_close`` what perception saw then against the truth (``gt/objects``,
+    ``gt/hand/right``): the object and marker errors and the error of their offset, which is what
+    the servo cannot remove. ``on_run`` is given the runs so far after each grasp."""
     import tempfile
     import uuid
 
     from graspcycle.demo import DemoConfig, DemoRun, Step, StepFailed
-    from proto import (GraspRequest, GraspResult, GtObjects, MarkerTrack, ObjectTrack, SimInjectErrors, SimReset,
-                       SimSpawn, bus, keys)
+    from proto import (ExecutorStatus, GraspRequest, GraspResult, GtObjects, GtRobotHand, MarkerTrack, ObjectTrack,
+                       SimInjectErrors, SimReset, SimSpawn, bus, keys)
     from services.learner.knowledge import HAND_MODEL
 
     run = DemoRun(DemoConfig(data_dir=Path(tempfile.mkdtemp(prefix="bench-executor-lockstep-")), seed=seed),
@@ -196,15 +198,38 @@ def run_lockstep(specs: list[tuple], seed: int, on_run=lambda runs: None) -> lis
     """Perception's messages during the current grasp: marker tracks of the right hand seen / lost,
     object tracks with / without the grasped object (why a grasp aborts on lost perception)."""
     current = {"object": "", "seen_ns": -1}
+    latest: dict[str, np.ndarray] = {}
+    """The latest perceived object centre and marker, and the true marker (base = world frame)."""
+    at_close: dict[str, list[float]] = {}
+    """Perception against the truth when the executor's close starts: the perceived object and
+    marker minus the true ones, and the perceived object−marker offset minus the true one (mm)."""
 
     def on_marker(m: MarkerTrack, _k: str) -> None:
         if m.side == "right":
             seen["marker_lost" if m.lost else "marker_seen"] += 1
+            if not m.lost:
+                latest["marker"] = np.asarray(m.position, float)
 
     def on_objects(m: ObjectTrack, _k: str) -> None:
         if current["object"] in m.labels:
             current["seen_ns"] = m.stamp_ns
+            latest["object"] = np.asarray(m.center[m.labels.index(current["object"])], float)
         seen["object_seen" if current["object"] in m.labels else "object_missing"] += 1
+
+    def on_hand(m: GtRobotHand, _k: str) -> None:
+        if m.side == "right":
+            latest["true_marker"] = np.asarray(m.marker, float)
+
+    def on_status(m: ExecutorStatus, _k: str) -> None:
+        if m.phase == "close" and not at_close and {"object", "marker", "true_marker"} <= latest.keys():
+            true_object = truth.get(current["object"], (-1, None))[1]
+            if true_object is None:
+                return
+            mm = lambda v: [round(float(x) * 1e3, 1) for x in v]  # noqa: E731
+            at_close.update({
+                "object_error_mm": mm(latest["object"] - true_object),
+                "marker_error_mm": mm(latest["marker"] - latest["true_marker"]),
+                "offset_error_mm": mm((latest["object"] - latest["marker"]) - (true_object - latest["true_marker"]))})
 
     def wait_seen(since_ns: int) -> bool:
         """Until perception reports the freshly placed object (as the demo waits before its grasps)."""
@@ -220,6 +245,8 @@ def run_lockstep(specs: list[tuple], seed: int, on_run=lambda runs: None) -> lis
         run.start(Step("start stack"))
         bus.subscribe(run.session, keys.perception("marker"), MarkerTrack, on_marker)
         bus.subscribe(run.session, keys.perception("objects"), ObjectTrack, on_objects)
+        bus.subscribe(run.session, keys.gt("hand/right"), GtRobotHand, on_hand)
+        bus.subscribe(run.session, keys.executor_status(), ExecutorStatus, on_status)
         bus.subscribe(run.session, keys.gt("objects"), GtObjects,
                       lambda m, _k: truth.update({o: (m.stamp_ns, p[:3, 3].copy())
                                                   for o, p in zip(m.object_ids, m.poses)}))
@@ -243,6 +270,9 @@ def run_lockstep(specs: list[tuple], seed: int, on_run=lambda runs: None) -> lis
                 current["object"] = object_id
                 visible = wait_seen(spawned.stamp_ns)
                 seen.clear()
+                at_close.clear()
+                latest.pop("marker", None)
+                latest.pop("object", None)
                 t0 = time.perf_counter()
                 request = GraspRequest(request_id=uuid.uuid4().hex[:12], object_id=object_id,
                                        primitive=f"{grasp_type}-reference", **MODES[mode])
@@ -260,7 +290,8 @@ def run_lockstep(specs: list[tuple], seed: int, on_run=lambda runs: None) -> lis
                              "judged_success": bool(success), "lifted_m": round(lifted, 4),
                              "success": bool(success and lifted >= 0.05), "reason": reason, "phase": phase,
                              "hand_error_mm": error_mm, "wall_s": round(time.perf_counter() - t0, 1),
-                             "perception_messages": dict(seen), "seen_before_request": visible})
+                             "perception_messages": dict(seen), "seen_before_request": visible,
+                             "perception_at_close": dict(at_close)})
                 print(f"lockstep trial {k} {object_id} {grasp_type} {mode}: {runs[-1]}", flush=True)
                 on_run(runs)
     finally:
@@ -299,9 +330,21 @@ def main(argv: Sequence[str] | None = None) -> int:
             figures, ``trials_done`` of ``trials``)."""
             successes = [r["success"] for r in runs]
             errors = [r["hand_error_mm"] for r in runs if r["hand_error_mm"] is not None]
+            at_close = [r["perception_at_close"] for r in runs if r["perception_at_close"]]
+
+            def norm_median(key: str) -> float | None:
+                return round(statistics.median(float(np.linalg.norm(a[key])) for a in at_close), 1) if at_close else None
+
             return {"trials": n_trials, "trials_done": len(runs),
                     "success": {"full": round(sum(successes) / len(successes), 3)},
                     "final_hand_error_mm_median": {"full": round(statistics.median(errors), 2) if errors else None},
+                    "perception_at_close_mm_median": {
+                        "object_error": norm_median("object_error_mm"), "marker_error": norm_median("marker_error_mm"),
+                        "offset_error": norm_median("offset_error_mm"), "grasps": len(at_close),
+                        "definition": ("when the executor's close starts: the length of the perceived object centre "
+                                       "minus the true one, of the perceived wrist marker minus the true one, and of "
+                                       "the perceived object−marker offset minus the true offset (what the servo "
+                                       "cannot see), median over the grasps that got there")},
                     "mode": ("lockstep: robot_sim (lockstep, rendering, error injection) → perception → executor "
                              "service, primitives from the library"),
                     "load_average_at_start": round(load_at_start, 1), "load_average_now": round(os.getloadavg()[0], 1),

@@ -3,8 +3,13 @@
 Red blobs are found in every view that sees them; blobs of the two eyes of one camera kind
 are paired by the epipolar constraint and triangulated; the small perspective offset
 between a ball's silhouette centroid and its centre's projection is corrected with the
-ball's known radius (:func:`objects.refine_centre`). When a ball is paired in both the wide and the foveal views, all four rays are
-used. Which wrist a ball belongs to is decided in the base frame: the right wrist at
+ball's known radius (:func:`objects.refine_centre`). The ball's position comes from the wide
+views whenever they pair it, the foveal pair only standing in when they do not: the executor's
+servo compares the marker with the object, which is seen in the wide views only, and the common
+calibration error cancels in that difference only for points seen by the same cameras (measured
+with robot_sim's error injection, encoder offsets 1° and the head's 5 mm / 1°, after the vergence
+calibration: an object–marker offset 11 cm long 3–13 mm wrong from the wide views, 6–21 mm
+with the marker from the foveal ones). Which wrist a ball belongs to is decided in the base frame: the right wrist at
 x > 0 (the robot's right), the left at x < 0.
 """
 
@@ -85,20 +90,16 @@ def locate_markers(views: dict[str, View], max_epipolar_px: float = 3.0) -> list
             depth_ok = all(((point - T[:3, 3]) @ T[:3, :3])[2] > 0.05 for T in (T_l, T_r))
             if depth_ok:
                 epi = float(stereo.epipolar_distance(uv_l[i], uv_r[j], F))
-                candidates.append((point, {left: uv_l[i], right: uv_r[j]}, float(np.exp(-epi / max_epipolar_px))))
+                candidates.append((point, {left: uv_l[i], right: uv_r[j]}, float(np.exp(-epi / max_epipolar_px)), kind))
     out: list[MarkerEstimate] = []
     for side, sign in (("right", 1.0), ("left", -1.0)):
         mine = [c for c in candidates if np.sign(c[0][0]) == sign]
         if not mine:
             continue
-        # merge the wide and foveal observations of the same ball
+        # the wide and foveal observations of the same ball: its pixels in all, its position from the wide pair
         anchor = max(mine, key=lambda c: c[2])[0]
         same = [c for c in mine if np.linalg.norm(c[0] - anchor) < 0.05]
         uv = {k: v for c in same for k, v in c[1].items()}
-        if len(uv) > 2:
-            projections = [stereo.projection_matrix(views[k][1], views[k][2]) for k in uv]
-            position = stereo.triangulate_views(list(uv.values()), projections)
-        else:
-            position = anchor
+        position = max((c for c in same if c[3] == "wide"), default=max(same, key=lambda c: c[2]), key=lambda c: c[2])[0]
         out.append(MarkerEstimate(side, position, uv, max(c[2] for c in same)))
     return out
