@@ -800,17 +800,21 @@ so a constant the motion does not determine cannot run off (and the integrator's
 which grows with the stiffness, stays small)."""
 
 
-REFINEMENT_PRIOR_WEIGHT = 1e-5
+REFINEMENT_PRIOR_WEIGHT = 1e-6
 """Weight (m^2) of the Tikhonov term that pulls sqrt(k) towards sqrt(:data:`TYPICAL_K`) (the
 same for every grasp type) in the refinement. The reproduced motion determines only some
 combinations of the eleven constants (the others change the deviation by micrometres), so
 without it four demonstrations of one type give constants that differ by their own size.
-Chosen by a sweep over 0, 1e-7 ... 1e-4 on four mocap-like demonstrations each of tripod,
-thumb_4_finger, spherical_power and prismatic_wrap (run while the refinement fitted the
-constants alone, on the grip-centre preshape): mean coefficient of variation 1.02 / 0.99 /
-0.88 / 0.67 / 0.33 / 0.12 at 0 / 1e-7 / 1e-6 / 1e-5 / 3e-5 / 1e-4, mean reproduction error
-10.0 / 9.9 / 9.9 / 10.9 / 12.2 / 15.0 mm: 1e-5 is the largest weight that costs the
-reproduction at most 10 %."""
+Swept on the benchmark's demonstrations (``python -m bench.estimation``, seed 0: four
+mocap-like demonstrations of each of the twelve types for the consistency, one mocap-like and
+one stereo-like for the reproduction), with the demonstrated preshape points
+(``grasp.learn.with_demonstrated_preshape``): at 0 / 1e-7 / 1e-6 / 2e-6 / 3e-6 / 1e-5 / 3e-5
+the mean reproduction error was 3.5 / 3.6 / 4.1 / 4.5 / 4.8 / 6.2 / 8.0 mm mocap-like and
+6.6 / 6.6 / 6.8 / 7.0 / 7.1 / 7.9 / 9.0 mm stereo-like, the worst per-type coefficient of
+variation 1.09 / 1.00 / 0.83 / 0.72 / 0.75 / 0.64 / 0.47 (mean 0.80 / 0.77 / 0.60 / 0.53 /
+0.48 / 0.33 / 0.21). 1e-6 is the smallest weight whose worst coefficient of variation stays
+below the 0.98 of the earlier radial preshape at 1e-5 (chosen then as the largest weight that
+cost the reproduction at most 10 %)."""
 
 
 REFINEMENT_RAMP_RATES = (2.0, 60.0)
@@ -819,6 +823,16 @@ REFINEMENT_RAMP_RATES = (2.0, 60.0)
 stage when its ramp has converged, so the rate belongs to the demonstrated stage: human fingers
 close in the last third of the reach, faster than a ramp of 12/s restarted at Tpre lets a
 contact spring pull (mocap-like, the refined enclose rates reach the upper bound on the wraps)."""
+
+
+REFINEMENT_START_FLOOR = 0.1
+"""The refinement starts no constant below this fraction of its typical size
+(:data:`TYPICAL_K`). It works on theta = sqrt(k), and the reproduction depends on theta only
+through k = theta^2 and the damping 2 theta: at theta = 0 its stiffness gradient vanishes, so a
+constant the scheme put at 0 stays there. On the stereo-like tripod and pinch of seed 0 the
+scheme's kc1 = 0 left the thumb behind (reproduction 14–15 mm, 10 mm from a floored start);
+starts floored at 0.1, at 0.3 or from :data:`TYPICAL_K` alone end within 0.1 mm of each other
+on all twelve types."""
 
 
 @dataclass
@@ -862,8 +876,9 @@ def refine_by_reproduction(geometry: vsg.VSGParameters, x: np.ndarray, t: np.nda
     residual covers the involved fingertips (the deviation §8.3.1 reports; an uninvolved
     finger has no contact and follows the others), plus the Tikhonov term
     ``prior_weight |sqrt(k) - sqrt(prior)|^2 / 11`` (:data:`REFINEMENT_PRIOR_WEIGHT`; the
-    thesis's Eq 6.38 regularises the scheme the same way). The scheme's estimate is the start,
-    and it is kept if the fit does not improve on it. ``max_iterations`` bounds the
+    thesis's Eq 6.38 regularises the scheme the same way). The scheme's estimate is the start
+    (no constant below :data:`REFINEMENT_START_FLOOR` of its typical size), and the scheme's
+    estimate is kept if the fit does not improve on it. ``max_iterations`` bounds the
     trust-region iterations (each costs one reproduction per unknown for the Jacobian; about
     0.15 s in all on a mocap-like grasp)."""
     t0 = time.perf_counter()
@@ -886,20 +901,21 @@ def refine_by_reproduction(geometry: vsg.VSGParameters, x: np.ndarray, t: np.nda
 
     upper = np.sqrt(k_max)
     lo_rate, hi_rate = REFINEMENT_RAMP_RATES
-    theta0 = np.clip(np.sqrt(np.maximum(np.asarray(k0, dtype=float), 0.0)), 0.0, upper)
+    theta_scheme = np.clip(np.sqrt(np.maximum(np.asarray(k0, dtype=float), 0.0)), 0.0, upper)
+    theta0 = np.maximum(theta_scheme, np.sqrt(REFINEMENT_START_FLOOR * np.asarray(TYPICAL_K)))
     rates0 = np.clip([geometry.preshape_ramp_rate, geometry.ramp_rate], lo_rate, hi_rate)
-    z0 = np.concatenate([theta0, rates0])
+    z_scheme, z0 = np.concatenate([theta_scheme, rates0]), np.concatenate([theta0, rates0])
     lower = np.concatenate([np.zeros(n_k), [lo_rate, lo_rate]])
     upper_z = np.concatenate([np.full(n_k, upper), [hi_rate, hi_rate]])
     with SINGLE_THREAD(limits=1):
-        r0 = residual(z0)
+        r_scheme = residual(z_scheme)
         sol = least_squares(residual, z0, bounds=(lower, upper_z), method="trf",
                             diff_step=1e-3, xtol=tolerance, ftol=tolerance,
                             max_nfev=max_iterations)
-    better = float(sol.fun @ sol.fun) < float(r0 @ r0)
-    z, r = (sol.x, sol.fun) if better else (z0, r0)
+    better = float(sol.fun @ sol.fun) < float(r_scheme @ r_scheme)
+    z, r = (sol.x, sol.fun) if better else (z_scheme, r_scheme)
     n_dev = len(r) - n_k
     return RefinementResult(k=z[:n_k] ** 2, ramp_rates=(float(z[n_k]), float(z[n_k + 1])),
-                            rms_before_m=float(np.linalg.norm(r0[:n_dev])),
+                            rms_before_m=float(np.linalg.norm(r_scheme[:n_dev])),
                             rms_after_m=float(np.linalg.norm(r[:n_dev])),
                             evaluations=count[0], runtime_s=time.perf_counter() - t0)

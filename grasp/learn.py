@@ -21,7 +21,6 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
-from scipy.optimize import least_squares
 
 from grasp import objects, synth, taxonomy
 from grasp.demo import Demonstration, DemonstrationError, fill_gaps
@@ -33,7 +32,7 @@ from grasp.handframe import fingertips_in_hand_frame, hand_frames, rotation_to_q
 from grasp.normalize import estimate_hand_length, hand_length_ratio, to_reference_hand
 from grasp.rfwr import RFWR
 from grasp.segment import Segmentation, segment, smooth, smooth_tracks
-from grasp.vsg import VSGParameters, grip_centre
+from grasp.vsg import VSGParameters
 
 N_DMP_BASIS = 15
 """Basis functions of the hand approach DMP (§8.3: 10–20 are needed)."""
@@ -106,41 +105,6 @@ def fingers_for(grasp_type: str | None) -> np.ndarray:
     return np.array(taxonomy.grasp_type(grasp_type).fingers_involved, dtype=bool)
 
 
-PRESHAPE_CENTRE_RANGE_M = 0.1
-"""How far (per axis, m) the preshape centre may lie from the grip centre
-(:func:`preshape_centre`)."""
-
-
-def preshape_centre(contacts: np.ndarray, preshape: np.ndarray, fingers: np.ndarray,
-                    start: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The centre the preshape repels from and the preshape lengths (§4.3.5) that put the VSG's
-    preshape equilibria, ``contact + l_i n_i`` with n_i the unit vector from the centre through
-    contact i, nearest the demonstrated preshape configuration ``preshape`` (the fingertips at
-    Tpre), least squares over the involved fingers with l_i >= 0 (its best value for a centre
-    is the projection of ``preshape_i - contact_i`` on n_i).
-
-    The thesis's preshape springs emanate from the object (l = r_max - r along the radius of a
-    sphere). A human hand does not open radially about one point: on the synthetic
-    demonstrations the preshape points about the grip centre lie 14–48 mm from where the
-    fingertips are at Tpre, and no spring constants make up for a wrong equilibrium (the
-    reproduction of the volar wraps stays 20–25 mm off). The centre is searched within
-    ``PRESHAPE_CENTRE_RANGE_M`` of the grip centre ``start``."""
-    x, P = np.asarray(contacts, float), np.asarray(preshape, float)
-
-    def directions(c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        d = x - c
-        u = d / np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-9)
-        return u, np.where(fingers, np.maximum(np.sum(u * (P - x), axis=1), 0.0), 0.0)
-
-    def residual(c: np.ndarray) -> np.ndarray:
-        u, l = directions(c)
-        return (x + l[:, None] * u - P)[fingers].ravel()
-
-    sol = least_squares(residual, start, bounds=(start - PRESHAPE_CENTRE_RANGE_M,
-                                                 start + PRESHAPE_CENTRE_RANGE_M))
-    return sol.x, directions(sol.x)[1]
-
-
 def vsg_geometry(G: np.ndarray, seg_pre: int, fingers: np.ndarray, t_pre: float, t_end: float,
                  grasp_type: str | None = None) -> VSGParameters:
     """The VSG instance (stiffness still unknown) that a segmented, normalised in-hand
@@ -162,17 +126,27 @@ def vsg_geometry(G: np.ndarray, seg_pre: int, fingers: np.ndarray, t_pre: float,
 
 
 def with_demonstrated_preshape(geometry: VSGParameters, preshape: np.ndarray) -> VSGParameters:
-    """``geometry`` with the centre and lengths of :func:`preshape_centre`: its preshape
-    equilibria nearest the demonstrated fingertips at Tpre, ``preshape`` (5, 3).
+    """``geometry`` with its preshape points (§4.3.5, ``contact + l_i n_i``) at the
+    demonstrated fingertips at Tpre, ``preshape`` (5, 3): per involved finger, l_i the distance
+    from its contact and n_i the direction to it (``VSGParameters.preshape_directions``).
 
-    Not used by the Ch 6 scheme, whose subset solutions agree less on it (feasible fraction
-    on the eight mocap-like Table 8.1 demonstrations 0.80 instead of 0.925): the scheme
-    estimates on :func:`vsg_geometry`'s instance and the refinement
+    §4.3.5 creates the preshape equilibrium "by adapting the spring lengths of the
+    representation to the underlying grasp example"; its l = r_max - r along the object's
+    radius assumes the hand opens radially about one point. A human hand does not: in the
+    volar wraps some fingers stay nearly still in preshape while others open sideways, and the
+    best single centre (least squares over a centre within 10 cm of the grip centre) left the
+    preshape points 14–48 mm from the fingertips at Tpre and the wraps' reproduction 17–22 mm
+    off (mocap- and stereo-like, seed 0); with the demonstrated points 6–10 mm.
+
+    Not used by the Ch 6 scheme: it estimates on :func:`vsg_geometry`'s instance (the thesis's
+    grip-centre preshape, on which its subset solutions agree more, feasible fraction 0.925
+    instead of 0.80 mocap-like with a fitted centre) and the refinement
     (``grasp.estimate.refine_by_reproduction``) fits the constants on this one."""
     fingers = geometry.fingers_involved
-    centre, lengths = preshape_centre(geometry.contacts, preshape, fingers,
-                                      grip_centre(geometry.contacts, fingers))
-    return geometry.replace(object_centre=centre, preshape_lengths=lengths)
+    offset = np.asarray(preshape, dtype=float) - geometry.contacts
+    lengths = np.where(fingers, np.linalg.norm(offset, axis=1), 0.0)
+    directions = np.where(fingers[:, None], offset, 0.0)
+    return geometry.replace(preshape_directions=directions, preshape_lengths=lengths)
 
 
 def fit_forcing_rfwr(dmp: DMP, times: np.ndarray, x: np.ndarray, v: np.ndarray, a: np.ndarray,

@@ -325,6 +325,14 @@ class VSGParameters:
     stabilisation_min/max  (5,) limit lengths l_min_s_i < l_max_s_i of Eq 4.21 (embodiment)
     preshape_lengths       (5,) contact-spring length r_max - r during preshape (Eq 4.25)
     object_centre          (3,) object centre v_m in the hand frame (preshape direction, Eq 7.9)
+    preshape_directions    (5, 3) or None: per-finger unit direction n_i of the preshape point
+                           x_vc_i + l_i n_i; None: radial, from the object centre through the
+                           contact (§4.3.5). §4.3.5 creates the preshape equilibrium "by
+                           adapting the spring lengths of the representation to the underlying
+                           grasp example"; a learned primitive takes each finger's direction
+                           from the demonstrated preshape (a human hand does not open radially
+                           about one point, ``grasp.learn.preshape_equilibrium``). Stored
+                           normalised (a zero row stays zero: the preshape point is the contact)
     t_pre, t_end           end of preshape and of enclose (s), 0 < t_pre < t_end
     ramp_rate              alpha of the stiffness ramp Eq 4.13 in enclose (1/s)
     preshape_ramp_rate     alpha in preshape (1/s); None: the same as ``ramp_rate``.  §4.3.5:
@@ -347,6 +355,7 @@ class VSGParameters:
     object_centre: np.ndarray
     t_pre: float
     t_end: float
+    preshape_directions: np.ndarray | None = None
     ramp_rate: float = 12.0
     preshape_ramp_rate: float | None = None
     limit_stiffness: float = 200.0
@@ -393,9 +402,16 @@ class VSGParameters:
         kc = self.contact_scale * contact_spring_constants(self.stiffness, self.fingers_involved)
         kc.setflags(write=False)
         set_("_kc", kc)
-        outward = self.contacts - self.object_centre
+        if self.preshape_directions is not None:
+            set_("preshape_directions", _array(self.preshape_directions, (N_FINGERS, 3), "preshape_directions"))
+        outward = self.contacts - self.object_centre if self.preshape_directions is None \
+            else np.array(self.preshape_directions)
         norm = np.linalg.norm(outward, axis=1, keepdims=True)
+        norm = np.where(np.abs(norm - 1.0) < 1e-12, 1.0, norm)  # unit rows stay bit-identical (JSON)
         outward = np.where(norm > _EPS, outward / np.maximum(norm, _EPS), 0.0)
+        if self.preshape_directions is not None:
+            outward.setflags(write=False)
+            set_("preshape_directions", outward)
         anchors = self.contacts + self.preshape_lengths[:, None] * outward
         anchors.setflags(write=False)
         set_("_preshape_anchors", anchors)
@@ -428,7 +444,8 @@ class VSGParameters:
 
     @property
     def preshape_anchors(self) -> np.ndarray:
-        """Preshape points x_vc_i + l_i n_i, l_i outside each contact, away from the object centre."""
+        """Preshape points x_vc_i + l_i n_i, l_i outside each contact, n_i away from the object
+        centre or along ``preshape_directions``."""
         return self._preshape_anchors
 
     def contact_anchors(self, t: np.ndarray | float) -> np.ndarray:
@@ -529,7 +546,8 @@ class VSGParameters:
 
 _FIELDS = (
     "stiffness", "fingers_involved", "contacts", "finger_lengths", "stabilisation_lengths",
-    "stabilisation_min", "stabilisation_max", "preshape_lengths", "object_centre", "t_pre", "t_end", "ramp_rate", "preshape_ramp_rate",
+    "stabilisation_min", "stabilisation_max", "preshape_lengths", "object_centre", "t_pre", "t_end",
+    "preshape_directions", "ramp_rate", "preshape_ramp_rate",
     "limit_stiffness", "contact_scale", "volar", "grasp_type",
 )
 

@@ -45,19 +45,27 @@ def test_learn_primitive_rejects_a_demo_without_grasp():
         learn_primitive(still)
 
 
-def test_preshape_centre_recovers_a_radial_preshape():
-    from grasp.learn import preshape_centre
-    rng = np.random.default_rng(1)
-    centre = np.array([0.01, -0.03, -0.09])
-    n = rng.normal(size=(5, 3))
-    n /= np.linalg.norm(n, axis=1, keepdims=True)
-    contacts = centre + 0.04 * n
-    lengths = np.array([0.03, 0.02, 0.015, 0.02, 0.0])
-    fingers = np.array([True, True, True, True, False])
-    found, l = preshape_centre(contacts, contacts + lengths[:, None] * n, fingers,
-                               centre + np.array([0.02, -0.01, 0.015]))
-    assert np.linalg.norm(found - centre) < 1e-4
-    assert np.allclose(l[fingers], lengths[fingers], atol=1e-4) and l[4] == 0.0
+def test_preshape_points_are_the_demonstrated_fingertips_at_tpre():
+    """Per-finger preshape directions (§4.3.5 equilibrium from the example): the preshape
+    points of the involved fingers lie at the demonstrated fingertips at Tpre, the uninvolved
+    ones at their contacts, and they survive JSON and follow the object scale like the radial
+    preshape (Eq 7.9 about the object centre)."""
+    from grasp.adapt import adapt_to_scale
+    from grasp.learn import prepare_demonstration, with_demonstrated_preshape
+    sd = synthetic_demo("tripod", 100, "mocap")
+    prep = prepare_demonstration(sd.demo, grasp_type="tripod")
+    seg = prep.segmentation
+    preshape = prep.fingertips[seg.pre - seg.start]
+    g = with_demonstrated_preshape(prep.geometry, preshape)
+    fingers = g.fingers_involved
+    assert np.allclose(g.preshape_anchors[fingers], preshape[fingers], atol=1e-9)
+    assert np.allclose(g.preshape_anchors[~fingers], g.contacts[~fingers])
+    assert np.allclose(np.linalg.norm(g.preshape_directions[fingers], axis=1), 1.0)
+    back = VSGParameters.from_json(g.to_json())
+    assert back == g and np.allclose(back.preshape_anchors, g.preshape_anchors)
+    centre = g.object_centre
+    scaled = adapt_to_scale(g, 0.8, centre)
+    assert np.allclose(scaled.preshape_anchors[fingers], centre + 0.8 * (preshape[fingers] - centre))
 
 
 def test_refinement_fits_the_reproduction_and_keeps_stiffness_bounded():
