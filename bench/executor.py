@@ -1,7 +1,10 @@
 """Executor benchmark: grasps on the simulator with error injection, full vs --no-servo vs --no-coupling.
 
-Each trial draws an object (4 shapes × 3 sizes), a pose on the table and a grasp type annotated for
-it, and runs the grasp three ways on the same reset scene: full (servoing + coupling),
+The trials cover every grasp type annotated on all three sizes of a shape (19 shape–type pairs,
+:func:`trial_draw`), in random order, each on the small, medium and large object, each object at
+a random pose on the table, so that the goal "a type succeeds on all three sizes" is measured for
+every such type (a uniform draw of 50 objects and types tested only 4 types on all sizes). Each
+trial runs the grasp three ways on the same reset scene: full (servoing + coupling),
 ``--no-servo`` and ``--no-coupling``. Errors: encoder offsets σ = 1° and joint/F/T noise in the
 simulator; a camera calibration error of 5 mm and 1° (a rigid error about the head, the same for
 object and marker, as both are seen by the same cameras) with per-frame noise on the tracks.
@@ -87,6 +90,23 @@ def classify_failure(run: dict) -> str:
     if run["phase"] in ("close", "lift", "hold"):
         return "no_contact_on_close"
     return "other"
+
+
+def trial_draw(rng: np.random.Generator) -> list[tuple[str, str]]:
+    """(object id, grasp type) of the trials: every (shape, type) pair whose type is annotated on
+    all three sizes of the shape, in random order, each as three consecutive trials on the small,
+    medium and large object."""
+    by_shape: dict[str, dict[str, str]] = defaultdict(dict)
+    for object_id in sorted(catalog.catalog()):
+        obj = catalog.get_object(object_id)
+        by_shape[obj.shape][obj.size] = object_id
+    pairs = []
+    for shape, sizes in sorted(by_shape.items()):
+        ids = [sizes[size] for size in ("small", "medium", "large") if size in sizes]
+        common = set.intersection(*(set(catalog.applicable_grasp_types(i)) for i in ids))
+        pairs += [(ids, grasp_type) for grasp_type in sorted(common)]
+    order = rng.permutation(len(pairs))
+    return [(object_id, pairs[k][1]) for k in order for object_id in pairs[k][0]]
 
 
 def trial(sim: Simulator, robot: RobotModel, object_id: str, grasp_type: str, pose: np.ndarray,
@@ -280,13 +300,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         args.out = RESULTS_DIR / ("executor" + ("_lockstep" if args.lockstep else "")
                                   + ("_quick" if args.quick and args.lockstep else "") + ".json")
     rng = np.random.default_rng(args.seed)
-    n_trials = int(os.environ.get("GC_BENCH_EXECUTOR_TRIALS", "3" if args.quick else "50"))
-    ids = sorted(catalog.catalog())
+    draw = trial_draw(rng)
+    n_trials = int(os.environ.get("GC_BENCH_EXECUTOR_TRIALS", "3" if args.quick else str(len(draw))))
     specs = []
-    for k in range(n_trials):
-        object_id = ids[int(rng.integers(len(ids)))]
-        types = catalog.applicable_grasp_types(object_id)
-        grasp_type = types[int(rng.integers(len(types)))]
+    for k, (object_id, grasp_type) in enumerate(draw[:n_trials]):
         obj = catalog.get_object(object_id)
         pose = np.eye(4)
         pose[:3, 3] = scene.OBJECT_PLACE + [rng.uniform(-0.06, 0.06), rng.uniform(-0.05, 0.05), obj.rest_height]
