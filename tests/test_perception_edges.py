@@ -20,6 +20,26 @@ def test_edges_lie_on_a_rendered_disc_boundary_within_one_pixel(radius, centre):
     assert np.mean(np.cos(theta) * inward[:, 0] + np.sin(theta) * inward[:, 1]) > 0.95, "gradients point to the brighter disc"
 
 
+def test_a_mask_limits_the_edges_to_its_pixels_and_changes_none_inside():
+    image = disc_image(center=(60.4, 58.7), radius=20.0, noise_std=3.0)
+    full = multiscale_edges(image)
+    mask = np.zeros(image.shape[:2], bool)
+    mask[:, :60] = True
+    masked = multiscale_edges(image, mask=mask)
+    assert masked.edges[:, 60:].sum() == 0
+    assert masked.edges[:, :60].sum() > 40
+    np.testing.assert_array_equal(masked.edges[:, :60], full.edges[:, :60])
+    np.testing.assert_array_equal(masked.theta[mask & full.edges], full.theta[mask & full.edges])
+
+
+def test_mean_shift_near_the_border_weighs_only_pixels_inside_the_image():
+    yy, xx = np.mgrid[0:60, 0:80]
+    density = np.exp(-((xx - 3.0) ** 2 + (yy - 30.0) ** 2) / (2 * 2.0**2))
+    mode = mean_shift(density, np.array([[6.0, 33.0], [-200.0, 30.0]]), np.array([3.0, 3.0]))
+    assert np.hypot(*(mode.centres[0] - (3.0, 30.0))) < 0.3
+    np.testing.assert_allclose(mode.centres[1], (-200.0, 30.0))  # a start with no pixel in reach stays
+
+
 def test_gradient_filters_measure_a_ramp_exactly():
     x = np.arange(64, dtype=np.float32)
     ramp = np.tile(3.0 * x, (64, 1))
@@ -88,3 +108,11 @@ def test_hough_peaks_at_rendered_fingertips_within_two_pixels():
     refined = mean_shift(density, nearest, np.full(5, 0.3 * radius), sigma_bounds=(0.2 * radius, 0.4 * radius))
     assert np.linalg.norm(refined.centres - view.tips_uv, axis=1).max() < 2.0
     assert keep.mean() > 0.5
+
+
+def test_warm_up_compiles_the_tracker_kernels():
+    from services.perception import edges, meanshift
+    from services.perception.pipeline import warm_up
+
+    assert warm_up() > 0
+    assert edges._select_scale.signatures and meanshift._iterate.signatures

@@ -22,12 +22,12 @@ import time
 import numpy as np
 
 from proto import CameraFrame, ExecutorStatus, JointCommand, JointState, MarkerTrack, StepAck, keys
-from services.base import Service, main
+from services.base import Service, main, warm_up_in_background
 from services.dashboard import open_recording
 from services.perception.dashboard import log_set
 from services.perception.gaze import GAZE_JOINTS, GazeController
 from services.perception.objects import priors_from_catalog
-from services.perception.pipeline import Perception, PerceptionConfig
+from services.perception.pipeline import Perception, PerceptionConfig, warm_up
 
 CAMERAS = ("left_wide", "left_foveal", "right_wide", "right_foveal")
 RESET_JUMP_NS = 1_000_000_000
@@ -95,6 +95,7 @@ def run(service: Service) -> None:
     cfg = service.config
     extra = cfg.extra
     robot = cfg.robot
+    warm_up_in_background(service, "the fingertip tracker", warm_up)
     perception = Perception(priors_from_catalog(),
                             PerceptionConfig(handedness=extra.handedness, objects_every=extra.objects_every))
     gaze = None if extra.no_gaze else GazeController()

@@ -22,6 +22,7 @@ import math
 from dataclasses import dataclass
 
 import cv2
+import numba
 import numpy as np
 
 SCALES = (0.5, 1.0, 2.0, 4.0)
@@ -80,26 +81,36 @@ def local_noise(gray: np.ndarray, window: int, noise_floor: float) -> np.ndarray
     return np.maximum(np.sqrt(np.maximum(var, 0.0)), noise_floor)
 
 
-def non_maximum_suppression(magnitude: np.ndarray, theta: np.ndarray, candidates: np.ndarray) -> np.ndarray:
-    """True at the ``candidates`` where ``magnitude`` is a maximum along the gradient direction.
-
-    Directions are quantised to 0°, 45°, 90° and 135°; only candidate pixels are examined.
-    """
+@numba.njit(cache=True)
+def _select_scale(rx, ry, magnitude, threshold, sigma, min_step, undecided, theta, strength, scale, edges):  # pragma: no cover - compiled
+    """One scale of the local scale control, in place: the undecided pixels whose response is
+    reliable (``magnitude`` above ``threshold``, Eq 5.9) take this scale's direction, strength
+    and σ, and become edges where their step is at least ``min_step`` and ``magnitude`` is a
+    maximum along the gradient direction (quantised to 0°, 45°, 90°, 135°)."""
     h, w = magnitude.shape
-    ys, xs = np.nonzero(candidates)
-    keep = np.zeros((h, w), bool)
-    if len(xs) == 0:
-        return keep
-    angle = np.mod(theta[ys, xs], np.pi)
-    sector = (np.floor((angle + np.pi / 8) / (np.pi / 4)).astype(np.int8)) % 4
-    dy = np.array([0, 1, 1, 1], np.int64)[sector]
-    dx = np.array([1, 1, 0, -1], np.int64)[sector]
-    m = magnitude[ys, xs]
-    ahead = magnitude[np.clip(ys + dy, 0, h - 1), np.clip(xs + dx, 0, w - 1)]
-    behind = magnitude[np.clip(ys - dy, 0, h - 1), np.clip(xs - dx, 0, w - 1)]
-    is_max = (m >= ahead) & (m > behind)
-    keep[ys[is_max], xs[is_max]] = True
-    return keep
+    step_factor = np.float32(math.sqrt(2 * math.pi) * sigma)  # a step of height h gives h / (√(2π) σ)
+    eighth = np.pi / 8
+    for y in range(h):
+        for x in range(w):
+            m = magnitude[y, x]
+            if not undecided[y, x] or not m > threshold[y, x]:
+                continue
+            undecided[y, x] = False
+            direction = np.arctan2(ry[y, x], rx[y, x])
+            theta[y, x] = direction
+            step = m * step_factor
+            strength[y, x] = step
+            scale[y, x] = sigma
+            if step < min_step:
+                continue
+            angle = direction % np.pi
+            sector = int(np.floor((angle + eighth) / (np.pi / 4))) % 4
+            dx = 1 if sector < 2 else (0 if sector == 2 else -1)
+            dy = 0 if sector == 0 else 1
+            ahead = magnitude[min(max(y + dy, 0), h - 1), min(max(x + dx, 0), w - 1)]
+            behind = magnitude[min(max(y - dy, 0), h - 1), min(max(x - dx, 0), w - 1)]
+            if m >= ahead and m > behind:
+                edges[y, x] = True
 
 
 def multiscale_edges(
@@ -109,11 +120,13 @@ def multiscale_edges(
     noise_floor: float = 1.0,
     min_step: float = 8.0,
     n_pixels: int | None = None,
+    mask: np.ndarray | None = None,
 ) -> EdgeMap:
     """Edges of a grey image (0..255) by local scale control (Eq 5.7–5.9) and non-maximum suppression.
 
     ``n_pixels`` is R of Eq 5.9 (default: the image size, which for a region of interest
-    should be the full frame's), ``min_step`` a floor on the edge contrast in grey levels.
+    should be the full frame's), ``min_step`` a floor on the edge contrast in grey levels;
+    with a ``mask`` (bool, the image's shape) only its pixels are examined: the others are no edge.
     """
     gray = np.asarray(gray, np.float32)
     n_pixels = n_pixels or gray.size
@@ -123,20 +136,11 @@ def multiscale_edges(
     theta = np.zeros((h, w), np.float32)
     strength = np.zeros((h, w), np.float32)
     scale = np.zeros((h, w), np.float32)
-    undecided = np.ones((h, w), bool)
+    undecided = np.ones((h, w), bool) if mask is None else np.asarray(mask, bool).copy()
     edges = np.zeros((h, w), bool)
     for sigma in scales:
         rx, ry = gradient(gray, sigma)
         magnitude = cv2.magnitude(rx, ry)
-        reliable = undecided & (magnitude > noise_threshold_factor(sigma, n_pixels, alpha) * s_l)
-        ys, xs = np.nonzero(reliable)
-        direction = np.arctan2(ry[ys, xs], rx[ys, xs])
-        theta[ys, xs] = direction
-        # a step of height h gives a magnitude of h / (√(2π) σ) at any scale
-        strength[ys, xs] = magnitude[ys, xs] * (math.sqrt(2 * math.pi) * sigma)
-        scale[ys, xs] = sigma
-        # localise at the pixel's own (minimum reliable) scale
-        edges |= non_maximum_suppression(magnitude, theta, reliable)
-        undecided &= ~reliable
-    edges &= strength >= min_step
+        threshold = noise_threshold_factor(sigma, n_pixels, alpha) * s_l
+        _select_scale(rx, ry, magnitude, threshold, sigma, min_step, undecided, theta, strength, scale, edges)
     return EdgeMap(edges=edges, theta=theta, strength=strength, scale=scale)

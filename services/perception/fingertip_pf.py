@@ -79,14 +79,18 @@ class FingertipParticleFilter:
         p = self.particles
         h, w = distance_map.shape
         t = (np.arange(CONTOUR_SAMPLES) + 0.5) / CONTOUR_SAMPLES
-        a, b = p[:, :-1, None, :], p[:, 1:, None, :]
-        samples = (a + (b - a) * t[None, None, :, None]).reshape(len(p), -1, 2)
-        ix = np.clip(np.rint(samples[..., 0]).astype(int), 0, w - 1)
-        iy = np.clip(np.rint(samples[..., 1]).astype(int), 0, h - 1)
-        e_img = distance_map[iy, ix].mean(axis=1)
+        x, y = p[..., 0], p[..., 1]
+        sx = x[:, :-1, None] + (x[:, 1:, None] - x[:, :-1, None]) * t  # samples on the contour, (M, N−1, S)
+        sy = y[:, :-1, None] + (y[:, 1:, None] - y[:, :-1, None]) * t
+        ix = np.clip(np.rint(sx), 0, w - 1).astype(np.intp).reshape(len(p), -1)
+        iy = np.clip(np.rint(sy), 0, h - 1).astype(np.intp).reshape(len(p), -1)
+        e_img = distance_map.ravel()[iy * w + ix].mean(axis=1)
         log_wc = -e_img / self.sigma_c**2  # Eq 5.12
         if len(bins):
-            d = np.linalg.norm(p[:, :, None, :] - np.asarray(bins)[None, None], axis=-1).min(axis=2)
+            q = np.asarray(bins, np.float64)
+            flat = p.reshape(-1, 2)
+            squared = (flat * flat).sum(axis=1)[:, None] - 2.0 * flat @ q.T + (q * q).sum(axis=1)[None]
+            d = np.sqrt(np.maximum(squared.min(axis=1), 0.0)).reshape(len(p), N_FINGERS)
             log_wd = -d.sum(axis=1) / (N_FINGERS * self.sigma_d**2)  # Eq 5.13
         else:
             log_wd = np.zeros(len(p))

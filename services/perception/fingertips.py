@@ -278,9 +278,9 @@ class FingertipTracker:
         """Edges, Hough density and maximum bins of a region (all in local px of the region)."""
         gray = cv2.cvtColor(region.rgb, cv2.COLOR_RGB2GRAY)
         skin = region.skin
-        edge_map = multiscale_edges(gray, n_pixels=int(640 * 480 * region.scale**2))
         near_skin = cv2.dilate(skin, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (7, 7))) > 0
-        edges = edge_map.edges & near_skin
+        edge_map = multiscale_edges(gray, n_pixels=int(640 * 480 * region.scale**2), mask=near_skin)
+        edges = edge_map.edges
         ys, xs = np.nonzero(edges)
         points = np.column_stack([xs, ys]).astype(np.float32)
         theta = edge_map.theta[ys, xs]

@@ -12,6 +12,7 @@ that need it lost; nothing here raises on image content.
 from __future__ import annotations
 
 import logging
+import time
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -22,7 +23,9 @@ from services.perception import stereo
 from services.perception.ar2 import FingertipMotionModel
 from services.perception.fingertips import CameraMotion, FingertipTracker, TrackerConfig, ViewEstimate
 from services.perception.hand import HandParticleFilter, observe_hand
+from services.perception.edges import multiscale_edges
 from services.perception.marker import locate_markers
+from services.perception.meanshift import mean_shift
 from services.perception.objects import ObjectMemory, ObjectPrior, Silhouette, segment_objects, triangulate_objects
 from services.perception.vergence import VergenceCalibration
 
@@ -72,6 +75,18 @@ class PerceptionResult:
     markers: list[MarkerTrack]
     gaze_target: np.ndarray | None
     views: dict[str, ViewEstimate]
+
+
+def warm_up() -> float:
+    """Compile the fingertip tracker's numba kernels (edge scale selection, mean shift) on a small
+    disc and return the wall time it took (s): about 2 s on a fresh install, milliseconds from
+    numba's cache. The service calls it at start so its first camera set does not stall."""
+    t0 = time.perf_counter()
+    yy, xx = np.mgrid[0:48, 0:48]
+    disc = np.where((xx - 24.0) ** 2 + (yy - 24.0) ** 2 < 100.0, 200, 40).astype(np.uint8)
+    multiscale_edges(disc)
+    mean_shift(np.exp(-((xx - 24.0) ** 2 + (yy - 24.0) ** 2) / 18.0), np.array([[22.0, 25.0]]), np.array([3.0]))
+    return time.perf_counter() - t0
 
 
 def usable(frame: CameraFrame | None) -> bool:
