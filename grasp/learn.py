@@ -135,8 +135,9 @@ def with_demonstrated_preshape(geometry: VSGParameters, preshape: np.ndarray) ->
     radius assumes the hand opens radially about one point. A human hand does not: in the
     volar wraps some fingers stay nearly still in preshape while others open sideways, and the
     best single centre (least squares over a centre within 10 cm of the grip centre) left the
-    preshape points 14–48 mm from the fingertips at Tpre and the wraps' reproduction 17–22 mm
-    off (mocap- and stereo-like, seed 0); with the demonstrated points 6–10 mm.
+    preshape points 14–48 mm from the fingertips at Tpre and the four wraps' reproduction
+    10–22 mm off (``python -m bench.estimation``, mocap- and stereo-like, seed 0); with the
+    demonstrated points 4–9 mm.
 
     Not used by the Ch 6 scheme: it estimates on :func:`vsg_geometry`'s instance (the thesis's
     grip-centre preshape, on which its subset solutions agree more, feasible fraction 0.925

@@ -38,7 +38,8 @@ Readings of the thesis text that the equations leave open (documented once, here
   contact: this is the text's "repelling forces emanating from the object" (the fingertip
   waits l outside its contact).  A spring of rest length l around the contact point would have
   a whole sphere of equilibria, including points inside the object, which a fingertip coming
-  from a closed hand reaches first.
+  from a closed hand reaches first.  A learned primitive may replace the radial n_i by one
+  direction per finger (``VSGParameters.preshape_directions``), taken from the demonstration.
 * Eq 4.13/4.25 print the ramp argument as (T - t), which would make the stiffness *fall* to 0
   at the stage end; the text says it rises monotonically and saturates at kc_i, which holds
   for the time elapsed in the stage.  We use the elapsed time: t - T0 in preshape,
@@ -331,7 +332,7 @@ class VSGParameters:
                            adapting the spring lengths of the representation to the underlying
                            grasp example"; a learned primitive takes each finger's direction
                            from the demonstrated preshape (a human hand does not open radially
-                           about one point, ``grasp.learn.preshape_equilibrium``). Stored
+                           about one point, ``grasp.learn.with_demonstrated_preshape``). Stored
                            normalised (a zero row stays zero: the preshape point is the contact)
     t_pre, t_end           end of preshape and of enclose (s), 0 < t_pre < t_end
     ramp_rate              alpha of the stiffness ramp Eq 4.13 in enclose (1/s)

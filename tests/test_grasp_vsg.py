@@ -136,6 +136,21 @@ def test_preshape_anchors_lie_outside_the_contacts_away_from_the_object():
     assert np.allclose(np.linalg.norm(p.preshape_anchors - p.contacts, axis=1), p.preshape_lengths)
 
 
+def test_per_finger_preshape_directions_place_each_preshape_point():
+    p = tx.reference_parameters("tripod")
+    n = np.array([[2.0, 0, 0], [0, 0, 0.5], [0, -1, 0], [0, 0, 0], [1, 1, 0]])
+    q = p.replace(preshape_directions=n)
+    unit = np.array([[1.0, 0, 0], [0, 0, 1], [0, -1, 0], [0, 0, 0], [2 ** -0.5, 2 ** -0.5, 0]])
+    assert np.allclose(q.preshape_directions, unit)
+    assert np.allclose(q.preshape_anchors, p.contacts + p.preshape_lengths[:, None] * unit)
+    assert np.allclose(q.contact_anchors(q.t_pre / 2), q.preshape_anchors)
+    assert np.allclose(q.contact_anchors(q.t_pre), q.contacts)
+    assert vsg.VSGParameters.from_json(q.to_json()) == q
+    assert np.allclose(p.replace(preshape_directions=None).preshape_anchors, p.preshape_anchors)
+    with pytest.raises(ValueError, match="preshape_directions"):
+        p.replace(preshape_directions=np.ones((4, 3)))
+
+
 def test_preshape_ramp_rate_defaults_to_the_enclose_rate():
     p = _params(preshape_ramp_rate=None, ramp_rate=3.0)
     assert p.preshape_ramp_rate == 3.0
