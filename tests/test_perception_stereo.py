@@ -1,5 +1,6 @@
 """Triangulation and epipolar matching of projected known points (the issue: within 0.5 mm)."""
 
+import cv2
 import numpy as np
 from scipy.spatial.transform import Rotation
 
@@ -69,3 +70,31 @@ def test_camera_motion_maps_previous_pixels_of_points_at_their_depth_to_the_curr
     assert np.abs(motion.map(uv0, z0) - uv1).max() < 1e-6
     assert np.abs(motion.map(uv0) - uv1).max() > 5.0, "at infinity only the rotation is compensated"
     assert np.allclose(CameraMotion(K, before, K, before).map(uv0, z0), uv0)
+
+
+def _silhouette(outline: np.ndarray, K: np.ndarray, T: np.ndarray) -> np.ndarray:
+    """The filled projection of a 3-D outline (N, 3) into a 640 × 480 mask (uint8, 1 inside)."""
+    uv, _ = stereo.project(outline, K, T)
+    mask = np.zeros((480, 640), np.uint8)
+    cv2.fillPoly(mask, [np.rint(uv * 16).astype(np.int32).reshape(-1, 1, 2)], 1, lineType=cv2.LINE_AA, shift=4)
+    return (mask > 0).astype(np.uint8)
+
+
+def test_silhouette_depth_finds_a_hand_outline_from_a_guess_5_cm_off():
+    K = np.array([[539.0, 0, 319.5], [0, 539.0, 239.5], [0, 0, 1]])  # the wide cameras
+    (_, Ta), (_, Tb) = eye_cameras(vergence=0.02)
+    centre = np.array([0.02, 0.80, 1.0])
+    angle = np.linspace(0, 2 * np.pi, 90, endpoint=False)
+    # a palm-sized ellipse with a thumb bump, tilted out of the image plane
+    radius = 0.045 + 0.02 * np.exp(-((angle - 1.0) ** 2) / 0.05)
+    local = np.column_stack([radius * np.cos(angle), 1.4 * radius * np.sin(angle), 0.01 * np.sin(angle)])
+    outline = centre + local @ Rotation.from_euler("xz", [0.4, 0.3]).as_matrix().T
+    mask_a, mask_b = _silhouette(outline, K, Ta), _silhouette(outline, K, Tb)
+    uv_a, depth_a = stereo.project(centre[None], K, Ta)
+    depth, mismatch = stereo.silhouette_depth(mask_a, mask_b, uv_a[0], K, Ta, K, Tb,
+                                              (depth_a[0] - 0.13, depth_a[0] + 0.03), half_window_px=30)
+    assert abs(depth - depth_a[0]) < 0.004  # one pixel of disparity is ~20 mm here
+    assert mismatch < 0.05  # of 0..1 masks: the two views see the outline almost alike
+    assert stereo.silhouette_depth(mask_a, mask_b, uv_a[0], K, Ta, K, Tb, (depth_a[0] + 0.05, depth_a[0] + 0.2), 30) is None
+    empty = np.zeros_like(mask_a)
+    assert stereo.silhouette_depth(empty, mask_b, uv_a[0], K, Ta, K, Tb, (0.5, 1.5), 30) is None

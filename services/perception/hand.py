@@ -21,11 +21,13 @@ from services.perception.skin import SkinModel, blobs, skin_mask
 
 @dataclass(frozen=True)
 class HandObservation:
-    """Palm centre (x, y) px, palm radius px and ellipse (cx, cy, semi-major, semi-minor, angle rad)."""
+    """Palm centre (x, y) px, palm radius px, ellipse (cx, cy, semi-major, semi-minor, angle rad)
+    and the skin blobs it was found among (uint8 mask, 1 = skin), for stereo matching."""
 
     centre: np.ndarray
     palm_radius: float
     ellipse: np.ndarray
+    skin: np.ndarray
 
     @property
     def ratio(self) -> float:
@@ -65,7 +67,7 @@ def observe_hand(rgb: np.ndarray, skin: SkinModel = SkinModel(), min_area: float
     ys, xs = np.nonzero(blob)
     keep = np.hypot(xs - centre[0], ys - centre[1]) <= reach * palm_r
     ellipse = moment_ellipse(xs[keep], ys[keep])
-    return HandObservation(centre, float(palm_r), ellipse)
+    return HandObservation(centre, float(palm_r), ellipse, skin_px)
 
 
 def moment_ellipse(xs: np.ndarray, ys: np.ndarray) -> np.ndarray:

@@ -37,6 +37,9 @@ LABEL_MISMATCH_PX = 25.0
 HAND_DEPTH_RANGE_M = (0.1, 2.5)
 """A triangulated hand outside this depth range of both wide cameras comes from nearly parallel rays
 through two different image points (a few such points, metres off, made the mean hand error)."""
+HAND_SEARCH_M = 0.08
+"""Half the depth range (m) searched for the wide views' silhouette match, around the triangulated
+and around the last hand position (a hand moves a few centimetres between camera sets)."""
 MAX_FINGERTIP_TO_HAND_M = 0.25
 """A fingertip lies within a hand length (0.16–0.21 m) of the palm centre: a triangulated point
 farther from the tracked hand pairs two image points that are not this fingertip."""
@@ -240,6 +243,7 @@ class Perception:
         uv = np.zeros((2, 2))
         ellipses = np.zeros((2, 5))
         seen = []
+        observed = {}
         for i, eye in enumerate(EYES):
             frame = frames.get(f"{eye}_wide")
             pf = self.hand_filters[eye]
@@ -262,12 +266,14 @@ class Perception:
             if obs is not None:
                 ellipses[i] = [state[0], state[1], obs.ellipse[2], obs.ellipse[2] * state[3], state[2]]
                 seen.append((eye, frame))
+                observed[eye] = obs
         if len(seen) < 2:
             return HandTrack(position=self.last_hand.copy(), uv=uv, ellipse=ellipses, confidence=0.0, lost=True)
         (_, fl), (_, fr) = seen
         P_l = stereo.projection_matrix(fl.K, fl.T_base_cam)
         P_r = stereo.projection_matrix(fr.K, fr.T_base_cam)
         position = stereo.triangulate(uv[0], uv[1], P_l, P_r)[0]
+        position = self._silhouette_refined(position, uv[0], observed, fl, fr)
         F = stereo.fundamental_matrix(fl.K, fl.T_base_cam, fr.K, fr.T_base_cam)
         epi = float(stereo.epipolar_distance(uv[0], uv[1], F))
         confidence = float(np.exp(-epi / (2 * self.config.epipolar_tol_px)))
@@ -277,6 +283,29 @@ class Perception:
         if not lost:
             self.last_hand = position
         return HandTrack(position=position, uv=uv, ellipse=ellipses, confidence=confidence, lost=bool(lost))
+
+    def _silhouette_refined(self, position: np.ndarray, uv_left: np.ndarray, observed: dict, fl: CameraFrame,
+                            fr: CameraFrame) -> np.ndarray:
+        """The hand's 3-D position at the depth where the two wide views' skin silhouettes around
+        the left palm agree (``stereo.silhouette_depth``), on the left view's ray through the
+        palm; the triangulated ``position`` where they do not fix one. The depth is searched
+        around both the triangulated and the last position's depth (a fast hand can put the
+        two views' blob centres far out of agreement)."""
+        left, right = observed["left"], observed["right"]
+        half = int(np.clip(3 * left.palm_radius, 8, 40))
+        matches = []
+        for p in (position, self.last_hand):
+            depth = float((p - fl.T_base_cam[:3, 3]) @ fl.T_base_cam[:3, 2])
+            near, far = max(depth - HAND_SEARCH_M, HAND_DEPTH_RANGE_M[0]), min(depth + HAND_SEARCH_M, HAND_DEPTH_RANGE_M[1])
+            if far > near:
+                match = stereo.silhouette_depth(left.skin, right.skin, uv_left, fl.K, fl.T_base_cam, fr.K,
+                                                fr.T_base_cam, (near, far), half)
+                matches += [match] if match is not None else []
+        if not matches:
+            return position
+        depth = min(matches, key=lambda m: m[1])[0]
+        ray = np.linalg.inv(fl.K) @ np.array([uv_left[0], uv_left[1], 1.0])
+        return fl.T_base_cam[:3, 3] + depth * (fl.T_base_cam[:3, :3] @ ray)
 
     # -- fingertips (foveal views) ---------------------------------------------------------
 

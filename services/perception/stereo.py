@@ -81,3 +81,52 @@ def reprojection_error(point: np.ndarray, uvs: list[np.ndarray], Ks: list[np.nda
     """Largest pixel distance between ``point`` reprojected and its observations."""
     errors = [np.linalg.norm(project(point[None], K, T)[0][0] - uv) for uv, K, T in zip(uvs, Ks, Ts)]
     return float(max(errors))
+
+
+def silhouette_depth(
+    mask_a: np.ndarray,
+    mask_b: np.ndarray,
+    uv_a: np.ndarray,
+    K_a: np.ndarray,
+    T_a: np.ndarray,
+    K_b: np.ndarray,
+    T_b: np.ndarray,
+    depth_range_m: tuple[float, float],
+    half_window_px: int,
+    step_m: float = 0.0025,
+) -> tuple[float, float] | None:
+    """Depth (m, along camera a's optical axis) of the pixel ``uv_a`` of view a at which a window
+    of view a's silhouette ``mask_a`` best matches view b's ``mask_b`` around the point's
+    projection (least squares on the lightly blurred masks, sub-sample by a parabola), searched
+    over ``depth_range_m`` (near, far) in steps of ``step_m``, and the mean squared mismatch
+    there; None when the best match is at the end of the search or the window holds no
+    silhouette edge.
+
+    The whole outline in the window fixes the disparity, not one pixel per view: two blob
+    centres found independently in each view (distance-transform maxima) disagree by a pixel
+    or two, which at the wide cameras' 9 cm baseline is 20–40 mm of depth at 1 m.
+    """
+    a = cv2.GaussianBlur(np.asarray(mask_a, np.float32), (0, 0), 1.0)
+    b = cv2.GaussianBlur(np.asarray(mask_b, np.float32), (0, 0), 1.0)
+    size = (2 * half_window_px + 1, 2 * half_window_px + 1)
+    centre = (float(uv_a[0]), float(uv_a[1]))
+    patch_a = cv2.getRectSubPix(a, size, centre)
+    if patch_a.min() > 0.5 or patch_a.max() < 0.5:
+        return None
+    near, far = depth_range_m
+    candidates = max(3, int(np.ceil((far - near) / step_m)) + 1)
+    z = np.linspace(near, far, candidates)
+    ray = np.linalg.inv(K_a) @ np.array([uv_a[0], uv_a[1], 1.0])
+    points = T_a[:3, 3] + np.outer(z, T_a[:3, :3] @ ray)
+    uv_b, depth_b = project(points, K_b, T_b)
+    cost = np.full(candidates, np.inf)
+    for k, (u, v) in enumerate(uv_b):
+        if depth_b[k] > 0 and np.isfinite(u) and np.isfinite(v):
+            cost[k] = float(np.mean((cv2.getRectSubPix(b, size, (float(u), float(v))) - patch_a) ** 2))
+    best = int(np.argmin(cost))
+    if best == 0 or best == candidates - 1 or not np.isfinite(cost[best - 1:best + 2]).all():
+        return None
+    left, mid, right = cost[best - 1:best + 2]
+    curvature = left - 2 * mid + right
+    offset = 0.5 * (left - right) / curvature if curvature > 0 else 0.0
+    return float(z[best] + offset * (z[1] - z[0])), float(mid)
