@@ -292,7 +292,7 @@ class Perception:
         around both the triangulated and the last position's depth (a fast hand can put the
         two views' blob centres far out of agreement)."""
         left, right = observed["left"], observed["right"]
-        half = int(np.clip(3 * left.palm_radius, 8, 40))
+        half = int(np.clip(2 * left.palm_radius, 8, 40))
         matches = []
         for p in (position, self.last_hand):
             depth = float((p - fl.T_base_cam[:3, 3]) @ fl.T_base_cam[:3, 2])
