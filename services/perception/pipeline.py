@@ -12,6 +12,7 @@ that need it lost; nothing here raises on image content.
 from __future__ import annotations
 
 import logging
+import time
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -22,7 +23,9 @@ from services.perception import stereo
 from services.perception.ar2 import FingertipMotionModel
 from services.perception.fingertips import CameraMotion, FingertipTracker, TrackerConfig, ViewEstimate
 from services.perception.hand import HandParticleFilter, observe_hand
+from services.perception.edges import multiscale_edges
 from services.perception.marker import locate_markers
+from services.perception.meanshift import mean_shift
 from services.perception.objects import ObjectMemory, ObjectPrior, Silhouette, segment_objects, triangulate_objects
 from services.perception.vergence import VergenceCalibration
 
@@ -34,6 +37,9 @@ LABEL_MISMATCH_PX = 25.0
 HAND_DEPTH_RANGE_M = (0.1, 2.5)
 """A triangulated hand outside this depth range of both wide cameras comes from nearly parallel rays
 through two different image points (a few such points, metres off, made the mean hand error)."""
+HAND_SEARCH_M = 0.08
+"""Half the depth range (m) searched for the wide views' silhouette match, around the triangulated
+and around the last hand position (a hand moves a few centimetres between camera sets)."""
 MAX_FINGERTIP_TO_HAND_M = 0.25
 """A fingertip lies within a hand length (0.16–0.21 m) of the palm centre: a triangulated point
 farther from the tracked hand pairs two image points that are not this fingertip."""
@@ -72,6 +78,18 @@ class PerceptionResult:
     markers: list[MarkerTrack]
     gaze_target: np.ndarray | None
     views: dict[str, ViewEstimate]
+
+
+def warm_up() -> float:
+    """Compile the fingertip tracker's numba kernels (edge scale selection, mean shift) on a small
+    disc and return the wall time it took (s): about 2 s on a fresh install, milliseconds from
+    numba's cache. The service calls it at start so its first camera set does not stall."""
+    t0 = time.perf_counter()
+    yy, xx = np.mgrid[0:48, 0:48]
+    disc = np.where((xx - 24.0) ** 2 + (yy - 24.0) ** 2 < 100.0, 200, 40).astype(np.uint8)
+    multiscale_edges(disc)
+    mean_shift(np.exp(-((xx - 24.0) ** 2 + (yy - 24.0) ** 2) / 18.0), np.array([[22.0, 25.0]]), np.array([3.0]))
+    return time.perf_counter() - t0
 
 
 def usable(frame: CameraFrame | None) -> bool:
@@ -225,6 +243,7 @@ class Perception:
         uv = np.zeros((2, 2))
         ellipses = np.zeros((2, 5))
         seen = []
+        observed = {}
         for i, eye in enumerate(EYES):
             frame = frames.get(f"{eye}_wide")
             pf = self.hand_filters[eye]
@@ -247,12 +266,14 @@ class Perception:
             if obs is not None:
                 ellipses[i] = [state[0], state[1], obs.ellipse[2], obs.ellipse[2] * state[3], state[2]]
                 seen.append((eye, frame))
+                observed[eye] = obs
         if len(seen) < 2:
             return HandTrack(position=self.last_hand.copy(), uv=uv, ellipse=ellipses, confidence=0.0, lost=True)
         (_, fl), (_, fr) = seen
         P_l = stereo.projection_matrix(fl.K, fl.T_base_cam)
         P_r = stereo.projection_matrix(fr.K, fr.T_base_cam)
         position = stereo.triangulate(uv[0], uv[1], P_l, P_r)[0]
+        position = self._silhouette_refined(position, uv[0], observed, fl, fr)
         F = stereo.fundamental_matrix(fl.K, fl.T_base_cam, fr.K, fr.T_base_cam)
         epi = float(stereo.epipolar_distance(uv[0], uv[1], F))
         confidence = float(np.exp(-epi / (2 * self.config.epipolar_tol_px)))
@@ -262,6 +283,29 @@ class Perception:
         if not lost:
             self.last_hand = position
         return HandTrack(position=position, uv=uv, ellipse=ellipses, confidence=confidence, lost=bool(lost))
+
+    def _silhouette_refined(self, position: np.ndarray, uv_left: np.ndarray, observed: dict, fl: CameraFrame,
+                            fr: CameraFrame) -> np.ndarray:
+        """The hand's 3-D position at the depth where the two wide views' skin silhouettes around
+        the left palm agree (``stereo.silhouette_depth``), on the left view's ray through the
+        palm; the triangulated ``position`` where they do not fix one. The depth is searched
+        around both the triangulated and the last position's depth (a fast hand can put the
+        two views' blob centres far out of agreement)."""
+        left, right = observed["left"], observed["right"]
+        half = int(np.clip(2 * left.palm_radius, 8, 40))
+        matches = []
+        for p in (position, self.last_hand):
+            depth = float((p - fl.T_base_cam[:3, 3]) @ fl.T_base_cam[:3, 2])
+            near, far = max(depth - HAND_SEARCH_M, HAND_DEPTH_RANGE_M[0]), min(depth + HAND_SEARCH_M, HAND_DEPTH_RANGE_M[1])
+            if far > near:
+                match = stereo.silhouette_depth(left.skin, right.skin, uv_left, fl.K, fl.T_base_cam, fr.K,
+                                                fr.T_base_cam, (near, far), half)
+                matches += [match] if match is not None else []
+        if not matches:
+            return position
+        depth = min(matches, key=lambda m: m[1])[0]
+        ray = np.linalg.inv(fl.K) @ np.array([uv_left[0], uv_left[1], 1.0])
+        return fl.T_base_cam[:3, 3] + depth * (fl.T_base_cam[:3, :3] @ ray)
 
     # -- fingertips (foveal views) ---------------------------------------------------------
 
