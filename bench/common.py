@@ -59,14 +59,18 @@ def git_revision() -> str:
         return "unknown"
 
 
+REVISION_AT_START = git_revision()
+"""The checkout's revision when the benchmark started (a long run outlives commits made beside it)."""
+
+
 def write_result(args: argparse.Namespace, name: str, figures: dict[str, Any]) -> Path:
-    """Write ``figures`` with seed, mode, machine, date and git revision to ``args.out``."""
+    """Write ``figures`` with seed, mode, machine, date and the git revision the run started on to ``args.out``."""
     document = {
         "benchmark": name,
         "seed": args.seed,
         "quick": args.quick,
         "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
-        "git": git_revision(),
+        "git": REVISION_AT_START,
         "machine": machine(),
         **figures,
     }
