@@ -8,7 +8,8 @@
   of the fingertips (base frame) to the object position ``x_g``, which keeps a hand that
   stops near, but not at, the object from ending the grasp.
 * Tpre (Eq 5.27): the frame of maximal grip aperture, the distance between the thumb and the
-  virtual finger (mean of the other fingertips), between the start and Tend.
+  virtual finger (mean of the other fingertips), between the start and Tend; for a hand that
+  never opens (the aperture only falls) the onset of the closing.
 * Tstart: the onset of motion, where hand-plus-fingertip speed first exceeds
   :data:`ONSET_FRACTION` of its peak.
 
@@ -44,6 +45,9 @@ END_TOLERANCE_MOCAP = 0.01
 """Tend at mocap rates (≥ 50 Hz, sub-millimetre noise): the slow final approach of precision
 grasps stays above the noise floor longer, so a lower threshold finds its end."""
 """Tend: a frame is at the minimal level when its cost is below min + tol * (peak - min)."""
+CLOSING_ONSET_FRACTION = 0.1
+"""Tpre without an aperture maximum: fraction of the peak closing speed that marks the onset
+of the enclose (:func:`closing_onset_index`)."""
 SAVGOL_WINDOW_S = 0.15
 SAVGOL_POLYORDER = 3
 
@@ -158,18 +162,40 @@ def t_pre_index(G: np.ndarray, start: int, end: int, dt: float) -> int:
     The aperture is flat at its maximum, so under noise its raw argmax wanders; we take the
     maximum of a least-squares cubic (a parabola would be biased by the different speeds of
     opening and closing) fitted to the smoothed aperture over one smoothing window around the
-    argmax."""
+    argmax.
+
+    A grasp whose relaxed hand is already wider than the object (a disk taken from above by
+    the spread hand) never opens: its aperture only falls, so the argmax lies at Tstart and
+    Eq 5.27 would leave no preshape. Eq 5.27 marks Tpre as the end of the preshape and the
+    beginning of the enclose, the closing of the two virtual fingers onto the object; without
+    an aperture maximum we therefore take the onset of that closing
+    (:func:`closing_onset_index`), the frame after which the aperture falls fast.
+    """
     if end - start < 3:
         raise ValueError("segment too short to find Tpre")
     aperture = smooth(grip_aperture(G), dt)
     k = start + 1 + int(np.argmax(aperture[start + 1:end]))
     half = savgol_window(dt) // 2
+    if k <= start + half:
+        return closing_onset_index(aperture, start, end, dt)
     lo, hi = max(start + 1, k - half), min(end - 1, k + half)
     if hi - lo >= 4:
         u = np.arange(lo, hi + 1) - k
         coeffs = np.polyfit(u, aperture[lo:hi + 1], 3)
         fine = np.linspace(u[0], u[-1], 20 * len(u))
         k = int(round(k + fine[int(np.argmax(np.polyval(coeffs, fine)))]))
+    return int(np.clip(k, start + 1, end - 1))
+
+
+def closing_onset_index(aperture: np.ndarray, start: int, end: int, dt: float) -> int:
+    """Tpre of a grasp without an aperture maximum (see :func:`t_pre_index`): the last frame
+    before the fastest closing, within ``(start, end)``, at which the closing speed
+    ``-d aperture/dt`` (m/s) is below :data:`CLOSING_ONSET_FRACTION` of that peak — the
+    start of the enclose, as Tstart is the start of the motion (:func:`motion_onset_index`)."""
+    closing = -smooth(aperture, dt, deriv=1)
+    peak = start + 1 + int(np.argmax(closing[start + 1:end]))
+    below = np.flatnonzero(closing[start + 1:peak] < CLOSING_ONSET_FRACTION * closing[peak])
+    k = start + 1 + int(below[-1]) if below.size else start + 1
     return int(np.clip(k, start + 1, end - 1))
 
 

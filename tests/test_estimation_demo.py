@@ -8,7 +8,8 @@ import pytest
 from grasp.demo import Demonstration, DemonstrationError, fill_gaps, implausible_jumps
 from grasp.handframe import hand_frame_from_fingertips, hand_frame_from_markers, hand_frames
 from grasp.learn import learn_primitive
-from grasp.segment import segment, smooth_tracks
+from grasp.segment import segment, smooth_tracks, t_pre_index
+from grasp.synth import minimum_jerk
 from bench.demos import synthetic_demo
 from tests.estimation_fixtures import known_phase_demo
 
@@ -136,3 +137,18 @@ def test_segmentation_of_known_phase_trajectory():
     d = smooth_tracks(known_phase_demo(100.0, 0.0005, 0))
     s = segment(d.t, d.fingertips, d.hand_position)
     assert abs(s.pre - 100) <= 3 and abs(s.end - 150) <= 4
+
+
+def test_tpre_of_a_hand_that_never_opens_is_the_closing_onset():
+    """Eq 5.27 without an aperture maximum (the relaxed hand is wider than the object, the
+    aperture only falls): Tpre is the onset of the fast closing, not the frame after Tstart."""
+    rate = 100.0
+    t = np.arange(0.0, 2.0, 1.0 / rate)
+    drift = 0.068 - 0.008 * np.clip((t - 0.3) / 1.0, 0.0, 1.0)  # slow narrowing during transport
+    closing = 0.010 * minimum_jerk((t - 1.2) / 0.3)  # enclose: 1.2 s -> 1.5 s
+    aperture = drift - closing
+    G = np.zeros((len(t), 5, 3))
+    G[:, 0, 0] = aperture  # thumb; the four fingers (the virtual finger) at the origin
+    G += np.random.default_rng(0).normal(0.0, 5e-4, G.shape)
+    pre = t_pre_index(G, 30, 150, 1.0 / rate)
+    assert abs(pre - 120) <= 6, pre
