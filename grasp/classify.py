@@ -20,7 +20,8 @@ away from all training data, which would hide new grasp types; so every primitiv
 one-class model, its *support*: a demonstration lies in it when its distance to the nearest of
 the primitive's demonstrations is at most ``support_factor`` × the *spread*, the median
 distance of a stored demonstration to the nearest other demonstration of its own primitive
-(pooled over the primitives with two or more; ``spread_prior`` while none has). The spread
+(pooled over the primitives with two or more, ``spread_prior`` counted
+``spread_prior_weight`` times among those distances; ``spread_prior`` while none has). The spread
 follows the data: stereo-tracked demonstrations (several mm of noise) scatter more than
 mocap ones and get a wider support, and a primitive seen only twice gets a wider one than a
 primitive seen ten times. The RBF width is tied to it too (γ = 1 / (2 (``kernel_width`` ×
@@ -98,7 +99,7 @@ class ClassifierConfig:
     """Meta parameters. The defaults are what :func:`select_config` chose on the training
     demonstrations of the classification benchmark (bench/classification.py, seed 0, mocap-like;
     the grid and every score are in bench/results/classification.json), except
-    ``spread_prior``, which only the learner's regime uses."""
+    ``spread_prior`` and ``spread_prior_weight``, which only the learner's regime uses."""
 
     n_points: int = N_FEATURE_POINTS
     n_components: int = 6
@@ -123,6 +124,14 @@ class ClassifierConfig:
     of 0.64 / 0.64 / 0.47 / 0.47 / 0.19 and 20 / 20 / 14 / 14 / 7 primitives created (mean of
     three orders). (The median distance between two such demonstrations of one type is 0.043 m:
     a support that wide swallows the neighbouring types.)"""
+    spread_prior_weight: int = 0
+    """How many nearest-own-demonstration distances the prior counts as in the spread's median
+    (:func:`_pooled_spread`). 0 (the benchmark's regime, ten demonstrations per primitive,
+    mocap-like): the data alone. The online learner, whose library grows from one or two
+    demonstrations per primitive, uses 4 (``services.learner.knowledge.CLASSIFIER_CONFIG``),
+    so that its first pairs do not set the support alone. 4 here moved seed 0's selection to
+    4 latent dimensions and its held-out accuracy from 0.875 to 0.825 (the stereo-sized prior
+    is above most mocap-like distances)."""
 
     def to_dict(self) -> dict:
         return dict(vars(self))
@@ -200,7 +209,7 @@ class GraspClassifier:
         X = self._features_of(self._trajectories)
         y = np.array(self._labels)
         self._features = X
-        self._spread = _pooled_spread(X, y, cfg.spread_prior)
+        self._spread = _pooled_spread(X, y, cfg.spread_prior, cfg.spread_prior_weight)
         self._binary = {}
         prims = self.primitives
         if len(prims) > 1:
@@ -287,9 +296,10 @@ class GraspClassifier:
         return clf
 
 
-def _pooled_spread(X: np.ndarray, y: np.ndarray, prior: float) -> float:
+def _pooled_spread(X: np.ndarray, y: np.ndarray, prior: float, prior_weight: int) -> float:
     """Median distance of a demonstration to the nearest other one of its primitive, over the
-    primitives with two or more demonstrations; ``prior`` if there are none."""
+    primitives with two or more demonstrations, with ``prior`` counted ``prior_weight`` times
+    among those distances; ``prior`` if there are none."""
     nearest = []
     for p in np.unique(y):
         own = X[y == p]
@@ -298,7 +308,7 @@ def _pooled_spread(X: np.ndarray, y: np.ndarray, prior: float) -> float:
         D = np.linalg.norm(own[:, None] - own[None], axis=2)
         np.fill_diagonal(D, np.inf)
         nearest.extend(D.min(axis=1))
-    return float(np.median(nearest)) if nearest else float(prior)
+    return float(np.median(nearest + [prior] * prior_weight)) if nearest else float(prior)
 
 
 @dataclass

@@ -5,7 +5,8 @@ import json
 import numpy as np
 import pytest
 
-from grasp.classify import GraspClassifier, merge_parameters, resample_trajectory, select_config
+from grasp.classify import (ClassifierConfig, GraspClassifier, merge_parameters, resample_trajectory,
+                            select_config)
 
 
 def _family(kind: int, rng: np.random.Generator, n: int = 40, variation: float = 0.15) -> np.ndarray:
@@ -115,6 +116,30 @@ def test_support_follows_the_spread_of_the_demonstrations():
     single.add("one", _family(0, np.random.default_rng(5)))
     assert single.spread == single.config.spread_prior
 
+
+
+def test_one_wide_early_pair_does_not_set_the_support_alone():
+    """An online library's first pair that happens to be two different grasps (90 mm apart)
+    widens the spread only to the prior's weight (the learner's ``spread_prior_weight``); ten
+    such pairs do set it, and without the weight the one pair does."""
+    config = ClassifierConfig(spread_prior_weight=4)
+
+    def spread(pairs: int, cfg: ClassifierConfig) -> tuple[float, float]:
+        rng = np.random.default_rng(7)
+        clf = GraspClassifier(cfg)
+        for k in range(pairs):
+            clf.add(f"merged{k}", _family(0, rng, variation=0.0), refit=False)
+            clf.add(f"merged{k}", _family(3, rng, variation=0.0), refit=False)
+        clf.add("other", _family(1, rng), refit=False)
+        clf.fit()
+        return clf.spread, float(np.linalg.norm(clf._features[0] - clf._features[1]))
+
+    prior = config.spread_prior
+    one, pair = spread(1, config)
+    assert pair > 3.0 * prior
+    assert one == pytest.approx(prior)  # median of 2 wide distances and 4 × the prior
+    assert spread(10, config)[0] > 3.0 * prior
+    assert spread(1, ClassifierConfig())[0] == pytest.approx(pair)
 
 def test_select_config_cross_validates_on_training_data():
     rng = np.random.default_rng(6)

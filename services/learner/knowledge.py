@@ -31,7 +31,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from grasp import taxonomy
-from grasp.classify import Classification, GraspClassifier, merge_parameters, resample_trajectory
+from grasp.classify import (Classification, ClassifierConfig, GraspClassifier, merge_parameters,
+                            resample_trajectory)
 from services.library.client import LibraryClient
 
 log = logging.getLogger("services.learner.knowledge")
@@ -40,6 +41,13 @@ HAND_MODEL = "mmm_reference"
 """Primitives are learned on the reference hand (§7.3.2)."""
 QUATERNION_KEYS = ("start", "goal")
 """Entries of the orientation DMP that are unit quaternions (renormalised after a mean)."""
+CLASSIFIER_CONFIG = ClassifierConfig(spread_prior_weight=4)
+"""The classifier's meta parameters in the learner: the defaults, with the spread prior
+counted as four nearest-own-demonstration distances. Without it, one early pair of two types
+merged into one primitive (a pinch 48 mm from a tripod) doubled the spread, the support radius
+grew to 70–90 mm and most later types merged into a few primitives (bench.learner's protocol
+replayed offline with the real detector and ``Learner``, seeds 0 / 1 / 2: second-round own-type
+updates 0.58 / 0.375 / 0.42 → 0.58 / 0.71 / 0.54; 8 and 16 gave 0.50 / 0.625 / 0.50)."""
 
 
 @dataclass
@@ -77,7 +85,7 @@ class Knowledge:
 
     def __init__(self) -> None:
         self.primitives: dict[str, KnownPrimitive] = {}
-        self.classifier = GraspClassifier()
+        self.classifier = GraspClassifier(CLASSIFIER_CONFIG)
         self.last_event_id = 0
         self._lock = threading.RLock()
 
