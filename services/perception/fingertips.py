@@ -391,9 +391,9 @@ class FingertipTracker:
         radius = radius_full * s
         radii_local = self.radii * s
         points, theta, density, bins, values = self._observe(region, radius)
-        if len(bins) == 0:
+        if len(bins) == 0:  # nothing seen: the fingertips stay where they were last (no motion of their own)
             self.lost[:] = True
-            self.previous, self.tips = self.tips, predicted
+            self.previous = self.tips.copy()
             return self._estimate(reinitialised=False)
         # particle filter in the region's local pixels
         order = sweep_order(bins, region.to_local(self.palm), cfg.handedness)
@@ -420,12 +420,16 @@ class FingertipTracker:
             for k in range(j + 1, N_FINGERS):
                 if np.linalg.norm(centres_local[j] - centres_local[k]) < 0.8 * radius:
                     lost[j if refined.density[j] < refined.density[k] else k] = True
-        if lost.any():  # a lost finger is not seen: it moves as predicted, with the seen ones' correction
-            predicted_local = region.to_local(predicted)
-            residual = (centres_local - predicted_local)[~lost].mean(axis=0) if (~lost).any() else np.zeros(2)
-            centres_local[lost] = predicted_local[lost] + residual
+        # a lost finger is not seen: it moves with the seen ones (their mean step), with no motion of
+        # its own; moved by its own prediction, the velocity it had when lost (or a re-initialisation's
+        # jump) was extrapolated frame after frame, and the link model grew it: a thumb lost over the
+        # palm ran 1000 px off in 12 frames and took the view's track with it
+        tips_local = region.to_local(self.tips)
+        step = (centres_local - tips_local)[~lost].mean(axis=0) if (~lost).any() else np.zeros(2)
+        centres_local[lost] = tips_local[lost] + step
         self.pf.shift(centres_local - estimate)
         reinitialised = False
+        unseen = lost.copy()
         if lost.any():
             reinitialised = self._reinitialise(lost, centres_local, bins, values, radius, region)
         good = ~lost
@@ -438,6 +442,8 @@ class FingertipTracker:
         self.pf.particles = region.to_full(self.pf.particles)
         self.palm = self.palm + (centres - self.tips)[good].mean(axis=0) if good.any() else self.palm
         self.previous, self.tips = self.tips, centres
+        # a finger not seen, or put on a new bin, moved only as the hand did
+        self.previous[unseen] = centres[unseen] - step / s
         self.link_mean = 0.95 * self.link_mean + 0.05 * link_lengths(centres)
         self.lost = lost
         crossed = not np.array_equal(sweep_order(centres, centres.mean(axis=0), cfg.handedness), np.arange(N_FINGERS))
