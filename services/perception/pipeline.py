@@ -39,6 +39,14 @@ MAX_FINGERTIP_TO_HAND_M = 0.25
 farther from the tracked hand pairs two image points that are not this fingertip."""
 MAX_GAZE_OFFSET_M = 0.2
 """The fingertips' mean lies within a hand length (0.16–0.21 m) of the palm centre."""
+HAND_MAX_SPEED_M_S = 1.5
+HAND_JUMP_MARGIN_M = 0.05
+"""A triangulated hand farther from the last one than a human hand moves in the time between
+(reaches peak at about 1.5 m/s) plus this margin (the palm cue's error) pairs two image points that
+are not this hand: near the object the stereo palm jumped 0.9 m for two sets, and the gaze, sent
+there, lost the hand from the foveal views for good."""
+GAZE_FORGET_AFTER_SETS = 10
+"""Camera sets (0.4 s) without a human hand before the gaze forgets the fingertips' offsets from it."""
 WORKSPACE_GAZE_AFTER_SETS = 25
 """Camera sets (1 s at 25 Hz) without a human hand before the gaze turns to the robot's own
 workspace (:meth:`Perception._workspace_target`); a hand lost for a moment keeps the gaze."""
@@ -105,9 +113,10 @@ class Perception:
         self.last_fingertips = np.zeros((5, 3))
         self.last_fingertips_ok = np.zeros(5, bool)
         self.last_hand = np.zeros(3)
+        self.last_hand_stamp: int | None = None
         self.object_memory = ObjectMemory()
         self.vergence = VergenceCalibration()
-        self.gaze_offset = np.array([0.0, 0.0, self.config.initial_gaze_lift_m])
+        self.gaze_offsets = self._initial_gaze_offsets()
         self.sets_without_hand = 0
         self.robot_hand_seen = False
         """A wrist marker was seen on the last set: the robot's arm may be in front of an object."""
@@ -118,7 +127,8 @@ class Perception:
         self.last_camera = {}
         self.object_memory = ObjectMemory()
         self.vergence.reset()  # a new scene: the simulator draws new encoder offsets
-        self.gaze_offset = np.array([0.0, 0.0, self.config.initial_gaze_lift_m])
+        self.gaze_offsets = self._initial_gaze_offsets()
+        self.last_hand_stamp = None
         self.unmatched = {eye: False for eye in EYES}
         self.last_fingertips_ok = np.zeros(5, bool)
         for tracker in self.trackers.values():
@@ -144,7 +154,7 @@ class Perception:
                 self.vergence.observe(silhouettes, wide[0], wide[1], self.priors)
         good = self.vergence.correct(good)
         self._ego_motion(good)
-        hand = self._hand(good)
+        hand = self._hand(good, stamp)
         fingertips, views = self._fingertips(good, None if hand.lost else hand.position)
         objects = None
         if self.sets % max(self.config.objects_every, 1) == 0:
@@ -163,28 +173,44 @@ class Perception:
         self.sets += 1
         return PerceptionResult(hand, fingertips, objects, markers, target, views)
 
+    def _initial_gaze_offsets(self) -> np.ndarray:
+        return np.tile([0.0, 0.0, self.config.initial_gaze_lift_m], (5, 1))
+
     def _gaze_target(self, hand: HandTrack, fingertips: FingertipTrack, markers: list[MarkerTrack],
                      robot_grasping: bool) -> np.ndarray | None:
-        """Where the foveal views should look: at the tracked fingertips (their mean), else at the
-        hand with the fingertips' last offset from it (at first, and again once hand and fingertips
-        were lost, :attr:`PerceptionConfig.initial_gaze_lift_m` up), so the target does not jump when
-        the fingertips' confidence dips. Without a human hand for
+        """Where the foveal views should look: at the hand plus the fingertips' mean offset from it
+        (at first, and again once hand and fingertips were lost,
+        :attr:`PerceptionConfig.initial_gaze_lift_m` up). Each fingertip keeps its own offset: a
+        triangulated one its current offset, a lost one its last offset moved as the seen ones'
+        moved, so the target neither jumps when some fingertips drop out nor stays where they were
+        while the hand turns (the reaching hand turns its fingers from up to down, 0.18 m in a
+        tripod's reach; held at the offset of the last set with four fingertips, the target stayed
+        above the hand and the fingertips left the foveal views). With the hand lost, at the
+        triangulated fingertips (two or more) with the lost ones' offsets from them; the offsets
+        go back to the initial lift only once the hand has been gone for
+        :data:`GAZE_FORGET_AFTER_SETS` (a stereo palm lost for a few sets near the object had reset
+        them, and the gaze went up while the fingers pointed down). Without a human hand for
         :data:`WORKSPACE_GAZE_AFTER_SETS` sets, while the robot grasps, at its own workspace."""
-        tracked = (~fingertips.lost).sum() >= 4 and fingertips.confidence[~fingertips.lost].mean() > 0.5
+        seen = ~fingertips.lost
+        tracked = seen.sum() >= 4 and fingertips.confidence[seen].mean() > 0.5
         self.sets_without_hand = self.sets_without_hand + 1 if hand.lost and not tracked else 0
         if hand.lost:
-            if tracked:
-                return fingertips.position[~fingertips.lost].mean(axis=0)
-            # the hand has left: the next one is first seen open, look at all of it
-            self.gaze_offset = np.array([0.0, 0.0, self.config.initial_gaze_lift_m])
+            if seen.sum() >= 2:
+                return fingertips.position[seen].mean(axis=0) + self.gaze_offsets.mean(axis=0) - self.gaze_offsets[seen].mean(axis=0)
+            if self.sets_without_hand >= GAZE_FORGET_AFTER_SETS:
+                # the hand has left: the next one is first seen open, look at all of it
+                self.gaze_offsets = self._initial_gaze_offsets()
             if self.sets_without_hand < WORKSPACE_GAZE_AFTER_SETS:
                 return None
             return self._workspace_target(markers, robot_grasping)
-        if tracked:
-            offset = fingertips.position[~fingertips.lost].mean(axis=0) - hand.position
-            if np.linalg.norm(offset) <= MAX_GAZE_OFFSET_M:  # farther, some fingertip is on something else
-                self.gaze_offset = offset
-        return hand.position + self.gaze_offset
+        if seen.any():
+            offsets = self.gaze_offsets.copy()
+            now = fingertips.position[seen] - hand.position
+            offsets[~seen] += (now - offsets[seen]).mean(axis=0)
+            offsets[seen] = now
+            if np.linalg.norm(offsets.mean(axis=0)) <= MAX_GAZE_OFFSET_M:  # farther, some fingertip is on something else
+                self.gaze_offsets = offsets
+        return hand.position + self.gaze_offsets.mean(axis=0)
 
     def _workspace_target(self, markers: list[MarkerTrack], robot_grasping: bool) -> np.ndarray | None:
         """While the robot grasps, its own hand and the object it reaches for (the position-based
@@ -221,7 +247,7 @@ class Perception:
 
     # -- hand (wide views) ---------------------------------------------------------------
 
-    def _hand(self, frames: dict[str, CameraFrame]) -> HandTrack:
+    def _hand(self, frames: dict[str, CameraFrame], stamp: int) -> HandTrack:
         uv = np.zeros((2, 2))
         ellipses = np.zeros((2, 5))
         seen = []
@@ -259,8 +285,12 @@ class Perception:
         depths = [float((position - f.T_base_cam[:3, 3]) @ f.T_base_cam[:3, 2]) for f in (fl, fr)]
         in_range = all(HAND_DEPTH_RANGE_M[0] < z < HAND_DEPTH_RANGE_M[1] for z in depths)
         lost = epi > 4 * self.config.epipolar_tol_px or not in_range
+        if not lost and self.last_hand_stamp is not None:
+            reach = HAND_MAX_SPEED_M_S * max(stamp - self.last_hand_stamp, 0) * 1e-9 + HAND_JUMP_MARGIN_M
+            lost = bool(np.linalg.norm(position - self.last_hand) > reach)
         if not lost:
             self.last_hand = position
+            self.last_hand_stamp = stamp
         return HandTrack(position=position, uv=uv, ellipse=ellipses, confidence=confidence, lost=bool(lost))
 
     # -- fingertips (foveal views) ---------------------------------------------------------
