@@ -3,8 +3,9 @@
 import numpy as np
 import pytest
 
-from proto import JointCommand
+from proto import FingertipTrack, HandTrack, JointCommand
 from services.perception.gaze import DEFAULT_LIMITS, GAZE_JOINTS, GazeController
+from services.perception.pipeline import Perception
 from services.robot_sim.simulator import SimConfig, Simulator
 
 
@@ -55,3 +56,20 @@ def test_foveal_views_converge_on_a_target(sim, target):
 def test_gaze_needs_the_joint_positions_first():
     with pytest.raises(RuntimeError):
         GazeController().update(np.zeros(3), {}, 0.04)
+
+
+def test_the_gaze_follows_the_turning_hand_with_some_fingertips_lost():
+    perception = Perception([])
+    hand = np.array([0.1, 0.9, 1.1])
+    up = hand + np.array([[0.04, 0.0, 0.1], [0.02, 0.0, 0.12], [0.0, 0.0, 0.13], [-0.02, 0.0, 0.12], [-0.04, 0.0, 0.1]])
+    all_seen = FingertipTrack(position=up, confidence=np.ones(5), lost=np.zeros(5, bool))
+    target = perception._gaze_target(HandTrack(position=hand, lost=False), all_seen, [], False)
+    assert np.allclose(target, up.mean(axis=0))
+    # the hand turns its fingers down; only thumb and index are triangulated
+    down = up - [0.0, 0.0, 0.2]
+    some = FingertipTrack(position=down, confidence=np.r_[1.0, 1.0, 0, 0, 0], lost=np.r_[False, False, True, True, True])
+    target = perception._gaze_target(HandTrack(position=hand, lost=False), some, [], False)
+    assert np.allclose(target, down.mean(axis=0)), "the lost fingertips' offsets move with the seen ones'"
+    # the stereo hand is lost for a set: the gaze stays at the triangulated fingertips with the others' offsets
+    target = perception._gaze_target(HandTrack(position=hand, lost=True), some, [], False)
+    assert np.allclose(target, down.mean(axis=0))

@@ -216,3 +216,24 @@ def test_a_hand_less_open_than_the_first_one_is_not_reacquired(scene):
         estimate = tracker.process(view.image, suspect=True)
     error = np.linalg.norm(estimate.uv - view.tips_uv, axis=1)
     assert error.max() > 5.0, "the track stays swapped: the less open hand was not adopted"
+
+
+def test_a_lost_finger_does_not_move_on_its_own(scene):
+    view = scene.render(cameras=("left",))[0]
+    tracker = FingertipTracker(TrackerConfig(handedness=scene.handedness))
+    assert tracker.process(view.image).initialised
+    tracker.open_reach *= 10.0  # no re-acquisition of the open hand: the lost finger alone
+    start = tracker.palm.copy()  # on the palm: the thumb is lost there (its ring is all skin)
+    tracker.tips[0], tracker.previous[0] = start, start - [15.0, 0.0]  # and it was moving 15 px a frame
+    tracker.pf.initialise(tracker.tips)
+    path, lost = [], []
+    for _ in range(8):
+        estimate = tracker.process(view.image)
+        path.append(estimate.uv[0].copy())
+        lost.append(bool(estimate.lost[0]))
+    assert any(lost), "a thumb on the palm is lost"
+    when = lost.index(True)
+    drift = np.linalg.norm(path[-1] - path[when])
+    assert drift < 0.5 * np.median(estimate.radius), f"the lost thumb went on {drift:.0f} px in a still image"
+    seen = np.linalg.norm(estimate.uv[1:] - view.tips_uv[1:], axis=1)
+    assert seen.max() < 5.0, seen.round(1)
