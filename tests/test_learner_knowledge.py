@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from grasp.objects import applicable_grasp_types
 from grasp.taxonomy import TABLE_8_2_TYPES, reference_grasp, reference_parameters
 from services.learner.knowledge import Knowledge, mean_parameter_sets, nearest_reference_type
 from services.library.client import LibraryClient, LibraryRejected
@@ -31,6 +32,20 @@ def test_nearest_reference_type_recognises_every_reference_layout():
         final = reference_grasp(grasp_type).final_configuration
         rotation = np.linalg.qr(np.random.default_rng(1).normal(size=(3, 3)))[0]
         assert nearest_reference_type(final @ rotation.T + 0.3) == grasp_type, "frame-free"
+
+
+def test_a_new_grasp_is_tagged_with_a_type_annotated_on_the_demonstrated_object():
+    disc_grasp = reference_grasp("circular_power").final_configuration
+    assert nearest_reference_type(disc_grasp) == "circular_power"
+    on_cylinder = nearest_reference_type(disc_grasp, applicable_grasp_types("cylinder_medium"))
+    assert on_cylinder in applicable_grasp_types("cylinder_medium")
+    knowledge = Knowledge()
+    G = np.repeat(disc_grasp[None], 16, axis=0)
+    assert knowledge.decide(G, None, "cylinder_medium").grasp_type == on_cylinder
+    assert knowledge.decide(G, None, "").grasp_type == "circular_power", "object unknown: every type"
+    assert knowledge.decide(G, None, "no_such_object").grasp_type == "circular_power"
+    with pytest.raises(ValueError):
+        nearest_reference_type(disc_grasp, ())
 
 
 def _payload(grasp_type: str, trajectory: np.ndarray) -> dict:

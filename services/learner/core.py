@@ -104,7 +104,7 @@ class Learner:
         self.event("segmented", did, stamp_ns, detail={
             "t_start": seg.t_start, "t_pre": seg.t_pre, "t_end": seg.t_end,
             "frames": seg.end - seg.start + 1, "tend_rule": learned.diagnostics.get("tend_rule", "")})
-        decision = self.knowledge.decide(learned.fingertips_reference, label)
+        decision = self.knowledge.decide(learned.fingertips_reference, label, object_id)
         wanted = np.zeros(5, bool)
         wanted[decision.fingers] = True
         if not np.array_equal(wanted, learned.vsg.fingers_involved):

@@ -14,7 +14,10 @@ a label names the grasp type: the demonstration updates the primitive of that ty
 first by name) or creates one named after it. Without a label the classifier decides: a
 reacting model names the primitive to update; if none reacts, a new primitive is created
 with a generated name (``learned-NNN``), tagged with the Table 8.2 type whose reference contact
-layout is nearest (pairwise fingertip distances, which need no common hand frame). Nothing
+layout is nearest (pairwise fingertip distances, which need no common hand frame) among the
+types annotated on the demonstrated object, when the object is known (the human grasped that
+object, so a tripod on a cylinder cannot be a disc's circular power grasp; the executor can only
+reproduce a type the objects are annotated for). Nothing
 else tells which fingers took part or whether the palm did (thesis A.4 asks the demonstrator),
 so such a primitive takes the fingers of that type (a tripod's ring and pinkie stay out of the
 grasp rather than being driven onto where the tracker last saw them) and is non-volar (§8.2:
@@ -26,11 +29,12 @@ from __future__ import annotations
 
 import logging
 import threading
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from grasp import taxonomy
+from grasp import objects, taxonomy
 from grasp.classify import (Classification, ClassifierConfig, GraspClassifier, merge_parameters,
                             resample_trajectory)
 from services.library.client import LibraryClient
@@ -167,8 +171,9 @@ class Knowledge:
                      for p in self.primitives.values() if p.trajectories}
             return own, known
 
-    def decide(self, G: np.ndarray, label: dict | None) -> Decision:
-        """Create or update, and which primitive (see the module docstring)."""
+    def decide(self, G: np.ndarray, label: dict | None, object_id: str = "") -> Decision:
+        """Create or update, and which primitive (see the module docstring); ``object_id`` is the
+        demonstrated object's catalog id, or empty when unknown."""
         with self._lock:
             if label and label.get("grasp_type"):
                 gt = label["grasp_type"]
@@ -183,10 +188,14 @@ class Knowledge:
                 p = self.primitives[result.primitive_id]
                 return Decision(p.name, False, p.grasp_type, p.fingers, p.volar,
                                 f"classified as {p.name}", result, result.decisions)
-            gt = nearest_reference_type(G[-1])
+            known_object = object_id in objects.catalog()
+            candidates = objects.applicable_grasp_types(object_id) if known_object else taxonomy.TABLE_8_2_TYPES
+            gt = nearest_reference_type(G[-1], candidates)
             fingers, _ = _label_fingers({}, gt)
+            among = f" among the types annotated on {object_id}" if known_object else ""
             return Decision(self._free_name("learned"), True, gt, fingers, False,
-                            f"no model reacted: new grasp (nearest reference type {gt})", result, result.decisions)
+                            f"no model reacted: new grasp (nearest reference type{among}: {gt})",
+                            result, result.decisions)
 
     def _free_name(self, stem: str) -> str:
         n = 1
@@ -209,12 +218,15 @@ def _distances(config: np.ndarray) -> np.ndarray:
     return np.linalg.norm(config[i] - config[j], axis=1)
 
 
-def nearest_reference_type(final_configuration: np.ndarray) -> str:
-    """The Table 8.2 type whose reference final configuration has the nearest pairwise
-    fingertip distances (m, reference hand) to ``final_configuration`` (5, 3)."""
+def nearest_reference_type(final_configuration: np.ndarray,
+                           candidates: Sequence[str] = taxonomy.TABLE_8_2_TYPES) -> str:
+    """The type among ``candidates`` (Table 8.2 types) whose reference final configuration has the
+    nearest pairwise fingertip distances (m, reference hand) to ``final_configuration`` (5, 3)."""
+    if not candidates:
+        raise ValueError("no candidate grasp types")
     own = _distances(np.asarray(final_configuration, float))
     scores = {t: float(np.linalg.norm(own - _distances(taxonomy.reference_grasp(t).final_configuration)))
-              for t in taxonomy.TABLE_8_2_TYPES}
+              for t in candidates}
     return min(scores, key=scores.get)
 
 
