@@ -93,9 +93,16 @@ def test_losing_the_marker_mid_grasp_aborts_safely(sim, robot):
 
 def test_losing_the_object_mid_approach_aborts_safely(sim, robot):
     sim.reset()
-    out = run_grasp(sim, _controller(robot), EmulatedCameras(lose_object_after_s=2.0), OBJECT, max_s=8)
-    assert not out.success and "lost the object" in out.reason and out.phase == "ready"
+    out = run_grasp(sim, _controller(robot), EmulatedCameras(lose_object_after_s=2.0), OBJECT, max_s=10)
+    assert not out.success and "lost the object" in out.reason and out.phase in ("ready", "approach")
     assert _hand_open(sim)
+
+
+def test_the_move_to_the_pre_grasp_pose_rides_out_a_short_occlusion(sim, robot):
+    sim.reset()
+    cameras = EmulatedCameras(lose_object_after_s=2.0, object_back_after_s=2.9)  # the move to pre-grasp ends at 3.1 s
+    out = run_grasp(sim, _controller(robot), cameras, OBJECT, max_s=25)
+    assert out.success, out.reason
 
 
 def test_a_cancelled_grasp_opens_the_hand_and_reports_it(sim, robot):

@@ -90,6 +90,11 @@ class ExecutorOptions:
     hold_s: float = 2.0
     retreat_s: float = 1.0
     perception_timeout_s: float = 0.5
+    ready_occlusion_s: float = 2.0
+    """During the move to the pre-grasp pose the arm crosses the cameras' view of the object and
+    perception may drop it for a moment (over the service stack: the large cylinder for more than
+    0.5 s); that move follows its plan for up to this long without a sighting (s), the approach
+    needs one every ``perception_timeout_s``."""
     acquire_timeout_s: float = 3.0
     """How long the plan waits for a settled sighting of the object (s)."""
     settle_sightings: int = 3
@@ -319,9 +324,10 @@ class GraspController:
                 self._last_marker_ns = obs.stamp_ns
                 self._new_marker = True
 
-    def _require_perception(self, obs: Observation, marker: bool) -> None:
+    def _require_perception(self, obs: Observation, marker: bool, object_timeout_s: float | None = None) -> None:
         timeout = self.options.perception_timeout_s * 1e9
-        if obs.stamp_ns - self._last_object_ns > timeout:
+        object_timeout = (self.options.perception_timeout_s if object_timeout_s is None else object_timeout_s) * 1e9
+        if obs.stamp_ns - self._last_object_ns > object_timeout:
             raise GraspAbort(f"perception lost the object {self.object.object_id} during {self.phase}")
         if marker and obs.stamp_ns - self._last_marker_ns > timeout:
             raise GraspAbort(f"perception lost the hand marker during {self.phase}")
@@ -510,7 +516,7 @@ class GraspController:
     def _ready(self, obs: Observation) -> TickOutput:
         """Task-space move to the pre-grasp pose over the table: up from where the hand is, across
         above the pre-grasp pose, down onto it (min-jerk segments, slerped orientation, IK each tick)."""
-        self._require_perception(obs, marker=False)
+        self._require_perception(obs, marker=False, object_timeout_s=self.options.ready_occlusion_s)
         elapsed = self._elapsed(obs)
         segments = len(self._waypoints) - 1
         k = min(int(elapsed / self._segment_s), segments - 1)

@@ -29,6 +29,8 @@ class EmulatedCameras:
     size_noise_m: float = 0.002
     seed: int = 0
     lose_object_after_s: float | None = None
+    object_back_after_s: float | None = None
+    """With ``lose_object_after_s``: the object is seen again from this simulated time on (an occlusion)."""
     lose_marker_after_s: float | None = None
 
     def __post_init__(self) -> None:
@@ -41,7 +43,8 @@ class EmulatedCameras:
         return T[:3, :3] @ point + T[:3, 3] + self.camera_bias + self.rng.normal(0, self.noise_m, 3)
 
     def objects(self, sim, object_id: str) -> ObjectTrack:
-        if self.lose_object_after_s is not None and sim.time_s >= self.lose_object_after_s:
+        back = self.object_back_after_s is not None and sim.time_s >= self.object_back_after_s
+        if self.lose_object_after_s is not None and sim.time_s >= self.lose_object_after_s and not back:
             return ObjectTrack(stamp_ns=sim.stamp_ns, frame="base")
         obj = sim.catalog[object_id]
         pose = sim.object_pose(object_id)
