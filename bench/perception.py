@@ -39,6 +39,10 @@ from services.robot_sim.demonstrator import build_playback  # noqa: E402
 from services.robot_sim.model import base_pose  # noqa: E402
 from services.robot_sim.simulator import SimConfig, Simulator  # noqa: E402
 
+WRONG_TRACK_PX = 30.0
+"""A visible fingertip tracked farther than this (px) from its true pixel is on something else
+(a knuckle, a neighbour finger); ``fingertip_wrong_tracked_frac`` counts those not marked lost."""
+
 OBJECTS = ("cylinder_medium", "sphere_small", "box_large", "disc_medium", "sphere_large", "cylinder_small")
 
 
@@ -173,6 +177,8 @@ def run_sequence(sim: Simulator, seq: Trial, run: Run, priors, warmup_sets: int 
                 ok = g.fingertips_visible & ~view.lost
                 run.add(seq.kind, "fingertip_px", np.linalg.norm(view.uv[ok] - g.fingertips_uv[ok], axis=1))
                 run.add(seq.kind, "fingertip_lost_frac", (g.fingertips_visible & view.lost)[g.fingertips_visible])
+                off = np.linalg.norm(view.uv - g.fingertips_uv, axis=1) > WRONG_TRACK_PX
+                run.add(seq.kind, "fingertip_wrong_tracked_frac", (off & ~view.lost)[g.fingertips_visible])
         both = truth["left_foveal"].fingertips_visible & truth["right_foveal"].fingertips_visible & ~result.fingertips.lost
         run.add(seq.kind, "fingertip_mm", 1000 * np.linalg.norm(result.fingertips.position[both] - tips_gt[both], axis=1))
         hand_gt = T_base_world[:3, :3] @ gt.hand_pose[:3, 3] + T_base_world[:3, 3]
@@ -332,6 +338,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "stereo_hz": round(rate, 1),
         "stereo_hz_cpu": round(rate_cpu, 1),
         "fingertip_lost_frac": summarise(pooled["fingertip_lost_frac"])["mean"],
+        "fingertip_wrong_tracked_frac": summarise(pooled["fingertip_wrong_tracked_frac"])["mean"],
         "by_motion": {kind: {name: summarise(v) for name, v in run.samples[kind].items()} for kind in all_kinds},
         "goals": {"fingertip_px_mean": 3, "fingertip_px_p95": 8, "fingertip_mm_mean": 5, "hand_mm_mean": 10,
                   "object_mm_mean": 5, "marker_mm_mean": 3, "tracked_without_reinit_frac": 0.95, "stereo_hz": 25},

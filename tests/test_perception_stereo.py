@@ -98,3 +98,22 @@ def test_silhouette_depth_finds_a_hand_outline_from_a_guess_5_cm_off():
     assert stereo.silhouette_depth(mask_a, mask_b, uv_a[0], K, Ta, K, Tb, (depth_a[0] + 0.05, depth_a[0] + 0.2), 30) is None
     empty = np.zeros_like(mask_a)
     assert stereo.silhouette_depth(empty, mask_b, uv_a[0], K, Ta, K, Tb, (0.5, 1.5), 30) is None
+
+
+def test_fingers_the_two_foveal_views_do_not_see_at_one_fingertip_are_unconfirmed():
+    from services.perception.fingertips import ViewEstimate
+    from services.perception.pipeline import stereo_unconfirmed
+
+    (Ka, Ta), (Kb, Tb) = eye_cameras()
+    hand = np.array([0.0, 0.75, 1.25])
+    tips = hand + np.array([[-0.06, 0.0, 0.05], [-0.03, 0.0, 0.1], [0.0, 0.0, 0.11], [0.03, 0.0, 0.1], [0.05, 0.0, 0.08]])
+    tips[3] = hand + [0.0, 0.0, 0.35]  # consistent in both views, but beyond a hand's reach of the palm
+    uv_a, uv_b = stereo.project(tips, Ka, Ta)[0], stereo.project(tips, Kb, Tb)[0]
+    uv_b[1] += [0.0, 100.0]  # the right view's index on a knuckle below its tip
+    uv_b[4] += [0.0, 10.0]  # a near miss of the matching tolerance: both views are near the fingertip
+    left = ViewEstimate(uv_a, np.full(5, 8.0), np.ones(5), np.zeros(5, bool), initialised=True)
+    right = ViewEstimate(uv_b, np.full(5, 8.0), np.ones(5), np.zeros(5, bool), initialised=True)
+    left.lost[2] = True  # the left view lost its middle finger: the right view's has nothing to confirm it
+    unconfirmed = stereo_unconfirmed(left, right, (Ka, Ta), (Kb, Tb), hand)
+    assert unconfirmed.tolist() == [False, True, True, True, False]
+    assert stereo_unconfirmed(left, right, (Ka, Ta), (Kb, Tb)).tolist() == [False, True, True, False, False]

@@ -43,6 +43,11 @@ and around the last hand position (a hand moves a few centimetres between camera
 MAX_FINGERTIP_TO_HAND_M = 0.25
 """A fingertip lies within a hand length (0.16–0.21 m) of the palm centre: a triangulated point
 farther from the tracked hand pairs two image points that are not this fingertip."""
+VIEWS_DISAGREE_PX = 24.0
+"""Epipolar distance (px, 4 × the matching tolerance) beyond which the two views' estimates of one
+finger are not the same point: at least one of them is on another part of the hand (as the hand
+closes, fingertips hidden behind the object were tracked 50–300 px off on knuckles and neighbour
+fingers), and neither view can tell which, so the finger is lost in both."""
 MAX_GAZE_OFFSET_M = 0.2
 """The fingertips' mean lies within a hand length (0.16–0.21 m) of the palm centre."""
 HAND_MAX_SPEED_M_S = 1.5
@@ -109,6 +114,28 @@ def usable(frame: CameraFrame | None) -> bool:
         return False
     sample = image[::8, ::8]
     return bool(sample.max() > 8 and sample.min() < 247)
+
+
+def stereo_unconfirmed(left: ViewEstimate, right: ViewEstimate, camera_left: tuple[np.ndarray, np.ndarray],
+                       camera_right: tuple[np.ndarray, np.ndarray], hand: np.ndarray | None = None) -> np.ndarray:
+    """The fingers (5,) bool that the foveal stereo pair does not confirm, to be lost in both views
+    (§5.3.5 loss detection; one view cannot tell a knuckle from a fingertip): a finger one view
+    tracks and the other does not (unconfirmed, it was as often on a knuckle or a neighbour finger
+    as on its fingertip hidden in the other view), and a finger the two track at points that are not
+    one fingertip: farther apart than :data:`VIEWS_DISAGREE_PX` from each other's epipolar line, or
+    meeting behind a camera or farther than :data:`MAX_FINGERTIP_TO_HAND_M` from the tracked
+    ``hand`` (base frame). ``camera_*`` are (K, T_base_cam) of the two foveal views."""
+    (K_l, T_l), (K_r, T_r) = camera_left, camera_right
+    both = ~left.lost & ~right.lost
+    F = stereo.fundamental_matrix(K_l, T_l, K_r, T_r)
+    wrong = left.lost | right.lost
+    wrong |= both & (stereo.epipolar_distance(left.uv, right.uv, F) > VIEWS_DISAGREE_PX)
+    points = stereo.triangulate(left.uv, right.uv, stereo.projection_matrix(K_l, T_l), stereo.projection_matrix(K_r, T_r))
+    for T in (T_l, T_r):
+        wrong |= both & (((points - T[:3, 3]) @ T[:3, :3])[:, 2] <= 0.05)
+    if hand is not None:
+        wrong |= both & (np.linalg.norm(points - hand, axis=1) > MAX_FINGERTIP_TO_HAND_M)
+    return wrong
 
 
 class Perception:
@@ -355,8 +382,12 @@ class Perception:
         lost = np.ones(5, bool)
         confidence = np.zeros(5)
         position = self.last_fingertips.copy()
+        tracked = views
         fl, fr = frames.get("left_foveal"), frames.get("right_foveal")
         if fl is not None and fr is not None:
+            unconfirmed = stereo_unconfirmed(views["left"], views["right"], (fl.K, fl.T_base_cam), (fr.K, fr.T_base_cam), hand)
+            views = {eye: replace(view, lost=view.lost | unconfirmed, confidence=np.where(unconfirmed, 0.0, view.confidence))
+                     for eye, view in views.items()}
             left, right = views["left"], views["right"]
             F = stereo.fundamental_matrix(fl.K, fl.T_base_cam, fr.K, fr.T_base_cam)
             P_l = stereo.projection_matrix(fl.K, fl.T_base_cam)
@@ -381,7 +412,7 @@ class Perception:
         self.last_fingertips = position.copy()
         self.last_fingertips_ok = ~lost
         both = fl is not None and fr is not None
-        self.unmatched = {eye: both and bool((lost & ~views[eye].lost).any()) for eye in EYES}
+        self.unmatched = {eye: both and bool((lost & ~tracked[eye].lost).any()) for eye in EYES}
         track = FingertipTrack(
             position=position, uv=uv, radius_px=radius, confidence=confidence, lost=lost,
             reinitialised=bool(views["left"].reinitialised or views["right"].reinitialised),
