@@ -1,4 +1,5 @@
-"""The disc pinch of ARMAR-IIIb's hand (services/executor/placement.py) and a disc grasp on the simulator."""
+"""The disc pinch and the sphere power grasp of ARMAR-IIIb's hand (services/executor/placement.py), and
+those grasps on the simulator."""
 
 from __future__ import annotations
 
@@ -8,7 +9,7 @@ import pytest
 from grasp import objects as catalog
 from grasp.reproduce import reference_primitive_payload
 from services.executor.controller import GraspController, Primitive, RobotModel
-from services.executor.placement import FINGERTIP_RADIUS_M, disc_pinch
+from services.executor.placement import FINGERTIP_RADIUS_M, SPHERE_CLEARANCE_M, disc_pinch, sphere_power
 from services.executor.simdrive import EmulatedCameras, run_grasp
 from services.robot_sim.injection import ErrorLevels
 from services.robot_sim.simulator import SimConfig, Simulator
@@ -54,5 +55,46 @@ def test_a_medium_disc_is_pinched_and_lifted(robot):
         assert out.success, out.reason
         assert sim.object_pose(object_id)[2, 3] - z0 > 0.05  # ground truth: the disc left the table with the hand
         assert {"thumb", "index", "middle"} <= set(out.detail["touching"])
+    finally:
+        sim.close()
+
+
+@pytest.mark.parametrize("scale", [0.75, 1.0, 1.25])
+def test_the_sphere_power_grasp_holds_it_below_the_equator_from_both_sides_above_the_table(robot, scale):
+    radius = 0.04 * scale
+    grasp = sphere_power(robot.hand, robot.embodiment, radius)
+    T = grasp.T_object_hand
+    assert np.allclose(T[:3, :3] @ T[:3, :3].T, np.eye(3)) and np.linalg.det(T[:3, :3]) == pytest.approx(1.0)
+    # thumb, index and middle on the sphere below its equator, the thumb opposite the fingers
+    assert np.allclose(np.linalg.norm(grasp.contacts[:3], axis=1), radius)
+    assert np.all(grasp.contacts[:3, 2] < -0.15 * radius)  # the contact normals carry its weight
+    assert grasp.contacts[0, 0] < 0 and np.all(grasp.contacts[1:3, 0] > 0)
+    targets = (grasp.contacts - T[:3, 3]) @ T[:3, :3]
+    reached = robot.hand.fingertips(robot.hand.solve(targets, involved=np.ones(5, bool)))
+    assert np.all(grasp.miss_m[:3] < 0.002)
+    # the open hand and the hand at its contacts stay above the table; the palm stays outside the sphere
+    for tips in (robot.embodiment.fingertips_open, reached):
+        assert np.all((tips @ T[:3, :3].T + T[:3, 3])[:, 2] > -radius + FINGERTIP_RADIUS_M)
+    palm = T[:3, :3] @ robot.embodiment.palm_centre + T[:3, 3]
+    assert np.linalg.norm(palm) > radius + 0.5 * SPHERE_CLEARANCE_M and palm[2] > 0
+
+
+def test_a_small_sphere_is_held_in_a_power_grasp_with_the_thumb_and_lifted(robot):
+    """Before the sphere placement the annotated pose put the open thumb on the table beside the
+    sphere: its tactile fired from the table and the sphere stayed behind (no thumb contact)."""
+    object_id, grasp_type = "sphere_small", "spherical_power"
+    levels = ErrorLevels(encoder_offset_std_rad=np.radians(1.0), ft_noise_std=0.05, seed=3)
+    sim = Simulator(SimConfig(cameras=(), objects=(object_id,), errors=levels))
+    try:
+        sim.reset()
+        z0 = sim.object_pose(object_id)[2, 3]
+        obj = catalog.get_object(object_id)
+        reference = catalog.get_object("sphere_medium")
+        controller = GraspController(robot, Primitive.from_payload(grasp_type, reference_primitive_payload(grasp_type)),
+                                     obj, reference, grasp_type)
+        out = run_grasp(sim, controller, EmulatedCameras(camera_bias=[0.004, -0.003, 0.002], seed=2), object_id)
+        assert out.success, out.reason
+        assert sim.object_pose(object_id)[2, 3] - z0 > 0.05
+        assert "thumb" in out.detail["touching"]
     finally:
         sim.close()

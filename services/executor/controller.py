@@ -48,7 +48,7 @@ from proto import JointCommand, JointState, MarkerTrack, ObjectTrack, Tactile, W
 from services.executor.arm_ik import ArmIK
 from services.executor.embodiment import HandEmbodiment, hand_embodiment
 from services.executor.finger_ik import HandIK
-from services.executor.placement import disc_pinch
+from services.executor.placement import disc_pinch, sphere_power
 from services.executor.servo import PositionServo, hand_from_marker
 from services.robot_sim import model as robot_model
 
@@ -381,20 +381,24 @@ class GraspController:
 
     def _place_hand(self, annotation) -> None:
         """Where the robot hand sits relative to the human hand's annotated pose
-        (``hand_correction``, 4×4 in the robot hand frame), and the contacts of a disc grasp.
+        (``hand_correction``, 4×4 in the robot hand frame), and the contacts of a pinch on the table.
 
-        A disc is pinched across its rim (``placement.disc_pinch``): the hand pose and the rim
-        contacts replace the annotated ones, the VSG takes the rim contacts (finger-spring and
+        A disc is pinched across its rim (``placement.disc_pinch``), a sphere's power grasp holds it
+        with thumb and fingers below the equator (``placement.sphere_power``): the hand pose and
+        the contacts replace the annotated ones, the VSG takes the new contacts (finger-spring and
         stabilisation lengths follow them, the latter × r_R as in §8.5.2). Other fingertip grasps
-        keep their contacts and move the hand (``_fit_hand_offset``); volar grasps keep the
+        keep their contacts and move the hand (``_fit_hand_offset``); other volar grasps keep the
         annotated placement.
         """
-        if self.reference.shape != "disc":
+        dims = self.reference.dimensions
+        if self.reference.shape == "disc":
+            pinch = disc_pinch(self.robot.hand, self.robot.embodiment, dims["radius"] * self.scale,
+                               dims["thickness"] * self.scale)
+        elif self.reference.shape == "sphere" and self.vsg.volar:
+            pinch = sphere_power(self.robot.hand, self.robot.embodiment, dims["radius"] * self.scale)
+        else:
             self.hand_correction = _pose(np.eye(3), self._fit_hand_offset(self.vsg.contacts))
             return
-        dims = self.reference.dimensions
-        pinch = disc_pinch(self.robot.hand, self.robot.embodiment, dims["radius"] * self.scale,
-                           dims["thickness"] * self.scale)
         T_object_human = annotation.hand_pose
         self.hand_correction = np.linalg.inv(self.robot.embodiment.robot_hand_pose(T_object_human)) @ pinch.T_object_hand
         to_hand = np.linalg.inv(T_object_human)
