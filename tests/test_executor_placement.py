@@ -41,22 +41,27 @@ def test_the_pinch_puts_thumb_index_and_middle_on_opposite_rims_above_the_table(
         assert np.all((tips @ T[:3, :3].T + T[:3, 3])[:, 2] > -thickness / 2 + FINGERTIP_RADIUS_M)
 
 
-def test_a_medium_disc_is_pinched_and_lifted(robot):
-    object_id, grasp_type = "disc_medium", "circular_disk"
+def _grasp_and_lift(robot, object_id: str, grasp_type: str, reference_id: str):
+    """Grasp ``object_id`` with the reference primitive in the simulator core (encoder offsets, F/T
+    noise, a camera bias); the result and how far the object rose (m, ground truth)."""
     levels = ErrorLevels(encoder_offset_std_rad=np.radians(1.0), ft_noise_std=0.05, seed=3)
     sim = Simulator(SimConfig(cameras=(), objects=(object_id,), errors=levels))
     try:
         sim.reset()
         z0 = sim.object_pose(object_id)[2, 3]
-        obj = catalog.get_object(object_id)
         controller = GraspController(robot, Primitive.from_payload(grasp_type, reference_primitive_payload(grasp_type)),
-                                     obj, obj, grasp_type)
+                                     catalog.get_object(object_id), catalog.get_object(reference_id), grasp_type)
         out = run_grasp(sim, controller, EmulatedCameras(camera_bias=[0.004, -0.003, 0.002], seed=2), object_id)
-        assert out.success, out.reason
-        assert sim.object_pose(object_id)[2, 3] - z0 > 0.05  # ground truth: the disc left the table with the hand
-        assert {"thumb", "index", "middle"} <= set(out.detail["touching"])
+        return out, sim.object_pose(object_id)[2, 3] - z0
     finally:
         sim.close()
+
+
+def test_a_medium_disc_is_pinched_and_lifted(robot):
+    out, rise = _grasp_and_lift(robot, "disc_medium", "circular_disk", "disc_medium")
+    assert out.success, out.reason
+    assert rise > 0.05  # ground truth: the disc left the table with the hand
+    assert {"thumb", "index", "middle"} <= set(out.detail["touching"])
 
 
 @pytest.mark.parametrize("scale", [0.75, 1.0, 1.25])
@@ -82,19 +87,7 @@ def test_the_sphere_power_grasp_holds_it_below_the_equator_from_both_sides_above
 def test_a_small_sphere_is_held_in_a_power_grasp_with_the_thumb_and_lifted(robot):
     """Before the sphere placement the annotated pose put the open thumb on the table beside the
     sphere: its tactile fired from the table and the sphere stayed behind (no thumb contact)."""
-    object_id, grasp_type = "sphere_small", "spherical_power"
-    levels = ErrorLevels(encoder_offset_std_rad=np.radians(1.0), ft_noise_std=0.05, seed=3)
-    sim = Simulator(SimConfig(cameras=(), objects=(object_id,), errors=levels))
-    try:
-        sim.reset()
-        z0 = sim.object_pose(object_id)[2, 3]
-        obj = catalog.get_object(object_id)
-        reference = catalog.get_object("sphere_medium")
-        controller = GraspController(robot, Primitive.from_payload(grasp_type, reference_primitive_payload(grasp_type)),
-                                     obj, reference, grasp_type)
-        out = run_grasp(sim, controller, EmulatedCameras(camera_bias=[0.004, -0.003, 0.002], seed=2), object_id)
-        assert out.success, out.reason
-        assert sim.object_pose(object_id)[2, 3] - z0 > 0.05
-        assert "thumb" in out.detail["touching"]
-    finally:
-        sim.close()
+    out, rise = _grasp_and_lift(robot, "sphere_small", "spherical_power", "sphere_medium")
+    assert out.success, out.reason
+    assert rise > 0.05
+    assert "thumb" in out.detail["touching"]
