@@ -801,20 +801,32 @@ which grows with the stiffness, stays small)."""
 
 
 REFINEMENT_PRIOR_WEIGHT = 1e-6
-"""Weight (m^2) of the Tikhonov term that pulls sqrt(k) towards sqrt(:data:`TYPICAL_K`) (the
-same for every grasp type) in the refinement. The reproduced motion determines only some
-combinations of the eleven constants (the others change the deviation by micrometres), so
-without it four demonstrations of one type give constants that differ by their own size.
+"""Weight (m^2) of the Tikhonov term that pulls log k towards log :data:`TYPICAL_K` (the same
+for every grasp type) in the refinement: a log-normal prior. The reproduced motion determines
+only some combinations of the eleven constants (the others change the deviation by
+micrometres), and the constants span three orders of magnitude (finger springs about 1,
+contact springs several hundred on a one-second grasp). The earlier Gaussian prior on sqrt(k)
+charged a finger spring falling from 1 to 0, a change of its own size, no more than a contact
+spring moving by 0.1 %: the weakly observed constants then went to 0 in some demonstrations of
+a type and to several times their size in others (per-constant coefficients of variation up to
+1.7, the type means 0.29–0.83). Stiffnesses are scale parameters; a prior on log k charges the
+same relative deviation the same for every constant, and no constant collapses to 0 (the
+bound :data:`REFINEMENT_K_MIN`).
+
 Swept on the benchmark's demonstrations (``python -m bench.estimation``, seed 0: four
 mocap-like demonstrations of each of the twelve types for the consistency, one mocap-like and
-one stereo-like for the reproduction), with the demonstrated preshape points
-(``grasp.learn.with_demonstrated_preshape``): at 0 / 1e-7 / 1e-6 / 2e-6 / 3e-6 / 1e-5 / 3e-5
-the mean reproduction error was 3.5 / 3.6 / 4.1 / 4.5 / 4.8 / 6.2 / 8.0 mm mocap-like and
-6.6 / 6.6 / 6.8 / 7.0 / 7.1 / 7.9 / 9.0 mm stereo-like, the worst per-type coefficient of
-variation 1.09 / 1.00 / 0.83 / 0.72 / 0.75 / 0.64 / 0.47 (mean 0.80 / 0.77 / 0.60 / 0.53 /
-0.48 / 0.33 / 0.21). 1e-6 is the smallest weight whose worst coefficient of variation stays
-below the 0.98 of the earlier radial preshape at 1e-5 (chosen then as the largest weight that
-cost the reproduction at most 10 %)."""
+one stereo-like for the reproduction): at log-prior weights 1e-6 / 2e-6 / 1e-5 the worst
+per-type coefficient of variation was 0.68 / 0.46 / 0.24 (mean 0.39 / 0.30 / 0.17), the mean
+reproduction error 3.51 / 3.71 / 4.50 mm mocap-like (worst five-finger type 5.38 / 5.56 /
+6.38) and 6.59 / 6.67 / - mm stereo-like; the sqrt prior at 1e-6 gave 0.83 (mean 0.60), 3.79
+and 6.84 mm. 1e-6 is the largest of these weights at which the medium precision wrap, the
+second-worst five-finger type, stays within 5 mm (4.88; 5.03 at 2e-6)."""
+
+
+REFINEMENT_K_MIN = 1e-3
+"""Lower bound of a refined spring constant as a fraction of its typical size
+(:data:`TYPICAL_K`): the log-normal prior of :data:`REFINEMENT_PRIOR_WEIGHT` needs k > 0, and
+1e-3 of the typical size leaves a spring without noticeable effect (0.01–0.04 1/s^2)."""
 
 
 REFINEMENT_RAMP_RATES = (2.0, 60.0)
@@ -872,21 +884,23 @@ def refine_by_reproduction(geometry: vsg.VSGParameters, x: np.ndarray, t: np.nda
     what the primitive is for, the reproduced motion (the prediction-error step that follows
     an equation-error initialisation in system identification): a trust-region least-squares
     fit (``scipy.optimize.least_squares``, forward-difference Jacobian) on theta = sqrt(k)
-    within 0 <= k <= ``k_max``, which makes the damping 2 sqrt(k) linear in the unknowns. The
+    within the bounds below, which makes the damping 2 sqrt(k) linear in the unknowns. The
     residual covers the involved fingertips (the deviation §8.3.1 reports; an uninvolved
     finger has no contact and follows the others), plus the Tikhonov term
-    ``prior_weight |sqrt(k) - sqrt(prior)|^2 / 11`` (:data:`REFINEMENT_PRIOR_WEIGHT`; the
-    thesis's Eq 6.38 regularises the scheme the same way). The scheme's estimate is the start
+    ``prior_weight |log k - log prior|^2 / 11`` (a log-normal prior, :data:`REFINEMENT_PRIOR_WEIGHT`;
+    the thesis's Eq 6.38 regularises the scheme with a Tikhonov term too) within
+    ``REFINEMENT_K_MIN * prior <= k <= k_max``. The scheme's estimate is the start
     (no constant below :data:`REFINEMENT_START_FLOOR` of its typical size), and the scheme's
-    estimate is kept if the fit does not improve on it. ``max_iterations`` bounds the
-    trust-region iterations (each costs one reproduction per unknown for the Jacobian; about
+    estimate (clipped to those bounds) is kept if the fit does not improve on it.
+    ``max_iterations`` bounds the trust-region iterations (each costs one reproduction per unknown for the Jacobian; about
     0.15 s in all on a mocap-like grasp)."""
     t0 = time.perf_counter()
     x = np.asarray(x, dtype=float)
     fingers = geometry.fingers_involved
     count = [0]
     n_k = vsg.N_PARAMETERS
-    theta_p = np.sqrt(np.asarray(TYPICAL_K if prior is None else prior, dtype=float))
+    k_prior = np.asarray(TYPICAL_K if prior is None else prior, dtype=float)
+    log_k_prior = np.log(k_prior)
     w = np.sqrt(prior_weight / n_k)
 
     def instance(z: np.ndarray) -> vsg.VSGParameters:
@@ -897,15 +911,16 @@ def refine_by_reproduction(geometry: vsg.VSGParameters, x: np.ndarray, t: np.nda
         count[0] += 1
         rep = reproduce(instance(z), x[0], t)
         return np.concatenate([(rep - x)[:, fingers].ravel() / np.sqrt(len(t) * fingers.sum()),
-                               w * (z[:n_k] - theta_p)])
+                               w * (2.0 * np.log(z[:n_k]) - log_k_prior)])
 
     upper = np.sqrt(k_max)
+    lo_theta = np.sqrt(REFINEMENT_K_MIN * k_prior)
     lo_rate, hi_rate = REFINEMENT_RAMP_RATES
-    theta_scheme = np.clip(np.sqrt(np.maximum(np.asarray(k0, dtype=float), 0.0)), 0.0, upper)
+    theta_scheme = np.clip(np.sqrt(np.maximum(np.asarray(k0, dtype=float), 0.0)), lo_theta, upper)
     theta0 = np.maximum(theta_scheme, np.sqrt(REFINEMENT_START_FLOOR * np.asarray(TYPICAL_K)))
     rates0 = np.clip([geometry.preshape_ramp_rate, geometry.ramp_rate], lo_rate, hi_rate)
     z_scheme, z0 = np.concatenate([theta_scheme, rates0]), np.concatenate([theta0, rates0])
-    lower = np.concatenate([np.zeros(n_k), [lo_rate, lo_rate]])
+    lower = np.concatenate([lo_theta, [lo_rate, lo_rate]])
     upper_z = np.concatenate([np.full(n_k, upper), [hi_rate, hi_rate]])
     with SINGLE_THREAD(limits=1):
         r_scheme = residual(z_scheme)

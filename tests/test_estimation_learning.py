@@ -78,6 +78,20 @@ def test_refinement_fits_the_reproduction_and_keeps_stiffness_bounded():
     assert np.all((lp.vsg.stiffness >= 0) & (lp.vsg.stiffness <= REFINEMENT_K_MAX))
 
 
+def test_four_demonstrations_of_one_type_give_agreeing_constants():
+    """Table 8.3 consistency under the refinement's log-normal prior
+    (grasp.estimate.REFINEMENT_PRIOR_WEIGHT): four noisy mocap-like demonstrations of the
+    thumb-3-finger grasp (other object sizes, hands and paces) give constants whose mean
+    coefficient of variation is below 0.5 (0.83 with the earlier prior on sqrt k, whose weakly
+    observed finger springs went to 0 in some demonstrations), and no constant collapses to 0."""
+    from grasp.estimate import REFINEMENT_K_MIN, TYPICAL_K
+    K = np.stack([learn_primitive(synthetic_demo("thumb_3_finger", 100 + j, "mocap").demo,
+                                  grasp_type="thumb_3_finger").vsg.stiffness for j in range(4)])
+    assert np.all(K >= REFINEMENT_K_MIN * np.asarray(TYPICAL_K) * (1.0 - 1e-9))
+    cv = K.std(axis=0) / K.mean(axis=0)
+    assert cv.mean() < 0.5, cv.round(2)
+
+
 def test_stereo_in_hand_fingertips_lie_near_the_noise_free_ones():
     """The second smoothing pass at stereo rates (grasp.learn.IN_HAND_WINDOW_STEREO_S): the
     in-hand fingertips of a 4 mm stereo-like sample lie within 6 mm (mean) of those of the
