@@ -37,8 +37,8 @@ Every group solve works exactly on the 23 x 23 triangular factor of the subset's
 (:class:`ReducedSubset`), and runs compiled (numba, ``cache=True``: about 40 s CPU to compile once
 per installation, about 1 s to load in each new process).
 
-After the scheme (not in the thesis): :func:`refine_by_reproduction` refines its estimate on
-the reproduced motion (an output-error fit, started at the scheme's estimate). The scheme fits
+After the scheme (not in the thesis): :func:`refine_by_reproduction` refines its estimate, and
+the preshape points, on the reproduced motion (an output-error fit, started at the scheme's estimate). The scheme fits
 accelerations (equation error); on human-like, non-VSG motion that optimum reproduces the
 demonstration 12–31 mm off (mocap-like) while constants reproducing it within 5–18 mm exist.
 The learner (``grasp.learn``) runs both; the scheme stays the thesis's and its diagnostics
@@ -800,7 +800,7 @@ so a constant the motion does not determine cannot run off (and the integrator's
 which grows with the stiffness, stays small)."""
 
 
-REFINEMENT_PRIOR_WEIGHT = 1e-6
+REFINEMENT_PRIOR_WEIGHT = 2e-6
 """Weight (m^2) of the Tikhonov term that pulls log k towards log :data:`TYPICAL_K` (the same
 for every grasp type) in the refinement: a log-normal prior. The reproduced motion determines
 only some combinations of the eleven constants (the others change the deviation by
@@ -815,18 +815,35 @@ bound :data:`REFINEMENT_K_MIN`).
 
 Swept on the benchmark's demonstrations (``python -m bench.estimation``, seed 0: four
 mocap-like demonstrations of each of the twelve types for the consistency, one mocap-like and
-one stereo-like for the reproduction): at log-prior weights 1e-6 / 2e-6 / 1e-5 the worst
-per-type coefficient of variation was 0.68 / 0.46 / 0.24 (mean 0.39 / 0.30 / 0.17), the mean
-reproduction error 3.51 / 3.71 / 4.50 mm mocap-like (worst five-finger type 5.38 / 5.56 /
-6.38) and 6.59 / 6.67 / - mm stereo-like; the sqrt prior at 1e-6 gave 0.83 (mean 0.60), 3.79
-and 6.84 mm. 1e-6 is the largest of these weights at which the medium precision wrap, the
-second-worst five-finger type, stays within 5 mm (4.88; 5.03 at 2e-6)."""
+one stereo-like for the reproduction), with the preshape points fitted
+(:data:`REFINEMENT_PRESHAPE_OFFSET_M`): at log-prior weights 1e-6 / 2e-6 / 5e-6 the worst
+per-type coefficient of variation was 0.50 / 0.36 / 0.30 (mean 0.36 / 0.27 / 0.19), the mean
+reproduction error 3.01 / 3.12 / 3.37 mm mocap-like (worst five-finger type 4.75 / 4.84 /
+5.03) and 5.84 / 5.88 / 5.99 mm stereo-like. Before (the sqrt prior at 1e-6, the demonstrated
+preshape points as they are): 0.83 (mean 0.60), 3.79 mm (worst 5.65) and 6.84 mm; the log
+prior alone at 1e-6 / 2e-6 / 1e-5: 0.68 / 0.46 / 0.24, 3.51 / 3.71 / 4.50 mm. 2e-6 is the
+largest of these weights at which every type reproduces better than before, mocap- and
+stereo-like (at 5e-6 the spherical power is over 5 mm again, and three wraps are worse than
+before)."""
 
 
 REFINEMENT_K_MIN = 1e-3
 """Lower bound of a refined spring constant as a fraction of its typical size
 (:data:`TYPICAL_K`): the log-normal prior of :data:`REFINEMENT_PRIOR_WEIGHT` needs k > 0, and
 1e-3 of the typical size leaves a spring without noticeable effect (0.01–0.04 1/s^2)."""
+
+
+REFINEMENT_PRESHAPE_OFFSET_M = 0.02
+"""How far (m, per coordinate) the refinement may move each involved finger's preshape point
+(§4.3.5) from where the geometry puts it, the demonstrated fingertip at Tpre
+(``grasp.learn.with_demonstrated_preshape``). The zero-length preshape spring pulls a fingertip
+straight towards that point, while a human fingertip reaches its Tpre position on a curved path
+(the mocap-like spherical power's thumb first moves towards the object, then opens): the point
+that best reproduces the motion lies off the demonstrated one (seed 0, the farthest point of
+each grasp 6–22 mm mocap-like, 6–28 mm stereo-like; the mocap-like spherical power's thumb
+22 mm, its reproduction 5.6 -> 4.8 mm, every type's better than with the demonstrated points).
+§4.3.5 creates the preshape equilibrium "by adapting the spring lengths of the representation
+to the underlying grasp example"; here by the refinement's output-error criterion."""
 
 
 REFINEMENT_RAMP_RATES = (2.0, 60.0)
@@ -847,11 +864,24 @@ starts floored at 0.1, at 0.3 or from :data:`TYPICAL_K` alone end within 0.1 mm 
 on all twelve types."""
 
 
+def with_preshape_points(geometry: vsg.VSGParameters, points: np.ndarray) -> vsg.VSGParameters:
+    """``geometry`` with the preshape points (§4.3.5, ``contact + l_i n_i``) of its involved
+    fingers at ``points`` (5, 3): l_i the distance from the contact and n_i the direction to it
+    (``VSGParameters.preshape_directions``); the uninvolved fingers' points at their contacts."""
+    fingers = geometry.fingers_involved
+    offset = np.asarray(points, dtype=float) - geometry.contacts
+    lengths = np.where(fingers, np.linalg.norm(offset, axis=1), 0.0)
+    directions = np.where(fingers[:, None], offset, 0.0)
+    return geometry.replace(preshape_directions=directions, preshape_lengths=lengths)
+
+
 @dataclass
 class RefinementResult:
-    k: np.ndarray
-    ramp_rates: tuple[float, float]
-    """(preshape, enclose) ramp rates alpha of Eq 4.25 (1/s)."""
+    vsg: vsg.VSGParameters
+    """The refined instance: constants, (preshape, enclose) ramp rates alpha of Eq 4.25 (1/s)
+    and preshape points."""
+    preshape_offset_max_m: float
+    """Largest distance (m) of a refined preshape point from its start."""
     rms_before_m: float
     """RMS fingertip deviation (m) of the reproduction with the scheme's estimate."""
     rms_after_m: float
@@ -859,7 +889,8 @@ class RefinementResult:
     runtime_s: float
 
     def diagnostics(self) -> dict:
-        return {"ramp_rates": list(self.ramp_rates),
+        return {"ramp_rates": [self.vsg.preshape_ramp_rate, self.vsg.ramp_rate],
+                "preshape_offset_max_m": self.preshape_offset_max_m,
                 "rms_before_m": self.rms_before_m, "rms_after_m": self.rms_after_m,
                 "evaluations": self.evaluations, "runtime_s": self.runtime_s}
 
@@ -868,10 +899,13 @@ def refine_by_reproduction(geometry: vsg.VSGParameters, x: np.ndarray, t: np.nda
                            k0: np.ndarray, k_max: float = REFINEMENT_K_MAX,
                            prior: np.ndarray | None = None,
                            prior_weight: float = REFINEMENT_PRIOR_WEIGHT,
+                           preshape_offset_m: float = REFINEMENT_PRESHAPE_OFFSET_M,
                            max_iterations: int = 12, tolerance: float = 1e-3
                            ) -> RefinementResult:
-    """Output-error refinement of the scheme's estimate ``k0``: the spring constants, and the
-    two stiffness ramp rates of Eq 4.25 (:data:`REFINEMENT_RAMP_RATES`), that minimise the
+    """Output-error refinement of the scheme's estimate ``k0``: the spring constants, the two
+    stiffness ramp rates of Eq 4.25 (:data:`REFINEMENT_RAMP_RATES`) and the involved fingers'
+    preshape points (within ``preshape_offset_m`` per coordinate of ``geometry``'s,
+    :data:`REFINEMENT_PRESHAPE_OFFSET_M`) that minimise the
     deviation between the demonstrated in-hand fingertips ``x`` (T, 5, 3) at the VSG times
     ``t`` and the VSG's reproduction of them (:func:`reproduce`) on ``geometry``.
 
@@ -892,8 +926,8 @@ def refine_by_reproduction(geometry: vsg.VSGParameters, x: np.ndarray, t: np.nda
     ``REFINEMENT_K_MIN * prior <= k <= k_max``. The scheme's estimate is the start
     (no constant below :data:`REFINEMENT_START_FLOOR` of its typical size), and the scheme's
     estimate (clipped to those bounds) is kept if the fit does not improve on it.
-    ``max_iterations`` bounds the trust-region iterations (each costs one reproduction per unknown for the Jacobian; about
-    0.15 s in all on a mocap-like grasp)."""
+    ``max_iterations`` bounds the trust-region iterations (each costs one reproduction per
+    unknown for the Jacobian; about 0.2–0.35 s CPU in all on a mocap-like grasp)."""
     t0 = time.perf_counter()
     x = np.asarray(x, dtype=float)
     fingers = geometry.fingers_involved
@@ -903,9 +937,14 @@ def refine_by_reproduction(geometry: vsg.VSGParameters, x: np.ndarray, t: np.nda
     log_k_prior = np.log(k_prior)
     w = np.sqrt(prior_weight / n_k)
 
+    points0 = geometry.preshape_anchors
+    n_off = 3 * int(fingers.sum())
+
     def instance(z: np.ndarray) -> vsg.VSGParameters:
-        return geometry.replace(stiffness=z[:n_k] ** 2, preshape_ramp_rate=float(z[n_k]),
-                                ramp_rate=float(z[n_k + 1]))
+        points = points0.copy()
+        points[fingers] += z[n_k + 2:].reshape(-1, 3)
+        return with_preshape_points(geometry, points).replace(
+            stiffness=z[:n_k] ** 2, preshape_ramp_rate=float(z[n_k]), ramp_rate=float(z[n_k + 1]))
 
     def residual(z: np.ndarray) -> np.ndarray:
         count[0] += 1
@@ -919,9 +958,11 @@ def refine_by_reproduction(geometry: vsg.VSGParameters, x: np.ndarray, t: np.nda
     theta_scheme = np.clip(np.sqrt(np.maximum(np.asarray(k0, dtype=float), 0.0)), lo_theta, upper)
     theta0 = np.maximum(theta_scheme, np.sqrt(REFINEMENT_START_FLOOR * np.asarray(TYPICAL_K)))
     rates0 = np.clip([geometry.preshape_ramp_rate, geometry.ramp_rate], lo_rate, hi_rate)
-    z_scheme, z0 = np.concatenate([theta_scheme, rates0]), np.concatenate([theta0, rates0])
-    lower = np.concatenate([lo_theta, [lo_rate, lo_rate]])
-    upper_z = np.concatenate([np.full(n_k, upper), [hi_rate, hi_rate]])
+    offsets0 = np.zeros(n_off)
+    z_scheme = np.concatenate([theta_scheme, rates0, offsets0])
+    z0 = np.concatenate([theta0, rates0, offsets0])
+    lower = np.concatenate([lo_theta, [lo_rate, lo_rate], np.full(n_off, -preshape_offset_m)])
+    upper_z = np.concatenate([np.full(n_k, upper), [hi_rate, hi_rate], np.full(n_off, preshape_offset_m)])
     with SINGLE_THREAD(limits=1):
         r_scheme = residual(z_scheme)
         sol = least_squares(residual, z0, bounds=(lower, upper_z), method="trf",
@@ -930,7 +971,8 @@ def refine_by_reproduction(geometry: vsg.VSGParameters, x: np.ndarray, t: np.nda
     better = float(sol.fun @ sol.fun) < float(r_scheme @ r_scheme)
     z, r = (sol.x, sol.fun) if better else (z_scheme, r_scheme)
     n_dev = len(r) - n_k
-    return RefinementResult(k=z[:n_k] ** 2, ramp_rates=(float(z[n_k]), float(z[n_k + 1])),
+    offset_max = float(np.linalg.norm(z[n_k + 2:].reshape(-1, 3), axis=1).max(initial=0.0))
+    return RefinementResult(vsg=instance(z), preshape_offset_max_m=offset_max,
                             rms_before_m=float(np.linalg.norm(r_scheme[:n_dev])),
                             rms_after_m=float(np.linalg.norm(r[:n_dev])),
                             evaluations=count[0], runtime_s=time.perf_counter() - t0)

@@ -27,7 +27,7 @@ from grasp.demo import Demonstration, DemonstrationError, fill_gaps
 from grasp.dmp import DMP, QuaternionDMP, basis_features
 from grasp.estimate import (EstimationConfig, EstimationResult, Observations,
                             build_observations, estimate_parameters, fingertip_derivatives,
-                            refine_by_reproduction, reproduce)
+                            refine_by_reproduction, reproduce, with_preshape_points)
 from grasp.handframe import fingertips_in_hand_frame, hand_frames, rotation_to_quaternion
 from grasp.normalize import estimate_hand_length, hand_length_ratio, to_reference_hand
 from grasp.rfwr import RFWR
@@ -141,13 +141,10 @@ def with_demonstrated_preshape(geometry: VSGParameters, preshape: np.ndarray) ->
 
     Not used by the Ch 6 scheme: it estimates on :func:`vsg_geometry`'s instance (the thesis's
     grip-centre preshape, on which its subset solutions agree more, feasible fraction 0.925
-    instead of 0.80 mocap-like with a fitted centre) and the refinement
-    (``grasp.estimate.refine_by_reproduction``) fits the constants on this one."""
-    fingers = geometry.fingers_involved
-    offset = np.asarray(preshape, dtype=float) - geometry.contacts
-    lengths = np.where(fingers, np.linalg.norm(offset, axis=1), 0.0)
-    directions = np.where(fingers[:, None], offset, 0.0)
-    return geometry.replace(preshape_directions=directions, preshape_lengths=lengths)
+    instead of 0.80 mocap-like with a fitted centre); the refinement
+    (``grasp.estimate.refine_by_reproduction``) starts from these points and fits them, within
+    ``grasp.estimate.REFINEMENT_PRESHAPE_OFFSET_M``, with the constants."""
+    return with_preshape_points(geometry, preshape)
 
 
 def fit_forcing_rfwr(dmp: DMP, times: np.ndarray, x: np.ndarray, v: np.ndarray, a: np.ndarray,
@@ -321,8 +318,7 @@ def learn_primitive(demo: Demonstration, object_position: np.ndarray | None = No
     seg = prep.segmentation
     geometry = with_demonstrated_preshape(prep.geometry, prep.fingertips[seg.pre - seg.start])
     refined = refine_by_reproduction(geometry, prep.fingertips, prep.t_vsg, result.k)
-    vsg = geometry.replace(stiffness=refined.k, preshape_ramp_rate=refined.ramp_rates[0],
-                           ramp_rate=refined.ramp_rates[1])
+    vsg = refined.vsg
 
     frames = slice(seg.start, seg.end + 1)
     hand = prep.smoothed.hand_position[frames]

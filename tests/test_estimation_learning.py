@@ -78,6 +78,28 @@ def test_refinement_fits_the_reproduction_and_keeps_stiffness_bounded():
     assert np.all((lp.vsg.stiffness >= 0) & (lp.vsg.stiffness <= REFINEMENT_K_MAX))
 
 
+def test_refinement_moves_displaced_preshape_points_back():
+    """The refinement fits the preshape points (grasp.estimate.REFINEMENT_PRESHAPE_OFFSET_M):
+    on the reproduction of a known tripod instance (Table 8.2 constants, 2 s), refined from its
+    own constants on a geometry whose preshape points are displaced by 10 mm, without the prior
+    (which trades sub-millimetre deviations for typical constants), the points return to
+    within 1 mm of the true ones and the deviation falls below a tenth of the start's."""
+    from grasp import taxonomy
+    from grasp.estimate import refine_by_reproduction, reproduce, with_preshape_points
+    truth = taxonomy.reference_parameters("tripod").replace(t_pre=1.32, t_end=2.0, preshape_ramp_rate=6.0)
+    start = taxonomy.reference_grasp("tripod").start
+    t = np.linspace(0.0, truth.t_end, 81)
+    x = reproduce(truth, start, t)
+    fingers = truth.fingers_involved
+    shift = np.where(fingers[:, None], np.array([0.006, -0.008, 0.0]), 0.0)
+    displaced = with_preshape_points(truth, truth.preshape_anchors + shift)
+    ref = refine_by_reproduction(displaced, x, t, truth.stiffness, prior_weight=0.0)
+    miss = np.linalg.norm(ref.vsg.preshape_anchors - truth.preshape_anchors, axis=1)[fingers]
+    assert miss.max() < 0.001, miss
+    assert ref.rms_after_m < 0.1 * ref.rms_before_m
+    assert 0.007 < ref.preshape_offset_max_m < 0.013
+
+
 def test_four_demonstrations_of_one_type_give_agreeing_constants():
     """Table 8.3 consistency under the refinement's log-normal prior
     (grasp.estimate.REFINEMENT_PRIOR_WEIGHT): four noisy mocap-like demonstrations of the
