@@ -57,6 +57,9 @@ class DemoConfig:
     seed: int = 0
     verbose: bool = False
     startup_timeout_s: float = 180.0
+    warm_up_timeout_s: float = 900.0
+    """Wall time for every service to say it is ready (its numba parts compile on a fresh install:
+    the learner's take minutes on a loaded machine; later runs load them from numba's cache)."""
     learn_timeout_s: float = 600.0
     """Wall time from a demonstration request to the learner's outcome (lockstep on a slow machine)."""
     grasp_timeout_s: float = 600.0
@@ -139,8 +142,8 @@ class DemoRun:
         self.log_path = self.data_dir / "demo.log"
         self.events: list[LearnerEvent] = []
         self.objects: ObjectTrack | None = None
-        self.status: dict[str, dict] = {}
-        """Latest health detail of each service (``status/{service}``)."""
+        self.status: dict[str, ServiceStatus] = {}
+        """Latest status of each service (``status/{service}``)."""
         self.restarts: dict[str, int] = {}
         self._lock = threading.Lock()
         self._stop = threading.Event()
@@ -179,7 +182,8 @@ class DemoRun:
         self.session = bus.open_session([endpoint])
         bus.subscribe(self.session, keys.learner_events(), LearnerEvent, self._on_event)
         bus.subscribe(self.session, keys.perception("objects"), ObjectTrack, self._on_objects)
-        bus.subscribe(self.session, keys.status("perception"), ServiceStatus, self._on_status)
+        for service in self.config.services:
+            bus.subscribe(self.session, keys.status(service), ServiceStatus, self._on_status)
         self.client = LibraryClient(library_url, stack_token(self.data_dir))
         step.detail |= {"router": endpoint, "library": f"{library_url}/v1", "data_dir": str(self.data_dir)}
         wanted = set(self.config.services)
@@ -193,6 +197,34 @@ class DemoRun:
         if not self.client.ready():
             raise StepFailed("the library is not ready")
         step.detail["startup_s"] = round(time.monotonic() - t0, 1)
+        step.detail["warm_up_s"] = round(self.wait_ready(), 1)
+
+    def wait_ready(self) -> float:
+        """Until every service's status, published after this call began, says it is ready (its
+        warm-ups finished); returns the seconds waited. A demonstration started while a service
+        still compiles would be seen only in part: lockstep waits for perception, but a compiling
+        learner or executor takes a core from it."""
+        t0 = time.monotonic()
+        deadline = t0 + self.config.warm_up_timeout_s
+        with self._lock:
+            self.status.clear()  # only statuses published from now on count (a restarted service's)
+        told = False
+        while True:
+            with self._lock:
+                waiting = sorted(s for s in self.config.services
+                                 if s not in self.status or not self.status[s].ready)
+                warming = sorted({w for s in waiting if s in self.status
+                                  for w in self.status[s].detail.get("warming", [])})
+            if not waiting:
+                return time.monotonic() - t0
+            if time.monotonic() > deadline:
+                raise StepFailed(f"services not ready after {self.config.warm_up_timeout_s:.0f} s: {waiting}"
+                                 + (f" (still warming up: {', '.join(warming)})" if warming else ""))
+            if warming and not told and time.monotonic() - t0 > 2.0:
+                self.say(f"  waiting for {', '.join(waiting)} to warm up ({', '.join(warming)}): compiled once "
+                         "on a fresh install, loaded from the cache afterwards")
+                told = True
+            time.sleep(0.2)
 
     def _supervise(self) -> None:
         assert self.stack is not None
@@ -223,7 +255,8 @@ class DemoRun:
         self.objects = track
 
     def _on_status(self, status: ServiceStatus, _key: str) -> None:
-        self.status[status.service] = dict(status.detail)
+        with self._lock:
+            self.status[status.service] = status
 
     # ------------------------------------------------------------------ sim helpers
 
@@ -303,7 +336,8 @@ class DemoRun:
         library; the demonstrator has finished when this returns."""
         outcome = self._outcome(seen, t0 + self.config.learn_timeout_s)
         step.detail["lockstep_timeouts_total"] = self.lockstep_timeouts()
-        step.detail["perception_status"] = {k: v for k, v in self.status.get("perception", {}).items()
+        perception = self.status.get("perception")
+        step.detail["perception_status"] = {k: v for k, v in (perception.detail if perception else {}).items()
                                             if isinstance(v, (int, float, str))}
         with self._lock:
             step.detail["learner_events"] = [f"{e.demonstration_id} {e.kind}{': ' + e.reason if e.reason else ''}"

@@ -210,3 +210,4 @@ def _inject(run: FaultRun, name: str, seed: int, result: FaultResult) -> None:
             raise StepFailed("the learner did not deliver the version from its outbox after the library returned")
     run.settle()
     run.wait_all_alive()
+    result.detail["warm_up_s"] = round(run.wait_ready(), 1)

@@ -386,6 +386,8 @@ class ServiceStatus(Message):
     messages_out: int = 0
     dropped: int = 0
     uptime_s: float = 0.0
+    ready: bool = True
+    """False while the service still warms up (compiles) what its work needs."""
     detail: dict = field(default_factory=dict)
 
 

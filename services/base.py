@@ -6,6 +6,11 @@ and subscribers on ``service.session`` and returns when ``service.stopping`` is 
 variable), opens the zenoh session, declares the liveliness token
 ``gc/{robot}/alive/{name}``, publishes :class:`proto.ServiceStatus` on
 ``gc/{robot}/status/{name}`` every second and stops cleanly on SIGINT or SIGTERM.
+
+A service whose compiled parts need warming up names them to :func:`main` (``warm_ups``); they
+compile in the background while it already answers, and its status says ``ready`` only once all
+have finished, so that a client (``graspcycle demo``, the fault scenarios) can wait for it instead
+of starting a demonstration that a compiling process would see only in part.
 """
 
 from __future__ import annotations
@@ -18,7 +23,7 @@ import signal
 import sys
 import threading
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -104,7 +109,7 @@ def parse_config(
 class Service:
     """A running service: its zenoh session, counters, liveliness token and stop flag."""
 
-    def __init__(self, config: ServiceConfig):
+    def __init__(self, config: ServiceConfig, warming: Iterable[str] = ()):
         self.config = config
         self.name = config.name
         self.robot = config.robot
@@ -113,6 +118,8 @@ class Service:
         self.log = logging.getLogger(f"services.{config.name}")
         self.drops = bus.DropLog(self.log)
         self.detail: dict = {}
+        self.warming: set[str] = set(warming)
+        """Warm-ups still running (:func:`warm_up_in_background`); the service is ready without any."""
         self._started = time.monotonic()
         self.session: zenoh.Session = bus.open_session(config.router, config.credentials)
         self._token = bus.liveliness_token(self.session, keys.alive(self.name, self.robot))
@@ -140,7 +147,8 @@ class Service:
             messages_out=c.messages_out,
             dropped=c.dropped,
             uptime_s=time.monotonic() - self._started,
-            detail=dict(self.detail, errors=c.errors),
+            ready=not self.warming,
+            detail=dict(self.detail, errors=c.errors, warming=sorted(self.warming)),
         )
 
     def _publish_status(self) -> None:
@@ -173,13 +181,18 @@ def warm_up_in_background(service: Service, what: str, warm_up: Callable[[], flo
     """Run ``warm_up`` (it returns its wall time, s) in a daemon thread and log how long it
     took. The compiled (numba) parts of ``grasp/`` compile at their first use, 5–90 s on a fresh
     install, or load from numba's cache in about a second; warmed up at start, a service's first
-    request does not wait for the compiler. A failure is logged, never raised: the service works
-    without, only its first request is slow."""
+    request does not wait for the compiler. ``what`` is in ``service.warming`` until it has
+    finished. A failure is logged, never raised: the service works without, only its first
+    request is slow."""
+    service.warming.add(what)
+
     def target() -> None:
         try:
             service.log.info("%s warmed up in %.1f s", what, warm_up())
         except Exception:  # noqa: BLE001 - the warm-up must never stop the service
             service.log.exception("warming up %s failed (its first use will compile it)", what)
+        finally:
+            service.warming.discard(what)
 
     thread = threading.Thread(target=target, name=f"warm-up {what}", daemon=True)
     thread.start()
@@ -192,8 +205,10 @@ def main(
     argv: Sequence[str] | None = None,
     add_arguments: Callable[[argparse.ArgumentParser], None] | None = None,
     description: str | None = None,
+    warm_ups: Mapping[str, Callable[[], float]] | None = None,
 ) -> int:
-    """Entry point of ``python -m services.<name>``: parse config, run, stop on a signal."""
+    """Entry point of ``python -m services.<name>``: parse config, start the ``warm_ups`` (what →
+    a function returning its wall time, s) in the background, run, stop on a signal."""
     config = parse_config(name, argv, add_arguments, description)
     logging.basicConfig(
         level=config.log_level,
@@ -201,7 +216,10 @@ def main(
         stream=sys.stderr,
     )
     logging.getLogger("httpx").setLevel(max(logging.WARNING, logging.getLevelName(config.log_level)))
-    service = Service(config)
+    warm_ups = dict(warm_ups or {})
+    service = Service(config, warming=warm_ups)
+    for what, warm_up in warm_ups.items():
+        warm_up_in_background(service, what, warm_up)
 
     def on_signal(signum: int, _frame: object) -> None:
         service.log.info("received %s, stopping", signal.Signals(signum).name)

@@ -39,6 +39,7 @@ def reached(step: Step) -> None:
 def test_the_stack_starts_runs_every_step_and_nothing_crashes(report):
     assert [s.name for s in report.steps] == STEPS
     assert report.steps[0].ok, report.steps[0].error
+    assert report.steps[0].detail["warm_up_s"] >= 0.0, "the demonstrations wait for every service to be ready"
     assert report.restarts == {}, "no service died during the demo"
     assert all(s.ok or s.cause for s in report.steps), "every failed step names its cause"
     assert report.ok == all(s.ok for s in report.steps)

@@ -72,6 +72,49 @@ def test_warm_up_runs_in_the_background_and_a_failure_is_only_logged(caplog):
             service.close()
 
 
+def test_status_says_ready_only_once_every_warm_up_has_finished():
+    import threading
+
+    endpoint = free_endpoint()
+    release = threading.Event()
+    with bus.Router([endpoint]):
+        service = Service(parse_config("probe", ["--router", endpoint]), warming=["the solver"])
+        observer = bus.open_session([endpoint])
+        try:
+            statuses: list[ServiceStatus] = []
+            bus.subscribe(observer, keys.status("probe"), ServiceStatus, lambda m, k: statuses.append(m))
+            thread = warm_up_in_background(service, "the solver", lambda: float(release.wait(10.0)))
+            deadline = time.monotonic() + 5
+            while time.monotonic() < deadline and not statuses:
+                time.sleep(0.05)
+            assert statuses and not statuses[-1].ready
+            assert statuses[-1].detail["warming"] == ["the solver"]
+            release.set()
+            thread.join(5.0)
+            seen = len(statuses)
+            deadline = time.monotonic() + 5
+            while time.monotonic() < deadline and len(statuses) == seen:
+                time.sleep(0.05)
+            assert statuses[-1].ready and statuses[-1].detail["warming"] == []
+        finally:
+            service.close()
+            observer.close()
+
+
+def test_a_failed_warm_up_still_makes_the_service_ready():
+    endpoint = free_endpoint()
+    with bus.Router([endpoint]):
+        service = Service(parse_config("probe", ["--router", endpoint]))
+        try:
+            def broken() -> float:
+                raise RuntimeError("no compiler")
+
+            warm_up_in_background(service, "the solver", broken).join(5.0)
+            assert service.status().ready
+        finally:
+            service.close()
+
+
 def test_the_warm_ups_learn_and_integrate_once():
     from grasp import learn, reproduce
 

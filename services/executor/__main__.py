@@ -231,7 +231,6 @@ def run(service: base.Service) -> None:
                               servo_tolerance_m=extra.servo_tolerance_mm * 1e-3)
     primitives = PrimitiveSource(LibraryClient(extra.library_url, extra.library_token))
     executor = Executor(service, RobotModel(extra.side), primitives, options)
-    base.warm_up_in_background(service, "the grasp integrator", reproduce.warm_up)
     robot = service.robot
     handles = [
         service.subscribe(keys.joints_state(robot), JointState, executor.on_joints),
@@ -251,7 +250,8 @@ def run(service: base.Service) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    return base.main("executor", run, argv, add_arguments, __doc__)
+    return base.main("executor", run, argv, add_arguments, __doc__,
+                     warm_ups={"the grasp integrator": reproduce.warm_up})
 
 
 if __name__ == "__main__":

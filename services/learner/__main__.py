@@ -21,7 +21,7 @@ import time
 from grasp import learn as grasp_learning
 from grasp.humanhand import REFERENCE_HAND_LENGTH
 from proto import DemonstrationLabel, FingertipTrack, HandTrack, LibraryEvent, ObjectTrack, keys
-from services.base import Service, main, warm_up_in_background
+from services.base import Service, main
 from services.dashboard import open_recording
 from services.learner.core import Learner
 from services.learner.detect import DemonstrationDetector, DetectorConfig, Ended, Failed, Started
@@ -80,7 +80,6 @@ def run(service: Service) -> None:
     client = LibraryClient(extra.library_url, extra.library_token)
     learner = Learner(knowledge, outbox, events.put, service.robot, recording,
                       estimate_hand_length=extra.hand_length is None)
-    warm_up_in_background(service, "learning", grasp_learning.warm_up)
     detector = DemonstrationDetector(DetectorConfig(max_duration_s=extra.max_duration),
                                      source="stereo", hand_length_m=extra.hand_length or REFERENCE_HAND_LENGTH,
                                      id_prefix=f"{service.robot}-{int(time.time())}")
@@ -185,4 +184,5 @@ def run(service: Service) -> None:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main("learner", run, add_arguments=add_arguments, description=__doc__))
+    raise SystemExit(main("learner", run, add_arguments=add_arguments, description=__doc__,
+                         warm_ups={"learning": grasp_learning.warm_up}))

@@ -22,7 +22,7 @@ import time
 import numpy as np
 
 from proto import CameraFrame, ExecutorStatus, JointCommand, JointState, MarkerTrack, StepAck, keys
-from services.base import Service, main, warm_up_in_background
+from services.base import Service, main
 from services.dashboard import open_recording
 from services.perception.dashboard import log_set
 from services.perception.gaze import GAZE_JOINTS, GazeController
@@ -95,7 +95,6 @@ def run(service: Service) -> None:
     cfg = service.config
     extra = cfg.extra
     robot = cfg.robot
-    warm_up_in_background(service, "the fingertip tracker", warm_up)
     perception = Perception(priors_from_catalog(),
                             PerceptionConfig(handedness=extra.handedness, objects_every=extra.objects_every))
     gaze = None if extra.no_gaze else GazeController()
@@ -186,4 +185,5 @@ def _command_gaze(gaze, result, frames, joints, joints_lock, last_stamp, stamp, 
 
 if __name__ == "__main__":
     raise SystemExit(main("perception", run, add_arguments=add_arguments,
-                          description="stereo hand, fingertip, object and marker tracking; active gaze"))
+                          description="stereo hand, fingertip, object and marker tracking; active gaze",
+                          warm_ups={"the fingertip tracker": warm_up}))
