@@ -280,13 +280,20 @@ def implausible_jumps(positions: np.ndarray, half_window: int = 3, tolerance_m: 
 def fill_gaps(demo: Demonstration, max_gap_s: float = MAX_GAP_S) -> Demonstration:
     """Return a copy of ``demo`` with every gap filled (PCHIP over the valid frames).
 
+    The hand track is filled first; a fingertip's gaps are filled in its offset from the hand, so
+    a fingertip lost before the end (a tracker loses fingers as they close around the object)
+    moves on with the hand at its last seen offset instead of staying where it was lost while the
+    hand travels on (half a metre off after a fast reach, which made the hand frame and every
+    in-hand configuration after it garbage). The offset is a world-frame vector: the hand's
+    rotation during the gap is not known to a markerless tracker.
+
     Raises :class:`DemonstrationError` if a track is missing throughout or a gap is longer
     than ``max_gap_s`` seconds. Filled quaternions are re-normalised.
     """
     demo.validate(allow_gaps=True)
     t = demo.t
     hand = _fill_track(t, demo.hand_position, "hand", max_gap_s)
-    tips = np.stack([_fill_track(t, demo.fingertips[:, i], FINGER_NAMES[i], max_gap_s)
+    tips = np.stack([hand + _fill_track(t, demo.fingertips[:, i] - hand, FINGER_NAMES[i], max_gap_s)
                      for i in range(N_FINGERS)], axis=1)
     quat = None
     if demo.hand_orientation is not None:

@@ -59,6 +59,18 @@ def test_gaps_are_marked_and_filled():
         fill_gaps(replace(d, fingertips=tips))
 
 
+def test_a_fingertip_lost_before_the_end_moves_on_with_the_hand():
+    d = known_phase_demo(noise_m=0.0)
+    tips = d.fingertips.copy()
+    last = len(d.t) - 30
+    tips[last + 1:, 0] = np.nan  # the thumb lost for the last 29 frames, the hand still moving
+    filled = fill_gaps(replace(d, fingertips=tips))
+    offset = d.fingertips[last, 0] - d.hand_position[last]
+    assert np.linalg.norm(d.hand_position[-1] - d.hand_position[last]) > 0.01, "the hand moves during the gap"
+    assert np.allclose(filled.fingertips[last + 1:, 0] - d.hand_position[last + 1:], offset, atol=1e-12)
+    assert np.array_equal(filled.fingertips[:, 1:], d.fingertips[:, 1:])
+
+
 def test_a_tracker_glitch_is_marked_and_its_good_neighbours_are_not():
     t = np.arange(0.0, 2.0, 0.04)
     tau = np.clip((t - 0.3) / 1.2, 0.0, 1.0)
