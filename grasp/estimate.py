@@ -70,6 +70,7 @@ Readings of the thesis made here (the text leaves them open):
 
 from __future__ import annotations
 
+import functools
 import time
 from dataclasses import asdict, dataclass, field
 
@@ -79,7 +80,7 @@ from scipy.linalg import solve_triangular
 from scipy.interpolate import make_interp_spline
 from scipy.optimize import least_squares
 from scipy.signal import savgol_coeffs
-from threadpoolctl import threadpool_limits
+from threadpoolctl import ThreadpoolController
 
 from grasp import vsg
 from grasp.segment import SAVGOL_POLYORDER, savgol_window, smooth
@@ -667,17 +668,27 @@ class EstimationResult:
                              "feasible": s.feasible} for s in self.subsets]}
 
 
-SINGLE_THREAD = threadpool_limits
-"""The scheme's linear algebra is on matrices of a few hundred entries, where a multi-threaded
-BLAS spends its time waking threads: on a machine loaded by other processes a 1665 x 11 SVD
-took 100 ms with OpenBLAS's threads and 0.7 ms with one. Estimation therefore runs with one BLAS
-thread (``threadpoolctl``), on one core as the thesis measures it."""
+@functools.cache
+def _blas_controller() -> ThreadpoolController:
+    return ThreadpoolController()
+
+
+def single_blas_thread():
+    """A context in which the BLAS libraries run on one thread (``threadpoolctl``).
+
+    The scheme's linear algebra is on matrices of a few hundred entries, where a multi-threaded
+    BLAS spends its time waking threads: on a machine loaded by other processes a 1665 x 11 SVD
+    took 100 ms with OpenBLAS's threads and 0.7 ms with one. Estimation therefore runs with one
+    BLAS thread, on one core as the thesis measures it. The controller is made once per
+    process: ``threadpool_limits`` re-reads the process's loaded libraries on every entry,
+    2.9 ms CPU in a learner process, 16 % of the whole scheme on a mocap-like demonstration."""
+    return _blas_controller().limit(limits=1)
 
 
 def estimate_parameters(obs: Observations, cfg: EstimationConfig | None = None,
                         k_init: np.ndarray | None = None) -> EstimationResult:
     """Run the estimation scheme of Ch 6 on a demonstration's observations (one BLAS thread)."""
-    with SINGLE_THREAD(limits=1):
+    with single_blas_thread():
         return _estimate_parameters(obs, cfg, k_init)
 
 
@@ -963,7 +974,7 @@ def refine_by_reproduction(geometry: vsg.VSGParameters, x: np.ndarray, t: np.nda
     z0 = np.concatenate([theta0, rates0, offsets0])
     lower = np.concatenate([lo_theta, [lo_rate, lo_rate], np.full(n_off, -preshape_offset_m)])
     upper_z = np.concatenate([np.full(n_k, upper), [hi_rate, hi_rate], np.full(n_off, preshape_offset_m)])
-    with SINGLE_THREAD(limits=1):
+    with single_blas_thread():
         r_scheme = residual(z_scheme)
         sol = least_squares(residual, z0, bounds=(lower, upper_z), method="trf",
                             diff_step=1e-3, xtol=tolerance, ftol=tolerance,

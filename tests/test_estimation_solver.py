@@ -66,3 +66,17 @@ def test_single_constant_minimum_is_the_global_minimum_over_k_nonnegative():
         costs = [_g(X, V, y, np.array([g])) for g in grid[::100]]
         assert k >= 0.0
         assert _g(X, V, y, np.array([k])) <= min(costs) + 1e-12
+
+
+def test_estimation_runs_on_one_blas_thread_and_restores_the_pools():
+    """grasp.estimate.single_blas_thread: every BLAS pool runs one thread inside, the earlier
+    sizes come back after, and the controller (the scan of the loaded libraries) is made once."""
+    from threadpoolctl import threadpool_info
+    from grasp.estimate import _blas_controller, single_blas_thread
+    before = {i["filepath"]: i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"}
+    with single_blas_thread():
+        inside = [i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"]
+    after = {i["filepath"]: i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"}
+    assert inside and all(n == 1 for n in inside)
+    assert after == before
+    assert _blas_controller() is _blas_controller()
