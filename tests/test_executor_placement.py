@@ -1,5 +1,6 @@
-"""The disc pinch and the sphere power grasp of ARMAR-IIIb's hand (services/executor/placement.py), and
-those grasps on the simulator."""
+"""ARMAR-IIIb's own placements (services/executor/placement.py): the disc pinch, the sphere power grasp,
+the cylinder wrap clear of the table, fingertip grasps across the grip line; and those grasps on the
+simulator."""
 
 from __future__ import annotations
 
@@ -9,7 +10,9 @@ import pytest
 from grasp import objects as catalog
 from grasp.reproduce import reference_primitive_payload
 from services.executor.controller import GraspController, Primitive, RobotModel
-from services.executor.placement import FINGERTIP_RADIUS_M, SPHERE_CLEARANCE_M, disc_pinch, sphere_power
+from grasp.reproduce import scaled_annotation
+from services.executor.placement import (FINGERTIP_RADIUS_M, SPHERE_CLEARANCE_M, TABLE_CLEARANCE_M, cylinder_wrap,
+                                         disc_pinch, grip_line_lateral, sphere_power)
 from services.executor.simdrive import EmulatedCameras, run_grasp
 from services.robot_sim.injection import ErrorLevels
 from services.robot_sim.simulator import SimConfig, Simulator
@@ -41,17 +44,23 @@ def test_the_pinch_puts_thumb_index_and_middle_on_opposite_rims_above_the_table(
         assert np.all((tips @ T[:3, :3].T + T[:3, 3])[:, 2] > -thickness / 2 + FINGERTIP_RADIUS_M)
 
 
-def _grasp_and_lift(robot, object_id: str, grasp_type: str, reference_id: str):
+def _controller(robot, object_id: str, grasp_type: str, reference_id: str) -> GraspController:
+    return GraspController(robot, Primitive.from_payload(grasp_type, reference_primitive_payload(grasp_type)),
+                           catalog.get_object(object_id), catalog.get_object(reference_id), grasp_type)
+
+
+def _grasp_and_lift(robot, object_id: str, grasp_type: str, reference_id: str, max_s: float = 30.0):
     """Grasp ``object_id`` with the reference primitive in the simulator core (encoder offsets, F/T
-    noise, a camera bias); the result and how far the object rose (m, ground truth)."""
+    noise, a camera bias); the result and how far the object rose (m, ground truth). With a short
+    ``max_s`` the grasp is cut off (``TimeoutError``) after its plan."""
     levels = ErrorLevels(encoder_offset_std_rad=np.radians(1.0), ft_noise_std=0.05, seed=3)
     sim = Simulator(SimConfig(cameras=(), objects=(object_id,), errors=levels))
     try:
         sim.reset()
         z0 = sim.object_pose(object_id)[2, 3]
-        controller = GraspController(robot, Primitive.from_payload(grasp_type, reference_primitive_payload(grasp_type)),
-                                     catalog.get_object(object_id), catalog.get_object(reference_id), grasp_type)
-        out = run_grasp(sim, controller, EmulatedCameras(camera_bias=[0.004, -0.003, 0.002], seed=2), object_id)
+        controller = _controller(robot, object_id, grasp_type, reference_id)
+        out = run_grasp(sim, controller, EmulatedCameras(camera_bias=[0.004, -0.003, 0.002], seed=2), object_id,
+                        max_s=max_s)
         return out, sim.object_pose(object_id)[2, 3] - z0
     finally:
         sim.close()
@@ -91,3 +100,82 @@ def test_a_small_sphere_is_held_in_a_power_grasp_with_the_thumb_and_lifted(robot
     assert out.success, out.reason
     assert rise > 0.05
     assert "thumb" in out.detail["touching"]
+
+
+def _lowest_point(embodiment, T: np.ndarray) -> float:
+    """The lowest point of the open hand's body at hand pose ``T`` (z, m)."""
+    return float(np.min((embodiment.body_points @ T[:3, :3].T + T[:3, 3])[:, 2] - embodiment.body_radii))
+
+
+@pytest.mark.parametrize("scale", [0.75, 1.0, 1.25])
+def test_the_heavy_wrap_of_a_cylinder_keeps_the_palm_on_its_side_and_the_hand_above_the_table(robot, scale):
+    """The annotated wrap stood the proximal palm (palm 1) 29 mm deep in the table on the small
+    cylinder: the hand stopped 27 mm short of its grasp pose and found no thumb contact."""
+    reference = catalog.get_object("cylinder_medium")
+    height, embodiment = 0.12 * scale, robot.embodiment
+    annotated = embodiment.robot_hand_pose(scaled_annotation(reference, "heavy_power_wrap", scale).hand_pose)
+    T = cylinder_wrap(embodiment, annotated, height)
+    assert np.allclose(T[:3, :3] @ T[:3, :3].T, np.eye(3)) and np.linalg.det(T[:3, :3]) == pytest.approx(1.0)
+    if scale == 0.75:
+        assert _lowest_point(embodiment, annotated) < -height / 2 - 0.02
+    assert _lowest_point(embodiment, T) == pytest.approx(-height / 2 + TABLE_CLEARANCE_M, abs=1e-6)
+    # the palm still faces the cylinder's axis from as far (it turned in its own plane and rose along the axis)
+    palm, palm_before = (M[:3, :3] @ embodiment.palm_centre + M[:3, 3] for M in (T, annotated))
+    assert np.linalg.norm(palm[:2]) == pytest.approx(np.linalg.norm(palm_before[:2]), abs=1e-9)
+    assert np.allclose(T[:3, 0], annotated[:3, 0])
+    # the thumb's plane cuts the cylinder's side below its top rim, not over it
+    thumb = T[:3, :3] @ robot.hand.chains["thumb"].origin + T[:3, 3]
+    assert thumb[2] < height / 2 - FINGERTIP_RADIUS_M - 0.005
+
+
+def test_a_wrap_whose_hand_clears_the_table_keeps_its_annotated_pose(robot):
+    reference = catalog.get_object("cylinder_medium")
+    annotated = robot.embodiment.robot_hand_pose(scaled_annotation(reference, "medium_precision_wrap", 1.0).hand_pose)
+    assert _lowest_point(robot.embodiment, annotated) > -0.06 + TABLE_CLEARANCE_M
+    assert np.allclose(cylinder_wrap(robot.embodiment, annotated, 0.12), annotated)
+
+
+def test_a_small_cylinder_is_held_in_a_heavy_wrap_and_lifted(robot):
+    out, rise = _grasp_and_lift(robot, "cylinder_small", "heavy_power_wrap", "cylinder_medium")
+    assert out.success, out.reason
+    assert rise > 0.05
+    assert "thumb" in out.detail["touching"]
+
+
+def test_the_grip_line_runs_from_the_thumb_to_the_middle_of_the_involved_fingers(robot):
+    y = {d: robot.hand.chains[d].origin[1] for d in robot.hand.chains}
+    pinch = grip_line_lateral(robot.hand, np.array([True, True, False, False, False]))
+    assert pinch == pytest.approx(0.5 * (y["thumb"] + y["index"]))
+    everything = grip_line_lateral(robot.hand, np.ones(5, bool))
+    assert everything == pytest.approx(0.5 * (y["thumb"] + np.mean([y["index"], y["middle"], y["ring"], y["pinkie"]])))
+    with pytest.raises(ValueError):
+        grip_line_lateral(robot.hand, np.array([True, False, False, False, False]))
+
+
+@pytest.mark.parametrize("grasp_type,digits", [("pinch", ("thumb", "index")), ("thumb_4_finger", ("thumb", "middle"))])
+def test_a_fingertip_grasp_of_the_small_box_puts_its_centre_on_the_grip_line(robot, grasp_type, digits):
+    """The annotated pose centres the object on the human palm, on this hand 33 mm beside its thumb
+    for the thumb-4-finger grasp of the box: the thumb missed the small box (22.5 mm half width)."""
+    controller = _controller(robot, "box_small", grasp_type, "box_medium")
+    levels = ErrorLevels(encoder_offset_std_rad=np.radians(1.0), seed=3)
+    sim = Simulator(SimConfig(cameras=(), objects=("box_small",), errors=levels))
+    try:
+        sim.reset()
+        with pytest.raises(TimeoutError):  # cut off in the move to the pre-grasp pose, the plan made
+            run_grasp(sim, controller, EmulatedCameras(seed=2), "box_small", max_s=1.0)
+    finally:
+        sim.close()
+    assert controller.phase == "ready"
+    centre = np.linalg.inv(controller.goal_robot) @ np.append(controller.object_pose[:3, 3], 1.0)
+    assert centre[1] == pytest.approx(grip_line_lateral(robot.hand, controller.vsg.fingers_involved), abs=1e-9)
+    half = catalog.get_object("box_small").dimensions["half_extents"][0]
+    for digit in digits:  # each digit's plane cuts the box's faces, not beside them
+        assert abs(robot.hand.chains[digit].origin[1] - centre[1]) < half - 0.5 * FINGERTIP_RADIUS_M
+
+
+@pytest.mark.parametrize("grasp_type,digits", [("pinch", {"thumb", "index"}), ("thumb_4_finger", {"thumb", "middle"})])
+def test_the_small_box_is_held_between_thumb_and_fingers_and_lifted(robot, grasp_type, digits):
+    out, rise = _grasp_and_lift(robot, "box_small", grasp_type, "box_medium")
+    assert out.success, out.reason
+    assert rise > 0.05
+    assert digits <= set(out.detail["touching"])

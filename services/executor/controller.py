@@ -48,7 +48,7 @@ from proto import JointCommand, JointState, MarkerTrack, ObjectTrack, Tactile, W
 from services.executor.arm_ik import ArmIK
 from services.executor.embodiment import HandEmbodiment, hand_embodiment
 from services.executor.finger_ik import HandIK
-from services.executor.placement import disc_pinch, sphere_power
+from services.executor.placement import cylinder_wrap, disc_pinch, grip_line_lateral, sphere_power
 from services.executor.servo import PositionServo, hand_from_marker
 from services.robot_sim import model as robot_model
 
@@ -392,18 +392,25 @@ class GraspController:
         A disc is pinched across its rim (``placement.disc_pinch``), a sphere's power grasp holds it
         with thumb and fingers below the equator (``placement.sphere_power``): the hand pose and
         the contacts replace the annotated ones, the VSG takes the new contacts (finger-spring and
-        stabilisation lengths follow them, the latter × r_R as in §8.5.2). Other fingertip grasps
-        keep their contacts and move the hand (``_fit_hand_offset``); other volar grasps keep the
-        annotated placement.
+        stabilisation lengths follow them, the latter × r_R as in §8.5.2). A cylinder's wrap keeps
+        its contacts and moves the hand, turned in its palm plane and raised, until its body
+        clears the table (``placement.cylinder_wrap``). Other fingertip grasps keep their contacts
+        and move the hand (``_fit_hand_offset``).
         """
         dims = self.reference.dimensions
+        if self.reference.shape == "cylinder" and self.vsg.volar:
+            T_object_robot = self.robot.embodiment.robot_hand_pose(annotation.hand_pose)
+            wrap = cylinder_wrap(self.robot.embodiment, T_object_robot, dims["height"] * self.scale)
+            self.hand_correction = np.linalg.inv(T_object_robot) @ wrap
+            return
         if self.reference.shape == "disc":
             pinch = disc_pinch(self.robot.hand, self.robot.embodiment, dims["radius"] * self.scale,
                                dims["thickness"] * self.scale)
         elif self.reference.shape == "sphere" and self.vsg.volar:
             pinch = sphere_power(self.robot.hand, self.robot.embodiment, dims["radius"] * self.scale)
         else:
-            self.hand_correction = _pose(np.eye(3), self._fit_hand_offset(self.vsg.contacts))
+            centre = np.linalg.inv(self.robot.embodiment.robot_hand_pose(annotation.hand_pose))[:3, 3]
+            self.hand_correction = _pose(np.eye(3), self._fit_hand_offset(self.vsg.contacts, centre))
             return
         T_object_human = annotation.hand_pose
         self.hand_correction = np.linalg.inv(self.robot.embodiment.robot_hand_pose(T_object_human)) @ pinch.T_object_hand
@@ -412,23 +419,28 @@ class GraspController:
         self.vsg = moved.replace(stabilisation_lengths=self.robot.embodiment.hand_length_ratio
                                  * moved.stabilisation_lengths)
 
-    def _fit_hand_offset(self, contacts_human: np.ndarray) -> np.ndarray:
+    def _fit_hand_offset(self, contacts_human: np.ndarray, centre_robot: np.ndarray) -> np.ndarray:
         """Where the robot hand should sit, relative to the human hand's annotated pose, so that
-        its fingertips reach the contacts of a non-volar grasp (m, robot hand frame).
+        its fingertips reach the contacts of a non-volar grasp (m, robot hand frame);
+        ``centre_robot`` is the object's centre in the robot hand frame at the annotated pose.
 
         A fingertip grasp holds the object with the fingertips, whose reach differs between the
         human and the robot hand (ARMAR-IIIb's thumb is shorter and sits nearer the wrist), so the
         hand is moved along its finger axis and away from the palm to where the finger IK
-        reproduces the involved contacts best (a grid search, finger IK inside). Volar grasps keep
-        the annotated placement: the object rests on the palm as annotated.
+        reproduces the involved contacts best (a grid search, finger IK inside), and sideways so
+        that the line from the thumb to the involved fingers passes over the object's centre
+        (``placement.grip_line_lateral``; the annotated pose centres the object on the human palm,
+        which on this hand puts the thumb at the edge of a small box). Volar grasps keep the
+        annotated placement: the object rests on the palm as annotated.
         """
         if self.vsg.volar:
             return np.zeros(3)
         involved = self.vsg.fingers_involved
+        dy = float(centre_robot[1]) - grip_line_lateral(self.robot.hand, involved)
         best, best_cost = np.zeros(3), np.inf
         for dz in np.arange(-0.04, 0.091, 0.01):
             for dx in (0.0, 0.01, 0.02):
-                offset = np.array([dx, 0.0, dz])
+                offset = np.array([dx, dy, dz])
                 targets = self.robot.embodiment.to_robot(contacts_human) - offset
                 reached = self.robot.hand.fingertips(self.robot.hand.solve(targets, involved=involved))
                 cost = float(np.sum(np.linalg.norm(reached - targets, axis=1)[involved] ** 2))

@@ -56,6 +56,12 @@ class HandEmbodiment:
     marker_in_hand: np.ndarray
     fingertips_open: np.ndarray
     """(5, 3) fingertip sites with every hand joint at zero (the open hand)."""
+    body_points: np.ndarray
+    """(n, 3) the open hand's collision geometry: the corners of its boxes (palm, thumb mount) and
+    the end points of its capsules (finger and thumb links)."""
+    body_radii: np.ndarray
+    """(n,) the radius around each of ``body_points`` (m; 0 for box corners): the hand's surface
+    lies within that of the points, its lowest point is the lowest point minus its radius."""
 
     @property
     def T_robot_human(self) -> np.ndarray:
@@ -109,7 +115,31 @@ def hand_embodiment(side: str = "right") -> HandEmbodiment:
     T[:3, :3] = HALF_TURN_Z
     T[:3, 3] = human_palm - HALF_TURN_Z @ palm_centre
     marker = in_hand(data.site_xpos[model.site(robot_model.MARKER_SITES[side]).id])
+    points, radii = _body_geometry(model, data, model.body(robot_model.HAND_BODIES[side]).id, in_hand)
     return HandEmbodiment(
         side=side, T_human_robot=T, hand_length_m=float(np.linalg.norm(tips[2])),
-        palm_centre=palm_centre, marker_in_hand=marker, fingertips_open=tips,
+        palm_centre=palm_centre, marker_in_hand=marker, fingertips_open=tips, body_points=points, body_radii=radii,
     )
+
+
+def _body_geometry(model: mujoco.MjModel, data: mujoco.MjData, hand_body: int, in_hand) -> tuple[np.ndarray, np.ndarray]:
+    """Box corners and capsule end points (hand frame) with their radii of the colliding geoms of
+    the hand body and its descendants (see ``HandEmbodiment.body_points``)."""
+    points, radii = [], []
+    for g in range(model.ngeom):
+        body = int(model.geom_bodyid[g])
+        while body not in (0, hand_body):
+            body = int(model.body_parentid[body])
+        if body != hand_body or (model.geom_contype[g] == 0 and model.geom_conaffinity[g] == 0):
+            continue
+        R, p, size = data.geom_xmat[g].reshape(3, 3), data.geom_xpos[g], model.geom_size[g]
+        if model.geom_type[g] == mujoco.mjtGeom.mjGEOM_BOX:
+            corners = np.array([[i, j, k] for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)]) * size
+            ends, radius = corners @ R.T + p, 0.0
+        elif model.geom_type[g] == mujoco.mjtGeom.mjGEOM_CAPSULE:
+            ends, radius = np.array([p + size[1] * R[:, 2], p - size[1] * R[:, 2]]), float(size[0])
+        else:
+            raise ValueError(f"hand geom {model.geom(g).name!r} is neither a box nor a capsule")
+        points += [in_hand(q) for q in ends]
+        radii += [radius] * len(ends)
+    return np.array(points), np.array(radii)

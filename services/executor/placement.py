@@ -47,6 +47,8 @@ SPHERE_CLEARANCE_M = 0.005
 OUTER_FINGER_WEIGHT = 0.3
 """Weight of the ring and pinkie misses: they are shorter and, coupled, reach the rim less exactly."""
 TABLE_WEIGHT = 10.0
+WRAP_TURNS_RAD = np.radians(np.arange(-30.0, 30.5, 1.0))
+"""The turns of a cylinder wrap's hand in its palm plane that :func:`cylinder_wrap` considers."""
 
 
 @dataclass(frozen=True)
@@ -66,11 +68,25 @@ def _rotation(pitch: float) -> np.ndarray:
     return np.array([[s, 0.0, c], [0.0, -1.0, 0.0], [c, 0.0, -s]])
 
 
+def grip_line_lateral(hand: HandIK, involved: np.ndarray) -> float:
+    """Where, across the hand (its y, m), the object's centre lies when the line from the thumb
+    to the middle of the ``involved`` fingers (5 bools, thumb first) passes over it: halfway
+    between the thumb's plane and the mean of the fingers' planes. A pinch holds an object by
+    the friction at two opposing contacts; off that line its weight turns it about the line.
+    ARMAR-IIIb's thumb flexes in a plane between the index and the middle finger, not in the
+    middle of the four fingers as the human reference hand's palm centre assumes."""
+    digits = list(hand.chains)
+    fingers = [hand.chains[d].origin[1] for d, used in zip(digits[1:], involved[1:]) if used]
+    if not fingers:
+        raise ValueError("a grip line needs at least one involved finger besides the thumb")
+    return 0.5 * (float(hand.chains[digits[0]].origin[1]) + float(np.mean(fingers)))
+
+
 def _digit_planes(hand: HandIK) -> tuple[float, np.ndarray]:
-    """The hand's sideways offset in the object frame (the thumb-to-fingers line over the centre)
-    and each digit's plane y in the object frame (the hand's y is the object's −y)."""
+    """The hand's sideways offset in the object frame (the thumb-to-fingers line over the centre,
+    all four fingers) and each digit's plane y in the object frame (the hand's y is the object's −y)."""
     digit_y = np.array([hand.chains[d].origin[1] for d in hand.chains])
-    lateral = 0.5 * float(np.mean(digit_y[1:]))
+    lateral = grip_line_lateral(hand, np.ones(5, bool))
     return lateral, lateral - digit_y
 
 
@@ -142,3 +158,36 @@ def sphere_power(hand: HandIK, embodiment: HandEmbodiment, radius: float) -> Tab
     grid = [np.array([pitch, px, pz]) for pitch in np.radians([30.0, 45.0])
             for px in np.arange(-0.12, 0.005, 0.02) for pz in np.arange(0.10, 0.205, 0.02)]
     return _fit_pinch(hand, embodiment, contacts, lateral, table, grid, keep_out=inside)
+
+
+def cylinder_wrap(embodiment: HandEmbodiment, T_object_hand: np.ndarray, height: float) -> np.ndarray:
+    """The annotated volar wrap of an upright cylinder of ``height`` (m) moved just enough that the
+    open hand stays ``TABLE_CLEARANCE_M`` above the table: the robot hand pose (object frame).
+
+    The annotation puts the human palm centre at about the cylinder's mid-height. ARMAR-IIIb's palm
+    is 9 cm across, its proximal part (palm 1, with the thumb on it) reaches 5–6 cm below the
+    grasping centre on the pinkie side, so on a small cylinder it stands on the table short of its
+    grasp pose, and the closing hand pushes it there (over 200 N in the simulator). The hand may
+    turn in its palm plane (about its palm normal through the grasping centre, which keeps the
+    palm against the cylinder's side and its contacts on the surface) and rise along the axis; of
+    those poses (``WRAP_TURNS_RAD``, each with the least rise that clears the table) the one whose
+    body moves least from the annotated pose (RMS over ``body_points``) is taken. Turning the
+    fingers level clears the table with less rise than rising alone, which would put the thumb,
+    on the proximal palm, over the top rim.
+    """
+    table = -height / 2 + TABLE_CLEARANCE_M
+    points, radii, pivot = embodiment.body_points, embodiment.body_radii, embodiment.palm_centre
+    annotated = points @ T_object_hand[:3, :3].T + T_object_hand[:3, 3]
+    best, best_cost = T_object_hand, np.inf
+    for turn in WRAP_TURNS_RAD:
+        c, s = np.cos(turn), np.sin(turn)
+        turned = np.eye(4)
+        turned[:3, :3] = [[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]]
+        turned[:3, 3] = pivot - turned[:3, :3] @ pivot
+        T = T_object_hand @ turned
+        moved = points @ T[:3, :3].T + T[:3, 3]
+        T[2, 3] += max(0.0, float(np.max(table - (moved[:, 2] - radii))))
+        cost = float(np.sqrt(np.mean(np.sum((points @ T[:3, :3].T + T[:3, 3] - annotated) ** 2, axis=1))))
+        if cost < best_cost:
+            best, best_cost = T, cost
+    return best
