@@ -68,6 +68,12 @@ class DemoConfig:
     services: tuple[str, ...] = keys.SERVICES
     lockstep_participants: str = "perception"
     """Services robot_sim waits for at each camera set (GC_LOCKSTEP_PARTICIPANTS)."""
+    lockstep_timeout_s: float = 10.0
+    """Wall time robot_sim waits for the participants' acks of one camera set before it goes on
+    (GC_LOCKSTEP_TIMEOUT; the service's default is 2 s). On a machine loaded ten times over its
+    cores perception takes seconds for some sets, and every set the simulation went on without it
+    is a gap in the tracks (36 in one demonstration at load 25): the demo's result must not depend
+    on the machine. A dead perception (the fault scenarios) costs one such wait until it is back."""
 
 
 @dataclass
@@ -132,6 +138,15 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
+def stack_environment(config: DemoConfig, library_port: int) -> dict[str, str]:
+    """The ``GC_*`` settings the demo's stack runs with: lockstep robot_sim with the demo's scene
+    objects and seed, the library on ``library_port``."""
+    return {"GC_SIM_MODE": "lockstep", "GC_LOCKSTEP_PARTICIPANTS": config.lockstep_participants,
+            "GC_LOCKSTEP_TIMEOUT": str(config.lockstep_timeout_s),
+            "GC_SIM_OBJECTS": ",".join(SCENE_OBJECTS), "GC_SEED": str(config.seed),
+            "GC_LIBRARY_PORT": str(library_port), "GC_LIBRARY_URL": f"http://127.0.0.1:{library_port}"}
+
+
 class DemoRun:
     """One run of the script against a stack it starts and stops."""
 
@@ -172,9 +187,7 @@ class DemoRun:
         endpoint = f"tcp/127.0.0.1:{free_port()}"
         library_port = free_port()
         library_url = f"http://127.0.0.1:{library_port}"
-        env = {"GC_SIM_MODE": "lockstep", "GC_LOCKSTEP_PARTICIPANTS": self.config.lockstep_participants,
-               "GC_SIM_OBJECTS": ",".join(SCENE_OBJECTS), "GC_SEED": str(self.config.seed),
-               "GC_LIBRARY_PORT": str(library_port), "GC_LIBRARY_URL": library_url}
+        env = stack_environment(self.config, library_port)
         self.stack = Stack(self.config.services, data_dir=self.data_dir, listen=endpoint, viewer=self.config.viewer,
                            restart=True, env=env, echo=echo)
         self.stack.start()

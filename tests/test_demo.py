@@ -51,3 +51,16 @@ def test_the_report_succeeds_only_if_every_step_did(tmp_path):
     data = json.loads((tmp_path / "report.json").read_text())
     assert data["ok"] is False and [s["name"] for s in data["steps"]] == [s.name for s in steps]
     assert Viewer().where().startswith("none")
+
+
+def test_the_stack_runs_robot_sim_in_lockstep_with_a_timeout_a_loaded_machine_does_not_hit(monkeypatch):
+    from graspcycle.demo import SCENE_OBJECTS, DemoConfig, stack_environment
+    from services.base import parse_config
+    from services.robot_sim.__main__ import add_arguments
+
+    for key, value in stack_environment(DemoConfig(seed=3), 8123).items():
+        monkeypatch.setenv(key, value)
+    args = parse_config("robot_sim", [], add_arguments).extra
+    assert args.mode == "lockstep" and args.lockstep_participants == "perception"
+    assert args.lockstep_timeout == DemoConfig().lockstep_timeout_s >= 10.0
+    assert args.objects.split(",") == list(SCENE_OBJECTS)
