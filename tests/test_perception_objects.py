@@ -106,6 +106,30 @@ def test_an_object_gone_from_both_views_is_forgotten_but_one_out_of_view_is_reme
     assert memory.update([], priors, empty) == [], "in full view of both eyes and not seen: taken away, forgotten"
 
 
+def test_an_object_seen_whole_where_another_is_remembered_displaces_the_memory(sim):
+    from services.perception.objects import ObjectMemory, triangulate_objects
+
+    priors = priors_from_catalog()
+
+    def whole_views():
+        v = views(sim)
+        return [(segment_objects(v[name][0], priors), v[name][1], v[name][2]) for name in ("left_wide", "right_wide")]
+
+    place = sim.default_object_pose("cylinder_large")
+    sim.reset()
+    sim.spawn(["cylinder_large"], place[None])
+    memory = ObjectMemory()
+    first = whole_views()
+    assert [o.object_id for o in memory.update(triangulate_objects(*first, priors), priors, first)] == ["cylinder_large"]
+
+    sim.reset()  # the large cylinder taken away, the medium one put on its spot
+    sim.spawn(["cylinder_medium"], sim.default_object_pose("cylinder_medium")[None])
+    now = whole_views()
+    found = memory.update(triangulate_objects(*now, priors), priors, now, hand_in_view=True)
+    assert [o.object_id for o in found] == ["cylinder_medium"], "a human hand in view does not keep the displaced one"
+    assert "cylinder_large" not in memory.known
+
+
 def test_a_partly_hidden_object_is_incomplete_and_the_memory_keeps_its_whole_estimate(sim):
     from services.perception.objects import ObjectMemory, triangulate_objects
 

@@ -290,7 +290,28 @@ class ObjectMemory:
                 continue
             out.append(ObjectEstimate(known.object_id, known.shape, known.centre, known.size,
                                       known.confidence * self.remembered_confidence, complete=False))
-        return out
+        return self._displaced_forgotten(out, priors)
+
+    def _displaced_forgotten(self, estimates: list[ObjectEstimate], priors: list[ObjectPrior]) -> list[ObjectEstimate]:
+        """Forget every remembered object whose centre lies inside another object seen whole in these
+        views (nearer than the smaller one's smallest half extent): two objects cannot stand in one
+        place, so the remembered one was taken away and the seen one put there. (A scene reset in
+        the demo parked the large cylinder and put the medium one on its spot; the hand came into view
+        before the large one could count as missing, and the learner took the remembered large
+        cylinder, 13 mm nearer the hand, for the demonstrated object.)"""
+        half = {p.object_id: float(np.min(p.half_extents)) for p in priors}
+        seen = [e for e in estimates if e.complete]
+        kept = []
+        for e in estimates:
+            if not e.complete and any(
+                    o.object_id != e.object_id
+                    and np.linalg.norm(o.centre - e.centre) < min(half.get(o.object_id, 0.0), half.get(e.object_id, 0.0))
+                    for o in seen):
+                self.known.pop(e.object_id, None)
+                self.unseen.pop(e.object_id, None)
+                continue
+            kept.append(e)
+        return kept
 
     @staticmethod
     def _missing(known: ObjectEstimate, prior: ObjectPrior,
