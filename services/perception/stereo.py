@@ -83,6 +83,30 @@ def reprojection_error(point: np.ndarray, uvs: list[np.ndarray], Ks: list[np.nda
     return float(max(errors))
 
 
+SILHOUETTE_BLUR_SIGMA_PX = 1.0
+"""The silhouettes are blurred lightly before the least squares, so a sub-pixel shift of an outline
+changes the mismatch smoothly."""
+SILHOUETTE_BLUR_RADIUS_PX = 4
+"""Half the Gaussian kernel (4 σ, OpenCV's own choice for float images): a crop blurred with this
+margin holds the values of the whole blurred mask, inside the margin."""
+
+
+def _blurred_crop(mask: np.ndarray, centres: np.ndarray, half_window_px: int) -> tuple[np.ndarray, np.ndarray]:
+    """The lightly blurred float mask over the part of the image that windows of ``half_window_px``
+    around ``centres`` (N, 2, float32) read (plus one pixel for the interpolation and the blur's
+    margin), and its origin (x, y) in the image: blurring only that crop gives the windows the
+    values of the whole blurred mask, since a crop edge is either the image's edge or a margin away."""
+    h, w = mask.shape[:2]
+    reach = half_window_px + 2 + SILHOUETTE_BLUR_RADIUS_PX
+    lo = np.floor(centres.min(axis=0)) - reach
+    hi = np.ceil(centres.max(axis=0)) + reach + 1
+    x0, y0 = (int(np.clip(v, 0, n - 1)) for v, n in zip(lo, (w, h)))
+    x1, y1 = (int(np.clip(v, m + 1, n)) for v, m, n in zip(hi, (x0, y0), (w, h)))
+    crop = np.asarray(mask[y0:y1, x0:x1], np.float32)
+    kernel = 2 * SILHOUETTE_BLUR_RADIUS_PX + 1
+    return cv2.GaussianBlur(crop, (kernel, kernel), SILHOUETTE_BLUR_SIGMA_PX), np.array([x0, y0], np.float32)
+
+
 def silhouette_depth(
     mask_a: np.ndarray,
     mask_b: np.ndarray,
@@ -106,11 +130,10 @@ def silhouette_depth(
     centres found independently in each view (distance-transform maxima) disagree by a pixel
     or two, which at the wide cameras' 9 cm baseline is 20–40 mm of depth at 1 m.
     """
-    a = cv2.GaussianBlur(np.asarray(mask_a, np.float32), (0, 0), 1.0)
-    b = cv2.GaussianBlur(np.asarray(mask_b, np.float32), (0, 0), 1.0)
     size = (2 * half_window_px + 1, 2 * half_window_px + 1)
-    centre = (float(uv_a[0]), float(uv_a[1]))
-    patch_a = cv2.getRectSubPix(a, size, centre)
+    centre = np.array([uv_a[0], uv_a[1]], np.float32)
+    a, origin_a = _blurred_crop(mask_a, centre[None], half_window_px)
+    patch_a = cv2.getRectSubPix(a, size, tuple(float(c) for c in centre - origin_a))
     if patch_a.min() > 0.5 or patch_a.max() < 0.5:
         return None
     near, far = depth_range_m
@@ -119,10 +142,13 @@ def silhouette_depth(
     ray = np.linalg.inv(K_a) @ np.array([uv_a[0], uv_a[1], 1.0])
     points = T_a[:3, 3] + np.outer(z, T_a[:3, :3] @ ray)
     uv_b, depth_b = project(points, K_b, T_b)
+    valid = (depth_b > 0) & np.isfinite(uv_b).all(axis=1)
     cost = np.full(candidates, np.inf)
-    for k, (u, v) in enumerate(uv_b):
-        if depth_b[k] > 0 and np.isfinite(u) and np.isfinite(v):
-            cost[k] = float(np.mean((cv2.getRectSubPix(b, size, (float(u), float(v))) - patch_a) ** 2))
+    if valid.any():
+        centres_b = uv_b[valid].astype(np.float32)
+        b, origin_b = _blurred_crop(mask_b, centres_b, half_window_px)
+        for k, c in zip(np.flatnonzero(valid), centres_b - origin_b):
+            cost[k] = float(np.mean((cv2.getRectSubPix(b, size, (float(c[0]), float(c[1]))) - patch_a) ** 2))
     best = int(np.argmin(cost))
     if best == 0 or best == candidates - 1 or not np.isfinite(cost[best - 1:best + 2]).all():
         return None
@@ -130,3 +156,4 @@ def silhouette_depth(
     curvature = left - 2 * mid + right
     offset = 0.5 * (left - right) / curvature if curvature > 0 else 0.0
     return float(z[best] + offset * (z[1] - z[0])), float(mid)
+
