@@ -71,3 +71,21 @@ def test_a_box_gives_no_finding_and_the_calibration_turns_only_the_right_eye(sim
         assert np.allclose(corrected[name].T_base_cam, expected)
     calibration.reset()
     assert calibration.correction_rad == 0.0
+
+
+def test_an_object_with_skin_beside_it_gives_no_finding(sim):
+    """A hand at the object may hide part of it, which its area cannot tell from distance."""
+    frames, _ = wide_frames(sim, "sphere_medium")
+    priors = priors_from_catalog()
+    left, right = frames["left_wide"], frames["right_wide"]
+    silhouettes = tuple(segment_objects(f.image, priors) for f in (left, right))
+    x, y, w, h = silhouettes[1]["sphere_medium"].bbox
+    beside, far = np.zeros(right.image.shape[:2], np.uint8), np.zeros(right.image.shape[:2], np.uint8)
+    beside[y:y + h, x + w + 2:x + w + 30] = 1  # fingers round the sphere's right side
+    far[y:y + h, max(x - 200, 0):max(x - 170, 30)] = 1  # a hand elsewhere in view
+    calibration = VergenceCalibration()
+    calibration.observe(silhouettes, left, right, priors, skin=(None, beside))
+    assert len(calibration.findings) == 0
+    calibration.observe(silhouettes, left, right, priors, skin=(None, far))
+    calibration.observe(silhouettes, left, right, priors)
+    assert len(calibration.findings) == 2 and abs(calibration.correction_rad) < np.radians(0.15)

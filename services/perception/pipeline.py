@@ -152,6 +152,8 @@ class Perception:
         self.trackers = {eye: FingertipTracker(tracker_config, motion, seed=seed + i) for i, eye in enumerate(EYES)}
         self.hand_filters = {eye: HandParticleFilter(seed=seed + 10 + i) for i, eye in enumerate(EYES)}
         self.hand_missing = {eye: 0 for eye in EYES}
+        self.wide_skin: dict[str, np.ndarray | None] = {eye: None for eye in EYES}
+        """Per wide view, the skin blobs of the last set's hand observation (None: no hand seen)."""
         self.unmatched = {eye: False for eye in EYES}
         """Per view: a fingertip it tracked found no partner in the other view on the last set."""
         self.sets = 0
@@ -191,15 +193,18 @@ class Perception:
         silhouettes = None
         if self.sets % max(self.config.objects_every, 1) == 0 and all(wide) and self.priors:
             silhouettes = tuple(segment_objects(f.image, self.priors) for f in wide)
-            # nothing in front of the objects; and once settled, a calibration that holds still while
-            # the robot grasps: its servo compares the object and its hand in the same views, and a
-            # correction changing under it moves the object it reaches for
-            frozen = robot_grasping and self.vergence.settled
-            if self.sets_without_hand > 0 and not self.robot_hand_seen and not frozen:
-                self.vergence.observe(silhouettes, wide[0], wide[1], self.priors)
         good = self.vergence.correct(good)
         self._ego_motion(good)
         hand = self._hand(good, stamp)
+        if silhouettes is not None:
+            # nothing in front of the objects (no skin near them, the robot's hand not in view); and
+            # once settled, a calibration that holds still while the robot grasps: its servo compares
+            # the object and its hand in the same views, and a correction changing under it moves
+            # the object it reaches for. The finding corrects the sets after this one.
+            frozen = robot_grasping and self.vergence.settled
+            if self.sets_without_hand > 0 and not self.robot_hand_seen and not frozen:
+                self.vergence.observe(silhouettes, wide[0], wide[1], self.priors,
+                                      skin=(self.wide_skin["left"], self.wide_skin["right"]))
         fingertips, views = self._fingertips(good, None if hand.lost else hand.position)
         objects = None
         if self.sets % max(self.config.objects_every, 1) == 0:
@@ -306,6 +311,7 @@ class Perception:
                 pf.particles[:, :2] = motion.map(pf.particles[:, :2], depth if depth > HAND_DEPTH_RANGE_M[0] else None)
             near = pf.estimate()[:2] + pf.velocity if pf.initialised else None
             obs = observe_hand(frame.image, near=near) if frame is not None else None
+            self.wide_skin[eye] = None if obs is None else obs.skin
             if obs is None:
                 self.hand_missing[eye] += 1
                 if self.hand_missing[eye] > 10:

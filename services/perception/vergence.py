@@ -32,6 +32,21 @@ table); a box's area changes with its yaw, which the robot does not know."""
 AREA_FILL = 0.98
 """A whole silhouette covers 0.97–0.99 of the model's predicted area (antialiasing at the outline)."""
 MAX_ERROR_RAD = np.radians(4.0)
+HAND_MARGIN = 0.25
+"""Skin within this fraction of an object silhouette's size around its bounding box may hide part
+of the object: a hand wrapped round the cylinder hid a part of it the seen area could not tell
+from distance, and the findings of a second (0.65°, no encoder error) moved the hand and the
+fingertips 70–150 mm off for the rest of the demonstration."""
+
+
+def near_skin(silhouette: Silhouette, skin: np.ndarray | None) -> bool:
+    """Whether the view's skin mask (None: no hand seen) has skin within :data:`HAND_MARGIN` of the
+    silhouette's bounding box."""
+    if skin is None:
+        return False
+    x, y, w, h = silhouette.bbox
+    mx, my = int(np.ceil(HAND_MARGIN * w)), int(np.ceil(HAND_MARGIN * h))
+    return bool(skin[max(y - my, 0):y + h + my, max(x - mx, 0):x + w + mx].any())
 
 
 def turned(T_base_cam: np.ndarray, angle_rad: float) -> np.ndarray:
@@ -89,12 +104,17 @@ class VergenceCalibration:
         self.findings.clear()
 
     def observe(self, silhouettes: tuple[dict[str, Silhouette], dict[str, Silhouette]],
-                left: CameraFrame, right: CameraFrame, priors: list[ObjectPrior]) -> None:
+                left: CameraFrame, right: CameraFrame, priors: list[ObjectPrior],
+                skin: tuple[np.ndarray | None, np.ndarray | None] = (None, None)) -> None:
         """Add the findings of one pair of wide views (their silhouettes by object id; ``right`` as
-        the robot believes it, uncorrected): every object of a size-cue shape seen whole in both."""
+        the robot believes it, uncorrected): every object of a size-cue shape seen whole in both,
+        with no skin (the views' skin masks ``skin``, None where no hand is seen) near it
+        (:func:`near_skin`)."""
         for prior in priors:
             a, b = silhouettes[0].get(prior.object_id), silhouettes[1].get(prior.object_id)
             if prior.shape not in SIZE_CUE_SHAPES or a is None or b is None or a.truncated or b.truncated:
+                continue
+            if near_skin(a, skin[0]) or near_skin(b, skin[1]):
                 continue
             error = vergence_error((a, left.K, left.T_base_cam), (b, right.K, right.T_base_cam), prior)
             if error is not None:
