@@ -4,10 +4,12 @@ import cv2
 import numpy as np
 import pytest
 
+from bench.perception import Trial, scripted_motion
 from grasp.humanhand import FOREARM_RADIUS, PALM_HALF_WIDTH
 from proto import JointCommand
 from services.perception.gaze import GAZE_JOINTS, GazeController
 from services.perception.hand import observe_hand
+from services.robot_sim.demonstrator import build_playback
 from services.robot_sim.model import base_pose
 from services.robot_sim.simulator import SimConfig, Simulator
 
@@ -62,6 +64,38 @@ def sim():
     s.close()
 
 
+def palm_cue_errors_mm(sim, done) -> list[float]:
+    """With the head looking at the demonstrator's hand (as the active gaze keeps it) until
+    ``done(sim)``, the palm cue's distance (mm, at the hand's depth) from the true palm centre in
+    the left and right wide views of the next camera set."""
+    state = sim.joint_state()
+    gaze = GazeController()
+    gaze.reset(dict(zip(state.names, state.position)))
+    T_base_world = np.linalg.inv(base_pose(sim.data))
+
+    def hand() -> np.ndarray:
+        return T_base_world[:3, :3] @ sim.gt_demonstrator().hand_pose[:3, 3] + T_base_world[:3, 3]
+
+    while not done(sim):
+        poses = sim.believed_camera_poses()
+        cams = {eye: (sim.intrinsics(f"{eye}_foveal"), poses[f"{eye}_foveal"]) for eye in ("left", "right")}
+        targets = gaze.update(hand(), cams, 1 / 25)
+        sim.command(JointCommand(stamp_ns=sim.stamp_ns, source="perception", names=list(GAZE_JOINTS),
+                                 position=np.array([targets[n] for n in GAZE_JOINTS])))
+        sim.step(sim.ticks_per_camera_set)
+    while not sim.camera_due():
+        sim.step()
+    frames = {f"{f.eye}_{f.kind}": f for f in sim.camera_set()}
+    truth = {f"{g.eye}_{g.kind}": g for g in sim.image_points()}
+    errors = []
+    for eye in ("left", "right"):
+        frame = frames[f"{eye}_wide"]
+        depth = float((hand() - frame.T_base_cam[:3, 3]) @ frame.T_base_cam[:3, 2])
+        obs = observe_hand(frame.image)
+        errors.append(1000 * np.linalg.norm(obs.centre - truth[f"{eye}_wide"].hand_uv) * depth / frame.K[0, 0])
+    return errors
+
+
 def test_the_palm_cue_of_the_demonstrators_relaxed_hand_lies_on_its_palm(sim):
     """The rendered demonstrator before the reach (fingers relaxed, curled towards the robot and
     fused in the wide views' skin): the palm cue within 10 mm of the true palm centre in both wide
@@ -69,28 +103,16 @@ def test_the_palm_cue_of_the_demonstrators_relaxed_hand_lies_on_its_palm(sim):
     sim.reset(seed=3)
     sim.spawn(["cylinder_medium"], sim.default_object_pose("cylinder_medium")[None])
     sim.demonstrate("tripod", "cylinder_medium", seed=3)
-    state = sim.joint_state()
-    gaze = GazeController()
-    gaze.reset(dict(zip(state.names, state.position)))
-    T_base_world = np.linalg.inv(base_pose(sim.data))
-    while True:  # the head looks at the hand, as the active gaze keeps it
-        hand = T_base_world[:3, :3] @ sim.gt_demonstrator().hand_pose[:3, 3] + T_base_world[:3, 3]
-        poses = sim.believed_camera_poses()
-        cams = {eye: (sim.intrinsics(f"{eye}_foveal"), poses[f"{eye}_foveal"]) for eye in ("left", "right")}
-        targets = gaze.update(hand, cams, 1 / 25)
-        sim.command(JointCommand(stamp_ns=sim.stamp_ns, source="perception", names=list(GAZE_JOINTS),
-                                 position=np.array([targets[n] for n in GAZE_JOINTS])))
-        sim.step(sim.ticks_per_camera_set)
-        if sim.gt_demonstrator().phase == "reach":
-            break
-    while not sim.camera_due():
-        sim.step()
-    frames = {f"{f.eye}_{f.kind}": f for f in sim.camera_set()}
-    truth = {f"{g.eye}_{g.kind}": g for g in sim.image_points()}
-    hand = T_base_world[:3, :3] @ sim.gt_demonstrator().hand_pose[:3, 3] + T_base_world[:3, 3]
-    for eye in ("left", "right"):
-        frame = frames[f"{eye}_wide"]
-        depth = float((hand - frame.T_base_cam[:3, 3]) @ frame.T_base_cam[:3, 2])
-        obs = observe_hand(frame.image)
-        error_mm = 1000 * np.linalg.norm(obs.centre - truth[f"{eye}_wide"].hand_uv) * depth / frame.K[0, 0]
-        assert error_mm < 10.0, (eye, error_mm)
+    assert max(palm_cue_errors_mm(sim, lambda s: s.gt_demonstrator().phase == "reach")) < 10.0
+
+
+def test_the_palm_cue_of_the_open_hand_held_across_the_table(sim):
+    """The thesis's test motions hold the open hand across the table, its forearm pointing at the
+    robot (a short stub in the wide views) and the fingers reaching three palm radii out: thin
+    fingers are no forearm (taken for one, they put the cue 6 px, 13 mm, towards the fingers)."""
+    sim.reset(seed=1)
+    sim.spawn(["cylinder_medium"], sim.default_object_pose("cylinder_medium")[None])
+    motion = scripted_motion(sim, Trial("translation", "tripod", "cylinder_medium", 1.0, 1))
+    sim.playback = build_playback(motion, sim.time_s, sim.tick_ns * 1e-9)
+    start = sim.time_s
+    assert max(palm_cue_errors_mm(sim, lambda s: s.time_s > start + 1.0)) < 7.0

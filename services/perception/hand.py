@@ -27,6 +27,11 @@ FOREARM_RING = (3.0, 6.0)
 """Blob pixels this many palm radii from the largest inscribed disc are forearm: the fingertips
 reach about 2.4 palm radii from the palm centre (palm centre to middle fingertip 0.104 m against
 the palm's half width 0.043 m), the forearm 0.26 m."""
+FOREARM_CORE = 0.5
+"""Of the pixels in the ring, those farther than this (palm radii) from the background are the
+forearm's core (its radius 0.65 of the palm's half width): a finger's radius is 0.23, two fused
+fingers' 0.46, so a stretched hand's fingertips reaching into the ring do not count as forearm (a
+foreshortened forearm that ends before the ring had the cue pulled 6 px towards the fingers)."""
 THIN_FOREARM = 0.8
 """The wrist shows only where the forearm is clearly thinner than the palm (0.65 of it, seen
 against the palm): edge-on, both are the palm's thickness and the plateau runs into the forearm."""
@@ -100,13 +105,15 @@ def palm_centre(dist: np.ndarray, full: np.ndarray, xs: np.ndarray, ys: np.ndarr
     (the relaxed hand before a reach, seen from the front: the plateau ran a palm radius into the
     fingers, and its first maximum in raster order, at the fingers' end of an upright hand, put the
     palm cue 20–25 px, 40–50 mm, above the palm). Where the blob shows a forearm clearly thinner
-    than the palm (:data:`FOREARM_RING`, :data:`THIN_FOREARM`) and the plateau is long along it,
-    the palm centre is the plateau's end at the wrist moved :data:`PALM_BEYOND_PLATEAU_END` palm
-    radii towards the fingers. Otherwise (spread fingers, a fist, the hand edge-on) it is the
-    centroid of the plateau (≥ 0.9 of the maximum) within half a palm radius of the maximum.
+    than the palm (:data:`FOREARM_RING`, :data:`FOREARM_CORE`, :data:`THIN_FOREARM`) and the
+    plateau is long along it, the palm centre is the plateau's end at the wrist moved
+    :data:`PALM_BEYOND_PLATEAU_END` palm radii towards the fingers. Otherwise (spread fingers, a
+    fist, the hand edge-on) it is the centroid of the plateau (≥ 0.9 of the maximum) within half a
+    palm radius of the maximum.
     """
     ring = np.hypot(xs - loc[0], ys - loc[1])
     forearm = (ring >= FOREARM_RING[0] * palm_r) & (ring <= FOREARM_RING[1] * palm_r)
+    forearm &= full[ys, xs] >= FOREARM_CORE * palm_r
     if forearm.sum() >= 10 and full[ys[forearm], xs[forearm]].max() < THIN_FOREARM * palm_r:
         towards = np.array([xs[forearm].mean() - loc[0], ys[forearm].mean() - loc[1]])
         towards /= max(float(np.linalg.norm(towards)), 1e-9)
