@@ -237,3 +237,39 @@ def test_a_lost_finger_does_not_move_on_its_own(scene):
     assert drift < 0.5 * np.median(estimate.radius), f"the lost thumb went on {drift:.0f} px in a still image"
     seen = np.linalg.norm(estimate.uv[1:] - view.tips_uv[1:], axis=1)
     assert seen.max() < 5.0, seen.round(1)
+
+
+def _surround_with_skin(image: np.ndarray, tip: np.ndarray, radius: float, skin: np.ndarray, background: np.ndarray) -> np.ndarray:
+    """The image with a fingertip's surroundings skin (its neighbour finger behind it): background
+    from 1.1 to 1.4 radii around ``tip``, skin from 1.4 to 2.5 radii."""
+    out = image.copy()
+    ys, xs = np.mgrid[: image.shape[0], : image.shape[1]]
+    d = np.hypot(xs - tip[0], ys - tip[1])
+    out[(d >= 1.1 * radius) & (d < 1.4 * radius)] = background
+    out[(d >= 1.4 * radius) & (d < 2.5 * radius)] = skin
+    return out
+
+
+def test_a_fingertip_surrounded_by_skin_is_lost_but_followed_as_it_bends(scene):
+    view = scene.render(cameras=("left",))[0]
+    tracker = FingertipTracker(TrackerConfig(handedness=scene.handedness))
+    assert tracker.process(view.image).initialised
+    tracker.open_reach *= 10.0  # no re-acquisition of the open hand: the fingers' own tracks alone
+    x, y = np.rint(tracker.palm).astype(int)
+    skin, background = view.image[y, x].copy(), view.image[2, 2].copy()
+    errors, lost = [], []
+    for a in np.linspace(0.02, 0.4, 14):  # the pinkie alone bends: it moves, the hand does not
+        view = scene.render(cameras=("left",), flexion=(0.0, 0.0, 0.0, 0.0, a))[0]
+        image = _surround_with_skin(view.image, view.tips_uv[4], view.tip_radius_px[4], skin, background)
+        estimate = tracker.process(image)
+        errors.append(np.linalg.norm(estimate.uv - view.tips_uv, axis=1))
+        lost.append(estimate.lost.copy())
+    errors, lost = np.array(errors), np.array(lost)
+    moved = np.linalg.norm(view.tips_uv[4] - scene.render(cameras=("left",))[0].tips_uv[4])
+    assert moved > 2 * view.tip_radius_px[4], f"the pinkie bent only {moved:.0f} px"
+    assert lost[2:, 4].all(), f"a fingertip with skin all round is not confirmed: lost {lost[:, 4].astype(int)}"
+    # moved with the still hand, and re-initialised on the nearest bin that ends a finger, it was 20-60 px off
+    assert errors[:, 4].max() < 0.3 * view.tip_radius_px[4], f"the lost pinkie fell behind: {errors[:, 4].round(1)}"
+    assert not lost[:, :4].any() and errors[:, :4].max() < 5.0, errors[:, :4].round(1)
+    estimate = tracker.process(view.image)  # its surroundings clear again: seen where it is
+    assert not estimate.lost[4] and np.linalg.norm(estimate.uv[4] - view.tips_uv[4]) < 5.0

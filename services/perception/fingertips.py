@@ -54,6 +54,11 @@ class TrackerConfig:
     max_ring_skin: float = 0.7
     """A fingertip ends its finger: of a ring of 1.8 radii around it at most this fraction is skin
     (about a third for a fingertip, all of it for a point on the palm or a knuckle)."""
+    surrounded_ratio: float = 0.7
+    """A finger whose ring is mostly skin is lost; moved with the hand, it keeps its mean-shift
+    result within a radius where the density there is at least this fraction of its reference (a
+    fingertip seen in front of its neighbour has its whole arc, 1.1-1.3 of it; a point on the palm
+    0.4)."""
     reset_after_doubtful_frames: int = 10
     """After this many frames in doubt (three or more fingers lost, or the fingers out of their
     thumb-first order) the track is dropped and the tracker initialises again on the next view of
@@ -415,23 +420,35 @@ class FingertipTracker:
         iy = np.clip(np.rint(centres_local[:, 1]).astype(int), 0, hh - 1)
         ix = np.clip(np.rint(centres_local[:, 0]).astype(int), 0, ww - 1)
         lost |= region.skin[iy, ix] == 0
-        lost |= ring_skin_fraction(region.skin, centres_local, 1.8 * radii_local) > cfg.max_ring_skin
         for j in range(N_FINGERS):
             for k in range(j + 1, N_FINGERS):
                 if np.linalg.norm(centres_local[j] - centres_local[k]) < 0.8 * radius:
                     lost[j if refined.density[j] < refined.density[k] else k] = True
+        # skin all round: on the palm or a knuckle, or a fingertip seen in front of its neighbour
+        # finger (the fingers close up as the reaching hand turns them down); one view cannot tell
+        # which, so the finger is lost, but moved with the hand it keeps its mean-shift result within
+        # a radius where that has a fingertip's density (the hand turning its fingers moves each its
+        # own way: moved with the seen fingers'
+        # mean step alone, a ring finger fell 30 px behind in two frames, was re-initialised on its
+        # knuckle and tracked there, 50-110 px off and confirmed by both views)
+        surrounded = ~lost & (ring_skin_fraction(region.skin, centres_local, 1.8 * radii_local) > cfg.max_ring_skin)
         # a lost finger is not seen: it moves with the seen ones (their mean step), with no motion of
         # its own; moved by its own prediction, the velocity it had when lost (or a re-initialisation's
         # jump) was extrapolated frame after frame, and the link model grew it: a thumb lost over the
         # palm ran 1000 px off in 12 frames and took the view's track with it
         tips_local = region.to_local(self.tips)
-        step = (centres_local - tips_local)[~lost].mean(axis=0) if (~lost).any() else np.zeros(2)
-        centres_local[lost] = tips_local[lost] + step
+        seen = ~lost & ~surrounded
+        step = (centres_local - tips_local)[seen].mean(axis=0) if seen.any() else np.zeros(2)
+        with_hand = tips_local + step
+        strays = surrounded & ((np.linalg.norm(centres_local - with_hand, axis=1) >= radii_local)
+                               | (strength < cfg.surrounded_ratio * self.reference))
+        centres_local[lost | strays] = with_hand[lost | strays]
         self.pf.shift(centres_local - estimate)
         reinitialised = False
-        unseen = lost.copy()
+        unseen = lost | surrounded
         if lost.any():
             reinitialised = self._reinitialise(lost, centres_local, bins, values, radius, region)
+        lost |= surrounded
         good = ~lost
         new_radii, voters = voter_radius(centres_local, points, theta, radii_local)
         gain = cfg.radius_gain * (good & (voters >= 5))
