@@ -273,3 +273,18 @@ def test_a_fingertip_surrounded_by_skin_is_lost_but_followed_as_it_bends(scene):
     assert not lost[:, :4].any() and errors[:, :4].max() < 5.0, errors[:, :4].round(1)
     estimate = tracker.process(view.image)  # its surroundings clear again: seen where it is
     assert not estimate.lost[4] and np.linalg.norm(estimate.uv[4] - view.tips_uv[4]) < 5.0
+
+
+def test_a_re_initialisation_on_a_less_open_hand_keeps_the_first_hands_reach(scene):
+    def hand(curl: float) -> np.ndarray:
+        return scene.render(cameras=("left",), flexion=(0.0, curl, curl, curl, curl))[0].image
+
+    tracker = FingertipTracker(TrackerConfig(handedness=scene.handedness))
+    assert tracker.process(hand(0.0)).initialised
+    first = tracker.open_reach
+    tracker.initialised = False  # the track dropped: initialise again on the next open hand
+    assert tracker.process(hand(0.25)).initialised, "a hand nearly as open as the first one"
+    assert tracker.open_reach == pytest.approx(first)
+    tracker.initialised = False
+    # at 0.77 of the first hand's reach, 0.87 of the last one's: its fingertips may be knuckles
+    assert not tracker.process(hand(0.4)).initialised

@@ -340,7 +340,9 @@ class FingertipTracker:
         if isinstance(found, str) or found.openness < self.config.min_openness * self.open_reach:
             self.lost[:] = True
             return self._estimate(reinitialised=False)
-        self.open_reach = found.openness
+        # the reach of the most open hand seen: set by a re-initialisation on a hand closed round the
+        # object (its knuckles at 0.91 of the first reach), it let every later one on a hand less open
+        self.open_reach = max(self.open_reach, found.openness)
         return self._adopt(found)
 
     def _adopt(self, hand: "_OpenHand") -> ViewEstimate:
