@@ -50,6 +50,11 @@ from sklearn.svm import SVC
 
 N_FEATURE_POINTS = 16
 """Phases at which the latent trajectory is sampled in the fixed-length feature."""
+GRIP_RADIUS_M = 0.04
+"""Common grip radius (m) every fingertip configuration is rescaled to before the PCA
+(:func:`grip_normalised`): about the RMS fingertip radius of the reference hand's relaxed and
+power-grasp configurations (30–50 mm), so that feature distances keep the scale of fingertip
+distances."""
 STATE_VERSION = 3
 LATENT_FIT_FRACTION = 0.25
 """The PCA is fitted on the configurations of the last quarter of normalised time of every
@@ -77,6 +82,23 @@ def resample_trajectory(G: np.ndarray, n_points: int = N_FEATURE_POINTS) -> np.n
     s = np.linspace(0.0, 1.0, len(G))
     q = np.linspace(0.0, 1.0, n_points)
     return np.stack([np.interp(q, s, flat[:, j]) for j in range(15)], axis=1)
+
+
+def grip_normalised(configurations: np.ndarray) -> np.ndarray:
+    """(..., 15) fingertip configurations → the same configurations relative to their
+    fingertips' centroid and scaled to the RMS radius :data:`GRIP_RADIUS_M` (m).
+
+    The shape of the grip without its size: demonstrations of one type differ mostly in the
+    size of the grasped object relative to the hand (0.75–1.25 object scale over 0.85–1.15 hand
+    scale after §7.3.2), which scales the closing fingertips about the grip; the type is the
+    shape. A configuration whose fingertips all coincide raises."""
+    c = np.asarray(configurations, dtype=float)
+    G = c.reshape(c.shape[:-1] + (5, 3))
+    centred = G - G.mean(axis=-2, keepdims=True)
+    rms = np.sqrt((centred ** 2).sum(axis=-1).mean(axis=-1))[..., None, None]
+    if not (rms > 1e-6).all():
+        raise ValueError("fingertip configuration without extent (all fingertips within 1 µm)")
+    return (centred * (GRIP_RADIUS_M / rms)).reshape(c.shape)
 
 
 @dataclass
@@ -180,10 +202,11 @@ class GraspClassifier:
         self._labels.append(primitive_id)
 
     def latent(self, configurations: np.ndarray) -> np.ndarray:
-        """Project (..., 15) fingertip configurations onto the latent space (..., d)."""
+        """Project (..., 15) fingertip configurations, grip-normalised (:func:`grip_normalised`),
+        onto the latent space (..., d)."""
         if self._pca is None:
             raise RuntimeError("classifier has no demonstrations yet")
-        c = np.asarray(configurations, dtype=float)
+        c = grip_normalised(configurations)
         d = self._pca.n_components_
         return self._pca.transform(c.reshape(-1, 15)).reshape(c.shape[:-1] + (d,))
 
@@ -205,7 +228,7 @@ class GraspClassifier:
         late = int(np.floor((1.0 - LATENT_FIT_FRACTION) * (cfg.n_points - 1))) + 1
         frames = np.concatenate([tr[late:] for tr in self._trajectories], axis=0)
         n_components = min(cfg.n_components, len(frames), 15)
-        self._pca = PCA(n_components=n_components, svd_solver="full").fit(frames)
+        self._pca = PCA(n_components=n_components, svd_solver="full").fit(grip_normalised(frames))
         X = self._features_of(self._trajectories)
         y = np.array(self._labels)
         self._features = X

@@ -5,18 +5,29 @@ import json
 import numpy as np
 import pytest
 
-from grasp.classify import (ClassifierConfig, GraspClassifier, merge_parameters, resample_trajectory,
-                            select_config)
+from grasp.classify import (GRIP_RADIUS_M, ClassifierConfig, GraspClassifier, grip_normalised,
+                            merge_parameters, resample_trajectory, select_config)
+
+
+RELAXED_HAND = np.array([[0.03, 0.04, 0.06], [0.06, 0.02, 0.10], [0.06, 0.0, 0.11],
+                         [0.055, -0.02, 0.10], [0.05, -0.04, 0.09]])
+"""Fingertips (m, hand frame) of a relaxed open hand, thumb first."""
+
+
+def _grip(kind: int) -> np.ndarray:
+    """The closed fingertip layout of grasp ``kind`` (m, hand frame; RMS radius about 30 mm):
+    a shape of its own around a grip centre in front of the palm."""
+    return np.array([0.07, 0.0, 0.06]) + np.random.default_rng(100 + kind).normal(0.0, 0.018, (5, 3))
 
 
 def _family(kind: int, rng: np.random.Generator, n: int = 40, variation: float = 0.15) -> np.ndarray:
-    """A synthetic closing movement: fingertips move from a common start to a layout that
-    depends on ``kind``; random variation between demonstrations (``variation``: relative
-    spread of the closing movement, as object and hand sizes differ)."""
-    start = np.tile(np.array([0.05, 0.0, 0.10]), (5, 1)) + rng.normal(0, 0.001, (5, 3))
-    size = rng.uniform(1.0 - variation, 1.0 + variation)
-    end = start + size * np.array([[0.04 * np.cos(kind), 0.04 * np.sin(kind), -0.02 * kind]] * 5)
-    end[0] *= -1.0
+    """A synthetic closing movement: fingertips move from a relaxed open hand to the layout of
+    ``kind``; between demonstrations the grip is scaled about its centre (relative spread
+    ``variation``, as object and hand sizes differ) and shifted by a few mm."""
+    start = RELAXED_HAND + rng.normal(0, 0.001, (5, 3))
+    grip = _grip(kind)
+    centre = grip.mean(axis=0)
+    end = centre + rng.normal(0, 0.002, 3) + rng.uniform(1.0 - variation, 1.0 + variation) * (grip - centre)
     s = np.linspace(0, 1, n)[:, None, None]
     return start + (10 * s ** 3 - 15 * s ** 4 + 6 * s ** 5) * (end - start) + \
         rng.normal(0, 0.0005, (n, 5, 3))
@@ -40,6 +51,41 @@ def test_known_types_are_recognised_and_new_ones_flagged(trained):
     assert np.mean(hits) >= 0.9
     novel = clf.classify(_family(7, rng))
     assert novel.is_new and novel.reacting == []
+
+
+def test_grip_normalisation_removes_the_grip_size_and_keeps_its_shape():
+    """The same grasp around a larger object (the closing fingertips scaled about the grip) has
+    the same grip-normalised configuration; another grasp's layout does not."""
+    grip = _grip(0)
+    centre = grip.mean(axis=0)
+    shape = grip_normalised(grip.ravel())
+    radius = np.sqrt(((shape.reshape(5, 3)) ** 2).sum(axis=1).mean())
+    assert radius == pytest.approx(GRIP_RADIUS_M)
+    np.testing.assert_allclose(grip_normalised((centre + 1.4 * (grip - centre)).ravel()), shape, atol=1e-12)
+    np.testing.assert_allclose(grip_normalised((grip + [0.01, -0.02, 0.005]).ravel()), shape, atol=1e-12)
+    assert np.sqrt(((grip_normalised(_grip(1).ravel()) - shape) ** 2).sum() / 5) > 0.3 * GRIP_RADIUS_M
+    with pytest.raises(ValueError, match="extent"):
+        grip_normalised(np.tile([0.05, 0.0, 0.1], 5))
+
+
+def test_grasps_of_one_type_around_small_and_large_objects_are_one_primitive():
+    """Trained on grips around objects of one size only, the classifier recognises the same
+    types around objects 40 % larger (scaled grips) and still flags a new type."""
+    rng = np.random.default_rng(8)
+    clf = GraspClassifier()
+    for kind in range(4):
+        for _ in range(8):
+            clf.add(f"type{kind}", _family(kind, rng, variation=0.02), refit=False)
+    clf.fit()
+
+    def larger(kind: int) -> np.ndarray:
+        G = _family(kind, rng, variation=0.02)
+        centre = G[-1].mean(axis=0)
+        s = np.linspace(0.0, 1.0, len(G))[:, None, None] ** 3
+        return G + 0.4 * s * (G[-1] - centre)  # the closing ends on a 40 % wider grip
+
+    assert all(clf.classify(larger(kind)).primitive_id == f"type{kind}" for kind in range(4) for _ in range(3))
+    assert clf.classify(larger(6)).is_new
 
 
 def test_single_primitive_uses_a_one_class_model():
