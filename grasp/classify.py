@@ -1,9 +1,11 @@
 """Grasp-type classification of demonstrations (thesis §7.4.1, after Do et al. 2009 and
 Fischer et al. 2011).
 
-Fingertip configurations (15-D: five in-hand fingertips, normalised to the reference hand)
-are projected onto a low-dimensional latent space found by PCA over the stored
-demonstrations (§4.1.1; fitted on their enclosing phase, :data:`LATENT_FIT_FRACTION`). The
+Fingertip configurations (15-D: five in-hand fingertips, normalised to the reference hand),
+grip-normalised (:func:`grip_normalised`: relative to the fingertips' centroid and scaled to a
+common grip radius, so that the size of the grasped object relative to the hand drops out and
+the shape of the grip stays), are projected onto a low-dimensional latent space found by PCA
+over the stored demonstrations (§4.1.1; fitted on their enclosing phase, :data:`LATENT_FIT_FRACTION`). The
 thesis uses two principal components; ``ClassifierConfig.n_components`` is a meta parameter
 (§4.1.1 reports 5–7 mm back-projection error with two components and about 4 mm with three).
 
@@ -126,34 +128,37 @@ class ClassifierConfig:
     n_points: int = N_FEATURE_POINTS
     n_components: int = 6
     """Latent dimensions (principal components); 2 in the thesis. On the benchmark's training
-    data the best cross-validated score with 2 / 3 / 4 / 6 components was 0.78 / 0.84 / 0.89 /
-    0.90 (mean of accuracy and novelty recall)."""
+    data (seed 0) the best cross-validated score with 2 / 3 / 4 / 6 components was
+    0.80 / 0.83 / 0.88 / 0.92 (mean of accuracy and novelty recall; before grip normalisation
+    0.78 / 0.84 / 0.89 / 0.90)."""
     weight_power: float = 12.0
     """Phase weighting w(s) ∝ s^weight_power of the feature (12: the last third of the
     enclosing movement carries nearly all the weight)."""
     C: float = 10.0
     """SVC soft-margin constant."""
-    kernel_width: float = 4.0
+    kernel_width: float = 2.0
     """RBF width in units of the spread."""
-    support_factor: float = 1.75
+    support_factor: float = 2.0
     """Support radius in units of the spread."""
-    spread_prior: float = 0.020
+    spread_prior: float = 0.010
     """Spread (m) while no primitive has two demonstrations (the learner's first
-    demonstrations, stereo-tracked). Chosen by replaying the learner's protocol (24 + 24
-    unlabelled demonstrations, two per type and round, classify then store) on generated
-    stereo demonstrations (25 Hz, 4 mm; seeds 10000+, not the learner benchmark's) with the
-    other defaults: 0.015 / 0.020 / 0.025 / 0.030 / 0.035 m gave second-round own-type updates
-    of 0.64 / 0.64 / 0.47 / 0.47 / 0.19 and 20 / 20 / 14 / 14 / 7 primitives created (mean of
-    three orders). (The median distance between two such demonstrations of one type is 0.043 m:
-    a support that wide swallows the neighbouring types.)"""
+    demonstrations, stereo-tracked). Chosen by replaying the learner's protocol offline (24 + 24
+    unlabelled demonstrations, two per type and round, classify then store; the bench.learner
+    plan with seeds 10 / 11 / 12, i.e. demonstration seeds 10001+, not the learner benchmark's;
+    generated stereo demonstrations, 25 Hz, 4 mm, prepared as the learner does with the
+    estimated hand length) with the other defaults and ``spread_prior_weight`` 4:
+    0.005 / 0.0075 / 0.010 / 0.0125 / 0.015 / 0.020 m gave second-round own-type updates of
+    0.56 / 0.64 / 0.68 / 0.57 / 0.54 / 0.33 (mean of the three plans; before grip normalisation
+    the prior was 0.020 m and gave 0.53 on the same plans)."""
     spread_prior_weight: int = 0
     """How many nearest-own-demonstration distances the prior counts as in the spread's median
     (:func:`_pooled_spread`). 0 (the benchmark's regime, ten demonstrations per primitive,
     mocap-like): the data alone. The online learner, whose library grows from one or two
     demonstrations per primitive, uses 4 (``services.learner.knowledge.CLASSIFIER_CONFIG``),
-    so that its first pairs do not set the support alone. 4 here moved seed 0's selection to
-    4 latent dimensions and its held-out accuracy from 0.875 to 0.825 (the stereo-sized prior
-    is above most mocap-like distances)."""
+    so that its first pairs do not set the support alone (in the replay of ``spread_prior``,
+    0 / 4 / 8 gave 0.56 / 0.68 / 0.69 with the 0.010 m prior). Before grip normalisation, 4 here
+    moved seed 0's selection to 4 latent dimensions and its held-out accuracy from 0.875 to
+    0.825 (the stereo-sized prior was above most mocap-like distances)."""
 
     def to_dict(self) -> dict:
         return dict(vars(self))
