@@ -129,7 +129,7 @@ class ClassifierConfig:
     n_components: int = 6
     """Latent dimensions (principal components); 2 in the thesis. On the benchmark's training
     data (seed 0) the best cross-validated score with 2 / 3 / 4 / 6 components was
-    0.80 / 0.83 / 0.88 / 0.92 (mean of accuracy and novelty recall; before grip normalisation
+    0.81 / 0.84 / 0.90 / 0.92 (mean of accuracy and novelty recall; before grip normalisation
     0.78 / 0.84 / 0.89 / 0.90)."""
     weight_power: float = 12.0
     """Phase weighting w(s) ∝ s^weight_power of the feature (12: the last third of the
