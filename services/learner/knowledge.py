@@ -47,11 +47,11 @@ QUATERNION_KEYS = ("start", "goal")
 """Entries of the orientation DMP that are unit quaternions (renormalised after a mean)."""
 CLASSIFIER_CONFIG = ClassifierConfig(spread_prior_weight=4)
 """The classifier's meta parameters in the learner: the defaults, with the spread prior
-counted as four nearest-own-demonstration distances. Without it, one early pair of two types
-merged into one primitive (a pinch 48 mm from a tripod) doubled the spread, the support radius
-grew to 70–90 mm and most later types merged into a few primitives (bench.learner's protocol
-replayed offline with the real detector and ``Learner``, seeds 0 / 1 / 2: second-round own-type
-updates 0.58 / 0.375 / 0.42 → 0.58 / 0.71 / 0.54; 8 and 16 gave 0.50 / 0.625 / 0.50)."""
+(``ClassifierConfig.spread_prior``) counted as four nearest-own-demonstration distances. Without
+it, one early pair of two types merged into one primitive doubled the spread, the support radius
+grew and most later types merged into a few primitives. Measured by replaying the learner's
+protocol offline on grip-normalised configurations (seeds 10–12, mean second-round own-type
+updates): weights 0 / 4 / 8 gave 0.56 / 0.68 / 0.69."""
 
 
 @dataclass
