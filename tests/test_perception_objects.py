@@ -186,6 +186,32 @@ def test_the_memory_outlasts_a_turned_head_calibration_and_a_whole_silhouette_be
     assert memory.update([], priors, far, hand_in_view=True) == [], "seen well away from its place: moved, forgotten"
 
 
+def test_a_whole_silhouette_far_from_every_hand_replaces_the_memory(sim):
+    """The head's calibration error changes as it turns: a whole estimate seen while the hands in
+    view are all farther than ``hand_reach_m`` from the object replaces the remembered one; one with
+    a hand near it, or with the hands' places unknown, does not."""
+    from scipy.spatial.transform import Rotation
+
+    from services.perception.objects import triangulate_objects
+
+    priors, object_id, whole, memory, first = _remembered_cylinder(sim)
+    remembered = first[0]
+    turn = np.eye(4)
+    turn[:3, :3] = Rotation.from_rotvec([0.0, 0.0, np.radians(0.8)]).as_matrix()
+    turned = [(seen, K, turn @ T) for seen, K, T in whole]
+    estimate = triangulate_objects(*turned, priors)
+    assert estimate[0].complete and np.linalg.norm(estimate[0].centre - remembered.centre) > 0.005
+
+    near = remembered.centre + [0.0, -0.15, 0.1]
+    far = remembered.centre + [0.0, -0.25, 0.2]
+    for hands, what in ((None, "hands somewhere in view"), (np.array([far, near]), "a hand near the object")):
+        found = memory.update(estimate, priors, turned, hand_in_view=True, hands=hands)
+        assert np.allclose(found[0].centre, remembered.centre), f"{what}: the memory stays"
+    found = memory.update(estimate, priors, turned, hand_in_view=True, hands=np.array([far]))
+    assert np.allclose(found[0].centre, estimate[0].centre) and found[0].complete, \
+        "every hand beyond reach: the estimate of the current views"
+
+
 def test_without_a_human_hand_the_gaze_turns_to_the_robot_hand_and_the_object_it_reaches_for(sim):
     from services.perception.pipeline import MARKER_PULL_MAX_M, WORKSPACE_GAZE_AFTER_SETS, Perception
 
@@ -209,3 +235,30 @@ def test_without_a_human_hand_the_gaze_turns_to_the_robot_hand_and_the_object_it
     pull = result.gaze_target - remembered
     assert np.linalg.norm(pull) == pytest.approx(min(MARKER_PULL_MAX_M, 0.5 * np.linalg.norm(marker - remembered)))
     assert np.dot(pull, marker - remembered) > 0, "moved from the object towards the robot's hand"
+
+
+def test_the_workspace_gaze_holds_still_once_the_robot_hand_nears_the_object(sim):
+    """The head's calibration error changes as it turns, and the object is remembered from the views
+    before the hand hides it: from the moment the wrist marker comes within ``GAZE_HOLD_M`` of the
+    object to the end of the grasp the gaze target holds."""
+    from proto import MarkerTrack
+    from services.perception.pipeline import GAZE_HOLD_M, Perception
+
+    object_id = "cylinder_medium"
+    sim.reset()
+    sim.spawn([object_id], sim.default_object_pose(object_id)[None])
+    perception = Perception(priors_from_catalog(), seed=0)
+    perception.process({f"{f.eye}_{f.kind}": f for f in sim.camera_set()})
+    centre = perception.object_memory.known[object_id].centre
+
+    def target(offset, grasping: bool = True):
+        marker = MarkerTrack(side="right", position=centre + np.asarray(offset), confidence=1.0, lost=False)
+        return perception._workspace_target([marker], grasping)
+
+    far = target([0.0, -0.5, 0.2])
+    assert np.linalg.norm(far - target([0.1, -0.5, 0.2])) > 0.01, "the hand far: the gaze follows it"
+    near = target([0.0, -GAZE_HOLD_M + 0.05, 0.1])
+    for offset in ([0.0, -0.15, 0.05], [0.05, -0.05, 0.0]):
+        assert np.allclose(target(offset), near), "the hand near the object: the target holds"
+    assert target([0.0, -0.15, 0.05], grasping=False) is None
+    assert np.allclose(target([0.0, -0.5, 0.2]), far), "a new grasp: the gaze follows the hand again"

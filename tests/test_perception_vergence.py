@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from services.perception.objects import locate_objects, priors_from_catalog, segment_objects
-from services.perception.vergence import VergenceCalibration, turned, vergence_error
+from services.perception.vergence import EyePoseFilter, VergenceCalibration, relative_pose_vector, turned, vergence_error
 from services.robot_sim.model import base_pose
 from services.robot_sim.simulator import SimConfig, Simulator
 
@@ -71,3 +71,48 @@ def test_a_box_gives_no_finding_and_the_calibration_turns_only_the_right_eye(sim
         assert np.allclose(corrected[name].T_base_cam, expected)
     calibration.reset()
     assert calibration.correction_rad == 0.0
+
+
+def relative_turn(frames, kind: str = "wide") -> float:
+    """The right camera's turn about its vertical axis in the left camera's frame (rad)."""
+    return float(relative_pose_vector(frames[f"left_{kind}"].T_base_cam, frames[f"right_{kind}"].T_base_cam)[1])
+
+
+def test_the_eye_pose_filter_removes_the_reading_jitter_of_still_eyes_and_takes_turning_eyes_as_read(sim):
+    sim.reset()
+    base = {f"{f.eye}_{f.kind}": f for f in sim.camera_set()}
+    truth = relative_turn(base)
+
+    def right_turned(angle: float) -> dict:
+        return {n: replace(f, T_base_cam=turned(f.T_base_cam, angle)) if n.startswith("right_") else f
+                for n, f in base.items()}
+
+    rng = np.random.default_rng(0)
+    noise = np.radians(0.07)  # two eye encoders' reading noise of σ = 0.05°
+    still = EyePoseFilter()
+    readings, smoothed = [], []
+    for _ in range(60):
+        frames = right_turned(rng.normal(0, noise))
+        out = still.smooth(frames)
+        readings.append(relative_turn(frames) - truth)
+        smoothed.append(relative_turn(out) - truth)
+        assert out["left_wide"] is frames["left_wide"], "the left eye's cameras are the reference"
+    assert np.std(smoothed[20:]) < 0.45 * np.std(readings[20:]), "a still pose's jitter falls to a third"
+    for kind in ("wide", "foveal"):
+        assert abs(relative_turn(out, kind) - relative_turn(base, kind)) < noise
+
+    turning = EyePoseFilter()
+    for k in range(10):  # the eyes verge by 0.3° a set
+        frames = right_turned(k * np.radians(0.3))
+        out = turning.smooth(frames)
+        assert relative_turn(out) == pytest.approx(relative_turn(frames), abs=1e-9), "a turning eye: as read"
+    turning.smooth(base)
+    wider = dict(base)
+    for n in ("right_wide", "right_foveal"):
+        T = base[n].T_base_cam.copy()
+        T[:3, 3] += 0.01 * T[:3, 0]  # a baseline 1 cm longer: other cameras
+        wider[n] = replace(base[n], T_base_cam=T)
+    out = turning.smooth(wider)
+    assert np.allclose(out["right_wide"].T_base_cam, wider["right_wide"].T_base_cam), "other cameras: as read"
+    turning.reset()
+    assert not turning.readings

@@ -1,6 +1,7 @@
 """``python -m services.perception``: the robot's eyes as a service (DESIGN §5 perception).
 
-Subscribes to the four cameras (``camera/*/*``), the joint state and the executor's status
+Subscribes to the four cameras (``camera/*/*``), the joint state, the head IMU (the cameras'
+tilt against gravity, :mod:`services.perception.head_tilt`) and the executor's status
 (while a grasp runs the gaze attends to the robot's own hand and objects); assembles camera sets
 by ``set_seq``; runs :class:`services.perception.pipeline.Perception` on each set in a
 worker thread; publishes ``perception/{hand,fingertips,objects,marker}`` and, with active
@@ -21,7 +22,7 @@ import time
 
 import numpy as np
 
-from proto import CameraFrame, ExecutorStatus, JointCommand, JointState, MarkerTrack, StepAck, keys
+from proto import CameraFrame, ExecutorStatus, Imu, JointCommand, JointState, MarkerTrack, StepAck, keys
 from services.base import Service, main, warm_up_in_background
 from services.dashboard import open_recording
 from services.perception.dashboard import log_set
@@ -122,6 +123,12 @@ def run(service: Service) -> None:
                 if name in GAZE_JOINTS:
                     joints[name] = float(value)
 
+    imu: dict[str, np.ndarray] = {}
+    """The head IMU's latest orientation (w, x, y, z): the cameras' tilt against gravity."""
+
+    def on_imu(message: Imu, _key: str) -> None:
+        imu["orientation"] = np.asarray(message.orientation, float)
+
     def on_executor(status: ExecutorStatus, _key: str) -> None:
         if status.busy:
             robot_grasping.set()
@@ -131,6 +138,7 @@ def run(service: Service) -> None:
     service.subscribe(keys.cameras(robot), CameraFrame, on_frame)
     service.subscribe(keys.executor_status(robot), ExecutorStatus, on_executor)
     service.subscribe(keys.joints_state(robot), JointState, on_joints)
+    service.subscribe(keys.imu(robot), Imu, on_imu)
     last_stamp = None
     while not service.stopping.is_set():
         taken = assembler.take(service.stopping)
@@ -145,7 +153,9 @@ def run(service: Service) -> None:
                 gaze.targets = {}
             last_stamp = None
         try:
-            result = perception.process(frames, robot_grasping.is_set())
+            with joints_lock:
+                readings = dict(joints)
+            result = perception.process(frames, robot_grasping.is_set(), imu.get("orientation"), readings)
             pub_hand.put(result.hand)
             pub_tips.put(result.fingertips)
             if result.objects is not None:

@@ -241,7 +241,12 @@ class ObjectMemory:
     While a hand is in view, a whole silhouette next to it is no better than the remembered one:
     a hand that hides less than the area test notices still shifts the centroid (measured in the
     lockstep grasps: 25 mm), so a complete estimate the remembered object explains (its
-    silhouettes inside the remembered prediction) leaves the memory as it is.
+    silhouettes inside the remembered prediction) leaves the memory as it is. When the hands'
+    positions are known (``hands``), only a hand within ``hand_reach_m`` of the object counts:
+    a whole silhouette far from every hand replaces the remembered estimate, which so follows the
+    calibration error of the head's current pose (measured over the service stack: the head turned
+    by 25° as the robot's hand came, and an object remembered from before stood 13–25 mm off the
+    wrist marker seen in the same views).
     """
 
     remembered_confidence: float = 0.5
@@ -255,6 +260,10 @@ class ObjectMemory:
     forget_after_unseen: int = 5
     """About a second at the service's rate (objects every 5th set at 25 Hz); an arm passing in
     front hides an object from both eyes only for a moment."""
+    hand_reach_m: float = 0.25
+    """A hand (its palm, or the robot's wrist marker) nearer an object than this (m) may hide part
+    of it: ARMAR-IIIb's fingertips reach 0.2 m from the wrist marker, a human hand's 0.2 m from the
+    palm centre, and the objects are up to 6 cm across their centre."""
 
     def __post_init__(self) -> None:
         self.known: dict[str, ObjectEstimate] = {}
@@ -262,16 +271,19 @@ class ObjectMemory:
 
     def update(self, found: list[ObjectEstimate], priors: list[ObjectPrior],
                views: list[tuple[dict[str, Silhouette], np.ndarray, np.ndarray]],
-               hand_in_view: bool = False) -> list[ObjectEstimate]:
+               hand_in_view: bool = False, hands: np.ndarray | None = None) -> list[ObjectEstimate]:
         """``views``: per wide view (its silhouettes by object id, K, T_base_cam). While a hand
         (the demonstrator's or the robot's) is in view (``hand_in_view``) an object seen by neither
-        eye is in it, not gone."""
+        eye is in it, not gone; ``hands`` (N, 3), base frame, are where the hands in view are, when
+        all of them were located in these views (None: unknown, every object may be hidden)."""
         by_id = {o.object_id: o for o in found}
         out = []
         for prior in priors:
             estimate = by_id.get(prior.object_id)
             known = self.known.get(prior.object_id)
-            explained = known is not None and hand_in_view and not self._contradicted(known, prior, views, self.moved_m)
+            near = hand_in_view and (hands is None or estimate is None or bool(
+                len(hands) and np.linalg.norm(np.asarray(hands) - estimate.centre, axis=1).min() < self.hand_reach_m))
+            explained = known is not None and near and not self._contradicted(known, prior, views, self.moved_m)
             if estimate is not None and estimate.complete and not explained:
                 self.known[prior.object_id] = estimate
                 self.unseen.pop(prior.object_id, None)

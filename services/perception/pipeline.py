@@ -23,11 +23,12 @@ from services.perception import stereo
 from services.perception.ar2 import FingertipMotionModel
 from services.perception.fingertips import CameraMotion, FingertipTracker, TrackerConfig, ViewEstimate
 from services.perception.hand import HandParticleFilter, observe_hand
+from services.perception.head_tilt import HeadTilt
 from services.perception.edges import multiscale_edges
 from services.perception.marker import locate_markers
 from services.perception.meanshift import mean_shift
 from services.perception.objects import ObjectMemory, ObjectPrior, Silhouette, segment_objects, triangulate_objects
-from services.perception.vergence import VergenceCalibration
+from services.perception.vergence import EyePoseFilter, VergenceCalibration
 
 log = logging.getLogger("services.perception")
 
@@ -65,6 +66,13 @@ MARKER_PULL_MAX_M = 0.1
 """The robot's workspace gaze looks at the object nearest its wrist marker, moved towards the
 marker by half their distance, at most this far: the object stays in view while the hand is far,
 and both are in view as it arrives."""
+GAZE_HOLD_M = 0.35
+"""Once the robot's wrist marker comes this near (m) the object it reaches for, the workspace gaze
+holds its target until the grasp ends: the head's calibration error changes as it turns (after the
+IMU's tilt correction, by millimetres per degree of head turn, measured over the service stack),
+and the object, which the hand then begins to hide, is remembered from the views before
+(:attr:`ObjectMemory.hand_reach_m`, 0.25 m), so the marker at the close must be seen by the head
+in the same pose. The 10 cm between the two distances give the head time to settle."""
 
 
 @dataclass
@@ -161,9 +169,13 @@ class Perception:
         self.last_hand_stamp: int | None = None
         self.object_memory = ObjectMemory()
         self.vergence = VergenceCalibration()
+        self.eye_filter = EyePoseFilter()
+        self.head_tilt = HeadTilt()
         self.gaze_offsets = self._initial_gaze_offsets()
         self.sets_without_hand = 0
         self.robot_hand_seen = False
+        self.held_gaze: np.ndarray | None = None
+        """The workspace gaze's target, held while the robot's hand is near the object (:data:`GAZE_HOLD_M`)."""
         """A wrist marker was seen on the last set: the robot's arm may be in front of an object."""
         self.last_camera: dict[str, tuple[np.ndarray, np.ndarray]] = {}
         self.ego: dict[str, CameraMotion] = {}
@@ -172,6 +184,8 @@ class Perception:
         self.last_camera = {}
         self.object_memory = ObjectMemory()
         self.vergence.reset()  # a new scene: the simulator draws new encoder offsets
+        self.held_gaze = None
+        self.eye_filter.reset()
         self.gaze_offsets = self._initial_gaze_offsets()
         self.last_hand_stamp = None
         self.unmatched = {eye: False for eye in EYES}
@@ -181,11 +195,16 @@ class Perception:
         for f in self.hand_filters.values():
             f.initialised = False
 
-    def process(self, frames: dict[str, CameraFrame], robot_grasping: bool = False) -> PerceptionResult:
+    def process(self, frames: dict[str, CameraFrame], robot_grasping: bool = False,
+                imu_orientation: np.ndarray | None = None, joints: dict[str, float] | None = None) -> PerceptionResult:
         """One camera set: ``frames`` maps ``{eye}_{kind}`` to its CameraFrame (missing views allowed);
         ``robot_grasping``: the robot is reproducing a grasp (the executor is busy), see
-        :meth:`_workspace_target`."""
-        good = {name: f for name, f in frames.items() if usable(f)}
+        :meth:`_workspace_target`; ``imu_orientation`` (w, x, y, z, world) of the head IMU and the
+        eye ``joints``' readings at the set, when known, correct the cameras' tilt
+        (:class:`~services.perception.head_tilt.HeadTilt`)."""
+        good = self.eye_filter.smooth({name: f for name, f in frames.items() if usable(f)})
+        if imu_orientation is not None and joints:
+            good = self.head_tilt.correct(good, imu_orientation, joints)
         stamp = max((f.stamp_ns for f in frames.values()), default=0)
         wide = [good.get(f"{eye}_wide") for eye in EYES]
         silhouettes = None
@@ -201,14 +220,19 @@ class Perception:
         self._ego_motion(good)
         hand = self._hand(good, stamp)
         fingertips, views = self._fingertips(good, None if hand.lost else hand.position)
+        markers = self._markers(good)
         objects = None
         if self.sets % max(self.config.objects_every, 1) == 0:
             # while the robot grasps, its arm passes between the cameras and the objects, its wrist
             # marker often out of view (measured: an object hidden for a second by the arm moving to
             # its pre-grasp pose, with no marker seen, was forgotten and the grasp aborted)
-            in_view = not hand.lost or self.robot_hand_seen or robot_grasping
-            objects = self._objects(good, silhouettes, hand_in_view=in_view)
-        markers = self._markers(good)
+            in_view = not hand.lost or bool(markers) or robot_grasping
+            # where the hands are: the robot's at its wrist markers, the demonstrator's at the palm; a
+            # robot grasping with no marker seen has its arm somewhere in front, unknown where
+            hands = [m.position for m in markers] + ([] if hand.lost else [hand.position])
+            located = bool(markers) or not robot_grasping
+            objects = self._objects(good, silhouettes, hand_in_view=in_view,
+                                    hands=np.array(hands).reshape(-1, 3) if located else None)
         self.robot_hand_seen = any(not m.lost for m in markers)
         for message in (hand, fingertips, objects, *markers):
             if message is not None:
@@ -264,7 +288,10 @@ class Perception:
         marker seen, the middle of the known objects, where its hand will come. Otherwise None (the
         head stays): the next demonstration starts where the robot looks."""
         if not robot_grasping:
+            self.held_gaze = None
             return None
+        if self.held_gaze is not None:
+            return self.held_gaze
         objects = np.array([o.centre for o in self.object_memory.known.values()]).reshape(-1, 3)
         seen = [m.position for m in markers if not m.lost]
         if not seen:
@@ -274,7 +301,10 @@ class Perception:
         distances = np.linalg.norm(objects[None] - np.array(seen)[:, None], axis=2)  # marker × object
         m, o = np.unravel_index(distances.argmin(), distances.shape)
         towards_marker = 0.5 * (seen[m] - objects[o])
-        return objects[o] + towards_marker * min(1.0, MARKER_PULL_MAX_M / max(float(np.linalg.norm(towards_marker)), 1e-9))
+        target = objects[o] + towards_marker * min(1.0, MARKER_PULL_MAX_M / max(float(np.linalg.norm(towards_marker)), 1e-9))
+        if distances[m, o] < GAZE_HOLD_M:
+            self.held_gaze = target
+        return target
 
     def fingertip_step(self, frames: dict[str, CameraFrame]) -> FingertipTrack:
         """Only the fingertip pipeline (both foveal views, triangulation) on a camera set."""
@@ -432,16 +462,17 @@ class Perception:
         return None if hand is None else np.full(5, float((hand - origin) @ axis))
 
     def _objects(self, frames: dict[str, CameraFrame], silhouettes: tuple[dict[str, Silhouette], ...] | None,
-                 hand_in_view: bool) -> ObjectTrack:
+                 hand_in_view: bool, hands: np.ndarray | None) -> ObjectTrack:
         """Objects in the wide views (``silhouettes``: theirs, when both were usable), and the
-        remembered ones the views do not contradict (:class:`ObjectMemory`)."""
+        remembered ones the views do not contradict (:class:`ObjectMemory`; ``hands``: where the
+        hands in view are, None when not known)."""
         wide = [frames[f"{eye}_wide"] for eye in EYES if f"{eye}_wide" in frames]
         if not self.priors:
             return ObjectTrack()
         seen = silhouettes or tuple(segment_objects(f.image, self.priors) for f in wide)
         views = [(s, f.K, f.T_base_cam) for s, f in zip(seen, wide)]
         estimates = triangulate_objects(views[0], views[1], self.priors) if len(views) == 2 else []
-        found = self.object_memory.update(estimates, self.priors, views, hand_in_view)
+        found = self.object_memory.update(estimates, self.priors, views, hand_in_view, hands)
         track = ObjectTrack(
             labels=[o.object_id for o in found], shapes=[o.shape for o in found],
             center=np.array([o.centre for o in found]).reshape(-1, 3),

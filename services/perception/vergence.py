@@ -11,12 +11,22 @@ another way: a silhouette's area falls with the square of the distance. For each
 in both wide views, :func:`vergence_error` finds the turn of the right eye's cameras that makes
 the triangulated object's predicted silhouettes as large as the seen ones; :class:`VergenceCalibration`
 keeps the median of the recent findings and turns the right eye's frames by it.
+
+The encoders are noisy as well (robot_sim draws σ = 0.05° per joint and reading), and the same
+amplification makes that noise a depth jitter: the two eye readings of one camera set turn the
+right view against the left by 0.07° (σ), which moves every point triangulated from that set by
+about 1 % of its depth along the view (measured over the service stack: 8 mm at 0.8 m, from one
+set to the next, object and wrist marker alike). An object remembered from one set and the
+marker seen in another then differ by two such draws. While the eyes hold still (the gaze holds
+its target as the robot's hand arrives), :class:`EyePoseFilter` averages the right eye's pose in
+the left eye's frame over the sets, and starts again from the reading when the eyes turn by more
+than the noise explains.
 """
 
 from __future__ import annotations
 
 from collections import deque
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.optimize import brentq
@@ -107,3 +117,59 @@ class VergenceCalibration:
             return frames
         return {name: replace(f, T_base_cam=turned(f.T_base_cam, angle)) if name.startswith("right_") else f
                 for name, f in frames.items()}
+
+
+def relative_pose_vector(T_left: np.ndarray, T_right: np.ndarray) -> np.ndarray:
+    """The right camera's pose in the left camera's frame as (rotation vector rad, translation m), (6,)."""
+    T = np.linalg.inv(T_left) @ T_right
+    return np.concatenate([Rotation.from_matrix(T[:3, :3]).as_rotvec(), T[:3, 3]])
+
+
+def right_pose_from(T_left: np.ndarray, relative: np.ndarray) -> np.ndarray:
+    """The right camera's pose (camera → base) from the left one's and :func:`relative_pose_vector`."""
+    T = np.eye(4)
+    T[:3, :3] = Rotation.from_rotvec(relative[:3]).as_matrix()
+    T[:3, 3] = relative[3:]
+    return np.asarray(T_left, float) @ T
+
+
+@dataclass
+class EyePoseFilter:
+    """Smooths the right eye's camera poses relative to the left eye's while the eyes hold still.
+
+    Per camera kind (``wide``, ``foveal``), the relative pose (:func:`relative_pose_vector`) is the
+    mean of the readings since the eyes last moved, at most the last ``window`` sets: the jitter of
+    a still pose falls to a third. A reading whose rotation lies farther than ``reset_rad`` (two σ
+    of the reading noise) from that mean, or its translation farther than ``reset_m``, means the
+    eyes turn (or the cameras are others): the mean starts again from it, so a turning eye is taken
+    as read (a filter that lagged by 0.3° would move the triangulated points by 4 % of their depth).
+    """
+
+    window: int = 12
+    reset_rad: float = np.radians(0.15)
+    reset_m: float = 0.001
+    """An eye turning by 0.15° moves its camera, 2 cm before the pan axis, by 0.05 mm."""
+    readings: dict[str, deque] = field(default_factory=dict)
+    """Per camera kind: the relative poses read since the eyes last moved."""
+
+    def reset(self) -> None:
+        self.readings.clear()
+
+    def smooth(self, frames: dict[str, CameraFrame]) -> dict[str, CameraFrame]:
+        """``frames`` with each right camera's pose replaced by the left one's composed with the
+        smoothed relative pose (kinds with both eyes only)."""
+        out = dict(frames)
+        for kind in ("wide", "foveal"):
+            left, right = frames.get(f"left_{kind}"), frames.get(f"right_{kind}")
+            if left is None or right is None:
+                continue
+            reading = relative_pose_vector(left.T_base_cam, right.T_base_cam)
+            kept = self.readings.setdefault(kind, deque(maxlen=self.window))
+            if kept:
+                change = reading - np.mean(kept, axis=0)
+                if np.linalg.norm(change[:3]) > self.reset_rad or np.linalg.norm(change[3:]) > self.reset_m:
+                    kept.clear()
+            kept.append(reading)
+            if len(kept) > 1:
+                out[f"right_{kind}"] = replace(right, T_base_cam=right_pose_from(left.T_base_cam, np.mean(kept, axis=0)))
+        return out
