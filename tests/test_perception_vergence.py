@@ -116,3 +116,25 @@ def test_the_eye_pose_filter_removes_the_reading_jitter_of_still_eyes_and_takes_
     assert np.allclose(out["right_wide"].T_base_cam, wider["right_wide"].T_base_cam), "other cameras: as read"
     turning.reset()
     assert not turning.readings
+
+
+@pytest.mark.parametrize("error_deg", [-1.5, 1.0])
+def test_the_wrist_marker_ball_is_a_size_cue_when_whole(sim, error_deg):
+    from bench.perception import raise_right_hand
+    from services.perception.marker import MARKER_PRIOR, whole_marker
+
+    sim.reset()
+    sim.spawn(["box_medium"], sim.default_object_pose("box_medium")[None])  # a box gives no finding
+    raise_right_hand(sim)
+    frames = {f"{f.eye}_{f.kind}": f for f in sim.camera_set()}
+    left, right = frames["left_wide"], frames["right_wide"]
+    a, b = whole_marker(left.image), whole_marker(right.image)
+    assert a is not None and b is not None
+    found = vergence_error((a, left.K, left.T_base_cam), (b, right.K, turned(right.T_base_cam, np.radians(error_deg))),
+                           MARKER_PRIOR)
+    assert found is not None and np.degrees(found) == pytest.approx(-error_deg, abs=0.1)
+
+    hidden = left.image.copy()
+    x, y, w, h = a.bbox
+    hidden[y:y + h, x:x + w // 4] = 90  # a finger over a quarter of the ball
+    assert whole_marker(hidden) is None, "a ball hidden in part is no size cue"

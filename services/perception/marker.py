@@ -21,7 +21,7 @@ import cv2
 import numpy as np
 
 from services.perception import stereo
-from services.perception.objects import ObjectPrior, refine_centre
+from services.perception.objects import ObjectPrior, Silhouette, refine_centre, segment_objects
 from services.perception.skin import clean_mask
 
 MARKER_HUE_TOL = 5
@@ -55,6 +55,24 @@ def red_blobs(rgb: np.ndarray, sat_min: int = 170, val_min: int = 60, min_area: 
             centre = np.array([cx, cy])
         found.append((centre, area))
     return sorted(found, key=lambda b: -b[1])[:max_blobs]
+
+
+WHOLE_BALL_FILL = 0.9
+"""A whole ball's silhouette fills 0.94–0.98 of the circle about its bounding box (perspective
+stretches it a little off the optical axis); one a finger or the wrist hides in part fills less."""
+
+
+def whole_marker(rgb: np.ndarray) -> Silhouette | None:
+    """The marker ball's silhouette (:data:`MARKER_PRIOR`) when it is the only red blob in view and
+    whole: not cut by the border and filling :data:`WHOLE_BALL_FILL` of its bounding circle. A ball
+    of known size is a size cue like the catalog objects (:mod:`services.perception.vergence`)."""
+    if len(red_blobs(rgb)) != 1:
+        return None
+    seen = segment_objects(rgb, [MARKER_PRIOR]).get(MARKER_PRIOR.object_id)
+    if seen is None or seen.truncated:
+        return None
+    _, _, w, h = seen.bbox
+    return seen if seen.area >= WHOLE_BALL_FILL * np.pi * (max(w, h) / 2) ** 2 else None
 
 
 @dataclass(frozen=True)

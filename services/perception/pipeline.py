@@ -25,7 +25,7 @@ from services.perception.fingertips import CameraMotion, FingertipTracker, Track
 from services.perception.hand import HandParticleFilter, observe_hand
 from services.perception.head_tilt import HeadTilt
 from services.perception.edges import multiscale_edges
-from services.perception.marker import locate_markers
+from services.perception.marker import MARKER_PRIOR, locate_markers, whole_marker
 from services.perception.meanshift import mean_shift
 from services.perception.objects import ObjectMemory, ObjectPrior, Silhouette, segment_objects, triangulate_objects
 from services.perception.vergence import EyePoseFilter, VergenceCalibration
@@ -208,14 +208,18 @@ class Perception:
         stamp = max((f.stamp_ns for f in frames.values()), default=0)
         wide = [good.get(f"{eye}_wide") for eye in EYES]
         silhouettes = None
+        # once settled, a calibration that holds still while the robot grasps: its servo compares the
+        # object and its hand in the same views, and a correction changing under it moves the object
+        # it reaches for
+        frozen = robot_grasping and self.vergence.settled
         if self.sets % max(self.config.objects_every, 1) == 0 and all(wide) and self.priors:
             silhouettes = tuple(segment_objects(f.image, self.priors) for f in wide)
-            # nothing in front of the objects; and once settled, a calibration that holds still while
-            # the robot grasps: its servo compares the object and its hand in the same views, and a
-            # correction changing under it moves the object it reaches for
-            frozen = robot_grasping and self.vergence.settled
-            if self.sets_without_hand > 0 and not self.robot_hand_seen and not frozen:
+            if self.sets_without_hand > 0 and not self.robot_hand_seen and not frozen:  # nothing in front of the objects
                 self.vergence.observe(silhouettes, wide[0], wide[1], self.priors)
+            # the robot's own wrist marker is a ball of known size too: the only size cue next to a box
+            balls = [whole_marker(f.image) for f in wide]
+            if all(balls) and not frozen:
+                self.vergence.observe(tuple({MARKER_PRIOR.object_id: b} for b in balls), wide[0], wide[1], [MARKER_PRIOR])
         good = self.vergence.correct(good)
         self._ego_motion(good)
         hand = self._hand(good, stamp)
