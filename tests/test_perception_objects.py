@@ -262,3 +262,8 @@ def test_the_workspace_gaze_holds_still_once_the_robot_hand_nears_the_object(sim
         assert np.allclose(target(offset), near), "the hand near the object: the target holds"
     assert target([0.0, -0.15, 0.05], grasping=False) is None
     assert np.allclose(target([0.0, -0.5, 0.2]), far), "a new grasp: the gaze follows the hand again"
+
+    perception.marker_positions = [centre + [0.0, -0.15, 0.1]]
+    assert perception._marker_near_object(), "the marker near the object: no more vergence findings from it"
+    perception.marker_positions = [centre + [0.0, -0.3, 0.2]]
+    assert not perception._marker_near_object()

@@ -174,6 +174,8 @@ class Perception:
         self.gaze_offsets = self._initial_gaze_offsets()
         self.sets_without_hand = 0
         self.robot_hand_seen = False
+        self.marker_positions: list[np.ndarray] = []
+        """The wrist markers seen on the last set (base frame)."""
         self.held_gaze: np.ndarray | None = None
         """The workspace gaze's target, held while the robot's hand is near the object (:data:`GAZE_HOLD_M`)."""
         """A wrist marker was seen on the last set: the robot's arm may be in front of an object."""
@@ -185,6 +187,7 @@ class Perception:
         self.object_memory = ObjectMemory()
         self.vergence.reset()  # a new scene: the simulator draws new encoder offsets
         self.held_gaze = None
+        self.marker_positions = []
         self.eye_filter.reset()
         self.gaze_offsets = self._initial_gaze_offsets()
         self.last_hand_stamp = None
@@ -216,9 +219,11 @@ class Perception:
             silhouettes = tuple(segment_objects(f.image, self.priors) for f in wide)
             if self.sets_without_hand > 0 and not self.robot_hand_seen and not frozen:  # nothing in front of the objects
                 self.vergence.observe(silhouettes, wide[0], wide[1], self.priors)
-            # the robot's own wrist marker is a ball of known size too: the only size cue next to a box
+            # the robot's own wrist marker is a ball of known size too: the only size cue next to a box;
+            # not once it nears an object, which is then remembered from the views before
+            # (ObjectMemory.hand_reach_m): a correction changing after them moves the marker alone
             balls = [whole_marker(f.image) for f in wide]
-            if all(balls) and not frozen:
+            if all(balls) and not frozen and not self._marker_near_object():
                 self.vergence.observe(tuple({MARKER_PRIOR.object_id: b} for b in balls), wide[0], wide[1], [MARKER_PRIOR])
         good = self.vergence.correct(good)
         self._ego_motion(good)
@@ -238,6 +243,7 @@ class Perception:
             objects = self._objects(good, silhouettes, hand_in_view=in_view,
                                     hands=np.array(hands).reshape(-1, 3) if located else None)
         self.robot_hand_seen = any(not m.lost for m in markers)
+        self.marker_positions = [m.position for m in markers if not m.lost]
         for message in (hand, fingertips, objects, *markers):
             if message is not None:
                 message.stamp_ns = stamp
@@ -245,6 +251,12 @@ class Perception:
         target = self._gaze_target(hand, fingertips, markers, robot_grasping)
         self.sets += 1
         return PerceptionResult(hand, fingertips, objects, markers, target, views)
+
+    def _marker_near_object(self) -> bool:
+        """Whether a wrist marker of the last set lies within ``ObjectMemory.hand_reach_m`` of a known object."""
+        reach = self.object_memory.hand_reach_m
+        return any(np.linalg.norm(m - o.centre) < reach for m in self.marker_positions
+                   for o in self.object_memory.known.values())
 
     def _initial_gaze_offsets(self) -> np.ndarray:
         return np.tile([0.0, 0.0, self.config.initial_gaze_lift_m], (5, 1))
