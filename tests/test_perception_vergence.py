@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from services.perception.objects import locate_objects, priors_from_catalog, segment_objects
-from services.perception.vergence import VergenceCalibration, turned, vergence_error
+from services.perception.vergence import EyePoseFilter, VergenceCalibration, relative_pose_vector, turned, vergence_error
 from services.robot_sim.model import base_pose
 from services.robot_sim.simulator import SimConfig, Simulator
 
@@ -89,3 +89,70 @@ def test_an_object_with_skin_beside_it_gives_no_finding(sim):
     calibration.observe(silhouettes, left, right, priors, skin=(None, far))
     calibration.observe(silhouettes, left, right, priors)
     assert len(calibration.findings) == 2 and abs(calibration.correction_rad) < np.radians(0.15)
+
+
+def relative_turn(frames, kind: str = "wide") -> float:
+    """The right camera's turn about its vertical axis in the left camera's frame (rad)."""
+    return float(relative_pose_vector(frames[f"left_{kind}"].T_base_cam, frames[f"right_{kind}"].T_base_cam)[1])
+
+
+def test_the_eye_pose_filter_removes_the_reading_jitter_of_still_eyes_and_takes_turning_eyes_as_read(sim):
+    sim.reset()
+    base = {f"{f.eye}_{f.kind}": f for f in sim.camera_set()}
+    truth = relative_turn(base)
+
+    def right_turned(angle: float) -> dict:
+        return {n: replace(f, T_base_cam=turned(f.T_base_cam, angle)) if n.startswith("right_") else f
+                for n, f in base.items()}
+
+    rng = np.random.default_rng(0)
+    noise = np.radians(0.07)  # two eye encoders' reading noise of σ = 0.05°
+    still = EyePoseFilter()
+    readings, smoothed = [], []
+    for _ in range(60):
+        frames = right_turned(rng.normal(0, noise))
+        out = still.smooth(frames)
+        readings.append(relative_turn(frames) - truth)
+        smoothed.append(relative_turn(out) - truth)
+        assert out["left_wide"] is frames["left_wide"], "the left eye's cameras are the reference"
+    assert np.std(smoothed[20:]) < 0.45 * np.std(readings[20:]), "a still pose's jitter falls to a third"
+    for kind in ("wide", "foveal"):
+        assert abs(relative_turn(out, kind) - relative_turn(base, kind)) < noise
+
+    turning = EyePoseFilter()
+    for k in range(10):  # the eyes verge by 0.3° a set
+        frames = right_turned(k * np.radians(0.3))
+        out = turning.smooth(frames)
+        assert relative_turn(out) == pytest.approx(relative_turn(frames), abs=1e-9), "a turning eye: as read"
+    turning.smooth(base)
+    wider = dict(base)
+    for n in ("right_wide", "right_foveal"):
+        T = base[n].T_base_cam.copy()
+        T[:3, 3] += 0.01 * T[:3, 0]  # a baseline 1 cm longer: other cameras
+        wider[n] = replace(base[n], T_base_cam=T)
+    out = turning.smooth(wider)
+    assert np.allclose(out["right_wide"].T_base_cam, wider["right_wide"].T_base_cam), "other cameras: as read"
+    turning.reset()
+    assert not turning.readings
+
+
+@pytest.mark.parametrize("error_deg", [-1.5, 1.0])
+def test_the_wrist_marker_ball_is_a_size_cue_when_whole(sim, error_deg):
+    from bench.perception import raise_right_hand
+    from services.perception.marker import MARKER_PRIOR, whole_marker
+
+    sim.reset()
+    sim.spawn(["box_medium"], sim.default_object_pose("box_medium")[None])  # a box gives no finding
+    raise_right_hand(sim)
+    frames = {f"{f.eye}_{f.kind}": f for f in sim.camera_set()}
+    left, right = frames["left_wide"], frames["right_wide"]
+    a, b = whole_marker(left.image), whole_marker(right.image)
+    assert a is not None and b is not None
+    found = vergence_error((a, left.K, left.T_base_cam), (b, right.K, turned(right.T_base_cam, np.radians(error_deg))),
+                           MARKER_PRIOR)
+    assert found is not None and np.degrees(found) == pytest.approx(-error_deg, abs=0.1)
+
+    hidden = left.image.copy()
+    x, y, w, h = a.bbox
+    hidden[y:y + h, x:x + w // 4] = 90  # a finger over a quarter of the ball
+    assert whole_marker(hidden) is None, "a ball hidden in part is no size cue"
