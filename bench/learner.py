@@ -98,6 +98,7 @@ def reproduction_mm(vsg_dict: dict, segmentation: dict, hand_gt: np.ndarray, tip
 
 
 def run(seed: int, quick: bool) -> dict:
+    from grasp.learn import warm_up as learn_warm_up
     from services.base import Service, parse_config
     from services.learner.__main__ import add_arguments
     from services.learner.__main__ import run as run_learner
@@ -120,6 +121,11 @@ def run(seed: int, quick: bool) -> dict:
     service = Service(parse_config("learner", ["--router", endpoint, "--data-dir", str(tmp / "learner"),
                                                "--library-url", library.url, "--library-token", library.token],
                                    add_arguments))
+    # as the service's own main does before it is ready (services.base.main's warm-ups): the latency
+    # measured is the learning's, not numba's first compilation (minutes in a fresh checkout, where
+    # the first demonstrations timed out)
+    warm_up_s = learn_warm_up()
+    print(f"learning warmed up in {warm_up_s:.1f} s", flush=True)
     thread = threading.Thread(target=run_learner, args=(service,), daemon=True)
     thread.start()
     client = LibraryClient(library.url, library.token)
@@ -168,7 +174,7 @@ def run(seed: int, quick: bool) -> dict:
         library.stop()
         session.close()
         router.stop()
-    return summarise(rows)
+    return summarise(rows) | {"warm_up_s": round(warm_up_s, 1)}
 
 
 def run_lockstep(seed: int, quick: bool) -> dict:
@@ -180,6 +186,7 @@ def run_lockstep(seed: int, quick: bool) -> dict:
     import sys
 
     from grasp import objects
+    from grasp.learn import warm_up as learn_warm_up
     from proto import GtDemonstrator, SimDemonstrate, SimReply, SimReset, SimSpawn
     from services.base import Service, parse_config
     from services.learner.__main__ import add_arguments
@@ -219,6 +226,11 @@ def run_lockstep(seed: int, quick: bool) -> dict:
     service = Service(parse_config("learner", ["--router", endpoint, "--data-dir", str(tmp / "learner"),
                                                "--library-url", library.url, "--library-token", library.token],
                                    add_arguments))
+    # as the service's own main does before it is ready (services.base.main's warm-ups): the latency
+    # measured is the learning's, not numba's first compilation (minutes in a fresh checkout, where
+    # the first demonstrations timed out)
+    warm_up_s = learn_warm_up()
+    print(f"learning warmed up in {warm_up_s:.1f} s", flush=True)
     thread = threading.Thread(target=run_learner, args=(service,), daemon=True)
     thread.start()
     client = LibraryClient(library.url, library.token)
@@ -274,7 +286,7 @@ def run_lockstep(seed: int, quick: bool) -> dict:
         session.close()
         router.stop()
     result = summarise(rows)
-    result.update(source="lockstep", lockstep="robot_sim (lockstep) → perception → learner")
+    result.update(source="lockstep", lockstep="robot_sim (lockstep) → perception → learner", warm_up_s=round(warm_up_s, 1))
     return result
 
 
