@@ -97,8 +97,9 @@ def test_set_assembler_drops_out_of_order_frames_and_detects_a_reset():
         assembler.add(frame(name, image, stamp=2_000_000_000, seq=50))
     frames, reset = assembler.take(stop)
     assert len(frames) == 4 and not reset
-    assembler.add(frame("left_wide", image, stamp=1_960_000_000, seq=49))  # late frame of an older set
+    assert not assembler.add(frame("left_wide", image, stamp=1_960_000_000, seq=49)), \
+        "a late frame of an older set is dropped (the service acknowledges it for lockstep)"
     assert assembler.out_of_order == 1 and not assembler.pending
-    assembler.add(frame("left_wide", image, stamp=40_000_000, seq=1))  # the simulator was reset
+    assert assembler.add(frame("left_wide", image, stamp=40_000_000, seq=1))  # the simulator was reset
     frames, reset = assembler.take(stop)  # incomplete: processed after the timeout
     assert reset and list(frames) == ["left_wide"]

@@ -9,7 +9,9 @@ gaze, a JointCommand for the head and eyes on ``joints/command``; then acknowled
 with a StepAck on ``sync/perception`` (lockstep). It never subscribes to ``gt/``.
 
 Robustness: a set older than the last processed one is dropped as out of order (a jump
-back by more than a second is a simulator reset and resets the trackers); a set that
+back by more than a second is a simulator reset and resets the trackers) and acknowledged all
+the same, so that lockstep never waits for a set perception will not process (a reset early in a
+run, a smaller jump back, used to stall the simulator for a lockstep timeout per set); a set that
 stays incomplete for ``--set-timeout-ms`` is processed with the cameras it has; when
 processing falls behind, only the newest set is processed and the skipped ones counted.
 """
@@ -55,7 +57,8 @@ class SetAssembler:
         self.reset_seen = False
         self.cond = threading.Condition()
 
-    def add(self, frame: CameraFrame) -> None:
+    def add(self, frame: CameraFrame) -> bool:
+        """Take ``frame`` into its set; False when it is dropped as out of order."""
         with self.cond:
             if self.last_stamp >= 0 and frame.stamp_ns <= self.last_stamp:
                 if self.last_stamp - frame.stamp_ns > RESET_JUMP_NS:
@@ -64,10 +67,11 @@ class SetAssembler:
                     self.reset_seen = True
                 else:
                     self.out_of_order += 1
-                    return
+                    return False
             entry = self.pending.setdefault(frame.set_seq, (time.monotonic(), {}))
             entry[1][f"{frame.eye}_{frame.kind}"] = frame
             self.cond.notify_all()
+            return True
 
     def take(self, stop: threading.Event) -> tuple[dict[str, CameraFrame], bool] | None:
         """The next set to process (newest complete, or an expired incomplete one) and whether a reset was seen."""
@@ -114,7 +118,8 @@ def run(service: Service) -> None:
     pub_ack = service.publisher(keys.step_ack(service.name, robot))
 
     def on_frame(frame: CameraFrame, _key: str) -> None:
-        assembler.add(frame)
+        if not assembler.add(frame):  # dropped: dealt with, as far as lockstep is concerned
+            pub_ack.put(StepAck(stamp_ns=frame.stamp_ns, frame="base", service=service.name))
 
     def on_joints(state: JointState, _key: str) -> None:
         with joints_lock:
