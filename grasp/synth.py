@@ -262,6 +262,11 @@ def _tips_in_sight(hand: HumanHand, obj: ObjectModel, hand_in_object: np.ndarray
 
 VIEW_SAMPLES = (0.5, 0.7, 0.85, 1.0)
 """Fractions of the reach at which :func:`_viewed_yaws` counts the fingertips in sight."""
+INVOLVED_SIGHT_WEIGHT = 3
+"""What a fingertip in sight counts for when it is involved in the grasp (an uninvolved one counts
+1): the contacting digits carry the grasp, so the demonstrator shows those first (thesis §8.2). With
+equal counts a tripod on a cylinder was shown with its ring and little finger in sight and the thumb
+and index hidden behind the object as they closed."""
 VIEWED_TRIES = 3
 """How many of the best viewed turns :func:`generate_demonstration` synthesises; it keeps the one
 whose reach shows the viewpoint most fingertips (else, if every one passes into the object, it
@@ -275,8 +280,9 @@ def _viewed_yaws(hand: HumanHand, obj: ObjectModel, annotation: GraspAnnotation,
     """Rotations about the object's z axis (symmetries of the object) that turn the annotated grasp
     so the hand still comes from the demonstrator's side (fingers at most FACING_YAW_LIMIT away from
     the start → object direction), best first: most fingertips seen by a camera at ``viewpoint``
-    (world; :func:`_tips_in_sight`) in the second half of the reach (at VIEW_SAMPLES, hand pose and
-    digits interpolated from the start to the grasp), ties by nearness to facing the start."""
+    (world; :func:`_tips_in_sight`, weighted by :func:`_sight_score`) in the second half of the reach
+    (at VIEW_SAMPLES, hand pose and digits interpolated from the start to the grasp), ties by nearness
+    to facing the start."""
     facing = _symmetric_yaw(obj, annotation, object_pose, hand_start, snap=False)
     if obj.shape == "box":
         half = obj.dimensions["half_extents"]
@@ -304,9 +310,15 @@ def _viewed_yaws(hand: HumanHand, obj: ObjectModel, annotation: GraspAnnotation,
         for tau in VIEW_SAMPLES:
             pose = _slerp_poses(start, turned.hand_pose, minimum_jerk(np.array(tau / HAND_ARRIVAL)))
             q = rest + minimum_jerk(np.array(tau)) * (final_q - rest)
-            score += int(_tips_in_sight(hand, obj, pose, q, view).sum())
+            score += _sight_score(_tips_in_sight(hand, obj, pose, q, view), annotation.involved)
         scores.append(score)
     return candidates[np.lexsort((deviation, -np.asarray(scores)))]
+
+
+def _sight_score(in_sight: np.ndarray, involved: np.ndarray) -> int:
+    """Fingertips in sight (5,) bool, each involved one counting INVOLVED_SIGHT_WEIGHT, the others 1."""
+    weights = np.where(np.asarray(involved, bool), INVOLVED_SIGHT_WEIGHT, 1)
+    return int(weights[np.asarray(in_sight, bool)].sum())
 
 
 def _rotate_annotation(a: GraspAnnotation, yaw: float) -> GraspAnnotation:
@@ -522,12 +534,12 @@ def generate_demonstration(grasp_type: str, obj: ObjectModel, object_pose: np.nd
 
 
 def _reach_tips_in_sight(hand: HumanHand, obj: ObjectModel, motion: HumanGraspMotion, view: np.ndarray) -> int:
-    """Fingertips in sight (:func:`_tips_in_sight`) of a camera at ``view`` (object frame), summed
-    over every fifth sample from Tstart to Tend."""
+    """Fingertips in sight (:func:`_tips_in_sight`) of a camera at ``view`` (object frame), weighted by
+    :func:`_sight_score`, summed over every fifth sample from Tstart to Tend."""
     to_object = np.linalg.inv(motion.object_pose[0])
     frames = range(motion.index_at(motion.phases.t_start), motion.index_at(motion.phases.t_end) + 1, 5)
-    return sum(int(_tips_in_sight(hand, obj, to_object @ motion.hand_pose[i], motion.finger_joints[i], view).sum())
-               for i in frames)
+    return sum(_sight_score(_tips_in_sight(hand, obj, to_object @ motion.hand_pose[i], motion.finger_joints[i], view),
+                            motion.involved) for i in frames)
 
 
 def reach_penetration(obj: ObjectModel, motion: HumanGraspMotion) -> float:

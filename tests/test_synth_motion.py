@@ -243,6 +243,24 @@ def test_a_viewpoint_turns_the_grasp_to_show_it_more_fingertips(object_id, grasp
     assert reach_penetration(obj, viewed) <= REACH_PENETRATION_LIMIT
 
 
+def test_a_viewpoint_is_shown_the_closing_of_the_involved_fingers():
+    """The turn favours the involved fingertips (INVOLVED_SIGHT_WEIGHT): a pinch on the medium
+    cylinder, which a count of all five fingertips turned to show the idle three (thumb and index in
+    sight in 8 % of the closing), shows its thumb and index in most of the closing."""
+    obj = get_object("cylinder_medium")
+    pose, start = object_pose(obj), start_pose(x=-0.1, y=0.6)
+    viewpoint = np.array([-0.17, -0.3, 0.6])
+    hand = HumanHand(1.0)
+    shown = []
+    for seed in range(4):
+        m = generate_demonstration("pinch", obj, pose, start, seed=seed, viewpoint=viewpoint)
+        closing = range(m.index_at(m.phases.t_pre), m.index_at(m.phases.t_end) + 1)
+        seen = np.array([_tips_in_sight(hand, obj, np.linalg.inv(pose) @ m.hand_pose[i], m.finger_joints[i],
+                                        viewpoint - pose[:3, 3]) for i in closing])
+        shown.append(seen[:, m.involved].mean())
+    assert np.mean(shown) >= 0.5
+
+
 def test_speed_scales_the_duration():
     _, slow = demo("sphere_medium", "tripod", speed=0.7, seed=1)
     _, fast = demo("sphere_medium", "tripod", speed=1.4, seed=1)
