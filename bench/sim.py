@@ -12,7 +12,9 @@ last image was used again (:meth:`Simulator.render`);
 ``physics_us_per_step`` one ``mj_step`` of the whole scene. ``fingertip_visible_frac``: the
 demonstrator's fingertips seen (ray-cast ground truth) in both foveal views with the gaze on the
 hand, from the demonstration's start to Tend, mean over the twelve grasp types
-(:func:`fingertip_visibility`; goal ≥ 0.8), ``open_hand_all_visible_frac`` the worst type's
+(:func:`fingertip_visibility`; goal ≥ 0.8), ``fingertip_closing_involved_visible_frac`` the same
+for the involved fingertips from Tpre to Tend (``demo_fingertip_visibility``: the same figures for
+the two grasps ``graspcycle demo`` demonstrates), ``open_hand_all_visible_frac`` the worst type's
 fraction of open-hand sets with all five seen in both views (goal 1). ``rtf_idle_wide_only`` is the loop
 with no demonstration and ``--foveal demonstrating`` (two wide cameras rendered), the load of an
 executor-only run. All figures are medians over repeats.
@@ -35,6 +37,7 @@ import mujoco
 import numpy as np
 
 from bench.common import median_time, parse_args, write_result
+from graspcycle.demo import FIRST, SECOND
 from grasp.objects import GRASP_TYPES
 from grasp.synth import OPEN_HOLD_S
 from services.robot_sim.injection import ErrorLevels
@@ -80,18 +83,21 @@ def _object_for(sim: Simulator, grasp_type: str) -> str:
     raise ValueError(f"no catalog object is annotated for {grasp_type}")
 
 
-def fingertip_visibility(sim: Simulator, grasp_type: str, seed: int, open_from_s: float = 0.4) -> dict:
+def fingertip_visibility(sim: Simulator, grasp_type: str, seed: int, open_from_s: float = 0.4,
+                         object_id: str | None = None) -> dict:
     """Ground-truth fingertip visibility in the foveal views over one demonstration, from its start
     to Tend, with the gaze kept on the hand (``gaze_command`` on the fingertips' mean at every camera
     set, as the perception's gaze does): ``visible_frac`` the fraction of fingertip-frames seen (5
-    tips × 2 foveal cameras × sets), ``reach_visible_frac`` the same from Tstart on, and
-    ``open_all_visible_frac`` the fraction of sets of the open-hand phase (from ``open_from_s``,
-    once the gaze has arrived, to OPEN_HOLD_S) in which all five are seen in both views."""
+    tips × 2 foveal cameras × sets), ``reach_visible_frac`` the same from Tstart on,
+    ``closing_involved_visible_frac`` that of the grasp's involved fingertips from Tpre to Tend (the
+    closing the learner needs to see), and ``open_all_visible_frac`` the fraction of sets of the open-hand phase (from ``open_from_s``,
+    once the gaze has arrived, to OPEN_HOLD_S) in which all five are seen in both views. The object
+    is ``object_id``, else :func:`_object_for` the type."""
     sim.reset()
-    object_id = _object_for(sim, grasp_type)
+    object_id = object_id or _object_for(sim, grasp_type)
     sim.spawn([object_id], sim.default_object_pose(object_id)[None])
     sim.demonstrate(grasp_type, object_id, seed=seed)
-    phases = sim.playback.motion.phases
+    phases, involved = sim.playback.motion.phases, sim.playback.motion.involved
     seen, times = [], []
     while sim.time_s < phases.t_end:
         if sim.camera_due():
@@ -103,6 +109,7 @@ def fingertip_visibility(sim: Simulator, grasp_type: str, seed: int, open_from_s
     open_phase = seen[(times >= open_from_s) & (times < OPEN_HOLD_S)]
     return {"object_id": object_id, "visible_frac": float(seen.mean()),
             "reach_visible_frac": float(seen[times >= phases.t_start].mean()),
+            "closing_involved_visible_frac": float(seen[times >= phases.t_pre][:, :, involved].mean()),
             "open_all_visible_frac": float(open_phase.all(axis=(1, 2)).mean())}
 
 
@@ -148,6 +155,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     viewer = Simulator(SimConfig())
     visibility = {g: fingertip_visibility(viewer, g, args.seed) for g in GRASP_TYPES}
+    demo_visibility = {f"{g} on {o}": fingertip_visibility(viewer, g, args.seed, object_id=o) for g, o in (FIRST, SECOND)}
     viewer.close()
 
     idle = Simulator(SimConfig(foveal="demonstrating", errors=ErrorLevels(seed=args.seed)))
@@ -174,7 +182,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         "fingertip_visible_frac": round(statistics.mean(v["visible_frac"] for v in visibility.values()), 3),
         "fingertip_visible_frac_goal": 0.8,
         "fingertip_reach_visible_frac": round(statistics.mean(v["reach_visible_frac"] for v in visibility.values()), 3),
+        "fingertip_closing_involved_visible_frac": round(
+            statistics.mean(v["closing_involved_visible_frac"] for v in visibility.values()), 3),
         "open_hand_all_visible_frac": round(min(v["open_all_visible_frac"] for v in visibility.values()), 3),
+        "demo_fingertip_visibility": {k: {n: (round(x, 3) if isinstance(x, float) else x) for n, x in v.items()}
+                                      for k, v in demo_visibility.items()},
         "fingertip_visibility_by_type": {g: {k: (round(x, 3) if isinstance(x, float) else x) for k, x in v.items()}
                                          for g, v in visibility.items()},
         "config": {"physics_hz": sim.config.physics_hz, "control_hz": sim.config.control_hz,
