@@ -14,3 +14,5 @@ def test_quick_benchmark_writes_its_figures(tmp_path):
     assert figures["benchmark"] == "sim" and figures["seed"] == 1 and figures["quick"]
     assert figures["rtf"] > 0 and figures["render_ms_per_camera"] > 0 and figures["physics_us_per_step"] > 0
     assert set(figures["render_ms_by_camera"]) == {"left_wide", "left_foveal", "right_wide", "right_foveal"}
+    assert 0.0 <= figures["fingertip_closing_involved_visible_frac"] <= 1.0
+    assert set(figures["demo_fingertip_visibility"]) == {"tripod on cylinder_medium", "heavy_power_wrap on cylinder_large"}
