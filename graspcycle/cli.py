@@ -20,7 +20,7 @@ app = typer.Typer(
 )
 
 
-BENCH_HELPERS = ("common", "demos")
+BENCH_HELPERS = ("common", "demos", "table")
 """Modules in ``bench/`` that benchmarks share, not benchmarks themselves."""
 
 
@@ -124,7 +124,9 @@ def demo(
 
 @app.command()
 def bench(
-    name: Annotated[str, typer.Argument(help="benchmark name (a script in bench/); 'list' lists them")],
+    name: Annotated[str, typer.Argument(
+        help="benchmark name (a script in bench/); 'list' lists them; 'table' prints the README's benchmark "
+             "table from bench/results (with --out README.md: rewrites its bench-table section)")],
     seed: Annotated[int, typer.Option(help="random seed")] = 0,
     quick: Annotated[bool, typer.Option("--quick", help="a small smoke run (CI)")] = False,
     out: Annotated[Path | None, typer.Option("--out", help="where to write the JSON instead", dir_okay=False)] = None,
@@ -134,6 +136,13 @@ def bench(
     if name == "list":
         typer.echo("\n".join(available))
         return
+    if name == "table":
+        from bench import table
+
+        try:
+            raise typer.Exit(table.main(out))
+        except ValueError as e:
+            raise typer.BadParameter(str(e)) from None
     if name not in available:
         raise typer.BadParameter(f"unknown benchmark {name!r}; available: {', '.join(available)}")
     module = importlib.import_module(f"bench.{name}")
