@@ -178,7 +178,8 @@ def test_one_wide_early_pair_does_not_set_the_support_alone():
             clf.add(f"merged{k}", _family(3, rng, variation=0.0), refit=False)
         clf.add("other", _family(1, rng), refit=False)
         clf.fit()
-        return clf.spread, float(np.linalg.norm(clf._features[0] - clf._features[1]))
+        merged = clf._support_features["merged0"]
+        return clf.spread, float(np.linalg.norm(merged[0] - merged[1]))
 
     prior = config.spread_prior
     one, pair = spread(1, config)

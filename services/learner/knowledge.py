@@ -65,6 +65,13 @@ class KnownPrimitive:
     """Latest stored version number; None while only the outbox has it."""
 
     @property
+    def involved(self) -> np.ndarray:
+        """(5,) bool: the fingers the primitive involves (all five if it names none)."""
+        mask = np.zeros(5, bool)
+        mask[[f for f in self.fingers if 0 <= f < 5]] = True
+        return mask if mask.any() else np.ones(5, bool)
+
+    @property
     def trajectories(self) -> list[np.ndarray]:
         raw = (self.payload.get("classifier") or {}).get("trajectories") or []
         return [np.asarray(tr, float) for tr in raw]
@@ -111,7 +118,7 @@ class Knowledge:
         for p in sorted(self.primitives.values(), key=lambda p: p.name):
             for tr in p.trajectories:
                 if tr.shape == (classifier.config.n_points, 15) and np.isfinite(tr).all():
-                    classifier.add(p.name, tr.reshape(-1, 5, 3), refit=False)
+                    classifier.add(p.name, tr.reshape(-1, 5, 3), refit=False, involved=p.involved)
         if classifier.n_demonstrations:
             classifier.fit()
         self.classifier = classifier
