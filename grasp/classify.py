@@ -20,10 +20,15 @@ Per known primitive one binary ``sklearn.svm.SVC`` (RBF) is trained with that pr
 demonstrations as positives and all others as negatives. A binary SVM alone also reacts far
 away from all training data, which would hide new grasp types; so every primitive also has a
 one-class model, its *support*: a demonstration lies in it when its distance to the nearest of
-the primitive's demonstrations is at most ``support_factor`` × the *spread*, the median
-distance of a stored demonstration to the nearest other demonstration of its own primitive
-(pooled over the primitives with two or more, ``spread_prior`` counted
-``spread_prior_weight`` times among those distances; ``spread_prior`` while none has). The spread
+the primitive's demonstrations is at most ``support_factor`` × the primitive's *spread*. The
+support distance is measured on the grip-normalised fingertip configurations at the same
+weighted phases, each primitive weighting the fingers it does not involve by
+``uninvolved_weight`` (:meth:`GraspClassifier.finger_weights`; the grip normalisation weighted
+alike). The pooled spread is the median distance of a stored demonstration to the nearest other
+demonstration of its own primitive (over the primitives with two or more, ``spread_prior``
+counted ``spread_prior_weight`` times among those distances; ``spread_prior`` while none has);
+a primitive with :data:`OWN_SPREAD_MIN_DEMONSTRATIONS` or more demonstrations takes the median
+of its own distances instead when that is wider. The spread
 follows the data: stereo-tracked demonstrations (several mm of noise) scatter more than
 mocap ones and get a wider support, and a primitive seen only twice gets a wider one than a
 primitive seen ten times. The RBF width is tied to it too (γ = 1 / (2 (``kernel_width`` ×
@@ -33,8 +38,9 @@ exists, the support is its model. The decisions are fused by taking the reacting
 the largest decision value; if no model reacts, the demonstration shows a new grasp (§7.4.1:
 "if no model reacts, a new grasp primitive is created").
 
-The meta parameters (latent dimension, phase weighting, C, kernel width, support factor) are
-chosen by cross-validation on training demonstrations only (:func:`select_config`).
+The meta parameters (latent dimension, phase weighting, C, kernel width, weight of the
+uninvolved fingers, support factor) are chosen by cross-validation on training demonstrations
+only (:func:`select_config`).
 
 The classifier state (stored features, labels, meta parameters) serialises to plain JSON
 (:meth:`GraspClassifier.to_dict`); models are refitted deterministically on load.
@@ -201,7 +207,8 @@ class GraspClassifier:
 
     @property
     def spread(self) -> float:
-        """Median distance (m) of a stored demonstration to its primitive's nearest other one."""
+        """Pooled spread (m): median support distance of a stored demonstration to its
+        primitive's nearest other one (with the prior, see the module docstring)."""
         return self._spread
 
     @property
