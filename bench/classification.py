@@ -12,8 +12,11 @@ generator, segmented and normalised by the learner's pipeline, no labels used). 
   every type is once novel), held-out demonstrations of the left-out types flagged as new;
 * ``confusion``: rows true type, columns predicted primitive (last column ``new``);
 * ``selection``: the meta parameters (latent dimension, phase weighting, C, kernel width,
-  support factor) chosen by cross-validation on the training demonstrations only
-  (``grasp.classify.select_config``), with every grid point's cross-validated scores;
+  weight of the uninvolved fingers, support factor) chosen by cross-validation on the training
+  demonstrations only (``grasp.classify.select_config``: stratified 5-fold accuracy; novelty
+  with every type left out once against the eleven others, so that every pair of types is
+  tested, which three groups of four did not do for the pairs within a group), with every grid
+  point's cross-validated scores;
 
 and ``bench/results/classification_latent.png`` (``<out>_latent.png``): the PCA latent space
 with every training trajectory and, as background, the regions of an SVC on the trajectories'
@@ -122,7 +125,7 @@ def main(argv: list[str] | None = None) -> int:
     t_sel = time.perf_counter()
     selection = select_config([G for t in types for G in train[t]], [t for t in types for _ in train[t]],
                               involved=involved(types),
-                              n_folds=3 if args.quick else 5, n_novel_groups=2 if args.quick else 3)
+                              n_folds=3 if args.quick else 5, n_novel_groups=2 if args.quick else len(types))
     t_sel = time.perf_counter() - t_sel
     config = selection.config
     clf, pred = evaluate(train, test, types, config)

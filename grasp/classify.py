@@ -460,8 +460,9 @@ def select_config(trajectories: list[np.ndarray], labels: list[str], *,
 
     Args:
         trajectories: (T, 5, 3) segmented, normalised in-hand fingertip trajectories.
-        labels: their primitives (at least ``n_novel_groups`` + 1 distinct, two or more
-            demonstrations each).
+        labels: their primitives (two or more and at least ``n_novel_groups`` distinct, two or
+            more demonstrations each; ``n_novel_groups`` = their number leaves every primitive
+            out once against all the others).
         involved: each primitive's fingers involved ((5,) bool; all five where missing).
     """
     base = base or ClassifierConfig()
@@ -469,9 +470,9 @@ def select_config(trajectories: list[np.ndarray], labels: list[str], *,
     configs = [resample_trajectory(G, base.n_points) for G in trajectories]
     y = np.array(labels)
     prims = sorted(set(labels))
-    if len(prims) <= n_novel_groups or min(np.sum(y == p) for p in prims) < 2:
-        raise ValueError("select_config needs more primitives than novelty groups and two or "
-                         "more demonstrations of each")
+    if len(prims) < max(2, n_novel_groups) or min(np.sum(y == p) for p in prims) < 2:
+        raise ValueError("select_config needs two or more primitives, no fewer than novelty groups, "
+                         "and two or more demonstrations of each")
     rng = np.random.default_rng(seed)
     fold = np.empty(len(y), dtype=int)
     for p in prims:
