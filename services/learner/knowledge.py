@@ -46,26 +46,26 @@ HAND_MODEL = "mmm_reference"
 QUATERNION_KEYS = ("start", "goal")
 """Entries of the orientation DMP that are unit quaternions (renormalised after a mean)."""
 CLASSIFIER_CONFIG = ClassifierConfig(n_components=6, weight_power=12.0, C=10.0, kernel_width=2.0,
-                                     support_factor=2.0, uninvolved_weight=0.5, spread_prior=0.0125,
+                                     support_factor=2.0, uninvolved_weight=1.0, spread_prior=0.010,
                                      spread_prior_weight=4)
 """The classifier's meta parameters in the learner, whose library grows from one or two stereo
 demonstrations per primitive (the benchmark's defaults are chosen on ten mocap-like ones each):
 the spread prior counted as four nearest-own-demonstration distances (without it, one early
 pair of two types merged into one primitive doubled the spread and most later types merged into
-a few primitives), the one-demonstration support 2 × 12.5 mm, and a primitive's uninvolved
-fingers (those of its type tag) at half weight. Chosen by replaying the learner's protocol
-offline (seeds 10 and 11 of the bench.learner plan, not the benchmark's; synthetic stereo
-demonstrations prepared as the learner does; classify, then store; second-round own-type
-updates, seed 10 / 11): the support on fingertip configurations with prior 0.010 m 0.625 /
-0.667 (the latent support before: 0.54 / 0.46), prior 0.0125 m 0.50 / 0.625; with the uninvolved
-fingers at half weight 0.625 / 0.625 and 0.667 / 0.625; prior 0.0075 / 0.015 / 0.020 m with a
-support factor 1.5 lower (0.42 / 0.33, 0.63 / 0.67, 0.50). Through the cameras (a ``graspcycle demo``
-run on main 3a26339, its library: the first tripod, tagged prismatic wrap, the heavy wrap, the
-tripod again as a third primitive)
-the tripods' configurations are 69 mm apart and the wrap 80 mm from the first tripod; with the
-first tagged tripod and its ring and little finger at half / no weight 62 / 51 mm against 77 /
-75 mm: no one-demonstration support fits synthetic stereo (20–25 mm) and the cameras' scatter
-(over 50 mm) alike."""
+a few primitives) and the one-demonstration support 2 × 10 mm. Chosen by replaying the
+learner's protocol offline (seeds 10–13 of the bench.learner plan, not the benchmark's;
+synthetic stereo demonstrations prepared as the learner does; classify, then store;
+second-round own-type updates per seed): with the support on fingertip configurations, prior
+0.010 m 0.625 / 0.667 / 0.792 / 0.625 (the latent support before: 0.54 / 0.46 on seeds 10 / 11);
+with a primitive's uninvolved fingers at half weight 0.625 / 0.625 / 0.667 / 0.625, and with a
+prior of 0.0125 m as well 0.667 / 0.625 / 0.667 / 0.708, which on the benchmark (c3371cd, seed 0
+/ 1) gave 0.71 / 0.54 (early merges: a wider support chains); prior 0.0125 m alone 0.50 / 0.625
+(seeds 10 / 11). Through the cameras (a ``graspcycle demo`` run on main 3a26339, its library:
+the first tripod, tagged prismatic wrap, the heavy wrap, the tripod again as a third primitive)
+the tripods' configurations are 69 mm apart and the wrap 80 mm from the first tripod; had the
+first been tagged tripod, with its ring and little finger at half / no weight, 62 / 51 mm
+against 77 / 75 mm: no one-demonstration support fits synthetic stereo (20–25 mm) and the
+cameras' scatter (over 50 mm) alike."""
 
 
 @dataclass
