@@ -12,11 +12,8 @@ generator, segmented and normalised by the learner's pipeline, no labels used). 
   every type is once novel), held-out demonstrations of the left-out types flagged as new;
 * ``confusion``: rows true type, columns predicted primitive (last column ``new``);
 * ``selection``: the meta parameters (latent dimension, phase weighting, C, kernel width,
-  weight of the uninvolved fingers, support factor) chosen by cross-validation on the training
-  demonstrations only (``grasp.classify.select_config``: stratified 5-fold accuracy; novelty
-  with every type left out once against the eleven others, so that every pair of types is
-  tested, which three groups of four did not do for the pairs within a group), with every grid
-  point's cross-validated scores;
+  support factor) chosen by cross-validation on the training demonstrations only
+  (``grasp.classify.select_config``), with every grid point's cross-validated scores;
 
 and ``bench/results/classification_latent.png`` (``<out>_latent.png``): the PCA latent space
 with every training trajectory and, as background, the regions of an SVC on the trajectories'
@@ -39,7 +36,7 @@ from bench.common import write_result
 from bench.demos import synthetic_demo
 from grasp.classify import ClassifierConfig, GraspClassifier, select_config
 from grasp.learn import prepare_demonstration
-from grasp.taxonomy import TABLE_8_2_TYPES, grasp_type
+from grasp.taxonomy import TABLE_8_2_TYPES
 
 RESULTS = Path(__file__).resolve().parent / "results"
 
@@ -56,19 +53,12 @@ def demo_trajectories(types: list[str], seeds: list[int], hand_scales: tuple[flo
     return out
 
 
-def involved(types: list[str]) -> dict[str, np.ndarray]:
-    """Each type's fingers involved (Table 8.2): what a primitive learned from a labelled
-    demonstration knows."""
-    return {t: np.array(grasp_type(t).fingers_involved) for t in types}
-
-
 def evaluate(train: dict[str, list[np.ndarray]], test: dict[str, list[np.ndarray]],
              known: list[str], config: ClassifierConfig) -> tuple[GraspClassifier, dict[str, list[str | None]]]:
     clf = GraspClassifier(config)
-    fingers = involved(known)
     for tid in known:
         for G in train[tid]:
-            clf.add(tid, G, refit=False, involved=fingers[tid])
+            clf.add(tid, G, refit=False)
     clf.fit()
     return clf, {tid: [clf.classify(G).primitive_id for G in test[tid]] for tid in test}
 
@@ -124,8 +114,7 @@ def main(argv: list[str] | None = None) -> int:
 
     t_sel = time.perf_counter()
     selection = select_config([G for t in types for G in train[t]], [t for t in types for _ in train[t]],
-                              involved=involved(types),
-                              n_folds=3 if args.quick else 5, n_novel_groups=2 if args.quick else len(types))
+                              n_folds=3 if args.quick else 5, n_novel_groups=2 if args.quick else 3)
     t_sel = time.perf_counter() - t_sel
     config = selection.config
     clf, pred = evaluate(train, test, types, config)
@@ -158,7 +147,6 @@ def main(argv: list[str] | None = None) -> int:
            "novelty_recall": novel_flagged / novel_total, "novelty_rotations": rotations,
            "confusion": confusion, "classifier_config": state["config"],
            "spread_m": clf.spread, "support_radius_m": clf.support_radius,
-           "primitive_spreads_m": clf.primitive_spreads,
            "selection": {"on": "training demonstrations only", "chosen": state["config"],
                          "wall_time_s": t_sel, "grid": selection.scores},
            "latent_png": png.name, "goals": {"accuracy": 0.95, "novelty_recall": 0.9},

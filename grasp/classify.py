@@ -20,15 +20,10 @@ Per known primitive one binary ``sklearn.svm.SVC`` (RBF) is trained with that pr
 demonstrations as positives and all others as negatives. A binary SVM alone also reacts far
 away from all training data, which would hide new grasp types; so every primitive also has a
 one-class model, its *support*: a demonstration lies in it when its distance to the nearest of
-the primitive's demonstrations is at most ``support_factor`` × the primitive's *spread*. The
-support distance is measured on the grip-normalised fingertip configurations at the same
-weighted phases, each primitive weighting the fingers it does not involve by
-``uninvolved_weight`` (:meth:`GraspClassifier.finger_weights`; the grip normalisation weighted
-alike). The pooled spread is the median distance of a stored demonstration to the nearest other
-demonstration of its own primitive (over the primitives with two or more, ``spread_prior``
-counted ``spread_prior_weight`` times among those distances; ``spread_prior`` while none has);
-a primitive with :data:`OWN_SPREAD_MIN_DEMONSTRATIONS` or more demonstrations takes the median
-of its own distances instead when that is wider. The spread
+the primitive's demonstrations is at most ``support_factor`` × the *spread*, the median
+distance of a stored demonstration to the nearest other demonstration of its own primitive
+(pooled over the primitives with two or more, ``spread_prior`` counted
+``spread_prior_weight`` times among those distances; ``spread_prior`` while none has). The spread
 follows the data: stereo-tracked demonstrations (several mm of noise) scatter more than
 mocap ones and get a wider support, and a primitive seen only twice gets a wider one than a
 primitive seen ten times. The RBF width is tied to it too (γ = 1 / (2 (``kernel_width`` ×
@@ -38,9 +33,8 @@ exists, the support is its model. The decisions are fused by taking the reacting
 the largest decision value; if no model reacts, the demonstration shows a new grasp (§7.4.1:
 "if no model reacts, a new grasp primitive is created").
 
-The meta parameters (latent dimension, phase weighting, C, kernel width, weight of the
-uninvolved fingers, support factor) are chosen by cross-validation on training demonstrations
-only (:func:`select_config`).
+The meta parameters (latent dimension, phase weighting, C, kernel width, support factor) are
+chosen by cross-validation on training demonstrations only (:func:`select_config`).
 
 The classifier state (stored features, labels, meta parameters) serialises to plain JSON
 (:meth:`GraspClassifier.to_dict`); models are refitted deterministically on load.
@@ -63,12 +57,7 @@ GRIP_RADIUS_M = 0.04
 (:func:`grip_normalised`): about the RMS fingertip radius of the reference hand's relaxed and
 power-grasp configurations (30–50 mm), so that feature distances keep the scale of fingertip
 distances."""
-STATE_VERSION = 4
-OWN_SPREAD_MIN_DEMONSTRATIONS = 5
-"""A primitive with this many demonstrations or more gets its own spread when that is wider
-than the pooled one (a type whose demonstrations scatter more, e.g. thumb-3-finger, whose
-little finger ends curled in or stretched out, gets a wider support); below it the pooled
-spread holds, so that one wide early pair in the learner does not widen its own support."""
+STATE_VERSION = 3
 LATENT_FIT_FRACTION = 0.25
 """The PCA is fitted on the configurations of the last quarter of normalised time of every
 stored demonstration (the enclosing hand, where the grasp types differ; all start from a
@@ -97,11 +86,9 @@ def resample_trajectory(G: np.ndarray, n_points: int = N_FEATURE_POINTS) -> np.n
     return np.stack([np.interp(q, s, flat[:, j]) for j in range(15)], axis=1)
 
 
-def grip_normalised(configurations: np.ndarray, finger_weights: np.ndarray | None = None) -> np.ndarray:
+def grip_normalised(configurations: np.ndarray) -> np.ndarray:
     """(..., 15) fingertip configurations → the same configurations relative to their
-    fingertips' centroid and scaled to the RMS radius :data:`GRIP_RADIUS_M` (m); with
-    ``finger_weights`` (5,), centroid and RMS radius are weighted by their squares (a finger of
-    weight 0 does not move the grip).
+    fingertips' centroid and scaled to the RMS radius :data:`GRIP_RADIUS_M` (m).
 
     The shape of the grip without its size: demonstrations of one type differ mostly in the
     size of the grasped object relative to the hand (0.75–1.25 object scale over 0.85–1.15 hand
@@ -109,10 +96,8 @@ def grip_normalised(configurations: np.ndarray, finger_weights: np.ndarray | Non
     shape. A configuration whose fingertips all coincide raises."""
     c = np.asarray(configurations, dtype=float)
     G = c.reshape(c.shape[:-1] + (5, 3))
-    w2 = np.ones(5) if finger_weights is None else np.asarray(finger_weights, float) ** 2
-    w2 = w2 / w2.sum()
-    centred = G - np.einsum("...fk,f->...k", G, w2)[..., None, :]
-    rms = np.sqrt(np.einsum("...fk,f->...", centred ** 2, w2))[..., None, None]
+    centred = G - G.mean(axis=-2, keepdims=True)
+    rms = np.sqrt((centred ** 2).sum(axis=-1).mean(axis=-1))[..., None, None]
     if not (rms > 1e-6).all():
         raise ValueError("fingertip configuration without extent (all fingertips within 1 µm)")
     return (centred * (GRIP_RADIUS_M / rms)).reshape(c.shape)
@@ -165,9 +150,6 @@ class ClassifierConfig:
     0.005 / 0.0075 / 0.010 / 0.0125 / 0.015 / 0.020 m gave second-round own-type updates of
     0.56 / 0.64 / 0.68 / 0.57 / 0.54 / 0.33 (mean of the three plans; before grip normalisation
     the prior was 0.020 m and gave 0.53 on the same plans)."""
-    uninvolved_weight: float = 1.0
-    """Weight of a finger the primitive does not involve in its support distance (1: every
-    finger alike; see :meth:`GraspClassifier.finger_weights`)."""
     spread_prior_weight: int = 0
     """How many nearest-own-demonstration distances the prior counts as in the spread's median
     (:func:`_pooled_spread`). 0 (the benchmark's regime, ten demonstrations per primitive,
@@ -192,10 +174,7 @@ class GraspClassifier:
         self._pca: PCA | None = None
         self._binary: dict[str, SVC] = {}
         self._features: np.ndarray | None = None
-        self._involved: dict[str, np.ndarray] = {}
-        self._support_features: dict[str, np.ndarray] = {}
         self._spread = self.config.spread_prior
-        self._primitive_spreads: dict[str, float] = {}
 
     @property
     def primitives(self) -> list[str]:
@@ -207,50 +186,25 @@ class GraspClassifier:
 
     @property
     def spread(self) -> float:
-        """Pooled spread (m): median support distance of a stored demonstration to its
-        primitive's nearest other one (with the prior, see the module docstring)."""
+        """Median distance (m) of a stored demonstration to its primitive's nearest other one."""
         return self._spread
 
     @property
     def support_radius(self) -> float:
-        """``support_factor`` × the pooled spread (m): the support of a primitive with fewer
-        than :data:`OWN_SPREAD_MIN_DEMONSTRATIONS` demonstrations."""
         return self.config.support_factor * self._spread
 
-    @property
-    def primitive_spreads(self) -> dict[str, float]:
-        """Each primitive's spread (m): the pooled one, or, with
-        :data:`OWN_SPREAD_MIN_DEMONSTRATIONS` or more demonstrations, the median distance of
-        one of them to its nearest other one if that is wider."""
-        return dict(self._primitive_spreads)
-
-    def add(self, primitive_id: str, G: np.ndarray, refit: bool = True,
-            involved: np.ndarray | None = None) -> None:
+    def add(self, primitive_id: str, G: np.ndarray, refit: bool = True) -> None:
         """Store a segmented, normalised (T, 5, 3) in-hand fingertip trajectory as a
-        demonstration of ``primitive_id`` (whose fingers ``involved``, (5,) bool; all five if
-        None) and retrain."""
-        self._store(primitive_id, resample_trajectory(G, self.config.n_points), involved)
+        demonstration of ``primitive_id`` and retrain."""
+        self._store(primitive_id, resample_trajectory(G, self.config.n_points))
         if refit:
             self.fit()
 
-    def _store(self, primitive_id: str, configurations: np.ndarray, involved: np.ndarray | None) -> None:
+    def _store(self, primitive_id: str, configurations: np.ndarray) -> None:
         if not isinstance(primitive_id, str) or not primitive_id:
             raise ValueError("primitive_id must be a non-empty string")
-        mask = np.ones(5, bool) if involved is None else np.asarray(involved, bool)
-        if mask.shape != (5,) or not mask.any():
-            raise ValueError(f"involved must be (5,) booleans with at least one finger, got {mask}")
         self._trajectories.append(configurations)
         self._labels.append(primitive_id)
-        self._involved[primitive_id] = mask
-
-    def finger_weights(self, primitive_id: str) -> np.ndarray:
-        """(5,) weights of the fingers in ``primitive_id``'s support distance: 1 for a finger it
-        involves, ``uninvolved_weight`` for the others, scaled so that their squares sum to five
-        (the distance stays an RMS over the hand). Where an uninvolved finger ends says little
-        about the grasp type (a thumb-3-finger grasp's little finger curls in or stretches out,
-        whichever clears the object; a tracker sees a tripod's ring and little finger badly)."""
-        w = np.where(self._involved[primitive_id], 1.0, self.config.uninvolved_weight)
-        return w * np.sqrt(5.0 / np.sum(w ** 2))
 
     def latent(self, configurations: np.ndarray) -> np.ndarray:
         """Project (..., 15) fingertip configurations, grip-normalised (:func:`grip_normalised`),
@@ -283,11 +237,7 @@ class GraspClassifier:
         X = self._features_of(self._trajectories)
         y = np.array(self._labels)
         self._features = X
-        stored = np.stack(self._trajectories)
-        self._support_features = {p: self._in_support_metric(stored[y == p], p) for p in self.primitives}
-        self._spread = _pooled_spread(list(self._support_features.values()), cfg.spread_prior,
-                                      cfg.spread_prior_weight)
-        self._primitive_spreads = {p: _own_spread(own, self._spread) for p, own in self._support_features.items()}
+        self._spread = _pooled_spread(X, y, cfg.spread_prior, cfg.spread_prior_weight)
         self._binary = {}
         prims = self.primitives
         if len(prims) > 1:
@@ -296,52 +246,30 @@ class GraspClassifier:
                 self._binary[p] = SVC(C=cfg.C, gamma=gamma, kernel="rbf",
                                       class_weight="balanced").fit(X, (y == p).astype(int))
 
-    def _in_support_metric(self, configs: np.ndarray, primitive_id: str) -> np.ndarray:
-        """(n, n_points, 15) resampled trajectories → (n, n_points · 15) vectors whose Euclidean
-        distance is ``primitive_id``'s support distance (m): the configurations grip-normalised
-        with the primitive's finger weights (:meth:`finger_weights`), each fingertip scaled by
-        its weight and each phase by the square root of its phase weight, i.e. the w-weighted
-        RMS over phases of the weighted fingertip distances. The support is measured on the
-        fingertip configurations rather than in the latent space: with one or two stored
-        demonstrations the PCA is fitted on them alone and drops most of what makes a new one
-        differ (the same pair of the demo's tripods was 25 mm apart in the latent space of the
-        first alone and 47 mm with a second primitive stored; 69 mm in the fingertips)."""
-        fw = self.finger_weights(primitive_id)
-        w = phase_weights(self.config.n_points, self.config.weight_power)
-        c = grip_normalised(configs, fw).reshape(configs.shape[:-1] + (5, 3)) * fw[:, None]
-        return (c * np.sqrt(w)[:, None, None]).reshape(len(configs), -1)
-
-    def _support_distances_of(self, configs: np.ndarray) -> dict[str, np.ndarray]:
-        """(n,) distances of n resampled trajectories (n, n_points, 15) to each primitive's
-        nearest demonstration, in that primitive's support metric (m)."""
-        out = {}
-        for p, own in self._support_features.items():
-            Fp = self._in_support_metric(configs, p)
-            out[p] = np.linalg.norm(Fp[:, None, :] - own[None], axis=2).min(axis=1)
-        return out
+    def _support_distances_of(self, F: np.ndarray) -> dict[str, np.ndarray]:
+        """(n,) distances of n features (n, k) to each primitive's nearest demonstration."""
+        labels = np.array(self._labels)
+        D = np.linalg.norm(F[:, None, :] - self._features[None], axis=2)
+        return {p: D[:, labels == p].min(axis=1) for p in self.primitives}
 
     def support_distances(self, G: np.ndarray) -> dict[str, float]:
-        """Support distance (m) of ``G`` to each primitive's nearest stored demonstration."""
+        """Distance (m) of ``G``'s feature to each primitive's nearest stored demonstration."""
         if self._features is None:
             raise RuntimeError("classifier has no demonstrations yet")
-        configs = resample_trajectory(G, self.config.n_points)[None]
-        return {p: float(d[0]) for p, d in self._support_distances_of(configs).items()}
+        return {p: float(d[0]) for p, d in self._support_distances_of(self.feature(G)[None]).items()}
 
     def decisions(self, G: np.ndarray) -> dict[str, float]:
         """Decision value of every model for ``G``: the binary SVM's, or, while only one
         primitive exists, the support margin (support radius − distance, m)."""
         if self._features is None:
             raise RuntimeError("classifier has no demonstrations yet")
-        dec, _ = self._decide(resample_trajectory(G, self.config.n_points)[None])
+        dec, _ = self._decide(self.feature(G)[None])
         return {p: float(v[0]) for p, v in dec.items()}
 
-    def _decide(self, configs: np.ndarray) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
-        """Decision values and support distances of (n, n_points, 15) resampled trajectories."""
-        dist = self._support_distances_of(configs)
+    def _decide(self, F: np.ndarray) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+        dist = self._support_distances_of(F)
         if not self._binary:
-            factor = self.config.support_factor
-            return {p: factor * self._primitive_spreads[p] - d for p, d in dist.items()}, dist
-        F = self._features_of(list(configs))
+            return {p: self.support_radius - d for p, d in dist.items()}, dist
         return {p: m.decision_function(F) for p, m in self._binary.items()}, dist
 
     def classify(self, G: np.ndarray) -> Classification:
@@ -351,30 +279,28 @@ class GraspClassifier:
         return self._classify_configurations([resample_trajectory(G, self.config.n_points)])[0][0]
 
     def _classify_configurations(self, configs: list[np.ndarray],
-                                 support_factors: tuple[float, ...] | None = None) -> list[list[Classification]]:
-        """Classify resampled (n_points, 15) configurations, once per support factor (default:
-        the configured one). :func:`select_config` scores every support factor on one fit and
-        one set of decisions."""
-        dec, dist = self._decide(np.stack(configs))
-        factors = (self.config.support_factor,) if support_factors is None else support_factors
+                                 support_radii: tuple[float, ...] | None = None) -> list[list[Classification]]:
+        """Classify resampled (n_points, 15) configurations, once per support radius (m;
+        default: the configured one). :func:`select_config` scores every support factor on
+        one fit and one set of decisions."""
+        F = self._features_of(configs)
+        dec, dist = self._decide(F)
+        radii = (self.support_radius,) if support_radii is None else support_radii
         out = []
-        for factor in factors:
+        for radius in radii:
             results = []
-            for i in range(len(configs)):
+            for i in range(len(F)):
                 d = {p: float(v[i]) for p, v in dec.items()}
-                reacting = [p for p in d if dist[p][i] <= factor * self._primitive_spreads[p]
-                            and (not self._binary or d[p] > 0.0)]
+                reacting = [p for p in d if dist[p][i] <= radius and (not self._binary or d[p] > 0.0)]
                 best = max(reacting, key=lambda p: d[p]) if reacting else None
                 results.append(Classification(primitive_id=best, decisions=d, reacting=sorted(reacting)))
             out.append(results)
         return out
 
     def to_dict(self) -> dict:
-        """Plain-JSON state: stored resampled trajectories, labels, each primitive's fingers
-        involved and meta parameters."""
+        """Plain-JSON state: stored resampled trajectories, labels and meta parameters."""
         return {"version": STATE_VERSION, "config": self.config.to_dict(),
                 "labels": list(self._labels),
-                "involved": {p: m.tolist() for p, m in self._involved.items()},
                 "trajectories": [tr.tolist() for tr in self._trajectories]}
 
     @classmethod
@@ -385,42 +311,32 @@ class GraspClassifier:
             raise ValueError(f"unsupported classifier state (version {version!r}, "
                              f"expected {STATE_VERSION})")
         clf = cls(ClassifierConfig(**data["config"]))
-        labels, trajs, involved = data["labels"], data["trajectories"], data["involved"]
+        labels, trajs = data["labels"], data["trajectories"]
         if len(labels) != len(trajs):
             raise ValueError("classifier state: labels and trajectories differ in length")
         for label, tr in zip(labels, trajs):
             arr = np.asarray(tr, dtype=float)
             if arr.shape != (clf.config.n_points, 15) or not np.isfinite(arr).all():
                 raise ValueError(f"classifier state: bad trajectory of shape {arr.shape}")
-            clf._store(str(label), arr, involved.get(str(label)))
+            clf._store(str(label), arr)
         if clf._labels:
             clf.fit()
         return clf
 
 
-def _pooled_spread(own_features: list[np.ndarray], prior: float, prior_weight: int) -> float:
-    """Median distance of a demonstration to the nearest other one of its primitive (each
-    primitive's features in its support metric), over the primitives with two or more
-    demonstrations, with ``prior`` counted ``prior_weight`` times among those distances;
-    ``prior`` if there are none."""
+def _pooled_spread(X: np.ndarray, y: np.ndarray, prior: float, prior_weight: int) -> float:
+    """Median distance of a demonstration to the nearest other one of its primitive, over the
+    primitives with two or more demonstrations, with ``prior`` counted ``prior_weight`` times
+    among those distances; ``prior`` if there are none."""
     nearest = []
-    for own in own_features:
+    for p in np.unique(y):
+        own = X[y == p]
         if len(own) < 2:
             continue
         D = np.linalg.norm(own[:, None] - own[None], axis=2)
         np.fill_diagonal(D, np.inf)
         nearest.extend(D.min(axis=1))
     return float(np.median(nearest + [prior] * prior_weight)) if nearest else float(prior)
-
-
-def _own_spread(own: np.ndarray, pooled: float) -> float:
-    """A primitive's spread (:attr:`GraspClassifier.primitive_spreads`) from its
-    demonstrations' vectors in its support metric (n, k)."""
-    if len(own) < OWN_SPREAD_MIN_DEMONSTRATIONS:
-        return pooled
-    D = np.linalg.norm(own[:, None] - own[None], axis=2)
-    np.fill_diagonal(D, np.inf)
-    return max(pooled, float(np.median(D.min(axis=1))))
 
 
 @dataclass
@@ -437,14 +353,12 @@ DEFAULT_GRID: dict[str, tuple] = {
     "weight_power": (1.0, 4.0, 12.0),
     "C": (10.0,),
     "kernel_width": (2.0, 4.0, 8.0),
-    "uninvolved_weight": (1.0, 0.5, 0.0),
-    "support_factor": (1.25, 1.5, 1.75, 2.0, 2.25),
+    "support_factor": (1.5, 1.75, 2.0, 2.25, 2.5),
 }
-"""The grid :func:`select_config` searches by default (540 points)."""
+"""The grid :func:`select_config` searches by default (180 points)."""
 
 
 def select_config(trajectories: list[np.ndarray], labels: list[str], *,
-                  involved: dict[str, np.ndarray] | None = None,
                   grid: dict[str, tuple] | None = None, base: ClassifierConfig | None = None,
                   n_folds: int = 5, n_novel_groups: int = 3, seed: int = 0) -> Selection:
     """Meta parameters by cross-validation on training demonstrations only.
@@ -460,19 +374,17 @@ def select_config(trajectories: list[np.ndarray], labels: list[str], *,
 
     Args:
         trajectories: (T, 5, 3) segmented, normalised in-hand fingertip trajectories.
-        labels: their primitives (two or more and at least ``n_novel_groups`` distinct, two or
-            more demonstrations each; ``n_novel_groups`` = their number leaves every primitive
-            out once against all the others).
-        involved: each primitive's fingers involved ((5,) bool; all five where missing).
+        labels: their primitives (at least ``n_novel_groups`` + 1 distinct, two or more
+            demonstrations each).
     """
     base = base or ClassifierConfig()
     grid = DEFAULT_GRID if grid is None else grid
     configs = [resample_trajectory(G, base.n_points) for G in trajectories]
     y = np.array(labels)
     prims = sorted(set(labels))
-    if len(prims) < max(2, n_novel_groups) or min(np.sum(y == p) for p in prims) < 2:
-        raise ValueError("select_config needs two or more primitives, no fewer than novelty groups, "
-                         "and two or more demonstrations of each")
+    if len(prims) <= n_novel_groups or min(np.sum(y == p) for p in prims) < 2:
+        raise ValueError("select_config needs more primitives than novelty groups and two or "
+                         "more demonstrations of each")
     rng = np.random.default_rng(seed)
     fold = np.empty(len(y), dtype=int)
     for p in prims:
@@ -487,7 +399,7 @@ def select_config(trajectories: list[np.ndarray], labels: list[str], *,
         for values in itertools.product(*(grid[k] for k in fitted)):
             cfg = replace(base, **dict(zip(fitted, values)))
             for factor, (accuracy, novelty) in zip(factors, _cross_validated(cfg, configs, y, fold, groups,
-                                                                             factors, involved or {})):
+                                                                             factors)):
                 scores.append({**dict(zip(fitted, values)), "support_factor": factor, "accuracy": accuracy,
                                "novelty_recall": novelty, "score": 0.5 * (accuracy + novelty)})
     best = max(range(len(scores)), key=lambda i: (scores[i]["score"], -i))
@@ -496,32 +408,32 @@ def select_config(trajectories: list[np.ndarray], labels: list[str], *,
 
 
 def _cross_validated(config: ClassifierConfig, configs: list[np.ndarray], y: np.ndarray, fold: np.ndarray,
-                     groups: list[list[str]], factors: tuple[float, ...],
-                     involved: dict[str, np.ndarray]) -> list[tuple[float, float]]:
+                     groups: list[list[str]], factors: tuple[float, ...]) -> list[tuple[float, float]]:
     """(accuracy, novelty recall) of ``config`` for each support factor (:func:`select_config`);
     the factor only enters the fusion, so one fit per fold serves all of them."""
     right = np.zeros(len(factors))
     for k in range(int(fold.max()) + 1):
-        clf = _trained(config, [c for c, f in zip(configs, fold) if f != k], y[fold != k], involved)
+        clf = _trained(config, [c for c, f in zip(configs, fold) if f != k], y[fold != k])
         held = np.flatnonzero(fold == k)
-        for j, results in enumerate(clf._classify_configurations([configs[i] for i in held], factors)):
+        radii = tuple(factor * clf.spread for factor in factors)
+        for j, results in enumerate(clf._classify_configurations([configs[i] for i in held], radii)):
             right[j] += sum(r.primitive_id == y[i] for r, i in zip(results, held))
     flagged, total = np.zeros(len(factors)), 0
     for novel in groups:
         keep = ~np.isin(y, novel)
-        clf = _trained(config, [c for c, m in zip(configs, keep) if m], y[keep], involved)
+        clf = _trained(config, [c for c, m in zip(configs, keep) if m], y[keep])
         left_out = [c for c, m in zip(configs, keep) if not m]
-        for j, results in enumerate(clf._classify_configurations(left_out, factors)):
+        radii = tuple(factor * clf.spread for factor in factors)
+        for j, results in enumerate(clf._classify_configurations(left_out, radii)):
             flagged[j] += sum(r.is_new for r in results)
         total += len(left_out)
     return [(float(r / len(y)), float(f / total)) for r, f in zip(right, flagged)]
 
 
-def _trained(config: ClassifierConfig, configs: list[np.ndarray], labels: np.ndarray,
-             involved: dict[str, np.ndarray]) -> GraspClassifier:
+def _trained(config: ClassifierConfig, configs: list[np.ndarray], labels: np.ndarray) -> GraspClassifier:
     clf = GraspClassifier(config)
     for c, p in zip(configs, labels):
-        clf._store(str(p), c, involved.get(str(p)))
+        clf._store(str(p), c)
     clf.fit()
     return clf
 

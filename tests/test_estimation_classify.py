@@ -178,8 +178,7 @@ def test_one_wide_early_pair_does_not_set_the_support_alone():
             clf.add(f"merged{k}", _family(3, rng, variation=0.0), refit=False)
         clf.add("other", _family(1, rng), refit=False)
         clf.fit()
-        merged = clf._support_features["merged0"]
-        return clf.spread, float(np.linalg.norm(merged[0] - merged[1]))
+        return clf.spread, float(np.linalg.norm(clf._features[0] - clf._features[1]))
 
     prior = config.spread_prior
     one, pair = spread(1, config)
@@ -217,61 +216,3 @@ def test_select_config_scores_each_support_factor_as_its_own_fit_would():
         alone = select_config(trajectories, labels, grid={"support_factor": (point["support_factor"],)},
                               n_folds=2, n_novel_groups=2)
         assert alone.scores[0] == point
-
-
-def _little_finger_moved(G: np.ndarray, offset_m: np.ndarray) -> np.ndarray:
-    """The same movement with the little finger ending ``offset_m`` elsewhere (it curls in or
-    stretches out as the closing proceeds)."""
-    moved = G.copy()
-    moved[:, 4] += np.linspace(0.0, 1.0, len(G))[:, None] ** 3 * offset_m
-    return moved
-
-
-def test_a_finger_the_primitive_does_not_involve_weighs_less_in_its_support():
-    """A thumb-3-finger-like primitive (little finger not involved): a demonstration whose little
-    finger ends 30 mm elsewhere lies in its support once uninvolved fingers weigh nothing, not
-    while they weigh as much as the others; the same offset on an involved finger stays out."""
-    rng = np.random.default_rng(11)
-    involved = np.array([True, True, True, True, False])
-    demos = [_family(0, rng, variation=0.02) for _ in range(6)]
-    query = _family(0, rng, variation=0.02)
-    far = np.array([0.0, 0.03, 0.0])
-    inside = {}
-    for weight in (1.0, 0.0):
-        clf = GraspClassifier(ClassifierConfig(uninvolved_weight=weight))
-        for G in demos:
-            clf.add("t3f", G, refit=False, involved=involved)
-        clf.add("other", _family(3, rng, variation=0.02), refit=False)
-        clf.fit()
-        radius = clf.config.support_factor * clf.primitive_spreads["t3f"]
-        inside[weight] = clf.support_distances(_little_finger_moved(query, far))["t3f"] <= radius
-        index_moved = query.copy()
-        index_moved[:, 1] += np.linspace(0.0, 1.0, len(query))[:, None] ** 3 * far
-        assert clf.support_distances(index_moved)["t3f"] > radius
-    assert inside == {1.0: False, 0.0: True}
-    np.testing.assert_allclose(clf.finger_weights("t3f") ** 2 @ np.ones(5), 5.0)
-    with pytest.raises(ValueError, match="involved"):
-        clf.add("none", query, involved=np.zeros(5, bool))
-
-
-def test_a_primitive_with_enough_scattered_demonstrations_gets_its_own_wider_support():
-    """Five or more demonstrations that scatter more than the other primitives' widen their own
-    support (the pooled spread would flag their next demonstration as new); with fewer the pooled
-    spread holds."""
-    rng = np.random.default_rng(12)
-    for n_wide, own in ((6, True), (4, False)):
-        clf = GraspClassifier()
-        for kind in (1, 2, 3):
-            for _ in range(6):
-                clf.add(f"tight{kind}", _family(kind, rng, variation=0.01), refit=False)
-        for _ in range(n_wide):  # each ends with its fingertips a few mm elsewhere
-            G = _family(0, rng, variation=0.01)
-            G += np.linspace(0.0, 1.0, len(G))[:, None, None] ** 3 * rng.normal(0.0, 0.005, (5, 3))
-            clf.add("wide", G, refit=False)
-        clf.fit()
-        spreads = clf.primitive_spreads
-        assert all(spread >= clf.spread for spread in spreads.values())
-        if own:
-            assert spreads["wide"] > 1.5 * max(spreads[f"tight{kind}"] for kind in (1, 2, 3))
-        else:
-            assert spreads["wide"] == clf.spread

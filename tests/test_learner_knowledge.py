@@ -74,8 +74,6 @@ def test_rebuild_and_sync_follow_the_library_and_labels_pick_the_primitive(tmp_p
         knowledge.rebuild(client)
         assert sorted(knowledge.primitives) == ["my-pinch", "my-tripod"]
         assert knowledge.classifier.n_demonstrations == 2
-        assert knowledge.primitives["my-tripod"].involved.tolist() == [True, True, True, False, False]
-        assert knowledge.classifier._involved["my-tripod"].tolist() == [True, True, True, False, False]
         labelled = knowledge.decide(_trajectory("tripod").reshape(16, 5, 3), {"grasp_type": "tripod"})
         assert (labelled.primitive, labelled.create) == ("my-tripod", False)
         fresh = knowledge.decide(_trajectory("tripod").reshape(16, 5, 3), {"grasp_type": "prismatic_wrap"})

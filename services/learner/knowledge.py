@@ -45,27 +45,13 @@ HAND_MODEL = "mmm_reference"
 """Primitives are learned on the reference hand (§7.3.2)."""
 QUATERNION_KEYS = ("start", "goal")
 """Entries of the orientation DMP that are unit quaternions (renormalised after a mean)."""
-CLASSIFIER_CONFIG = ClassifierConfig(n_components=6, weight_power=12.0, C=10.0, kernel_width=2.0,
-                                     support_factor=2.0, uninvolved_weight=1.0, spread_prior=0.010,
-                                     spread_prior_weight=4)
-"""The classifier's meta parameters in the learner, whose library grows from one or two stereo
-demonstrations per primitive (the benchmark's defaults are chosen on ten mocap-like ones each):
-the spread prior counted as four nearest-own-demonstration distances (without it, one early
-pair of two types merged into one primitive doubled the spread and most later types merged into
-a few primitives) and the one-demonstration support 2 × 10 mm. Chosen by replaying the
-learner's protocol offline (seeds 10–13 of the bench.learner plan, not the benchmark's;
-synthetic stereo demonstrations prepared as the learner does; classify, then store;
-second-round own-type updates per seed): with the support on fingertip configurations, prior
-0.010 m 0.625 / 0.667 / 0.792 / 0.625 (the latent support before: 0.54 / 0.46 on seeds 10 / 11);
-with a primitive's uninvolved fingers at half weight 0.625 / 0.625 / 0.667 / 0.625, and with a
-prior of 0.0125 m as well 0.667 / 0.625 / 0.667 / 0.708, which on the benchmark (c3371cd, seed 0
-/ 1) gave 0.71 / 0.54 (early merges: a wider support chains); prior 0.0125 m alone 0.50 / 0.625
-(seeds 10 / 11). Through the cameras (a ``graspcycle demo`` run on main 3a26339, its library:
-the first tripod, tagged prismatic wrap, the heavy wrap, the tripod again as a third primitive)
-the tripods' configurations are 69 mm apart and the wrap 80 mm from the first tripod; had the
-first been tagged tripod, with its ring and little finger at half / no weight, 62 / 51 mm
-against 77 / 75 mm: no one-demonstration support fits synthetic stereo (20–25 mm) and the
-cameras' scatter (over 50 mm) alike."""
+CLASSIFIER_CONFIG = ClassifierConfig(spread_prior_weight=4)
+"""The classifier's meta parameters in the learner: the defaults, with the spread prior
+(``ClassifierConfig.spread_prior``) counted as four nearest-own-demonstration distances. Without
+it, one early pair of two types merged into one primitive doubled the spread, the support radius
+grew and most later types merged into a few primitives. Measured by replaying the learner's
+protocol offline on grip-normalised configurations (seeds 10–12, mean second-round own-type
+updates): weights 0 / 4 / 8 gave 0.56 / 0.68 / 0.69."""
 
 
 @dataclass
@@ -77,13 +63,6 @@ class KnownPrimitive:
     payload: dict
     version: int | None = None
     """Latest stored version number; None while only the outbox has it."""
-
-    @property
-    def involved(self) -> np.ndarray:
-        """(5,) bool: the fingers the primitive involves (all five if it names none)."""
-        mask = np.zeros(5, bool)
-        mask[[f for f in self.fingers if 0 <= f < 5]] = True
-        return mask if mask.any() else np.ones(5, bool)
 
     @property
     def trajectories(self) -> list[np.ndarray]:
@@ -132,7 +111,7 @@ class Knowledge:
         for p in sorted(self.primitives.values(), key=lambda p: p.name):
             for tr in p.trajectories:
                 if tr.shape == (classifier.config.n_points, 15) and np.isfinite(tr).all():
-                    classifier.add(p.name, tr.reshape(-1, 5, 3), refit=False, involved=p.involved)
+                    classifier.add(p.name, tr.reshape(-1, 5, 3), refit=False)
         if classifier.n_demonstrations:
             classifier.fit()
         self.classifier = classifier
