@@ -173,12 +173,13 @@ def run_sequence(sim: Simulator, seq: Trial, run: Run, priors, warmup_sets: int 
         for i, eye in enumerate(("left", "right")):
             view = result.views[eye]
             g = truth[f"{eye}_foveal"]
-            if view.initialised:
-                ok = g.fingertips_visible & ~view.lost
+            if eye in started:  # a view that dropped its track has lost the fingertips it sees
+                lost = view.lost | (not view.initialised)
+                ok = g.fingertips_visible & ~lost
                 run.add(seq.kind, "fingertip_px", np.linalg.norm(view.uv[ok] - g.fingertips_uv[ok], axis=1))
-                run.add(seq.kind, "fingertip_lost_frac", (g.fingertips_visible & view.lost)[g.fingertips_visible])
+                run.add(seq.kind, "fingertip_lost_frac", (g.fingertips_visible & lost)[g.fingertips_visible])
                 off = np.linalg.norm(view.uv - g.fingertips_uv, axis=1) > WRONG_TRACK_PX
-                run.add(seq.kind, "fingertip_wrong_tracked_frac", (off & ~view.lost)[g.fingertips_visible])
+                run.add(seq.kind, "fingertip_wrong_tracked_frac", (off & ~lost)[g.fingertips_visible])
         both = truth["left_foveal"].fingertips_visible & truth["right_foveal"].fingertips_visible & ~result.fingertips.lost
         run.add(seq.kind, "fingertip_mm", 1000 * np.linalg.norm(result.fingertips.position[both] - tips_gt[both], axis=1))
         hand_gt = T_base_world[:3, :3] @ gt.hand_pose[:3, 3] + T_base_world[:3, 3]

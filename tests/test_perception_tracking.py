@@ -288,3 +288,39 @@ def test_a_re_initialisation_on_a_less_open_hand_keeps_the_first_hands_reach(sce
     tracker.initialised = False
     # at 0.77 of the first hand's reach, 0.87 of the last one's: its fingertips may be knuckles
     assert not tracker.process(hand(0.4)).initialised
+
+
+def test_a_re_acquired_hand_has_each_finger_as_open_as_the_open_hands(scene):
+    from dataclasses import replace
+
+    view = scene.render(cameras=("left",))[0]
+    tracker = FingertipTracker(TrackerConfig(handedness=scene.handedness))
+    first = tracker._detect_open_hand(view.image)
+    assert tracker.process(view.image).initialised
+    reach = tracker.config.min_openness
+
+    def with_pinkie_at(fraction: float):
+        tips = first.tips.copy()
+        tips[4] = first.palm + fraction * (first.tips[4] - first.palm)
+        return replace(first, tips=tips)
+
+    for fraction, adopted in ((0.7, False), (1.3, False), (0.95, True)):
+        hand = with_pinkie_at(fraction)
+        if not adopted:
+            # on the mean of the five fingers this hand is as open as the first one
+            assert np.mean(hand.reach) > reach * np.mean(first.reach)
+        tracker.initialised = False
+        tracker._detect_open_hand = lambda rgb, hand=hand: hand
+        assert tracker.process(view.image).initialised == adopted, f"pinkie at {fraction} of its reach"
+
+
+def test_fingers_none_of_which_is_seen_move_with_the_hand(scene):
+    view = scene.render(cameras=("left",))[0]
+    tracker = FingertipTracker(TrackerConfig(handedness=scene.handedness))
+    start = tracker.process(view.image).uv
+    empty = np.full_like(view.image, view.image[2, 2])  # the hand hidden: no skin in the view
+    step = np.array([12.0, -5.0])
+    estimate = tracker.process(empty, hand_step_px=step)
+    assert estimate.lost.all()
+    assert np.allclose(estimate.uv, start + step), "carried with the stereo hand's image motion"
+    assert np.allclose(tracker.process(empty).uv, start + step), "without the hand's motion: held"

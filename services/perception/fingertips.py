@@ -77,11 +77,14 @@ class TrackerConfig:
     about 100° from thumb to pinkie): five peaks along the edge of a forearm whose hand is above the
     image were taken for the open hand."""
     min_openness: float = 0.85
-    """A hand re-acquired during the track is open: its fingertips reach from the palm centre at
-    least this fraction of the first open hand's reach (both in fingertip radii, so scale-free).
-    A closing hand's curled fingers leave knuckles that end their fingers too; labelled as the open
-    hand's fingertips they swapped the whole track for a second (§8.2: knuckles detected instead of
-    the fingertips during the closing movement)."""
+    """A hand re-acquired during the track is the open hand: each of its fingertips reaches from the
+    palm centre between this fraction and its inverse of that finger's reach in the most open hand
+    seen (both in fingertip radii, so scale-free). A closing hand's curled fingers leave knuckles
+    that end their fingers too; labelled as the open hand's fingertips they swapped the whole track
+    (§8.2: knuckles detected instead of the fingertips during the closing movement). Per finger: the
+    tripod's hand closed round the cylinder passed on the mean of the five (0.87-1.1 of the open
+    hand's) with its pinkie at 0.52-0.85 of its open reach or its middle "fingertip" at 1.25, and
+    every such whole-hand re-initialisation put the track 70-160 px off."""
     skin: SkinModel = field(default_factory=SkinModel)
 
 
@@ -140,9 +143,9 @@ class _OpenHand:
     palm: np.ndarray
 
     @property
-    def openness(self) -> float:
-        """Mean fingertip distance from the palm centre in fingertip radii."""
-        return float(np.linalg.norm(self.tips - self.palm, axis=1).mean() / max(float(np.median(self.radii)), 1e-9))
+    def reach(self) -> np.ndarray:
+        """Each fingertip's distance (5,) from the palm centre in fingertip radii."""
+        return np.linalg.norm(self.tips - self.palm, axis=1) / max(float(np.median(self.radii)), 1e-9)
 
 
 @dataclass(frozen=True)
@@ -215,25 +218,29 @@ class FingertipTracker:
         self.lost = np.ones(N_FINGERS, bool)
         self.palm = np.zeros(2)
         self.initial_depth: np.ndarray | None = None
-        self.open_reach = 0.0
+        self.open_reach = np.zeros(N_FINGERS)
         self.frames_without_hand = 0
         self.frames_doubtful = 0
         self.frames_incomplete = 0
         self.suspect = False
+        self.hand_step = np.zeros(2)
 
     # -- the processing line ---------------------------------------------------------------
 
     def process(self, rgb: np.ndarray, ego_motion: CameraMotion | None = None, depth_m: float | np.ndarray | None = None,
-                suspect: bool = False) -> ViewEstimate:
+                suspect: bool = False, hand_step_px: np.ndarray | None = None) -> ViewEstimate:
         """Track one frame; never raises on image content (black, saturated, no hand).
 
         ``ego_motion`` is the camera's own motion since the previous frame (the active head);
         ``depth_m`` the fingertips' depths (5,) or the hand's depth in this camera when known (it
         scales the fingertip radii);
         ``suspect`` says the other view disagreed with this one's fingertips (they did not match
-        on the epipolar lines), which, like a lost finger, makes the tracker look for the open hand.
+        on the epipolar lines), which, like a lost finger, makes the tracker look for the open hand;
+        ``hand_step_px`` the hand's own motion (px, this camera) since the previous frame, from the
+        wide views' stereo hand track, when known: fingers none of which is seen move with it.
         """
         self.suspect = suspect
+        self.hand_step = np.zeros(2) if hand_step_px is None else np.asarray(hand_step_px, float)
         depth = None if depth_m is None else np.broadcast_to(np.asarray(depth_m, float), (N_FINGERS,))
         self.depth = depth if depth is not None and np.all(np.isfinite(depth) & (depth > 0.05)) else None
         if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.shape[0] < 16 or rgb.shape[1] < 16:
@@ -258,6 +265,7 @@ class FingertipTracker:
     def _no_hand(self) -> ViewEstimate:
         self.frames_without_hand += 1
         self.lost[:] = True
+        self._carry_with_hand()
         if self.frames_without_hand > 15:
             self.initialised = False
         self.debug = Debug()
@@ -308,7 +316,7 @@ class FingertipTracker:
             return "not open"
         centre, palm_r, dist = palm_centre(hand_mask)
         h, w = hand_mask.shape
-        if not self.open_reach and min(centre[0], centre[1], w - 1 - centre[0], h - 1 - centre[1]) < palm_r:
+        if not self.open_reach.any() and min(centre[0], centre[1], w - 1 - centre[0], h - 1 - centre[1]) < palm_r:
             # the first open hand shows its palm (§5.3.5); a palm cut by the border was a forearm whose
             # hand is above the view. Later, with the gaze on the fingertips, the palm is often cut, and
             # the reach of the first open hand tells a forearm apart (min_openness)
@@ -337,13 +345,21 @@ class FingertipTracker:
         found = self._detect_open_hand(rgb)
         if found == "no hand":
             return self._no_hand()
-        if isinstance(found, str) or found.openness < self.config.min_openness * self.open_reach:
+        if isinstance(found, str) or not self._open(found):
             self.lost[:] = True
             return self._estimate(reinitialised=False)
         # the reach of the most open hand seen: set by a re-initialisation on a hand closed round the
         # object (its knuckles at 0.91 of the first reach), it let every later one on a hand less open
-        self.open_reach = max(self.open_reach, found.openness)
+        self.open_reach = np.maximum(self.open_reach, found.reach)
         return self._adopt(found)
+
+    def _open(self, hand: "_OpenHand") -> bool:
+        """Whether every finger of ``hand`` reaches as far as in the most open hand seen, within
+        :attr:`TrackerConfig.min_openness` (the first open hand passes)."""
+        if not self.open_reach.any():
+            return True
+        ratio = hand.reach / self.open_reach
+        return bool(np.all((ratio >= self.config.min_openness) & (ratio <= 1.0 / self.config.min_openness)))
 
     def _adopt(self, hand: "_OpenHand") -> ViewEstimate:
         """Start the track on a detected open hand."""
@@ -378,7 +394,7 @@ class FingertipTracker:
         lo, hi = self._radius_bounds()
         if not 0.8 * np.median(lo) <= np.median(found.radii) <= 1.2 * np.median(hi):
             return tracked  # not the fingertips of this hand at this depth (a knuckle row, the palm's edge)
-        if found.openness < self.config.min_openness * self.open_reach:
+        if not self._open(found):
             return tracked  # a closing hand: some of its "fingertips" are knuckles
         off = np.linalg.norm(found.tips - tracked.uv, axis=1)
         if not tracked.lost.any() and np.all(off < np.maximum(found.radii, 1.0)):
@@ -398,9 +414,9 @@ class FingertipTracker:
         radius = radius_full * s
         radii_local = self.radii * s
         points, theta, density, bins, values = self._observe(region, radius)
-        if len(bins) == 0:  # nothing seen: the fingertips stay where they were last (no motion of their own)
+        if len(bins) == 0:  # nothing seen: the fingertips move with the hand (no motion of their own)
             self.lost[:] = True
-            self.previous = self.tips.copy()
+            self._carry_with_hand()
             return self._estimate(reinitialised=False)
         # particle filter in the region's local pixels
         order = sweep_order(bins, region.to_local(self.palm), cfg.handedness)
@@ -440,7 +456,7 @@ class FingertipTracker:
         # palm ran 1000 px off in 12 frames and took the view's track with it
         tips_local = region.to_local(self.tips)
         seen = ~lost & ~surrounded
-        step = (centres_local - tips_local)[seen].mean(axis=0) if seen.any() else np.zeros(2)
+        step = (centres_local - tips_local)[seen].mean(axis=0) if seen.any() else self.hand_step * s
         with_hand = tips_local + step
         strays = surrounded & ((np.linalg.norm(centres_local - with_hand, axis=1) >= radii_local)
                                | (strength < cfg.surrounded_ratio * self.reference))
@@ -470,6 +486,15 @@ class FingertipTracker:
         if self.frames_doubtful > cfg.reset_after_doubtful_frames:
             self.initialised = False
         return self._estimate(reinitialised=reinitialised, density=strength)
+
+    def _carry_with_hand(self) -> None:
+        """No finger seen: all move by the hand's own image motion (:attr:`hand_step`), with no motion
+        of their own. Held in place instead, the fingertips of a hand closing behind the object fell
+        behind the reaching hand by 400-700 px in a few sets, and the track was lost for good."""
+        self.tips = self.tips + self.hand_step
+        self.palm = self.palm + self.hand_step
+        self.pf.particles = self.pf.particles + self.hand_step
+        self.previous = self.tips - self.hand_step
 
     @staticmethod
     def _separate(density: np.ndarray, estimate: np.ndarray, refined, radii: np.ndarray):

@@ -169,6 +169,8 @@ class Perception:
         self.last_fingertips_ok = np.zeros(5, bool)
         self.last_hand = np.zeros(3)
         self.last_hand_stamp: int | None = None
+        self.hand_moved: tuple[np.ndarray, np.ndarray] | None = None
+        """The stereo hand's position (base frame) before and on this set, when tracked on both."""
         self.object_memory = ObjectMemory()
         self.vergence = VergenceCalibration()
         self.eye_filter = EyePoseFilter()
@@ -193,6 +195,7 @@ class Perception:
         self.eye_filter.reset()
         self.gaze_offsets = self._initial_gaze_offsets()
         self.last_hand_stamp = None
+        self.hand_moved = None
         self.unmatched = {eye: False for eye in EYES}
         self.last_fingertips_ok = np.zeros(5, bool)
         for tracker in self.trackers.values():
@@ -374,6 +377,7 @@ class Perception:
                 seen.append((eye, frame))
                 observed[eye] = obs
         if len(seen) < 2:
+            self.hand_moved = None
             return HandTrack(position=self.last_hand.copy(), uv=uv, ellipse=ellipses, confidence=0.0, lost=True)
         (_, fl), (_, fr) = seen
         P_l = stereo.projection_matrix(fl.K, fl.T_base_cam)
@@ -389,7 +393,10 @@ class Perception:
         if not lost and self.last_hand_stamp is not None:
             reach = HAND_MAX_SPEED_M_S * max(stamp - self.last_hand_stamp, 0) * 1e-9 + HAND_JUMP_MARGIN_M
             lost = bool(np.linalg.norm(position - self.last_hand) > reach)
+        self.hand_moved = None
         if not lost:
+            if self.last_hand_stamp is not None:
+                self.hand_moved = (self.last_hand, position)
             self.last_hand = position
             self.last_hand_stamp = stamp
         return HandTrack(position=position, uv=uv, ellipse=ellipses, confidence=confidence, lost=bool(lost))
@@ -429,7 +436,7 @@ class Perception:
                 continue
             depth = self._fingertip_depths(frame, hand)
             views[eye] = self.trackers[eye].process(frame.image, self.ego.get(f"{eye}_foveal"), depth,
-                                                    suspect=self.unmatched[eye])
+                                                    suspect=self.unmatched[eye], hand_step_px=self._hand_step(frame))
         uv = np.stack([views[e].uv for e in EYES])
         radius = np.stack([views[e].radius for e in EYES])
         lost = np.ones(5, bool)
@@ -471,6 +478,16 @@ class Perception:
             reinitialised=bool(views["left"].reinitialised or views["right"].reinitialised),
         )
         return track, views
+
+    def _hand_step(self, frame: CameraFrame) -> np.ndarray | None:
+        """The stereo hand's own motion (px) in ``frame``'s camera since it was last tracked (both
+        positions projected with the camera's pose now, so the head's motion is not in it), or None."""
+        if self.hand_moved is None:
+            return None
+        uv, depth = stereo.project(np.stack(self.hand_moved), frame.K, frame.T_base_cam)
+        if not np.all(depth > HAND_DEPTH_RANGE_M[0]):
+            return None
+        return uv[1] - uv[0]
 
     # -- objects and markers (wide, and foveal for markers) ---------------------------------
 
