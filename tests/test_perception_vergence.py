@@ -124,6 +124,12 @@ def test_the_eye_pose_filter_removes_the_reading_jitter_of_still_eyes_and_takes_
         frames = right_turned(k * np.radians(0.3))
         out = turning.smooth(frames)
         assert relative_turn(out) == pytest.approx(relative_turn(frames), abs=1e-9), "a turning eye: as read"
+    verging = EyePoseFilter()
+    for k in range(30):  # a hand moving in depth: the eyes verge by 0.01° a set, under the reset
+        frames = right_turned(k * np.radians(0.01))
+        out = verging.smooth(frames)
+    lag = abs(relative_turn(out) - relative_turn(frames))
+    assert lag < np.radians(0.001), f"a slowly verging eye lagged by {np.degrees(lag):.3f}°"
     turning.smooth(base)
     wider = dict(base)
     for n in ("right_wide", "right_foveal"):

@@ -163,12 +163,18 @@ class EyePoseFilter:
     of the reading noise) from that mean, or its translation farther than ``reset_m``, means the
     eyes turn (or the cameras are others): the mean starts again from it, so a turning eye is taken
     as read (a filter that lagged by 0.3° would move the triangulated points by 4 % of their depth).
+    Eyes that verge slowly, by less than that per set (following a hand that moves in depth, about
+    0.01° a set), drift under the mean: where the readings' least-squares line has a slope more
+    than ``drift_t`` standard errors from zero, the pose is the line's value at the newest reading
+    (the mean lagged by up to 0.06°, which made the thesis's translation sequence's triangulated
+    fingertips 5.5 mm off instead of 3.8).
     """
 
     window: int = 12
     reset_rad: float = np.radians(0.15)
     reset_m: float = 0.001
     """An eye turning by 0.15° moves its camera, 2 cm before the pan axis, by 0.05 mm."""
+    drift_t: float = 3.0
     readings: dict[str, deque] = field(default_factory=dict)
     """Per camera kind: the relative poses read since the eyes last moved."""
 
@@ -191,5 +197,22 @@ class EyePoseFilter:
                     kept.clear()
             kept.append(reading)
             if len(kept) > 1:
-                out[f"right_{kind}"] = replace(right, T_base_cam=right_pose_from(left.T_base_cam, np.mean(kept, axis=0)))
+                out[f"right_{kind}"] = replace(right, T_base_cam=right_pose_from(left.T_base_cam, self._smoothed(kept)))
         return out
+
+    def _smoothed(self, kept: deque) -> np.ndarray:
+        """The mean of the ``kept`` readings (n, 6); in each component whose least-squares line over
+        the sets has a slope beyond ``drift_t`` standard errors (the eyes drift), the line at the
+        newest reading."""
+        y = np.array(kept)
+        n = len(y)
+        mean = y.mean(axis=0)
+        if n < 3:
+            return mean
+        x = np.arange(n) - (n - 1) / 2
+        sxx = float(x @ x)
+        slope = x @ (y - mean) / sxx
+        residual = y - mean - np.outer(x, slope)
+        standard_error = np.sqrt((residual**2).sum(axis=0) / (n - 2) / sxx)
+        drifting = np.abs(slope) > np.maximum(self.drift_t * standard_error, 1e-12)
+        return mean + np.where(drifting, slope, 0.0) * x[-1]
