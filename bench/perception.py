@@ -143,7 +143,7 @@ def run_sequence(sim: Simulator, seq: Trial, run: Run, priors, warmup_sets: int 
         duration = float(motion.t[-1])
     T_base_world = np.linalg.inv(base_pose(sim.data))
     n_sets = int(duration * sim.config.camera_hz)
-    reinitialised = 0
+    reinitialised = restarted = 0
     tracked = False
     started: set[str] = set()
     for k in range(n_sets):
@@ -156,6 +156,7 @@ def run_sequence(sim: Simulator, seq: Trial, run: Run, priors, warmup_sets: int 
         for eye, view in result.views.items():
             # a view's first initialisation is not a re-initialisation
             reinitialised += int(view.reinitialised and eye in started)
+            restarted += int(view.restarted and eye in started)
             if view.initialised:
                 started.add(eye)
         tracked = len(started) == 2
@@ -195,7 +196,8 @@ def run_sequence(sim: Simulator, seq: Trial, run: Run, priors, warmup_sets: int 
                   "vis", truth["left_foveal"].fingertips_visible.astype(int), "lost", result.views["left"].lost.astype(int),
                   "err", np.round(np.linalg.norm(result.views["left"].uv - truth["left_foveal"].fingertips_uv, axis=1)))
     run.sequences[seq.kind].append(dict(grasp_type=seq.grasp_type, object_id=seq.object_id, hand_scale=seq.hand_scale,
-                                        initialised=tracked, reinitialisations=reinitialised))
+                                        initialised=tracked, reinitialisations=reinitialised,
+                                        whole_hand_reinitialisations=restarted))
 
 
 def raise_right_hand(sim: Simulator, rng: np.random.Generator | None = None) -> None:
@@ -336,6 +338,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         "object_mm_mean": summarise(pooled["object_mm"])["mean"],
         "marker_mm_mean": summarise(run.samples["marker"]["marker_mm"])["mean"],
         "tracked_without_reinit_frac": round(len(clean) / max(len(seq_list), 1), 3),
+        "tracked_without_whole_hand_reinit_frac": round(
+            sum(s["initialised"] and s["whole_hand_reinitialisations"] == 0 for s in seq_list) / max(len(seq_list), 1), 3),
         "stereo_hz": round(rate, 1),
         "stereo_hz_cpu": round(rate_cpu, 1),
         "fingertip_lost_frac": summarise(pooled["fingertip_lost_frac"])["mean"],

@@ -167,9 +167,9 @@ def test_a_track_with_swapped_fingers_is_reacquired_on_the_open_hand(scene):
     for _ in range(tracker.config.reacquire_every):
         estimate = tracker.process(view.image, suspect=True)  # the other view found no partners
     error = np.linalg.norm(estimate.uv - view.tips_uv, axis=1)
-    assert estimate.reinitialised and error.max() < 5.0, error.round(1)
+    assert estimate.reinitialised and estimate.restarted and error.max() < 5.0, error.round(1)
     again = tracker.process(view.image)
-    assert not again.reinitialised and np.linalg.norm(again.uv - view.tips_uv, axis=1).max() < 5.0
+    assert not again.reinitialised and not again.restarted and np.linalg.norm(again.uv - view.tips_uv, axis=1).max() < 5.0
 
 
 def test_one_fingertip_arc_gives_one_candidate():

@@ -59,10 +59,6 @@ class TrackerConfig:
     result within a radius where the density there is at least this fraction of its reference (a
     fingertip seen in front of its neighbour has its whole arc, 1.1-1.3 of it; a point on the palm
     0.4)."""
-    reset_after_doubtful_frames: int = 10
-    """After this many frames in doubt (three or more fingers lost, or the fingers out of their
-    thumb-first order) the track is dropped and the tracker initialises again on the next view of
-    the whole open hand."""
     min_blob_px: float = 400.0
     roi_margin_factor: float = 3.0
     radius_gain: float = 0.3
@@ -70,8 +66,15 @@ class TrackerConfig:
     """With the hand's depth known, the radius stays within this fraction of f·r/Z."""
     max_working_radius: float = 16.0
     reacquire_every: int = 2
-    """While fingers are lost (or the views disagree), every this many frames the tracker looks
-    for the whole open hand and restarts on it where it disagrees with the track."""
+    """While fingers are lost, the views disagree or the fingers are out of their thumb-first order,
+    every this many frames the tracker looks for the whole open hand and restarts on it where it
+    disagrees with the track."""
+    reset_after_lost_frames: int = 10
+    """After this many frames with three or more fingers lost the track is dropped and the tracker
+    initialises again on the next view of the whole open hand. Fingers merely out of their
+    thumb-first order keep the track: dropped for that too, a view lost its track as the fingers
+    of the thesis's open/close motion bunched up, and found none until the hand was open again,
+    and the other view's fingers, unconfirmed by it, were lost with it."""
     min_fan: float = np.radians(50.0)
     """The fingertips of the open hand fan out around the palm centre over at least this angle (rad;
     about 100° from thumb to pinkie): five peaks along the edge of a forearm whose hand is above the
@@ -90,7 +93,9 @@ class TrackerConfig:
 
 @dataclass
 class ViewEstimate:
-    """One view's fingertips: uv (5, 2) px, radius (5,) px, confidence (5,) 0..1, lost (5,), re-initialised."""
+    """One view's fingertips: uv (5, 2) px, radius (5,) px, confidence (5,) 0..1, lost (5,), re-initialised
+    (lost fingers put on maximum bins near their estimates, §5.3.5, or the track restarted), restarted
+    (the track started again on the whole open hand)."""
 
     uv: np.ndarray
     radius: np.ndarray
@@ -98,6 +103,7 @@ class ViewEstimate:
     lost: np.ndarray
     reinitialised: bool = False
     initialised: bool = False
+    restarted: bool = False
 
     @staticmethod
     def nothing() -> "ViewEstimate":
@@ -220,8 +226,9 @@ class FingertipTracker:
         self.initial_depth: np.ndarray | None = None
         self.open_reach = np.zeros(N_FINGERS)
         self.frames_without_hand = 0
-        self.frames_doubtful = 0
         self.frames_incomplete = 0
+        self.frames_lost = 0
+        self.crossed = False
         self.suspect = False
         self.hand_step = np.zeros(2)
 
@@ -372,20 +379,23 @@ class FingertipTracker:
         self.lost[:] = False
         self.palm = hand.palm.copy()
         self.initial_depth = self.depth
-        self.frames_doubtful = 0
         self.frames_incomplete = 0
+        self.frames_lost = 0
+        self.crossed = False
         self.initialised = True
         self.frames_without_hand = 0
         self.pf.initialise(self.tips)
         self.debug.particles = self.pf.particles.copy()
-        return self._estimate(reinitialised=True, density=hand.strength)
+        return self._estimate(reinitialised=True, density=hand.strength, restarted=True)
 
     def _reacquire(self, rgb: np.ndarray, tracked: ViewEstimate) -> ViewEstimate:
-        """While the track is incomplete or in doubt, look for the whole open hand every
-        ``reacquire_every`` frames and restart on it where it disagrees with the track (a finger
-        lost, or one farther than a fingertip radius from its detection): the open hand's
-        labelling is the reliable one, a track that lost or swapped fingers is not."""
-        self.frames_incomplete = self.frames_incomplete + 1 if (tracked.lost.any() or self.suspect) else 0
+        """While the track is incomplete or in doubt (a finger lost, the other view disagreeing, the
+        fingers out of order), look for the whole open hand every ``reacquire_every`` frames and
+        restart on it where it disagrees with the track (a finger lost, or one farther than a
+        fingertip radius from its detection): the open hand's labelling is the reliable one, a
+        track that lost or swapped fingers is not."""
+        in_doubt = tracked.lost.any() or self.suspect or self.crossed
+        self.frames_incomplete = self.frames_incomplete + 1 if in_doubt else 0
         if self.frames_incomplete == 0 or self.frames_incomplete % self.config.reacquire_every:
             return tracked
         found = self._detect_open_hand(rgb)
@@ -481,9 +491,9 @@ class FingertipTracker:
         self.previous[unseen] = centres[unseen] - step / s
         self.link_mean = 0.95 * self.link_mean + 0.05 * link_lengths(centres)
         self.lost = lost
-        crossed = not np.array_equal(sweep_order(centres, centres.mean(axis=0), cfg.handedness), np.arange(N_FINGERS))
-        self.frames_doubtful = self.frames_doubtful + 1 if lost.sum() >= 3 or crossed else 0
-        if self.frames_doubtful > cfg.reset_after_doubtful_frames:
+        self.crossed = not np.array_equal(sweep_order(centres, centres.mean(axis=0), cfg.handedness), np.arange(N_FINGERS))
+        self.frames_lost = self.frames_lost + 1 if lost.sum() >= 3 else 0
+        if self.frames_lost > cfg.reset_after_lost_frames:
             self.initialised = False
         return self._estimate(reinitialised=reinitialised, density=strength)
 
@@ -553,10 +563,10 @@ class FingertipTracker:
             self.pf.initialise(centres, spread_px=1.0)
         return found
 
-    def _estimate(self, reinitialised: bool, density: np.ndarray | None = None) -> ViewEstimate:
+    def _estimate(self, reinitialised: bool, density: np.ndarray | None = None, restarted: bool = False) -> ViewEstimate:
         if density is None or not self.initialised:
             confidence = np.zeros(N_FINGERS)
         else:
             confidence = np.clip(density / np.maximum(self.reference, 1e-9), 0.0, 1.0) * ~self.lost
         return ViewEstimate(self.tips.copy(), self.radii.copy(), confidence, self.lost.copy(),
-                            reinitialised=reinitialised, initialised=self.initialised)
+                            reinitialised=reinitialised, initialised=self.initialised, restarted=restarted)
