@@ -69,12 +69,13 @@ class TrackerConfig:
     """While fingers are lost, the views disagree or the fingers are out of their thumb-first order,
     every this many frames the tracker looks for the whole open hand and restarts on it where it
     disagrees with the track."""
-    reset_after_lost_frames: int = 10
-    """After this many frames with three or more fingers lost the track is dropped and the tracker
-    initialises again on the next view of the whole open hand. Fingers merely out of their
-    thumb-first order keep the track: dropped for that too, a view lost its track as the fingers
-    of the thesis's open/close motion bunched up, and found none until the hand was open again,
-    and the other view's fingers, unconfirmed by it, were lost with it."""
+    reset_after_doubtful_frames: int = 10
+    """After this many frames in doubt (three or more fingers lost, or the fingers out of their
+    thumb-first order) the track is dropped and the tracker initialises again on the next view of
+    the whole open hand. With the track kept while the fingers were merely out of order (602cd29)
+    the open/close motion's lost fingertips fell from 0.68 to 0.17 in one sequence, but the
+    14-sequence run's grasps were tracked 12.5 / 61 px, 0.07 of their visible fingertips more than
+    30 px off and not lost."""
     min_fan: float = np.radians(50.0)
     """The fingertips of the open hand fan out around the palm centre over at least this angle (rad;
     about 100° from thumb to pinkie): five peaks along the edge of a forearm whose hand is above the
@@ -227,7 +228,7 @@ class FingertipTracker:
         self.open_reach = np.zeros(N_FINGERS)
         self.frames_without_hand = 0
         self.frames_incomplete = 0
-        self.frames_lost = 0
+        self.frames_doubtful = 0
         self.crossed = False
         self.suspect = False
         self.hand_step = np.zeros(2)
@@ -380,7 +381,7 @@ class FingertipTracker:
         self.palm = hand.palm.copy()
         self.initial_depth = self.depth
         self.frames_incomplete = 0
-        self.frames_lost = 0
+        self.frames_doubtful = 0
         self.crossed = False
         self.initialised = True
         self.frames_without_hand = 0
@@ -492,8 +493,8 @@ class FingertipTracker:
         self.link_mean = 0.95 * self.link_mean + 0.05 * link_lengths(centres)
         self.lost = lost
         self.crossed = not np.array_equal(sweep_order(centres, centres.mean(axis=0), cfg.handedness), np.arange(N_FINGERS))
-        self.frames_lost = self.frames_lost + 1 if lost.sum() >= 3 else 0
-        if self.frames_lost > cfg.reset_after_lost_frames:
+        self.frames_doubtful = self.frames_doubtful + 1 if lost.sum() >= 3 or self.crossed else 0
+        if self.frames_doubtful > cfg.reset_after_doubtful_frames:
             self.initialised = False
         return self._estimate(reinitialised=reinitialised, density=strength)
 
