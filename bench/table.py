@@ -207,6 +207,8 @@ FIGURES: tuple[Figure, ...] = (
            lambda d: f"{d['final_hand_error_mm_median']['full']:.1f} / "
                      f"{d['perception_at_close_mm_median']['offset_error']:.1f} mm"),
     Figure("e2e", "`graspcycle demo` steps succeeded", _steps_ok, "7 of 7", lambda d: all(s["ok"] for s in d["steps"])),
+    Figure("e2e_quick", "the demo alone (`--quick`, no fault scenarios): steps succeeded; stack start to stop",
+           lambda d: f"{_steps_ok(d)}; {d['demo_wall_s']:.0f} s", "7 of 7", lambda d: all(s["ok"] for s in d["steps"])),
     Figure("e2e", "`graspcycle demo`, stack start to stop", value("demo_wall_s", "{:.0f}", "s"), "≤ 10 min (the e2e test)",
            at_most("demo_wall_s", 600.0)),
     Figure("e2e", "`learn_latency_s`, `grasp_success`", lambda d: f"{d['learn_latency_s']:.2f} s, {d['grasp_success']:.2f}",
