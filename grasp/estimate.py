@@ -875,15 +875,17 @@ starts floored at 0.1, at 0.3 or from :data:`TYPICAL_K` alone end within 0.1 mm 
 on all twelve types."""
 
 
-def with_preshape_points(geometry: vsg.VSGParameters, points: np.ndarray) -> vsg.VSGParameters:
+def with_preshape_points(geometry: vsg.VSGParameters, points: np.ndarray, **changes
+                         ) -> vsg.VSGParameters:
     """``geometry`` with the preshape points (§4.3.5, ``contact + l_i n_i``) of its involved
     fingers at ``points`` (5, 3): l_i the distance from the contact and n_i the direction to it
-    (``VSGParameters.preshape_directions``); the uninvolved fingers' points at their contacts."""
+    (``VSGParameters.preshape_directions``); the uninvolved fingers' points at their contacts.
+    ``changes``: other fields changed in the same copy (``VSGParameters.replace``)."""
     fingers = geometry.fingers_involved
     offset = np.asarray(points, dtype=float) - geometry.contacts
     lengths = np.where(fingers, np.linalg.norm(offset, axis=1), 0.0)
     directions = np.where(fingers[:, None], offset, 0.0)
-    return geometry.replace(preshape_directions=directions, preshape_lengths=lengths)
+    return geometry.replace(preshape_directions=directions, preshape_lengths=lengths, **changes)
 
 
 @dataclass
@@ -906,13 +908,62 @@ class RefinementResult:
                 "evaluations": self.evaluations, "runtime_s": self.runtime_s}
 
 
+class _SecantJacobian:
+    """Jacobian of the refinement's residual for ``scipy.optimize.least_squares``: forward
+    differences (relative step ``rel_step``, stepping inwards at an upper bound) at the start
+    and at every ``refresh``-th iterate, and in between Broyden's rank-one secant update
+    ``J += (dr - J dz) dz^T / |dz|^2`` from every point the solver evaluated since the last
+    iterate (accepted or not), as MINPACK's hybrid methods do. ``exact_rows``: a function
+    giving the rows of the residual whose Jacobian is known in closed form, and their
+    Jacobian; they overwrite the approximation."""
+
+    def __init__(self, residual, upper: np.ndarray, rel_step: float, refresh: int, exact_rows):
+        self.residual, self.upper, self.rel_step, self.refresh = residual, upper, rel_step, refresh
+        self.exact_rows = exact_rows
+        self.trials: list[tuple[np.ndarray, np.ndarray]] = []
+        self.J: np.ndarray | None = None
+        self.base: tuple[np.ndarray, np.ndarray] | None = None
+        self.iterates = 0
+
+    def fun(self, z: np.ndarray) -> np.ndarray:
+        r = self.residual(z)
+        self.trials.append((np.array(z), r))
+        return r
+
+    def __call__(self, z: np.ndarray) -> np.ndarray:
+        r = next((rt for zt, rt in reversed(self.trials) if np.array_equal(zt, z)), None)
+        if r is None:
+            r = self.residual(z)
+        if self.J is None or self.iterates % self.refresh == 0:
+            J = np.empty((len(r), len(z)))
+            for j in range(len(z)):
+                h = self.rel_step * max(1.0, abs(z[j]))
+                h = -h if z[j] + h > self.upper[j] else h
+                zj = z.copy()
+                zj[j] += h
+                J[:, j] = (self.residual(zj) - r) / h
+        else:
+            J = self.J
+            z_base, r_base = self.base
+            for zt, rt in self.trials:
+                dz = zt - z_base
+                nn = dz @ dz
+                if nn > 0.0:
+                    J += np.outer(rt - r_base - J @ dz, dz / nn)
+        rows, J_rows = self.exact_rows(z)
+        J[rows] = J_rows
+        self.J, self.base, self.trials = J, (np.array(z), r), []
+        self.iterates += 1
+        return J.copy()
+
+
 def refine_by_reproduction(geometry: vsg.VSGParameters, x: np.ndarray, t: np.ndarray,
                            k0: np.ndarray, k_max: float = REFINEMENT_K_MAX,
                            prior: np.ndarray | None = None,
                            prior_weight: float = REFINEMENT_PRIOR_WEIGHT,
                            preshape_offset_m: float = REFINEMENT_PRESHAPE_OFFSET_M,
-                           max_iterations: int = 12, tolerance: float = 1e-3
-                           ) -> RefinementResult:
+                           max_iterations: int = 21, tolerance: float = 1e-3,
+                           jacobian_refresh: int = 3) -> RefinementResult:
     """Output-error refinement of the scheme's estimate ``k0``: the spring constants, the two
     stiffness ramp rates of Eq 4.25 (:data:`REFINEMENT_RAMP_RATES`) and the involved fingers'
     preshape points (within ``preshape_offset_m`` per coordinate of ``geometry``'s,
@@ -928,8 +979,8 @@ def refine_by_reproduction(geometry: vsg.VSGParameters, x: np.ndarray, t: np.nda
     (tripod 19 -> 7 mm; their acceleration error is 10–1000x larger). So the estimate is refined on
     what the primitive is for, the reproduced motion (the prediction-error step that follows
     an equation-error initialisation in system identification): a trust-region least-squares
-    fit (``scipy.optimize.least_squares``, forward-difference Jacobian) on theta = sqrt(k)
-    within the bounds below, which makes the damping 2 sqrt(k) linear in the unknowns. The
+    fit (``scipy.optimize.least_squares``) on theta = sqrt(k) within the bounds below, which
+    makes the damping 2 sqrt(k) linear in the unknowns. The
     residual covers the involved fingertips (the deviation §8.3.1 reports; an uninvolved
     finger has no contact and follows the others), plus the Tikhonov term
     ``prior_weight |log k - log prior|^2 / 11`` (a log-normal prior, :data:`REFINEMENT_PRIOR_WEIGHT`;
@@ -937,8 +988,17 @@ def refine_by_reproduction(geometry: vsg.VSGParameters, x: np.ndarray, t: np.nda
     ``REFINEMENT_K_MIN * prior <= k <= k_max``. The scheme's estimate is the start
     (no constant below :data:`REFINEMENT_START_FLOOR` of its typical size), and the scheme's
     estimate (clipped to those bounds) is kept if the fit does not improve on it.
-    ``max_iterations`` bounds the trust-region iterations (each costs one reproduction per
-    unknown for the Jacobian; about 0.2–0.35 s CPU in all on a mocap-like grasp)."""
+
+    The Jacobian (:class:`_SecantJacobian`) is taken by forward differences, one reproduction
+    per unknown (up to 28), at the start and at every ``jacobian_refresh``-th iterate, and
+    updated by Broyden's secant formula from the solver's own reproductions in between; the
+    prior's rows are exact. ``max_iterations`` bounds the solver's reproductions (not counting
+    the Jacobian's). On the benchmark's 24 demonstrations (seed 0, one mocap-like and one
+    stereo-like of each type) a forward-difference Jacobian at every iterate and 12 iterations
+    took 296 reproductions per grasp, 0.23 s CPU; refreshing it every third of 21 iterations
+    171, 0.16 s CPU, at the same reproduction (mean 3.14 / 3.14 mm mocap-like, 5.88 / 5.93 mm
+    stereo-like, every type within 0.4 mm); every sixth of 30 left eight of them 2–5 mm worse,
+    and 8 iterations with a Jacobian at each left mocap-like thumb-4-finger 0.8 mm worse."""
     t0 = time.perf_counter()
     x = np.asarray(x, dtype=float)
     fingers = geometry.fingers_involved
@@ -954,8 +1014,8 @@ def refine_by_reproduction(geometry: vsg.VSGParameters, x: np.ndarray, t: np.nda
     def instance(z: np.ndarray) -> vsg.VSGParameters:
         points = points0.copy()
         points[fingers] += z[n_k + 2:].reshape(-1, 3)
-        return with_preshape_points(geometry, points).replace(
-            stiffness=z[:n_k] ** 2, preshape_ramp_rate=float(z[n_k]), ramp_rate=float(z[n_k + 1]))
+        return with_preshape_points(geometry, points, stiffness=z[:n_k] ** 2,
+                                    preshape_ramp_rate=float(z[n_k]), ramp_rate=float(z[n_k + 1]))
 
     def residual(z: np.ndarray) -> np.ndarray:
         count[0] += 1
@@ -974,14 +1034,22 @@ def refine_by_reproduction(geometry: vsg.VSGParameters, x: np.ndarray, t: np.nda
     z0 = np.concatenate([theta0, rates0, offsets0])
     lower = np.concatenate([lo_theta, [lo_rate, lo_rate], np.full(n_off, -preshape_offset_m)])
     upper_z = np.concatenate([np.full(n_k, upper), [hi_rate, hi_rate], np.full(n_off, preshape_offset_m)])
+    n_dev = 3 * len(t) * int(fingers.sum())
+    prior_rows = np.arange(n_dev, n_dev + n_k)
+
+    def exact_rows(z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The prior's rows: d (2 w log theta_j) / d theta_j = 2 w / theta_j."""
+        J = np.zeros((n_k, len(z)))
+        J[np.arange(n_k), np.arange(n_k)] = 2.0 * w / z[:n_k]
+        return prior_rows, J
+
+    jacobian = _SecantJacobian(residual, upper_z, 1e-3, jacobian_refresh, exact_rows)
     with single_blas_thread():
         r_scheme = residual(z_scheme)
-        sol = least_squares(residual, z0, bounds=(lower, upper_z), method="trf",
-                            diff_step=1e-3, xtol=tolerance, ftol=tolerance,
-                            max_nfev=max_iterations)
+        sol = least_squares(jacobian.fun, z0, jac=jacobian, bounds=(lower, upper_z), method="trf",
+                            xtol=tolerance, ftol=tolerance, max_nfev=max_iterations)
     better = float(sol.fun @ sol.fun) < float(r_scheme @ r_scheme)
     z, r = (sol.x, sol.fun) if better else (z_scheme, r_scheme)
-    n_dev = len(r) - n_k
     offset_max = float(np.linalg.norm(z[n_k + 2:].reshape(-1, 3), axis=1).max(initial=0.0))
     return RefinementResult(vsg=instance(z), preshape_offset_max_m=offset_max,
                             rms_before_m=float(np.linalg.norm(r_scheme[:n_dev])),

@@ -154,3 +154,28 @@ def test_hand_length_is_estimated_from_the_relaxed_hand():
     for grasp_type, seed, scale in (("tripod", 3, 0.87), ("prismatic_wrap", 4, 1.13)):
         sample = synthetic_demo(grasp_type, seed, "stereo", hand_scale=scale)
         assert demonstrated_hand_length(sample.demo) == pytest.approx(sample.motion.hand_length, rel=0.04)
+
+
+def test_secant_jacobian_takes_differences_then_meets_the_secant_condition():
+    """grasp.estimate._SecantJacobian: forward differences at the start (inwards at an upper
+    bound), exact rows where given, and between refreshes Broyden's update, after which the
+    Jacobian maps the last step to the last change of the residual."""
+    from grasp.estimate import _SecantJacobian
+
+    def residual(z):
+        return np.array([z[0] ** 2 + z[1], np.sin(z[1]), z[0] * z[1]])
+
+    def exact_rows(z):
+        return np.array([2]), np.array([[z[1], z[0]]])
+
+    jac = _SecantJacobian(residual, upper=np.array([1.0, 10.0]), rel_step=1e-6, refresh=3,
+                          exact_rows=exact_rows)
+    z0 = np.array([1.0, 0.5])
+    jac.fun(z0)
+    J0 = jac(z0)
+    assert np.allclose(J0, [[2.0, 1.0], [0.0, np.cos(0.5)], [0.5, 1.0]], atol=1e-5)
+    z1 = np.array([0.8, 0.9])
+    r1 = jac.fun(z1)
+    J1 = jac(z1)
+    assert np.allclose(J1[:2] @ (z1 - z0), (r1 - residual(z0))[:2])
+    assert np.allclose(J1[2], [0.9, 0.8])
