@@ -167,12 +167,13 @@ def build_observations(t: np.ndarray, x: np.ndarray, v: np.ndarray, a: np.ndarra
     x = np.asarray(x, dtype=float)
     v = np.asarray(v, dtype=float)
     p = geometry
-    anchors = np.stack([p.contact_anchors(float(tk)) for tk in t])  # (T, 5, 3)
+    t = np.asarray(t, dtype=float)
+    anchors = p.contact_anchors(t)  # (T, 5, 3)
 
     def acceleration(k: np.ndarray) -> np.ndarray:
         """vsg_acceleration (Eq 4.26) for all frames at once, from the same group forces."""
         q = p.replace(stiffness=k)
-        kc = np.stack([q.contact_stiffness(float(tk)) for tk in t])  # (T, 5)
+        kc = q.contact_stiffness(t)  # (T, 5)
         return (vsg.finger_spring_forces(x, v, q.finger_constants, q.finger_lengths)
                 + vsg.contact_spring_forces(x, v, anchors, kc)
                 + vsg.stabilisation_spring_forces(
