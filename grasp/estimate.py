@@ -76,7 +76,6 @@ from dataclasses import asdict, dataclass, field
 
 import numba
 import numpy as np
-from scipy.linalg import solve_triangular
 from scipy.interpolate import make_interp_spline
 from scipy.optimize import least_squares
 from scipy.signal import savgol_coeffs
@@ -121,15 +120,24 @@ class Observations:
                             {g: m[idx] for g, m in self.V.items()}, self.accel[idx],
                             self.known[idx], self.kappa)
 
-    def response(self, group: str, k: np.ndarray, V: np.ndarray | None = None) -> np.ndarray:
-        """(T, 15) acceleration produced by one spring group with constants ``k``."""
-        V = self.V[group] if V is None else V
-        return self.X[group] @ k - 2.0 * (V @ np.sqrt(np.maximum(k, 0.0)))
+    @functools.cached_property
+    def columns(self) -> np.ndarray:
+        """(T, 15, 23) M = [X V y0]: the displacement columns X (11), the velocity columns V
+        (11) and y0 = accel - known. The residual of constants k is ``M @ coefficients(k)``."""
+        X = np.concatenate([self.X[g] for g in GROUPS], axis=2)
+        V = np.concatenate([self.V[g] for g in GROUPS], axis=2)
+        return np.concatenate([X, V, (self.accel - self.known)[..., None]], axis=2)
 
     def residual(self, k: np.ndarray) -> np.ndarray:
         """(T, 15) observed minus modelled acceleration for the full parameter vector (11,)."""
-        model = self.known + sum(self.response(g, k[GROUP_SLICES[g]]) for g in GROUPS)
-        return self.accel - model
+        return self.columns @ coefficients(k)
+
+
+def coefficients(k: np.ndarray) -> np.ndarray:
+    """(23,) c with ``M c = y0 - X k + 2 V sqrt(k)``, the residual of constants k (11,) as a
+    combination of the columns M = [X V y0] (:attr:`Observations.columns`, Eq 6.7)."""
+    k = np.asarray(k, dtype=float)
+    return np.concatenate([-k, 2.0 * np.sqrt(np.maximum(k, 0.0)), [1.0]])
 
 
 def _linear_sqrt_terms(f0: np.ndarray, f1: np.ndarray, f4: np.ndarray
@@ -196,28 +204,50 @@ def build_observations(t: np.ndarray, x: np.ndarray, v: np.ndarray, a: np.ndarra
 # --------------------------------------------------------------------------- weighting (Eq 6.47)
 
 
-def c2_whitening(residual: np.ndarray) -> np.ndarray:
-    """Whitening matrix A (Tl x Tl) with A^T A = W = C2^-1 (Eq 6.47), scaled to unit mean variance.
+@numba.njit(cache=True)
+def _c2_factor(e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The lower bidiagonal Cholesky factor L of C2 (Eq 6.47) from residuals e (Tl, m):
+    L[t, t] = d[t], L[t, t-1] = l[t].
 
-    C2 is tridiagonal: sigma_t^2 on the diagonal (per-frame residual variance) and
-    rho sigma^2_min(t, t+1) beside it, rho the lag-one correlation of the residuals,
-    clipped to |rho| <= 0.45 so that C2 stays positive definite.
-    """
-    e = residual.reshape(len(residual), -1)
-    var = np.mean(e ** 2, axis=1)
+    C2 is tridiagonal: sigma_t^2 on the diagonal (per-frame residual variance, scaled to unit
+    mean) and rho sigma_t^2 beside it, rho the lag-one correlation of the residuals, clipped to
+    |rho| <= 0.45; where that C2 is not positive definite (a pivot <= 0), its diagonal alone."""
+    T = e.shape[0]
+    var = np.empty(T)
+    for t in range(T):
+        var[t] = np.mean(e[t] ** 2)
     var = np.maximum(var, 1e-6 * max(var.mean(), 1e-30))
     var = var / var.mean()
     num = np.sum(e[1:] * e[:-1])
     den = np.sqrt(np.sum(e[1:] ** 2) * np.sum(e[:-1] ** 2)) + 1e-300
-    rho = float(np.clip(num / den, -0.45, 0.45))
-    C = np.diag(var)
-    off = rho * var[:-1]
-    C += np.diag(off, 1) + np.diag(off, -1)
-    try:
-        U = np.linalg.cholesky(C)
-    except np.linalg.LinAlgError:
-        U = np.linalg.cholesky(np.diag(var))
-    return solve_triangular(U, np.eye(len(var)), lower=True)
+    rho = min(max(num / den, -0.45), 0.45)
+    d = np.empty(T)
+    off = np.zeros(T)
+    d[0] = np.sqrt(var[0])
+    for t in range(1, T):
+        off[t] = rho * var[t - 1] / d[t - 1]
+        pivot = var[t] - off[t] ** 2
+        if not pivot > 0.0:
+            return np.sqrt(var), np.zeros(T)
+        d[t] = np.sqrt(pivot)
+    return d, off
+
+
+@numba.njit(cache=True)
+def _whiten(d: np.ndarray, off: np.ndarray, M: np.ndarray) -> np.ndarray:
+    """L^-1 M (forward substitution) for the bidiagonal L of :func:`_c2_factor`, M (Tl, m)."""
+    out = np.empty_like(M)
+    out[0] = M[0] / d[0]
+    for t in range(1, M.shape[0]):
+        out[t] = (M[t] - off[t] * out[t - 1]) / d[t]
+    return out
+
+
+def c2_whitening(residual: np.ndarray) -> np.ndarray:
+    """Whitening matrix A = L^-1 (Tl x Tl) with A^T A = W = C2^-1 (Eq 6.47), C2 = L L^T of
+    :func:`_c2_factor` (scaled to unit mean variance)."""
+    e = np.ascontiguousarray(residual.reshape(len(residual), -1), dtype=float)
+    return _whiten(*_c2_factor(e), np.eye(len(e)))
 
 
 # --------------------------------------------------------------------------- one group's solver
@@ -278,19 +308,23 @@ class ReducedSubset:
     exactly on the 23 rows of R; the weighted data are factored once per subset and outer
     iteration instead of once per group solve."""
 
-    obs: Observations
     R: np.ndarray
     """(min(rows, 23), 23) triangular factor of the weighted [X V y0]."""
+    kappa: float
+    """The data correction's noise variance ratio (:attr:`Observations.kappa`, 1/s^2)."""
 
     @classmethod
-    def of(cls, obs: Observations, A: np.ndarray) -> ReducedSubset:
-        n = vsg.N_PARAMETERS
-        X = np.concatenate([obs.X[g] for g in GROUPS], axis=2)
-        V = np.concatenate([obs.V[g] for g in GROUPS], axis=2)
-        M = np.concatenate([X, V, (obs.accel - obs.known)[..., None]], axis=2)
-        T = obs.n_frames
-        Mw = (A @ M.reshape(T, -1)).reshape(T * 15, 2 * n + 1) / np.sqrt(T * 15)
-        return cls(obs, np.linalg.qr(Mw, mode="r"))
+    def of(cls, columns: np.ndarray, kappa: float, residual: np.ndarray | None = None
+           ) -> ReducedSubset:
+        """The factor of a subset's columns M (Tl, 15, 23) (:attr:`Observations.columns`),
+        whitened by the C2 of ``residual`` (Tl, 15) (:func:`_c2_factor`; None: unweighted)."""
+        T = columns.shape[0]
+        M = columns.reshape(T, -1)
+        if residual is not None:
+            M = _whiten(*_c2_factor(np.ascontiguousarray(residual.reshape(T, -1))),
+                        np.ascontiguousarray(M))
+        Mw = M.reshape(-1, columns.shape[2]) / np.sqrt(M.size / columns.shape[2])
+        return cls(np.linalg.qr(Mw, mode="r"), float(kappa))
 
 
 # The group solve below runs compiled (numba): on the 23 reduced rows a whole LM step is a few
@@ -582,7 +616,7 @@ def solve_subset(sub: ReducedSubset, k_prev: np.ndarray, cfg: EstimationConfig,
     psi = [rng.standard_normal((n_samples, sl.stop - sl.start)) if n_samples > 0
            else np.zeros((0, sl.stop - sl.start)) for sl in (GROUP_SLICES[g] for g in GROUPS)]
     k, sweeps, lm_total = _solve_subset(
-        np.ascontiguousarray(sub.R), np.asarray(k_prev, dtype=float), float(sub.obs.kappa),
+        np.ascontiguousarray(sub.R), np.asarray(k_prev, dtype=float), sub.kappa,
         float(cfg.gamma), np.asarray(cfg.initial, dtype=float),
         np.asarray(cfg.sample_scale, dtype=float), *psi, int(cfg.tls_iterations),
         float(cfg.lm_tolerance), float(cfg.epsilon), int(cfg.max_sweeps),
@@ -699,20 +733,21 @@ def _estimate_parameters(obs: Observations, cfg: EstimationConfig | None,
     t0 = time.perf_counter()
     rng = np.random.default_rng(cfg.seed)
     ranges = subset_indices(obs.n_frames, cfg.subset_size, cfg.interleaved)
-    subsets_obs = [obs.subset(idx) for idx in ranges]
+    columns = [obs.columns[idx] for idx in ranges]
     k_global = np.array(cfg.initial if k_init is None else k_init, dtype=float)
-    whitening = [np.eye(len(idx)) for idx in ranges]
+    weighting: list[np.ndarray | None] = [None] * len(ranges)
+    """Per subset, the residuals whose C2 weights it (Eq 6.47); None in the first pass."""
     history = [k_global.tolist()]
     results: list[SubsetResult] = []
     outer = 0
     for outer in range(1, cfg.max_outer + 1):
         results = []
         centre = k_global.copy()
-        for j, (sub, rg) in enumerate(zip(subsets_obs, ranges)):
+        for j, (M, rg) in enumerate(zip(columns, ranges)):
             n = cfg.n_samples_initial if (outer == 1 and j == 0) else cfg.n_samples
-            k_sub, sweeps, lm_it = solve_subset(ReducedSubset.of(sub, whitening[j]), centre,
-                                                cfg, n, rng)
-            res_ms = float(np.mean(sub.residual(k_sub) ** 2))
+            k_sub, sweeps, lm_it = solve_subset(ReducedSubset.of(M, obs.kappa, weighting[j]),
+                                                centre, cfg, n, rng)
+            res_ms = float(np.mean((M @ coefficients(k_sub)) ** 2))
             results.append(SubsetResult((int(rg[0]), int(rg[-1])), k_sub, sweeps, lm_it, res_ms))
             if outer == 1:
                 centre = k_sub  # first pass: sample around the preceding subset's estimate
@@ -724,7 +759,8 @@ def _estimate_parameters(obs: Observations, cfg: EstimationConfig | None,
         k_global = fused
         history.append(k_global.tolist())
         if cfg.weighted:
-            whitening = [c2_whitening(sub.residual(k_global)) for sub in subsets_obs]
+            c = coefficients(k_global)
+            weighting = [M @ c for M in columns]
         if change < cfg.epsilon:
             break
     feasible = float(np.mean([r.feasible for r in results]))

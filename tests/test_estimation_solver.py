@@ -14,14 +14,16 @@ def _subset():
     xs, v, a, kappa = fingertip_derivatives(t, x + rng.normal(0.0, 5e-4, x.shape),
                                             breaks=(p.t_pre,), window_s=0.3)
     obs = build_observations(t, xs, v, a, p, external=fe, kappa=kappa).subset(np.arange(10, 30))
-    return obs, c2_whitening(rng.normal(size=(20, 15)))
+    return obs, rng.normal(size=(20, 15))
 
 
 def test_reduced_rows_give_the_weighted_error_of_all_rows_exactly():
-    """|M c| = |R c|: g_E of any constants on the 23-row factor equals the C2-weighted mean
-    squared residual over every row of the subset."""
-    obs, A = _subset()
-    sub = ReducedSubset.of(obs, A)
+    """|M c| = |R c|: g_E of any constants on the 23-row factor, whitened by the C2 of some
+    residuals, equals the mean squared residual over every row of the subset weighted by the
+    whitening matrix of the same C2 (c2_whitening)."""
+    obs, e = _subset()
+    A = c2_whitening(e)
+    sub = ReducedSubset.of(obs.columns, obs.kappa, e)
     assert sub.R.shape == (23, 23)
     rng = np.random.default_rng(0)
     for _ in range(5):
