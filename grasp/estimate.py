@@ -339,18 +339,66 @@ _N = vsg.N_PARAMETERS
 def _reduced_cost(Xr: np.ndarray, Vr: np.ndarray, yr: np.ndarray, gamma: float,
                   K: np.ndarray) -> np.ndarray:
     """g_E (Eq 6.22 + 6.38, weighted) of candidate vectors K (m, p) on reduced rows."""
+    n_rows, p = Xr.shape
     out = np.empty(K.shape[0])
+    sq = np.empty(p)
     for i in range(K.shape[0]):
-        r = Xr @ K[i] - 2.0 * (Vr @ np.sqrt(np.maximum(K[i], 0.0))) - yr
-        out[i] = r @ r + gamma * (K[i] @ K[i])
+        total = 0.0
+        for j in range(p):
+            sq[j] = np.sqrt(max(K[i, j], 0.0))
+            total += gamma * K[i, j] * K[i, j]
+        for row in range(n_rows):
+            r = -yr[row]
+            for j in range(p):
+                r += Xr[row, j] * K[i, j] - 2.0 * Vr[row, j] * sq[j]
+            total += r * r
+        out[i] = total
     return out
 
 
 @numba.njit(cache=True)
-def _lm_cost(Xf: np.ndarray, Vf: np.ndarray, yf: np.ndarray, gamma: float, th: np.ndarray
-             ) -> tuple[float, np.ndarray]:
-    r = Xf @ (th * th) - 2.0 * (Vf @ th) - yf
-    return r @ r + gamma * np.sum(th ** 4), r
+def _lm_cost(Xf: np.ndarray, Vf: np.ndarray, yf: np.ndarray, gamma: float, th: np.ndarray,
+             r: np.ndarray) -> float:
+    """g_E at theta = sqrt(k) (the residual written into ``r``)."""
+    total = 0.0
+    for j in range(th.shape[0]):
+        total += gamma * th[j] ** 4
+    for row in range(yf.shape[0]):
+        s = -yf[row]
+        for j in range(th.shape[0]):
+            s += (Xf[row, j] * th[j] - 2.0 * Vf[row, j]) * th[j]
+        r[row] = s
+        total += s * s
+    return total
+
+
+@numba.njit(cache=True)
+def _solve_small(A: np.ndarray, b: np.ndarray, x: np.ndarray) -> None:
+    """x = A^-1 b by Gaussian elimination with partial pivoting, A (p, p) overwritten (the
+    LM systems have p <= 7 unknowns, where LAPACK's call costs more than the elimination); a
+    zero pivot gives a non-finite x, which the caller's cost test rejects."""
+    p = b.shape[0]
+    for j in range(p):
+        x[j] = b[j]
+    for c in range(p):
+        piv = c
+        for row in range(c + 1, p):
+            if abs(A[row, c]) > abs(A[piv, c]):
+                piv = row
+        if piv != c:
+            for j in range(p):
+                A[c, j], A[piv, j] = A[piv, j], A[c, j]
+            x[c], x[piv] = x[piv], x[c]
+        for row in range(c + 1, p):
+            factor = A[row, c] / A[c, c]
+            for j in range(c, p):
+                A[row, j] -= factor * A[c, j]
+            x[row] -= factor * x[c]
+    for c in range(p - 1, -1, -1):
+        s = x[c]
+        for j in range(c + 1, p):
+            s -= A[c, j] * x[j]
+        x[c] = s / A[c, c]
 
 
 @numba.njit(cache=True)
@@ -375,40 +423,63 @@ def levenberg_marquardt(Xf: np.ndarray, Vf: np.ndarray, yf: np.ndarray, k0: np.n
     ``1e-2 xtol`` relative, or after ``max_evaluations``. (It replaces MINPACK's lmder through
     ``scipy.optimize.leastsq``, whose wrapper and callbacks cost more than the problem.)
     """
-    p = k0.shape[0]
+    n_rows, p = Xf.shape
     th = np.sqrt(np.maximum(k0, 0.0))
-    f, r = _lm_cost(Xf, Vf, yf, gamma, th)
+    r = np.empty(n_rows)
+    r_try = np.empty(n_rows)
+    f = _lm_cost(Xf, Vf, yf, gamma, th, r)
     evaluations = 1
     lam = 1e-3
+    J = np.empty((n_rows, p))
+    H = np.empty((p, p))
+    A = np.empty((p, p))
+    d = np.empty(p)
+    g = np.empty(p)
+    step = np.empty(p)
+    th_try = np.empty(p)
     while evaluations < max_evaluations and f > 0.0:
-        J = 2.0 * (Xf * th - Vf)
-        H = J.T @ J
+        for row in range(n_rows):
+            for j in range(p):
+                J[row, j] = 2.0 * (Xf[row, j] * th[j] - Vf[row, j])
+        for a in range(p):
+            for b in range(a, p):
+                s = 0.0
+                for row in range(n_rows):
+                    s += J[row, a] * J[row, b]
+                H[a, b] = s
+                H[b, a] = s
         d_max = 0.0
         for j in range(p):
             d_max = max(d_max, H[j, j])
-        d = np.empty(p)
         for j in range(p):
             d[j] = max(H[j, j], 1e-12 * max(d_max, 1e-300))
-        curvature = 2.0 * (Xf.T @ r)
-        for j in range(p):
-            H[j, j] += curvature[j] + 6.0 * gamma * th[j] * th[j]
-        g = J.T @ r + 2.0 * gamma * th ** 3
+            curvature = 0.0
+            gj = 0.0
+            for row in range(n_rows):
+                curvature += Xf[row, j] * r[row]
+                gj += J[row, j] * r[row]
+            H[j, j] += 2.0 * curvature + 6.0 * gamma * th[j] * th[j]
+            g[j] = -(gj + 2.0 * gamma * th[j] ** 3)
         while True:
-            A = H.copy()
+            for a in range(p):
+                for b in range(p):
+                    A[a, b] = H[a, b]
+                A[a, a] += lam * d[a]
+            _solve_small(A, g, step)
             for j in range(p):
-                A[j, j] += lam * d[j]
-            step = np.linalg.solve(A, -g)
-            th_try = th + step
-            f_try, r_try = _lm_cost(Xf, Vf, yf, gamma, th_try)
+                th_try[j] = th[j] + step[j]
+            f_try = _lm_cost(Xf, Vf, yf, gamma, th_try, r_try)
             evaluations += 1
             if f_try < f or evaluations >= max_evaluations or lam > 1e16:
                 break
             lam *= 4.0
-        if f_try >= f:
+        if not f_try < f:
             break
         small_step = step @ step <= xtol ** 2 * (th @ th + xtol ** 2)
         small_gain = f - f_try <= 1e-2 * xtol * f
-        th, f, r = th_try, f_try, r_try
+        th, th_try = th_try, th
+        r, r_try = r_try, r
+        f = f_try
         lam /= 3.0
         if small_step or small_gain:
             break
