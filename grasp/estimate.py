@@ -324,7 +324,13 @@ class ReducedSubset:
             M = _whiten(*_c2_factor(np.ascontiguousarray(residual.reshape(T, -1))),
                         np.ascontiguousarray(M))
         Mw = M.reshape(-1, columns.shape[2]) / np.sqrt(M.size / columns.shape[2])
-        return cls(np.linalg.qr(Mw, mode="r"), float(kappa))
+        return cls(_triangular_factor(np.ascontiguousarray(Mw)), float(kappa))
+
+
+@numba.njit(cache=True)
+def _triangular_factor(M: np.ndarray) -> np.ndarray:
+    """R of M = Q R (LAPACK's Householder QR, as ``np.linalg.qr(M, mode="r")``)."""
+    return np.linalg.qr(M)[1]
 
 
 # The group solve below runs compiled (numba): on the 23 reduced rows a whole LM step is a few
@@ -684,8 +690,9 @@ def solve_subset(sub: ReducedSubset, k_prev: np.ndarray, cfg: EstimationConfig,
     each with the others fixed, until Eq 6.10–6.13 hold or ``max_sweeps``; the first sweep
     starts each group from ``n_samples`` proximity samples (Eq 6.19, drawn from ``rng``).
     Returns (k, sweeps, LM evaluations)."""
-    psi = [rng.standard_normal((n_samples, sl.stop - sl.start)) if n_samples > 0
-           else np.zeros((0, sl.stop - sl.start)) for sl in (GROUP_SLICES[g] for g in GROUPS)]
+    draws = rng.standard_normal(n_samples * _N)  # group after group, as drawn one by one
+    psi = [draws[n_samples * sl.start:n_samples * sl.stop].reshape(n_samples, sl.stop - sl.start)
+           for sl in (GROUP_SLICES[g] for g in GROUPS)]
     k, sweeps, lm_total = _solve_subset(
         np.ascontiguousarray(sub.R), np.asarray(k_prev, dtype=float), sub.kappa,
         float(cfg.gamma), np.asarray(cfg.initial, dtype=float),
