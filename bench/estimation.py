@@ -43,7 +43,7 @@ from bench.demos import synthetic_demo
 from grasp import taxonomy, vsg
 from grasp.estimate import (DEFAULT_GAMMA, EstimationConfig, build_observations,
                             estimate_parameters, fingertip_derivatives, fuse, reproduce,
-                            solve_subset, subset_indices)
+                            subset_indices)
 from grasp.integrate import rk4_step
 from grasp.learn import (estimation_config_for, learn_primitive, prepare_demonstration,
                          reproduction_error_m)

@@ -34,7 +34,7 @@ The scheme (Fig. 6.1):
    until Eq 6.10 holds.
 
 Every group solve works exactly on the 23 x 23 triangular factor of the subset's weighted data
-(:class:`ReducedSubset`), and runs compiled (numba, ``cache=True``: about 40 s CPU to compile once
+(:func:`_reduced_factor`), and runs compiled (numba, ``cache=True``: about 40 s CPU to compile once
 per installation, about 1 s to load in each new process).
 
 After the scheme (not in the thesis): :func:`refine_by_reproduction` refines its estimate, and
@@ -130,14 +130,20 @@ class Observations:
 
     def residual(self, k: np.ndarray) -> np.ndarray:
         """(T, 15) observed minus modelled acceleration for the full parameter vector (11,)."""
-        return self.columns @ coefficients(k)
+        return self.columns @ coefficients(np.asarray(k, dtype=float))
 
 
+@numba.njit(cache=True)
 def coefficients(k: np.ndarray) -> np.ndarray:
     """(23,) c with ``M c = y0 - X k + 2 V sqrt(k)``, the residual of constants k (11,) as a
     combination of the columns M = [X V y0] (:attr:`Observations.columns`, Eq 6.7)."""
-    k = np.asarray(k, dtype=float)
-    return np.concatenate([-k, 2.0 * np.sqrt(np.maximum(k, 0.0)), [1.0]])
+    n = k.shape[0]
+    c = np.empty(2 * n + 1)
+    for j in range(n):
+        c[j] = -k[j]
+        c[n + j] = 2.0 * np.sqrt(max(k[j], 0.0))
+    c[2 * n] = 1.0
+    return c
 
 
 def _linear_sqrt_terms(f0: np.ndarray, f1: np.ndarray, f4: np.ndarray
@@ -294,43 +300,26 @@ class EstimationConfig:
         return d
 
 
-@dataclass
-class ReducedSubset:
+@numba.njit(cache=True)
+def _reduced_factor(M: np.ndarray, residual: np.ndarray, weighted: bool) -> np.ndarray:
     """One subset reduced to the triangular factor of all its weighted columns (§6.3).
 
-    M = [X V y0] stacks the subset's displacement columns X (11), velocity columns V (11) and
-    y0 = accel - known, whitened along the frame axis by A (A^T A = C2^-1, Eq 6.47) and scaled
-    by 1/sqrt(rows) (g_E is the mean weighted squared error). Every quantity of a group solve is
-    a linear combination M c of these 23 columns: the target of Eq 6.9 (y0 minus the other
-    groups' responses), the group's residual, and its data-corrected velocities (the
-    correction of Eq 6.41 is the residual times a row vector, so it stays in the span). With
-    M = Q R, |M c| = |R c|, so g_E, the proximity sampling, LM and the data correction all run
-    exactly on the 23 rows of R; the weighted data are factored once per subset and outer
-    iteration instead of once per group solve."""
-
-    R: np.ndarray
-    """(min(rows, 23), 23) triangular factor of the weighted [X V y0]."""
-    kappa: float
-    """The data correction's noise variance ratio (:attr:`Observations.kappa`, 1/s^2)."""
-
-    @classmethod
-    def of(cls, columns: np.ndarray, kappa: float, residual: np.ndarray | None = None
-           ) -> ReducedSubset:
-        """The factor of a subset's columns M (Tl, 15, 23) (:attr:`Observations.columns`),
-        whitened by the C2 of ``residual`` (Tl, 15) (:func:`_c2_factor`; None: unweighted)."""
-        T = columns.shape[0]
-        M = columns.reshape(T, -1)
-        if residual is not None:
-            M = _whiten(*_c2_factor(np.ascontiguousarray(residual.reshape(T, -1))),
-                        np.ascontiguousarray(M))
-        Mw = M.reshape(-1, columns.shape[2]) / np.sqrt(M.size / columns.shape[2])
-        return cls(_triangular_factor(np.ascontiguousarray(Mw)), float(kappa))
-
-
-@numba.njit(cache=True)
-def _triangular_factor(M: np.ndarray) -> np.ndarray:
-    """R of M = Q R (LAPACK's Householder QR, as ``np.linalg.qr(M, mode="r")``)."""
-    return np.linalg.qr(M)[1]
+    M (Tl, 15 * 23) holds the subset's columns [X V y0] (:attr:`Observations.columns`): the
+    displacement columns X (11), the velocity columns V (11) and y0 = accel - known. They are
+    whitened along the frame axis by the C2 of ``residual`` (Tl, 15) (Eq 6.47,
+    :func:`_c2_factor`; ``weighted`` False: not) and scaled by 1/sqrt(rows) (g_E is the mean
+    weighted squared error). Every quantity of a group solve is a linear combination M c of
+    these 23 columns: the target of Eq 6.9 (y0 minus the other groups' responses), the group's
+    residual, and its data-corrected velocities (the correction of Eq 6.41 is the residual
+    times a row vector, so it stays in the span). With M = Q R, |M c| = |R c|, so g_E, the
+    proximity sampling, LM and the data correction all run exactly on the (min(rows, 23), 23)
+    triangular R returned; the weighted data are factored once per subset and outer iteration
+    instead of once per group solve."""
+    if weighted:
+        M = _whiten(*_c2_factor(residual), M)
+    n_cols = 2 * _N + 1
+    rows = M.size // n_cols
+    return np.linalg.qr(np.ascontiguousarray(M).reshape(rows, n_cols) / np.sqrt(rows))[1]
 
 
 # The group solve below runs compiled (numba): on the 23 reduced rows a whole LM step is a few
@@ -523,7 +512,7 @@ KKT_PROBES = np.array([0.01, 0.1, 1.0])
 @numba.njit(cache=True)
 def _lm_active_set(Xw: np.ndarray, Vw: np.ndarray, yw: np.ndarray, gamma: float,
                    k0: np.ndarray, typical: np.ndarray, tol: float) -> tuple[np.ndarray, int]:
-    """Parameter step: min g_E(k) s.t. k >= 0 on reduced rows (:class:`ReducedSubset`) by
+    """Parameter step: min g_E(k) s.t. k >= 0 on reduced rows (:func:`_reduced_factor`) by
     the active set method (Eq 6.34–6.37) around Levenberg–Marquardt (Eq 6.27–6.29) on the
     free parameters (:func:`single_constant_minimum` when one is free)."""
     p = k0.shape[0]
@@ -600,7 +589,7 @@ def _solve_group(R: np.ndarray, lo: int, hi: int, k_all: np.ndarray, kappa: floa
     (Eq 6.9): proximity sampling around the previous estimate with the normal draws ``psi``
     (m, p) (Eq 6.19–6.20; m = 0: none), then TLS by alternating LM parameter steps (Eq 6.17)
     and data-correction steps on the velocities (Eq 6.18, 6.39–6.41). Returns (k, LM
-    evaluations, g_E). Every vector is a combination of the columns of :class:`ReducedSubset`:
+    evaluations, g_E). Every vector is a combination of the columns of :func:`_reduced_factor`:
     the target y (y0 minus the other groups' responses) and the residual."""
     n = _N
     p = hi - lo
@@ -684,24 +673,6 @@ class SubsetResult:
     feasible: bool = False
 
 
-def solve_subset(sub: ReducedSubset, k_prev: np.ndarray, cfg: EstimationConfig,
-                 n_samples: int, rng: np.random.Generator) -> tuple[np.ndarray, int, int]:
-    """Block-coordinate solve of one subset: finger, contact, stabilisation springs in turn,
-    each with the others fixed, until Eq 6.10–6.13 hold or ``max_sweeps``; the first sweep
-    starts each group from ``n_samples`` proximity samples (Eq 6.19, drawn from ``rng``).
-    Returns (k, sweeps, LM evaluations)."""
-    draws = rng.standard_normal(n_samples * _N)  # group after group, as drawn one by one
-    psi = [draws[n_samples * sl.start:n_samples * sl.stop].reshape(n_samples, sl.stop - sl.start)
-           for sl in (GROUP_SLICES[g] for g in GROUPS)]
-    k, sweeps, lm_total = _solve_subset(
-        np.ascontiguousarray(sub.R), np.asarray(k_prev, dtype=float), sub.kappa,
-        float(cfg.gamma), np.asarray(cfg.initial, dtype=float),
-        np.asarray(cfg.sample_scale, dtype=float), *psi, int(cfg.tls_iterations),
-        float(cfg.lm_tolerance), float(cfg.epsilon), int(cfg.max_sweeps),
-        np.asarray(cfg.delta, dtype=float))
-    return k, int(sweeps), int(lm_total)
-
-
 def subset_indices(n_frames: int, size: int, interleaved: bool = True) -> list[np.ndarray]:
     """Cut ``n_frames`` frames into subsets of about ``size`` frames.
 
@@ -721,32 +692,118 @@ def subset_indices(n_frames: int, size: int, interleaved: bool = True) -> list[n
     return [np.arange(a, b) for a, b in zip(edges[:-1], edges[1:])]
 
 
+@numba.njit(cache=True)
+def _row_norms(S: np.ndarray, centre: np.ndarray) -> np.ndarray:
+    out = np.empty(S.shape[0])
+    for i in range(S.shape[0]):
+        out[i] = np.sqrt(np.sum((S[i] - centre) ** 2))
+    return out
+
+
+@numba.njit(cache=True)
+def _column_median(S: np.ndarray) -> np.ndarray:
+    out = np.empty(S.shape[1])
+    for j in range(S.shape[1]):
+        out[j] = np.median(S[:, j])
+    return out
+
+
+@numba.njit(cache=True)
 def fuse(solutions: np.ndarray, tolerance: float = 0.2, null_fraction: float = 0.05
          ) -> tuple[np.ndarray, np.ndarray]:
-    """Discard infeasible subset solutions and fuse the rest by their mean (§6.3, §8.3.1).
+    """Discard infeasible subset solutions (m, 11) and fuse the rest by their mean (§6.3,
+    §8.3.1).
 
     Returns (fused k, feasible mask). Null: |k_s| below ``null_fraction`` of the median norm;
     off: |k_s - mean| > tolerance |mean|, the mean re-taken over the survivors until stable.
     If nothing survives, the median of the not-null solutions is returned (all infeasible).
     """
-    S = np.asarray(solutions, dtype=float)
-    norms = np.linalg.norm(S, axis=1)
+    S = solutions
+    norms = _row_norms(S, np.zeros(S.shape[1]))
     ok = norms > null_fraction * max(np.median(norms), 1e-12)
     if not ok.any():
-        return np.median(S, axis=0), ok
-    centre = np.median(S[ok], axis=0)
-    keep = ok & (np.linalg.norm(S - centre, axis=1) <= tolerance * np.linalg.norm(centre))
-    for _ in range(len(S)):
+        return _column_median(S), ok
+    centre = _column_median(S[ok])
+    keep = ok & (_row_norms(S, centre) <= tolerance * np.sqrt(np.sum(centre ** 2)))
+    for _ in range(S.shape[0]):
         if not keep.any():
             return centre, keep
-        mean = S[keep].mean(axis=0)
-        new = ok & (np.linalg.norm(S - mean, axis=1) <= tolerance * np.linalg.norm(mean))
-        if np.array_equal(new, keep):
+        mean = _column_mean(S[keep])
+        new = ok & (_row_norms(S, mean) <= tolerance * np.sqrt(np.sum(mean ** 2)))
+        if np.all(new == keep):
             break
         keep = new
     if not keep.any():
         return centre, keep
-    return S[keep].mean(axis=0), keep
+    return _column_mean(S[keep]), keep
+
+
+@numba.njit(cache=True)
+def _column_mean(S: np.ndarray) -> np.ndarray:
+    out = np.zeros(S.shape[1])
+    for i in range(S.shape[0]):
+        out += S[i]
+    return out / S.shape[0]
+
+
+@numba.njit(cache=True)
+def _scheme(columns: np.ndarray, order: np.ndarray, starts: np.ndarray, kappa: float,
+            k_init: np.ndarray, draws: np.ndarray, n_first: int, n_samples: int, gamma: float,
+            typical: np.ndarray, scales: np.ndarray, tls_iterations: int, lm_tolerance: float,
+            epsilon: float, max_sweeps: int, delta: np.ndarray, max_outer: int,
+            feasible_tolerance: float, null_fraction: float, weighted: bool):
+    """Steps 2–7 of the scheme (module docstring) on the columns (T, 15, 23) of the frames
+    ``order[starts[j]:starts[j + 1]]`` of each subset j, with the proximity samples taken in
+    turn from ``draws`` (n_first x 11 for the first subset of the first pass, n_samples x 11
+    for each other, group after group). Returns (fused k, the last pass's subset solutions
+    (m, 11), sweeps, LM evaluations, mean squared residuals and feasible mask per subset,
+    outer iterations, history (max_outer + 1, 11))."""
+    n = _N
+    n_cols = 2 * n + 1
+    m = starts.shape[0] - 1
+    k_global = k_init.copy()
+    history = np.zeros((max_outer + 1, n))
+    history[0] = k_global
+    K = np.zeros((m, n))
+    sweeps = np.zeros(m, dtype=np.int64)
+    lm = np.zeros(m, dtype=np.int64)
+    residual_ms = np.zeros(m)
+    keep = np.zeros(m, dtype=np.bool_)
+    residuals = np.zeros((order.shape[0], 15))
+    used = 0
+    outer = 0
+    for outer in range(1, max_outer + 1):
+        centre = k_global.copy()
+        for j in range(m):
+            frames = order[starts[j]:starts[j + 1]]
+            M = np.ascontiguousarray(columns[frames]).reshape(frames.shape[0], 15 * n_cols)
+            R = _reduced_factor(M, residuals[starts[j]:starts[j + 1]], weighted and outer > 1)
+            n_draw = n_first if (outer == 1 and j == 0) else n_samples
+            psi = draws[used:used + n_draw * n]
+            used += n_draw * n
+            psi_f = psi[:n_draw * _GROUP_HI[0]].reshape(n_draw, _GROUP_HI[0])
+            psi_c = psi[n_draw * _GROUP_LO[1]:n_draw * _GROUP_HI[1]].reshape(n_draw, 2)
+            psi_s = psi[n_draw * _GROUP_LO[2]:n_draw * _GROUP_HI[2]].reshape(n_draw, 2)
+            K[j], sweeps[j], lm[j] = _solve_subset(
+                R, centre, kappa, gamma, typical, scales, psi_f, psi_c, psi_s, tls_iterations,
+                lm_tolerance, epsilon, max_sweeps, delta)
+            r = M.reshape(-1, n_cols) @ coefficients(K[j])
+            residual_ms[j] = np.mean(r ** 2)
+            if outer == 1:
+                centre = K[j].copy()  # first pass: sample around the preceding subset's estimate
+        fused, keep = fuse(K, feasible_tolerance, null_fraction)
+        change = np.sqrt(np.sum((fused - k_global) ** 2)) / max(np.sqrt(np.sum(k_global ** 2)), 1e-9)
+        k_global = fused
+        history[outer] = k_global
+        if weighted:
+            c = coefficients(k_global)
+            for j in range(m):
+                frames = order[starts[j]:starts[j + 1]]
+                M = np.ascontiguousarray(columns[frames]).reshape(-1, n_cols)
+                residuals[starts[j]:starts[j + 1]] = (M @ c).reshape(frames.shape[0], 15)
+        if change < epsilon:
+            break
+    return k_global, K, sweeps, lm, residual_ms, keep, outer, history[:outer + 1]
 
 
 # --------------------------------------------------------------------------- the scheme
@@ -809,43 +866,24 @@ def _estimate_parameters(obs: Observations, cfg: EstimationConfig | None,
                          k_init: np.ndarray | None) -> EstimationResult:
     cfg = cfg or EstimationConfig()
     t0 = time.perf_counter()
-    rng = np.random.default_rng(cfg.seed)
     ranges = subset_indices(obs.n_frames, cfg.subset_size, cfg.interleaved)
-    columns = [obs.columns[idx] for idx in ranges]
-    k_global = np.array(cfg.initial if k_init is None else k_init, dtype=float)
-    weighting: list[np.ndarray | None] = [None] * len(ranges)
-    """Per subset, the residuals whose C2 weights it (Eq 6.47); None in the first pass."""
-    history = [k_global.tolist()]
-    results: list[SubsetResult] = []
-    outer = 0
-    for outer in range(1, cfg.max_outer + 1):
-        results = []
-        centre = k_global.copy()
-        for j, (M, rg) in enumerate(zip(columns, ranges)):
-            n = cfg.n_samples_initial if (outer == 1 and j == 0) else cfg.n_samples
-            k_sub, sweeps, lm_it = solve_subset(ReducedSubset.of(M, obs.kappa, weighting[j]),
-                                                centre, cfg, n, rng)
-            res_ms = float(np.mean((M @ coefficients(k_sub)) ** 2))
-            results.append(SubsetResult((int(rg[0]), int(rg[-1])), k_sub, sweeps, lm_it, res_ms))
-            if outer == 1:
-                centre = k_sub  # first pass: sample around the preceding subset's estimate
-        S = np.stack([r.k for r in results])
-        fused, keep = fuse(S, cfg.feasible_tolerance, cfg.null_fraction)
-        for r, f in zip(results, keep):
-            r.feasible = bool(f)
-        change = np.linalg.norm(fused - k_global) / max(np.linalg.norm(k_global), 1e-9)
-        k_global = fused
-        history.append(k_global.tolist())
-        if cfg.weighted:
-            c = coefficients(k_global)
-            weighting = [M @ c for M in columns]
-        if change < cfg.epsilon:
-            break
-    feasible = float(np.mean([r.feasible for r in results]))
+    starts = np.cumsum([0] + [len(idx) for idx in ranges])
+    n_draws = cfg.n_samples_initial + (cfg.max_outer * len(ranges) - 1) * cfg.n_samples
+    draws = np.random.default_rng(cfg.seed).standard_normal(n_draws * vsg.N_PARAMETERS)
+    k_global, K, sweeps, lm, residual_ms, keep, outer, history = _scheme(
+        np.ascontiguousarray(obs.columns), np.concatenate(ranges), starts, float(obs.kappa),
+        np.array(cfg.initial if k_init is None else k_init, dtype=float), draws,
+        int(cfg.n_samples_initial), int(cfg.n_samples), float(cfg.gamma),
+        np.asarray(cfg.initial, dtype=float), np.asarray(cfg.sample_scale, dtype=float),
+        int(cfg.tls_iterations), float(cfg.lm_tolerance), float(cfg.epsilon),
+        int(cfg.max_sweeps), np.asarray(cfg.delta, dtype=float), int(cfg.max_outer),
+        float(cfg.feasible_tolerance), float(cfg.null_fraction), bool(cfg.weighted))
+    results = [SubsetResult((int(rg[0]), int(rg[-1])), K[j], int(sweeps[j]), int(lm[j]),
+                            float(residual_ms[j]), bool(keep[j])) for j, rg in enumerate(ranges)]
     rms = float(np.sqrt(np.mean(obs.residual(k_global) ** 2)))
-    return EstimationResult(k=k_global, subsets=results, outer_iterations=outer,
-                            feasible_fraction=feasible, residual_rms=rms,
-                            runtime_s=time.perf_counter() - t0, history=history)
+    return EstimationResult(k=k_global, subsets=results, outer_iterations=int(outer),
+                            feasible_fraction=float(np.mean(keep)), residual_rms=rms,
+                            runtime_s=time.perf_counter() - t0, history=history.tolist())
 
 
 # --------------------------------------------------------------------------- derivatives

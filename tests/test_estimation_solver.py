@@ -4,7 +4,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from bench.estimation import simulate_vsg_grasp
-from grasp.estimate import (ReducedSubset, build_observations, c2_whitening,
+from grasp.estimate import (_reduced_factor, build_observations, c2_whitening,
                             fingertip_derivatives, levenberg_marquardt, single_constant_minimum)
 
 
@@ -23,14 +23,14 @@ def test_reduced_rows_give_the_weighted_error_of_all_rows_exactly():
     whitening matrix of the same C2 (c2_whitening)."""
     obs, e = _subset()
     A = c2_whitening(e)
-    sub = ReducedSubset.of(obs.columns, obs.kappa, e)
-    assert sub.R.shape == (23, 23)
+    R = _reduced_factor(obs.columns.reshape(20, -1), e, True)
+    assert R.shape == (23, 23)
     rng = np.random.default_rng(0)
     for _ in range(5):
         k = rng.uniform(0.0, 60.0, 11)
         c = np.concatenate([-k, 2.0 * np.sqrt(k), [1.0]])
         full = A @ obs.residual(k)
-        np.testing.assert_allclose(np.sum((sub.R @ c) ** 2), np.mean(full ** 2), rtol=1e-9)
+        np.testing.assert_allclose(np.sum((R @ c) ** 2), np.mean(full ** 2), rtol=1e-9)
 
 
 def _problem(p, seed):
