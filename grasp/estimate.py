@@ -333,20 +333,17 @@ _N = vsg.N_PARAMETERS
 @numba.njit(cache=True)
 def _reduced_cost(Xr: np.ndarray, Vr: np.ndarray, yr: np.ndarray, gamma: float,
                   K: np.ndarray) -> np.ndarray:
-    """g_E (Eq 6.22 + 6.38, weighted) of candidate vectors K (m, p) on reduced rows."""
-    n_rows, p = Xr.shape
+    """g_E (Eq 6.22 + 6.38, weighted) of candidate vectors K (m, p) on reduced rows: the
+    responses of all candidates at once (two matrix products, BLAS), as the proximity
+    sampling scores up to 1000 candidates per group."""
+    r = K @ Xr.T - 2.0 * (np.sqrt(np.maximum(K, 0.0)) @ Vr.T)
     out = np.empty(K.shape[0])
-    sq = np.empty(p)
     for i in range(K.shape[0]):
         total = 0.0
-        for j in range(p):
-            sq[j] = np.sqrt(max(K[i, j], 0.0))
+        for row in range(yr.shape[0]):
+            total += (r[i, row] - yr[row]) ** 2
+        for j in range(K.shape[1]):
             total += gamma * K[i, j] * K[i, j]
-        for row in range(n_rows):
-            r = -yr[row]
-            for j in range(p):
-                r += Xr[row, j] * K[i, j] - 2.0 * Vr[row, j] * sq[j]
-            total += r * r
         out[i] = total
     return out
 
