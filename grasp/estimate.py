@@ -951,8 +951,12 @@ def reproduce(geometry: vsg.VSGParameters, start: np.ndarray, t: np.ndarray,
 
     traj = integrate_grasp(geometry, start, duration=geometry.t_end, dt=dt)
     flat = traj.fingertips.reshape(len(traj.times), 15)
-    out = np.stack([np.interp(t, traj.times, flat[:, j]) for j in range(15)], axis=1)
-    return out.reshape(len(t), 5, 3)
+    times = traj.times
+    # linear interpolation of all 15 coordinates at once (np.interp's, held at the ends)
+    t = np.asarray(t, dtype=float)
+    i = np.clip(np.searchsorted(times, t, side="right") - 1, 0, len(times) - 2)
+    w = np.clip((t - times[i]) / (times[i + 1] - times[i]), 0.0, 1.0)[:, None]
+    return ((1.0 - w) * flat[i] + w * flat[i + 1]).reshape(len(t), 5, 3)
 
 
 REFINEMENT_K_MAX = 1000.0
