@@ -1116,8 +1116,8 @@ def refine_by_reproduction(geometry: vsg.VSGParameters, x: np.ndarray, t: np.nda
                            prior: np.ndarray | None = None,
                            prior_weight: float = REFINEMENT_PRIOR_WEIGHT,
                            preshape_offset_m: float = REFINEMENT_PRESHAPE_OFFSET_M,
-                           max_iterations: int = 21, tolerance: float = 1e-3,
-                           jacobian_refresh: int = 3) -> RefinementResult:
+                           max_iterations: int = 18, tolerance: float = 1e-3,
+                           jacobian_refresh: int = 2) -> RefinementResult:
     """Output-error refinement of the scheme's estimate ``k0``: the spring constants, the two
     stiffness ramp rates of Eq 4.25 (:data:`REFINEMENT_RAMP_RATES`) and the involved fingers'
     preshape points (within ``preshape_offset_m`` per coordinate of ``geometry``'s,
@@ -1147,12 +1147,17 @@ def refine_by_reproduction(geometry: vsg.VSGParameters, x: np.ndarray, t: np.nda
     per unknown (up to 28), at the start and at every ``jacobian_refresh``-th iterate, and
     updated by Broyden's secant formula from the solver's own reproductions in between; the
     prior's rows are exact. ``max_iterations`` bounds the solver's reproductions (not counting
-    the Jacobian's). On the benchmark's 24 demonstrations (seed 0, one mocap-like and one
-    stereo-like of each type) a forward-difference Jacobian at every iterate and 12 iterations
-    took 296 reproductions per grasp, 0.23 s CPU; refreshing it every third of 21 iterations
-    171, 0.16 s CPU, at the same reproduction (mean 3.14 / 3.14 mm mocap-like, 5.88 / 5.93 mm
-    stereo-like, every type within 0.4 mm); every sixth of 30 left eight of them 2–5 mm worse,
-    and 8 iterations with a Jacobian at each left mocap-like thumb-4-finger 0.8 mm worse."""
+    the Jacobian's). On the benchmark's demonstrations (``python -m bench.estimation``, seed 0)
+    a forward-difference Jacobian at every iterate and 12 iterations took 296 reproductions per
+    grasp; refreshing it at every second of 18 iterations 214 (0.25 -> 0.19 s CPU in the same
+    run), at the same reproduction (one mocap-like and one stereo-like demonstration of each
+    type: mean 3.14 / 3.14 mm mocap-like, 5.88 / 5.89 mm stereo-like, every type within 0.3 mm)
+    and consistency (tripod, pinch, spherical precision, prismatic wrap, four demonstrations
+    each: coefficients of variation 0.34 / 0.36 / 0.21 / 0.38 before, 0.33 / 0.37 / 0.22 /
+    0.36). Refreshing every third of 21 iterations (171 reproductions) reproduced as well but
+    made the tripod's constants vary more (0.49), refreshing also after every rejected step
+    did not help (0.39), and 8 iterations with a Jacobian at each left the mocap-like
+    thumb-4-finger 0.8 mm worse."""
     t0 = time.perf_counter()
     x = np.asarray(x, dtype=float)
     fingers = geometry.fingers_involved
