@@ -479,22 +479,64 @@ def levenberg_marquardt(Xf: np.ndarray, Vf: np.ndarray, yf: np.ndarray, k0: np.n
 
 
 @numba.njit(cache=True)
+def _cubic_real_roots(a: float, b: float, c: float, d: float) -> np.ndarray:
+    """The real roots of ``a t^3 + b t^2 + c t + d`` (a != 0) in closed form: the root of
+    largest magnitude by Cardano's formula (one real root) or Viète's trigonometric form (three),
+    the others from the deflated quadratic by its cancellation-free formula, each polished by two
+    Newton steps on the cubic (LAPACK's eigenvalues of the companion matrix, ``np.roots``, cost
+    10 µs a call, as much as a whole seven-constant LM solve)."""
+    B, C, D = b / a, c / a, d / a
+    p = C - B * B / 3.0
+    q = 2.0 * B ** 3 / 27.0 - B * C / 3.0 + D
+    disc = 0.25 * q * q + p ** 3 / 27.0
+    if disc > 0.0:
+        s = np.sqrt(disc)
+        u, w = -0.5 * q + s, -0.5 * q - s
+        first = np.sign(u) * abs(u) ** (1.0 / 3.0) + np.sign(w) * abs(w) ** (1.0 / 3.0)
+    elif p == 0.0:
+        first = 0.0
+    else:
+        m = 2.0 * np.sqrt(-p / 3.0)
+        phi = np.arccos(min(max(3.0 * q / (p * m), -1.0), 1.0)) / 3.0
+        three = m * np.cos(phi - 2.0 * np.pi * np.arange(3) / 3.0) - B / 3.0
+        first = three[np.argmax(np.abs(three))] + B / 3.0
+    first -= B / 3.0
+    for _ in range(2):
+        slope = (3.0 * first + 2.0 * B) * first + C
+        if slope != 0.0:
+            first -= (((first + B) * first + C) * first + D) / slope
+    # t^3 + B t^2 + C t + D = (t - first)(t^2 + e t + f)
+    e = B + first
+    f = -D / first if first != 0.0 else C + e * first
+    quad = e * e - 4.0 * f
+    if quad < 0.0:
+        roots = np.array([first])
+    else:
+        h = -0.5 * (e + (np.sqrt(quad) if e >= 0.0 else -np.sqrt(quad)))
+        roots = np.array([first, h, f / h if h != 0.0 else 0.0])
+    for i in range(1, roots.shape[0]):
+        for _ in range(2):
+            slope = (3.0 * roots[i] + 2.0 * B) * roots[i] + C
+            if slope != 0.0:
+                roots[i] -= (((roots[i] + B) * roots[i] + C) * roots[i] + D) / slope
+    return roots
+
+
+@numba.njit(cache=True)
 def single_constant_minimum(x: np.ndarray, v: np.ndarray, y: np.ndarray, gamma: float) -> float:
     """The exact minimiser k >= 0 of g_E for one free constant: with theta = sqrt(k) >= 0,
     ``|x theta^2 - 2 v theta - y|^2 + gamma theta^4`` is a quartic whose stationary points are the
-    roots of the cubic ``(x.x + gamma) theta^3 - 3 x.v theta^2 + (2 v.v - x.y) theta + v.y``;
-    the smallest g_E among its real positive roots and theta = 0 is the minimum (the closed
-    form of the LM step when the active set leaves one constant free)."""
+    roots of the cubic ``(x.x + gamma) theta^3 - 3 x.v theta^2 + (2 v.v - x.y) theta + v.y``
+    (:func:`_cubic_real_roots`); the smallest g_E among its real positive roots and theta = 0 is
+    the minimum (the closed form of the LM step when the active set leaves one constant free)."""
     xx, xv, vv, xy, vy = x @ x, x @ v, v @ v, x @ y, v @ y
     best_th, best_f = 0.0, y @ y
     if xx + gamma > 0.0:
-        coefficients = np.array([xx + gamma, -3.0 * xv, 2.0 * vv - xy, vy], dtype=np.complex128)
-        roots = np.roots(coefficients)
+        roots = _cubic_real_roots(xx + gamma, -3.0 * xv, 2.0 * vv - xy, vy)
     else:  # the constant has no displacement column: a quadratic, one stationary point
-        roots = np.array([-vy / max(2.0 * vv, 1e-300) + 0j])
-    for root in roots:
-        th = root.real
-        if th > 0.0 and abs(root.imag) <= 1e-9 * (1.0 + abs(th)):
+        roots = np.array([-vy / max(2.0 * vv, 1e-300)])
+    for th in roots:
+        if th > 0.0:
             r = x * th * th - 2.0 * v * th - y
             f = r @ r + gamma * th ** 4
             if f < best_f:

@@ -82,3 +82,17 @@ def test_estimation_runs_on_one_blas_thread_and_restores_the_pools():
     assert inside and all(n == 1 for n in inside)
     assert after == before
     assert _blas_controller() is _blas_controller()
+
+
+def test_cubic_real_roots_match_the_companion_matrix_eigenvalues():
+    """grasp.estimate._cubic_real_roots (closed form, deflation, Newton polish) finds the real
+    roots np.roots finds, also for roots ten orders of magnitude apart."""
+    from grasp.estimate import _cubic_real_roots
+    rng = np.random.default_rng(1)
+    for _ in range(3000):
+        c = rng.normal(size=4) * 10.0 ** rng.uniform(-3, 3, 4)
+        ref = np.roots(c)
+        ref = np.sort(ref[np.abs(ref.imag) <= 1e-7 * (1.0 + np.abs(ref.real))].real)
+        roots = np.sort(_cubic_real_roots(*c))
+        assert roots.shape == ref.shape, (c, roots, ref)
+        np.testing.assert_allclose(roots, ref, rtol=1e-9, atol=1e-12)
