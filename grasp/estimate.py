@@ -34,8 +34,9 @@ The scheme (Fig. 6.1):
    until Eq 6.10 holds.
 
 Every group solve works exactly on the 23 x 23 triangular factor of the subset's weighted data
-(:func:`_reduced_factor`), and runs compiled (numba, ``cache=True``: about 40 s CPU to compile once
-per installation, about 1 s to load in each new process).
+(:func:`_reduced_factor`); steps 2–7 of one demonstration run as one compiled call (:func:`_scheme`;
+numba, ``cache=True``: about 40 s CPU to compile once per installation, about 1 s to load in each
+new process).
 
 After the scheme (not in the thesis): :func:`refine_by_reproduction` refines its estimate, and
 the preshape points, on the reproduced motion (an output-error fit, started at the scheme's estimate). The scheme fits
