@@ -34,8 +34,9 @@ The scheme (Fig. 6.1):
    until Eq 6.10 holds.
 
 Every group solve works exactly on the 23 x 23 triangular factor of the subset's weighted data
-(:class:`ReducedSubset`), and runs compiled (numba, ``cache=True``: about 40 s CPU to compile once
-per installation, about 1 s to load in each new process).
+(:func:`_reduced_factor`); steps 2–7 of one demonstration run as one compiled call (:func:`_scheme`;
+numba, ``cache=True``: about 40 s CPU to compile once per installation, about 1 s to load in each
+new process).
 
 After the scheme (not in the thesis): :func:`refine_by_reproduction` refines its estimate, and
 the preshape points, on the reproduced motion (an output-error fit, started at the scheme's estimate). The scheme fits
@@ -76,7 +77,6 @@ from dataclasses import asdict, dataclass, field
 
 import numba
 import numpy as np
-from scipy.linalg import solve_triangular
 from scipy.interpolate import make_interp_spline
 from scipy.optimize import least_squares
 from scipy.signal import savgol_coeffs
@@ -121,15 +121,30 @@ class Observations:
                             {g: m[idx] for g, m in self.V.items()}, self.accel[idx],
                             self.known[idx], self.kappa)
 
-    def response(self, group: str, k: np.ndarray, V: np.ndarray | None = None) -> np.ndarray:
-        """(T, 15) acceleration produced by one spring group with constants ``k``."""
-        V = self.V[group] if V is None else V
-        return self.X[group] @ k - 2.0 * (V @ np.sqrt(np.maximum(k, 0.0)))
+    @functools.cached_property
+    def columns(self) -> np.ndarray:
+        """(T, 15, 23) M = [X V y0]: the displacement columns X (11), the velocity columns V
+        (11) and y0 = accel - known. The residual of constants k is ``M @ coefficients(k)``."""
+        X = np.concatenate([self.X[g] for g in GROUPS], axis=2)
+        V = np.concatenate([self.V[g] for g in GROUPS], axis=2)
+        return np.concatenate([X, V, (self.accel - self.known)[..., None]], axis=2)
 
     def residual(self, k: np.ndarray) -> np.ndarray:
         """(T, 15) observed minus modelled acceleration for the full parameter vector (11,)."""
-        model = self.known + sum(self.response(g, k[GROUP_SLICES[g]]) for g in GROUPS)
-        return self.accel - model
+        return self.columns @ coefficients(np.asarray(k, dtype=float))
+
+
+@numba.njit(cache=True)
+def coefficients(k: np.ndarray) -> np.ndarray:
+    """(23,) c with ``M c = y0 - X k + 2 V sqrt(k)``, the residual of constants k (11,) as a
+    combination of the columns M = [X V y0] (:attr:`Observations.columns`, Eq 6.7)."""
+    n = k.shape[0]
+    c = np.empty(2 * n + 1)
+    for j in range(n):
+        c[j] = -k[j]
+        c[n + j] = 2.0 * np.sqrt(max(k[j], 0.0))
+    c[2 * n] = 1.0
+    return c
 
 
 def _linear_sqrt_terms(f0: np.ndarray, f1: np.ndarray, f4: np.ndarray
@@ -167,12 +182,13 @@ def build_observations(t: np.ndarray, x: np.ndarray, v: np.ndarray, a: np.ndarra
     x = np.asarray(x, dtype=float)
     v = np.asarray(v, dtype=float)
     p = geometry
-    anchors = np.stack([p.contact_anchors(float(tk)) for tk in t])  # (T, 5, 3)
+    t = np.asarray(t, dtype=float)
+    anchors = p.contact_anchors(t)  # (T, 5, 3)
 
     def acceleration(k: np.ndarray) -> np.ndarray:
         """vsg_acceleration (Eq 4.26) for all frames at once, from the same group forces."""
         q = p.replace(stiffness=k)
-        kc = np.stack([q.contact_stiffness(float(tk)) for tk in t])  # (T, 5)
+        kc = q.contact_stiffness(t)  # (T, 5)
         return (vsg.finger_spring_forces(x, v, q.finger_constants, q.finger_lengths)
                 + vsg.contact_spring_forces(x, v, anchors, kc)
                 + vsg.stabilisation_spring_forces(
@@ -195,28 +211,50 @@ def build_observations(t: np.ndarray, x: np.ndarray, v: np.ndarray, a: np.ndarra
 # --------------------------------------------------------------------------- weighting (Eq 6.47)
 
 
-def c2_whitening(residual: np.ndarray) -> np.ndarray:
-    """Whitening matrix A (Tl x Tl) with A^T A = W = C2^-1 (Eq 6.47), scaled to unit mean variance.
+@numba.njit(cache=True)
+def _c2_factor(e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The lower bidiagonal Cholesky factor L of C2 (Eq 6.47) from residuals e (Tl, m):
+    L[t, t] = d[t], L[t, t-1] = l[t].
 
-    C2 is tridiagonal: sigma_t^2 on the diagonal (per-frame residual variance) and
-    rho sigma^2_min(t, t+1) beside it, rho the lag-one correlation of the residuals,
-    clipped to |rho| <= 0.45 so that C2 stays positive definite.
-    """
-    e = residual.reshape(len(residual), -1)
-    var = np.mean(e ** 2, axis=1)
+    C2 is tridiagonal: sigma_t^2 on the diagonal (per-frame residual variance, scaled to unit
+    mean) and rho sigma_t^2 beside it, rho the lag-one correlation of the residuals, clipped to
+    |rho| <= 0.45; where that C2 is not positive definite (a pivot <= 0), its diagonal alone."""
+    T = e.shape[0]
+    var = np.empty(T)
+    for t in range(T):
+        var[t] = np.mean(e[t] ** 2)
     var = np.maximum(var, 1e-6 * max(var.mean(), 1e-30))
     var = var / var.mean()
     num = np.sum(e[1:] * e[:-1])
     den = np.sqrt(np.sum(e[1:] ** 2) * np.sum(e[:-1] ** 2)) + 1e-300
-    rho = float(np.clip(num / den, -0.45, 0.45))
-    C = np.diag(var)
-    off = rho * var[:-1]
-    C += np.diag(off, 1) + np.diag(off, -1)
-    try:
-        U = np.linalg.cholesky(C)
-    except np.linalg.LinAlgError:
-        U = np.linalg.cholesky(np.diag(var))
-    return solve_triangular(U, np.eye(len(var)), lower=True)
+    rho = min(max(num / den, -0.45), 0.45)
+    d = np.empty(T)
+    off = np.zeros(T)
+    d[0] = np.sqrt(var[0])
+    for t in range(1, T):
+        off[t] = rho * var[t - 1] / d[t - 1]
+        pivot = var[t] - off[t] ** 2
+        if not pivot > 0.0:
+            return np.sqrt(var), np.zeros(T)
+        d[t] = np.sqrt(pivot)
+    return d, off
+
+
+@numba.njit(cache=True)
+def _whiten(d: np.ndarray, off: np.ndarray, M: np.ndarray) -> np.ndarray:
+    """L^-1 M (forward substitution) for the bidiagonal L of :func:`_c2_factor`, M (Tl, m)."""
+    out = np.empty_like(M)
+    out[0] = M[0] / d[0]
+    for t in range(1, M.shape[0]):
+        out[t] = (M[t] - off[t] * out[t - 1]) / d[t]
+    return out
+
+
+def c2_whitening(residual: np.ndarray) -> np.ndarray:
+    """Whitening matrix A = L^-1 (Tl x Tl) with A^T A = W = C2^-1 (Eq 6.47), C2 = L L^T of
+    :func:`_c2_factor` (scaled to unit mean variance)."""
+    e = np.ascontiguousarray(residual.reshape(len(residual), -1), dtype=float)
+    return _whiten(*_c2_factor(e), np.eye(len(e)))
 
 
 # --------------------------------------------------------------------------- one group's solver
@@ -263,33 +301,26 @@ class EstimationConfig:
         return d
 
 
-@dataclass
-class ReducedSubset:
+@numba.njit(cache=True)
+def _reduced_factor(M: np.ndarray, residual: np.ndarray, weighted: bool) -> np.ndarray:
     """One subset reduced to the triangular factor of all its weighted columns (§6.3).
 
-    M = [X V y0] stacks the subset's displacement columns X (11), velocity columns V (11) and
-    y0 = accel - known, whitened along the frame axis by A (A^T A = C2^-1, Eq 6.47) and scaled
-    by 1/sqrt(rows) (g_E is the mean weighted squared error). Every quantity of a group solve is
-    a linear combination M c of these 23 columns: the target of Eq 6.9 (y0 minus the other
-    groups' responses), the group's residual, and its data-corrected velocities (the
-    correction of Eq 6.41 is the residual times a row vector, so it stays in the span). With
-    M = Q R, |M c| = |R c|, so g_E, the proximity sampling, LM and the data correction all run
-    exactly on the 23 rows of R; the weighted data are factored once per subset and outer
-    iteration instead of once per group solve."""
-
-    obs: Observations
-    R: np.ndarray
-    """(min(rows, 23), 23) triangular factor of the weighted [X V y0]."""
-
-    @classmethod
-    def of(cls, obs: Observations, A: np.ndarray) -> ReducedSubset:
-        n = vsg.N_PARAMETERS
-        X = np.concatenate([obs.X[g] for g in GROUPS], axis=2)
-        V = np.concatenate([obs.V[g] for g in GROUPS], axis=2)
-        M = np.concatenate([X, V, (obs.accel - obs.known)[..., None]], axis=2)
-        T = obs.n_frames
-        Mw = (A @ M.reshape(T, -1)).reshape(T * 15, 2 * n + 1) / np.sqrt(T * 15)
-        return cls(obs, np.linalg.qr(Mw, mode="r"))
+    M (Tl, 15 * 23) holds the subset's columns [X V y0] (:attr:`Observations.columns`): the
+    displacement columns X (11), the velocity columns V (11) and y0 = accel - known. They are
+    whitened along the frame axis by the C2 of ``residual`` (Tl, 15) (Eq 6.47,
+    :func:`_c2_factor`; ``weighted`` False: not) and scaled by 1/sqrt(rows) (g_E is the mean
+    weighted squared error). Every quantity of a group solve is a linear combination M c of
+    these 23 columns: the target of Eq 6.9 (y0 minus the other groups' responses), the group's
+    residual, and its data-corrected velocities (the correction of Eq 6.41 is the residual
+    times a row vector, so it stays in the span). With M = Q R, |M c| = |R c|, so g_E, the
+    proximity sampling, LM and the data correction all run exactly on the (min(rows, 23), 23)
+    triangular R returned; the weighted data are factored once per subset and outer iteration
+    instead of once per group solve."""
+    if weighted:
+        M = _whiten(*_c2_factor(residual), M)
+    n_cols = 2 * _N + 1
+    rows = M.size // n_cols
+    return np.linalg.qr(np.ascontiguousarray(M).reshape(rows, n_cols) / np.sqrt(rows))[1]
 
 
 # The group solve below runs compiled (numba): on the 23 reduced rows a whole LM step is a few
@@ -303,19 +334,64 @@ _N = vsg.N_PARAMETERS
 @numba.njit(cache=True)
 def _reduced_cost(Xr: np.ndarray, Vr: np.ndarray, yr: np.ndarray, gamma: float,
                   K: np.ndarray) -> np.ndarray:
-    """g_E (Eq 6.22 + 6.38, weighted) of candidate vectors K (m, p) on reduced rows."""
+    """g_E (Eq 6.22 + 6.38, weighted) of candidate vectors K (m, p) on reduced rows: the
+    responses of all candidates at once (two matrix products, BLAS), as the proximity
+    sampling scores up to 1000 candidates per group."""
+    r = K @ Xr.T - 2.0 * (np.sqrt(np.maximum(K, 0.0)) @ Vr.T)
     out = np.empty(K.shape[0])
     for i in range(K.shape[0]):
-        r = Xr @ K[i] - 2.0 * (Vr @ np.sqrt(np.maximum(K[i], 0.0))) - yr
-        out[i] = r @ r + gamma * (K[i] @ K[i])
+        total = 0.0
+        for row in range(yr.shape[0]):
+            total += (r[i, row] - yr[row]) ** 2
+        for j in range(K.shape[1]):
+            total += gamma * K[i, j] * K[i, j]
+        out[i] = total
     return out
 
 
 @numba.njit(cache=True)
-def _lm_cost(Xf: np.ndarray, Vf: np.ndarray, yf: np.ndarray, gamma: float, th: np.ndarray
-             ) -> tuple[float, np.ndarray]:
-    r = Xf @ (th * th) - 2.0 * (Vf @ th) - yf
-    return r @ r + gamma * np.sum(th ** 4), r
+def _lm_cost(Xf: np.ndarray, Vf: np.ndarray, yf: np.ndarray, gamma: float, th: np.ndarray,
+             r: np.ndarray) -> float:
+    """g_E at theta = sqrt(k) (the residual written into ``r``)."""
+    total = 0.0
+    for j in range(th.shape[0]):
+        total += gamma * th[j] ** 4
+    for row in range(yf.shape[0]):
+        s = -yf[row]
+        for j in range(th.shape[0]):
+            s += (Xf[row, j] * th[j] - 2.0 * Vf[row, j]) * th[j]
+        r[row] = s
+        total += s * s
+    return total
+
+
+@numba.njit(cache=True)
+def _solve_small(A: np.ndarray, b: np.ndarray, x: np.ndarray) -> None:
+    """x = A^-1 b by Gaussian elimination with partial pivoting, A (p, p) overwritten (the
+    LM systems have p <= 7 unknowns, where LAPACK's call costs more than the elimination); a
+    zero pivot gives a non-finite x, which the caller's cost test rejects."""
+    p = b.shape[0]
+    for j in range(p):
+        x[j] = b[j]
+    for c in range(p):
+        piv = c
+        for row in range(c + 1, p):
+            if abs(A[row, c]) > abs(A[piv, c]):
+                piv = row
+        if piv != c:
+            for j in range(p):
+                A[c, j], A[piv, j] = A[piv, j], A[c, j]
+            x[c], x[piv] = x[piv], x[c]
+        for row in range(c + 1, p):
+            factor = A[row, c] / A[c, c]
+            for j in range(c, p):
+                A[row, j] -= factor * A[c, j]
+            x[row] -= factor * x[c]
+    for c in range(p - 1, -1, -1):
+        s = x[c]
+        for j in range(c + 1, p):
+            s -= A[c, j] * x[j]
+        x[c] = s / A[c, c]
 
 
 @numba.njit(cache=True)
@@ -340,40 +416,63 @@ def levenberg_marquardt(Xf: np.ndarray, Vf: np.ndarray, yf: np.ndarray, k0: np.n
     ``1e-2 xtol`` relative, or after ``max_evaluations``. (It replaces MINPACK's lmder through
     ``scipy.optimize.leastsq``, whose wrapper and callbacks cost more than the problem.)
     """
-    p = k0.shape[0]
+    n_rows, p = Xf.shape
     th = np.sqrt(np.maximum(k0, 0.0))
-    f, r = _lm_cost(Xf, Vf, yf, gamma, th)
+    r = np.empty(n_rows)
+    r_try = np.empty(n_rows)
+    f = _lm_cost(Xf, Vf, yf, gamma, th, r)
     evaluations = 1
     lam = 1e-3
+    J = np.empty((n_rows, p))
+    H = np.empty((p, p))
+    A = np.empty((p, p))
+    d = np.empty(p)
+    g = np.empty(p)
+    step = np.empty(p)
+    th_try = np.empty(p)
     while evaluations < max_evaluations and f > 0.0:
-        J = 2.0 * (Xf * th - Vf)
-        H = J.T @ J
+        for row in range(n_rows):
+            for j in range(p):
+                J[row, j] = 2.0 * (Xf[row, j] * th[j] - Vf[row, j])
+        for a in range(p):
+            for b in range(a, p):
+                s = 0.0
+                for row in range(n_rows):
+                    s += J[row, a] * J[row, b]
+                H[a, b] = s
+                H[b, a] = s
         d_max = 0.0
         for j in range(p):
             d_max = max(d_max, H[j, j])
-        d = np.empty(p)
         for j in range(p):
             d[j] = max(H[j, j], 1e-12 * max(d_max, 1e-300))
-        curvature = 2.0 * (Xf.T @ r)
-        for j in range(p):
-            H[j, j] += curvature[j] + 6.0 * gamma * th[j] * th[j]
-        g = J.T @ r + 2.0 * gamma * th ** 3
+            curvature = 0.0
+            gj = 0.0
+            for row in range(n_rows):
+                curvature += Xf[row, j] * r[row]
+                gj += J[row, j] * r[row]
+            H[j, j] += 2.0 * curvature + 6.0 * gamma * th[j] * th[j]
+            g[j] = -(gj + 2.0 * gamma * th[j] ** 3)
         while True:
-            A = H.copy()
+            for a in range(p):
+                for b in range(p):
+                    A[a, b] = H[a, b]
+                A[a, a] += lam * d[a]
+            _solve_small(A, g, step)
             for j in range(p):
-                A[j, j] += lam * d[j]
-            step = np.linalg.solve(A, -g)
-            th_try = th + step
-            f_try, r_try = _lm_cost(Xf, Vf, yf, gamma, th_try)
+                th_try[j] = th[j] + step[j]
+            f_try = _lm_cost(Xf, Vf, yf, gamma, th_try, r_try)
             evaluations += 1
             if f_try < f or evaluations >= max_evaluations or lam > 1e16:
                 break
             lam *= 4.0
-        if f_try >= f:
+        if not f_try < f:
             break
         small_step = step @ step <= xtol ** 2 * (th @ th + xtol ** 2)
         small_gain = f - f_try <= 1e-2 * xtol * f
-        th, f, r = th_try, f_try, r_try
+        th, th_try = th_try, th
+        r, r_try = r_try, r
+        f = f_try
         lam /= 3.0
         if small_step or small_gain:
             break
@@ -381,22 +480,64 @@ def levenberg_marquardt(Xf: np.ndarray, Vf: np.ndarray, yf: np.ndarray, k0: np.n
 
 
 @numba.njit(cache=True)
+def _cubic_real_roots(a: float, b: float, c: float, d: float) -> np.ndarray:
+    """The real roots of ``a t^3 + b t^2 + c t + d`` (a != 0) in closed form: the root of
+    largest magnitude by Cardano's formula (one real root) or Viète's trigonometric form (three),
+    the others from the deflated quadratic by its cancellation-free formula, each polished by two
+    Newton steps on the cubic (LAPACK's eigenvalues of the companion matrix, ``np.roots``, cost
+    10 µs a call, as much as a whole seven-constant LM solve)."""
+    B, C, D = b / a, c / a, d / a
+    p = C - B * B / 3.0
+    q = 2.0 * B ** 3 / 27.0 - B * C / 3.0 + D
+    disc = 0.25 * q * q + p ** 3 / 27.0
+    if disc > 0.0:
+        s = np.sqrt(disc)
+        u, w = -0.5 * q + s, -0.5 * q - s
+        first = np.sign(u) * abs(u) ** (1.0 / 3.0) + np.sign(w) * abs(w) ** (1.0 / 3.0)
+    elif p == 0.0:
+        first = 0.0
+    else:
+        m = 2.0 * np.sqrt(-p / 3.0)
+        phi = np.arccos(min(max(3.0 * q / (p * m), -1.0), 1.0)) / 3.0
+        three = m * np.cos(phi - 2.0 * np.pi * np.arange(3) / 3.0) - B / 3.0
+        first = three[np.argmax(np.abs(three))] + B / 3.0
+    first -= B / 3.0
+    for _ in range(2):
+        slope = (3.0 * first + 2.0 * B) * first + C
+        if slope != 0.0:
+            first -= (((first + B) * first + C) * first + D) / slope
+    # t^3 + B t^2 + C t + D = (t - first)(t^2 + e t + f)
+    e = B + first
+    f = -D / first if first != 0.0 else C + e * first
+    quad = e * e - 4.0 * f
+    if quad < 0.0:
+        roots = np.array([first])
+    else:
+        h = -0.5 * (e + (np.sqrt(quad) if e >= 0.0 else -np.sqrt(quad)))
+        roots = np.array([first, h, f / h if h != 0.0 else 0.0])
+    for i in range(1, roots.shape[0]):
+        for _ in range(2):
+            slope = (3.0 * roots[i] + 2.0 * B) * roots[i] + C
+            if slope != 0.0:
+                roots[i] -= (((roots[i] + B) * roots[i] + C) * roots[i] + D) / slope
+    return roots
+
+
+@numba.njit(cache=True)
 def single_constant_minimum(x: np.ndarray, v: np.ndarray, y: np.ndarray, gamma: float) -> float:
     """The exact minimiser k >= 0 of g_E for one free constant: with theta = sqrt(k) >= 0,
     ``|x theta^2 - 2 v theta - y|^2 + gamma theta^4`` is a quartic whose stationary points are the
-    roots of the cubic ``(x.x + gamma) theta^3 - 3 x.v theta^2 + (2 v.v - x.y) theta + v.y``;
-    the smallest g_E among its real positive roots and theta = 0 is the minimum (the closed
-    form of the LM step when the active set leaves one constant free)."""
+    roots of the cubic ``(x.x + gamma) theta^3 - 3 x.v theta^2 + (2 v.v - x.y) theta + v.y``
+    (:func:`_cubic_real_roots`); the smallest g_E among its real positive roots and theta = 0 is
+    the minimum (the closed form of the LM step when the active set leaves one constant free)."""
     xx, xv, vv, xy, vy = x @ x, x @ v, v @ v, x @ y, v @ y
     best_th, best_f = 0.0, y @ y
     if xx + gamma > 0.0:
-        coefficients = np.array([xx + gamma, -3.0 * xv, 2.0 * vv - xy, vy], dtype=np.complex128)
-        roots = np.roots(coefficients)
+        roots = _cubic_real_roots(xx + gamma, -3.0 * xv, 2.0 * vv - xy, vy)
     else:  # the constant has no displacement column: a quadratic, one stationary point
-        roots = np.array([-vy / max(2.0 * vv, 1e-300) + 0j])
-    for root in roots:
-        th = root.real
-        if th > 0.0 and abs(root.imag) <= 1e-9 * (1.0 + abs(th)):
+        roots = np.array([-vy / max(2.0 * vv, 1e-300)])
+    for th in roots:
+        if th > 0.0:
             r = x * th * th - 2.0 * v * th - y
             f = r @ r + gamma * th ** 4
             if f < best_f:
@@ -411,7 +552,7 @@ KKT_PROBES = np.array([0.01, 0.1, 1.0])
 @numba.njit(cache=True)
 def _lm_active_set(Xw: np.ndarray, Vw: np.ndarray, yw: np.ndarray, gamma: float,
                    k0: np.ndarray, typical: np.ndarray, tol: float) -> tuple[np.ndarray, int]:
-    """Parameter step: min g_E(k) s.t. k >= 0 on reduced rows (:class:`ReducedSubset`) by
+    """Parameter step: min g_E(k) s.t. k >= 0 on reduced rows (:func:`_reduced_factor`) by
     the active set method (Eq 6.34–6.37) around Levenberg–Marquardt (Eq 6.27–6.29) on the
     free parameters (:func:`single_constant_minimum` when one is free)."""
     p = k0.shape[0]
@@ -488,7 +629,7 @@ def _solve_group(R: np.ndarray, lo: int, hi: int, k_all: np.ndarray, kappa: floa
     (Eq 6.9): proximity sampling around the previous estimate with the normal draws ``psi``
     (m, p) (Eq 6.19–6.20; m = 0: none), then TLS by alternating LM parameter steps (Eq 6.17)
     and data-correction steps on the velocities (Eq 6.18, 6.39–6.41). Returns (k, LM
-    evaluations, g_E). Every vector is a combination of the columns of :class:`ReducedSubset`:
+    evaluations, g_E). Every vector is a combination of the columns of :func:`_reduced_factor`:
     the target y (y0 minus the other groups' responses) and the residual."""
     n = _N
     p = hi - lo
@@ -572,23 +713,6 @@ class SubsetResult:
     feasible: bool = False
 
 
-def solve_subset(sub: ReducedSubset, k_prev: np.ndarray, cfg: EstimationConfig,
-                 n_samples: int, rng: np.random.Generator) -> tuple[np.ndarray, int, int]:
-    """Block-coordinate solve of one subset: finger, contact, stabilisation springs in turn,
-    each with the others fixed, until Eq 6.10–6.13 hold or ``max_sweeps``; the first sweep
-    starts each group from ``n_samples`` proximity samples (Eq 6.19, drawn from ``rng``).
-    Returns (k, sweeps, LM evaluations)."""
-    psi = [rng.standard_normal((n_samples, sl.stop - sl.start)) if n_samples > 0
-           else np.zeros((0, sl.stop - sl.start)) for sl in (GROUP_SLICES[g] for g in GROUPS)]
-    k, sweeps, lm_total = _solve_subset(
-        np.ascontiguousarray(sub.R), np.asarray(k_prev, dtype=float), float(sub.obs.kappa),
-        float(cfg.gamma), np.asarray(cfg.initial, dtype=float),
-        np.asarray(cfg.sample_scale, dtype=float), *psi, int(cfg.tls_iterations),
-        float(cfg.lm_tolerance), float(cfg.epsilon), int(cfg.max_sweeps),
-        np.asarray(cfg.delta, dtype=float))
-    return k, int(sweeps), int(lm_total)
-
-
 def subset_indices(n_frames: int, size: int, interleaved: bool = True) -> list[np.ndarray]:
     """Cut ``n_frames`` frames into subsets of about ``size`` frames.
 
@@ -608,32 +732,118 @@ def subset_indices(n_frames: int, size: int, interleaved: bool = True) -> list[n
     return [np.arange(a, b) for a, b in zip(edges[:-1], edges[1:])]
 
 
+@numba.njit(cache=True)
+def _row_norms(S: np.ndarray, centre: np.ndarray) -> np.ndarray:
+    out = np.empty(S.shape[0])
+    for i in range(S.shape[0]):
+        out[i] = np.sqrt(np.sum((S[i] - centre) ** 2))
+    return out
+
+
+@numba.njit(cache=True)
+def _column_median(S: np.ndarray) -> np.ndarray:
+    out = np.empty(S.shape[1])
+    for j in range(S.shape[1]):
+        out[j] = np.median(S[:, j])
+    return out
+
+
+@numba.njit(cache=True)
 def fuse(solutions: np.ndarray, tolerance: float = 0.2, null_fraction: float = 0.05
          ) -> tuple[np.ndarray, np.ndarray]:
-    """Discard infeasible subset solutions and fuse the rest by their mean (§6.3, §8.3.1).
+    """Discard infeasible subset solutions (m, 11) and fuse the rest by their mean (§6.3,
+    §8.3.1).
 
     Returns (fused k, feasible mask). Null: |k_s| below ``null_fraction`` of the median norm;
     off: |k_s - mean| > tolerance |mean|, the mean re-taken over the survivors until stable.
     If nothing survives, the median of the not-null solutions is returned (all infeasible).
     """
-    S = np.asarray(solutions, dtype=float)
-    norms = np.linalg.norm(S, axis=1)
+    S = solutions
+    norms = _row_norms(S, np.zeros(S.shape[1]))
     ok = norms > null_fraction * max(np.median(norms), 1e-12)
     if not ok.any():
-        return np.median(S, axis=0), ok
-    centre = np.median(S[ok], axis=0)
-    keep = ok & (np.linalg.norm(S - centre, axis=1) <= tolerance * np.linalg.norm(centre))
-    for _ in range(len(S)):
+        return _column_median(S), ok
+    centre = _column_median(S[ok])
+    keep = ok & (_row_norms(S, centre) <= tolerance * np.sqrt(np.sum(centre ** 2)))
+    for _ in range(S.shape[0]):
         if not keep.any():
             return centre, keep
-        mean = S[keep].mean(axis=0)
-        new = ok & (np.linalg.norm(S - mean, axis=1) <= tolerance * np.linalg.norm(mean))
-        if np.array_equal(new, keep):
+        mean = _column_mean(S[keep])
+        new = ok & (_row_norms(S, mean) <= tolerance * np.sqrt(np.sum(mean ** 2)))
+        if np.all(new == keep):
             break
         keep = new
     if not keep.any():
         return centre, keep
-    return S[keep].mean(axis=0), keep
+    return _column_mean(S[keep]), keep
+
+
+@numba.njit(cache=True)
+def _column_mean(S: np.ndarray) -> np.ndarray:
+    out = np.zeros(S.shape[1])
+    for i in range(S.shape[0]):
+        out += S[i]
+    return out / S.shape[0]
+
+
+@numba.njit(cache=True)
+def _scheme(columns: np.ndarray, order: np.ndarray, starts: np.ndarray, kappa: float,
+            k_init: np.ndarray, draws: np.ndarray, n_first: int, n_samples: int, gamma: float,
+            typical: np.ndarray, scales: np.ndarray, tls_iterations: int, lm_tolerance: float,
+            epsilon: float, max_sweeps: int, delta: np.ndarray, max_outer: int,
+            feasible_tolerance: float, null_fraction: float, weighted: bool):
+    """Steps 2–7 of the scheme (module docstring) on the columns (T, 15, 23) of the frames
+    ``order[starts[j]:starts[j + 1]]`` of each subset j, with the proximity samples taken in
+    turn from ``draws`` (n_first x 11 for the first subset of the first pass, n_samples x 11
+    for each other, group after group). Returns (fused k, the last pass's subset solutions
+    (m, 11), sweeps, LM evaluations, mean squared residuals and feasible mask per subset,
+    outer iterations, history (max_outer + 1, 11))."""
+    n = _N
+    n_cols = 2 * n + 1
+    m = starts.shape[0] - 1
+    k_global = k_init.copy()
+    history = np.zeros((max_outer + 1, n))
+    history[0] = k_global
+    K = np.zeros((m, n))
+    sweeps = np.zeros(m, dtype=np.int64)
+    lm = np.zeros(m, dtype=np.int64)
+    residual_ms = np.zeros(m)
+    keep = np.zeros(m, dtype=np.bool_)
+    residuals = np.zeros((order.shape[0], 15))
+    used = 0
+    outer = 0
+    for outer in range(1, max_outer + 1):
+        centre = k_global.copy()
+        for j in range(m):
+            frames = order[starts[j]:starts[j + 1]]
+            M = np.ascontiguousarray(columns[frames]).reshape(frames.shape[0], 15 * n_cols)
+            R = _reduced_factor(M, residuals[starts[j]:starts[j + 1]], weighted and outer > 1)
+            n_draw = n_first if (outer == 1 and j == 0) else n_samples
+            psi = draws[used:used + n_draw * n]
+            used += n_draw * n
+            psi_f = psi[:n_draw * _GROUP_HI[0]].reshape(n_draw, _GROUP_HI[0])
+            psi_c = psi[n_draw * _GROUP_LO[1]:n_draw * _GROUP_HI[1]].reshape(n_draw, 2)
+            psi_s = psi[n_draw * _GROUP_LO[2]:n_draw * _GROUP_HI[2]].reshape(n_draw, 2)
+            K[j], sweeps[j], lm[j] = _solve_subset(
+                R, centre, kappa, gamma, typical, scales, psi_f, psi_c, psi_s, tls_iterations,
+                lm_tolerance, epsilon, max_sweeps, delta)
+            r = M.reshape(-1, n_cols) @ coefficients(K[j])
+            residual_ms[j] = np.mean(r ** 2)
+            if outer == 1:
+                centre = K[j].copy()  # first pass: sample around the preceding subset's estimate
+        fused, keep = fuse(K, feasible_tolerance, null_fraction)
+        change = np.sqrt(np.sum((fused - k_global) ** 2)) / max(np.sqrt(np.sum(k_global ** 2)), 1e-9)
+        k_global = fused
+        history[outer] = k_global
+        if weighted:
+            c = coefficients(k_global)
+            for j in range(m):
+                frames = order[starts[j]:starts[j + 1]]
+                M = np.ascontiguousarray(columns[frames]).reshape(-1, n_cols)
+                residuals[starts[j]:starts[j + 1]] = (M @ c).reshape(frames.shape[0], 15)
+        if change < epsilon:
+            break
+    return k_global, K, sweeps, lm, residual_ms, keep, outer, history[:outer + 1]
 
 
 # --------------------------------------------------------------------------- the scheme
@@ -696,41 +906,24 @@ def _estimate_parameters(obs: Observations, cfg: EstimationConfig | None,
                          k_init: np.ndarray | None) -> EstimationResult:
     cfg = cfg or EstimationConfig()
     t0 = time.perf_counter()
-    rng = np.random.default_rng(cfg.seed)
     ranges = subset_indices(obs.n_frames, cfg.subset_size, cfg.interleaved)
-    subsets_obs = [obs.subset(idx) for idx in ranges]
-    k_global = np.array(cfg.initial if k_init is None else k_init, dtype=float)
-    whitening = [np.eye(len(idx)) for idx in ranges]
-    history = [k_global.tolist()]
-    results: list[SubsetResult] = []
-    outer = 0
-    for outer in range(1, cfg.max_outer + 1):
-        results = []
-        centre = k_global.copy()
-        for j, (sub, rg) in enumerate(zip(subsets_obs, ranges)):
-            n = cfg.n_samples_initial if (outer == 1 and j == 0) else cfg.n_samples
-            k_sub, sweeps, lm_it = solve_subset(ReducedSubset.of(sub, whitening[j]), centre,
-                                                cfg, n, rng)
-            res_ms = float(np.mean(sub.residual(k_sub) ** 2))
-            results.append(SubsetResult((int(rg[0]), int(rg[-1])), k_sub, sweeps, lm_it, res_ms))
-            if outer == 1:
-                centre = k_sub  # first pass: sample around the preceding subset's estimate
-        S = np.stack([r.k for r in results])
-        fused, keep = fuse(S, cfg.feasible_tolerance, cfg.null_fraction)
-        for r, f in zip(results, keep):
-            r.feasible = bool(f)
-        change = np.linalg.norm(fused - k_global) / max(np.linalg.norm(k_global), 1e-9)
-        k_global = fused
-        history.append(k_global.tolist())
-        if cfg.weighted:
-            whitening = [c2_whitening(sub.residual(k_global)) for sub in subsets_obs]
-        if change < cfg.epsilon:
-            break
-    feasible = float(np.mean([r.feasible for r in results]))
+    starts = np.cumsum([0] + [len(idx) for idx in ranges])
+    n_draws = cfg.n_samples_initial + (cfg.max_outer * len(ranges) - 1) * cfg.n_samples
+    draws = np.random.default_rng(cfg.seed).standard_normal(n_draws * vsg.N_PARAMETERS)
+    k_global, K, sweeps, lm, residual_ms, keep, outer, history = _scheme(
+        np.ascontiguousarray(obs.columns), np.concatenate(ranges), starts, float(obs.kappa),
+        np.array(cfg.initial if k_init is None else k_init, dtype=float), draws,
+        int(cfg.n_samples_initial), int(cfg.n_samples), float(cfg.gamma),
+        np.asarray(cfg.initial, dtype=float), np.asarray(cfg.sample_scale, dtype=float),
+        int(cfg.tls_iterations), float(cfg.lm_tolerance), float(cfg.epsilon),
+        int(cfg.max_sweeps), np.asarray(cfg.delta, dtype=float), int(cfg.max_outer),
+        float(cfg.feasible_tolerance), float(cfg.null_fraction), bool(cfg.weighted))
+    results = [SubsetResult((int(rg[0]), int(rg[-1])), K[j], int(sweeps[j]), int(lm[j]),
+                            float(residual_ms[j]), bool(keep[j])) for j, rg in enumerate(ranges)]
     rms = float(np.sqrt(np.mean(obs.residual(k_global) ** 2)))
-    return EstimationResult(k=k_global, subsets=results, outer_iterations=outer,
-                            feasible_fraction=feasible, residual_rms=rms,
-                            runtime_s=time.perf_counter() - t0, history=history)
+    return EstimationResult(k=k_global, subsets=results, outer_iterations=int(outer),
+                            feasible_fraction=float(np.mean(keep)), residual_rms=rms,
+                            runtime_s=time.perf_counter() - t0, history=history.tolist())
 
 
 # --------------------------------------------------------------------------- derivatives
@@ -801,8 +994,12 @@ def reproduce(geometry: vsg.VSGParameters, start: np.ndarray, t: np.ndarray,
 
     traj = integrate_grasp(geometry, start, duration=geometry.t_end, dt=dt)
     flat = traj.fingertips.reshape(len(traj.times), 15)
-    out = np.stack([np.interp(t, traj.times, flat[:, j]) for j in range(15)], axis=1)
-    return out.reshape(len(t), 5, 3)
+    times = traj.times
+    # linear interpolation of all 15 coordinates at once (np.interp's, held at the ends)
+    t = np.asarray(t, dtype=float)
+    i = np.clip(np.searchsorted(times, t, side="right") - 1, 0, len(times) - 2)
+    w = np.clip((t - times[i]) / (times[i + 1] - times[i]), 0.0, 1.0)[:, None]
+    return ((1.0 - w) * flat[i] + w * flat[i + 1]).reshape(len(t), 5, 3)
 
 
 REFINEMENT_K_MAX = 1000.0
@@ -875,15 +1072,17 @@ starts floored at 0.1, at 0.3 or from :data:`TYPICAL_K` alone end within 0.1 mm 
 on all twelve types."""
 
 
-def with_preshape_points(geometry: vsg.VSGParameters, points: np.ndarray) -> vsg.VSGParameters:
+def with_preshape_points(geometry: vsg.VSGParameters, points: np.ndarray, **changes
+                         ) -> vsg.VSGParameters:
     """``geometry`` with the preshape points (§4.3.5, ``contact + l_i n_i``) of its involved
     fingers at ``points`` (5, 3): l_i the distance from the contact and n_i the direction to it
-    (``VSGParameters.preshape_directions``); the uninvolved fingers' points at their contacts."""
+    (``VSGParameters.preshape_directions``); the uninvolved fingers' points at their contacts.
+    ``changes``: other fields changed in the same copy (``VSGParameters.replace``)."""
     fingers = geometry.fingers_involved
     offset = np.asarray(points, dtype=float) - geometry.contacts
     lengths = np.where(fingers, np.linalg.norm(offset, axis=1), 0.0)
     directions = np.where(fingers[:, None], offset, 0.0)
-    return geometry.replace(preshape_directions=directions, preshape_lengths=lengths)
+    return geometry.replace(preshape_directions=directions, preshape_lengths=lengths, **changes)
 
 
 @dataclass
@@ -906,13 +1105,62 @@ class RefinementResult:
                 "evaluations": self.evaluations, "runtime_s": self.runtime_s}
 
 
+class _SecantJacobian:
+    """Jacobian of the refinement's residual for ``scipy.optimize.least_squares``: forward
+    differences (relative step ``rel_step``, stepping inwards at an upper bound) at the start
+    and at every ``refresh``-th iterate, and in between Broyden's rank-one secant update
+    ``J += (dr - J dz) dz^T / |dz|^2`` from every point the solver evaluated since the last
+    iterate (accepted or not), as MINPACK's hybrid methods do. ``exact_rows``: a function
+    giving the rows of the residual whose Jacobian is known in closed form, and their
+    Jacobian; they overwrite the approximation."""
+
+    def __init__(self, residual, upper: np.ndarray, rel_step: float, refresh: int, exact_rows):
+        self.residual, self.upper, self.rel_step, self.refresh = residual, upper, rel_step, refresh
+        self.exact_rows = exact_rows
+        self.trials: list[tuple[np.ndarray, np.ndarray]] = []
+        self.J: np.ndarray | None = None
+        self.base: tuple[np.ndarray, np.ndarray] | None = None
+        self.iterates = 0
+
+    def fun(self, z: np.ndarray) -> np.ndarray:
+        r = self.residual(z)
+        self.trials.append((np.array(z), r))
+        return r
+
+    def __call__(self, z: np.ndarray) -> np.ndarray:
+        r = next((rt for zt, rt in reversed(self.trials) if np.array_equal(zt, z)), None)
+        if r is None:
+            r = self.residual(z)
+        if self.J is None or self.iterates % self.refresh == 0:
+            J = np.empty((len(r), len(z)))
+            for j in range(len(z)):
+                h = self.rel_step * max(1.0, abs(z[j]))
+                h = -h if z[j] + h > self.upper[j] else h
+                zj = z.copy()
+                zj[j] += h
+                J[:, j] = (self.residual(zj) - r) / h
+        else:
+            J = self.J
+            z_base, r_base = self.base
+            for zt, rt in self.trials:
+                dz = zt - z_base
+                nn = dz @ dz
+                if nn > 0.0:
+                    J += np.outer(rt - r_base - J @ dz, dz / nn)
+        rows, J_rows = self.exact_rows(z)
+        J[rows] = J_rows
+        self.J, self.base, self.trials = J, (np.array(z), r), []
+        self.iterates += 1
+        return J.copy()
+
+
 def refine_by_reproduction(geometry: vsg.VSGParameters, x: np.ndarray, t: np.ndarray,
                            k0: np.ndarray, k_max: float = REFINEMENT_K_MAX,
                            prior: np.ndarray | None = None,
                            prior_weight: float = REFINEMENT_PRIOR_WEIGHT,
                            preshape_offset_m: float = REFINEMENT_PRESHAPE_OFFSET_M,
-                           max_iterations: int = 12, tolerance: float = 1e-3
-                           ) -> RefinementResult:
+                           max_iterations: int = 18, tolerance: float = 1e-3,
+                           jacobian_refresh: int = 2) -> RefinementResult:
     """Output-error refinement of the scheme's estimate ``k0``: the spring constants, the two
     stiffness ramp rates of Eq 4.25 (:data:`REFINEMENT_RAMP_RATES`) and the involved fingers'
     preshape points (within ``preshape_offset_m`` per coordinate of ``geometry``'s,
@@ -928,8 +1176,8 @@ def refine_by_reproduction(geometry: vsg.VSGParameters, x: np.ndarray, t: np.nda
     (tripod 19 -> 7 mm; their acceleration error is 10–1000x larger). So the estimate is refined on
     what the primitive is for, the reproduced motion (the prediction-error step that follows
     an equation-error initialisation in system identification): a trust-region least-squares
-    fit (``scipy.optimize.least_squares``, forward-difference Jacobian) on theta = sqrt(k)
-    within the bounds below, which makes the damping 2 sqrt(k) linear in the unknowns. The
+    fit (``scipy.optimize.least_squares``) on theta = sqrt(k) within the bounds below, which
+    makes the damping 2 sqrt(k) linear in the unknowns. The
     residual covers the involved fingertips (the deviation §8.3.1 reports; an uninvolved
     finger has no contact and follows the others), plus the Tikhonov term
     ``prior_weight |log k - log prior|^2 / 11`` (a log-normal prior, :data:`REFINEMENT_PRIOR_WEIGHT`;
@@ -937,8 +1185,22 @@ def refine_by_reproduction(geometry: vsg.VSGParameters, x: np.ndarray, t: np.nda
     ``REFINEMENT_K_MIN * prior <= k <= k_max``. The scheme's estimate is the start
     (no constant below :data:`REFINEMENT_START_FLOOR` of its typical size), and the scheme's
     estimate (clipped to those bounds) is kept if the fit does not improve on it.
-    ``max_iterations`` bounds the trust-region iterations (each costs one reproduction per
-    unknown for the Jacobian; about 0.2–0.35 s CPU in all on a mocap-like grasp)."""
+
+    The Jacobian (:class:`_SecantJacobian`) is taken by forward differences, one reproduction
+    per unknown (up to 28), at the start and at every ``jacobian_refresh``-th iterate, and
+    updated by Broyden's secant formula from the solver's own reproductions in between; the
+    prior's rows are exact. ``max_iterations`` bounds the solver's reproductions (not counting
+    the Jacobian's). On the benchmark's demonstrations (``python -m bench.estimation``, seed 0)
+    a forward-difference Jacobian at every iterate and 12 iterations took 296 reproductions per
+    grasp; refreshing it at every second of 18 iterations 214 (0.25 -> 0.19 s CPU in the same
+    run), at the same reproduction (one mocap-like and one stereo-like demonstration of each
+    type: mean 3.14 / 3.14 mm mocap-like, 5.88 / 5.89 mm stereo-like, every type within 0.3 mm)
+    and consistency (tripod, pinch, spherical precision, prismatic wrap, four demonstrations
+    each: coefficients of variation 0.34 / 0.36 / 0.21 / 0.38 before, 0.33 / 0.37 / 0.22 /
+    0.36). Refreshing every third of 21 iterations (171 reproductions) reproduced as well but
+    made the tripod's constants vary more (0.49), refreshing also after every rejected step
+    did not help (0.39), and 8 iterations with a Jacobian at each left the mocap-like
+    thumb-4-finger 0.8 mm worse."""
     t0 = time.perf_counter()
     x = np.asarray(x, dtype=float)
     fingers = geometry.fingers_involved
@@ -954,8 +1216,8 @@ def refine_by_reproduction(geometry: vsg.VSGParameters, x: np.ndarray, t: np.nda
     def instance(z: np.ndarray) -> vsg.VSGParameters:
         points = points0.copy()
         points[fingers] += z[n_k + 2:].reshape(-1, 3)
-        return with_preshape_points(geometry, points).replace(
-            stiffness=z[:n_k] ** 2, preshape_ramp_rate=float(z[n_k]), ramp_rate=float(z[n_k + 1]))
+        return with_preshape_points(geometry, points, stiffness=z[:n_k] ** 2,
+                                    preshape_ramp_rate=float(z[n_k]), ramp_rate=float(z[n_k + 1]))
 
     def residual(z: np.ndarray) -> np.ndarray:
         count[0] += 1
@@ -974,14 +1236,22 @@ def refine_by_reproduction(geometry: vsg.VSGParameters, x: np.ndarray, t: np.nda
     z0 = np.concatenate([theta0, rates0, offsets0])
     lower = np.concatenate([lo_theta, [lo_rate, lo_rate], np.full(n_off, -preshape_offset_m)])
     upper_z = np.concatenate([np.full(n_k, upper), [hi_rate, hi_rate], np.full(n_off, preshape_offset_m)])
+    n_dev = 3 * len(t) * int(fingers.sum())
+    prior_rows = np.arange(n_dev, n_dev + n_k)
+
+    def exact_rows(z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The prior's rows: d (2 w log theta_j) / d theta_j = 2 w / theta_j."""
+        J = np.zeros((n_k, len(z)))
+        J[np.arange(n_k), np.arange(n_k)] = 2.0 * w / z[:n_k]
+        return prior_rows, J
+
+    jacobian = _SecantJacobian(residual, upper_z, 1e-3, jacobian_refresh, exact_rows)
     with single_blas_thread():
         r_scheme = residual(z_scheme)
-        sol = least_squares(residual, z0, bounds=(lower, upper_z), method="trf",
-                            diff_step=1e-3, xtol=tolerance, ftol=tolerance,
-                            max_nfev=max_iterations)
+        sol = least_squares(jacobian.fun, z0, jac=jacobian, bounds=(lower, upper_z), method="trf",
+                            xtol=tolerance, ftol=tolerance, max_nfev=max_iterations)
     better = float(sol.fun @ sol.fun) < float(r_scheme @ r_scheme)
     z, r = (sol.x, sol.fun) if better else (z_scheme, r_scheme)
-    n_dev = len(r) - n_k
     offset_max = float(np.linalg.norm(z[n_k + 2:].reshape(-1, 3), axis=1).max(initial=0.0))
     return RefinementResult(vsg=instance(z), preshape_offset_max_m=offset_max,
                             rms_before_m=float(np.linalg.norm(r_scheme[:n_dev])),
