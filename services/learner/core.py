@@ -1,12 +1,12 @@
 """One-shot learning of one demonstration into a library job (thesis §7.4, DESIGN §5 learner).
 
 :class:`Learner` is shared by the online service and the batch import. For a cut-out
-demonstration it: learns the primitive (``grasp.learn.learn_primitive``: gap filling, hand
-frame, segmentation, normalisation, VSG estimation, hand-approach DMP), decides create or
-update (``Knowledge.decide``, the SVM classifier of §7.4.1), re-learns with the fingers of
-the decided grasp type when they differ from the first pass, averages with the stored
-parameter set for an update, and puts the result with the demonstration (provenance) into
-the durable outbox. :meth:`Learner.deliver` sends pending jobs. Every step is a
+demonstration it: prepares it (``grasp.learn.prepare_demonstration``: gap filling, hand frame,
+segmentation, normalisation), decides create or update from the normalised fingertip
+trajectories (``Knowledge.decide``, the SVM classifier of §7.4.1), learns the primitive once,
+with the grasp type and fingers of that decision (``grasp.learn.learn_primitive``: VSG
+estimation, hand-approach DMP), averages with the stored parameter set for an update, and puts
+the result with the demonstration (provenance) into the durable outbox. :meth:`Learner.deliver` sends pending jobs. Every step is a
 :class:`proto.LearnerEvent` (through ``publish``) and, when dashboards are on, a Rerun log.
 No exception escapes: a demonstration that cannot be learned is a ``failed`` event and
 nothing is stored.
@@ -23,7 +23,7 @@ import numpy as np
 
 from grasp.classify import resample_trajectory
 from grasp.demo import Demonstration, DemonstrationError
-from grasp.learn import LearnedPrimitive, demonstrated_hand_length, learn_primitive
+from grasp.learn import LearnedPrimitive, demonstrated_hand_length, learn_primitive, prepare_demonstration
 from grasp.vsg import VSGParameters
 from proto import LearnerEvent
 from services.learner import dashboard
@@ -98,18 +98,17 @@ class Learner:
         label_type = (label or {}).get("grasp_type") or demo.label or None
         if label_type and not label:
             label = {"grasp_type": label_type}
-        learned = learn_primitive(demo, grasp_type=label_type, fingers_involved=_fingers_mask(label))
-        outcome.timings["learn_s"] = time.perf_counter() - t0
-        seg = learned.segmentation
+        prepared = prepare_demonstration(demo, grasp_type=label_type, fingers_involved=_fingers_mask(label))
+        seg = prepared.segmentation
         self.event("segmented", did, stamp_ns, detail={
             "t_start": seg.t_start, "t_pre": seg.t_pre, "t_end": seg.t_end,
-            "frames": seg.end - seg.start + 1, "tend_rule": learned.diagnostics.get("tend_rule", "")})
-        decision = self.knowledge.decide(learned.fingertips_reference, label, object_id)
+            "frames": seg.end - seg.start + 1, "tend_rule": prepared.tend_rule})
+        decision = self.knowledge.decide(prepared.fingertips, label, object_id)
         wanted = np.zeros(5, bool)
         wanted[decision.fingers] = True
-        if not np.array_equal(wanted, learned.vsg.fingers_involved):
-            learned = learn_primitive(demo, grasp_type=decision.grasp_type, fingers_involved=wanted)
-            outcome.timings["relearn_s"] = time.perf_counter() - t0 - outcome.timings["learn_s"]
+        learned = learn_primitive(demo, grasp_type=decision.grasp_type, fingers_involved=wanted)
+        outcome.timings["learn_s"] = time.perf_counter() - t0
+        seg = learned.segmentation
         learned.vsg = learned.vsg.replace(grasp_type=decision.grasp_type, volar=decision.volar)
         outcome.learned, outcome.decision = learned, decision
         self.event("classified", did, stamp_ns, primitive=decision.primitive, reason=decision.reason,
