@@ -126,20 +126,26 @@ class GraspJudgement:
 
 
 def judge_grasp(
-    touch_forces: dict[str, float], involved: np.ndarray, volar: bool, wrench_before: np.ndarray,
-    wrench_holding: np.ndarray, object_mass_kg: float, touch_threshold_n: float = 0.2,
+    touch_forces: dict[str, float], involved: np.ndarray, volar: bool, wrist_force_before_n: np.ndarray,
+    wrist_force_holding_n: np.ndarray, object_mass_kg: float, touch_threshold_n: float = 0.2,
     load_fraction: float = 0.4,
 ) -> GraspJudgement:
     """Was the object lifted and held? From tactile and wrist F/T only (the robot's senses).
 
     ``touch_forces`` by digit name (thumb … pinkie, and palm), N. Success needs the thumb and at
-    least one other involved digit (or the palm, for a volar grasp) touching, and the wrist F/T
-    force to have changed between the open hand before closing and the hold by at least
-    ``load_fraction`` of the object's weight (the object's mass is prior knowledge, §8.5).
+    least one other involved digit (or the palm, for a volar grasp) touching, and the wrist to
+    carry the object: the F/T force, turned into the base frame by the hand's kinematic
+    orientation (``wrist_force_before_n`` with the open hand before closing,
+    ``wrist_force_holding_n`` in the hold, N; the sensor reports the support of the hand, +m·g
+    upwards), must have risen vertically by at least ``load_fraction`` of the object's weight
+    (the object's mass is prior knowledge, §8.5). Only the vertical rise counts: the hand's own
+    weight (about 8 N on ARMAR-IIIb) seen from a slightly turned wrist, or a digit pushing the
+    object sideways when the close starts, changes the sensor-frame force by more than a small
+    object weighs.
     """
     digits = ("thumb", "index", "middle", "ring", "pinkie")
     touching = tuple(d for d in (*digits, "palm") if touch_forces.get(d, 0.0) >= touch_threshold_n)
-    load = float(np.linalg.norm(np.asarray(wrench_holding, float) - np.asarray(wrench_before, float)))
+    load = float(np.asarray(wrist_force_holding_n, float)[2] - np.asarray(wrist_force_before_n, float)[2])
     opposing = [d for i, d in enumerate(digits[1:], start=1) if involved[i] and d in touching]
     if volar and "palm" in touching:
         opposing.append("palm")

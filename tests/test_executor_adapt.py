@@ -77,12 +77,14 @@ def test_box_yaws_respect_the_footprint_symmetry():
 def test_judgement_needs_opposing_contacts_and_the_objects_weight():
     involved = np.array([True, True, True, False, False])
     touching = {"thumb": 2.0, "index": 1.0, "middle": 0.0}
-    lifted = judge_grasp(touching, involved, False, np.zeros(3), np.array([0, 0, -2.8]), 0.277)
+    lifted = judge_grasp(touching, involved, False, np.zeros(3), np.array([0, 0, 2.8]), 0.277)
     assert lifted.success and lifted.touching == ("thumb", "index")
-    assert not judge_grasp({"index": 1.0}, involved, False, np.zeros(3), np.array([0, 0, -2.8]), 0.277).success
-    assert "thumb" in judge_grasp({"index": 1.0}, involved, False, np.zeros(3), np.array([0, 0, -2.8]), 0.277).reason
-    empty = judge_grasp(touching, involved, False, np.zeros(3), np.array([0, 0, -0.2]), 0.277)
+    assert not judge_grasp({"index": 1.0}, involved, False, np.zeros(3), np.array([0, 0, 2.8]), 0.277).success
+    assert "thumb" in judge_grasp({"index": 1.0}, involved, False, np.zeros(3), np.array([0, 0, 2.8]), 0.277).reason
+    empty = judge_grasp(touching, involved, False, np.zeros(3), np.array([0, 0, 0.2]), 0.277)
     assert not empty.success and "does not feel" in empty.reason
+    turned = judge_grasp(touching, involved, False, np.zeros(3), np.array([2.8, 0, -0.2]), 0.277)
+    assert not turned.success and "does not feel" in turned.reason
 
 
 def test_the_distance_coupling_keeps_the_aperture_open_while_the_hand_is_far(embodiment):

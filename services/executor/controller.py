@@ -258,6 +258,11 @@ class GraspController:
         self.phase = "plan"
         self.phase_start_ns = 0
         self.start_ns: int | None = None
+        self._last_tick_ns: int | None = None
+        self._tick_s = self.options.dt
+        """Simulated time since the previous tick (s): ``dt`` when the controller keeps up; more
+        when it runs behind the robot (a loaded executor skips to the newest joint state), and
+        what is integrated per tick follows the time that passed, not the tick count."""
         self.abort_reason = ""
         self.success = False
         self.hand_error_m = math.nan
@@ -290,6 +295,9 @@ class GraspController:
         """One control tick: read ``obs``, advance the phase, return the command."""
         if self.start_ns is None:
             self.start_ns = obs.stamp_ns
+        if self._last_tick_ns is not None:
+            self._tick_s = max((obs.stamp_ns - self._last_tick_ns) * 1e-9, 0.0)
+        self._last_tick_ns = obs.stamp_ns
         self._note_perception(obs)
         try:
             if self._cancel and self.phase not in ("abort", "done"):
@@ -591,7 +599,8 @@ class GraspController:
         if options.coupling:
             self.integrator.set_hand_object_distance(distance)
             self.coupling_force = float(self.vsg.contact_constants[0] * distance)
-        fingertips = self.integrator.step()
+        for _ in range(max(1, round(self._tick_s / options.dt))):
+            fingertips = self.integrator.step()
         self._fingertip_targets = fingertips
         self._arm_target = self._solve_arm(q, planned, "the hand approach", self.options.track_tolerance_m)
         self._hand_targets = self._hand_from_fingertips(fingertips)
@@ -706,11 +715,18 @@ class GraspController:
     def _finish_approach(self, obs: Observation, q: np.ndarray) -> None:
         if self.options.servo and self.detail_servo == "converged" and not self.servo.converged(*self._visual(q)):
             self.detail_servo = "timeout"
-        self._wrench_before = None if obs.wrench is None else np.asarray(obs.wrench.force, float).copy()
+        self._wrist_force_before = self._wrist_force(obs, q)
         self._close_base = self._hand_targets.copy()
         self._close_extra = np.zeros_like(self._hand_targets)
         self._touched_at: dict[int, float] = {}
         self._enter("close", obs)
+
+    def _wrist_force(self, obs: Observation, q: np.ndarray) -> np.ndarray | None:
+        """The wrist F/T force in the base frame (N): the sensor's reading, in the hand frame's
+        orientation (``robot_sim.model.FT_SENSORS``), turned by the kinematic hand orientation."""
+        if obs.wrench is None:
+            return None
+        return self.robot.arm.hand_pose(q)[:3, :3] @ np.asarray(obs.wrench.force, float)
 
     def _touch(self, obs: Observation) -> dict[str, float]:
         if obs.tactile is None:
@@ -743,7 +759,7 @@ class GraspController:
                 squeeze = min(options.squeeze_rad, rate * (elapsed - self._touched_at[k]))
                 desired = self._close_base[actuators] + self._close_extra[actuators] + squeeze
             else:
-                self._close_extra[actuators] += rate * options.dt
+                self._close_extra[actuators] += rate * self._tick_s
                 desired = self._close_base[actuators] + self._close_extra[actuators]
             self._hand_targets[actuators] = flex_within_limits(desired, np.pi / 2)
         units = len(self._closing_units())
@@ -770,8 +786,10 @@ class GraspController:
         elapsed = self._elapsed(obs)
         if elapsed < options.hold_s:
             return self._output(obs, elapsed / options.hold_s)
-        before = self._wrench_before if self._wrench_before is not None else np.zeros(3)
-        holding = np.zeros(3) if obs.wrench is None else np.asarray(obs.wrench.force, float)
+        unsensed = np.zeros(3)
+        before = unsensed if self._wrist_force_before is None else self._wrist_force_before
+        holding = self._wrist_force(obs, self.robot.configuration(obs.joints))
+        holding = unsensed if holding is None else holding
         judgement = judge_grasp(self._touch(obs), self.vsg.fingers_involved, self.vsg.volar, before, holding,
                                 self.object.mass, options.touch_threshold_n)
         self.success = judgement.success
