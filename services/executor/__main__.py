@@ -217,10 +217,10 @@ class Executor:
         result = GraspResult(stamp_ns=stamp_ns, request_id=active.request.request_id, success=out.success,
                              phase=out.phase, reason=out.reason, final_hand_error_m=out.hand_error_m,
                              duration_s=(stamp_ns - (active.started_ns or stamp_ns)) * 1e-9, detail=detail)
+        with self.lock:
+            self.active = None  # before the reply: a caller's next request must not find the executor busy
         self._reply(active.query, result)
         dashboard.log_result(self.recording, stamp_ns, result)
-        with self.lock:
-            self.active = None
         self.service.log.info("grasp %s: %s (%s) %s", result.request_id, "success" if result.success else "failed",
                               result.phase, result.reason)
 
