@@ -33,10 +33,10 @@ def sim() -> Simulator:
     simulator.close()
 
 
-def _controller(robot: RobotModel, **options) -> GraspController:
+def _controller(robot: RobotModel, grasp_type: str = GRASP, **options) -> GraspController:
     obj = catalog.get_object(OBJECT)
-    return GraspController(robot, Primitive.from_payload(GRASP, reference_primitive_payload(GRASP)), obj, obj, GRASP,
-                           ExecutorOptions(**options))
+    return GraspController(robot, Primitive.from_payload(grasp_type, reference_primitive_payload(grasp_type)), obj, obj,
+                           grasp_type, ExecutorOptions(**options))
 
 
 def _hand_open(sim: Simulator) -> bool:
@@ -63,10 +63,24 @@ def test_a_full_grasp_of_the_medium_cylinder_lifts_it(sim, robot):
     assert all(commands)  # a joint command on every 10 ms tick from the plan on
     assert sim.object_pose(OBJECT)[2, 3] - z0 > 0.08  # ground truth: lifted by the 10 cm lift
     assert {"thumb"} <= set(out.detail["touching"])
+    weight_n = catalog.get_object(OBJECT).mass * 9.81
+    assert abs(out.detail["load_n"] - weight_n) < 0.5 * weight_n  # the wrist feels the object's weight
     errors = [e for e, p in zip(controller.log["servo_error"], controller.log["phase"]) if p in ("approach", "servo")]
     # the visually measured hand error shrinks from the pre-grasp pose (servo convergence to 3 mm from a
     # free start: test_executor_servo; here the fingers touch the cylinder in the last centimetre)
     assert errors[0] > 0.05 and min(errors) < 0.2 * errors[0]
+
+
+def test_a_controller_behind_the_simulator_still_lifts_the_cylinder(sim, robot):
+    """A loaded executor ticks on the newest joint state only (here every 40 ms): what it
+    integrates per tick (the approach, the closing fingers) follows the time that passed (counted
+    in ticks, the tripod's fingers closed a quarter as fast and ended without the thumb)."""
+    sim.reset()
+    z0 = sim.object_pose(OBJECT)[2, 3]
+    out = run_grasp(sim, _controller(robot, "tripod"), EmulatedCameras(camera_bias=[0.005, -0.004, 0.003], seed=1),
+                    OBJECT, control_every=4)
+    assert out.success, out.reason
+    assert sim.object_pose(OBJECT)[2, 3] - z0 > 0.08
 
 
 def test_an_unreachable_object_is_refused_before_the_arm_moves(sim, robot):

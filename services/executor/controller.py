@@ -576,6 +576,9 @@ class GraspController:
                                           orientation=orientation, dt=options.dt,
                                           coupling_gain="default" if options.coupling else None)
         self._servo_started = False
+        self._wrist_force_free: np.ndarray | None = None
+        """The wrist force (base frame, N) at the latest approach tick with no digit touching: the
+        hand's own weight, the reference the hold's load is measured from."""
         self.detail_servo = "converged"
         self._enter("approach", obs)
 
@@ -609,6 +612,8 @@ class GraspController:
         self._log(obs, planned, q)
         progress = elapsed / options.approach_s
         touched = [d for d, f in self._touch(obs).items() if f >= options.touch_threshold_n]
+        if not touched:
+            self._wrist_force_free = self._wrist_force(obs, q)
         timed_out = self._servo_started and (obs.stamp_ns - self._servo_start_ns) * 1e-9 >= options.servo_timeout_s
         if touched and (not options.servo or timed_out or self.hand_error_m <= options.touch_accept_m):
             self.detail_servo = f"touched ({', '.join(touched)}) during {self.phase}"
@@ -715,7 +720,8 @@ class GraspController:
     def _finish_approach(self, obs: Observation, q: np.ndarray) -> None:
         if self.options.servo and self.detail_servo == "converged" and not self.servo.converged(*self._visual(q)):
             self.detail_servo = "timeout"
-        self._wrist_force_before = self._wrist_force(obs, q)
+        self._wrist_force_before = (self._wrist_force(obs, q) if self._wrist_force_free is None
+                                    else self._wrist_force_free)
         self._close_base = self._hand_targets.copy()
         self._close_extra = np.zeros_like(self._hand_targets)
         self._touched_at: dict[int, float] = {}

@@ -64,14 +64,19 @@ class EmulatedCameras:
 
 
 def run_grasp(sim, controller: GraspController, cameras: EmulatedCameras, object_id: str,
-              max_s: float = 30.0, on_tick=None) -> TickOutput:
-    """Tick ``controller`` against ``sim`` (100 Hz) until it is done; returns the last output."""
+              max_s: float = 30.0, on_tick=None, control_every: int = 1) -> TickOutput:
+    """Tick ``controller`` against ``sim`` until it is done; returns the last output. The
+    controller ticks on every ``control_every``-th 10 ms step (1: 100 Hz; more: an executor
+    behind the simulator, which skips to the newest joint state), its command held in between."""
     side = controller.robot.side
     objects = marker = None
     out = None
-    for _ in range(int(max_s * sim.config.control_hz)):
+    for step in range(int(max_s * sim.config.control_hz)):
         if sim.camera_due() or objects is None:
             objects, marker = cameras.objects(sim, object_id), cameras.marker(sim, side)
+        if step % control_every:
+            sim.step()
+            continue
         tactile = next(t for t in sim.tactile() if t.side == side)
         wrench = next(w for w in sim.wrenches() if w.side == side)
         obs = Observation(stamp_ns=sim.stamp_ns, joints=sim.joint_state(), objects=objects, marker=marker,
