@@ -135,14 +135,14 @@ def judge_grasp(
     ``touch_forces`` by digit name (thumb … pinkie, and palm), N. Success needs the thumb and at
     least one other involved digit (or the palm, for a volar grasp) touching, and the wrist to
     carry the object: the F/T force, turned into the base frame by the hand's kinematic
-    orientation (``wrist_force_before_n`` with the open hand free of contact before closing,
+    orientation (``wrist_force_before_n`` with the hand at rest and free of contact before the grasp,
     ``wrist_force_holding_n`` in the hold, N; the sensor reports the support of the hand, +m·g
     upwards), must have risen vertically by at least ``load_fraction`` of the object's weight
     (the object's mass is prior knowledge, §8.5). Only the vertical rise counts: the hand's own
     weight (about 8 N on ARMAR-IIIb) seen from a slightly turned wrist changes the sensor-frame
-    force by more than a small object weighs. The reference must be free of contact: a hand
-    pressing on the object when the close starts (measured over the service stack: 1–6 N of
-    its 7.8 N weight carried by a large sphere) would make a missed lift feel like a load.
+    force by more than a small object weighs. The reference must be free of contact and of
+    acceleration: a hand pressing on the object when the close starts (measured over the service
+    stack: 1–6 N of its 7.8 N weight carried by a large sphere) made a missed lift feel like a load.
     """
     digits = ("thumb", "index", "middle", "ring", "pinkie")
     touching = tuple(d for d in (*digits, "palm") if touch_forces.get(d, 0.0) >= touch_threshold_n)

@@ -527,6 +527,11 @@ class GraspController:
         self.visual_offset = np.zeros(3)
         self.object_shift = np.zeros(3)
         self.servo_offset = np.zeros(3)
+        self._wrist_force_before = self._wrist_force(obs, q)
+        """The wrist force (base frame, N) while the plan is made, the arm at rest and the hand free
+        of contact: the hand's own weight, the reference the hold's load is measured from (at the
+        close the hand may press on the object; at the end of the move to the pre-grasp pose the
+        arm still decelerates, 0.3–0.5 N of a small object's 0.5 N weight)."""
         self._enter("ready", obs)
         return self._ready(obs)
 
@@ -576,9 +581,6 @@ class GraspController:
                                           orientation=orientation, dt=options.dt,
                                           coupling_gain="default" if options.coupling else None)
         self._servo_started = False
-        self._wrist_force_free: np.ndarray | None = None
-        """The wrist force (base frame, N) at the latest approach tick with no digit touching: the
-        hand's own weight, the reference the hold's load is measured from."""
         self.detail_servo = "converged"
         self._enter("approach", obs)
 
@@ -612,8 +614,6 @@ class GraspController:
         self._log(obs, planned, q)
         progress = elapsed / options.approach_s
         touched = [d for d, f in self._touch(obs).items() if f >= options.touch_threshold_n]
-        if not touched:
-            self._wrist_force_free = self._wrist_force(obs, q)
         timed_out = self._servo_started and (obs.stamp_ns - self._servo_start_ns) * 1e-9 >= options.servo_timeout_s
         if touched and (not options.servo or timed_out or self.hand_error_m <= options.touch_accept_m):
             self.detail_servo = f"touched ({', '.join(touched)}) during {self.phase}"
@@ -720,8 +720,6 @@ class GraspController:
     def _finish_approach(self, obs: Observation, q: np.ndarray) -> None:
         if self.options.servo and self.detail_servo == "converged" and not self.servo.converged(*self._visual(q)):
             self.detail_servo = "timeout"
-        self._wrist_force_before = (self._wrist_force(obs, q) if self._wrist_force_free is None
-                                    else self._wrist_force_free)
         self._close_base = self._hand_targets.copy()
         self._close_extra = np.zeros_like(self._hand_targets)
         self._touched_at: dict[int, float] = {}
