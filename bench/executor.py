@@ -281,6 +281,7 @@ def run_lockstep(specs: list[tuple], seed: int, on_run=lambda runs: None) -> lis
         for k, object_id, grasp_type, pose, _ in specs:
             for mode in LOCKSTEP_MODES:
                 run.sim("reset", SimReset(seed=seed * 1000 + k))
+                truth.clear()  # the reset turns the clock back: an earlier grasp's later stamps must not pass as fresh
                 run.sim("inject_errors", SimInjectErrors(
                     encoder_offset_std_rad=np.radians(1.0), camera_translation_m=0.005,
                     camera_rotation_rad=np.radians(1.0), image_noise_std=2.0, joint_noise_std_rad=np.radians(0.05),
@@ -326,6 +327,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--lockstep", action="store_true",
                         help="over the service stack (robot_sim lockstep, perception, library, executor), full way only")
     parser.add_argument("--out", type=Path, default=None, help="where to write the JSON")
+    parser.add_argument("--only", default="", help="comma-separated trial indices of the draw: rerun only these")
     args = parser.parse_args(argv)
     if args.out is None:
         args.out = RESULTS_DIR / ("executor" + ("_lockstep" if args.lockstep else "")
@@ -339,6 +341,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         pose = np.eye(4)
         pose[:3, 3] = scene.OBJECT_PLACE + [rng.uniform(-0.06, 0.06), rng.uniform(-0.05, 0.05), obj.rest_height]
         specs.append((k, object_id, grasp_type, pose, args.seed))
+    if args.only:
+        chosen = {int(k) for k in args.only.split(",")}
+        specs = [spec for spec in specs if spec[0] in chosen]
+        n_trials = len(specs)
     if args.lockstep:
         load_at_start = os.getloadavg()[0]
 
