@@ -4,7 +4,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from bench.estimation import simulate_vsg_grasp
-from grasp.estimate import (ReducedSubset, build_observations, c2_whitening,
+from grasp.estimate import (_reduced_factor, build_observations, c2_whitening,
                             fingertip_derivatives, levenberg_marquardt, single_constant_minimum)
 
 
@@ -14,21 +14,23 @@ def _subset():
     xs, v, a, kappa = fingertip_derivatives(t, x + rng.normal(0.0, 5e-4, x.shape),
                                             breaks=(p.t_pre,), window_s=0.3)
     obs = build_observations(t, xs, v, a, p, external=fe, kappa=kappa).subset(np.arange(10, 30))
-    return obs, c2_whitening(rng.normal(size=(20, 15)))
+    return obs, rng.normal(size=(20, 15))
 
 
 def test_reduced_rows_give_the_weighted_error_of_all_rows_exactly():
-    """|M c| = |R c|: g_E of any constants on the 23-row factor equals the C2-weighted mean
-    squared residual over every row of the subset."""
-    obs, A = _subset()
-    sub = ReducedSubset.of(obs, A)
-    assert sub.R.shape == (23, 23)
+    """|M c| = |R c|: g_E of any constants on the 23-row factor, whitened by the C2 of some
+    residuals, equals the mean squared residual over every row of the subset weighted by the
+    whitening matrix of the same C2 (c2_whitening)."""
+    obs, e = _subset()
+    A = c2_whitening(e)
+    R = _reduced_factor(obs.columns.reshape(20, -1), e, True)
+    assert R.shape == (23, 23)
     rng = np.random.default_rng(0)
     for _ in range(5):
         k = rng.uniform(0.0, 60.0, 11)
         c = np.concatenate([-k, 2.0 * np.sqrt(k), [1.0]])
         full = A @ obs.residual(k)
-        np.testing.assert_allclose(np.sum((sub.R @ c) ** 2), np.mean(full ** 2), rtol=1e-9)
+        np.testing.assert_allclose(np.sum((R @ c) ** 2), np.mean(full ** 2), rtol=1e-9)
 
 
 def _problem(p, seed):
@@ -80,3 +82,17 @@ def test_estimation_runs_on_one_blas_thread_and_restores_the_pools():
     assert inside and all(n == 1 for n in inside)
     assert after == before
     assert _blas_controller() is _blas_controller()
+
+
+def test_cubic_real_roots_match_the_companion_matrix_eigenvalues():
+    """grasp.estimate._cubic_real_roots (closed form, deflation, Newton polish) finds the real
+    roots np.roots finds, also for roots ten orders of magnitude apart."""
+    from grasp.estimate import _cubic_real_roots
+    rng = np.random.default_rng(1)
+    for _ in range(3000):
+        c = rng.normal(size=4) * 10.0 ** rng.uniform(-3, 3, 4)
+        ref = np.roots(c)
+        ref = np.sort(ref[np.abs(ref.imag) <= 1e-7 * (1.0 + np.abs(ref.real))].real)
+        roots = np.sort(_cubic_real_roots(*c))
+        assert roots.shape == ref.shape, (c, roots, ref)
+        np.testing.assert_allclose(roots, ref, rtol=1e-9, atol=1e-12)
