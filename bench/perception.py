@@ -7,6 +7,11 @@ hand) and then, camera set by camera set, renders the four cameras, runs
 compares the tracks with the ground truth of that very set (lockstep by construction: the
 simulator waits for perception). Fingertip pixel errors are taken in the foveal views for
 the fingertips the simulator reports visible; 3-D errors in the base frame.
+``closing_involved_tracked_frac``: over the camera sets of a grasp demonstration's closing (Tpre to
+Tend, the demonstrator's ``enclose`` phase), of the grasp's involved fingertips both foveal views
+see (ray-cast ground truth), the fraction perception publishes not lost and within
+:data:`CLOSING_TRACKED_MM` of the truth (what the learner receives of the closing);
+``closing_involved_mm_mean`` the 3-D error of those it publishes not lost.
 
 Run: ``python -m bench.perception --seed 0 [--quick] [--jobs N]`` → ``bench/results/perception.json``
 (``--jobs N`` runs the sequences in N processes, each with its own simulator; the pipeline rate is
@@ -38,6 +43,11 @@ from services.perception.pipeline import Perception, PerceptionConfig  # noqa: E
 from services.robot_sim.demonstrator import build_playback  # noqa: E402
 from services.robot_sim.model import base_pose  # noqa: E402
 from services.robot_sim.simulator import SimConfig, Simulator  # noqa: E402
+
+CLOSING_TRACKED_MM = 15.0
+"""During a demonstration's closing (Tpre to Tend) an involved fingertip both foveal views see counts
+as received by the learner when perception publishes it not lost and within this distance (3-D) of
+its true position (``closing_involved_tracked_frac``)."""
 
 WRONG_TRACK_PX = 30.0
 """A visible fingertip tracked farther than this (px) from its true pixel is on something else
@@ -133,9 +143,11 @@ def run_sequence(sim: Simulator, seq: Trial, run: Run, priors, warmup_sets: int 
     gaze = GazeController()
     state = sim.joint_state()
     gaze.reset(dict(zip(state.names, state.position)))
+    involved = np.zeros(5, bool)  # the fingers the demonstrated grasp closes (none for the scripted motions)
     if seq.kind == "grasp":
         detail = sim.demonstrate(seq.grasp_type, seq.object_id, hand_scale=seq.hand_scale, seed=seq.seed)
         duration = detail["duration_s"]
+        involved = np.asarray(sim.playback.motion.involved, bool)
     else:
         motion = scripted_motion(sim, seq)
         sim.hand.set_scale(sim.model, seq.hand_scale)
@@ -146,6 +158,7 @@ def run_sequence(sim: Simulator, seq: Trial, run: Run, priors, warmup_sets: int 
     reinitialised = restarted = 0
     tracked = False
     started: set[str] = set()
+    closing = [0, 0]  # involved fingertip-sets of the closing seen by both views, and of them received
     for k in range(n_sets):
         while not sim.camera_due():
             sim.step()
@@ -183,6 +196,14 @@ def run_sequence(sim: Simulator, seq: Trial, run: Run, priors, warmup_sets: int 
                 run.add(seq.kind, "fingertip_wrong_tracked_frac", (off & ~lost)[g.fingertips_visible])
         both = truth["left_foveal"].fingertips_visible & truth["right_foveal"].fingertips_visible & ~result.fingertips.lost
         run.add(seq.kind, "fingertip_mm", 1000 * np.linalg.norm(result.fingertips.position[both] - tips_gt[both], axis=1))
+        if gt.phase == "enclose":  # Tpre to Tend: the closing the learner needs
+            seen = truth["left_foveal"].fingertips_visible & truth["right_foveal"].fingertips_visible & involved
+            error_mm = 1000 * np.linalg.norm(result.fingertips.position - tips_gt, axis=1)
+            published = seen & ~result.fingertips.lost
+            received = (published & (error_mm <= CLOSING_TRACKED_MM))[seen]
+            run.add(seq.kind, "closing_involved_tracked", received)
+            closing = [closing[0] + int(seen.sum()), closing[1] + int(received.sum())]
+            run.add(seq.kind, "closing_involved_mm", error_mm[published])
         hand_gt = T_base_world[:3, :3] @ gt.hand_pose[:3, 3] + T_base_world[:3, 3]
         if not result.hand.lost:
             run.add(seq.kind, "hand_mm", 1000 * np.linalg.norm(result.hand.position - hand_gt))
@@ -197,7 +218,8 @@ def run_sequence(sim: Simulator, seq: Trial, run: Run, priors, warmup_sets: int 
                   "err", np.round(np.linalg.norm(result.views["left"].uv - truth["left_foveal"].fingertips_uv, axis=1)))
     run.sequences[seq.kind].append(dict(grasp_type=seq.grasp_type, object_id=seq.object_id, hand_scale=seq.hand_scale,
                                         initialised=tracked, reinitialisations=reinitialised,
-                                        whole_hand_reinitialisations=restarted))
+                                        whole_hand_reinitialisations=restarted,
+                                        closing_involved_visible=closing[0], closing_involved_tracked=closing[1]))
 
 
 def raise_right_hand(sim: Simulator, rng: np.random.Generator | None = None) -> None:
@@ -344,6 +366,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         "stereo_hz_cpu": round(rate_cpu, 1),
         "fingertip_lost_frac": summarise(pooled["fingertip_lost_frac"])["mean"],
         "fingertip_wrong_tracked_frac": summarise(pooled["fingertip_wrong_tracked_frac"])["mean"],
+        "closing_involved_tracked_frac": summarise(pooled["closing_involved_tracked"])["mean"],
+        "closing_involved_mm_mean": summarise(pooled["closing_involved_mm"])["mean"],
         "by_motion": {kind: {name: summarise(v) for name, v in run.samples[kind].items()} for kind in all_kinds},
         "goals": {"fingertip_px_mean": 3, "fingertip_px_p95": 8, "fingertip_mm_mean": 5, "hand_mm_mean": 10,
                   "object_mm_mean": 5, "marker_mm_mean": 3, "tracked_without_reinit_frac": 0.95, "stereo_hz": 25},
@@ -358,6 +382,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     for key in ("fingertip_px_mean", "fingertip_px_p95", "fingertip_mm_mean", "hand_mm_mean", "object_mm_mean",
                 "marker_mm_mean", "tracked_without_reinit_frac", "stereo_hz"):
         print(f"{key:30s} {figures[key]}  (goal {figures['goals'][key]})")
+    for key in ("fingertip_lost_frac", "fingertip_wrong_tracked_frac", "closing_involved_tracked_frac", "closing_involved_mm_mean"):
+        print(f"{key:30s} {figures[key]}")
     sim.close()
     return 0
 
