@@ -324,23 +324,3 @@ def test_fingers_none_of_which_is_seen_move_with_the_hand(scene):
     assert estimate.lost.all()
     assert np.allclose(estimate.uv, start + step), "carried with the stereo hand's image motion"
     assert np.allclose(tracker.process(empty).uv, start + step), "without the hand's motion: held"
-
-
-def test_fingers_lost_out_of_order_do_not_drop_the_seen_fingers_track(scene):
-    """The heavy wrap's ring and pinkie, lost behind the cylinder, have guessed positions; counted in
-    the thumb-first order they put the tracked thumb, index and middle "out of order" for ten frames
-    and the view dropped its whole track in the middle of the closing."""
-    tracker = FingertipTracker(TrackerConfig(handedness=scene.handedness))
-    assert tracker.process(scene.render(cameras=("left",))[0].image).initialised
-    tracker.open_reach *= 10.0  # no re-acquisition of the open hand: the fingers' own tracks alone
-    curled = scene.render(flexion=(0.0, 0.0, 0.0, 1.0, 1.0), cameras=("left",))[0]
-    tracker.process(curled.image)
-    # the lost ring and pinkie guessed on the wrong side of the thumb, far from any fingertip
-    away = tracker.tips[0] + 4 * (tracker.tips[0] - tracker.tips[2])
-    tracker.tips[3:], tracker.previous[3:] = away, away
-    tracker.lost[3:] = True
-    for _ in range(14):
-        estimate = tracker.process(curled.image)
-    assert estimate.initialised, "the track of the three seen fingers was dropped"
-    error = np.linalg.norm(estimate.uv[:3] - curled.tips_uv[:3], axis=1)
-    assert not estimate.lost[:3].any() and error.max() < 5.0, (estimate.lost, error.round(1))

@@ -492,12 +492,7 @@ class FingertipTracker:
         self.previous[unseen] = centres[unseen] - step / s
         self.link_mean = 0.95 * self.link_mean + 0.05 * link_lengths(centres)
         self.lost = lost
-        # the order of the seen fingers only, around the palm when some are lost: a lost finger's
-        # position is a guess (moved with the seen ones), and counted, the heavy wrap's ring and
-        # pinkie, lost behind the cylinder, put the thumb, index and middle, tracked 1-3 px from their
-        # tips, "out of order" until the view dropped its track in the middle of the closing
-        centre = centres.mean(axis=0) if good.all() else self.palm
-        self.crossed = not np.array_equal(sweep_order(centres[good], centre, cfg.handedness), np.arange(good.sum()))
+        self.crossed = not np.array_equal(sweep_order(centres, centres.mean(axis=0), cfg.handedness), np.arange(N_FINGERS))
         self.frames_doubtful = self.frames_doubtful + 1 if lost.sum() >= 3 or self.crossed else 0
         if self.frames_doubtful > cfg.reset_after_doubtful_frames:
             self.initialised = False
