@@ -156,6 +156,9 @@ FIGURES: tuple[Figure, ...] = (
            at_most("fingertip_mm_mean", 5.0)),
     Figure("perception", "visible fingertip-views reported lost / > 30 px off and not lost",
            values("fingertip_lost_frac", "fingertip_wrong_tracked_frac")),
+    Figure("perception", "involved fingertips both views see during the closing (Tpre–Tend): received within 15 mm; "
+                         "3-D error of those published",
+           lambda d: f"{d['closing_involved_tracked_frac']:.2f}; {d['closing_involved_mm_mean']:.1f} mm"),
     Figure("perception", "3-D hand error, mean", value("hand_mm_mean", unit="mm"), "≤ 10 mm", at_most("hand_mm_mean", 10.0)),
     Figure("perception", "object centre error, mean", value("object_mm_mean", unit="mm"), "≤ 5 mm",
            at_most("object_mm_mean", 5.0)),

@@ -103,3 +103,29 @@ def test_set_assembler_drops_out_of_order_frames_and_detects_a_reset():
     assert assembler.add(frame("left_wide", image, stamp=40_000_000, seq=1))  # the simulator was reset
     frames, reset = assembler.take(stop)  # incomplete: processed after the timeout
     assert reset and list(frames) == ["left_wide"]
+
+
+def test_a_finger_lost_in_both_views_is_reacquired_by_the_stereo_pair(hand_views):
+    """A finger both views lost far from its fingertip (the closing hand hid it, its guessed position
+    moved with the other fingers) is found again on both views' epipolar lines near where it was
+    last triangulated, without the open hand (re-acquisition of which is disabled here): before,
+    it was re-initialised only on a bin within three radii of its guessed position, and stayed lost."""
+    perception = Perception(priors=[])
+    for k in range(3):  # tracked for a while (a finger tracked for one set only is not re-acquired)
+        result = perception.process(stereo_set(hand_views, k * 40_000_000, k))
+        assert not result.fingertips.lost.any()
+    for tracker in perception.trackers.values():
+        tracker.open_reach *= 10.0  # no re-acquisition of the open hand
+        far = tracker.tips[1] + [0.0, -8 * float(np.median(tracker.radii))]
+        tracker.tips[1], tracker.previous[1] = far, far
+        tracker.lost[1] = True
+        tracker.pf.initialise(tracker.tips)
+    found = []
+    for k in range(3, 7):
+        result = perception.process(stereo_set(hand_views, k * 40_000_000, k))
+        found.append(not result.fingertips.lost[1])
+    assert found[-1] and any(found[:2]), found
+    error = np.linalg.norm(result.fingertips.position - hand_views[0].tips, axis=1)
+    assert error.max() < 0.01, error.round(4)
+    for eye, view in zip(("left", "right"), hand_views):
+        assert np.linalg.norm(result.views[eye].uv[1] - view.tips_uv[1]) < 5.0
