@@ -129,3 +129,28 @@ def test_a_finger_lost_in_both_views_is_reacquired_by_the_stereo_pair(hand_views
     assert error.max() < 0.01, error.round(4)
     for eye, view in zip(("left", "right"), hand_views):
         assert np.linalg.norm(result.views[eye].uv[1] - view.tips_uv[1]) < 5.0
+
+
+def test_a_view_that_dropped_its_track_restarts_on_the_closing_hand():
+    """A view that dropped its track as the hand closed (three or more fingers lost) waited for the
+    open hand, which does not come before the grasp ends: the learner received none of the
+    closing's fingertips from it. The stereo pair re-acquires the fingers that view had tracked, on
+    the closing hand, and its tracker goes on from them."""
+    scene = HandScene()
+    try:
+        open_views = scene.render()
+        closing = scene.render(flexion=(0.0, 0.0, 0.0, 0.8, 0.8))
+    finally:
+        scene.close()
+    perception = Perception(priors=[])
+    for k in range(3):
+        assert not perception.process(stereo_set(open_views, k * 40_000_000, k)).fingertips.lost.any()
+    for tracker in perception.trackers.values():
+        tracker.open_reach *= 10.0  # the closing hand is not the open hand
+    perception.trackers["left"].initialised = False  # dropped
+    for k in range(3, 6):
+        result = perception.process(stereo_set(closing, k * 40_000_000, k))
+    assert perception.trackers["left"].initialised
+    error = np.linalg.norm(result.fingertips.position[:2] - closing[0].tips[:2], axis=1)  # thumb and index
+    assert not result.fingertips.lost[:2].any() and error.max() < 0.01, (result.fingertips.lost, error.round(4))
+    assert np.linalg.norm(result.views["left"].uv[:2] - closing[0].tips_uv[:2], axis=1).max() < 5.0
