@@ -498,51 +498,6 @@ class FingertipTracker:
             self.initialised = False
         return self._estimate(reinitialised=reinitialised, density=strength)
 
-    def candidates(self, rgb: np.ndarray, around: np.ndarray, margin_px: float) -> np.ndarray:
-        """Tip-like maximum bins (K, 2) full px of the Hough density around ``around`` (N, 2) px,
-        ``margin_px`` out, at the track's fingertip radius: bins whose ring of 1.8 radii is at most
-        :attr:`TrackerConfig.max_ring_skin` skin (they end a finger). For the stereo pair's
-        re-acquisition of lost fingers (:meth:`recover`); empty before the first open hand (no radius)."""
-        none = np.zeros((0, 2))
-        if not self.radii.any() or not np.all(np.isfinite(around)):
-            return none
-        radius_full = float(np.median(self.radii))
-        debug = self.debug
-        region = self._region(rgb, np.asarray(around, float).reshape(-1, 2), margin_px, radius_full)
-        if region is None:
-            return none
-        radius = radius_full * region.scale
-        _, _, _, bins, _ = self._observe(region, radius)
-        self.debug = debug
-        if not len(bins):
-            return none
-        tip_like = ring_skin_fraction(region.skin, bins, np.full(len(bins), 1.8 * radius)) <= self.config.max_ring_skin
-        return region.to_full(bins[tip_like])
-
-    def recover(self, fingers: np.ndarray, uv: np.ndarray, predicted_uv: np.ndarray, palm_uv: np.ndarray) -> None:
-        """Put the lost ``fingers`` (indices) on ``uv`` (K, 2) px, fingertips the two foveal views
-        found on each other's epipolar lines near the fingers' predicted positions (the pipeline's
-        stereo re-acquisition: one view cannot tell a knuckle from a fingertip, two views on a point
-        where the finger is expected to be can, and need no open hand). A dropped track starts again
-        on them, its other fingers lost at ``predicted_uv`` (5, 2) and its palm at ``palm_uv`` (the
-        wide views' hand projected): a closing hand never shows the open hand that
-        :meth:`_initialise` waits for."""
-        fingers = np.asarray(fingers, int)
-        if not self.initialised:
-            self.tips = np.asarray(predicted_uv, float).copy()
-            self.previous = self.tips.copy()
-            self.palm = np.asarray(palm_uv, float).copy()
-            self.lost[:] = True
-            self.initialised = True
-            self.frames_without_hand = 0
-            self.frames_incomplete = 0
-            self.pf.initialise(self.tips, spread_px=1.0)
-        self.tips[fingers] = uv
-        self.previous[fingers] = uv
-        self.lost[fingers] = False
-        self.frames_doubtful = 0
-        self.pf.particles[:, fingers] = np.asarray(uv, float)[None] + self.pf.rng.normal(0.0, 1.0, (self.pf.n_particles, len(fingers), 2))
-
     def _carry_with_hand(self) -> None:
         """No finger seen: all move by the hand's own image motion (:attr:`hand_step`), with no motion
         of their own. Held in place instead, the fingertips of a hand closing behind the object fell

@@ -49,23 +49,6 @@ VIEWS_DISAGREE_PX = 24.0
 finger are not the same point: at least one of them is on another part of the hand (as the hand
 closes, fingertips hidden behind the object were tracked 50–300 px off on knuckles and neighbour
 fingers), and neither view can tell which, so the finger is lost in both."""
-REACQUIRE_GATE_M = 0.015
-"""Stereo re-acquisition of lost fingers (:meth:`Perception._stereo_reacquire`): a fingertip found on
-both foveal views' epipolar lines is taken for a lost finger when it lies within this distance of
-where that finger is expected (the hand plus the finger's offset from it)."""
-REACQUIRE_WITHIN_SETS = 6
-"""Only a finger triangulated within this many camera sets (0.24 s) is re-acquired by the stereo
-pair: the expected position of one lost for longer is a guess (its offset from the hand moved with
-the seen fingers' offsets), and the tripod's fingers, lost as the reaching hand turned them down,
-were re-acquired near where they had last been, on knuckles both views saw, 40-90 mm off."""
-REACQUIRE_MARGIN_M = 0.05
-"""The stereo re-acquisition searches each foveal view this far (m, at the fingers' depth) around
-the lost fingers' expected pixels."""
-REACQUIRE_APART_M = 0.015
-"""A re-acquired fingertip lies at least this far from every triangulated one (adjacent fingertips'
-centres are 17-20 mm apart)."""
-RECOVERED_CONFIDENCE = 0.5
-"""Confidence of a fingertip the stereo re-acquisition found on this set (its views not tracked yet)."""
 MAX_GAZE_OFFSET_M = 0.2
 """The fingertips' mean lies within a hand length (0.16–0.21 m) of the palm centre."""
 HAND_MAX_SPEED_M_S = 1.5
@@ -184,12 +167,6 @@ class Perception:
         self.sets = 0
         self.last_fingertips = np.zeros((5, 3))
         self.last_fingertips_ok = np.zeros(5, bool)
-        self.triangulated_at = np.full(5, -10**9)
-        self.tip_offsets = np.zeros((5, 3))
-        self.tracked_run = np.zeros(5, int)
-        self.run_at_loss = np.zeros(5, int)
-        """Per finger, the camera set (:attr:`sets`) it was last triangulated on with the hand tracked,
-        and its offset (base frame) from the hand then."""
         self.last_hand = np.zeros(3)
         self.last_hand_stamp: int | None = None
         self.hand_moved: tuple[np.ndarray, np.ndarray] | None = None
@@ -221,10 +198,6 @@ class Perception:
         self.hand_moved = None
         self.unmatched = {eye: False for eye in EYES}
         self.last_fingertips_ok = np.zeros(5, bool)
-        self.triangulated_at = np.full(5, -10**9)
-        self.tip_offsets = np.zeros((5, 3))
-        self.tracked_run = np.zeros(5, int)
-        self.run_at_loss = np.zeros(5, int)
         for tracker in self.trackers.values():
             tracker.reset()
         for f in self.hand_filters.values():
@@ -496,97 +469,15 @@ class Perception:
                 lost[j] = False
                 agree = 1.0 if j == k else 0.5
                 confidence[j] = agree * min(left.confidence[j], right.confidence[k]) * np.exp(-epi / self.config.epipolar_tol_px)
-        both = fl is not None and fr is not None
-        recovered = np.zeros(5, bool)
-        if both and hand is not None and lost.any() and self.sets % self.config.tracker.reacquire_every == 0:
-            for j, (uv_l, uv_r, point) in self._stereo_reacquire(fl, fr, hand, position, lost).items():
-                position[j], lost[j], confidence[j], recovered[j] = point, False, RECOVERED_CONFIDENCE, True
-                for eye, uv_j in (("left", uv_l), ("right", uv_r)):
-                    view = views[eye]
-                    views[eye] = replace(view, uv=np.where(np.arange(5)[:, None] == j, uv_j, view.uv),
-                                         lost=view.lost & (np.arange(5) != j), reinitialised=True)
         self.last_fingertips = position.copy()
         self.last_fingertips_ok = ~lost
-        if hand is not None:
-            tracked_both = ~lost & ~recovered
-            self.tracked_run = np.where(tracked_both, self.tracked_run + 1, 0)
-            self.run_at_loss = np.where(tracked_both, self.tracked_run, np.where(recovered, 0, self.run_at_loss))
-            self.triangulated_at[tracked_both] = self.sets
-            self.tip_offsets[tracked_both] = position[tracked_both] - hand
+        both = fl is not None and fr is not None
         self.unmatched = {eye: both and bool((lost & ~tracked[eye].lost).any()) for eye in EYES}
         track = FingertipTrack(
             position=position, uv=uv, radius_px=radius, confidence=confidence, lost=lost,
             reinitialised=bool(views["left"].reinitialised or views["right"].reinitialised),
         )
         return track, views
-
-    def _stereo_reacquire(self, fl: CameraFrame, fr: CameraFrame, hand: np.ndarray, position: np.ndarray,
-                          lost: np.ndarray) -> dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]]:
-        """Lost fingers found again by the foveal stereo pair, without the open hand (§5.3.5
-        re-initialisation; §8.2: during the closing the fingertips are hidden in turn and knuckles
-        are detected instead): each view's tip-like maximum bins around the lost fingers' expected
-        pixels (:meth:`FingertipTracker.candidates`; the expected position is the tracked ``hand``
-        plus the finger's offset from it when last triangulated, :attr:`tip_offsets`, at most
-        :data:`REACQUIRE_WITHIN_SETS` ago) are paired across the views on each
-        other's epipolar lines, triangulated, and a pair within :data:`REACQUIRE_GATE_M` of a lost
-        finger's expected position, in front of both cameras, within a hand length of the hand and
-        :data:`REACQUIRE_APART_M` from every triangulated fingertip, is that finger (nearest first;
-        a bin serves one finger). Both trackers go on from it (:meth:`FingertipTracker.recover`; a
-        view that had dropped its track starts again on the closing hand, whose open hand
-        initialisation never comes). Before, a view that lost three fingers as the hand closed was
-        dropped and waited for the open hand: the learner received 0-9 % of the tripod's involved
-        closing fingertips that both views saw. Returns {finger: (uv left, uv right, point)}."""
-        expected = hand + self.tip_offsets
-        missing = np.nonzero(lost & (self.sets - self.triangulated_at <= REACQUIRE_WITHIN_SETS) & (self.run_at_loss >= 3))[0]
-        if not len(missing):
-            return {}
-        found_bins, predicted, palms = {}, {}, {}
-        for eye, frame in (("left", fl), ("right", fr)):
-            uv, depth = stereo.project(np.vstack([expected, hand]), frame.K, frame.T_base_cam)
-            if not np.all(depth > HAND_DEPTH_RANGE_M[0]):
-                return {}
-            predicted[eye], palms[eye] = uv[:5], uv[5]
-            tracker = self.trackers[eye]
-            margin = REACQUIRE_MARGIN_M * float(frame.K[0, 0]) / float(depth[missing].mean())
-            bins = tracker.candidates(frame.image, uv[missing], margin)
-            seen = ~lost
-            if len(bins) and seen.any() and tracker.initialised:
-                apart = np.linalg.norm(bins[:, None] - tracker.tips[seen][None], axis=-1).min(axis=1)
-                bins = bins[apart > 1.5 * float(np.median(tracker.radii))]
-            found_bins[eye] = bins
-        left, right = found_bins["left"], found_bins["right"]
-        if not len(left) or not len(right):
-            return {}
-        F = stereo.fundamental_matrix(fl.K, fl.T_base_cam, fr.K, fr.T_base_cam)
-        a, b = np.nonzero(stereo.epipolar_distance(left[:, None, :], right[None, :, :], F) <= self.config.epipolar_tol_px)
-        if not len(a):
-            return {}
-        points = stereo.triangulate(left[a], right[b], stereo.projection_matrix(fl.K, fl.T_base_cam),
-                                    stereo.projection_matrix(fr.K, fr.T_base_cam))
-        ok = np.linalg.norm(points - hand, axis=1) <= MAX_FINGERTIP_TO_HAND_M
-        for f in (fl, fr):
-            ok &= ((points - f.T_base_cam[:3, 3]) @ f.T_base_cam[:3, :3])[:, 2] > 0.05
-        if (~lost).any():
-            ok &= np.linalg.norm(points[:, None] - position[~lost][None], axis=-1).min(axis=1) >= REACQUIRE_APART_M
-        distance = np.linalg.norm(points[None] - expected[missing][:, None], axis=-1)  # missing finger × pair
-        distance[:, ~ok] = np.inf
-        found: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
-        used_left, used_right = set(), set()
-        for flat in np.argsort(distance, axis=None):
-            i, p = np.unravel_index(flat, distance.shape)
-            if distance[i, p] > REACQUIRE_GATE_M:
-                break
-            j = int(missing[i])
-            if j in found or a[p] in used_left or b[p] in used_right:
-                continue
-            found[j] = (left[a[p]], right[b[p]], points[p])
-            used_left.add(a[p])
-            used_right.add(b[p])
-        for eye, k in (("left", 0), ("right", 1)):
-            if found:
-                self.trackers[eye].recover(np.array(list(found)), np.array([v[k] for v in found.values()]),
-                                           predicted[eye], palms[eye])
-        return found
 
     def _hand_step(self, frame: CameraFrame) -> np.ndarray | None:
         """The stereo hand's own motion (px) in ``frame``'s camera since it was last tracked (both
