@@ -181,6 +181,9 @@ def fit_forcing_rfwr(dmp: DMP, times: np.ndarray, x: np.ndarray, v: np.ndarray, 
 RELAXED_WINDOW_S = 0.3
 """The hand length is estimated from the frames this long before Tstart (the relaxed hand held
 still before the reach; earlier frames may show the open hand of the tracker's start)."""
+END_OBSERVATION_WINDOW_S = 0.2
+"""A fingertip counts as seen in the final configuration when tracked this close to Tend (s): at
+stereo rates, a few frames either side of the closed grasp."""
 
 
 def warm_up(seed: int = 0) -> float:
@@ -241,6 +244,17 @@ class PreparedDemonstration:
     geometry: VSGParameters
     observations: Observations
     tend_rule: str
+    observed_at_end: np.ndarray
+    """(5,) bool: fingertips tracked, not gap-filled, within :data:`END_OBSERVATION_WINDOW_S` of
+    Tend (their final configuration was seen rather than carried along with the hand)."""
+
+
+def observed_at(demo: Demonstration, t: float, window_s: float = END_OBSERVATION_WINDOW_S) -> np.ndarray:
+    """(5,) bool: the fingertips of ``demo`` with a tracked (not gap) sample within ``window_s``
+    seconds of time ``t`` (s)."""
+    near = np.abs(np.asarray(demo.t) - t) <= window_s
+    tracked = np.isfinite(demo.fingertips).all(axis=2)
+    return (tracked & near[:, None]).any(axis=0)
 
 
 def prepare_demonstration(demo: Demonstration, object_position: np.ndarray | None = None, *,
@@ -285,7 +299,8 @@ def prepare_demonstration(demo: Demonstration, object_position: np.ndarray | Non
     return PreparedDemonstration(
         demo=demo, smoothed=smoothed, frames=R, segmentation=seg, fingertips=Gn, t_vsg=t_vsg,
         geometry=geometry, observations=obs,
-        tend_rule="Eq 5.26" if markerless and obj is not None else "Eq 5.25")
+        tend_rule="Eq 5.26" if markerless and obj is not None else "Eq 5.25",
+        observed_at_end=observed_at(demo, seg.t_end))
 
 
 def learn_primitive(demo: Demonstration, object_position: np.ndarray | None = None, *,

@@ -114,6 +114,23 @@ def test_four_demonstrations_of_one_type_give_agreeing_constants():
     assert cv.mean() < 0.5, cv.round(2)
 
 
+def test_fingertips_lost_through_the_end_of_the_grasp_are_not_observed_at_the_end():
+    """``PreparedDemonstration.observed_at_end``: a fingertip with a tracking gap around Tend is
+    filled (carried along with the hand) but not seen at Tend."""
+    from dataclasses import replace
+
+    from grasp.learn import END_OBSERVATION_WINDOW_S, prepare_demonstration
+    sd = synthetic_demo("tripod", 7, "stereo")
+    full = prepare_demonstration(sd.demo, grasp_type="tripod")
+    assert full.observed_at_end.all()
+    seg = full.segmentation
+    tips = sd.demo.fingertips.copy()
+    gap = np.abs(sd.demo.t - seg.t_end) < END_OBSERVATION_WINDOW_S + 0.02
+    tips[gap, 0] = np.nan
+    lost_thumb = prepare_demonstration(replace(sd.demo, fingertips=tips), grasp_type="tripod")
+    assert lost_thumb.observed_at_end.tolist() == [False, True, True, True, True]
+
+
 def test_stereo_in_hand_fingertips_lie_near_the_noise_free_ones():
     """The second smoothing pass at stereo rates (grasp.learn.IN_HAND_WINDOW_STEREO_S): the
     in-hand fingertips of a 4 mm stereo-like sample lie within 6 mm (mean) of those of the

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 
@@ -32,6 +34,30 @@ def test_nearest_reference_type_recognises_every_reference_layout():
         final = reference_grasp(grasp_type).final_configuration
         rotation = np.linalg.qr(np.random.default_rng(1).normal(size=(3, 3)))[0]
         assert nearest_reference_type(final @ rotation.T + 0.3) == grasp_type, "frame-free"
+
+
+def test_the_nearest_type_compares_only_the_fingertips_seen_at_the_end():
+    """Two fingertips lost during the closing are carried along with the hand at their open
+    positions; compared too, they mistag most types; left out, every type is recognised."""
+    right_with_all, right_with_seen = 0, 0
+    for grasp_type in TABLE_8_2_TYPES:
+        grasp = reference_grasp(grasp_type)
+        for hidden in itertools.combinations(range(5), 2):
+            final = grasp.final_configuration.copy()
+            final[list(hidden)] = grasp.start[list(hidden)]
+            observed = np.ones(5, bool)
+            observed[list(hidden)] = False
+            right_with_all += nearest_reference_type(final) == grasp_type
+            right_with_seen += nearest_reference_type(final, observed=observed) == grasp_type
+    cases = 10 * len(TABLE_8_2_TYPES)
+    assert right_with_seen == cases
+    assert right_with_all < 0.5 * cases
+    knowledge = Knowledge()
+    final = reference_grasp("tripod").final_configuration.copy()
+    final[[1, 2]] = reference_grasp("tripod").start[[1, 2]]
+    G = np.repeat(final[None], 16, axis=0)
+    seen = np.array([True, False, False, True, True])
+    assert knowledge.decide(G, None, "", observed=seen).grasp_type == "tripod"
 
 
 def test_a_new_grasp_is_tagged_with_a_type_annotated_on_the_demonstrated_object():

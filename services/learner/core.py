@@ -103,7 +103,7 @@ class Learner:
         self.event("segmented", did, stamp_ns, detail={
             "t_start": seg.t_start, "t_pre": seg.t_pre, "t_end": seg.t_end,
             "frames": seg.end - seg.start + 1, "tend_rule": prepared.tend_rule})
-        decision = self.knowledge.decide(prepared.fingertips, label, object_id)
+        decision = self.knowledge.decide(prepared.fingertips, label, object_id, prepared.observed_at_end)
         wanted = np.zeros(5, bool)
         wanted[decision.fingers] = True
         learned = learn_primitive(demo, grasp_type=decision.grasp_type, fingers_involved=wanted)

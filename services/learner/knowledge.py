@@ -14,7 +14,8 @@ a label names the grasp type: the demonstration updates the primitive of that ty
 first by name) or creates one named after it. Without a label the classifier decides: a
 reacting model names the primitive to update; if none reacts, a new primitive is created
 with a generated name (``learned-NNN``), tagged with the Table 8.2 type whose reference contact
-layout is nearest (pairwise fingertip distances, which need no common hand frame) among the
+layout is nearest (pairwise distances between the fingertips seen at the end of the grasp, which
+need no common hand frame; a fingertip lost then was only carried along with the hand) among the
 types annotated on the demonstrated object, when the object is known (the human grasped that
 object, so a tripod on a cylinder cannot be a disc's circular power grasp; the executor can only
 reproduce a type the objects are annotated for). Nothing
@@ -171,9 +172,11 @@ class Knowledge:
                      for p in self.primitives.values() if p.trajectories}
             return own, known
 
-    def decide(self, G: np.ndarray, label: dict | None, object_id: str = "") -> Decision:
+    def decide(self, G: np.ndarray, label: dict | None, object_id: str = "",
+               observed: np.ndarray | None = None) -> Decision:
         """Create or update, and which primitive (see the module docstring); ``object_id`` is the
-        demonstrated object's catalog id, or empty when unknown."""
+        demonstrated object's catalog id, or empty when unknown; ``observed`` (5,) bool marks the
+        fingertips seen at the end of the grasp (the nearest type of a new grasp compares those)."""
         with self._lock:
             if label and label.get("grasp_type"):
                 gt = label["grasp_type"]
@@ -190,7 +193,7 @@ class Knowledge:
                                 f"classified as {p.name}", result, result.decisions)
             known_object = object_id in objects.catalog()
             candidates = objects.applicable_grasp_types(object_id) if known_object else taxonomy.TABLE_8_2_TYPES
-            gt = nearest_reference_type(G[-1], candidates)
+            gt = nearest_reference_type(G[-1], candidates, observed)
             fingers, _ = _label_fingers({}, gt)
             among = f" among the types annotated on {object_id}" if known_object else ""
             return Decision(self._free_name("learned"), True, gt, fingers, False,
@@ -219,13 +222,24 @@ def _distances(config: np.ndarray) -> np.ndarray:
 
 
 def nearest_reference_type(final_configuration: np.ndarray,
-                           candidates: Sequence[str] = taxonomy.TABLE_8_2_TYPES) -> str:
+                           candidates: Sequence[str] = taxonomy.TABLE_8_2_TYPES,
+                           observed: np.ndarray | None = None) -> str:
     """The type among ``candidates`` (Table 8.2 types) whose reference final configuration has the
-    nearest pairwise fingertip distances (m, reference hand) to ``final_configuration`` (5, 3)."""
+    nearest pairwise fingertip distances (m, reference hand) to ``final_configuration`` (5, 3).
+
+    ``observed`` (5,) bool: the fingertips whose final position was seen (the others were carried
+    along with the hand through a tracking gap, so they show where the tracker last saw them, not
+    the grasp); only pairs of observed fingertips are compared. With fewer than two observed, all
+    pairs are."""
     if not candidates:
         raise ValueError("no candidate grasp types")
-    own = _distances(np.asarray(final_configuration, float))
-    scores = {t: float(np.linalg.norm(own - _distances(taxonomy.reference_grasp(t).final_configuration)))
+    i, j = np.triu_indices(5, 1)
+    pairs = np.ones(i.size, bool)
+    if observed is not None and np.count_nonzero(observed) >= 2:
+        seen = np.asarray(observed, bool)
+        pairs = seen[i] & seen[j]
+    own = _distances(np.asarray(final_configuration, float))[pairs]
+    scores = {t: float(np.linalg.norm(own - _distances(taxonomy.reference_grasp(t).final_configuration)[pairs]))
               for t in candidates}
     return min(scores, key=scores.get)
 
