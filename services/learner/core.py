@@ -6,8 +6,9 @@ segmentation, normalisation), decides create or update from the normalised finge
 trajectories (``Knowledge.decide``, the SVM classifier of §7.4.1), learns the primitive once,
 with the grasp type and fingers of that decision (``grasp.learn.learn_primitive``: VSG
 estimation, hand-approach DMP), averages with the stored parameter set for an update, and puts
-the result with the demonstration (provenance) into the durable outbox. :meth:`Learner.deliver` sends pending jobs. Every step is a
-:class:`proto.LearnerEvent` (through ``publish``) and, when dashboards are on, a Rerun log.
+the result with the demonstration (provenance) into the durable outbox.
+:meth:`Learner.deliver` sends pending jobs. Every step is a :class:`proto.LearnerEvent`
+(through ``publish``) and, when dashboards are on, a Rerun log.
 No exception escapes: a demonstration that cannot be learned is a ``failed`` event and
 nothing is stored.
 """
@@ -103,7 +104,8 @@ class Learner:
         self.event("segmented", did, stamp_ns, detail={
             "t_start": seg.t_start, "t_pre": seg.t_pre, "t_end": seg.t_end,
             "frames": seg.end - seg.start + 1, "tend_rule": prepared.tend_rule})
-        decision = self.knowledge.decide(prepared.fingertips, label, object_id, prepared.observed_at_end)
+        decision = self.knowledge.decide(prepared.fingertips, label, object_id,
+                                         prepared.observed_at_end)
         wanted = np.zeros(5, bool)
         wanted[decision.fingers] = True
         learned = learn_primitive(demo, grasp_type=decision.grasp_type, fingers_involved=wanted)
