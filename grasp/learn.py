@@ -247,6 +247,9 @@ class PreparedDemonstration:
     observed_at_end: np.ndarray
     """(5,) bool: fingertips tracked, not gap-filled, within :data:`END_OBSERVATION_WINDOW_S` of
     Tend (their final configuration was seen rather than carried along with the hand)."""
+    closing_tracked: np.ndarray
+    """(5,) fraction of the frames from Tpre to Tend in which each fingertip was tracked (the
+    closing the estimation learns from; the rest of it is gap filling)."""
 
 
 def observed_at(demo: Demonstration, t: float, window_s: float = END_OBSERVATION_WINDOW_S) -> np.ndarray:
@@ -255,6 +258,15 @@ def observed_at(demo: Demonstration, t: float, window_s: float = END_OBSERVATION
     near = np.abs(np.asarray(demo.t) - t) <= window_s
     tracked = np.isfinite(demo.fingertips).all(axis=2)
     return (tracked & near[:, None]).any(axis=0)
+
+
+def tracked_fraction(demo: Demonstration, t0: float, t1: float) -> np.ndarray:
+    """(5,) fraction of the frames of ``demo`` with time in [t0, t1] (s) in which each fingertip
+    was tracked (not a gap); zeros when no frame lies there."""
+    within = (np.asarray(demo.t) >= t0) & (np.asarray(demo.t) <= t1)
+    if not within.any():
+        return np.zeros(5)
+    return np.isfinite(demo.fingertips[within]).all(axis=2).mean(axis=0)
 
 
 def prepare_demonstration(demo: Demonstration, object_position: np.ndarray | None = None, *,
@@ -300,7 +312,8 @@ def prepare_demonstration(demo: Demonstration, object_position: np.ndarray | Non
         demo=demo, smoothed=smoothed, frames=R, segmentation=seg, fingertips=Gn, t_vsg=t_vsg,
         geometry=geometry, observations=obs,
         tend_rule="Eq 5.26" if markerless and obj is not None else "Eq 5.25",
-        observed_at_end=observed_at(demo, seg.t_end))
+        observed_at_end=observed_at(demo, seg.t_end),
+        closing_tracked=tracked_fraction(demo, seg.t_pre, seg.t_end))
 
 
 def learn_primitive(demo: Demonstration, object_position: np.ndarray | None = None, *,

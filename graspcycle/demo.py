@@ -371,6 +371,10 @@ class DemoRun:
                            and e.demonstration_id == outcome.demonstration_id), None)
         if classified is not None:
             step.detail["classifier"] = classified.reason
+        segmented = next((e for e in self.events[seen:] if e.kind == "segmented"
+                          and e.demonstration_id == outcome.demonstration_id), None)
+        if segmented is not None:
+            step.detail["closing_tracked"] = segmented.detail.get("closing_tracked")
         self.check_stored(step, outcome)
         self.wait_demonstrator()
         return outcome

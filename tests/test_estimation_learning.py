@@ -129,6 +129,10 @@ def test_fingertips_lost_through_the_end_of_the_grasp_are_not_observed_at_the_en
     tips[gap, 0] = np.nan
     lost_thumb = prepare_demonstration(replace(sd.demo, fingertips=tips), grasp_type="tripod")
     assert lost_thumb.observed_at_end.tolist() == [False, True, True, True, True]
+    closing = (sd.demo.t >= lost_thumb.segmentation.t_pre) & (sd.demo.t <= lost_thumb.segmentation.t_end)
+    assert lost_thumb.closing_tracked[0] == pytest.approx(1 - (gap & closing).sum() / closing.sum())
+    assert lost_thumb.closing_tracked[0] < 1.0
+    assert np.all(lost_thumb.closing_tracked[1:] == 1.0) and np.all(full.closing_tracked == 1.0)
 
 
 def test_stereo_in_hand_fingertips_lie_near_the_noise_free_ones():

@@ -24,7 +24,8 @@ import numpy as np
 
 from grasp.classify import resample_trajectory
 from grasp.demo import Demonstration, DemonstrationError
-from grasp.learn import LearnedPrimitive, demonstrated_hand_length, learn_primitive, prepare_demonstration
+from grasp.learn import (LearnedPrimitive, demonstrated_hand_length, learn_primitive, prepare_demonstration,
+                         tracked_fraction)
 from grasp.vsg import VSGParameters
 from proto import LearnerEvent
 from services.learner import dashboard
@@ -103,7 +104,9 @@ class Learner:
         seg = prepared.segmentation
         self.event("segmented", did, stamp_ns, detail={
             "t_start": seg.t_start, "t_pre": seg.t_pre, "t_end": seg.t_end,
-            "frames": seg.end - seg.start + 1, "tend_rule": prepared.tend_rule})
+            "frames": seg.end - seg.start + 1, "tend_rule": prepared.tend_rule,
+            "closing_tracked": np.round(prepared.closing_tracked, 3).tolist(),
+            "observed_at_end": prepared.observed_at_end.tolist()})
         decision = self.knowledge.decide(prepared.fingertips, label, object_id,
                                          prepared.observed_at_end)
         wanted = np.zeros(5, bool)
@@ -130,9 +133,11 @@ class Learner:
             "modality": MODALITY.get(demo.source, "simulation"),
             "data": _rounded({"demonstration_id": did, "demonstration": demo.to_dict(),
                               "segmentation": seg.to_dict(), **provenance})}
+        closing_tracked = tracked_fraction(demo, seg.t_pre, seg.t_end)[wanted].mean()
         version_body = {"payload": payload, "producer": PRODUCER, "status": "candidate",
                         "metrics": _rounded({"estimation_residual_rms": learned.diagnostics.get(
-                            "estimation", {}).get("residual_rms", 0.0), "learn_time_s": time.perf_counter() - t0})}
+                            "estimation", {}).get("residual_rms", 0.0), "learn_time_s": time.perf_counter() - t0,
+                            "closing_tracked_frac": float(closing_tracked)})}
         meta = {"demonstration_id": did, "ended_wall": ended_wall, "create": decision.create, "stamp_ns": stamp_ns}
         self.knowledge.put(decision.primitive, decision.grasp_type, decision.fingers, decision.volar, payload,
                            None if decision.create else self.knowledge.primitives[decision.primitive].version)
