@@ -527,9 +527,11 @@ def render(report: DemoReport, console) -> None:
 def _summary(step: Step) -> str:
     d = step.detail
     if "outcome" in d:
+        closing = d.get("closing_tracked")
+        seen = f"; fingertips tracked {np.mean(closing):.0%} of the closing" if closing else ""
         return (f"{d['outcome'].removeprefix('primitive_')} {d['primitive']} v{d['version']} "
                 f"(stored as {d.get('stored_grasp_type')}); learned {d['learn_latency_s']:.2f} s after the "
-                f"demonstration ended; {d.get('classifier', '')}")
+                f"demonstration ended; {d.get('classifier', '')}{seen}")
     if "phase" in d:
         return f"{d['primitive']}: {d['phase']}, hand error {d['final_hand_error_mm']} mm, {d['sim_duration_s']} s sim"
     return ", ".join(f"{k} {v}" for k, v in d.items())

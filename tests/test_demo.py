@@ -35,7 +35,8 @@ def test_the_report_succeeds_only_if_every_step_did(tmp_path):
     steps = [Step("start stack", ok=True, seconds=12.0, detail={"router": "tcp/127.0.0.1:1"}),
              Step("learn tripod", ok=True, seconds=40.0,
                   detail={"outcome": "primitive_created", "primitive": "learned-001", "version": 1,
-                          "stored_grasp_type": "tripod", "learn_latency_s": 0.8}),
+                          "stored_grasp_type": "tripod", "learn_latency_s": 0.8,
+                          "closing_tracked": [0.5, 0.25, 0.0, 0.0, 0.0]}),
              Step("grasp cylinder_small", ok=False, seconds=50.0, error="the grasp failed in servo: lost the marker",
                   cause="execution")]
     report = DemoReport(steps=steps[:2], recording=Viewer("save", tmp_path / "run.rrd").where())
@@ -46,6 +47,7 @@ def test_the_report_succeeds_only_if_every_step_did(tmp_path):
     render(report, console)
     text = console.export_text()
     assert "created learned-001 v1" in text and "FAILED (execution)" in text and "lost the marker" in text
+    assert "fingertips tracked 15% of the closing" in text
     assert "the cycle did not complete" in text and str(tmp_path / "run.rrd") in text
     write_json(report, tmp_path / "report.json")
     data = json.loads((tmp_path / "report.json").read_text())
