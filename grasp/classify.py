@@ -20,7 +20,13 @@ Per known primitive one binary ``sklearn.svm.SVC`` (RBF) is trained with that pr
 demonstrations as positives and all others as negatives. A binary SVM alone also reacts far
 away from all training data, which would hide new grasp types; so every primitive also has a
 one-class model, its *support*: a demonstration lies in it when its distance to the nearest of
-the primitive's demonstrations is at most ``support_factor`` × the *spread*, the median
+the primitive's demonstrations is at most ``support_factor`` × the *spread*. That distance is
+taken between the configuration trajectories themselves (grip-normalised, at the same phases
+and weights, 15-D per phase: :meth:`GraspClassifier.configuration_feature`), i.e. the latent
+distance together with the back-projection error of §4.1.1 (how far a configuration lies from
+the latent space): a PCA fitted on the few demonstrations an online library starts with spans
+only their own closing movements and would project a new grasp type's differences away
+(fitted on one demonstration's enclosing phase it has three dimensions). The spread is the median
 distance of a stored demonstration to the nearest other demonstration of its own primitive
 (pooled over the primitives with two or more, ``spread_prior`` counted
 ``spread_prior_weight`` times among those distances; ``spread_prior`` while none has). The spread
@@ -174,6 +180,7 @@ class GraspClassifier:
         self._pca: PCA | None = None
         self._binary: dict[str, SVC] = {}
         self._features: np.ndarray | None = None
+        self._support_features: np.ndarray | None = None
         self._spread = self.config.spread_prior
 
     @property
@@ -186,7 +193,8 @@ class GraspClassifier:
 
     @property
     def spread(self) -> float:
-        """Median distance (m) of a stored demonstration to its primitive's nearest other one."""
+        """Median distance (m, support features) of a stored demonstration to its primitive's
+        nearest other one."""
         return self._spread
 
     @property
@@ -220,10 +228,22 @@ class GraspClassifier:
         phases, each point scaled by the square root of its phase weight (flattened, m)."""
         return self._features_of([resample_trajectory(G, self.config.n_points)])[0]
 
+    def configuration_feature(self, G: np.ndarray) -> np.ndarray:
+        """The supports' feature of a (T, 5, 3) trajectory: its grip-normalised configurations
+        (:func:`grip_normalised`) at the fixed phases, each scaled by the square root of its
+        phase weight (flattened, n_points · 15, m). Its distances are the latent feature's plus
+        the back-projection error (§4.1.1) of the configurations outside the latent space."""
+        return self._configuration_features_of([resample_trajectory(G, self.config.n_points)])[0]
+
     def _features_of(self, configs: list[np.ndarray]) -> np.ndarray:
         """(n, n_points · d) features of n resampled (n_points, 15) trajectories (one projection)."""
         w = phase_weights(self.config.n_points, self.config.weight_power)
         return (self.latent(np.stack(configs)) * np.sqrt(w)[:, None]).reshape(len(configs), -1)
+
+    def _configuration_features_of(self, configs: list[np.ndarray]) -> np.ndarray:
+        """(n, n_points · 15) support features of n resampled (n_points, 15) trajectories."""
+        w = phase_weights(self.config.n_points, self.config.weight_power)
+        return (grip_normalised(np.stack(configs)) * np.sqrt(w)[:, None]).reshape(len(configs), -1)
 
     def fit(self) -> None:
         """(Re)fit the PCA latent space, the spread and one model per primitive."""
@@ -237,7 +257,8 @@ class GraspClassifier:
         X = self._features_of(self._trajectories)
         y = np.array(self._labels)
         self._features = X
-        self._spread = _pooled_spread(X, y, cfg.spread_prior, cfg.spread_prior_weight)
+        self._support_features = self._configuration_features_of(self._trajectories)
+        self._spread = _pooled_spread(self._support_features, y, cfg.spread_prior, cfg.spread_prior_weight)
         self._binary = {}
         prims = self.primitives
         if len(prims) > 1:
@@ -246,30 +267,36 @@ class GraspClassifier:
                 self._binary[p] = SVC(C=cfg.C, gamma=gamma, kernel="rbf",
                                       class_weight="balanced").fit(X, (y == p).astype(int))
 
-    def _support_distances_of(self, F: np.ndarray) -> dict[str, np.ndarray]:
-        """(n,) distances of n features (n, k) to each primitive's nearest demonstration."""
+    def _support_distances_of(self, configs: list[np.ndarray]) -> dict[str, np.ndarray]:
+        """(n,) distances (m) of n resampled (n_points, 15) trajectories' support features to
+        each primitive's nearest demonstration."""
+        F = self._configuration_features_of(configs)
         labels = np.array(self._labels)
-        D = np.linalg.norm(F[:, None, :] - self._features[None], axis=2)
+        D = np.linalg.norm(F[:, None, :] - self._support_features[None], axis=2)
         return {p: D[:, labels == p].min(axis=1) for p in self.primitives}
 
     def support_distances(self, G: np.ndarray) -> dict[str, float]:
-        """Distance (m) of ``G``'s feature to each primitive's nearest stored demonstration."""
+        """Distance (m) of ``G``'s support feature (:meth:`configuration_feature`) to each
+        primitive's nearest stored demonstration."""
         if self._features is None:
             raise RuntimeError("classifier has no demonstrations yet")
-        return {p: float(d[0]) for p, d in self._support_distances_of(self.feature(G)[None]).items()}
+        configs = [resample_trajectory(G, self.config.n_points)]
+        return {p: float(d[0]) for p, d in self._support_distances_of(configs).items()}
 
     def decisions(self, G: np.ndarray) -> dict[str, float]:
         """Decision value of every model for ``G``: the binary SVM's, or, while only one
         primitive exists, the support margin (support radius − distance, m)."""
         if self._features is None:
             raise RuntimeError("classifier has no demonstrations yet")
-        dec, _ = self._decide(self.feature(G)[None])
+        dec, _ = self._decide([resample_trajectory(G, self.config.n_points)])
         return {p: float(v[0]) for p, v in dec.items()}
 
-    def _decide(self, F: np.ndarray) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
-        dist = self._support_distances_of(F)
+    def _decide(self, configs: list[np.ndarray]) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+        """Decision values and support distances of resampled (n_points, 15) trajectories."""
+        dist = self._support_distances_of(configs)
         if not self._binary:
             return {p: self.support_radius - d for p, d in dist.items()}, dist
+        F = self._features_of(configs)
         return {p: m.decision_function(F) for p, m in self._binary.items()}, dist
 
     def classify(self, G: np.ndarray) -> Classification:
@@ -283,13 +310,12 @@ class GraspClassifier:
         """Classify resampled (n_points, 15) configurations, once per support radius (m;
         default: the configured one). :func:`select_config` scores every support factor on
         one fit and one set of decisions."""
-        F = self._features_of(configs)
-        dec, dist = self._decide(F)
+        dec, dist = self._decide(configs)
         radii = (self.support_radius,) if support_radii is None else support_radii
         out = []
         for radius in radii:
             results = []
-            for i in range(len(F)):
+            for i in range(len(configs)):
                 d = {p: float(v[i]) for p, v in dec.items()}
                 reacting = [p for p in d if dist[p][i] <= radius and (not self._binary or d[p] > 0.0)]
                 best = max(reacting, key=lambda p: d[p]) if reacting else None

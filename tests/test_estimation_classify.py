@@ -178,7 +178,7 @@ def test_one_wide_early_pair_does_not_set_the_support_alone():
             clf.add(f"merged{k}", _family(3, rng, variation=0.0), refit=False)
         clf.add("other", _family(1, rng), refit=False)
         clf.fit()
-        return clf.spread, float(np.linalg.norm(clf._features[0] - clf._features[1]))
+        return clf.spread, float(np.linalg.norm(clf._support_features[0] - clf._support_features[1]))
 
     prior = config.spread_prior
     one, pair = spread(1, config)
@@ -186,6 +186,31 @@ def test_one_wide_early_pair_does_not_set_the_support_alone():
     assert one == pytest.approx(prior)  # median of 2 wide distances and 4 × the prior
     assert spread(10, config)[0] > 3.0 * prior
     assert spread(1, ClassifierConfig())[0] == pytest.approx(pair)
+
+def test_a_library_of_one_demonstration_sees_a_grasp_its_latent_space_does_not_span():
+    """The PCA of one stored demonstration spans only its own closing movement: a grasp whose
+    pinkie ends 30 mm elsewhere projects onto nearly the same latent trajectory (14 mm from it
+    before the supports measured the configurations themselves, inside the 20 mm support). With
+    the back-projection error counted it lies 35 mm away and is a new grasp; the same grasp
+    again is still recognised."""
+    rng = np.random.default_rng(0)
+    end = _grip(0)
+
+    def closing(final: np.ndarray, n: int = 40) -> np.ndarray:
+        s = np.linspace(0, 1, n)[:, None, None]
+        return RELAXED_HAND + (10 * s ** 3 - 15 * s ** 4 + 6 * s ** 5) * (final - RELAXED_HAND) + \
+            rng.normal(0, 0.0005, (n, 5, 3))
+
+    clf = GraspClassifier(ClassifierConfig(spread_prior_weight=4))
+    clf.add("first", closing(end))
+    other = end.copy()
+    other[4] += [0.03, 0.0, 0.0]
+    latent_distance = float(np.linalg.norm(clf.feature(closing(other)) - clf.feature(closing(end))))
+    assert latent_distance < clf.support_radius
+    assert clf.support_distances(closing(other))["first"] > 1.5 * clf.support_radius
+    assert clf.classify(closing(other)).is_new
+    assert clf.classify(closing(end)).primitive_id == "first"
+
 
 def test_select_config_cross_validates_on_training_data():
     rng = np.random.default_rng(6)
