@@ -127,9 +127,15 @@ class Classification:
 @dataclass
 class ClassifierConfig:
     """Meta parameters. The defaults are what :func:`select_config` chose on the training
-    demonstrations of the classification benchmark (bench/classification.py, seed 0, mocap-like;
-    the grid and every score are in bench/results/classification.json), except
-    ``spread_prior`` and ``spread_prior_weight``, which only the learner's regime uses."""
+    demonstrations of the classification benchmark (bench/classification.py, seed 0, mocap-like)
+    while the supports measured latent distances, except ``spread_prior`` and
+    ``spread_prior_weight``, which only the learner's regime uses. With the supports on the
+    configurations the benchmark's own selection is 3 components and support factor 1.75 (the
+    grid and every score are in bench/results/classification.json; the benchmark evaluates with
+    what it selects); the online learner keeps 6 and 2.0: replaying its protocol offline (the
+    bench.learner plan and noise of seeds 0–5, the real detector and Knowledge, second-round
+    own-type updates as bench.learner counts them) gave 0.65 with 6 / 2.0, 0.59 with 3 / 2.0 and
+    0.57 with 3 / 1.75."""
 
     n_points: int = N_FEATURE_POINTS
     n_components: int = 6
@@ -155,7 +161,10 @@ class ClassifierConfig:
     estimated hand length) with the other defaults and ``spread_prior_weight`` 4:
     0.005 / 0.0075 / 0.010 / 0.0125 / 0.015 / 0.020 m gave second-round own-type updates of
     0.56 / 0.64 / 0.68 / 0.57 / 0.54 / 0.33 (mean of the three plans; before grip normalisation
-    the prior was 0.020 m and gave 0.53 on the same plans)."""
+    the prior was 0.020 m and gave 0.53 on the same plans). Rechecked with the supports on the
+    configurations (the replay of the bench.learner plans with seeds 0–5, see above): 0.0075 /
+    0.010 / 0.0125 m gave 0.62 / 0.65 / 0.58, and support factors 1.75 / 2.0 / 2.5 with 0.010 m
+    0.58 / 0.65 / 0.58."""
     spread_prior_weight: int = 0
     """How many nearest-own-demonstration distances the prior counts as in the spread's median
     (:func:`_pooled_spread`). 0 (the benchmark's regime, ten demonstrations per primitive,
