@@ -142,7 +142,7 @@ class ClassifierConfig:
     """Latent dimensions (principal components); 2 in the thesis. On the benchmark's training
     data (seed 0) the best cross-validated score with 2 / 3 / 4 / 6 components was
     0.81 / 0.84 / 0.90 / 0.92 (mean of accuracy and novelty recall; before grip normalisation
-    0.78 / 0.84 / 0.89 / 0.90)."""
+    0.78 / 0.84 / 0.89 / 0.90), with the supports on the configurations 0.89 / 0.92 / 0.90 / 0.91."""
     weight_power: float = 12.0
     """Phase weighting w(s) ∝ s^weight_power of the feature (12: the last third of the
     enclosing movement carries nearly all the weight)."""
