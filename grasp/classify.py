@@ -20,7 +20,13 @@ Per known primitive one binary ``sklearn.svm.SVC`` (RBF) is trained with that pr
 demonstrations as positives and all others as negatives. A binary SVM alone also reacts far
 away from all training data, which would hide new grasp types; so every primitive also has a
 one-class model, its *support*: a demonstration lies in it when its distance to the nearest of
-the primitive's demonstrations is at most ``support_factor`` × the *spread*, the median
+the primitive's demonstrations is at most ``support_factor`` × the *spread*. That distance is
+taken between the configuration trajectories themselves (grip-normalised, at the same phases
+and weights, 15-D per phase: :meth:`GraspClassifier.configuration_feature`), i.e. the latent
+distance together with the back-projection error of §4.1.1 (how far a configuration lies from
+the latent space): a PCA fitted on the few demonstrations an online library starts with spans
+only their own closing movements and would project a new grasp type's differences away
+(fitted on one demonstration's enclosing phase it has three dimensions). The spread is the median
 distance of a stored demonstration to the nearest other demonstration of its own primitive
 (pooled over the primitives with two or more, ``spread_prior`` counted
 ``spread_prior_weight`` times among those distances; ``spread_prior`` while none has). The spread
@@ -121,16 +127,22 @@ class Classification:
 @dataclass
 class ClassifierConfig:
     """Meta parameters. The defaults are what :func:`select_config` chose on the training
-    demonstrations of the classification benchmark (bench/classification.py, seed 0, mocap-like;
-    the grid and every score are in bench/results/classification.json), except
-    ``spread_prior`` and ``spread_prior_weight``, which only the learner's regime uses."""
+    demonstrations of the classification benchmark (bench/classification.py, seed 0, mocap-like)
+    while the supports measured latent distances, except ``spread_prior`` and
+    ``spread_prior_weight``, which only the learner's regime uses. With the supports on the
+    configurations the benchmark's own selection is 3 components and support factor 1.75 (the
+    grid and every score are in bench/results/classification.json; the benchmark evaluates with
+    what it selects); the online learner keeps 6 and 2.0: replaying its protocol offline (the
+    bench.learner plan and noise of seeds 0–5, the real detector and Knowledge, second-round
+    own-type updates as bench.learner counts them) gave 0.65 with 6 / 2.0, 0.59 with 3 / 2.0 and
+    0.57 with 3 / 1.75."""
 
     n_points: int = N_FEATURE_POINTS
     n_components: int = 6
     """Latent dimensions (principal components); 2 in the thesis. On the benchmark's training
     data (seed 0) the best cross-validated score with 2 / 3 / 4 / 6 components was
     0.81 / 0.84 / 0.90 / 0.92 (mean of accuracy and novelty recall; before grip normalisation
-    0.78 / 0.84 / 0.89 / 0.90)."""
+    0.78 / 0.84 / 0.89 / 0.90), with the supports on the configurations 0.89 / 0.92 / 0.90 / 0.91."""
     weight_power: float = 12.0
     """Phase weighting w(s) ∝ s^weight_power of the feature (12: the last third of the
     enclosing movement carries nearly all the weight)."""
@@ -149,7 +161,10 @@ class ClassifierConfig:
     estimated hand length) with the other defaults and ``spread_prior_weight`` 4:
     0.005 / 0.0075 / 0.010 / 0.0125 / 0.015 / 0.020 m gave second-round own-type updates of
     0.56 / 0.64 / 0.68 / 0.57 / 0.54 / 0.33 (mean of the three plans; before grip normalisation
-    the prior was 0.020 m and gave 0.53 on the same plans)."""
+    the prior was 0.020 m and gave 0.53 on the same plans). Rechecked with the supports on the
+    configurations (the replay of the bench.learner plans with seeds 0–5, see above): 0.0075 /
+    0.010 / 0.0125 m gave 0.62 / 0.65 / 0.58, and support factors 1.75 / 2.0 / 2.5 with 0.010 m
+    0.58 / 0.65 / 0.58."""
     spread_prior_weight: int = 0
     """How many nearest-own-demonstration distances the prior counts as in the spread's median
     (:func:`_pooled_spread`). 0 (the benchmark's regime, ten demonstrations per primitive,
@@ -174,6 +189,7 @@ class GraspClassifier:
         self._pca: PCA | None = None
         self._binary: dict[str, SVC] = {}
         self._features: np.ndarray | None = None
+        self._support_features: np.ndarray | None = None
         self._spread = self.config.spread_prior
 
     @property
@@ -186,7 +202,8 @@ class GraspClassifier:
 
     @property
     def spread(self) -> float:
-        """Median distance (m) of a stored demonstration to its primitive's nearest other one."""
+        """Median distance (m, support features) of a stored demonstration to its primitive's
+        nearest other one."""
         return self._spread
 
     @property
@@ -220,10 +237,22 @@ class GraspClassifier:
         phases, each point scaled by the square root of its phase weight (flattened, m)."""
         return self._features_of([resample_trajectory(G, self.config.n_points)])[0]
 
+    def configuration_feature(self, G: np.ndarray) -> np.ndarray:
+        """The supports' feature of a (T, 5, 3) trajectory: its grip-normalised configurations
+        (:func:`grip_normalised`) at the fixed phases, each scaled by the square root of its
+        phase weight (flattened, n_points · 15, m). Its distances are the latent feature's plus
+        the back-projection error (§4.1.1) of the configurations outside the latent space."""
+        return self._configuration_features_of([resample_trajectory(G, self.config.n_points)])[0]
+
     def _features_of(self, configs: list[np.ndarray]) -> np.ndarray:
         """(n, n_points · d) features of n resampled (n_points, 15) trajectories (one projection)."""
         w = phase_weights(self.config.n_points, self.config.weight_power)
         return (self.latent(np.stack(configs)) * np.sqrt(w)[:, None]).reshape(len(configs), -1)
+
+    def _configuration_features_of(self, configs: list[np.ndarray]) -> np.ndarray:
+        """(n, n_points · 15) support features of n resampled (n_points, 15) trajectories."""
+        w = phase_weights(self.config.n_points, self.config.weight_power)
+        return (grip_normalised(np.stack(configs)) * np.sqrt(w)[:, None]).reshape(len(configs), -1)
 
     def fit(self) -> None:
         """(Re)fit the PCA latent space, the spread and one model per primitive."""
@@ -237,7 +266,8 @@ class GraspClassifier:
         X = self._features_of(self._trajectories)
         y = np.array(self._labels)
         self._features = X
-        self._spread = _pooled_spread(X, y, cfg.spread_prior, cfg.spread_prior_weight)
+        self._support_features = self._configuration_features_of(self._trajectories)
+        self._spread = _pooled_spread(self._support_features, y, cfg.spread_prior, cfg.spread_prior_weight)
         self._binary = {}
         prims = self.primitives
         if len(prims) > 1:
@@ -246,30 +276,36 @@ class GraspClassifier:
                 self._binary[p] = SVC(C=cfg.C, gamma=gamma, kernel="rbf",
                                       class_weight="balanced").fit(X, (y == p).astype(int))
 
-    def _support_distances_of(self, F: np.ndarray) -> dict[str, np.ndarray]:
-        """(n,) distances of n features (n, k) to each primitive's nearest demonstration."""
+    def _support_distances_of(self, configs: list[np.ndarray]) -> dict[str, np.ndarray]:
+        """(n,) distances (m) of n resampled (n_points, 15) trajectories' support features to
+        each primitive's nearest demonstration."""
+        F = self._configuration_features_of(configs)
         labels = np.array(self._labels)
-        D = np.linalg.norm(F[:, None, :] - self._features[None], axis=2)
+        D = np.linalg.norm(F[:, None, :] - self._support_features[None], axis=2)
         return {p: D[:, labels == p].min(axis=1) for p in self.primitives}
 
     def support_distances(self, G: np.ndarray) -> dict[str, float]:
-        """Distance (m) of ``G``'s feature to each primitive's nearest stored demonstration."""
+        """Distance (m) of ``G``'s support feature (:meth:`configuration_feature`) to each
+        primitive's nearest stored demonstration."""
         if self._features is None:
             raise RuntimeError("classifier has no demonstrations yet")
-        return {p: float(d[0]) for p, d in self._support_distances_of(self.feature(G)[None]).items()}
+        configs = [resample_trajectory(G, self.config.n_points)]
+        return {p: float(d[0]) for p, d in self._support_distances_of(configs).items()}
 
     def decisions(self, G: np.ndarray) -> dict[str, float]:
         """Decision value of every model for ``G``: the binary SVM's, or, while only one
         primitive exists, the support margin (support radius − distance, m)."""
         if self._features is None:
             raise RuntimeError("classifier has no demonstrations yet")
-        dec, _ = self._decide(self.feature(G)[None])
+        dec, _ = self._decide([resample_trajectory(G, self.config.n_points)])
         return {p: float(v[0]) for p, v in dec.items()}
 
-    def _decide(self, F: np.ndarray) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
-        dist = self._support_distances_of(F)
+    def _decide(self, configs: list[np.ndarray]) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+        """Decision values and support distances of resampled (n_points, 15) trajectories."""
+        dist = self._support_distances_of(configs)
         if not self._binary:
             return {p: self.support_radius - d for p, d in dist.items()}, dist
+        F = self._features_of(configs)
         return {p: m.decision_function(F) for p, m in self._binary.items()}, dist
 
     def classify(self, G: np.ndarray) -> Classification:
@@ -283,13 +319,12 @@ class GraspClassifier:
         """Classify resampled (n_points, 15) configurations, once per support radius (m;
         default: the configured one). :func:`select_config` scores every support factor on
         one fit and one set of decisions."""
-        F = self._features_of(configs)
-        dec, dist = self._decide(F)
+        dec, dist = self._decide(configs)
         radii = (self.support_radius,) if support_radii is None else support_radii
         out = []
         for radius in radii:
             results = []
-            for i in range(len(F)):
+            for i in range(len(configs)):
                 d = {p: float(v[i]) for p, v in dec.items()}
                 reacting = [p for p in d if dist[p][i] <= radius and (not self._binary or d[p] > 0.0)]
                 best = max(reacting, key=lambda p: d[p]) if reacting else None
