@@ -155,3 +155,34 @@ def test_a_saturated_joint_passes_its_flexion_to_the_others_of_its_digit():
     assert np.allclose(flex_within_limits(np.array([0.4, 1.9]), np.pi / 2), [0.4 + 1.9 - np.pi / 2, np.pi / 2])
     assert np.allclose(flex_within_limits(np.array([0.2, 0.3]), np.pi / 2), [0.2, 0.3])
     assert np.allclose(flex_within_limits(np.array([-0.1, 2.0]), 1.0), [1.0, 1.0])
+
+
+def test_a_hand_following_its_path_is_not_swung_onto_another_arm_branch(robot):
+    """When the tracking step stalls (a joint at its limit), the arm IK of a moving hand takes the
+    nearest solution: a 15 mm step of the hand moves no joint by more than 0.15 rad (with the
+    natural posture as the reference the solution jumped 0.2–0.7 rad, and the hand, swung through
+    the workspace, left its approach by 10 cm)."""
+    import pinocchio as pin
+
+    controller, arm = _controller(robot), robot.arm
+    rng = np.random.default_rng(1)
+    stalled = []
+    while len(stalled) < 8:
+        x = rng.uniform(arm.lower, arm.upper)
+        j = rng.integers(len(x))
+        x[j] = arm.upper[j] if rng.random() < 0.5 else arm.lower[j]
+        q = pin.neutral(arm.model)
+        q[arm.q_index] = x
+        target = arm.hand_pose(q)
+        step = rng.normal(size=3)
+        target[:3, 3] += 0.015 * step / np.linalg.norm(step)
+        if not arm.track(q, target).reached(controller.options.reach_tolerance_m, 0.05):
+            stalled.append((x, q, target))
+    moves = []
+    for x, q, target in stalled:
+        controller._arm_target = x.copy()
+        try:
+            moves.append(np.abs(controller._solve_arm(q, target, "the hand approach", follow=True) - x).max())
+        except GraspAbort:  # beyond the track tolerance from here: aborting is right, a jump is not
+            pass
+    assert len(moves) >= 6 and max(moves) < 0.15

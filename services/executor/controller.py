@@ -366,21 +366,33 @@ class GraspController:
         return np.clip([measured.get(n, 0.0) for n in self.robot.hand_actuators],
                        [0.0] * 7 + [GRASP_PALM_RANGE[0]], [np.pi / 2] * 7 + [GRASP_PALM_RANGE[1]])
 
-    def _solve_arm(self, q: np.ndarray, T_base_robot_hand: np.ndarray, what: str, tolerance_m: float | None = None
+    def _solve_arm(self, q: np.ndarray, T_base_robot_hand: np.ndarray, what: str, follow: bool = False
                    ) -> np.ndarray:
         """Arm joints for a hand pose: a warm-started tracking step, then full IK if that misses
-        by more than the reach tolerance; aborts if the best solution misses by more than
-        ``tolerance_m`` (default: the reach tolerance)."""
+        by more than the reach tolerance.
+
+        At plan time (``follow=False``) the full IK keeps the natural posture θ̃ of Eq 7.1 (with
+        random restarts if needed) and the pose must be reached within the reach tolerance. While
+        the hand follows a moving target tick by tick (``follow=True``: the move to the pre-grasp
+        pose, the approach, the lift) the full IK, needed when the tracking step stalls at a joint
+        limit, takes the arm's current joints as its posture reference and no restarts: the
+        nearest solution, as a jump to another branch swings the arm while its position-controlled
+        joints get there at different speeds (θ̃'s branch, 0.2–0.7 rad away for a 15 mm step: on
+        a box's thumb-4-finger approach the hand left its path by 10 cm and the thumb shoved the
+        box 5 cm); a miss up to ``track_tolerance_m`` is accepted then (the servo loop sees the
+        rest). Aborts if the solution misses by more."""
         seed = q.copy()
         if self._arm_target is not None:
             seed[self.robot.arm.q_index] = self._arm_target
-        tolerance = self.options.reach_tolerance_m
-        result = self.robot.arm.track(seed, T_base_robot_hand)
-        if not result.reached(tolerance, 0.05):
-            result = self.robot.arm.solve(seed, T_base_robot_hand, restarts=0, max_iterations=30)
-        if not result.reached(tolerance, 0.05):
-            result = self.robot.arm.solve(seed, T_base_robot_hand, restarts=4)
-        if not result.reached(tolerance if tolerance_m is None else tolerance_m, 0.05):
+        arm, tolerance = self.robot.arm, self.options.reach_tolerance_m
+        result = arm.track(seed, T_base_robot_hand)
+        if follow and not result.reached(tolerance, 0.05):
+            result = arm.solve(seed, T_base_robot_hand, posture=seed[arm.q_index], restarts=0, max_iterations=30)
+        if not follow and not result.reached(tolerance, 0.05):
+            result = arm.solve(seed, T_base_robot_hand, restarts=0, max_iterations=30)
+        if not follow and not result.reached(tolerance, 0.05):
+            result = arm.solve(seed, T_base_robot_hand, restarts=4)
+        if not result.reached(self.options.track_tolerance_m if follow else tolerance, 0.05):
             raise GraspAbort(f"{what} is out of reach (IK misses it by {result.position_error_m * 1e3:.0f} mm, "
                              f"{math.degrees(result.orientation_error_rad):.0f}°)")
         return result.joints
@@ -561,7 +573,7 @@ class GraspController:
             self._follow_views(q)
             if k == segments - 1:
                 target[:3, 3] += u * self._correction()
-        self._arm_target = self._solve_arm(q, target, "the move to the pre-grasp pose", self.options.track_tolerance_m)
+        self._arm_target = self._solve_arm(q, target, "the move to the pre-grasp pose", follow=True)
         overall = elapsed / (segments * self._segment_s)
         self._hand_targets = max(0.0, 1 - 2 * overall) * self._start_hand
         if overall >= 1.0:
@@ -607,7 +619,7 @@ class GraspController:
         for _ in range(max(1, round(self._tick_s / options.dt))):
             fingertips = self.integrator.step()
         self._fingertip_targets = fingertips
-        self._arm_target = self._solve_arm(q, planned, "the hand approach", self.options.track_tolerance_m)
+        self._arm_target = self._solve_arm(q, planned, "the hand approach", follow=True)
         self._hand_targets = self._hand_from_fingertips(fingertips)
         if options.coupling:
             self._hand_targets = self._hold_back(self._hand_targets, distance)
@@ -780,7 +792,7 @@ class GraspController:
         target = self._lift_from.copy()
         target[2, 3] += u * options.lift_m
         q = self.robot.configuration(obs.joints)
-        self._arm_target = self._solve_arm(q, target, "the lift", self.options.track_tolerance_m)
+        self._arm_target = self._solve_arm(q, target, "the lift", follow=True)
         if u >= 1.0:
             self._enter("hold", obs)
         return self._output(obs, u)
