@@ -191,7 +191,10 @@ def run_lockstep(specs: list[tuple], seed: int, on_run=lambda runs: None) -> lis
     hand error is the executor's own (visual) estimate when the close starts, for grasps that got there,
     and ``perception_at_close`` what perception saw then against the truth (``gt/objects``,
     ``gt/hand/right``): the object and marker errors and the error of their offset, which is what
-    the servo cannot remove. ``on_run`` is given the runs so far after each grasp."""
+    the servo cannot remove; the result's ``detail`` (digits touching and load in the hold, how the
+    servoing ended, yaw, scale) and the ``failure`` class of :func:`classify_failure`, from the
+    truth as well (how far the object had moved when the close started, its highest rise).
+    ``on_run`` is given the runs so far after each grasp."""
     import tempfile
     import uuid
 
@@ -240,7 +243,21 @@ def run_lockstep(specs: list[tuple], seed: int, on_run=lambda runs: None) -> lis
         if m.side == "right":
             latest["true_marker"] = np.asarray(m.marker, float)
 
+    moved: dict[str, float] = {}
+    """The current object's truth during the grasp: its highest rise (m) and how far it had moved
+    when the executor's close started (mm), for :func:`classify_failure`."""
+
+    def on_truth(m: GtObjects, _k: str) -> None:
+        truth.update({o: (m.stamp_ns, p[:3, 3].copy()) for o, p in zip(m.object_ids, m.poses)})
+        if current["object"] in m.object_ids and "start_z" in moved:
+            z = float(m.poses[m.object_ids.index(current["object"])][2, 3])
+            moved["max_rise_m"] = max(moved.get("max_rise_m", 0.0), z - moved["start_z"])
+
     def on_status(m: ExecutorStatus, _k: str) -> None:
+        if m.phase == "close" and "moved_before_close_mm" not in moved and "start" in current:
+            now = truth.get(current["object"], (-1, None))[1]
+            if now is not None:
+                moved["moved_before_close_mm"] = round(float(np.linalg.norm(now - current["start"])) * 1e3, 1)
         if m.phase == "close" and not at_close and {"object", "marker", "true_marker"} <= latest.keys():
             true_object = truth.get(current["object"], (-1, None))[1]
             if true_object is None:
@@ -267,9 +284,7 @@ def run_lockstep(specs: list[tuple], seed: int, on_run=lambda runs: None) -> lis
         bus.subscribe(run.session, keys.perception("objects"), ObjectTrack, on_objects)
         bus.subscribe(run.session, keys.gt("hand/right"), GtRobotHand, on_hand)
         bus.subscribe(run.session, keys.executor_status(), ExecutorStatus, on_status)
-        bus.subscribe(run.session, keys.gt("objects"), GtObjects,
-                      lambda m, _k: truth.update({o: (m.stamp_ns, p[:3, 3].copy())
-                                                  for o, p in zip(m.object_ids, m.poses)}))
+        bus.subscribe(run.session, keys.gt("objects"), GtObjects, on_truth)
         for grasp_type in sorted({spec[2] for spec in specs}):
             payload = reference_primitive_payload(grasp_type, HAND_MODEL)
             run.client.create_primitive({"name": f"{grasp_type}-reference", "grasp_type": grasp_type,
@@ -289,6 +304,11 @@ def run_lockstep(specs: list[tuple], seed: int, on_run=lambda runs: None) -> lis
                 spawned = run.sim("spawn", SimSpawn(object_ids=[object_id], poses=pose[None]))
                 start = true_position(object_id, spawned.stamp_ns)
                 current["object"] = object_id
+                moved.clear()
+                current.pop("start", None)
+                if start is not None:
+                    current["start"] = start
+                    moved["start_z"] = float(start[2])
                 visible = wait_seen(spawned.stamp_ns)
                 seen.clear()
                 at_close.clear()
@@ -300,11 +320,11 @@ def run_lockstep(specs: list[tuple], seed: int, on_run=lambda runs: None) -> lis
                 try:
                     result = bus.request(run.session, keys.executor_grasp(), request, GraspResult,
                                          timeout_s=run.config.grasp_timeout_s)
-                    success, reason, phase = result.success, result.reason, result.phase
+                    success, reason, phase, detail = result.success, result.reason, result.phase, result.detail
                     closed = phase in ("close", "lift", "hold")
                     error_mm = result.final_hand_error_m * 1e3 if closed else None
                 except (TimeoutError, StepFailed) as exc:
-                    success, reason, phase, error_mm = False, str(exc), "", None
+                    success, reason, phase, error_mm, detail = False, str(exc), "", None, {}
                 end = true_position(object_id, 0)
                 lifted = float(end[2] - start[2]) if start is not None and end is not None else float("nan")
                 runs.append({"object": object_id, "grasp_type": grasp_type, "mode": mode,
@@ -312,7 +332,10 @@ def run_lockstep(specs: list[tuple], seed: int, on_run=lambda runs: None) -> lis
                              "success": bool(success and lifted >= 0.05), "reason": reason, "phase": phase,
                              "hand_error_mm": error_mm, "wall_s": round(time.perf_counter() - t0, 1),
                              "perception_messages": dict(seen), "seen_before_request": visible,
-                             "perception_at_close": dict(at_close)})
+                             "perception_at_close": dict(at_close), "detail": detail,
+                             "moved_before_close_mm": moved.get("moved_before_close_mm"),
+                             "max_rise_m": round(moved.get("max_rise_m", 0.0), 4)})
+                runs[-1]["failure"] = classify_failure(runs[-1])
                 print(f"lockstep trial {k} {object_id} {grasp_type} {mode}: {runs[-1]}", flush=True)
                 on_run(runs)
     finally:
@@ -360,6 +383,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
             return {"trials": n_trials, "trials_done": len(runs),
                     "success": {"full": round(sum(successes) / len(successes), 3)},
+                    "failures": {"full": dict(sorted(Counter(r["failure"] for r in runs if r["failure"]).items()))},
                     "final_hand_error_mm_median": {"full": round(statistics.median(errors), 2) if errors else None},
                     "perception_at_close_mm_median": {
                         "object_error": norm_median("object_error_mm"), "marker_error": norm_median("marker_error_mm"),
