@@ -103,6 +103,7 @@ def test_losing_the_marker_mid_grasp_aborts_safely(sim, robot):
     out = run_grasp(sim, _controller(robot), EmulatedCameras(lose_marker_after_s=4.7), OBJECT, max_s=14)
     assert not out.success and "lost the hand marker" in out.reason and out.phase == "servo"
     assert _hand_open(sim)
+    assert set(out.detail) == {"scale", "yaw"}  # the planned grasp that was tried
 
 
 def test_losing_the_object_mid_approach_aborts_safely(sim, robot):

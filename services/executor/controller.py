@@ -264,6 +264,8 @@ class GraspController:
         when it runs behind the robot (a loaded executor skips to the newest joint state), and
         what is integrated per tick follows the time that passed, not the tick count."""
         self.abort_reason = ""
+        self.yaw: float | None = None
+        """The object yaw of the planned grasp (rad); None before the plan."""
         self.success = False
         self.hand_error_m = math.nan
         self.coupling_force = 0.0
@@ -848,4 +850,6 @@ class GraspController:
         if u >= 1.0:
             out.done, out.success, out.reason = True, False, self.abort_reason
             out.phase = self.aborted_in
+            if self.yaw is not None:  # planned: which grasp was tried (a yaw may hide the wrist marker)
+                out.detail = {"scale": self.scale, "yaw": float(self.yaw)}
         return out
