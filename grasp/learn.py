@@ -321,7 +321,8 @@ def learn_primitive(demo: Demonstration, object_position: np.ndarray | None = No
                     dmp_method: Literal["rfwr", "lwr"] = "rfwr",
                     estimation: EstimationConfig | None = None,
                     seed: int = 0) -> LearnedPrimitive:
-    """Learn a grasp primitive from one demonstration.
+    """Learn a grasp primitive from one demonstration: :func:`prepare_demonstration`, then
+    :func:`learn_prepared`.
 
     Args:
         demo: the demonstration (validated here; gaps are filled).
@@ -336,11 +337,20 @@ def learn_primitive(demo: Demonstration, object_position: np.ndarray | None = No
     Raises:
         DemonstrationError: the demonstration cannot give a primitive (the message says why).
     """
+    prep = prepare_demonstration(demo, object_position, grasp_type=grasp_type,
+                                 fingers_involved=fingers_involved)
+    return learn_prepared(prep, dmp_method=dmp_method, estimation=estimation, seed=seed)
+
+
+def learn_prepared(prep: PreparedDemonstration, *, dmp_method: Literal["rfwr", "lwr"] = "rfwr",
+                   estimation: EstimationConfig | None = None, seed: int = 0) -> LearnedPrimitive:
+    """The primitive of a prepared demonstration: VSG estimation (Ch 6) and its refinement by
+    reproduction on ``prep.geometry``, the hand-approach DMP (RFWR or LWR, §6.5) and the
+    orientation DMP, over the segment Tstart..Tend."""
     t0 = time.perf_counter()
     if dmp_method not in ("rfwr", "lwr"):
         raise ValueError(f"dmp_method must be 'rfwr' or 'lwr', got {dmp_method!r}")
-    prep = prepare_demonstration(demo, object_position, grasp_type=grasp_type,
-                                 fingers_involved=fingers_involved)
+    demo = prep.demo
     cfg = estimation or estimation_config_for(demo.dt, seed=seed)
     result: EstimationResult = estimate_parameters(prep.observations, cfg)
     seg = prep.segmentation

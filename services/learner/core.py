@@ -4,8 +4,9 @@
 demonstration it: prepares it (``grasp.learn.prepare_demonstration``: gap filling, hand frame,
 segmentation, normalisation), decides create or update from the normalised fingertip
 trajectories (``Knowledge.decide``, the SVM classifier of §7.4.1), learns the primitive once,
-with the grasp type and fingers of that decision (``grasp.learn.learn_primitive``: VSG
-estimation, hand-approach DMP), averages with the stored parameter set for an update, and puts
+with the grasp type and fingers of that decision (``grasp.learn.learn_prepared``: VSG
+estimation, hand-approach DMP; prepared again only when the decision's type or fingers differ
+from the label's), averages with the stored parameter set for an update, and puts
 the result with the demonstration (provenance) into the durable outbox.
 :meth:`Learner.deliver` sends pending jobs. Every step is a :class:`proto.LearnerEvent`
 (through ``publish``) and, when dashboards are on, a Rerun log.
@@ -24,8 +25,7 @@ import numpy as np
 
 from grasp.classify import resample_trajectory
 from grasp.demo import Demonstration, DemonstrationError
-from grasp.learn import (LearnedPrimitive, demonstrated_hand_length, learn_primitive, prepare_demonstration,
-                         tracked_fraction)
+from grasp.learn import LearnedPrimitive, demonstrated_hand_length, learn_prepared, prepare_demonstration
 from grasp.vsg import VSGParameters
 from proto import LearnerEvent
 from services.learner import dashboard
@@ -111,7 +111,9 @@ class Learner:
                                          prepared.observed_at_end)
         wanted = np.zeros(5, bool)
         wanted[decision.fingers] = True
-        learned = learn_primitive(demo, grasp_type=decision.grasp_type, fingers_involved=wanted)
+        if decision.grasp_type != label_type or not np.array_equal(wanted, prepared.geometry.fingers_involved):
+            prepared = prepare_demonstration(demo, grasp_type=decision.grasp_type, fingers_involved=wanted)
+        learned = learn_prepared(prepared)
         outcome.timings["learn_s"] = time.perf_counter() - t0
         seg = learned.segmentation
         learned.vsg = learned.vsg.replace(grasp_type=decision.grasp_type, volar=decision.volar)
@@ -133,11 +135,10 @@ class Learner:
             "modality": MODALITY.get(demo.source, "simulation"),
             "data": _rounded({"demonstration_id": did, "demonstration": demo.to_dict(),
                               "segmentation": seg.to_dict(), **provenance})}
-        closing_tracked = tracked_fraction(demo, seg.t_pre, seg.t_end)[wanted].mean()
         version_body = {"payload": payload, "producer": PRODUCER, "status": "candidate",
                         "metrics": _rounded({"estimation_residual_rms": learned.diagnostics.get(
                             "estimation", {}).get("residual_rms", 0.0), "learn_time_s": time.perf_counter() - t0,
-                            "closing_tracked_frac": float(closing_tracked)})}
+                            "closing_tracked_frac": float(prepared.closing_tracked[wanted].mean())})}
         meta = {"demonstration_id": did, "ended_wall": ended_wall, "create": decision.create, "stamp_ns": stamp_ns}
         self.knowledge.put(decision.primitive, decision.grasp_type, decision.fingers, decision.volar, payload,
                            None if decision.create else self.knowledge.primitives[decision.primitive].version)
