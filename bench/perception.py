@@ -13,10 +13,11 @@ see (ray-cast ground truth), the fraction perception publishes not lost and with
 :data:`CLOSING_TRACKED_MM` of the truth (what the learner receives of the closing);
 ``closing_involved_mm_mean`` the 3-D error of those it publishes not lost.
 
-Run: ``python -m bench.perception --seed 0 [--quick] [--jobs N]`` → ``bench/results/perception.json``
+Run: ``python -m bench.perception --seed 0 [--quick] [--jobs N] [--every K] [--speed S]`` → ``bench/results/perception.json``
 (``--jobs N`` runs the sequences in N processes, each with its own simulator; the pipeline rate is
 timed afterwards, alone; ``--every K`` runs every K-th sequence only, all motion kinds and a third
-of the grasp types for K = 3, for a machine too loaded for the full set).
+of the grasp types for K = 3, for a machine too loaded for the full set; ``--speed S`` the
+demonstrator's pace for the grasp demonstrations, 1.0 the natural speed).
 """
 
 from __future__ import annotations
@@ -65,19 +66,21 @@ class Trial:
     object_id: str
     hand_scale: float
     seed: int
+    speed: float = 1.0
+    """The demonstrator's pace (grasps only; ``SimDemonstrate.speed``)."""
 
 
-def sequences(quick: bool, seed: int, catalog) -> list[Trial]:
+def sequences(quick: bool, seed: int, catalog, speed: float = 1.0) -> list[Trial]:
     rng = np.random.default_rng(seed)
     out = []
     if quick:
-        return [Trial("grasp", "tripod", "cylinder_medium", 1.0, seed),
+        return [Trial("grasp", "tripod", "cylinder_medium", 1.0, seed, speed),
                 Trial("translation", "tripod", "cylinder_medium", 1.0, seed + 1)]
     for i, grasp_type in enumerate(GRASP_TYPES):
         usable = [o for o in OBJECTS if grasp_type in catalog[o].grasps] or [o for o in catalog if grasp_type in catalog[o].grasps]
         for k in range(2):
             obj = usable[(i + k) % len(usable)]
-            out.append(Trial("grasp", grasp_type, obj, float(rng.choice([0.9, 1.0, 1.1])), seed + 100 * i + k))
+            out.append(Trial("grasp", grasp_type, obj, float(rng.choice([0.9, 1.0, 1.1])), seed + 100 * i + k, speed))
     for kind in ("translation", "rotation", "open_close"):
         for k in range(6):
             out.append(Trial(kind, "tripod", "cylinder_medium", float(rng.choice([0.9, 1.0, 1.1])), seed + 1000 + 10 * k))
@@ -145,7 +148,7 @@ def run_sequence(sim: Simulator, seq: Trial, run: Run, priors, warmup_sets: int 
     gaze.reset(dict(zip(state.names, state.position)))
     involved = np.zeros(5, bool)  # the fingers the demonstrated grasp closes (none for the scripted motions)
     if seq.kind == "grasp":
-        detail = sim.demonstrate(seq.grasp_type, seq.object_id, hand_scale=seq.hand_scale, seed=seq.seed)
+        detail = sim.demonstrate(seq.grasp_type, seq.object_id, speed=seq.speed, hand_scale=seq.hand_scale, seed=seq.seed)
         duration = detail["duration_s"]
         involved = np.asarray(sim.playback.motion.involved, bool)
     else:
@@ -317,18 +320,18 @@ def run_sequences(seqs: list[Trial]) -> tuple[dict, dict]:
 
 def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-    options = {"--jobs": 1, "--every": 1}
+    options = {"--jobs": 1, "--every": 1, "--speed": 1.0}
     for flag in options:
         if flag in argv:
             at = argv.index(flag)
-            options[flag] = max(1, int(argv[at + 1]))
+            options[flag] = type(options[flag])(argv[at + 1])
             del argv[at:at + 2]
-    jobs, every = options["--jobs"], options["--every"]
+    jobs, every, speed = max(1, options["--jobs"]), max(1, options["--every"]), options["--speed"]
     args = parse_args("perception", argv, __doc__.splitlines()[0])
     sim = Simulator(SimConfig(objects=("cylinder_medium",), errors=_camera_noise()))
     priors = priors_from_catalog()
     run = Run()
-    seqs = sequences(args.quick, args.seed, sim.catalog)[::every]
+    seqs = sequences(args.quick, args.seed, sim.catalog, speed)[::every]
     started = time.perf_counter()
     chunks = [seqs[i::jobs] for i in range(jobs)]
     if jobs == 1:
@@ -375,6 +378,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "wall_s": round(time.perf_counter() - started, 1),
         "jobs": jobs,
         "every": every,
+        "demonstration_speed": speed,
         "load_average": [round(v, 2) for v in os.getloadavg()],
     }
     path = write_result(args, "perception", figures)

@@ -250,7 +250,11 @@ def _surround_with_skin(image: np.ndarray, tip: np.ndarray, radius: float, skin:
     return out
 
 
-def test_a_fingertip_surrounded_by_skin_is_lost_but_followed_as_it_bends(scene):
+def test_a_fingertip_seen_in_front_of_skin_stays_tracked_as_it_bends(scene):
+    """A fingertip with skin all round (its neighbour finger behind it, as when the reaching hand
+    turns its fingers down and closes them) that keeps its fingertip's density where the hand took
+    it is tracked, not lost: reported lost, it was lost in both views (the stereo pair confirms only
+    fingers both track) through the reach and closing of the grasps, 2-10 px from its tip."""
     view = scene.render(cameras=("left",))[0]
     tracker = FingertipTracker(TrackerConfig(handedness=scene.handedness))
     assert tracker.process(view.image).initialised
@@ -267,12 +271,10 @@ def test_a_fingertip_surrounded_by_skin_is_lost_but_followed_as_it_bends(scene):
     errors, lost = np.array(errors), np.array(lost)
     moved = np.linalg.norm(view.tips_uv[4] - scene.render(cameras=("left",))[0].tips_uv[4])
     assert moved > 2 * view.tip_radius_px[4], f"the pinkie bent only {moved:.0f} px"
-    assert lost[2:, 4].all(), f"a fingertip with skin all round is not confirmed: lost {lost[:, 4].astype(int)}"
+    assert not lost[:, 4].any(), f"a fingertip seen in front of skin is tracked: lost {lost[:, 4].astype(int)}"
     # moved with the still hand, and re-initialised on the nearest bin that ends a finger, it was 20-60 px off
-    assert errors[:, 4].max() < 0.3 * view.tip_radius_px[4], f"the lost pinkie fell behind: {errors[:, 4].round(1)}"
+    assert errors[:, 4].max() < 0.3 * view.tip_radius_px[4], f"the pinkie fell behind: {errors[:, 4].round(1)}"
     assert not lost[:, :4].any() and errors[:, :4].max() < 5.0, errors[:, :4].round(1)
-    estimate = tracker.process(view.image)  # its surroundings clear again: seen where it is
-    assert not estimate.lost[4] and np.linalg.norm(estimate.uv[4] - view.tips_uv[4]) < 5.0
 
 
 def test_a_re_initialisation_on_a_less_open_hand_keeps_the_first_hands_reach(scene):

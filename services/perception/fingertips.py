@@ -55,10 +55,10 @@ class TrackerConfig:
     """A fingertip ends its finger: of a ring of 1.8 radii around it at most this fraction is skin
     (about a third for a fingertip, all of it for a point on the palm or a knuckle)."""
     surrounded_ratio: float = 0.7
-    """A finger whose ring is mostly skin is lost; moved with the hand, it keeps its mean-shift
-    result within a radius where the density there is at least this fraction of its reference (a
+    """A finger whose ring is mostly skin keeps its mean-shift result, tracked, within a radius of
+    where the hand took it where the density there is at least this fraction of its reference (a
     fingertip seen in front of its neighbour has its whole arc, 1.1-1.3 of it; a point on the palm
-    0.4)."""
+    0.4); elsewhere it is lost and moves with the hand."""
     min_blob_px: float = 400.0
     roi_margin_factor: float = 3.0
     radius_gain: float = 0.3
@@ -454,12 +454,14 @@ class FingertipTracker:
                 if np.linalg.norm(centres_local[j] - centres_local[k]) < 0.8 * radius:
                     lost[j if refined.density[j] < refined.density[k] else k] = True
         # skin all round: on the palm or a knuckle, or a fingertip seen in front of its neighbour
-        # finger (the fingers close up as the reaching hand turns them down); one view cannot tell
-        # which, so the finger is lost, but moved with the hand it keeps its mean-shift result within
-        # a radius where that has a fingertip's density (the hand turning its fingers moves each its
-        # own way: moved with the seen fingers'
-        # mean step alone, a ring finger fell 30 px behind in two frames, was re-initialised on its
-        # knuckle and tracked there, 50-110 px off and confirmed by both views)
+        # finger (the fingers close up as the reaching hand turns them down). Moved with the hand it
+        # keeps its mean-shift result within a radius where that has a fingertip's density, and is
+        # tracked (the stereo pair confirms it); elsewhere it strays and is lost (the hand turning
+        # its fingers moves each its own way: moved with the seen fingers' mean step alone, a ring
+        # finger fell 30 px behind in two frames, was re-initialised on its knuckle and tracked
+        # there, 50-110 px off and confirmed by both views). Lost as well, the kept ones were lost
+        # in both views (2-10 px from their tips) through the reach and closing of the grasps: the
+        # tripod's thumb, index and middle finger from mid-reach on (perc10)
         surrounded = ~lost & (ring_skin_fraction(region.skin, centres_local, 1.8 * radii_local) > cfg.max_ring_skin)
         # a lost finger is not seen: it moves with the seen ones (their mean step), with no motion of
         # its own; moved by its own prediction, the velocity it had when lost (or a re-initialisation's
@@ -477,8 +479,8 @@ class FingertipTracker:
         unseen = lost | surrounded
         if lost.any():
             reinitialised = self._reinitialise(lost, centres_local, bins, values, radius, region)
-        lost |= surrounded
-        good = ~lost
+        lost |= strays
+        good = ~lost & ~surrounded
         new_radii, voters = voter_radius(centres_local, points, theta, radii_local)
         gain = cfg.radius_gain * (good & (voters >= 5))
         self.radii = np.clip((1 - gain) * self.radii + gain * new_radii / s, *self._radius_bounds())
