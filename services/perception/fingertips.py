@@ -54,11 +54,13 @@ class TrackerConfig:
     max_ring_skin: float = 0.7
     """A fingertip ends its finger: of a ring of 1.8 radii around it at most this fraction is skin
     (about a third for a fingertip, all of it for a point on the palm or a knuckle)."""
-    surrounded_ratio: float = 0.7
+    surrounded_ratio: float = 0.8
     """A finger whose ring is mostly skin keeps its mean-shift result, tracked, within a radius of
     where the hand took it where the density there is at least this fraction of its reference (a
     fingertip seen in front of its neighbour has its whole arc, 1.1-1.3 of it; a point on the palm
-    0.4); elsewhere it is lost and moves with the hand."""
+    0.4); elsewhere it is lost and moves with the hand. With such fingers tracked, 0.7 kept the
+    open/close motion's fingers curling in front of the palm 4.1 / 17.7 px off (mean / p95), 0.8
+    3.8 / 10.6 px, 0.9 3.4 / 9.0 px but a third fewer of the medium wrap's closing fingertips."""
     min_blob_px: float = 400.0
     roi_margin_factor: float = 3.0
     radius_gain: float = 0.3
