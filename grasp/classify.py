@@ -19,15 +19,16 @@ feature's Euclidean distance is the w-weighted RMS distance of the latent points
 Per known primitive one binary ``sklearn.svm.SVC`` (RBF) is trained with that primitive's
 demonstrations as positives and all others as negatives. A binary SVM alone also reacts far
 away from all training data, which would hide new grasp types; so every primitive also has a
-one-class model, its *support*: a demonstration lies in it when its distance to the nearest of
-the primitive's demonstrations is at most ``support_factor`` × the *spread*. That distance is
+one-class model, its *support*: a demonstration lies in it when its distance to the
+primitive's demonstrations and the segments between them (:func:`interpolation_distances`) is
+at most ``support_factor`` × the *spread*. That distance is
 taken between the configuration trajectories themselves (grip-normalised, at the same phases
 and weights, 15-D per phase: :meth:`GraspClassifier.configuration_feature`), i.e. the latent
 distance together with the back-projection error of §4.1.1 (how far a configuration lies from
 the latent space): a PCA fitted on the few demonstrations an online library starts with spans
 only their own closing movements and would project a new grasp type's differences away
 (fitted on one demonstration's enclosing phase it has three dimensions). The spread is the median
-distance of a stored demonstration to the nearest other demonstration of its own primitive
+distance of a stored demonstration, left out, to the other demonstrations of its own primitive
 (pooled over the primitives with two or more, ``spread_prior`` counted
 ``spread_prior_weight`` times among those distances; ``spread_prior`` while none has). The spread
 follows the data: stereo-tracked demonstrations (several mm of noise) scatter more than
@@ -130,9 +131,11 @@ class ClassifierConfig:
     demonstrations of the classification benchmark (bench/classification.py, seed 0, mocap-like)
     while the supports measured latent distances, except ``spread_prior`` and
     ``spread_prior_weight``, which only the learner's regime uses. With the supports on the
-    configurations the benchmark's own selection is 3 components and support factor 1.75 (the
-    grid and every score are in bench/results/classification.json; the benchmark evaluates with
-    what it selects); the online learner keeps 6 and 2.0: replaying its protocol offline (the
+    configurations and the segments between demonstrations (:func:`interpolation_distances`),
+    chosen above the novelty floor (:data:`NOVELTY_FLOOR`), the benchmark's own selection is again
+    6 components and support factor 2.0 on seed 0 (2.5 with kernel width 4 on seed 1; the grid and
+    every score are in bench/results/classification.json; the benchmark evaluates with what it
+    selects); the online learner keeps 6 and 2.0: replaying its protocol offline (the
     bench.learner plan and noise of seeds 0–5, the real detector and Knowledge, second-round
     own-type updates as bench.learner counts them) gave 0.65 with 6 / 2.0, 0.59 with 3 / 2.0 and
     0.57 with 3 / 1.75."""
@@ -202,8 +205,8 @@ class GraspClassifier:
 
     @property
     def spread(self) -> float:
-        """Median distance (m, support features) of a stored demonstration to its primitive's
-        nearest other one."""
+        """Median distance (m, support features, :func:`interpolation_distances`) of a stored
+        demonstration to its primitive's other ones."""
         return self._spread
 
     @property
@@ -278,15 +281,14 @@ class GraspClassifier:
 
     def _support_distances_of(self, configs: list[np.ndarray]) -> dict[str, np.ndarray]:
         """(n,) distances (m) of n resampled (n_points, 15) trajectories' support features to
-        each primitive's nearest demonstration."""
+        each primitive's demonstrations (:func:`interpolation_distances`)."""
         F = self._configuration_features_of(configs)
         labels = np.array(self._labels)
-        D = np.linalg.norm(F[:, None, :] - self._support_features[None], axis=2)
-        return {p: D[:, labels == p].min(axis=1) for p in self.primitives}
+        return {p: interpolation_distances(F, self._support_features[labels == p]) for p in self.primitives}
 
     def support_distances(self, G: np.ndarray) -> dict[str, float]:
         """Distance (m) of ``G``'s support feature (:meth:`configuration_feature`) to each
-        primitive's nearest stored demonstration."""
+        primitive's stored demonstrations (:func:`interpolation_distances`)."""
         if self._features is None:
             raise RuntimeError("classifier has no demonstrations yet")
         configs = [resample_trajectory(G, self.config.n_points)]
@@ -359,18 +361,42 @@ class GraspClassifier:
         return clf
 
 
+def interpolation_distances(queries: np.ndarray, demonstrations: np.ndarray) -> np.ndarray:
+    """Distance (m) of each of the (n, d) ``queries`` to the nearest point of the polyline
+    family spanned by the (m, d) ``demonstrations`` of one primitive: the segments between every
+    pair of them (and the points themselves, m = 1).
+
+    A primitive's demonstrations differ mostly along continuous factors (the object's size
+    against the hand, the hand's size, the pace); a demonstration lying between two of them (an
+    object size in between) belongs to the primitive as much as one next to either. On the
+    classification benchmark (seeds 0 and 1, ten demonstrations per type) the segments moved the
+    accuracy at the same novelty recall up by 0.03–0.05 over the nearest demonstration alone."""
+    Q = np.asarray(queries, dtype=float)
+    O = np.asarray(demonstrations, dtype=float)
+    best = np.linalg.norm(Q[:, None] - O[None], axis=2).min(axis=1)
+    i, j = np.triu_indices(len(O), k=1)
+    a, ab = O[i], O[j] - O[i]
+    length2 = np.einsum("kd,kd->k", ab, ab)
+    keep = length2 > 1e-18
+    if not keep.any():
+        return best
+    a, ab, length2 = a[keep], ab[keep], length2[keep]
+    t = np.clip((Q @ ab.T - np.einsum("kd,kd->k", a, ab)) / length2, 0.0, 1.0)
+    foot = a[None] + t[..., None] * ab[None]
+    return np.minimum(best, np.linalg.norm(Q[:, None] - foot, axis=2).min(axis=1))
+
+
 def _pooled_spread(X: np.ndarray, y: np.ndarray, prior: float, prior_weight: int) -> float:
-    """Median distance of a demonstration to the nearest other one of its primitive, over the
-    primitives with two or more demonstrations, with ``prior`` counted ``prior_weight`` times
-    among those distances; ``prior`` if there are none."""
+    """Median distance (:func:`interpolation_distances`) of a demonstration to the other ones of
+    its primitive, left out in turn, over the primitives with two or more demonstrations, with
+    ``prior`` counted ``prior_weight`` times among those distances; ``prior`` if there are none."""
     nearest = []
     for p in np.unique(y):
         own = X[y == p]
         if len(own) < 2:
             continue
-        D = np.linalg.norm(own[:, None] - own[None], axis=2)
-        np.fill_diagonal(D, np.inf)
-        nearest.extend(D.min(axis=1))
+        nearest.extend(interpolation_distances(own[k:k + 1], np.delete(own, k, axis=0))[0]
+                       for k in range(len(own)))
     return float(np.median(nearest + [prior] * prior_weight)) if nearest else float(prior)
 
 
@@ -388,24 +414,32 @@ DEFAULT_GRID: dict[str, tuple] = {
     "weight_power": (1.0, 4.0, 12.0),
     "C": (10.0,),
     "kernel_width": (2.0, 4.0, 8.0),
-    "support_factor": (1.5, 1.75, 2.0, 2.25, 2.5),
+    "support_factor": (1.5, 1.75, 2.0, 2.25, 2.5, 2.75, 3.0),
 }
-"""The grid :func:`select_config` searches by default (180 points)."""
+"""The grid :func:`select_config` searches by default (252 points)."""
+NOVELTY_FLOOR = 0.9
+"""Cross-validated novelty recall a configuration must reach to be chosen for its accuracy
+(:func:`select_config`; the classification benchmark's goal). On the benchmark (seeds 0 and 1)
+choosing the most accurate configuration above it instead of the best mean of accuracy and
+novelty recall moved the held-out accuracy from 0.875 / 0.821 to 0.887 / 0.879 with novelty
+recall 0.967 / 0.954."""
 
 
 def select_config(trajectories: list[np.ndarray], labels: list[str], *,
                   grid: dict[str, tuple] | None = None, base: ClassifierConfig | None = None,
-                  n_folds: int = 5, n_novel_groups: int = 3, seed: int = 0) -> Selection:
+                  n_folds: int = 5, n_novel_groups: int = 3, seed: int = 0,
+                  novelty_floor: float = NOVELTY_FLOOR) -> Selection:
     """Meta parameters by cross-validation on training demonstrations only.
 
     For every grid point: *accuracy*, the share of demonstrations assigned to their own
     primitive by a classifier trained on the other folds (stratified ``n_folds``-fold); *novelty
     recall*, with the primitives split into ``n_novel_groups`` groups and each group left out of
-    training in turn, the share of its demonstrations flagged as new. The score is their mean
-    (the balanced accuracy of "known and right" against "new"); the best grid point wins, ties
-    going to the earlier one in grid order (the grid lists the thesis's values first; the
-    support factor counts as the last key: it only enters the fusion, so one fit per fold
-    scores all its values).
+    training in turn, the share of its demonstrations flagged as new; the *score* is their mean
+    (the balanced accuracy of "known and right" against "new"). Of the grid points whose novelty
+    recall reaches ``novelty_floor`` the most accurate wins (novelty recall is a bar to clear,
+    accuracy the aim); if none reaches it, the best score wins. Ties go to the earlier point in
+    grid order (the grid lists the thesis's values first; the support factor counts as the last
+    key: it only enters the fusion, so one fit per fold scores all its values).
 
     Args:
         trajectories: (T, 5, 3) segmented, normalised in-hand fingertip trajectories.
@@ -437,9 +471,19 @@ def select_config(trajectories: list[np.ndarray], labels: list[str], *,
                                                                              factors)):
                 scores.append({**dict(zip(fitted, values)), "support_factor": factor, "accuracy": accuracy,
                                "novelty_recall": novelty, "score": 0.5 * (accuracy + novelty)})
-    best = max(range(len(scores)), key=lambda i: (scores[i]["score"], -i))
+    best = chosen_grid_point(scores, novelty_floor)
     chosen = {k: scores[best][k] for k in (*fitted, "support_factor")}
     return Selection(config=replace(base, **chosen), scores=scores)
+
+
+def chosen_grid_point(scores: list[dict], novelty_floor: float = NOVELTY_FLOOR) -> int:
+    """Index of the grid point :func:`select_config` chooses from its ``scores`` (each with
+    ``accuracy``, ``novelty_recall`` and ``score``): the most accurate of those whose novelty
+    recall reaches ``novelty_floor``, else the best score; ties to the earlier point."""
+    clearing = [i for i, s in enumerate(scores) if s["novelty_recall"] >= novelty_floor]
+    if clearing:
+        return max(clearing, key=lambda i: (scores[i]["accuracy"], -i))
+    return max(range(len(scores)), key=lambda i: (scores[i]["score"], -i))
 
 
 def _cross_validated(config: ClassifierConfig, configs: list[np.ndarray], y: np.ndarray, fold: np.ndarray,

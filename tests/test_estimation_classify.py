@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from grasp.classify import (GRIP_RADIUS_M, ClassifierConfig, GraspClassifier, grip_normalised,
-                            merge_parameters, resample_trajectory, select_config)
+                            chosen_grid_point, interpolation_distances, merge_parameters,
+                            resample_trajectory, select_config)
 
 
 RELAXED_HAND = np.array([[0.03, 0.04, 0.06], [0.06, 0.02, 0.10], [0.06, 0.0, 0.11],
@@ -164,6 +165,18 @@ def test_support_follows_the_spread_of_the_demonstrations():
 
 
 
+def test_interpolation_distance_measures_to_the_segments_between_demonstrations():
+    """A query between two demonstrations lies on their segment (distance 0 there, where the
+    nearest demonstration alone is half the gap away); beyond the ends the distance is to the end
+    point; off the segment it is the perpendicular distance; one demonstration is a point."""
+    demos = np.array([[0.0, 0.0], [0.02, 0.0]])
+    queries = np.array([[0.01, 0.0], [0.03, 0.0], [0.01, 0.004], [-0.003, -0.004]])
+    assert interpolation_distances(queries, demos) == pytest.approx([0.0, 0.01, 0.004, 0.005])
+    assert interpolation_distances(queries[:1], demos[:1]) == pytest.approx([0.01])
+    duplicate = np.array([[0.0, 0.0], [0.0, 0.0]])
+    assert interpolation_distances(queries[:1], duplicate) == pytest.approx([0.01])
+
+
 def test_one_wide_early_pair_does_not_set_the_support_alone():
     """An online library's first pair that happens to be two different grasps (90 mm apart)
     widens the spread only to the prior's weight (the learner's ``spread_prior_weight``); ten
@@ -227,6 +240,20 @@ def test_select_config_cross_validates_on_training_data():
     assert best >= 0.8
     with pytest.raises(ValueError):
         select_config(trajectories[:4], labels[:4], grid=grid)
+
+
+def test_the_chosen_grid_point_is_the_most_accurate_that_clears_the_novelty_floor():
+    """Novelty recall is a bar, accuracy the aim: of the points at or above the floor the most
+    accurate wins even where a point below it has the better mean; with the floor out of reach
+    of every point the best mean wins; ties go to the earlier point."""
+    def point(accuracy: float, novelty: float) -> dict:
+        return {"accuracy": accuracy, "novelty_recall": novelty, "score": 0.5 * (accuracy + novelty)}
+
+    scores = [point(0.80, 0.99), point(0.90, 0.92), point(0.97, 0.85), point(0.90, 0.95)]
+    assert chosen_grid_point(scores, novelty_floor=0.9) == 1
+    assert chosen_grid_point(scores, novelty_floor=0.8) == 2
+    assert chosen_grid_point(scores, novelty_floor=0.99) == 0
+    assert chosen_grid_point(scores, novelty_floor=1.0) == 3
 
 
 def test_select_config_scores_each_support_factor_as_its_own_fit_would():
