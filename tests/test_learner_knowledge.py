@@ -2,14 +2,15 @@
 
 from __future__ import annotations
 
-import itertools
-
 import numpy as np
 import pytest
 
+from grasp import objects
+from grasp.grasptype import annotated_layout
+from grasp.humanhand import REFERENCE_HAND_LENGTH, HumanHand
 from grasp.objects import applicable_grasp_types
-from grasp.taxonomy import TABLE_8_2_TYPES, reference_grasp, reference_parameters
-from services.learner.knowledge import Knowledge, mean_parameter_sets, nearest_reference_type
+from grasp.taxonomy import reference_grasp, reference_parameters
+from services.learner.knowledge import Knowledge, mean_parameter_sets
 from services.library.client import LibraryClient, LibraryRejected
 from services.library.testing import LibraryServer
 
@@ -29,29 +30,7 @@ def test_mean_update_averages_numbers_and_keeps_the_grasp_type_information():
     assert np.linalg.norm(mean["dmp"]["orientation"]["goal"]) == pytest.approx(1.0)
 
 
-def test_nearest_reference_type_recognises_every_reference_layout():
-    for grasp_type in TABLE_8_2_TYPES:
-        final = reference_grasp(grasp_type).final_configuration
-        rotation = np.linalg.qr(np.random.default_rng(1).normal(size=(3, 3)))[0]
-        assert nearest_reference_type(final @ rotation.T + 0.3) == grasp_type, "frame-free"
-
-
-def test_the_nearest_type_compares_only_the_fingertips_seen_at_the_end():
-    """Two fingertips lost during the closing are carried along with the hand at their open
-    positions; compared too, they mistag most types; left out, every type is recognised."""
-    right_with_all, right_with_seen = 0, 0
-    for grasp_type in TABLE_8_2_TYPES:
-        grasp = reference_grasp(grasp_type)
-        for hidden in itertools.combinations(range(5), 2):
-            final = grasp.final_configuration.copy()
-            final[list(hidden)] = grasp.start[list(hidden)]
-            observed = np.ones(5, bool)
-            observed[list(hidden)] = False
-            right_with_all += nearest_reference_type(final) == grasp_type
-            right_with_seen += nearest_reference_type(final, observed=observed) == grasp_type
-    cases = 10 * len(TABLE_8_2_TYPES)
-    assert right_with_seen == cases
-    assert right_with_all < 0.5 * cases
+def test_a_new_grasp_s_type_compares_only_the_fingertips_seen_at_the_end():
     knowledge = Knowledge()
     final = reference_grasp("tripod").final_configuration.copy()
     final[[1, 2]] = reference_grasp("tripod").start[[1, 2]]
@@ -61,17 +40,23 @@ def test_the_nearest_type_compares_only_the_fingertips_seen_at_the_end():
 
 
 def test_a_new_grasp_is_tagged_with_a_type_annotated_on_the_demonstrated_object():
-    disc_grasp = reference_grasp("circular_power").final_configuration
-    assert nearest_reference_type(disc_grasp) == "circular_power"
-    on_cylinder = nearest_reference_type(disc_grasp, applicable_grasp_types("cylinder_medium"))
-    assert on_cylinder in applicable_grasp_types("cylinder_medium")
+    """On a known object the layouts are that object's, on the demonstrator's hand: the tripod
+    annotated on the medium cylinder, grasped by a hand 1.1 times the reference and normalised to
+    the reference hand as the learner normalises it, is a tripod; an unknown object falls back to
+    the reference layouts, among every type."""
+    obj = objects.catalog()["cylinder_medium"]
+    scale = 1.1
+    tripod = annotated_layout(obj, "tripod", HumanHand(scale)) / scale
     knowledge = Knowledge()
-    G = np.repeat(disc_grasp[None], 16, axis=0)
-    assert knowledge.decide(G, None, "cylinder_medium").grasp_type == on_cylinder
-    assert knowledge.decide(G, None, "").grasp_type == "circular_power", "object unknown: every type"
-    assert knowledge.decide(G, None, "no_such_object").grasp_type == "circular_power"
-    with pytest.raises(ValueError):
-        nearest_reference_type(disc_grasp, ())
+    G = np.repeat(tripod[None], 16, axis=0)
+    decision = knowledge.decide(G, None, "cylinder_medium", hand_length_m=scale * REFERENCE_HAND_LENGTH)
+    assert decision.create and decision.grasp_type == "tripod"
+    assert "cylinder_medium" in decision.reason
+    disc_grasp = reference_grasp("circular_power").final_configuration
+    D = np.repeat(disc_grasp[None], 16, axis=0)
+    assert knowledge.decide(D, None, "cylinder_medium").grasp_type in applicable_grasp_types("cylinder_medium")
+    assert knowledge.decide(D, None, "").grasp_type == "circular_power", "object unknown: every type"
+    assert knowledge.decide(D, None, "no_such_object").grasp_type == "circular_power"
 
 
 def _payload(grasp_type: str, trajectory: np.ndarray) -> dict:
@@ -86,6 +71,29 @@ def _trajectory(grasp_type: str) -> np.ndarray:
     start = reference_grasp(grasp_type).start
     s = np.linspace(0.0, 1.0, 16)[:, None, None]
     return (start + s * (final - start)).reshape(16, 15)
+
+
+def test_a_model_of_another_type_than_the_seen_layout_does_not_take_the_demonstration():
+    """A stored primitive tagged thumb-3-finger whose demonstration was, on the medium cylinder, a
+    tripod: the same tripod again makes its model react, but with the fingertips seen at the end
+    its layout there is a tripod's, so a new primitive is made; with only two seen, the classifier
+    decides and the primitive is updated."""
+    obj = objects.catalog()["cylinder_medium"]
+    final = annotated_layout(obj, "tripod", HumanHand(1.0))
+    start = reference_grasp("tripod").start
+    s = np.linspace(0.0, 1.0, 16)[:, None, None]
+    G = start + s * (final - start)
+    knowledge = Knowledge()
+    payload = _payload("thumb_3_finger", G.reshape(16, 15))
+    knowledge.put("learned-001", "thumb_3_finger", payload["fingers"], False, payload, 1)
+    assert knowledge.classifier.classify(G).primitive_id == "learned-001"
+    checked = knowledge.decide(G, None, "cylinder_medium", observed=np.ones(5, bool))
+    assert checked.create and checked.grasp_type == "tripod"
+    assert "other types reacted (learned-001)" in checked.reason
+    two_seen = knowledge.decide(G, None, "cylinder_medium", observed=np.array([1, 1, 0, 0, 0], bool))
+    assert not two_seen.create and two_seen.primitive == "learned-001"
+    unknown_object = knowledge.decide(G, None, "", observed=np.ones(5, bool))
+    assert not unknown_object.create and unknown_object.primitive == "learned-001"
 
 
 def test_rebuild_and_sync_follow_the_library_and_labels_pick_the_primitive(tmp_path):

@@ -108,7 +108,7 @@ class Learner:
             "closing_tracked": np.round(prepared.closing_tracked, 3).tolist(),
             "observed_at_end": prepared.observed_at_end.tolist()})
         decision = self.knowledge.decide(prepared.fingertips, label, object_id,
-                                         prepared.observed_at_end)
+                                         prepared.observed_at_end, demo.hand_length_m)
         wanted = np.zeros(5, bool)
         wanted[decision.fingers] = True
         if decision.grasp_type != label_type or not np.array_equal(wanted, prepared.geometry.fingers_involved):
