@@ -68,6 +68,10 @@ class DemoConfig:
     services: tuple[str, ...] = keys.SERVICES
     lockstep_participants: str = "perception"
     """Services robot_sim waits for at each camera set (GC_LOCKSTEP_PARTICIPANTS)."""
+    lockstep_tick_participants: str = "executor"
+    """Services robot_sim waits for at every control tick (GC_LOCKSTEP_TICK_PARTICIPANTS): the
+    executor, whose joint commands then come every 10 ms of simulated time (before, the simulation
+    ran the ticks between two camera sets without it, and its commands came every 30–40 ms)."""
     lockstep_timeout_s: float = 10.0
     """Wall time robot_sim waits for the participants' acks of one camera set before it goes on
     (GC_LOCKSTEP_TIMEOUT; the service's default is 2 s). On a machine loaded ten times over its
@@ -142,6 +146,7 @@ def stack_environment(config: DemoConfig, library_port: int) -> dict[str, str]:
     """The ``GC_*`` settings the demo's stack runs with: lockstep robot_sim with the demo's scene
     objects and seed, the library on ``library_port``."""
     return {"GC_SIM_MODE": "lockstep", "GC_LOCKSTEP_PARTICIPANTS": config.lockstep_participants,
+            "GC_LOCKSTEP_TICK_PARTICIPANTS": config.lockstep_tick_participants,
             "GC_LOCKSTEP_TIMEOUT": str(config.lockstep_timeout_s),
             "GC_SIM_OBJECTS": ",".join(SCENE_OBJECTS), "GC_SEED": str(config.seed),
             "GC_LIBRARY_PORT": str(library_port), "GC_LIBRARY_URL": f"http://127.0.0.1:{library_port}"}

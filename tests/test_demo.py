@@ -64,5 +64,6 @@ def test_the_stack_runs_robot_sim_in_lockstep_with_a_timeout_a_loaded_machine_do
         monkeypatch.setenv(key, value)
     args = parse_config("robot_sim", [], add_arguments).extra
     assert args.mode == "lockstep" and args.lockstep_participants == "perception"
+    assert args.lockstep_tick_participants == "executor"  # its commands every control tick of sim time
     assert args.lockstep_timeout == DemoConfig().lockstep_timeout_s >= 10.0
     assert args.objects.split(",") == list(SCENE_OBJECTS)

@@ -70,6 +70,30 @@ def test_wrist_marker_is_triangulated_in_the_base_frame(sim):
     assert np.linalg.norm(markers["right"].position - truth) < 0.004
 
 
+def test_the_wrist_a_marker_belongs_to_comes_from_the_kinematics_not_the_side_of_the_midline(sim):
+    """A calibration error that puts the right wrist's ball left of the midline (as the head's did
+    where a box's grasp brought the right hand to the middle of the table) makes the sign of x call
+    it the left marker; the wrist the joint readings put nearest it is the right one."""
+    from services.perception.marker import WristKinematics
+
+    sim.reset()
+    raise_right_hand(sim)
+    truth = {h.side: h for h in sim.gt_robot_hands()}["right"].marker
+    truth = (np.linalg.inv(base_pose(sim.data)) @ np.append(truth, 1.0))[:3]
+    state = sim.joint_state()
+    expected = WristKinematics().markers(dict(zip(state.names, state.position)))
+    assert set(expected) == {"right", "left"}
+    assert np.linalg.norm(expected["right"] - truth) < 0.01, "the readings' wrist, within the encoder noise"
+    shift = np.eye(4)
+    shift[0, 3] = -(truth[0] + 0.03)  # the whole view 3 cm past the midline
+    shifted = {name: (image, K, shift @ T) for name, (image, K, T) in views(sim).items()}
+    assert [m.side for m in locate_markers(shifted)] == ["left"], "by the sign of x"
+    found = locate_markers(shifted, expected=expected)
+    assert [m.side for m in found] == ["right"]
+    assert found[0].position[0] == pytest.approx(-0.03, abs=0.004)
+    assert WristKinematics().markers({"Shoulder_1_R": 0.1}) == {}, "no wrist without all its chain's readings"
+
+
 def _remembered_cylinder(sim):
     """The medium cylinder at its default place, seen by both wide views and put into a fresh
     ObjectMemory: (priors, object id, the two views, the memory, what its first update found)."""

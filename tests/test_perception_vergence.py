@@ -55,14 +55,22 @@ def test_the_turn_of_the_right_eye_is_found_from_the_object_size(sim, object_id,
     assert np.linalg.norm(fixed[0].centre - truth) < 0.01
 
 
-def test_a_box_gives_no_finding_and_the_calibration_turns_only_the_right_eye(sim):
-    frames, _ = wide_frames(sim, "box_large")
+def test_a_square_box_gives_a_finding_and_the_calibration_turns_only_the_right_eye(sim):
+    frames, truth = wide_frames(sim, "box_small")
+    prior = next(p for p in priors_from_catalog() if p.object_id == "box_small")
+    left, right = frames["left_wide"], frames["right_wide"]
+    believed = replace(right, T_base_cam=turned(right.T_base_cam, np.radians(-1.2)))
+    silhouettes = tuple(segment_objects(f.image, priors_from_catalog()) for f in (left, believed))
     calibration = VergenceCalibration()
-    silhouettes = tuple(segment_objects(frames[f"{eye}_wide"].image, priors_from_catalog()) for eye in ("left", "right"))
-    calibration.observe(silhouettes, frames["left_wide"], frames["right_wide"], priors_from_catalog())
-    assert len(calibration.findings) == 0, "a box's silhouette depends on its unknown yaw"
-    assert calibration.correct(frames) is frames
+    calibration.observe(silhouettes, left, believed, priors_from_catalog())
+    assert len(calibration.findings) == 1 and np.degrees(calibration.findings[0]) == pytest.approx(1.2, abs=0.15)
+    wrong = locate_objects((left.image, left.K, left.T_base_cam), (right.image, right.K, believed.T_base_cam), [prior])
+    fixed = calibration.correct({"left_wide": left, "right_wide": believed})
+    found = locate_objects(*((f.image, f.K, f.T_base_cam) for f in (fixed["left_wide"], fixed["right_wide"])), [prior])
+    assert np.linalg.norm(wrong[0].centre - truth) > 0.05 and not wrong[0].complete, "too far: too small to be whole"
+    assert np.linalg.norm(found[0].centre - truth) < 0.01 and found[0].complete
 
+    calibration = VergenceCalibration()
     calibration.findings.extend([0.01, 0.02, 0.5])
     assert calibration.correction_rad == pytest.approx(0.02), "the median: one wild finding does not move it"
     corrected = calibration.correct(frames)
@@ -148,7 +156,7 @@ def test_the_wrist_marker_ball_is_a_size_cue_when_whole(sim, error_deg):
     from services.perception.marker import MARKER_PRIOR, whole_marker
 
     sim.reset()
-    sim.spawn(["box_medium"], sim.default_object_pose("box_medium")[None])  # a box gives no finding
+    sim.spawn(["box_medium"], sim.default_object_pose("box_medium")[None])
     raise_right_hand(sim)
     frames = {f"{f.eye}_{f.kind}": f for f in sim.camera_set()}
     left, right = frames["left_wide"], frames["right_wide"]

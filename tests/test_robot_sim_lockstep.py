@@ -124,6 +124,52 @@ def test_an_ack_on_the_joint_state_of_a_camera_tick_is_for_the_awaited_set():
     sim.close()
 
 
+def test_a_tick_participant_is_waited_for_on_every_tick_and_perception_on_camera_sets_only():
+    """The executor (per-tick participant) acks each joint state late; the loop must not step on
+    before it did, so every tick's command reaches the simulator before the next step."""
+    sim = Simulator(SimConfig(cameras=("left_wide",)))
+    barrier = LockstepBarrier(["perception"], timeout_s=5.0, tick_participants=["executor"])
+    acked: list[int] = []
+    stepped_before_ack: list[int] = []
+
+    def publish(channel, message):
+        if channel == ("joints",):
+            stamp = message.stamp_ns
+            if stamp > 10_000_000 and (not acked or acked[-1] != stamp - 10_000_000):
+                stepped_before_ack.append(stamp)  # stepped on before the previous tick's ack
+
+            def executor():
+                time.sleep(0.02)
+                acked.append(stamp)
+                assert barrier.ack("executor", stamp)
+            threading.Thread(target=executor).start()
+        if channel[0] == "camera":
+            assert barrier.ack("perception", message.stamp_ns)
+
+    loop = SimLoop(sim, publish, "lockstep", barrier, ground_truth=False)
+    start = time.monotonic()
+    assert loop.run(threading.Event(), 10) == 10
+    assert time.monotonic() - start >= 10 * 0.02
+    assert acked == [10_000_000 * k for k in range(1, 11)]
+    assert not stepped_before_ack and barrier.timeouts == 0 and barrier.stale_acks == 0
+    sim.close()
+
+
+def test_a_tick_participant_that_missed_a_wait_is_not_waited_for_until_it_acks_again():
+    barrier = LockstepBarrier([], timeout_s=0.1, tick_participants=["executor"])
+    barrier.expect(10_000_000, camera_set=False)
+    assert not barrier.wait() and barrier.last_missing == {"executor"}
+    start = time.monotonic()
+    for stamp in (20_000_000, 30_000_000):  # a dead executor costs one timeout, not one per tick
+        barrier.expect(stamp, camera_set=False)
+        assert barrier.wait()
+    assert time.monotonic() - start < 0.05
+    assert not barrier.ack("executor", 10_000_000)  # a late ack: alive again
+    barrier.expect(40_000_000, camera_set=False)
+    _ack_later(barrier, "executor", 40_000_000, 0.05).join()
+    assert barrier.wait() and barrier.timeouts == 1
+
+
 def test_fast_mode_runs_without_waiting():
     sim = Simulator(SimConfig(cameras=("left_wide",)))
     loop = SimLoop(sim, lambda channel, message: None, "fast", ground_truth=False)

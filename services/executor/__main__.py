@@ -14,11 +14,10 @@ Wiring only; the grasp itself is :class:`services.executor.controller.GraspContr
   to ``joints/command``), ``perception/objects``, ``perception/marker``, ``tactile/{side}``,
   ``ft/{side}``; ``gc/library/events`` refresh the primitive cache.
 * Lockstep: the executor acknowledges every joint-state stamp it has processed on
-  ``sync/executor``, so robot_sim started with ``--lockstep-participants perception,executor``
-  waits for its commands at each camera set. (robot_sim currently publishes a tick's joint state
-  before it starts waiting for that stamp, so an ack that arrives quickly is counted stale; until
-  that order changes, run lockstep with perception as the only participant.) When it falls behind
-  it skips to the newest joint state (a tick's work is done on the latest senses, never on a
+  ``sync/executor`` (after that tick's JointCommand went out), so robot_sim started with
+  ``--lockstep-tick-participants executor`` waits for its command at every control tick: joint
+  commands at 100 Hz of simulated time. When it falls behind (robot_sim not waiting for it) it
+  skips to the newest joint state (a tick's work is done on the latest senses, never on a
   backlog).
 """
 

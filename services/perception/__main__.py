@@ -122,10 +122,8 @@ def run(service: Service) -> None:
             pub_ack.put(StepAck(stamp_ns=frame.stamp_ns, frame="base", service=service.name))
 
     def on_joints(state: JointState, _key: str) -> None:
-        with joints_lock:
-            for name, value in zip(state.names, state.position):
-                if name in GAZE_JOINTS:
-                    joints[name] = float(value)
+        with joints_lock:  # every joint: the eyes' for the cameras' tilt and the gaze, the arms' for the wrist markers
+            joints.update(zip(state.names, map(float, state.position)))
 
     imu: dict[str, np.ndarray] = {}
     """The head IMU's latest orientation (w, x, y, z): the cameras' tilt against gravity."""

@@ -9,15 +9,22 @@ servo compares the marker with the object, which is seen in the wide views only,
 calibration error cancels in that difference only for points seen by the same cameras (measured
 with robot_sim's error injection, encoder offsets 1° and the head's 5 mm / 1°, after the vergence
 calibration: an object–marker offset 11 cm long 3–13 mm wrong from the wide views, 6–21 mm
-with the marker from the foveal ones). Which wrist a ball belongs to is decided in the base frame: the right wrist at
-x > 0 (the robot's right), the left at x < 0.
+with the marker from the foveal ones). Which wrist a ball belongs to is decided by the robot's own
+kinematics when the arm joints' readings are known (:class:`WristKinematics`: the ball goes to the
+wrist whose marker the readings put nearest it); without them in the base frame, the right wrist at
+x > 0 (the robot's right), the left at x < 0. (The sign alone fails where the right hand reaches to
+the middle of the table: a box's thumb-4-finger grasp turned by 90° brings the right marker to
+x = 1–2 cm, and the head's calibration error put it at x = −2 cm, taken for the left marker in every
+set of the approach, which aborted as "perception lost the hand marker".)
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import cv2
+import mujoco
 import numpy as np
 
 from services.perception import stereo
@@ -89,8 +96,46 @@ View = tuple[np.ndarray, np.ndarray, np.ndarray]
 """(rgb, K, T_base_cam)"""
 
 
-def locate_markers(views: dict[str, View], max_epipolar_px: float = 3.0) -> list[MarkerEstimate]:
-    """Markers from views named ``{eye}_{kind}``; pairs are formed per camera kind."""
+class WristKinematics:
+    """Where the robot's joint readings put its wrist marker balls (base frame, m), from the robot's
+    model (the simulator's MJCF, as for the executor's IK and :class:`~services.perception.head_tilt.HeadTilt`)."""
+
+    def __init__(self) -> None:
+        from services.robot_sim import model as robot_model
+
+        self.base_pose = robot_model.base_pose
+        self.model = robot_model.load_model()
+        self.data = mujoco.MjData(self.model)
+        self.sites = {side: self.model.site(name).id for side, name in robot_model.MARKER_SITES.items()}
+        self.chains: dict[str, dict[str, int]] = {}
+        """Per side, the joints (name → qpos address) between the world and the marker's body."""
+        for side, site in self.sites.items():
+            chain, body = {}, int(self.model.site_bodyid[site])
+            while body > 0:
+                for j in range(self.model.body_jntadr[body], self.model.body_jntadr[body] + self.model.body_jntnum[body]):
+                    chain[self.model.joint(j).name] = int(self.model.jnt_qposadr[j])
+                body = int(self.model.body_parentid[body])
+            self.chains[side] = chain
+
+    def markers(self, joints: Mapping[str, float]) -> dict[str, np.ndarray]:
+        """Side → the marker ball's centre (base frame) for the joint readings ``joints`` (name →
+        rad or m), for each side whose joints are all read."""
+        sides = [side for side, chain in self.chains.items() if all(name in joints for name in chain)]
+        for side in sides:
+            for name, address in self.chains[side].items():
+                self.data.qpos[address] = joints[name]
+        if not sides:
+            return {}
+        mujoco.mj_kinematics(self.model, self.data)
+        T_base = np.linalg.inv(self.base_pose(self.data))
+        return {side: T_base[:3, :3] @ self.data.site_xpos[self.sites[side]] + T_base[:3, 3] for side in sides}
+
+
+def locate_markers(views: dict[str, View], max_epipolar_px: float = 3.0,
+                   expected: Mapping[str, np.ndarray] | None = None) -> list[MarkerEstimate]:
+    """Markers from views named ``{eye}_{kind}``; pairs are formed per camera kind. ``expected``
+    (side → where the kinematics put that wrist's ball, base frame, :class:`WristKinematics`)
+    decides which wrist a ball is; without it the sign of x does."""
     detections = {name: red_blobs(rgb) for name, (rgb, _, _) in views.items()}
     candidates: list[tuple[np.ndarray, dict[str, np.ndarray], float]] = []
     for kind in ("wide", "foveal"):
@@ -109,14 +154,28 @@ def locate_markers(views: dict[str, View], max_epipolar_px: float = 3.0) -> list
             if depth_ok:
                 epi = float(stereo.epipolar_distance(uv_l[i], uv_r[j], F))
                 candidates.append((point, {left: uv_l[i], right: uv_r[j]}, float(np.exp(-epi / max_epipolar_px)), kind))
+    clusters: list[list] = []
+    """The observations of one ball (within 5 cm of the most confident one left), wide and foveal."""
+    remaining = sorted(candidates, key=lambda c: -c[2])
+    while remaining:
+        anchor = remaining[0][0]
+        clusters.append([c for c in remaining if np.linalg.norm(c[0] - anchor) < 0.05])
+        remaining = [c for c in remaining if np.linalg.norm(c[0] - anchor) >= 0.05]
+
+    def distance(cluster: list, side: str) -> float:
+        return float(np.linalg.norm(cluster[0][0] - np.asarray(expected[side], float)))
+
     out: list[MarkerEstimate] = []
     for side, sign in (("right", 1.0), ("left", -1.0)):
-        mine = [c for c in candidates if np.sign(c[0][0]) == sign]
+        if expected is not None and side in expected:
+            # the balls nearer this wrist's kinematic marker than any other's, nearest first
+            mine = sorted((c for c in clusters if min(expected, key=lambda s: distance(c, s)) == side),
+                          key=lambda c: distance(c, side))
+        else:
+            mine = [c for c in clusters if np.sign(c[0][0][0]) == sign]
         if not mine:
             continue
-        # the wide and foveal observations of the same ball: its pixels in all, its position from the wide pair
-        anchor = max(mine, key=lambda c: c[2])[0]
-        same = [c for c in mine if np.linalg.norm(c[0] - anchor) < 0.05]
+        same = mine[0]  # its pixels in all views, its position from the wide pair
         uv = {k: v for c in same for k, v in c[1].items()}
         position = max((c for c in same if c[3] == "wide"), default=max(same, key=lambda c: c[2]), key=lambda c: c[2])[0]
         out.append(MarkerEstimate(side, position, uv, max(c[2] for c in same)))

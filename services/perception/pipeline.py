@@ -25,7 +25,7 @@ from services.perception.fingertips import CameraMotion, FingertipTracker, Track
 from services.perception.hand import HandParticleFilter, observe_hand
 from services.perception.head_tilt import HeadTilt
 from services.perception.edges import multiscale_edges
-from services.perception.marker import MARKER_PRIOR, locate_markers, whole_marker
+from services.perception.marker import MARKER_PRIOR, WristKinematics, locate_markers, whole_marker
 from services.perception.meanshift import mean_shift
 from services.perception.objects import ObjectMemory, ObjectPrior, Silhouette, segment_objects, triangulate_objects
 from services.perception.vergence import EyePoseFilter, VergenceCalibration
@@ -175,6 +175,7 @@ class Perception:
         self.vergence = VergenceCalibration()
         self.eye_filter = EyePoseFilter()
         self.head_tilt = HeadTilt()
+        self.wrists = WristKinematics()
         self.gaze_offsets = self._initial_gaze_offsets()
         self.sets_without_hand = 0
         self.robot_hand_seen = False
@@ -209,7 +210,8 @@ class Perception:
         ``robot_grasping``: the robot is reproducing a grasp (the executor is busy), see
         :meth:`_workspace_target`; ``imu_orientation`` (w, x, y, z, world) of the head IMU and the
         eye ``joints``' readings at the set, when known, correct the cameras' tilt
-        (:class:`~services.perception.head_tilt.HeadTilt`)."""
+        (:class:`~services.perception.head_tilt.HeadTilt`); the arm joints' readings among ``joints``
+        tell the wrist markers apart (:class:`~services.perception.marker.WristKinematics`)."""
         good = self.eye_filter.smooth({name: f for name, f in frames.items() if usable(f)})
         if imu_orientation is not None and joints:
             good = self.head_tilt.correct(good, imu_orientation, joints)
@@ -238,7 +240,7 @@ class Perception:
                 self.vergence.observe(silhouettes, wide[0], wide[1], self.priors,
                                       skin=(self.wide_skin["left"], self.wide_skin["right"]))
         fingertips, views = self._fingertips(good, None if hand.lost else hand.position)
-        markers = self._markers(good)
+        markers = self._markers(good, self.wrists.markers(joints) if joints else None)
         objects = None
         if self.sets % max(self.config.objects_every, 1) == 0:
             # while the robot grasps, its arm passes between the cameras and the objects, its wrist
@@ -521,10 +523,13 @@ class Perception:
         )
         return track
 
-    def _markers(self, frames: dict[str, CameraFrame]) -> list[MarkerTrack]:
+    def _markers(self, frames: dict[str, CameraFrame], expected: dict[str, np.ndarray] | None = None
+                 ) -> list[MarkerTrack]:
+        """The wrist markers of one set; ``expected`` (side → where the joint readings put that
+        wrist's ball, :class:`~services.perception.marker.WristKinematics`) tells the wrists apart."""
         views = {name: (f.image, f.K, f.T_base_cam) for name, f in frames.items()}
         out = []
-        for m in locate_markers(views):
+        for m in locate_markers(views, expected=expected or None):
             uv = np.zeros((2, 2))
             for i, eye in enumerate(EYES):
                 for kind in ("wide", "foveal"):

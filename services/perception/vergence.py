@@ -36,9 +36,19 @@ from proto import CameraFrame
 from services.perception import stereo
 from services.perception.objects import ObjectPrior, Silhouette, predicted_area
 
-SIZE_CUE_SHAPES = ("sphere", "cylinder", "disc")
-"""Shapes whose silhouette does not depend on the object's turn about the vertical (upright on the
-table); a box's area changes with its yaw, which the robot does not know."""
+SIZE_CUE_SHAPES = ("sphere", "cylinder", "disc", "box")
+"""Shapes whose known size tells the depth. A sphere's, a cylinder's and a disc's silhouette (upright
+on the table) does not depend on the object's turn about the vertical; a box's does, and the robot's
+model of a box is the catalog box standing square to the robot (``objects.surface_samples``), as the
+scenes place it and as the completeness test of ``objects.triangulate_objects`` assumes already. A
+box turned by θ gives a finding off by what its area change moves the depth (half the log area):
+at the default place its predicted area changes by under 1 % up to 20°, by −4 % at 30° and −11 %
+at 45°, depth +0.5, +2 and +6 % (the outline's proportions would tell the turn, but not apart
+from the head's own calibration error, which rolls the believed views by a degree: their log
+width/height ratio 0.07 from the model's for the square box). Without the box as a cue, a box alone on the table with the wrist
+marker out of view had no size cue at all, stayed 5–12 cm off in depth and its silhouettes
+0.70–0.75 of the area predicted there: never complete, never reported (four of the 57 lockstep
+grasps)."""
 AREA_FILL = 0.98
 """A whole silhouette covers 0.97–0.99 of the model's predicted area (antialiasing at the outline)."""
 MAX_ERROR_RAD = np.radians(4.0)

@@ -54,6 +54,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="clock mode (DESIGN §4 Time) [GC_SIM_MODE]")
     parser.add_argument("--lockstep-participants", default=_env("LOCKSTEP_PARTICIPANTS", "perception"),
                         help="services whose StepAck lockstep waits for, comma separated [GC_LOCKSTEP_PARTICIPANTS]")
+    parser.add_argument("--lockstep-tick-participants", default=_env("LOCKSTEP_TICK_PARTICIPANTS", ""),
+                        help="services whose StepAck lockstep waits for after every control tick, comma separated "
+                             "(the executor: its commands at the control rate in simulated time) "
+                             "[GC_LOCKSTEP_TICK_PARTICIPANTS]")
     parser.add_argument("--lockstep-timeout", type=float, default=float(_env("LOCKSTEP_TIMEOUT", "2.0")),
                         help="wall seconds to wait for the acks of one camera set [GC_LOCKSTEP_TIMEOUT]")
     parser.add_argument("--lockstep-startup-wait", type=float, default=float(_env("LOCKSTEP_STARTUP_WAIT", "10")),
@@ -180,6 +184,7 @@ class SimService:
             state = self.sim.state()
             if self.barrier is not None:
                 state["lockstep"] = {"participants": sorted(self.barrier.participants),
+                                     "tick_participants": sorted(self.barrier.tick_participants),
                                      "timeouts": self.barrier.timeouts, "stale_acks": self.barrier.stale_acks}
             return state
         return self._reply(action)
@@ -204,7 +209,9 @@ def run(service: base.Service) -> None:
     barrier = None
     if args.mode == "lockstep":
         participants = _names(args.lockstep_participants)
-        barrier = LockstepBarrier(participants, args.lockstep_timeout)
+        tick_participants = _names(args.lockstep_tick_participants)
+        barrier = LockstepBarrier(participants, args.lockstep_timeout, tick_participants)
+        participants = tuple(dict.fromkeys(participants + tick_participants))
         if args.lockstep_startup_wait > 0 and participants:
             live = bus.wait_alive(service.session, keys.alive_all(service.robot), participants,
                                   timeout_s=args.lockstep_startup_wait)

@@ -10,7 +10,8 @@ Modes: ``fast`` steps as fast as it can; ``realtime`` sleeps so simulation time 
 the wall clock (falling behind by more than :data:`MAX_LAG_S` re-anchors instead of racing to
 catch up); ``lockstep`` announces a camera tick's stamp to its :class:`LockstepBarrier` before it
 publishes any message of that tick (sensors, then the camera set), then waits until every
-participant acknowledged that stamp, or the barrier's timeout.
+participant acknowledged that stamp, or the barrier's timeout; with per-tick participants (the
+executor) it does the same on every control tick, waiting for those only between camera sets.
 """
 
 from __future__ import annotations
@@ -99,11 +100,11 @@ class SimLoop:
     def tick(self) -> None:
         """One control period: step, publish sensors (and cameras when due), pace or wait."""
         sensors, cameras = self._messages()
-        lockstep = bool(cameras) and self.mode == "lockstep"
+        lockstep = self.mode == "lockstep" and (bool(cameras) or self.barrier.waits_every_tick)
         if lockstep:
             # before anything of this tick goes out: a participant acking on the joint state (the
-            # executor) or on the camera set then acks the stamp awaited, never the previous set's
-            self.barrier.expect(cameras[0][1].stamp_ns)
+            # executor) or on the camera set then acks the stamp awaited, never the previous tick's
+            self.barrier.expect(sensors[0][1].stamp_ns, camera_set=bool(cameras))
         for channel, message in sensors + cameras:
             self.publish(channel, message)
         if lockstep:
