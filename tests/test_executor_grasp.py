@@ -83,6 +83,32 @@ def test_a_controller_behind_the_simulator_still_lifts_the_cylinder(sim, robot):
     assert sim.object_pose(OBJECT)[2, 3] - z0 > 0.08
 
 
+def test_the_hold_is_judged_over_its_last_ticks_not_one_flickering_reading(sim, robot):
+    """The simulated contacts of a held object flicker (a tick reading no touch at all between
+    ticks of 0.7 N): a tactile reading of zero on the hold's last ticks and on every fifth before
+    does not fail a grasp that holds; and the lift starts where the arm held the hand while it
+    closed, not with a jump to the grasp pose."""
+    sim.reset()
+    z0 = sim.object_pose(OBJECT)[2, 3]
+    controller = _controller(robot)
+    arm = len(robot.arm_joints)
+    commands: dict[str, list[np.ndarray]] = {}
+
+    def dropout(sim, c):
+        held = (sim.stamp_ns - c.phase_start_ns) * 1e-9
+        return c.phase == "hold" and (held >= c.options.hold_s - 0.025 or sim.tick % 5 == 0)
+
+    def on_tick(sim, out):
+        if out.command is not None:
+            commands.setdefault(out.phase, []).append(out.command.position[:arm].copy())
+
+    out = run_grasp(sim, controller, EmulatedCameras(camera_bias=[0.005, -0.004, 0.003], seed=1), OBJECT,
+                    on_tick=on_tick, touch_dropout=dropout)
+    assert out.success, out.reason
+    assert sim.object_pose(OBJECT)[2, 3] - z0 > 0.08
+    assert np.abs(commands["lift"][0] - commands["close"][-1]).max() < 0.002  # rad: no jump
+
+
 def test_an_unreachable_object_is_refused_before_the_arm_moves(sim, robot):
     sim.reset()
     far = np.eye(4)

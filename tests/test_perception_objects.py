@@ -273,6 +273,15 @@ def test_without_a_human_hand_the_gaze_turns_to_the_robot_hand_and_the_object_it
     centre = (np.linalg.inv(base_pose(sim.data)) @ sim.object_pose(object_id))[:3, 3]
     grasping = perception.process(frames, robot_grasping=True).gaze_target
     assert np.linalg.norm(grasping - centre) < 0.005, "the robot grasps, its hand not yet in view: the objects"
+    state = sim.joint_state()
+    readings = dict(zip(state.names, state.position))
+    towards = perception.process(frames, robot_grasping=True, joints=readings)
+    assert not [m for m in towards.markers if not m.lost], "the hand still out of view"
+    kinematic = perception.wrist_markers
+    nearest = min(kinematic.values(), key=lambda p: np.linalg.norm(p - centre))
+    pull = towards.gaze_target - perception.object_memory.known[object_id].centre
+    assert np.linalg.norm(pull) == pytest.approx(min(MARKER_PULL_MAX_M, 0.5 * np.linalg.norm(nearest - centre)), abs=0.005)
+    assert np.dot(pull, nearest - centre) > 0, "out of view, the hand is where the joint readings put it"
 
     raise_right_hand(sim)
     frames = {f"{f.eye}_{f.kind}": f for f in sim.camera_set()}

@@ -21,7 +21,8 @@ Phases (``GraspResult.phase`` is the last one reached):
 ``close``     the involved digits close further until their tactile sensors report contact, then
               squeeze by a margin;
 ``lift``      the hand rises 10 cm (minimum jerk); ``hold`` 2 s, then the grasp is judged from
-              tactile and F/T (``grasp.reproduce.judge_grasp``).
+              tactile (each digit's median over the last 0.2 s) and F/T
+              (``grasp.reproduce.judge_grasp``).
 
 Any failure (unreachable target, lost perception, cancel) goes to ``abort``: stop, open the hand,
 back off along the palm normal and up, then report the reason.
@@ -88,6 +89,10 @@ class ExecutorOptions:
     lift_m: float = 0.10
     lift_s: float = 1.5
     hold_s: float = 2.0
+    judge_window_s: float = 0.2
+    """The hold is judged on each digit's median tactile force over its last this long (s): the
+    simulated contacts of a held object flicker, and a single tick read all digits at zero with
+    the small cylinder held by thumb and middle finger at 0.7 and 0.4 N the ticks around it."""
     retreat_s: float = 1.0
     perception_timeout_s: float = 0.5
     ready_occlusion_s: float = 2.0
@@ -783,8 +788,14 @@ class GraspController:
         units = len(self._closing_units())
         squeezed = len(self._touched_at) == units and elapsed - max(self._touched_at.values()) >= options.squeeze_rad / rate
         if squeezed or elapsed >= options.close_timeout_s:
-            self._lift_from = self.goal_robot.copy()
-            self._lift_from[:3, 3] += self._correction()
+            # the lift starts where the arm was told to hold the hand while it closed: an approach a
+            # touch ended short of the grasp pose (by up to ``touch_accept_m``) has its hand there,
+            # and a lift from the grasp pose shoved the closed hand that far through the object
+            # at the lift's first tick (all contacts lost, the small cylinder's wrap then slipping
+            # out during the hold)
+            q = self.robot.configuration(obs.joints)
+            q[self.robot.arm.q_index] = self._arm_target
+            self._lift_from = self.robot.arm.hand_pose(q)
             self._enter("lift", obs)
         return self._output(obs, elapsed / options.close_timeout_s)
 
@@ -796,19 +807,23 @@ class GraspController:
         q = self.robot.configuration(obs.joints)
         self._arm_target = self._solve_arm(q, target, "the lift", follow=True)
         if u >= 1.0:
+            self._held_touch: list[dict[str, float]] = []
             self._enter("hold", obs)
         return self._output(obs, u)
 
     def _hold(self, obs: Observation) -> TickOutput:
         options = self.options
         elapsed = self._elapsed(obs)
+        if elapsed >= options.hold_s - options.judge_window_s:
+            self._held_touch.append(self._touch(obs))
         if elapsed < options.hold_s:
             return self._output(obs, elapsed / options.hold_s)
         unsensed = np.zeros(3)
         before = unsensed if self._wrist_force_before is None else self._wrist_force_before
         holding = self._wrist_force(obs, self.robot.configuration(obs.joints))
         holding = unsensed if holding is None else holding
-        judgement = judge_grasp(self._touch(obs), self.vsg.fingers_involved, self.vsg.volar, before, holding,
+        touch = {d: float(np.median([t.get(d, 0.0) for t in self._held_touch])) for d in TOUCH_DIGITS}
+        judgement = judge_grasp(touch, self.vsg.fingers_involved, self.vsg.volar, before, holding,
                                 self.object.mass, options.touch_threshold_n)
         self.success = judgement.success
         out = self._output(obs, 1.0)

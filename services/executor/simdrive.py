@@ -9,7 +9,7 @@ moves both alike), with small per-frame noise, at the camera rate. The full serv
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -64,10 +64,12 @@ class EmulatedCameras:
 
 
 def run_grasp(sim, controller: GraspController, cameras: EmulatedCameras, object_id: str,
-              max_s: float = 30.0, on_tick=None, control_every: int = 1) -> TickOutput:
+              max_s: float = 30.0, on_tick=None, control_every: int = 1, touch_dropout=None) -> TickOutput:
     """Tick ``controller`` against ``sim`` until it is done; returns the last output. The
     controller ticks on every ``control_every``-th 10 ms step (1: 100 Hz; more: an executor
-    behind the simulator, which skips to the newest joint state), its command held in between."""
+    behind the simulator, which skips to the newest joint state), its command held in between.
+    ``touch_dropout(sim, controller)``, when given, is a tactile fault: the ticks it is true for
+    read zero on every touch sensor."""
     side = controller.robot.side
     objects = marker = None
     out = None
@@ -78,6 +80,8 @@ def run_grasp(sim, controller: GraspController, cameras: EmulatedCameras, object
             sim.step()
             continue
         tactile = next(t for t in sim.tactile() if t.side == side)
+        if touch_dropout is not None and touch_dropout(sim, controller):
+            tactile = replace(tactile, force=np.zeros_like(tactile.force))
         wrench = next(w for w in sim.wrenches() if w.side == side)
         obs = Observation(stamp_ns=sim.stamp_ns, joints=sim.joint_state(), objects=objects, marker=marker,
                           tactile=tactile, wrench=wrench)

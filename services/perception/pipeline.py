@@ -183,6 +183,8 @@ class Perception:
         """The wrist markers seen on the last set (base frame)."""
         self.held_gaze: np.ndarray | None = None
         """The workspace gaze's target, held while the robot's hand is near the object (:data:`GAZE_HOLD_M`)."""
+        self.wrist_markers: dict[str, np.ndarray] = {}
+        """Side → where the last set's joint readings put that wrist's marker ball (base frame)."""
         """A wrist marker was seen on the last set: the robot's arm may be in front of an object."""
         self.last_camera: dict[str, tuple[np.ndarray, np.ndarray]] = {}
         self.ego: dict[str, CameraMotion] = {}
@@ -240,7 +242,8 @@ class Perception:
                 self.vergence.observe(silhouettes, wide[0], wide[1], self.priors,
                                       skin=(self.wide_skin["left"], self.wide_skin["right"]))
         fingertips, views = self._fingertips(good, None if hand.lost else hand.position)
-        markers = self._markers(good, self.wrists.markers(joints) if joints else None)
+        self.wrist_markers = self.wrists.markers(joints) if joints else {}
+        markers = self._markers(good, self.wrist_markers)
         objects = None
         if self.sets % max(self.config.objects_every, 1) == 0:
             # while the robot grasps, its arm passes between the cameras and the objects, its wrist
@@ -312,15 +315,19 @@ class Perception:
         """While the robot grasps, its own hand and the object it reaches for (the position-based
         visual servo of §7.5 needs both in view): the known object nearest a seen wrist marker,
         moved towards it (:data:`MARKER_PULL_MAX_M`), or the marker when no object is known; with no
-        marker seen, the middle of the known objects, where its hand will come. Otherwise None (the
-        head stays): the next demonstration starts where the robot looks."""
+        marker seen, the same with the markers where the joint readings put them
+        (:attr:`wrist_markers`), else the middle of the known objects, where its hand will come.
+        Otherwise None (the head stays): the next demonstration starts where the robot looks.
+        (Looking at the object alone, a grasp whose wrist comes from the right of it, the cylinder's
+        wraps turned by 112–135°, kept the ball a few pixels beyond the right border of both wide
+        views for the whole approach, which aborted as "perception lost the hand marker".)"""
         if not robot_grasping:
             self.held_gaze = None
             return None
         if self.held_gaze is not None:
             return self.held_gaze
         objects = np.array([o.centre for o in self.object_memory.known.values()]).reshape(-1, 3)
-        seen = [m.position for m in markers if not m.lost]
+        seen = [m.position for m in markers if not m.lost] or list(self.wrist_markers.values())
         if not seen:
             return objects.mean(axis=0) if len(objects) else None
         if not len(objects):
