@@ -122,8 +122,9 @@ def demo(
     raise typer.Exit(0 if result.ok else 1)
 
 
-@app.command()
+@app.command(context_settings={"allow_extra_args": True, "ignore_unknown_options": True})
 def bench(
+    ctx: typer.Context,
     name: Annotated[str, typer.Argument(
         help="benchmark name (a script in bench/); 'list' lists them; 'table' prints the README's benchmark "
              "table from bench/results (with --out README.md: rewrites its bench-table section)")],
@@ -131,7 +132,9 @@ def bench(
     quick: Annotated[bool, typer.Option("--quick", help="a small smoke run (CI)")] = False,
     out: Annotated[Path | None, typer.Option("--out", help="where to write the JSON instead", dir_okay=False)] = None,
 ) -> None:
-    """Run a benchmark; it writes bench/results/NAME.json (or --out)."""
+    """Run a benchmark; it writes bench/results/NAME.json (or --out). Further options go to the
+    benchmark's own parser (e.g. `graspcycle bench executor --lockstep`, `graspcycle bench perception
+    --every 3 --jobs 2`; `python -m bench.NAME --help` lists them)."""
     available = benchmarks()
     if name == "list":
         typer.echo("\n".join(available))
@@ -146,7 +149,7 @@ def bench(
     if name not in available:
         raise typer.BadParameter(f"unknown benchmark {name!r}; available: {', '.join(available)}")
     module = importlib.import_module(f"bench.{name}")
-    argv = ["--seed", str(seed)] + (["--quick"] if quick else []) + (["--out", str(out)] if out else [])
+    argv = ["--seed", str(seed)] + (["--quick"] if quick else []) + (["--out", str(out)] if out else []) + ctx.args
     raise typer.Exit(module.main(argv))
 
 
