@@ -37,6 +37,8 @@ from scipy.spatial.transform import Rotation
 
 REFERENCE_HAND_LENGTH = 0.19
 """Wrist joint centre to the tip of the straight middle finger of the reference hand, metres."""
+HAND_SCALE_RANGE = (0.5, 2.0)
+"""Scales of the reference hand a :class:`HumanHand` may take."""
 
 DIGIT_NAMES: tuple[str, ...] = ("thumb", "index", "middle", "ring", "pinkie")
 
@@ -226,8 +228,9 @@ class HumanHand:
     """The reference human right hand scaled by ``scale`` (hand length = 0.19 m · scale)."""
 
     def __init__(self, scale: float = 1.0):
-        if not np.isfinite(scale) or not 0.5 <= scale <= 2.0:
-            raise ValueError(f"hand scale must be a finite number in [0.5, 2.0], got {scale!r}")
+        lo, hi = HAND_SCALE_RANGE
+        if not np.isfinite(scale) or not lo <= scale <= hi:
+            raise ValueError(f"hand scale must be a finite number in [{lo}, {hi}], got {scale!r}")
         self.scale = float(scale)
         self.digits: tuple[DigitGeometry, ...] = tuple(d.scaled(self.scale) for d in REFERENCE_DIGITS)
         self.tip_radii = np.array([d.tip_radius for d in self.digits])

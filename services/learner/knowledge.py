@@ -41,12 +41,13 @@ from grasp import objects, taxonomy
 from grasp.classify import (Classification, ClassifierConfig, GraspClassifier, merge_parameters,
                             resample_trajectory)
 from grasp.grasptype import nearest_grasp_type, object_layouts, reference_layouts
-from grasp.humanhand import REFERENCE_HAND_LENGTH, HumanHand
+from grasp.humanhand import HAND_SCALE_RANGE, REFERENCE_HAND_LENGTH, HumanHand
 from services.library.client import LibraryClient
 
 log = logging.getLogger("services.learner.knowledge")
 
 HAND_MODEL = "mmm_reference"
+"""Primitives are learned on the reference hand (§7.3.2)."""
 MIN_SEEN_FOR_TYPE_CHECK = 3
 """Fingertips seen at the end of the grasp for its layout's type to overrule the classifier: on a
 known object a reacting model of another type than the layout's nearest does not take the
@@ -54,9 +55,6 @@ demonstration (:meth:`Knowledge.decide`). On the learner benchmark's stereo trac
 this moved the reproduction from 10.5 / 10.3 mm to 9.3 / 8.5 mm (a tripod no longer averaged into a
 thumb-4-finger primitive) and the second-round updates from 0.71 / 0.54 to 0.67 / 0.67. With fewer
 seen, the layout is mostly where the tracker last saw the fingers and says little."""
-HAND_SCALE_RANGE = (0.5, 2.0)
-"""Hand scales (of the reference hand) a demonstrator's layouts are built for: ``HumanHand``'s range."""
-"""Primitives are learned on the reference hand (§7.3.2)."""
 QUATERNION_KEYS = ("start", "goal")
 """Entries of the orientation DMP that are unit quaternions (renormalised after a mean)."""
 CLASSIFIER_CONFIG = ClassifierConfig(spread_prior_weight=4)
